@@ -1,0 +1,121 @@
+"""The ``search`` command line: run, batch, evaluate, plot, bench, keys.
+
+Bad input (config, trajectory file, existing results) ends with a one-line message and exit
+status 2, never a traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .config import ConfigError, load_config, parse_override
+from .results import ResultsExistError, RunDirectory
+from .trajectory_io import InputError
+
+USAGE_ERRORS = (ConfigError, InputError, ResultsExistError)
+
+
+def default_out_dir(name: str, root: Path = Path("results")) -> Path:
+    """results/NAME, or results/NAME-2, -3, ... when taken: a default never overwrites."""
+    candidate, number = root / name, 1
+    while candidate.exists() and any(candidate.iterdir()):
+        number += 1
+        candidate = root / f"{name}-{number}"
+    return candidate
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    overrides = [parse_override(text) for text in args.set or []]
+    config, resolved = load_config(args.config, overrides, seed=args.seed)
+    if args.no_plots:
+        config = type(config)(**{**config.__dict__, "plots": False})
+    out = Path(args.out) if args.out else default_out_dir(config.name)
+    run_dir = RunDirectory(out, force=args.force, resume=args.resume)
+    if config.job == "table1":
+        from .table1 import run_table1
+        run_table1(config, resolved, run_dir)
+        print((run_dir.file("table1.md")).read_text())
+    else:
+        from .runner import run_search
+        summary = run_search(config, resolved, run_dir, resume=args.resume,
+                             progress=not args.quiet)
+        print(json.dumps(summary, indent=2))
+    print(f"results in {run_dir.path}")
+    return 0
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from .config import RobotConfig, _build, _read_yaml
+    from .dynamics import evaluate
+    from .robot import Robot
+    from .trajectory_io import read_trajectory_csv
+
+    if args.robot:
+        path = Path(args.robot)
+
+        def fail(key: str, message: str, line: int | None = None) -> ConfigError:
+            return ConfigError(path, key, message, line)
+
+        data, _ = _read_yaml(path, fail)
+        if not isinstance(data, dict):
+            raise fail("", "expected a mapping with masses and lengths")
+        robot_config = _build(RobotConfig, data, "", fail)
+        robot = Robot(robot_config.masses, robot_config.lengths, robot_config.name)
+    else:
+        robot = Robot.paper()
+    q, dt = read_trajectory_csv(args.trajectory, robot.n_joints)
+    result = evaluate(q[None], dt, robot)
+    report = {f"W{i + 1}": float(w) for i, w in enumerate(result.work[0])}
+    report["W"] = float(result.total_work[0])
+    report.update({f"max_G{i + 1}": float(p) for i, p in enumerate(result.peak_torque[0])})
+    report.update({"dt": dt, "samples": int(q.shape[0])})
+    print(json.dumps(report, indent=2))
+    return 0
+
+
+def _cmd_keys(args: argparse.Namespace) -> int:
+    from .config import describe_keys
+    print(describe_keys(), end="")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="search", description="Low-work trajectories for planar arms by evolutionary search.")
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    run = commands.add_parser("run", help="run one config")
+    run.add_argument("config", help="a run YAML (see configs/)")
+    run.add_argument("--seed", type=int, help="replace the config's seed")
+    run.add_argument("--set", action="append", metavar="KEY=VALUE",
+                     help="override a config key, dotted (repeatable): --set algorithm.generations=5")
+    run.add_argument("--out", help="results directory (default: results/NAME, never overwritten)")
+    run.add_argument("--force", action="store_true", help="replace an existing results directory")
+    run.add_argument("--resume", action="store_true", help="continue from the last checkpoint")
+    run.add_argument("--no-plots", action="store_true", help="skip the figures")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.set_defaults(handler=_cmd_run)
+
+    evaluate = commands.add_parser("evaluate", help="work and peak torques of a trajectory CSV")
+    evaluate.add_argument("trajectory", help="CSV with columns t,theta1,theta2,theta3 (s, rad)")
+    evaluate.add_argument("--robot", help="robot YAML (default: the paper's arm)")
+    evaluate.set_defaults(handler=_cmd_evaluate)
+
+    keys = commands.add_parser("keys", help="print the reference of every config key")
+    keys.set_defaults(handler=_cmd_keys)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.handler(args)
+    except USAGE_ERRORS as error:
+        print(f"search: error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("search: interrupted", file=sys.stderr)
+        return 130

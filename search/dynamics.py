@@ -1,0 +1,209 @@
+"""Inverse dynamics and the work and peak-torque objectives, for whole batches of trajectories.
+
+This is the readable numpy reference path. It follows the paper (Dumitriu et al. 2018) exactly:
+
+* eq. 4, Gamma = A(theta) thetaddot - b(theta, thetadot), with A and b in the closed form of
+  eq. 2-3 for the planar 3-link arm moving in the horizontal plane (no gravity);
+* eq. 5-6, forward finite differences on a uniform grid t_k = k dt, k = 0..N.
+
+Which samples are used: a trajectory of N + 1 samples q_0..q_N gives N velocities
+qd_k = (q_{k+1} - q_k) / dt (k = 0..N-1) and N - 1 accelerations qdd_k = (qd_{k+1} - qd_k) / dt
+(k = 0..N-2). Torques exist at k = 0..N-2, from (q_k, qd_k, qdd_k). The work of joint i is
+W_i = sum_{k=0}^{N-2} |Gamma_ik qd_ik| dt, and its peak torque is max_{k<=N-2} |Gamma_ik|.
+
+Shapes are batch first: (P, N + 1, J) for P trajectories of N + 1 samples and J joints.
+Units are SI: rad, rad/s, rad/s^2, Nm, J.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .robot import Robot
+
+#: Samples evaluated per numpy chunk; bounds the memory of the temporaries (about 25 arrays of
+#: this many samples x J doubles) whatever the batch size.
+CHUNK_SAMPLES = 1 << 17
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Objectives of a batch of P trajectories.
+
+    Attributes:
+        work: per-joint mechanical work W_i in J, shape (P, J).
+        peak_torque: per-joint peak |Gamma_i| in Nm, shape (P, J).
+    """
+
+    work: np.ndarray
+    peak_torque: np.ndarray
+
+    @property
+    def total_work(self) -> np.ndarray:
+        """Total mechanical work W = sum_i W_i in J, shape (P,)."""
+        return self.work.sum(axis=1)
+
+    @property
+    def max_peak_torque(self) -> np.ndarray:
+        """Largest peak torque over all joints, max_i max_t |Gamma_i|, in Nm, shape (P,)."""
+        return self.peak_torque.max(axis=1)
+
+    @property
+    def feasible(self) -> np.ndarray:
+        """True where every objective is finite, shape (P,)."""
+        return np.isfinite(self.work).all(axis=1) & np.isfinite(self.peak_torque).all(axis=1)
+
+
+def _check_closed_form(robot: Robot, n_joints: int) -> None:
+    if robot.n_joints != 3 or n_joints != 3:
+        raise ValueError(
+            f"the paper's closed-form dynamics is for 3 joints; got a {robot.n_joints}-link robot "
+            f"and trajectories with {n_joints} joints"
+        )
+
+
+def finite_differences(q: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The paper's forward differences (eq. 5-6), aligned on the samples that have all three.
+
+    Args:
+        q: joint angles in rad, shape (P, N + 1, J), N >= 2.
+        dt: time step in s.
+
+    Returns:
+        (q, qd, qdd), each of shape (P, N - 1, J): angles (rad), velocities (rad/s) and
+        accelerations (rad/s^2) at samples k = 0..N-2.
+    """
+    qd = np.diff(q, axis=1) / dt
+    qdd = np.diff(qd, axis=1) / dt
+    return q[:, :-2], qd[:, :-1], qdd
+
+
+def mass_matrix(q: np.ndarray, robot: Robot) -> np.ndarray:
+    """The symmetric inertia matrix A(theta) of eq. 2.
+
+    Args:
+        q: joint angles in rad, shape (..., 3).
+        robot: a 3-link robot.
+
+    Returns:
+        A in kg m^2, shape (..., 3, 3).
+    """
+    _check_closed_form(robot, q.shape[-1])
+    m1, m2, m3 = robot.masses
+    l1, l2, l3 = robot.lengths
+    c2, c3, c23 = np.cos(q[..., 1]), np.cos(q[..., 2]), np.cos(q[..., 1] + q[..., 2])
+    k12 = (m2 / 2 + m3) * l1 * l2
+    a11 = ((m1 / 3 + m2 + m3) * l1**2 + (m2 / 3 + m3) * l2**2 + 2 * k12 * c2
+           + m3 * l3 * (l1 * c23 + l2 * c3 + l3 / 3))
+    a12 = (m2 / 3 + m3) * l2**2 + k12 * c2 + m3 * l3 * (0.5 * l1 * c23 + l2 * c3 + l3 / 3)
+    a13 = m3 * l3 * (0.5 * l1 * c23 + 0.5 * l2 * c3 + l3 / 3)
+    a22 = (m2 / 3 + m3) * l2**2 + m3 * l3 * (l2 * c3 + l3 / 3)
+    a23 = m3 * l3 * (0.5 * l2 * c3 + l3 / 3)
+    a33 = np.full_like(a11, m3 * l3**2 / 3)
+    rows = [[a11, a12, a13], [a12, a22, a23], [a13, a23, a33]]
+    return np.stack([np.stack(row, axis=-1) for row in rows], axis=-2)
+
+
+def bias_vector(q: np.ndarray, qd: np.ndarray, robot: Robot) -> np.ndarray:
+    """The velocity-product vector b(theta, thetadot) of eq. 3 (A qdd = Gamma + b).
+
+    Args:
+        q: joint angles in rad, shape (..., 3).
+        qd: joint velocities in rad/s, shape (..., 3).
+        robot: a 3-link robot.
+
+    Returns:
+        b in Nm, shape (..., 3).
+    """
+    _check_closed_form(robot, q.shape[-1])
+    _, m2, m3 = robot.masses
+    l1, l2, l3 = robot.lengths
+    s2, s3, s23 = np.sin(q[..., 1]), np.sin(q[..., 2]), np.sin(q[..., 1] + q[..., 2])
+    d1, d2, d3 = qd[..., 0], qd[..., 1], qd[..., 2]
+    k12 = (m2 / 2 + m3) * l1 * l2
+    h3 = m3 * l3 / 2
+    b1 = (k12 * s2 * d2 * (2 * d1 + d2)
+          + h3 * (l1 * s23 * (d2 + d3) * (2 * d1 + d2 + d3) + l2 * s3 * d3 * (2 * d1 + 2 * d2 + d3)))
+    b2 = -k12 * s2 * d1**2 + h3 * (-l1 * s23 * d1**2 + l2 * s3 * d3 * (2 * d1 + 2 * d2 + d3))
+    b3 = -h3 * (l1 * s23 * d1**2 + l2 * s3 * (d1 + d2) ** 2)
+    return np.stack([b1, b2, b3], axis=-1)
+
+
+def inverse_dynamics(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, robot: Robot) -> np.ndarray:
+    """Joint torques Gamma = A(q) qdd - b(q, qd) (eq. 4), for any leading shape.
+
+    Args:
+        q, qd, qdd: angles (rad), velocities (rad/s), accelerations (rad/s^2), shape (..., 3).
+        robot: a 3-link robot.
+
+    Returns:
+        Gamma in Nm, shape (..., 3).
+    """
+    return np.einsum("...ij,...j->...i", mass_matrix(q, robot), qdd) - bias_vector(q, qd, robot)
+
+
+def torque_history(q: np.ndarray, dt: float, robot: Robot) -> dict[str, np.ndarray]:
+    """Time histories of a few trajectories, for plots and reports.
+
+    Args:
+        q: joint angles in rad, shape (P, N + 1, J).
+        dt: time step in s.
+
+    Returns:
+        A dict of arrays at samples k = 0..N-2: ``t`` (s, shape (N - 1,)), and ``q`` (rad),
+        ``qd`` (rad/s), ``qdd`` (rad/s^2), ``torque`` (Nm), ``power`` (W), each (P, N - 1, J).
+    """
+    q = np.asarray(q, dtype=float)
+    qk, qd, qdd = finite_differences(q, dt)
+    torque = inverse_dynamics(qk, qd, qdd, robot)
+    t = np.arange(qk.shape[1]) * dt
+    return {"t": t, "q": qk, "qd": qd, "qdd": qdd, "torque": torque, "power": torque * qd}
+
+
+def evaluate_numpy(q: np.ndarray, dt: float, robot: Robot) -> Evaluation:
+    """Work and peak torques of a batch of trajectories, in numpy, chunked over trajectories.
+
+    Args:
+        q: joint angles in rad, shape (P, N + 1, J), N >= 2, uniform time step. Never written to.
+        dt: time step in s.
+        robot: the arm.
+
+    Returns:
+        An :class:`Evaluation` with arrays of shape (P, J).
+    """
+    q = np.asarray(q, dtype=float)
+    if q.ndim != 3 or q.shape[1] < 3:
+        raise ValueError(f"q must have shape (P, N + 1, J) with N + 1 >= 3 samples, got {q.shape}")
+    _check_closed_form(robot, q.shape[2])
+    n_traj, n_samples, n_joints = q.shape
+    work = np.empty((n_traj, n_joints))
+    peak = np.empty((n_traj, n_joints))
+    step = max(1, CHUNK_SAMPLES // n_samples)
+    with np.errstate(invalid="ignore", over="ignore"):
+        for start in range(0, n_traj, step):
+            block = slice(start, start + step)
+            qk, qd, qdd = finite_differences(q[block], dt)
+            torque = inverse_dynamics(qk, qd, qdd, robot)
+            work[block] = np.abs(torque * qd).sum(axis=1) * dt
+            peak[block] = np.abs(torque).max(axis=1)
+    return Evaluation(work=work, peak_torque=peak)
+
+
+def evaluate(q: np.ndarray, dt: float, robot: Robot) -> Evaluation:
+    """Work and peak torques of a batch of trajectories: the project's default evaluator.
+
+    Args:
+        q: joint angles in rad, shape (P, N + 1, J) (a single (N + 1, J) trajectory is accepted
+            and treated as P = 1). Never written to.
+        dt: time step in s.
+        robot: the arm.
+
+    Returns:
+        An :class:`Evaluation`: ``work`` (P, J) in J, ``total_work`` (P,) in J, ``peak_torque``
+        (P, J) in Nm.
+    """
+    q = np.asarray(q, dtype=float)
+    if q.ndim == 2:
+        q = q[None]
+    return evaluate_numpy(q, dt, robot)

@@ -1,0 +1,87 @@
+"""The paper's Table 1: the four fixed techniques on the paper's task, beside the published values."""
+from __future__ import annotations
+
+import numpy as np
+
+from . import families, paper
+from .dynamics import evaluate
+from .results import RunDirectory, atomic_write_text, write_csv
+from .robot import Robot
+from .task import Task
+
+
+def reference_trajectories(task: Task, blend_duration: float,
+                           bilinear_midpoint: np.ndarray) -> dict[str, np.ndarray]:
+    """The paper's four techniques on ``task``, each of shape (1, N + 1, J) in rad.
+
+    Args:
+        blend_duration: blend duration in s of the linear and bilinear techniques.
+        bilinear_midpoint: the bilinear midpoint at T/2 in rad, shape (J,).
+    """
+    return {
+        "a+a-": families.accel_decel(task),
+        "cos_var": families.cos_var(task),
+        "linear": families.linear(task, blend_duration),
+        "bilinear": families.bilinear(task, bilinear_midpoint, blend_duration),
+    }
+
+
+def compute_table1(robot: Robot, task: Task, blend_duration: float,
+                   bilinear_midpoint: np.ndarray) -> dict[str, tuple[float, ...]]:
+    """Our Table 1: per technique (W1, W2, W3, W, max_G1, max_G2, max_G3), in J and Nm."""
+    rows = {}
+    for technique, q in reference_trajectories(task, blend_duration, bilinear_midpoint).items():
+        result = evaluate(q, task.dt, robot)
+        rows[technique] = tuple(float(v) for v in np.concatenate(
+            [result.work[0], result.total_work, result.peak_torque[0]]))
+    return rows
+
+
+def table1_markdown(rows: dict[str, tuple[float, ...]], blend_duration: float,
+                    steps: int) -> str:
+    """Ours, the paper's and the relative deviation, cell by cell."""
+    columns = paper.TABLE1_COLUMNS
+    lines = [
+        "# Table 1 of Dumitriu et al. (2018), reproduced",
+        "",
+        f"Computed by `search` with the paper's forward differences on N = {steps} steps; linear "
+        f"and bilinear blends of {blend_duration} s. Works in J, torques in Nm. Each cell: ours / "
+        "paper's (relative deviation).",
+        "",
+        "| technique | " + " | ".join(columns) + " |",
+        "|---|" + "---|" * len(columns),
+    ]
+    notes = []
+    for technique, ours in rows.items():
+        cells = []
+        published = paper.TABLE1.get(technique)
+        for column, value in zip(columns, ours):
+            if published is None:
+                cells.append(f"{value:.3g}")
+                continue
+            reference = published[columns.index(column)]
+            cell = f"{value:.3g} / {reference:.3g} ({(value - reference) / reference:+.1%})"
+            note = paper.TABLE1_NOTES.get((technique, column))
+            if note:
+                notes.append(note)
+                cell += f" [{len(notes)}]"
+            cells.append(cell)
+        lines.append(f"| {technique} | " + " | ".join(cells) + " |")
+    lines.append("")
+    for number, note in enumerate(notes, 1):
+        lines.append(f"[{number}] {note[0].upper()}{note[1:]}.")
+    return "\n".join(lines) + "\n"
+
+
+def run_table1(config, resolved: dict, run_dir: RunDirectory) -> dict[str, tuple[float, ...]]:
+    """The ``job: table1`` run: writes table1.csv and table1.md into ``run_dir``."""
+    robot, task = config.robot_model(), config.task_model()
+    midpoint = np.radians(config.table1.bilinear_midpoint_deg)
+    run_dir.start(resolved, config.seed)
+    rows = compute_table1(robot, task, config.table1.blend_duration, midpoint)
+    write_csv(run_dir.file("table1.csv"), ("technique",) + paper.TABLE1_COLUMNS,
+              [(technique,) + values for technique, values in rows.items()])
+    atomic_write_text(run_dir.file("table1.md"),
+                      table1_markdown(rows, config.table1.blend_duration, task.steps))
+    run_dir.finish()
+    return rows

@@ -1,0 +1,69 @@
+"""Reading a user's trajectory from CSV: columns t, theta1..thetaJ (s, rad), uniform time step."""
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+
+class InputError(ValueError):
+    """A trajectory file that cannot be evaluated; the message names the file and the problem."""
+
+
+def read_trajectory_csv(path: str | Path, n_joints: int = 3) -> tuple[np.ndarray, float]:
+    """Read a trajectory CSV.
+
+    Args:
+        path: a CSV with a header holding ``t`` and ``theta1``..``theta{n_joints}``.
+        n_joints: J.
+
+    Returns:
+        (q, dt): angles in rad of shape (N + 1, J), and the time step in s.
+
+    Raises:
+        InputError: missing file or columns, non-numeric or non-finite values, fewer than 3
+            samples, or a non-uniform time step.
+    """
+    path = Path(path)
+    try:
+        with open(path, newline="") as stream:
+            reader = csv.reader(stream)
+            header = [name.strip() for name in next(reader, [])]
+            rows = [row for row in reader if row]
+    except FileNotFoundError:
+        raise InputError(f"{path}: file not found") from None
+    wanted = ["t"] + [f"theta{i + 1}" for i in range(n_joints)]
+    missing = [name for name in wanted if name not in header]
+    if missing:
+        raise InputError(f"{path}: missing column(s) {', '.join(missing)}; "
+                         f"expected a header with {','.join(wanted)}")
+    columns = [header.index(name) for name in wanted]
+    try:
+        values = np.array([[float(row[c]) for c in columns] for row in rows])
+    except (ValueError, IndexError) as error:
+        raise InputError(f"{path}: non-numeric or missing value ({error})") from None
+    if values.shape[0] < 3:
+        raise InputError(f"{path}: needs at least 3 samples, got {values.shape[0]}")
+    if not np.isfinite(values).all():
+        row = int(np.argwhere(~np.isfinite(values))[0, 0]) + 2
+        raise InputError(f"{path}: line {row}: NaN or infinite value")
+    t = values[:, 0]
+    steps = np.diff(t)
+    dt = (t[-1] - t[0]) / (len(t) - 1)
+    if dt <= 0 or np.max(np.abs(steps - dt)) > 1e-6 * dt:
+        worst = int(np.argmax(np.abs(steps - dt)))
+        raise InputError(f"{path}: the time step must be uniform: step {worst + 1} is "
+                         f"{steps[worst]:.6g} s, the mean is {dt:.6g} s")
+    return values[:, 1:], float(dt)
+
+
+def write_trajectory_csv(path: str | Path, t: np.ndarray, q: np.ndarray) -> str:
+    """CSV text of one trajectory (t in s, shape (N + 1,); q in rad, shape (N + 1, J))."""
+    header = "t," + ",".join(f"theta{i + 1}" for i in range(q.shape[1]))
+    lines = [header] + [",".join(repr(float(v)) for v in (ti, *qi)) for ti, qi in zip(t, q)]
+    text = "\n".join(lines) + "\n"
+    if path is not None:
+        from .results import atomic_write_text
+        atomic_write_text(Path(path), text)
+    return text
