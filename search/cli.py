@@ -75,6 +75,19 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_batch(args: argparse.Namespace) -> int:
+    from .batch import run_batch
+    from .config import load_experiment
+
+    experiment = load_experiment(args.experiment)
+    out = Path(args.out) if args.out else (Path("results") / experiment.name)
+    summaries = run_batch(experiment, out, jobs=args.jobs, resume=args.resume, force=args.force,
+                          progress=not args.quiet)
+    print((out / "summary.md").read_text())
+    print(f"{len(summaries)} runs; results in {out}")
+    return 0
+
+
 def _cmd_keys(args: argparse.Namespace) -> int:
     from .config import describe_keys
     print(describe_keys(), end="")
@@ -97,6 +110,16 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--no-plots", action="store_true", help="skip the figures")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.set_defaults(handler=_cmd_run)
+
+    batch = commands.add_parser("batch", help="run an experiment: configs x seeds x overrides")
+    batch.add_argument("experiment", help="an experiment YAML (see experiments/)")
+    batch.add_argument("--jobs", type=int, default=1, help="parallel worker processes")
+    batch.add_argument("--out", help="batch directory (default: results/NAME)")
+    batch.add_argument("--force", action="store_true", help="replace existing runs")
+    batch.add_argument("--resume", action="store_true",
+                       help="skip finished runs and resume unfinished ones")
+    batch.add_argument("--quiet", action="store_true", help="no progress bar")
+    batch.set_defaults(handler=_cmd_batch)
 
     evaluate = commands.add_parser("evaluate", help="work and peak torques of a trajectory CSV")
     evaluate.add_argument("trajectory", help="CSV with columns t,theta1,theta2,theta3 (s, rad)")

@@ -1,0 +1,11 @@
+"""Search algorithms, registered by the name a config gives them (``algorithm.name``)."""
+from .base import LOG_COLUMNS, Algorithm
+from .ga import GeneticAlgorithm
+from .nsga2 import NSGA2
+from .random_search import RandomSearch
+
+ALGORITHMS: dict[str, type[Algorithm]] = {
+    cls.name: cls for cls in (RandomSearch, GeneticAlgorithm, NSGA2)
+}
+
+__all__ = ["ALGORITHMS", "LOG_COLUMNS", "Algorithm"]

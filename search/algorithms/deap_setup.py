@@ -1,0 +1,104 @@
+"""The one place DEAP's global state is touched.
+
+* ``creator`` classes are created here, once, at import: ``FitnessWork`` (minimise W),
+  ``FitnessWorkPeak`` (minimise W and peak torque), and list-based individuals for each.
+* DEAP's operators draw from Python's global ``random``. Each run owns a private
+  ``random.Random`` state; :func:`own_random` swaps it into the global module for the duration of
+  one step and takes it back after, so runs never share or leak random state, whatever else runs
+  in the process.
+"""
+from __future__ import annotations
+
+import contextlib
+import random
+from typing import Iterator
+
+import numpy as np
+from deap import base, creator, tools
+
+from ..config import AlgorithmConfig, ConfigError
+
+if not hasattr(creator, "FitnessWork"):
+    creator.create("FitnessWork", base.Fitness, weights=(-1.0,))
+    creator.create("FitnessWorkPeak", base.Fitness, weights=(-1.0, -1.0))
+    creator.create("WorkIndividual", list, fitness=creator.FitnessWork)
+    creator.create("WorkPeakIndividual", list, fitness=creator.FitnessWorkPeak)
+
+
+@contextlib.contextmanager
+def own_random(state: list) -> Iterator[None]:
+    """Run a block with Python's global ``random`` in ``state[0]``; store the new state back.
+
+    Args:
+        state: a one-element list holding a ``random.getstate()`` tuple; updated in place.
+    """
+    outside = random.getstate()
+    random.setstate(state[0])
+    try:
+        yield
+    finally:
+        state[0] = random.getstate()
+        random.setstate(outside)
+
+
+def python_random_state(seed_sequence: np.random.SeedSequence) -> tuple:
+    """A fresh ``random`` state derived from the run's seed sequence."""
+    generator = random.Random(int(seed_sequence.generate_state(1, dtype=np.uint64)[0]))
+    return generator.getstate()
+
+
+def make_individuals(genomes: np.ndarray, kind: type) -> list:
+    return [kind(map(float, row)) for row in genomes]
+
+
+def _clip(individual: list, low: np.ndarray, high: np.ndarray) -> list:
+    individual[:] = np.clip(individual, low, high).tolist()
+    return individual
+
+
+def build_toolbox(config: AlgorithmConfig, low: np.ndarray, high: np.ndarray) -> base.Toolbox:
+    """Selection, crossover and mutation from the config, on genes bounded by [low, high]."""
+    toolbox = base.Toolbox()
+    n_genes = low.size
+    lows, highs = low.tolist(), high.tolist()
+
+    selection = config.selection
+    if selection.name == "tournament":
+        toolbox.register("select", tools.selTournament, tournsize=selection.size or 3)
+    elif selection.name == "best":
+        toolbox.register("select", tools.selBest)
+    else:
+        raise ConfigError(None, "algorithm.selection.name",
+                          f"unknown selection '{selection.name}'; choose tournament or best")
+
+    crossover = config.crossover
+    if crossover.name == "sbx":
+        toolbox.register("mate", tools.cxSimulatedBinaryBounded, eta=crossover.eta or 15.0,
+                         low=lows, up=highs)
+    elif crossover.name == "blend":
+        def blend(a, b, alpha=crossover.alpha or 0.5):
+            tools.cxBlend(a, b, alpha)
+            return _clip(a, low, high), _clip(b, low, high)
+        toolbox.register("mate", blend)
+    elif crossover.name == "uniform":
+        toolbox.register("mate", tools.cxUniform, indpb=crossover.gene_probability or 0.5)
+    else:
+        raise ConfigError(None, "algorithm.crossover.name",
+                          f"unknown crossover '{crossover.name}'; choose sbx, blend or uniform")
+
+    mutation = config.mutation
+    gene_probability = mutation.gene_probability or 1.0 / n_genes
+    if mutation.name == "polynomial":
+        toolbox.register("mutate", tools.mutPolynomialBounded, eta=mutation.eta or 20.0,
+                         low=lows, up=highs, indpb=gene_probability)
+    elif mutation.name == "gaussian":
+        sigma = ((mutation.sigma or 0.1) * (high - low)).tolist()
+
+        def gaussian(individual):
+            tools.mutGaussian(individual, mu=0.0, sigma=sigma, indpb=gene_probability)
+            return (_clip(individual, low, high),)
+        toolbox.register("mutate", gaussian)
+    else:
+        raise ConfigError(None, "algorithm.mutation.name",
+                          f"unknown mutation '{mutation.name}'; choose polynomial or gaussian")
+    return toolbox

@@ -1,0 +1,55 @@
+"""Single-objective genetic algorithm on total work, from DEAP's operators.
+
+Generational, with elitism: each generation keeps the ``elites`` best unchanged, fills the rest by
+``select`` then DEAP's ``varAnd`` (crossover with probability ``crossover.probability`` per pair,
+mutation with ``mutation.probability`` per individual), and evaluates all new individuals in one
+vectorized call. Defaults: tournament of 3, SBX (eta 15, p 0.9), polynomial mutation (eta 20,
+1/D per gene), 2 elites.
+"""
+from __future__ import annotations
+
+import numpy as np
+from deap import algorithms, creator, tools
+
+from .base import Algorithm
+from .deap_setup import build_toolbox, make_individuals, own_random
+
+
+class GeneticAlgorithm(Algorithm):
+    name = "ga"
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.toolbox = build_toolbox(self.config, self.low, self.high)
+        self.population: list = []
+
+    def state(self) -> dict:
+        state = super().state()
+        state.pop("toolbox")
+        return state
+
+    def _assign(self, individuals: list) -> None:
+        if not individuals:
+            return
+        objectives = self.evaluate(np.array(individuals, dtype=float))
+        for individual, work in zip(individuals, objectives.work):
+            individual.fitness.values = (float(work),)
+
+    def start(self) -> None:
+        genomes = self.rng.uniform(self.low, self.high, size=(self.config.population,
+                                                              self.low.size))
+        self.population = make_individuals(genomes, creator.WorkIndividual)
+        self.generation = 0
+        self._assign(self.population)
+
+    def step(self) -> None:
+        size, elites = self.config.population, min(self.config.elites, self.config.population)
+        with own_random(self.random_state):
+            kept = [self.toolbox.clone(ind) for ind in tools.selBest(self.population, elites)]
+            parents = self.toolbox.select(self.population, size - elites)
+            offspring = algorithms.varAnd(parents, self.toolbox,
+                                          self.config.crossover.probability or 0.0,
+                                          self.config.mutation.probability or 0.0)
+        self.generation += 1
+        self._assign([ind for ind in offspring if not ind.fitness.valid])
+        self.population = kept + offspring

@@ -1,0 +1,68 @@
+"""NSGA-II (Deb et al. 2002) on (total work, peak torque), with DEAP's selection.
+
+Each generation: binary tournaments on dominance and crowding (``selTournamentDCD``), crossover
+of each pair with probability ``crossover.probability``, mutation of each child with
+``mutation.probability``, one vectorized evaluation of the children, and ``selNSGA2`` on parents
+plus children. A per-joint torque limit, when set, is a constraint: violating genomes get
+objectives beyond any feasible value, growing with the violation, so a feasible genome always
+wins and among infeasible ones the smaller violation wins (Deb's constrained domination).
+The population must be a multiple of 4 (``selTournamentDCD``).
+"""
+from __future__ import annotations
+
+import random
+
+import numpy as np
+from deap import creator, tools
+
+from .base import Algorithm
+from .deap_setup import build_toolbox, make_individuals, own_random
+
+
+class NSGA2(Algorithm):
+    name = "nsga2"
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.toolbox = build_toolbox(self.config, self.low, self.high)
+        self.population: list = []
+
+    def state(self) -> dict:
+        state = super().state()
+        state.pop("toolbox")
+        return state
+
+    def _assign(self, individuals: list) -> None:
+        objectives = self.evaluate(np.array(individuals, dtype=float))
+        for individual, row in zip(individuals, objectives.matrix()):
+            individual.fitness.values = (float(row[0]), float(row[1]))
+
+    def start(self) -> None:
+        genomes = self.rng.uniform(self.low, self.high, size=(self.config.population,
+                                                              self.low.size))
+        population = make_individuals(genomes, creator.WorkPeakIndividual)
+        self.generation = 0
+        self._assign(population)
+        with own_random(self.random_state):
+            self.population = tools.selNSGA2(population, len(population))  # sets crowding
+
+    def step(self) -> None:
+        crossover = self.config.crossover.probability or 0.0
+        mutation = self.config.mutation.probability or 0.0
+        with own_random(self.random_state):
+            parents = tools.selTournamentDCD(self.population, len(self.population))
+            offspring = [self.toolbox.clone(ind) for ind in parents]
+            for first, second in zip(offspring[::2], offspring[1::2]):
+                if random.random() <= crossover:
+                    self.toolbox.mate(first, second)
+                    del first.fitness.values, second.fitness.values
+            for child in offspring:
+                if random.random() <= mutation:
+                    self.toolbox.mutate(child)
+                    del child.fitness.values
+        self.generation += 1
+        changed = [ind for ind in offspring if not ind.fitness.valid]
+        if changed:
+            self._assign(changed)
+        with own_random(self.random_state):
+            self.population = tools.selNSGA2(self.population + offspring, len(self.population))

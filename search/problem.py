@@ -1,0 +1,100 @@
+"""A search problem: robot + task + trajectory family, with objectives for whole generations."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .dynamics import Evaluation, evaluate
+from .families import MultiSegment
+from .robot import Robot
+from .task import Task
+
+#: Objective value given to infeasible genomes (non-finite torques, or a violated torque limit,
+#: to which the violation is added): worse than any real work or torque, so it loses every
+#: comparison, yet finite, so crowding distances and medians stay defined.
+INFEASIBLE = 1e12
+
+
+@dataclass(frozen=True)
+class Objectives:
+    """Objectives of a generation of P genomes.
+
+    Attributes:
+        evaluation: per-joint work and peaks, (P, J) each (J, Nm), as computed.
+        violation: torque-limit excess, sum_i max(0, peak_i - limit_i) in Nm, shape (P,);
+            infinite where the evaluation is not finite.
+    """
+
+    evaluation: Evaluation
+    violation: np.ndarray
+
+    @property
+    def feasible(self) -> np.ndarray:
+        return self.violation == 0
+
+    @property
+    def work(self) -> np.ndarray:
+        """Total work in J, INFEASIBLE (+ violation) where infeasible, shape (P,)."""
+        return np.where(self.feasible, self.evaluation.total_work,
+                        INFEASIBLE + np.minimum(self.violation, INFEASIBLE))
+
+    @property
+    def peak_torque(self) -> np.ndarray:
+        """max_i max_t |Gamma_i| in Nm, INFEASIBLE (+ violation) where infeasible, shape (P,)."""
+        return np.where(self.feasible, self.evaluation.max_peak_torque,
+                        INFEASIBLE + np.minimum(self.violation, INFEASIBLE))
+
+    def matrix(self) -> np.ndarray:
+        """(work, peak_torque) as shape (P, 2), for multi-objective selection."""
+        return np.stack([self.work, self.peak_torque], axis=1)
+
+
+@dataclass(frozen=True)
+class Problem:
+    """What a search optimises.
+
+    Attributes:
+        robot: the arm.
+        task: the manoeuvre and its grid.
+        family: maps genomes (P, D) to trajectories (P, N + 1, J).
+        torque_limit: per-joint limits on |Gamma_i| in Nm, or None.
+    """
+
+    robot: Robot
+    task: Task
+    family: MultiSegment
+    torque_limit: tuple[float, ...] | None = None
+
+    @property
+    def n_genes(self) -> int:
+        return self.family.n_genes(self.task.n_joints)
+
+    @property
+    def gene_names(self) -> list[str]:
+        return self.family.gene_names(self.task.n_joints)
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.family.bounds(self.task.n_joints)
+
+    def trajectories(self, genomes: np.ndarray, refine: int = 1) -> np.ndarray:
+        """Joint angles (P, N * refine + 1, J) in rad for genomes (P, D)."""
+        task = self.task if refine == 1 else self.task.refined(refine)
+        return self.family.trajectories(genomes, task)
+
+    def evaluate(self, genomes: np.ndarray, refine: int = 1) -> Objectives:
+        """Objectives of a whole generation in one vectorized call.
+
+        Args:
+            genomes: shape (P, D). Never written to.
+            refine: evaluate on a grid this many times finer than the task's.
+        """
+        genomes = np.atleast_2d(np.asarray(genomes, dtype=float))
+        task = self.task if refine == 1 else self.task.refined(refine)
+        with np.errstate(all="ignore"):
+            result = evaluate(self.family.trajectories(genomes, task), task.dt, self.robot)
+        violation = np.where(result.feasible, 0.0, np.inf)
+        if self.torque_limit is not None:
+            excess = np.maximum(result.peak_torque - np.asarray(self.torque_limit), 0.0).sum(1)
+            violation = np.where(result.feasible, excess, violation)
+        return Objectives(evaluation=result, violation=violation)
