@@ -37,6 +37,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
         from .table1 import run_table1
         run_table1(config, resolved, run_dir)
         print((run_dir.file("table1.md")).read_text())
+    elif args.resume and run_dir.completed:
+        print(json.dumps(run_dir.manifest().get("summary", {}), indent=2))
+        print(f"{run_dir.path} is complete already; nothing to resume")
+        return 0
     else:
         from .runner import run_search
         summary = run_search(config, resolved, run_dir, resume=args.resume,
@@ -142,3 +146,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("search: interrupted", file=sys.stderr)
         return 130
+    except Exception as error:  # noqa: BLE001 - only the runner's Interrupted is expected here
+        from .runner import Interrupted
+        if isinstance(error, Interrupted):
+            print(f"search: {error}", file=sys.stderr)
+            return 130
+        raise

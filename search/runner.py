@@ -29,6 +29,10 @@ from .table1 import reference_trajectories
 from .trajectory_io import write_trajectory_csv
 
 
+class Interrupted(Exception):
+    """The run was stopped by Ctrl-C after writing a checkpoint; the message says how to resume."""
+
+
 def build_family(config: RunConfig) -> MultiSegment:
     """The trajectory family a config names (``bilinear`` is the one-via-point multisegment)."""
     family = config.family
@@ -122,31 +126,40 @@ def run_search(config: RunConfig, resolved: dict, run_dir: RunDirectory, resume:
     bar = _progress(total, progress, config.name)
     if bar is not None:
         bar.update(len(rows))
+    # The state after the last finished generation, pickled in memory each generation (a few
+    # kB), so that an interrupt mid-generation still checkpoints a consistent state.
+    snapshot = pickle.dumps({"algorithm": algorithm.state(), "rows": rows})
 
     def advance(action) -> None:
+        nonlocal snapshot
         began = time.perf_counter()
         action()
         algorithm.elapsed += time.perf_counter() - began
         rows.append(algorithm.log_row())
         write_csv(run_dir.file("convergence.csv"), LOG_COLUMNS,
                   [[row[c] for c in LOG_COLUMNS] for row in rows])
+        snapshot = pickle.dumps({"algorithm": algorithm.state(), "rows": rows})
         if bar is not None:
             bar.update(1)
             bar.set_postfix(best_work=f"{algorithm.best_work:.4g}")
 
-    def save_checkpoint() -> None:
-        atomic_write_bytes(checkpoint, pickle.dumps({"algorithm": algorithm.state(),
-                                                     "rows": rows}))
-
-    if algorithm.generation < 0:
-        advance(algorithm.start)
-    while not algorithm.done:
-        advance(algorithm.step)
-        if algorithm.generation % config.algorithm.checkpoint_every == 0:
-            save_checkpoint()
-    if bar is not None:
-        bar.close()
-    save_checkpoint()
+    try:
+        if algorithm.generation < 0:
+            advance(algorithm.start)
+        while not algorithm.done:
+            advance(algorithm.step)
+            if algorithm.generation % config.algorithm.checkpoint_every == 0:
+                atomic_write_bytes(checkpoint, snapshot)
+    except KeyboardInterrupt:
+        atomic_write_bytes(checkpoint, snapshot)
+        generation = pickle.loads(snapshot)["algorithm"]["generation"]
+        raise Interrupted(
+            f"interrupted; checkpoint of generation {generation} written to {checkpoint}; "
+            f"continue with: search run CONFIG --out {run_dir.path} --resume") from None
+    finally:
+        if bar is not None:
+            bar.close()
+    atomic_write_bytes(checkpoint, snapshot)
 
     genomes, objectives = algorithm.front()
     write_csv(run_dir.file("pareto.csv"), ["work", "peak_torque"] + problem.gene_names,
