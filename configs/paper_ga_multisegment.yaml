@@ -17,5 +17,6 @@ algorithm:
   generations: 150
   elites: 2
   selection: {name: tournament, size: 3}
-  crossover: {name: sbx, probability: 0.9, eta: 15}
+  crossover: {name: sbx, probability: 0.9, eta: 5}    # eta 5: wider children; escapes the
+                                                       # local optima eta 15 sticks in (1 seed in 5)
   mutation: {name: polynomial, probability: 1.0, eta: 20}

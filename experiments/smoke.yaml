@@ -6,6 +6,7 @@ configs:
 seeds: [1, 2]
 overrides:
   task.steps: [400]
+  family.blend_bounds: [[0.5, 10.0]]   # 10 time steps of the coarse grid (the bilinear blend is searched too)
   algorithm.generations: [5]
   algorithm.evaluations: [200]
   plots: [false]

@@ -27,7 +27,10 @@ def default_out_dir(name: str, root: Path = Path("results")) -> Path:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    overrides = [parse_override(text) for text in args.set or []]
+    try:
+        overrides = [parse_override(text) for text in args.set or []]
+    except ConfigError as error:
+        raise ConfigError(args.config, error.key, error.message) from None
     config, resolved = load_config(args.config, overrides, seed=args.seed)
     if args.no_plots:
         config = type(config)(**{**config.__dict__, "plots": False})

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import math
+import re
 import types
 import typing
 from dataclasses import dataclass, field
@@ -28,11 +30,29 @@ class ConfigError(ValueError):
     """A config that cannot be used: names the file, the key path and, when known, the line."""
 
     def __init__(self, file: str | Path | None, key: str, message: str, line: int | None = None):
-        self.file, self.key, self.line = file, key, line
-        where = str(file) if file else "<config>"
-        if line is not None:
+        self.file, self.key, self.line, self.message = file, key, line, message
+        #: the override (``--set`` or an experiment's) that supplied the bad value, if any
+        self.override: str | None = None
+        where = str(file) if file else ""
+        if file and line is not None:
             where += f":{line}"
-        super().__init__(f"{where}: {key}: {message}" if key else f"{where}: {message}")
+        text = ": ".join(part for part in (where, key, message) if part)
+        # One line, whatever the file name, key or value held.
+        super().__init__(text.replace("\r", "\\r").replace("\n", "\\n"))
+
+
+def _describe(value: Any) -> str:
+    """A short, one-line description of a YAML value for error messages."""
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, dict):
+        return "a mapping"
+    if isinstance(value, (list, tuple)):
+        return f"a list of {len(value)}"
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def _doc(text: str, check: typing.Callable[[Any], str | None] | None = None, **kwargs: Any) -> Any:
@@ -44,15 +64,16 @@ def _doc(text: str, check: typing.Callable[[Any], str | None] | None = None, **k
 
 def _positive(value: Any) -> str | None:
     values = value if isinstance(value, (list, tuple)) else [value]
-    return None if all(v > 0 for v in values) else "must be positive"
+    bad = [v for v in values if not v > 0]
+    return None if not bad else f"must be positive, got {bad[0]}"
 
 
 def _at_least(limit: int) -> typing.Callable[[Any], str | None]:
-    return lambda value: None if value >= limit else f"must be at least {limit}"
+    return lambda value: None if value >= limit else f"must be at least {limit}, got {value}"
 
 
 def _probability(value: Any) -> str | None:
-    return None if value is None or 0.0 <= value <= 1.0 else "must be in [0, 1]"
+    return None if value is None or 0.0 <= value <= 1.0 else f"must be in [0, 1], got {value}"
 
 
 def _interval(value: Any) -> str | None:
@@ -62,14 +83,31 @@ def _interval(value: Any) -> str | None:
     return None if low < high else f"low ({low}) must be below high ({high})"
 
 
+def _unknown(value: Any, names: typing.Sequence[str], what: str = "value") -> str:
+    close = difflib.get_close_matches(str(value), names, n=1)
+    hint = f" (did you mean '{close[0]}'?)" if close else ""
+    return f"unknown {what} {_describe(value)}{hint}; choose one of {', '.join(names)}"
+
+
 def _one_of(*names: str) -> typing.Callable[[Any], str | None]:
     def check(value: Any) -> str | None:
-        if value in names:
-            return None
-        close = difflib.get_close_matches(str(value), names, n=1)
-        hint = f" (did you mean '{close[0]}'?)" if close else ""
-        return f"unknown value '{value}'{hint}; choose one of {', '.join(names)}"
+        return None if value in names else _unknown(value, names)
     return check
+
+
+def _file_name(value: str) -> str | None:
+    """Names become directory names (results/NAME, batch groups)."""
+    if not value.strip() or value in (".", "..") or any(c in value for c in "/\\\0"):
+        return f"must be a non-empty name usable as a directory, got {_describe(value)}"
+    return None
+
+
+#: Operator names, per operator key of ``algorithm`` (built in search.algorithms.deap_setup).
+OPERATORS = {"selection": ("tournament", "best"), "crossover": ("sbx", "blend", "uniform"),
+             "mutation": ("polynomial", "gaussian")}
+
+#: The shortest blend, in time steps, whose work forward differences resolve.
+MIN_BLEND_STEPS = 10
 
 
 @dataclass(frozen=True)
@@ -98,16 +136,17 @@ class FamilyConfig:
 
     name: str = _doc("bilinear or multisegment", _one_of("bilinear", "multisegment"),
                      default="multisegment")
-    via_points: int = _doc("K, interior via points (multisegment; bilinear is K = 1)",
-                           _at_least(0), default=3)
+    via_points: int = _doc("K, interior via points (multisegment; bilinear is K = 1, and only 1 "
+                           "may be written with it)", _at_least(0), default=3)
     via_bounds: tuple[float, float] = _doc(
         "bounds of every via gene, as fractions of each joint's start-to-end displacement",
         _interval, default=(-1.0, 2.0))
-    blend_duration: float = _doc("blend duration in s when it is not searched", _positive,
+    blend_duration: float = _doc("blend duration in s when it is not searched; at most T/2 and, "
+                                 "for a search, at least 10 time steps (10 T / N)", _positive,
                                  default=paper.BLEND_DURATION)
     blend_bounds: tuple[float, float] | None = _doc(
-        "bounds in s of the blend-duration gene; null keeps blend_duration fixed", _interval,
-        default=None)
+        "bounds in s of the blend-duration gene, within [10 T / N, T/2]; null keeps "
+        "blend_duration fixed", _interval, default=None)
     segment_weight_bounds: tuple[float, float] | None = _doc(
         "bounds of the relative segment-duration genes; null spaces via points equally",
         _interval, default=None)
@@ -142,8 +181,8 @@ class AlgorithmConfig:
     evaluations: int = _doc("number of random draws (random)", _at_least(1), default=2000)
     batch_size: int = _doc("draws evaluated per vectorized call and log row (random)",
                            _at_least(1), default=200)
-    elites: int = _doc("best individuals copied unchanged into the next generation (ga)",
-                       _at_least(0), default=2)
+    elites: int = _doc("best individuals copied unchanged into the next generation (ga); "
+                       "below population", _at_least(0), default=2)
     selection: OperatorConfig = _doc("parent selection",
                                      default=OperatorConfig(name="tournament", size=3))
     crossover: OperatorConfig = _doc("crossover", default=OperatorConfig(
@@ -175,7 +214,8 @@ class Table1Config:
 class RunConfig:
     """One run: what to move, how, by which search, from which seed."""
 
-    name: str = _doc("run name; default: the file's stem", default="")
+    name: str = _doc("run name (a directory name); default: the file's stem", _file_name,
+                     default="")
     job: str = _doc("search (an optimisation) or table1 (the paper's Table 1)",
                     _one_of("search", "table1"), default="search")
     seed: int = _doc("seed of every random draw of the run", _at_least(0), default=0)
@@ -205,28 +245,85 @@ class ExperimentConfig:
     """A batch: configs x seeds x a grid of overrides, run together by ``search batch``."""
 
     configs: tuple[str, ...] = _doc("run configs, as paths relative to the experiment file")
-    seeds: tuple[int, ...] = _doc("seeds; every config runs once per seed", default=(0,))
+    seeds: tuple[int, ...] = _doc("seeds, distinct and >= 0; every config runs once per seed",
+                                  default=(0,))
     overrides: dict[str, tuple[Any, ...]] = _doc(
         "dotted config key -> list of values; the batch runs every combination", default=None)
-    name: str = _doc("experiment name; default: the file's stem", default="")
+    name: str = _doc("experiment name (a directory name); default: the file's stem",
+                     _file_name, default="")
 
 
 # ----------------------------------------------------------------------------- loading
 
 
-def _key_lines(node: yaml.Node, prefix: str = "") -> dict[str, int]:
-    """Map dotted key paths to 1-based YAML line numbers."""
+def _key_lines(node: yaml.Node | None, prefix: str = "",
+               _seen: set[int] | None = None) -> dict[str, int]:
+    """Map dotted key paths, and ``key[i]`` list items, to 1-based YAML line numbers."""
+    seen = set() if _seen is None else _seen
     lines: dict[str, int] = {}
+    if node is None or id(node) in seen:  # an alias walked before (aliases may be recursive)
+        return lines
+    seen.add(id(node))
     if isinstance(node, yaml.MappingNode):
         for key_node, value_node in node.value:
             path = f"{prefix}.{key_node.value}" if prefix else str(key_node.value)
             lines[path] = key_node.start_mark.line + 1
-            lines.update(_key_lines(value_node, path))
+            lines.update(_key_lines(value_node, path, seen))
+    elif isinstance(node, yaml.SequenceNode):
+        for index, item in enumerate(node.value):
+            path = f"{prefix}[{index}]"
+            lines[path] = item.start_mark.line + 1
+            lines.update(_key_lines(item, path, seen))
     return lines
+
+
+def _find_duplicate(node: yaml.Node | None) -> tuple[str, int, int] | None:
+    """The first key given twice in one mapping: (dotted key, first line, second line)."""
+    stack, seen = [(node, "")], set()
+    while stack:
+        node, prefix = stack.pop()
+        if node is None or id(node) in seen:
+            continue
+        seen.add(id(node))
+        if isinstance(node, yaml.MappingNode):
+            first: dict[Any, int] = {}
+            for key_node, value_node in node.value:
+                key = key_node.value if isinstance(key_node, yaml.ScalarNode) else id(key_node)
+                path = f"{prefix}.{key}" if prefix else str(key)
+                line = key_node.start_mark.line + 1
+                if key in first and key != "<<":
+                    return path, first[key], line
+                first[key] = line
+                stack.append((value_node, path))
+        elif isinstance(node, yaml.SequenceNode):
+            stack.extend((item, f"{prefix}[{i}]") for i, item in enumerate(node.value))
+    return None
+
+
+_LAST_PART = re.compile(r"(\[\d+\]|\.[^.\[\]]*)$")
+
+
+def _line_of(lines: dict[str, int], key: str) -> int | None:
+    """The line of ``key``, else of its nearest ancestor in the YAML (``a.b[1]`` -> ``a.b``)."""
+    while key:
+        if key in lines:
+            return lines[key]
+        parent = _LAST_PART.sub("", key, count=1)
+        if parent == key:
+            return None
+        key = parent
+    return None
+
+
+def _under(key: str, ancestor: str) -> bool:
+    return key == ancestor or key.startswith((ancestor + ".", ancestor + "["))
 
 
 def _type_name(hint: Any) -> str:
     return getattr(hint, "__name__", str(hint)).replace("typing.", "")
+
+
+_LOOKS_NUMERIC = re.compile(r"^\s*[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?\s*$")
 
 
 def _coerce(value: Any, hint: Any, key: str, fail: typing.Callable[[str, str], ConfigError]) -> Any:
@@ -241,39 +338,47 @@ def _coerce(value: Any, hint: Any, key: str, fail: typing.Callable[[str, str], C
         return value
     if origin is dict:
         if not isinstance(value, dict):
-            raise fail(key, f"expected a mapping, got {type(value).__name__}")
+            raise fail(key, f"expected a mapping, got {_describe(value)}")
         return {str(k): _coerce(v, args[1], f"{key}.{k}", fail) for k, v in value.items()}
     if dataclasses.is_dataclass(hint):
         if not isinstance(value, dict):
-            raise fail(key, f"expected a mapping, got {type(value).__name__}")
+            raise fail(key, f"expected a mapping of {hint.__name__} keys, got {_describe(value)}")
         return _build(hint, value, key, fail)
     if origin is tuple:
         if not isinstance(value, (list, tuple)):
-            raise fail(key, f"expected a list, got {type(value).__name__}")
+            raise fail(key, f"expected a list, got {_describe(value)}")
         if len(args) == 2 and args[1] is Ellipsis:
             if not value:
                 raise fail(key, "expected a non-empty list")
             return tuple(_coerce(v, args[0], f"{key}[{i}]", fail) for i, v in enumerate(value))
         if len(value) != len(args):
             raise fail(key, f"expected a list of {len(args)} values, got {len(value)}")
-        return tuple(_coerce(v, a, f"{key}[{i}]", fail) for i, (v, a) in enumerate(zip(value, args)))
+        return tuple(_coerce(v, a, f"{key}[{i}]", fail)
+                     for i, (v, a) in enumerate(zip(value, args)))
     if hint is bool:
         if not isinstance(value, bool):
-            raise fail(key, f"expected true or false, got {value!r}")
+            raise fail(key, f"expected true or false, got {_describe(value)}")
         return value
     if hint is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise fail(key, f"expected an integer, got {value!r}")
+            raise fail(key, f"expected an integer, got {_describe(value)}")
         return value
     if hint is float:
+        if isinstance(value, str) and _LOOKS_NUMERIC.match(value):
+            raise fail(key, f"expected a number, got the string {_describe(value)} (YAML reads "
+                            f"1e-4 as text: write 1.0e-4)")
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise fail(key, f"expected a number, got {value!r}")
-        if not np.isfinite(value):
-            raise fail(key, f"expected a finite number, got {value!r}")
-        return float(value)
+            raise fail(key, f"expected a number, got {_describe(value)}")
+        try:
+            number = float(value)
+        except OverflowError:
+            number = math.inf
+        if not math.isfinite(number):
+            raise fail(key, f"expected a finite number, got {_describe(value)}")
+        return number
     if hint is str:
         if not isinstance(value, str):
-            raise fail(key, f"expected a string, got {value!r}")
+            raise fail(key, f"expected a string, got {_describe(value)}")
         return value
     raise TypeError(f"unsupported config type {_type_name(hint)}")  # a bug here, not in the YAML
 
@@ -286,7 +391,7 @@ def _build(cls: type, data: dict, prefix: str, fail: typing.Callable[[str, str],
             path = f"{prefix}.{key}" if prefix else str(key)
             close = difflib.get_close_matches(str(key), list(fields), n=1)
             hint = f" (did you mean '{close[0]}'?)" if close else ""
-            raise fail(path, f"unknown key{hint}")
+            raise fail(path, f"unknown key{hint}; valid keys here: {', '.join(fields)}")
     values = {}
     for name, f in fields.items():
         path = f"{prefix}.{name}" if prefix else name
@@ -304,20 +409,35 @@ def _build(cls: type, data: dict, prefix: str, fail: typing.Callable[[str, str],
 
 
 def _read_yaml(path: Path, fail_file: typing.Callable[..., ConfigError]) -> tuple[Any, yaml.Node]:
+    """Read one YAML file; ``fail_file(key, message, line=None)`` makes the errors."""
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise fail_file("", "file not found") from None
+    except IsADirectoryError:
+        raise fail_file("", "is a directory, not a YAML file") from None
+    except UnicodeDecodeError:
+        raise fail_file("", "cannot read: not a UTF-8 text file") from None
     except OSError as error:
-        raise fail_file("", f"cannot read: {error.strerror}") from None
+        raise fail_file("", f"cannot read: {error.strerror or error}") from None
+    except ValueError as error:  # e.g. a NUL in the path
+        raise fail_file("", f"cannot read: {error}") from None
     try:
         node = yaml.compose(text, Loader=yaml.SafeLoader)
         data = yaml.safe_load(text)
-    except yaml.YAMLError as error:
-        mark = getattr(error, "problem_mark", None)
-        problem = getattr(error, "problem", None) or "invalid YAML"
+    except yaml.MarkedYAMLError as error:
+        mark = error.problem_mark or error.context_mark
+        problem = ", ".join(p for p in (error.context, error.problem) if p) or "invalid YAML"
         raise fail_file("", f"YAML syntax error: {problem}",
                         mark.line + 1 if mark is not None else None) from None
+    except yaml.YAMLError as error:
+        raise fail_file("", f"YAML syntax error: {error}") from None
+    except RecursionError:
+        raise fail_file("", "YAML syntax error: nested too deeply") from None
+    duplicate = _find_duplicate(node)
+    if duplicate is not None:
+        key, first, line = duplicate
+        raise fail_file(key, f"duplicate key (first given on line {first})", line)
     return data, node
 
 
@@ -337,12 +457,24 @@ def set_key(data: dict, dotted: str, value: Any) -> None:
 def parse_override(text: str) -> tuple[str, Any]:
     """Parse ``a.b=v`` (v read as YAML) into ("a.b", v)."""
     key, sep, raw = text.partition("=")
+    key = key.strip()
     if not sep or not key:
-        raise ConfigError(None, "--set", f"expected KEY=VALUE, got '{text}'")
+        raise ConfigError(None, "--set", f"expected KEY=VALUE, got {text!r}")
     try:
-        return key.strip(), yaml.safe_load(raw)
-    except yaml.YAMLError:
-        raise ConfigError(None, f"--set {key}", f"cannot read value '{raw}'") from None
+        return key, yaml.safe_load(raw)
+    except yaml.MarkedYAMLError as error:
+        raise ConfigError(None, f"--set {key}", f"cannot read value {raw!r} as YAML: "
+                          f"{error.problem or error.context}") from None
+    except (yaml.YAMLError, RecursionError):
+        raise ConfigError(None, f"--set {key}", f"cannot read value {raw!r} as YAML") from None
+
+
+def _dotted_problem(key: Any) -> str | None:
+    if not isinstance(key, str) or not key:
+        return f"expected a dotted config key such as task.steps, got {_describe(key)}"
+    if any(not part.strip() for part in key.split(".")):
+        return f"{key!r} has an empty part; expected a dotted key such as task.steps"
+    return None
 
 
 def load_config(path: str | Path, overrides: typing.Sequence[tuple[str, Any]] = (),
@@ -359,102 +491,204 @@ def load_config(path: str | Path, overrides: typing.Sequence[tuple[str, Any]] = 
         robot file inlined, to be saved beside the results.
 
     Raises:
-        ConfigError: with the file, key path and line of the first problem.
+        ConfigError: with the file, key path and line of the first problem. A value that came
+        from an override names it (and has no line); one from the robot file names that file.
     """
     path = Path(path)
     lines: dict[str, int] = {}
+    overridden: list[tuple[str, str]] = []        # (dotted key, where its value came from)
+    robot_file: list[tuple[Path, dict[str, int]]] = []  # set when robot came from a file
 
     def fail(key: str, message: str, line: int | None = None) -> ConfigError:
-        return ConfigError(path, key, message, line if line is not None else lines.get(key))
+        for dotted, label in reversed(overridden):
+            if key and (_under(key, dotted) or _under(dotted, key)):
+                if dotted == "robot" and robot_file and key.startswith("robot."):
+                    break  # the override named a robot file: the value is from that file
+                error = ConfigError(path, key, f"{message} (from {label})")
+                error.override = dotted
+                return error
+        if robot_file and key.startswith("robot."):
+            robot_path, robot_lines = robot_file[0]
+            return ConfigError(robot_path, key, message,
+                               line if line is not None else _line_of(robot_lines, key[6:]))
+        return ConfigError(path, key, message, line if line is not None else _line_of(lines, key))
+
+    def inline_robot() -> None:
+        robot = data.get("robot")
+        if not isinstance(robot, str):
+            return
+        robot_path = Path(robot) if Path(robot).is_absolute() else path.parent / robot
+
+        def fail_robot(key: str, message: str, line: int | None = None) -> ConfigError:
+            if line is None:  # the file itself is the problem: point at the key naming it
+                return fail("robot", f"robot file {robot_path}: {message}")
+            return ConfigError(robot_path, f"robot.{key}" if key else "robot", message, line)
+
+        robot_data, robot_node = _read_yaml(robot_path, fail_robot)
+        if not isinstance(robot_data, dict):
+            raise ConfigError(robot_path, "robot", "expected a mapping with masses and lengths, "
+                              f"got {_describe(robot_data)}")
+        data["robot"] = robot_data
+        robot_file[:] = [(robot_path, _key_lines(robot_node))]
 
     data, node = _read_yaml(path, fail)
     lines.update(_key_lines(node))
     if data is None:
         data = {}
     if not isinstance(data, dict):
-        raise fail("", "expected a mapping of keys at the top level")
+        raise fail("", f"expected a mapping of keys at the top level, got {_describe(data)}")
     for key, value in overrides:
+        problem = _dotted_problem(key)
+        if problem:
+            raise ConfigError(path, "override", problem)
+        if key.startswith("robot."):
+            inline_robot()  # so that robot.* overrides edit the robot file's values
+        elif key == "robot":
+            robot_file.clear()
         set_key(data, key, value)
+        overridden.append((key, f"override {key}"))
     if seed is not None:
         data["seed"] = seed
-    robot = data.get("robot")
-    if isinstance(robot, str):
-        robot_path = (path.parent / robot) if not Path(robot).is_absolute() else Path(robot)
-
-        def fail_robot(key: str, message: str, line: int | None = None) -> ConfigError:
-            return ConfigError(robot_path, key, message, line)
-
-        robot_data, _ = _read_yaml(robot_path, fail_robot)
-        if not isinstance(robot_data, dict):
-            raise fail("robot", f"{robot_path} does not hold a mapping")
-        data["robot"] = robot_data
+        overridden.append(("seed", "--seed"))
+    inline_robot()
     data.setdefault("name", path.stem)
     config = _build(RunConfig, data, "", fail)
-    _check_consistency(config, fail)
+    config = _check_consistency(config, data, fail)
     resolved = dataclasses.asdict(config)
     return config, resolved
 
 
-def _check_consistency(config: RunConfig, fail: typing.Callable[..., ConfigError]) -> None:
+def _check_consistency(config: RunConfig, data: dict,
+                       fail: typing.Callable[..., ConfigError]) -> RunConfig:
+    """Checks across keys; returns the config with bilinear's via_points set to its K = 1."""
     n_joints = len(config.robot.masses)
+    if n_joints != 3:
+        raise fail("robot.masses", f"has {n_joints} values, but the paper's closed-form dynamics "
+                                   "supports 3 links only")
     if len(config.robot.lengths) != n_joints:
         raise fail("robot.lengths", f"has {len(config.robot.lengths)} values for {n_joints} masses")
     for key in ("start_deg", "end_deg"):
-        if len(getattr(config.task, key)) != n_joints:
-            raise fail(f"task.{key}", f"needs {n_joints} angles, one per joint")
-    if n_joints != 3:
-        raise fail("robot.masses", "the paper's closed-form dynamics supports 3 links only")
-    if len(config.table1.bilinear_midpoint_deg) != n_joints:
-        raise fail("table1.bilinear_midpoint_deg", f"needs {n_joints} angles")
+        got = len(getattr(config.task, key))
+        if got != n_joints:
+            raise fail(f"task.{key}", f"needs {n_joints} angles, one per joint, got {got}")
+    got = len(config.table1.bilinear_midpoint_deg)
+    if got != n_joints:
+        raise fail("table1.bilinear_midpoint_deg", f"needs {n_joints} angles, got {got}")
     limit = config.algorithm.torque_limit
     if limit is not None and len(limit) != n_joints:
-        raise fail("algorithm.torque_limit", f"needs {n_joints} values, one per joint")
-    half = config.task.duration / 2
-    if config.family.blend_duration > half:
-        raise fail("family.blend_duration", f"must be at most T/2 = {half} s")
+        raise fail("algorithm.torque_limit", f"needs {n_joints} values, one per joint, "
+                                             f"got {len(limit)}")
+
+    task, family = config.task, config.family
+    half = task.duration / 2
+    shortest = MIN_BLEND_STEPS * task.duration / task.steps
+    search = config.job == "search"
+
+    def too_short(value: float) -> str:
+        return (f"{value} s is under {MIN_BLEND_STEPS} time steps ({MIN_BLEND_STEPS} x "
+                f"{task.duration} s / {task.steps} steps = {shortest:.6g} s): forward "
+                f"differences under-report the work of blends only a few samples long; raise it "
+                f"or make task.steps larger")
+
+    bounds = family.blend_bounds
+    if bounds is not None:
+        if bounds[0] <= 0:
+            raise fail("family.blend_bounds[0]", f"must be positive, got {bounds[0]}")
+        if bounds[1] > half:
+            raise fail("family.blend_bounds[1]", f"{bounds[1]} s is over T/2 = {half} s")
+        if search and bounds[0] < shortest * (1 - 1e-9):
+            raise fail("family.blend_bounds[0]", too_short(bounds[0]))
+    else:
+        if family.blend_duration > half:
+            raise fail("family.blend_duration",
+                       f"{family.blend_duration} s is over T/2 = {half} s")
+        if search and family.blend_duration < shortest * (1 - 1e-9):
+            raise fail("family.blend_duration", too_short(family.blend_duration))
     if config.table1.blend_duration > half:
-        raise fail("table1.blend_duration", f"must be at most T/2 = {half} s")
-    bounds = config.family.blend_bounds
-    if bounds is not None and (bounds[0] <= 0 or bounds[1] > half):
-        raise fail("family.blend_bounds", f"must lie in (0, T/2 = {half}] s")
-    weights = config.family.segment_weight_bounds
+        raise fail("table1.blend_duration", f"{config.table1.blend_duration} s is over "
+                                            f"T/2 = {half} s")
+    weights = family.segment_weight_bounds
     if weights is not None and weights[0] <= 0:
-        raise fail("family.segment_weight_bounds", "must be positive")
-    if config.algorithm.name == "nsga2" and config.algorithm.population % 4:
-        raise fail("algorithm.population", "must be a multiple of 4 for nsga2")
+        raise fail("family.segment_weight_bounds[0]", f"must be positive, got {weights[0]}")
+    if family.name == "bilinear":
+        written = data.get("family")
+        if isinstance(written, dict) and "via_points" in written and family.via_points != 1:
+            raise fail("family.via_points", f"is {family.via_points}, but bilinear has exactly "
+                                            "1 via point (K = 1): drop the key, or use "
+                                            "family.name: multisegment")
+        config = dataclasses.replace(config, family=dataclasses.replace(family, via_points=1))
+
+    algorithm = config.algorithm
+    for key, names in OPERATORS.items():
+        operator = getattr(algorithm, key)
+        if operator.name not in names:
+            raise fail(f"algorithm.{key}.name", _unknown(operator.name, names, key))
+    if algorithm.name == "ga" and algorithm.elites >= algorithm.population:
+        raise fail("algorithm.elites", f"must be below algorithm.population "
+                                       f"({algorithm.population}), got {algorithm.elites}")
+    if algorithm.name == "nsga2" and algorithm.population % 4:
+        raise fail("algorithm.population", f"must be a multiple of 4 for nsga2, "
+                                           f"got {algorithm.population}")
+    return config
 
 
 def load_experiment(path: str | Path) -> ExperimentConfig:
     """Load and validate an experiment file; every config it names is loaded once to check it.
 
     Raises:
-        ConfigError: for the experiment file or any config it names.
+        ConfigError: for the experiment file or any config it names. A problem that an override
+        value causes names ``overrides.KEY`` of the experiment file.
     """
     path = Path(path)
     lines: dict[str, int] = {}
 
     def fail(key: str, message: str, line: int | None = None) -> ConfigError:
-        return ConfigError(path, key, message, line if line is not None else lines.get(key))
+        return ConfigError(path, key, message, line if line is not None else _line_of(lines, key))
 
     data, node = _read_yaml(path, fail)
     lines.update(_key_lines(node))
     if not isinstance(data, dict):
-        raise fail("", "expected a mapping of keys at the top level")
+        raise fail("", f"expected a mapping of keys at the top level, got {_describe(data)}")
+    if "overrides" in data and data["overrides"] is None:  # `overrides:` with nothing under it
+        data = {k: v for k, v in data.items() if k != "overrides"}
     data.setdefault("name", path.stem)
     experiment = _build(ExperimentConfig, data, "", fail)
+    written = experiment.configs
     experiment = dataclasses.replace(
         experiment, overrides=experiment.overrides or {},
         configs=tuple(str((path.parent / c).resolve()) for c in experiment.configs))
     if not experiment.configs:
         raise fail("configs", "needs at least one config")
-    if not experiment.seeds or len(set(experiment.seeds)) != len(experiment.seeds):
-        raise fail("seeds", "needs distinct seeds")
+    for index, seed in enumerate(experiment.seeds):
+        if seed < 0:
+            raise fail(f"seeds[{index}]", f"must be at least 0, got {seed}")
+        if seed in experiment.seeds[:index]:
+            raise fail(f"seeds[{index}]", f"seed {seed} is given twice; seeds must be distinct")
     for key, values in experiment.overrides.items():
+        problem = _dotted_problem(key)
+        if problem:
+            raise fail(f"overrides.{key}", problem)
         if not values:
             raise fail(f"overrides.{key}", "needs at least one value")
-    for config in experiment.configs:
+    for index, config in enumerate(experiment.configs):
+        if not Path(config).is_file():
+            raise fail(f"configs[{index}]", f"config file {written[index]} not found "
+                                            f"(paths are relative to the experiment file)")
         for combination in override_grid(experiment.overrides):
-            load_config(config, combination)
+            try:
+                load_config(config, combination)
+            except ConfigError as error:
+                values = dict(combination)
+                if error.override in values:
+                    bare = error.message.removesuffix(f" (from override {error.override})")
+                    raise fail(f"overrides.{error.override}",
+                               f"value {_describe(values[error.override])} in "
+                               f"{written[index]}: {error.key}: {bare}") from None
+                context = ", ".join(f"{k}={v!r}" for k, v in combination)
+                raise ConfigError(error.file, error.key, f"{error.message} (in experiment "
+                                  f"{path}, configs[{index}]"
+                                  + (f", with {context}" if context else "") + ")",
+                                  error.line) from None
     return experiment
 
 

@@ -15,7 +15,9 @@ from search.runner import run_search, technique_objectives
 
 ROOT = Path(__file__).resolve().parents[1]
 
+# A coarse grid for speed; the blend gene then starts at 10 of its steps (0.4 s).
 FAST = [("task.steps", 500), ("plots", False)]
+SEARCHED_BLEND = [("family.blend_bounds", [0.4, 10.0])]
 
 
 def run(config_name, tmp_path, overrides=(), seed=None):
@@ -29,7 +31,7 @@ def run(config_name, tmp_path, overrides=(), seed=None):
 def test_ga_finds_less_work_than_every_paper_technique(tmp_path):
     """A short GA over 3 via points beats the paper's best (linear, 4.40e-5 J here) by over 10%."""
     config, out, summary = run("paper_ga_multisegment.yaml", tmp_path,
-                               [("algorithm.generations", 40)])
+                               [("algorithm.generations", 40)] + SEARCHED_BLEND)
     best_paper = min(w for w, _ in technique_objectives(config).values())
     assert summary["best_work"] < 0.9 * best_paper
     best = json.loads((out / "best.json").read_text())
@@ -42,7 +44,8 @@ def test_ga_finds_less_work_than_every_paper_technique(tmp_path):
 
 def test_nsga2_front_weakly_dominates_the_four_techniques(tmp_path):
     """Each Table 1 technique has a front point with no more work and no higher peak torque."""
-    config, out, _ = run("paper_nsga2.yaml", tmp_path, [("algorithm.generations", 60)])
+    config, out, _ = run("paper_nsga2.yaml", tmp_path,
+                         [("algorithm.generations", 60)] + SEARCHED_BLEND)
     front = np.array([[float(r["work"]), float(r["peak_torque"])]
                       for r in read_csv(out / "pareto.csv")])
     for name, (work, peak) in technique_objectives(config).items():
@@ -63,7 +66,8 @@ def test_random_search_logs_batches_and_stays_in_bounds(tmp_path):
 
 def test_best_json_agrees_with_search_evaluate(tmp_path):
     """`search evaluate` on best_trajectory.csv gives back best.json's figures."""
-    _, out, _ = run("paper_ga_multisegment.yaml", tmp_path, [("algorithm.generations", 3)])
+    _, out, _ = run("paper_ga_multisegment.yaml", tmp_path,
+                    [("algorithm.generations", 3)] + SEARCHED_BLEND)
     result = subprocess.run([sys.executable, "-m", "search", "evaluate",
                              str(out / "best_trajectory.csv")], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
@@ -79,13 +83,15 @@ def test_same_seed_same_files_and_global_random_untouched(tmp_path):
     before = random.getstate()
     outputs = []
     for attempt in ("a", "b"):
-        _, out, _ = run("paper_nsga2.yaml", tmp_path / attempt, [("algorithm.generations", 3)])
+        _, out, _ = run("paper_nsga2.yaml", tmp_path / attempt,
+                        [("algorithm.generations", 3)] + SEARCHED_BLEND)
         outputs.append(out)
     assert random.getstate() == before
     for name in ("pareto.csv", "best.json"):
         assert (outputs[0] / name).read_text() == (outputs[1] / name).read_text()
     assert _without_time(outputs[0]) == _without_time(outputs[1])
-    _, other, _ = run("paper_nsga2.yaml", tmp_path / "c", [("algorithm.generations", 3)], seed=7)
+    _, other, _ = run("paper_nsga2.yaml", tmp_path / "c",
+                      [("algorithm.generations", 3)] + SEARCHED_BLEND, seed=7)
     assert (other / "pareto.csv").read_text() != (outputs[0] / "pareto.csv").read_text()
 
 
