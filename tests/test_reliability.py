@@ -1,0 +1,104 @@
+"""Numerical faults are contained; batches resume; results are never silently replaced."""
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from search.algorithms import ALGORITHMS
+from search.batch import run_batch
+from search.config import load_config, load_experiment
+from search.families import MultiSegment
+from search.problem import INFEASIBLE
+from search.results import ResultsExistError, RunDirectory, read_csv
+from search.runner import build_problem
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def nsga2_config():
+    config, _ = load_config(ROOT / "configs/paper_nsga2.yaml",
+                            [("task.steps", 400), ("family.blend_bounds", [0.5, 10.0])])
+    return config
+
+
+def test_non_finite_genomes_are_infeasible_and_lose(nsga2_config):
+    """A genome giving NaN torques gets INFEASIBLE objectives and is counted, not raised."""
+    problem = build_problem(nsga2_config)
+    genomes = np.tile(problem.family.straight_line_genome(3), (3, 1))
+    genomes[1, 0] = np.nan
+    genomes[2, 2] = np.inf
+    objectives = problem.evaluate(genomes)
+    assert objectives.feasible.tolist() == [True, False, False]
+    assert (objectives.work[1:] >= INFEASIBLE).all()
+    assert (objectives.peak_torque[1:] >= INFEASIBLE).all()
+    assert objectives.work[0] < 1e-3
+
+
+def test_torque_limit_violation_orders_infeasible_genomes(nsga2_config):
+    """Under a torque limit, a larger violation gives worse objectives; feasible beats all."""
+    problem = build_problem(nsga2_config)
+    low, high = problem.bounds()
+    genomes = np.random.default_rng(0).uniform(low, high, size=(50, low.size))
+    free = problem.evaluate(genomes).evaluation
+    limit = tuple(np.median(free.peak_torque, axis=0))
+    limited = type(problem)(problem.robot, problem.task, problem.family, limit).evaluate(genomes)
+    excess = np.maximum(free.peak_torque - np.array(limit), 0).sum(axis=1)
+    np.testing.assert_allclose(limited.violation, excess)
+    infeasible = ~limited.feasible
+    assert infeasible.any() and limited.feasible.any()
+    assert limited.work[infeasible].min() > limited.work[limited.feasible].max()
+    order = np.argsort(excess[infeasible])
+    assert (np.diff(limited.work[infeasible][order]) >= 0).all()
+
+
+def test_a_run_goes_on_when_some_genomes_fail(nsga2_config, monkeypatch):
+    """Infeasible genomes in a generation are logged in the `infeasible` column; the run ends."""
+    original = MultiSegment.trajectories
+
+    def every_seventh_fails(self, genomes, task):
+        q = original(self, genomes, task)
+        q[::7] = np.nan
+        return q
+
+    monkeypatch.setattr(MultiSegment, "trajectories", every_seventh_fails)
+    problem = build_problem(nsga2_config)
+    algorithm = ALGORITHMS["nsga2"](problem, nsga2_config.algorithm, 1, (1.0, 1.0))
+    algorithm.start()
+    for _ in range(3):
+        algorithm.step()
+    assert algorithm.log_row()["infeasible"] > 0
+    assert np.isfinite(algorithm.best_work)
+
+
+def test_existing_directory_is_refused_without_a_flag(tmp_path):
+    """RunDirectory refuses a non-empty directory unless resume or force is given."""
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "something.csv").write_text("x\n")
+    with pytest.raises(ResultsExistError):
+        RunDirectory(tmp_path / "run")
+    RunDirectory(tmp_path / "run", resume=True)
+    RunDirectory(tmp_path / "run", force=True)
+
+
+def test_batch_resume_skips_finished_and_finishes_unfinished(tmp_path):
+    """`search batch --resume` keeps finished runs as they are and completes the rest."""
+    experiment = load_experiment(ROOT / "experiments/smoke.yaml")
+    out = tmp_path / "batch"
+    first = run_batch(experiment, out, jobs=1, progress=False)
+    runs = sorted(out.glob("*/seed-*"))
+    finished, unfinished = runs[0], runs[-1]
+    stamp = (finished / "best.json").stat().st_mtime_ns
+    manifest = json.loads((unfinished / "manifest.json").read_text())
+    manifest["completed"] = False
+    (unfinished / "manifest.json").write_text(json.dumps(manifest))
+    (unfinished / "best.json").unlink()
+    with pytest.raises(ResultsExistError):
+        run_batch(experiment, out, jobs=1, progress=False)
+    second = run_batch(experiment, out, jobs=1, resume=True, progress=False)
+    assert (finished / "best.json").stat().st_mtime_ns == stamp
+    assert (unfinished / "best.json").exists()
+    assert json.loads((unfinished / "manifest.json").read_text())["completed"]
+    assert [r["best_work"] for r in first] == [r["best_work"] for r in second]
+    assert len(read_csv(out / "summary.csv")) == 3
