@@ -11,10 +11,11 @@ import sys
 from pathlib import Path
 
 from .config import ConfigError, load_config, parse_override
+from .report import ResultsDirError
 from .results import ResultsExistError, RunDirectory
 from .trajectory_io import InputError
 
-USAGE_ERRORS = (ConfigError, InputError, ResultsExistError)
+USAGE_ERRORS = (ConfigError, InputError, ResultsExistError, ResultsDirError)
 
 
 def default_out_dir(name: str, root: Path = Path("results")) -> Path:
@@ -39,6 +40,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if config.job == "table1":
         from .table1 import run_table1
         run_table1(config, resolved, run_dir)
+        if config.plots:
+            from .plots import plot_table1
+            plot_table1(run_dir.path)
         print((run_dir.file("table1.md")).read_text())
     elif args.resume and run_dir.completed:
         print(json.dumps(run_dir.manifest().get("summary", {}), indent=2))
@@ -95,6 +99,19 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from .plots import plot_any
+    from .report import kind_of
+
+    results = Path(args.results)
+    kind = kind_of(results)
+    paths = plot_any(results, args.format, runs=args.runs, animate=not args.no_animation)
+    figures = [p for p in paths if p.name != "report.md"]
+    print(f"{kind} directory: {len(figures)} figure files in {results / 'plots'}")
+    print(f"report: {results / 'report.md'}")
+    return 0
+
+
 def _cmd_keys(args: argparse.Namespace) -> int:
     from .config import describe_keys
     print(describe_keys(), end="")
@@ -132,6 +149,16 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("trajectory", help="CSV with columns t,theta1,theta2,theta3 (s, rad)")
     evaluate.add_argument("--robot", help="robot YAML (default: the paper's arm)")
     evaluate.set_defaults(handler=_cmd_evaluate)
+
+    plot = commands.add_parser(
+        "plot", help="draw the figures and report.md of a run, Table 1 or batch directory")
+    plot.add_argument("results", help="a results directory (run, Table 1 run or batch)")
+    plot.add_argument("--format", nargs="+", choices=("png", "pdf", "svg"), default=["png"],
+                      help="figure formats (default: png; the report embeds png, else svg)")
+    plot.add_argument("--runs", action="store_true",
+                      help="for a batch, also draw every run's own figures and report")
+    plot.add_argument("--no-animation", action="store_true", help="skip the GIF animations")
+    plot.set_defaults(handler=_cmd_plot)
 
     keys = commands.add_parser("keys", help="print the reference of every config key")
     keys.set_defaults(handler=_cmd_keys)

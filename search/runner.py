@@ -14,6 +14,7 @@ Files written (each atomically):
 from __future__ import annotations
 
 import pickle
+import sys
 import time
 
 import numpy as np
@@ -169,6 +170,8 @@ def run_search(config: RunConfig, resolved: dict, run_dir: RunDirectory, resume:
                    "message": "no feasible genome was found"}
         write_json(run_dir.file("best.json"), summary)
         run_dir.finish(summary=summary)
+        if config.plots:
+            _plot(run_dir)
         return summary
     best = solution_report(problem, algorithm.best_genome, config.refine_factor)
     best = {"algorithm": config.algorithm.name, "family": config.family.name,
@@ -191,6 +194,6 @@ def run_search(config: RunConfig, resolved: dict, run_dir: RunDirectory, resume:
 def _plot(run_dir: RunDirectory) -> None:
     try:
         from .plots import plot_run
-    except ImportError:  # plots arrive with their own module; a run never fails for a figure
-        return
-    plot_run(run_dir.path)
+        plot_run(run_dir.path)
+    except Exception as error:  # noqa: BLE001 - the results are saved; a figure never fails a run
+        print(f"search: warning: figures not drawn: {error}", file=sys.stderr)

@@ -22,7 +22,7 @@ def run_cli(*args, cwd=ROOT):
 def test_table1_command_writes_csv_and_markdown(tmp_path):
     """`search run configs/paper_table1.yaml --out DIR` writes table1.csv and table1.md."""
     out = tmp_path / "t1"
-    result = run_cli("run", ROOT / "configs/paper_table1.yaml", "--out", out)
+    result = run_cli("run", ROOT / "configs/paper_table1.yaml", "--out", out, "--no-plots")
     assert result.returncode == 0, result.stderr
     lines = (out / "table1.csv").read_text().splitlines()
     assert lines[0] == "technique,W1,W2,W3,W,max_G1,max_G2,max_G3"
@@ -35,8 +35,9 @@ def test_table1_command_writes_csv_and_markdown(tmp_path):
 def test_existing_results_are_refused(tmp_path):
     """An explicit --out that holds results is refused without --force, with exit status 2."""
     out = tmp_path / "t1"
-    assert run_cli("run", ROOT / "configs/paper_table1.yaml", "--out", out).returncode == 0
-    again = run_cli("run", ROOT / "configs/paper_table1.yaml", "--out", out)
+    assert run_cli("run", ROOT / "configs/paper_table1.yaml", "--out", out,
+                   "--no-plots").returncode == 0
+    again = run_cli("run", ROOT / "configs/paper_table1.yaml", "--out", out, "--no-plots")
     assert again.returncode == 2 and "Traceback" not in again.stderr
     assert "--force" in again.stderr
 

@@ -1,0 +1,960 @@
+"""Figures of results directories, re-drawn from the saved files alone.
+
+``plot_any(DIR)`` draws the figures of a run, a Table 1 run or a batch into ``DIR/plots/`` and then
+writes ``DIR/report.md`` (see ``search.report``). Nothing is searched again: trajectories are
+rebuilt from ``config.yaml`` and the saved genes (``best.json``, ``pareto.csv``), and the paper's
+techniques from the config, each a single cheap evaluation.
+
+Figures (file stems; each in every requested format):
+
+* run: ``convergence``, ``pareto``, ``history_best_work``, ``stick_best_work``,
+  ``motion_best_work.gif`` (the lowest-work solution), ``history_knee`` and
+  ``history_lowest_peak`` (front points, when distinct from the lowest-work one), and
+  ``compare_techniques`` (the lowest-work solution beside the paper's techniques);
+* Table 1 run: ``table1_bars``, ``history_<technique>`` for the four techniques,
+  ``compare_techniques``, ``stick_linear`` (the paper's Fig. 12);
+* batch: ``batch_convergence``, ``batch_final``, ``batch_pareto``, and ``history_best_work``,
+  ``stick_best_work``, ``motion_best_work.gif`` of the batch's lowest-work run.
+
+Colours are fixed per technique, algorithm, solution and joint (``TECHNIQUE_COLORS`` and the
+others below), so one technique or algorithm has one colour in every figure. Drawing uses the
+non-interactive Agg backend, so no screen is needed.
+"""
+from __future__ import annotations
+
+import io
+import json
+import os
+import tempfile
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib import animation, ticker  # noqa: E402
+from matplotlib.colors import Normalize  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
+from matplotlib.patches import Patch  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from . import paper  # noqa: E402
+from .config import RunConfig  # noqa: E402
+from .dynamics import evaluate, torque_history  # noqa: E402
+from .pareto import non_dominated_2d  # noqa: E402
+from .problem import INFEASIBLE  # noqa: E402
+from .report import (BATCH, RUN, SOLUTION_LABELS, SOLUTIONS, TABLE1, ResultsDirError,  # noqa: E402
+                     batch_runs, kind_of, knee_index, saved_config, slug,
+                     write_report)
+from .results import atomic_write_bytes, read_csv  # noqa: E402
+from .robot import Robot  # noqa: E402
+from .runner import build_problem, hypervolume_reference  # noqa: E402
+from .table1 import reference_trajectories  # noqa: E402
+
+__all__ = ["plot_any", "plot_run", "plot_table1", "plot_batch", "plot_solution", "FORMATS",
+           "ResultsDirError"]
+
+FORMATS = ("png", "pdf", "svg")
+
+#: One colour per paper technique, in every figure.
+TECHNIQUE_COLORS = {"a+a-": "#d62728", "cos_var": "#1f77b4", "linear": "#2ca02c",
+                    "bilinear": "#9467bd"}
+TECHNIQUE_MARKERS = {"a+a-": "s", "cos_var": "D", "linear": "^", "bilinear": "v"}
+#: One colour per search algorithm, in every figure.
+ALGORITHM_COLORS = {"random": "#7f7f7f", "ga": "#ff7f0e", "nsga2": "#17becf"}
+#: The highlighted solutions of a front.
+SOLUTION_COLORS = {"best_work": "#000000", "knee": "#e6ab02", "lowest_peak": "#e377c2"}
+SOLUTION_MARKERS = {"best_work": "*", "knee": "P", "lowest_peak": "X"}
+#: Joints in time histories (a palette shared with no technique or algorithm).
+JOINT_COLORS = ("#1b4f72", "#b9770e", "#7b241c")
+LINESTYLES = ("-", "--", ":", "-.")
+
+DPI = 110
+GIF_FRAMES, GIF_DPI, GIF_FPS = 40, 60, 10
+STICK_INSTANTS = 15
+
+_STYLE = {"font.size": 9, "axes.titlesize": 10, "axes.labelsize": 9, "legend.fontsize": 8,
+          "axes.grid": True, "grid.alpha": 0.3, "grid.linewidth": 0.6,
+          "axes.spines.top": False, "axes.spines.right": False, "figure.dpi": DPI,
+          "savefig.dpi": DPI, "axes.formatter.use_mathtext": True,
+          "axes.formatter.limits": (-3, 4)}
+
+
+def _num(value: float, digits: int = 3) -> str:
+    """A number for a label: ``digits`` significant digits, as 1.23e-5 when small or large."""
+    value = float(value)
+    if value == 0 or not np.isfinite(value) or 1e-2 <= abs(value) < 1e4:
+        return f"{value:.{digits}g}"
+    mantissa, exponent = f"{value:.{digits - 1}e}".split("e")
+    return f"{mantissa}e{int(exponent)}"
+
+
+def technique_color(name: str) -> str:
+    return TECHNIQUE_COLORS.get(name, "#8c564b")
+
+
+def algorithm_color(name: str) -> str:
+    return ALGORITHM_COLORS.get(name, "#8c564b")
+
+
+# ------------------------------------------------------------------------------ files
+
+
+def _check_formats(formats: Sequence[str]) -> tuple[str, ...]:
+    if isinstance(formats, str):
+        formats = (formats,)
+    formats = tuple(dict.fromkeys(f.lower().lstrip(".") for f in formats))
+    unknown = [f for f in formats if f not in FORMATS]
+    if unknown or not formats:
+        raise ResultsDirError(f"unknown figure format(s) {', '.join(unknown) or '(none)'}; "
+                              f"choose from {', '.join(FORMATS)}")
+    return formats
+
+
+_METADATA = {"png": {"Software": None}, "pdf": {"CreationDate": None, "Producer": None},
+             "svg": {"Date": None}}
+
+
+def _save(fig, out: Path, stem: str, formats: Sequence[str]) -> list[Path]:
+    """Save ``fig`` as ``out/stem.<format>`` for each format, atomically; close it."""
+    paths = []
+    try:
+        for fmt in formats:
+            buffer = io.BytesIO()
+            fig.savefig(buffer, format=fmt, metadata=_METADATA.get(fmt))
+            path = out / f"{stem}.{fmt}"
+            atomic_write_bytes(path, buffer.getvalue())
+            paths.append(path)
+    finally:
+        plt.close(fig)
+    return paths
+
+
+def _figure(*args, **kwargs):
+    return plt.figure(*args, layout="constrained", **kwargs)
+
+
+def _log_if_spans(ax, values, axis: str = "y", ratio: float = 20.0) -> bool:
+    """Log scale on ``axis`` when the positive finite values span more than ``ratio``."""
+    v = np.asarray(values, dtype=float).ravel()
+    v = v[np.isfinite(v) & (v > 0)]
+    if v.size and v.max() / v.min() > ratio:
+        (ax.set_yscale if axis == "y" else ax.set_xscale)("log")
+        return True
+    return False
+
+
+def _sci(ax, axis: str = "y") -> None:
+    formatter = ticker.ScalarFormatter(useMathText=True)
+    formatter.set_powerlimits((-3, 4))
+    (ax.yaxis if axis == "y" else ax.xaxis).set_major_formatter(formatter)
+
+
+# ------------------------------------------------------------------------------ loading
+
+
+@dataclass
+class Solution:
+    """One trajectory to draw: its joint angles, objectives and blend windows."""
+
+    key: str
+    label: str
+    q: np.ndarray                      # (N + 1, J) rad
+    work: float
+    peak: float
+    color: str
+    blends: list[tuple[float, float]] = field(default_factory=list)
+
+
+def _floats(rows: list[dict[str, str]], column: str) -> np.ndarray:
+    values = np.array([float(r[column]) if r.get(column) not in (None, "", "None") else np.nan
+                       for r in rows], dtype=float)
+    values[~np.isfinite(values) | (values >= INFEASIBLE)] = np.nan   # infeasible: no data
+    return values
+
+
+@dataclass
+class RunData:
+    """What a run directory holds, read back."""
+
+    path: Path
+    config: RunConfig
+    convergence: dict[str, np.ndarray]
+    front: np.ndarray                  # (F, 2): work J, peak Nm, by increasing work
+    front_genes: np.ndarray            # (F, D)
+    best: dict
+
+    @property
+    def algorithm(self) -> str:
+        return self.config.algorithm.name
+
+    @property
+    def has_best(self) -> bool:
+        return self.best.get("total_work") is not None and bool(self.best.get("genes"))
+
+
+def load_run(path: Path) -> RunData:
+    path = Path(path)
+    config = saved_config(path)
+    convergence = {}
+    if (path / "convergence.csv").exists():
+        rows = read_csv(path / "convergence.csv")
+        if rows:
+            convergence = {c: _floats(rows, c) for c in rows[0]}
+    gene_names = build_problem(config).gene_names
+    front = np.zeros((0, 2))
+    genes = np.zeros((0, len(gene_names)))
+    if (path / "pareto.csv").exists():
+        rows = read_csv(path / "pareto.csv")
+        if rows:
+            front = np.array([[float(r["work"]), float(r["peak_torque"])] for r in rows])
+            genes = np.array([[float(r[name]) for name in gene_names] for r in rows])
+            order = np.argsort(front[:, 0], kind="stable")
+            front, genes = front[order], genes[order]
+    best = json.loads((path / "best.json").read_text()) if (path / "best.json").exists() else {}
+    return RunData(path, config, convergence, front, genes, best)
+
+
+def _blend_windows_genome(config: RunConfig, genome: np.ndarray) -> list[tuple[float, float]]:
+    """Blend intervals (s) of a via-point genome: width b centred on every knot."""
+    family = build_problem(config).family
+    task = config.task_model()
+    n_via = family.n_via_genes(task.n_joints)
+    column = n_via
+    blend = family.blend_duration
+    if family.blend_bounds is not None:
+        blend = float(genome[column])
+        column += 1
+    weights = np.ones(family.via_points + 1)
+    if family.segment_weight_bounds is not None:
+        weights = np.asarray(genome[column:column + family.via_points + 1], dtype=float)
+    cumulative = np.concatenate([[0.0], np.cumsum(weights)]) / np.sum(weights)
+    knots = blend / 2 + cumulative * (task.duration - blend)
+    return [(k - blend / 2, k + blend / 2) for k in knots]
+
+
+def _technique_blends(name: str, config: RunConfig) -> list[tuple[float, float]]:
+    b, duration = config.table1.blend_duration, config.task.duration
+    knots = {"linear": [b / 2, duration - b / 2],
+             "bilinear": [b / 2, duration / 2, duration - b / 2]}.get(name, [])
+    return [(k - b / 2, k + b / 2) for k in knots]
+
+
+def _objectives(q: np.ndarray, dt: float, robot: Robot) -> tuple[float, float]:
+    result = evaluate(q[None], dt, robot)
+    return float(result.total_work[0]), float(result.max_peak_torque[0])
+
+
+def technique_solutions(config: RunConfig) -> dict[str, Solution]:
+    """The paper's four techniques on the config's task, as solutions to draw."""
+    robot, task = config.robot_model(), config.task_model()
+    trajectories = reference_trajectories(task, config.table1.blend_duration,
+                                          np.radians(config.table1.bilinear_midpoint_deg))
+    out = {}
+    for name, q in trajectories.items():
+        work, peak = _objectives(q[0], task.dt, robot)
+        out[name] = Solution(name, name, q[0], work, peak, technique_color(name),
+                             _technique_blends(name, config))
+    return out
+
+
+def _genome_solution(config: RunConfig, genome: np.ndarray, key: str, label: str) -> Solution:
+    problem = build_problem(config)
+    q = problem.trajectories(np.asarray(genome, dtype=float)[None])[0]
+    work, peak = _objectives(q, problem.task.dt, problem.robot)
+    return Solution(key, label, q, work, peak, SOLUTION_COLORS.get(key, "#000000"),
+                    _blend_windows_genome(config, genome))
+
+
+def front_choices(run: RunData) -> dict[str, int]:
+    """Row of ``run.front`` of each highlighted solution (the lowest-work one, knee, lowest peak)."""
+    if run.front.shape[0] == 0:
+        return {}
+    out = {"best_work": int(np.argmin(run.front[:, 0]))}
+    knee = knee_index(run.front)
+    if knee is not None:
+        out["knee"] = knee
+    out["lowest_peak"] = int(np.argmin(run.front[:, 1]))
+    return out
+
+
+def run_solution(run: RunData, which: str) -> Solution:
+    """A solution of a run: ``best_work``, ``knee``, ``lowest_peak``, or a paper technique.
+
+    Raises:
+        ResultsDirError: if the run does not hold it.
+    """
+    if which in TECHNIQUE_COLORS:
+        return technique_solutions(run.config)[which]
+    label = SOLUTION_LABELS.get(which, which)
+    if which == "best_work" and run.has_best:
+        genes = run.best["genes"]
+        names = build_problem(run.config).gene_names
+        return _genome_solution(run.config, np.array([genes[n] for n in names]), which, label)
+    choices = front_choices(run)
+    if which in choices:
+        return _genome_solution(run.config, run.front_genes[choices[which]], which, label)
+    known = ", ".join(SOLUTIONS + tuple(TECHNIQUE_COLORS))
+    if which not in SOLUTIONS:
+        raise ResultsDirError(f"unknown solution '{which}'; choose from {known}")
+    raise ResultsDirError(f"{run.path}: holds no {label} solution (no feasible front)")
+
+
+# ------------------------------------------------------------------------------ figures
+
+
+def _shade_blends(ax, blends, label: bool) -> None:
+    """Shade the blend windows; when they overlap, mark their centres (the knots) instead."""
+    overlapping = any(b[0] < a[1] - 1e-12 for a, b in zip(blends, blends[1:]))
+    for i, (start, end) in enumerate(blends):
+        if overlapping:
+            width = end - start
+            ax.axvline(0.5 * (start + end), color="#777777", lw=0.9, ls=":",
+                       label=f"knot (blends of {width:.3g} s overlap)" if (label and i == 0)
+                       else None)
+        else:
+            ax.axvspan(start, end, color="#999999", alpha=0.18, lw=0,
+                       label=f"blend ({end - start:.3g} s)" if (label and i == 0) else None)
+
+
+def _zoom_limit(torque: np.ndarray) -> float | None:
+    """A y limit showing the regular torques when the blends' spikes dwarf them, else None."""
+    magnitude = np.abs(torque)
+    peak = magnitude.max()
+    typical = max(float(np.percentile(magnitude[:, j], 75)) for j in range(torque.shape[1]))
+    if typical > 0 and peak > 5 * typical:
+        return 1.6 * typical
+    return None
+
+
+def plot_history(solution: Solution, robot: Robot, dt: float, out: Path, stem: str,
+                 formats: Sequence[str], title: str) -> list[Path]:
+    """Joint angles (deg), speeds (deg/s) and torques (Nm) against time, stacked.
+
+    When the blends' torque spikes dwarf the rest (the linear and bilinear techniques), a fourth
+    panel zooms on the regular torques, as the paper's Figs. 11 and 16.
+    """
+    h = torque_history(solution.q[None], dt, robot)
+    t, q, qd, torque = h["t"], np.degrees(h["q"][0]), np.degrees(h["qd"][0]), h["torque"][0]
+    zoom = _zoom_limit(torque)
+    panels = [("joint angle (deg)", q, r"$\theta_{%d}$"), ("joint speed (deg/s)", qd,
+                                                           r"$\omega_{%d}$"),
+              ("torque (Nm)", torque, r"$\Gamma_{%d}$")]
+    if zoom is not None:
+        panels.append(("torque, zoomed (Nm)", torque, r"$\Gamma_{%d}$"))
+    with plt.rc_context(_STYLE):
+        fig = _figure(figsize=(7.5, 2.0 + 1.9 * len(panels)))
+        axes = fig.subplots(len(panels), 1, sharex=True)
+        for index, (ax, (ylabel, values, symbol)) in enumerate(zip(axes, panels)):
+            _shade_blends(ax, solution.blends, label=index == 0)
+            for j in range(values.shape[1]):
+                ax.plot(t, values[:, j], color=JOINT_COLORS[j % len(JOINT_COLORS)], lw=1.3,
+                        label=symbol % (j + 1))
+            ax.set_ylabel(ylabel)
+            ax.axhline(0, color="k", lw=0.5, alpha=0.5)
+            if "torque" in ylabel:
+                _sci(ax)
+            if index == 3:
+                ax.set_ylim(-zoom, zoom)
+            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False,
+                      borderaxespad=0)
+        axes[-1].set_xlabel("time (s)")
+        axes[-1].set_xlim(0, dt * (solution.q.shape[0] - 1))
+        fig.suptitle(f"{title}\nW = {_num(solution.work, 4)} J, peak torque = {_num(solution.peak, 4)} Nm")
+        return _save(fig, out, stem, formats)
+
+
+def _arm_points(robot: Robot, q: np.ndarray) -> np.ndarray:
+    return robot.joint_positions(q) * 100.0     # cm
+
+
+def plot_stick(solution: Solution, robot: Robot, dt: float, out: Path, stem: str,
+               formats: Sequence[str], title: str) -> list[Path]:
+    """The arm at evenly spaced instants, lighter earlier, and the tip's path (paper Fig. 12)."""
+    points = _arm_points(robot, solution.q)                      # (N + 1, J + 1, 2)
+    samples = points.shape[0]
+    duration = dt * (samples - 1)
+    indices = np.linspace(0, samples - 1, STICK_INSTANTS).round().astype(int)
+    cmap = plt.get_cmap("viridis_r")
+    norm = Normalize(0.0, duration)
+    with plt.rc_context(_STYLE):
+        fig = _figure(figsize=(6.4, 5.6))
+        ax = fig.add_subplot()
+        ax.plot(points[:, -1, 0], points[:, -1, 1], color="#555555", lw=1.0, ls="--",
+                label="tip path", zorder=1)
+        for rank, k in enumerate(indices):
+            ends = rank in (0, len(indices) - 1)
+            ax.plot(points[k, :, 0], points[k, :, 1], "-o", color=cmap(norm(k * dt)),
+                    lw=2.6 if ends else 1.5, ms=3.5 if ends else 2.5,
+                    alpha=1.0 if ends else 0.35 + 0.55 * rank / (len(indices) - 1), zorder=2)
+        for k, text, marker in ((0, "start", "o"), (samples - 1, "end", "s")):
+            tip = points[k, -1]
+            ax.plot(*tip, ls="none", marker=marker, ms=9, mfc="none", mec="k", mew=1.2,
+                    zorder=4, label=f"tip at the {text} (t = {_num(k * dt)} s)")
+        ax.plot([0], [0], "ks", ms=7, label="base", zorder=3)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel("x (cm)")
+        ax.set_ylabel("y (cm)")
+        ax.legend(loc="best")
+        bar = fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=cmap), ax=ax, shrink=0.8)
+        bar.set_label("time (s)")
+        ax.set_title(f"{title}: the arm at {STICK_INSTANTS} instants")
+        return _save(fig, out, stem, formats)
+
+
+def plot_animation(solution: Solution, robot: Robot, dt: float, out: Path, stem: str,
+                   title: str) -> Path:
+    """An animated GIF of the arm's motion (Pillow, no ffmpeg), small: 40 frames at 60 dpi."""
+    points = _arm_points(robot, solution.q)
+    samples = points.shape[0]
+    frames = np.linspace(0, samples - 1, GIF_FRAMES).round().astype(int)
+    reach = float(np.sum(robot.lengths)) * 100.0 * 1.08
+    with plt.rc_context({**_STYLE, "figure.dpi": GIF_DPI, "savefig.dpi": GIF_DPI}):
+        fig = plt.figure(figsize=(4.2, 4.2))       # a fixed layout: nothing re-laid per frame
+        ax = fig.add_axes((0.16, 0.12, 0.8, 0.78))
+        ax.plot(points[:, -1, 0], points[:, -1, 1], color="#bbbbbb", lw=1.0, ls="--")
+        ax.plot([0], [0], "ks", ms=6)
+        trace, = ax.plot([], [], color="#555555", lw=1.2)
+        arm, = ax.plot([], [], "-o", color=JOINT_COLORS[0], lw=3, ms=5)
+        clock = ax.text(0.02, 0.96, "", transform=ax.transAxes, va="top")
+        ax.set_xlim(-reach, reach)
+        ax.set_ylim(-reach, reach)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (cm)")
+        ax.set_ylabel("y (cm)")
+        ax.set_title(title, fontsize=9)
+
+        def draw(k):
+            arm.set_data(points[k, :, 0], points[k, :, 1])
+            trace.set_data(points[:k + 1, -1, 0], points[:k + 1, -1, 1])
+            clock.set_text(f"t = {k * dt:5.2f} s")
+            return arm, trace, clock
+
+        movie = animation.FuncAnimation(fig, draw, frames=frames, blit=False)
+        path = out / f"{stem}.gif"
+        out.mkdir(parents=True, exist_ok=True)
+        handle, temporary = tempfile.mkstemp(dir=out, prefix=f".{stem}.", suffix=".gif")
+        os.close(handle)
+        try:
+            movie.save(temporary, writer=animation.PillowWriter(fps=GIF_FPS), dpi=GIF_DPI)
+            os.replace(temporary, path)
+        finally:
+            Path(temporary).unlink(missing_ok=True)
+            plt.close(fig)
+    return path
+
+
+def plot_compare(solutions: Sequence[Solution], robot: Robot, dt: float, out: Path, stem: str,
+                 formats: Sequence[str], title: str) -> list[Path]:
+    """Angles, speeds and cumulative work per joint (columns), one line per solution."""
+    histories = [torque_history(s.q[None], dt, robot) for s in solutions]
+    n_joints = solutions[0].q.shape[1]
+    with plt.rc_context(_STYLE):
+        fig = _figure(figsize=(10.5, 7.2))
+        axes = fig.subplots(3, n_joints, sharex=True)
+        for s, h, style in zip(solutions, histories, _styles(solutions)):
+            t = h["t"]
+            cumulative = np.cumsum(np.abs(h["power"][0]), axis=0) * dt
+            for j in range(n_joints):
+                for row, values in enumerate((np.degrees(h["q"][0, :, j]),
+                                              np.degrees(h["qd"][0, :, j]), cumulative[:, j])):
+                    axes[row, j].plot(t, values, color=s.color, lw=style[1], ls=style[0])
+        for j in range(n_joints):
+            axes[0, j].set_title(f"joint {j + 1}")
+            axes[-1, j].set_xlabel("time (s)")
+            _sci(axes[2, j])
+        axes[0, 0].set_ylabel("joint angle (deg)")
+        axes[1, 0].set_ylabel("joint speed (deg/s)")
+        axes[2, 0].set_ylabel(r"cumulative work $\int|\Gamma\,\omega|\,dt$ (J)")
+        handles = [Line2D([], [], color=s.color, ls=style[0], lw=style[1],
+                          label=f"{s.label}: W = {_num(s.work)} J, peak = {_num(s.peak)} Nm")
+                   for s, style in zip(solutions, _styles(solutions))]
+        fig.legend(handles=handles, loc="outside lower center", ncol=min(3, len(handles)),
+                   frameon=False)
+        fig.suptitle(title)
+        return _save(fig, out, stem, formats)
+
+
+def _styles(solutions: Sequence[Solution]) -> list[tuple[str, float]]:
+    """Thick solid lines for a run's solutions; the techniques dashed beside them, else solid."""
+    if not any(s.key in SOLUTION_COLORS for s in solutions):
+        return [("-", 1.5)] * len(solutions)
+    return [("-", 2.2) if s.key in SOLUTION_COLORS else ("--", 1.2) for s in solutions]
+
+
+def _technique_lines(ax, techniques: dict[str, tuple[float, float]], index: int) -> None:
+    for name, values in techniques.items():
+        ax.axhline(values[index], color=technique_color(name), ls="--", lw=1.0,
+                   label=f"{name} (paper's technique)")
+
+
+def plot_convergence(run: RunData, out: Path, formats: Sequence[str]) -> list[Path]:
+    """Best and median total work against evaluations; hypervolume below when logged."""
+    c = run.convergence
+    if not c or "evaluations" not in c:
+        return []
+    techniques = {n: (s.work, s.peak) for n, s in technique_solutions(run.config).items()}
+    hv = c.get("hypervolume")
+    show_hv = hv is not None and np.isfinite(hv).any() and np.nanmax(hv) > 0
+    color = algorithm_color(run.algorithm)
+    with plt.rc_context(_STYLE):
+        fig = _figure(figsize=(7.5, 6.4 if show_hv else 4.2))
+        axes = fig.subplots(2 if show_hv else 1, 1, sharex=True, squeeze=False)[:, 0]
+        ax = axes[0]
+        x = c["evaluations"]
+        ax.plot(x, c["best_work"], color=color, lw=2, marker="o", ms=2.5, label="best so far")
+        if "median_work" in c:
+            ax.plot(x, c["median_work"], color=color, lw=1.2, ls=":",
+                    label="median of the generation")
+        _technique_lines(ax, techniques, 0)
+        reference_works = [v[0] for v in techniques.values()]
+        _log_if_spans(ax, np.concatenate([c["best_work"], c.get("median_work", []),
+                                          reference_works]))
+        finite_x = x[np.isfinite(x)]
+        if finite_x.size:
+            ax.set_xlim(0, 1.02 * finite_x.max())
+        if not np.isfinite(c["best_work"]).any():
+            ax.set_ylim(0.8 * min(reference_works), 1.2 * max(reference_works))
+            ax.text(0.5, 0.5, "no feasible evaluation", transform=ax.transAxes, ha="center",
+                    va="center", fontsize=12, color="#555555")
+        ax.set_ylabel("total work W (J)")
+        ax.set_title(f"{run.config.name}: {run.algorithm}, seed {run.config.seed}")
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0)
+        if show_hv:
+            axes[1].plot(x, hv, color=color, lw=2, marker="o", ms=2.5)
+            reference = hypervolume_reference(run.config)
+            axes[1].set_ylabel("hypervolume (J Nm)")
+            axes[1].set_title(f"hypervolume of the front so far, reference point "
+                              f"({_num(reference[0])} J, {_num(reference[1])} Nm)")
+            _sci(axes[1])
+        axes[-1].set_xlabel("evaluations")
+        return _save(fig, out, "convergence", formats)
+
+
+_LABEL_OFFSETS = {"a+a-": (7, 3), "cos_var": (7, 3), "linear": (7, 3), "bilinear": (-7, -11)}
+
+
+def _mark_techniques(ax, techniques: dict[str, tuple[float, float]]) -> None:
+    for name, (work, peak) in techniques.items():
+        ax.plot(work, peak, ls="none", marker=TECHNIQUE_MARKERS.get(name, "o"), ms=8,
+                mfc=technique_color(name), mec="k", mew=0.6, zorder=5, label=name)
+        dx, dy = _LABEL_OFFSETS.get(name, (7, 3))
+        ax.annotate(name, (work, peak), xytext=(dx, dy), textcoords="offset points",
+                    fontsize=8, color=technique_color(name), ha="left" if dx > 0 else "right",
+                    zorder=6)
+
+
+def _mark_choice(ax, key: str, point, label: str) -> None:
+    ax.plot(point[0], point[1], ls="none", marker=SOLUTION_MARKERS[key], ms=13 if key ==
+            "best_work" else 11, mfc=SOLUTION_COLORS[key], mec="white" if key == "best_work"
+            else "k", mew=0.8, zorder=7, label=label)
+
+
+def _pareto_axes(ax, values: np.ndarray) -> None:
+    _log_if_spans(ax, values[:, 0], "x", ratio=10)
+    _log_if_spans(ax, values[:, 1], "y", ratio=10)
+    ax.set_xlabel("total work W (J)")
+    ax.set_ylabel("peak torque max$_i$ max$_t$ |Γ$_i$| (Nm)")
+    for axis in ("x", "y"):
+        if (ax.get_xscale() if axis == "x" else ax.get_yscale()) == "linear":
+            _sci(ax, axis)
+
+
+def plot_pareto(run: RunData, out: Path, formats: Sequence[str]) -> list[Path]:
+    """The run's front, the paper's techniques, the lowest-work and knee points."""
+    techniques = {n: (s.work, s.peak) for n, s in technique_solutions(run.config).items()}
+    front = run.front
+    with plt.rc_context(_STYLE):
+        fig = _figure(figsize=(7.8, 5.0))
+        ax = fig.add_subplot()
+        if front.shape[0]:
+            ax.plot(front[:, 0], front[:, 1], color=algorithm_color(run.algorithm),
+                    drawstyle="steps-post", lw=1.2, marker="o", ms=3.5, zorder=3,
+                    label=f"{run.algorithm} front ({front.shape[0]} points)")
+            choices = front_choices(run)
+            for key in ("best_work", "knee"):
+                if key in choices:
+                    point = front[choices[key]]
+                    _mark_choice(ax, key, point, f"{SOLUTION_LABELS[key]} ({_num(point[0])} J, "
+                                                 f"{_num(point[1])} Nm)")
+        _mark_techniques(ax, techniques)
+        reference = hypervolume_reference(run.config)
+        ax.plot(*reference, ls="none", marker="x", color="#555555", ms=7,
+                label="hypervolume reference")
+        values = np.vstack([front.reshape(-1, 2), np.array(list(techniques.values())),
+                            [reference]])
+        _pareto_axes(ax, values)
+        ax.set_title(f"{run.config.name}: work against peak torque")
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0)
+        return _save(fig, out, "pareto", formats)
+
+
+# ------------------------------------------------------------------------------ entry points
+
+
+def _solution_figures(solution: Solution, config: RunConfig, out: Path,
+                      formats: Sequence[str], title: str, animate: bool,
+                      stick: bool = True) -> list[Path]:
+    robot, dt = config.robot_model(), config.task_model().dt
+    name = slug(solution.key)
+    paths = plot_history(solution, robot, dt, out, f"history_{name}", formats, title)
+    if stick:
+        paths += plot_stick(solution, robot, dt, out, f"stick_{name}", formats, title)
+    if animate:
+        paths.append(plot_animation(solution, robot, dt, out, f"motion_{name}", title))
+    return paths
+
+
+def plot_solution(run_dir: str | Path, which: str = "best_work",
+                  formats: Sequence[str] = ("png",), stick: bool = True,
+                  animate: bool = False) -> list[Path]:
+    """Time histories (and stick figure) of one solution of a run, into ``run_dir/plots``.
+
+    Args:
+        which: ``best_work``, ``knee``, ``lowest_peak``, or a paper technique (``a+a-``,
+            ``cos_var``, ``linear``, ``bilinear``) on the run's task.
+        stick: also draw ``stick_<which>``.
+        animate: also write ``motion_<which>.gif``.
+    """
+    formats = _check_formats(formats)
+    run = load_run(Path(run_dir))
+    solution = run_solution(run, which)
+    title = (f"{run.config.name}: {solution.label}" if which not in TECHNIQUE_COLORS
+             else f"the paper's {which} technique")
+    return _solution_figures(solution, run.config, Path(run_dir) / "plots", formats, title,
+                             animate, stick)
+
+
+def plot_run(run_dir: str | Path, formats: Sequence[str] = ("png",), report: bool = True,
+             animate: bool = True) -> list[Path]:
+    """Every figure of one search run, into ``run_dir/plots``; then ``report.md``.
+
+    Args:
+        formats: any of png, pdf, svg.
+        report: write ``report.md`` at the end.
+        animate: write the GIF of the lowest-work motion (a few seconds).
+
+    Returns:
+        The files written (figures, then the report).
+    """
+    formats = _check_formats(formats)
+    run_dir = Path(run_dir)
+    if kind_of(run_dir) == TABLE1:
+        return plot_table1(run_dir, formats, report)
+    run = load_run(run_dir)
+    out = run_dir / "plots"
+    paths = plot_convergence(run, out, formats)
+    paths += plot_pareto(run, out, formats)
+    if run.has_best or run.front.shape[0]:
+        best = run_solution(run, "best_work")
+        name = run.config.name
+        paths += _solution_figures(best, run.config, out, formats,
+                                   f"{name}: lowest-work solution", animate=animate)
+        choices = front_choices(run)
+        best_row = choices.get("best_work")
+        for key in ("knee", "lowest_peak"):
+            if key in choices and not np.allclose(run.front[choices[key]], run.front[best_row]):
+                solution = run_solution(run, key)
+                paths += _solution_figures(solution, run.config, out, formats,
+                                           f"{name}: {SOLUTION_LABELS[key]}", animate=False,
+                                           stick=False)
+        techniques = technique_solutions(run.config)
+        best.label = "lowest-work solution"
+        paths += plot_compare([best, *techniques.values()], run.config.robot_model(),
+                              run.config.task_model().dt, out, "compare_techniques", formats,
+                              f"{name}: lowest-work solution beside the paper's techniques")
+    if report:
+        paths.append(write_report(run_dir))
+    return paths
+
+
+def plot_table1_bars(run_dir: Path, out: Path, formats: Sequence[str]) -> list[Path]:
+    """Ours against the paper's Table 1, one panel per column."""
+    rows = read_csv(run_dir / "table1.csv")
+    columns = paper.TABLE1_COLUMNS
+    names = [r["technique"] for r in rows]
+    ours = np.array([[float(r[c]) for c in columns] for r in rows])
+    published = np.array([paper.TABLE1.get(n, (np.nan,) * len(columns)) for n in names])
+    titles = {"W1": "$W_1$ (J)", "W2": "$W_2$ (J)", "W3": "$W_3$ (J)", "W": "$W$ total (J)",
+              "max_G1": r"max $|\Gamma_1|$ (Nm)", "max_G2": r"max $|\Gamma_2|$ (Nm)",
+              "max_G3": r"max $|\Gamma_3|$ (Nm)"}
+    with plt.rc_context(_STYLE):
+        fig = _figure(figsize=(11, 5.8))
+        axes = fig.subplots(2, 4).ravel()
+        x = np.arange(len(names))
+        for c, column in enumerate(columns):
+            ax = axes[c]
+            colors = [technique_color(n) for n in names]
+            ax.bar(x - 0.2, ours[:, c], 0.4, color=colors, edgecolor="k", lw=0.5)
+            ax.bar(x + 0.2, published[:, c], 0.4, color=colors, alpha=0.35, hatch="///",
+                   edgecolor="k", lw=0.5)
+            for i in range(len(names)):
+                if np.isfinite(published[i, c]) and published[i, c] > 0:
+                    deviation = (ours[i, c] - published[i, c]) / published[i, c]
+                    text = f"{deviation:+.1%}"
+                    ax.annotate("0.0%" if text in ("+0.0%", "-0.0%") else text, (x[i], max(ours[i, c], published[i, c])),
+                                xytext=(0, 2), textcoords="offset points", ha="center",
+                                fontsize=7)
+            ax.set_xticks(x, names, rotation=30)
+            ax.set_title(titles.get(column, column))
+            ax.margins(y=0.15)
+            ax.grid(axis="x", visible=False)
+            _sci(ax)
+        legend = axes[-1]
+        legend.axis("off")
+        legend.legend(handles=[Patch(facecolor="#cccccc", edgecolor="k", label="ours"),
+                               Patch(facecolor="#cccccc", alpha=0.35, hatch="///", edgecolor="k",
+                                     label="paper (Table 1)")]
+                      + [Patch(color=technique_color(n), label=n) for n in names],
+                      loc="center", frameon=False)
+        fig.suptitle("Table 1 of Dumitriu et al. (2018): ours beside the paper's")
+        return _save(fig, out, "table1_bars", formats)
+
+
+def plot_table1(run_dir: str | Path, formats: Sequence[str] = ("png",),
+                report: bool = True) -> list[Path]:
+    """Figures of a Table 1 run: the comparison bars, the four techniques, the linear motion."""
+    formats = _check_formats(formats)
+    run_dir = Path(run_dir)
+    config = saved_config(run_dir)
+    out = run_dir / "plots"
+    paths = plot_table1_bars(run_dir, out, formats)
+    robot, dt = config.robot_model(), config.task_model().dt
+    techniques = technique_solutions(config)
+    for name, solution in techniques.items():
+        paths += plot_history(solution, robot, dt, out, f"history_{slug(name)}", formats,
+                              f"the paper's {name} technique")
+    paths += plot_compare(list(techniques.values()), robot, dt, out, "compare_techniques",
+                          formats, "the paper's four techniques")
+    paths += plot_stick(techniques["linear"], robot, dt, out, "stick_linear", formats,
+                        "the paper's linear technique")
+    if report:
+        paths.append(write_report(run_dir))
+    return paths
+
+
+# ------------------------------------------------------------------------------ batches
+
+
+@dataclass
+class Group:
+    name: str
+    runs: list[RunData]
+
+    @property
+    def algorithm(self) -> str:
+        return self.runs[0].algorithm
+
+
+def load_batch(batch_dir: Path) -> list[Group]:
+    groups: dict[str, list[RunData]] = {}
+    for path in batch_runs(batch_dir):
+        groups.setdefault(path.parent.name, []).append(load_run(path))
+    return [Group(name, runs) for name, runs in groups.items()]
+
+
+def _group_styles(groups: list[Group]) -> dict[str, tuple[str, str]]:
+    """(colour of the algorithm, line style) per group, styles cycling within an algorithm."""
+    seen: dict[str, int] = {}
+    styles = {}
+    for group in groups:
+        n = seen.get(group.algorithm, 0)
+        seen[group.algorithm] = n + 1
+        styles[group.name] = (algorithm_color(group.algorithm), LINESTYLES[n % len(LINESTYLES)])
+    return styles
+
+
+def _step_values(x: np.ndarray, y: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """Value of the last logged row at or before each grid point (NaN before the first)."""
+    index = np.searchsorted(x, grid, side="right") - 1
+    values = np.where(index >= 0, y[np.clip(index, 0, None)], np.nan)
+    return values
+
+
+def _band(group: Group, column: str):
+    series = [(r.convergence["evaluations"], r.convergence[column]) for r in group.runs
+              if r.convergence and column in r.convergence]
+    if not series:
+        return None
+    start = max(x[0] for x, _ in series)
+    end = min(x[-1] for x, _ in series)
+    grid = np.unique(np.concatenate([x for x, _ in series]))
+    grid = grid[(grid >= start) & (grid <= end)]
+    if grid.size == 0:
+        return None
+    stacked = np.array([_step_values(x, y, grid) for x, y in series])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)     # columns where no run has a value
+        q1, median, q3 = np.nanpercentile(stacked, [25, 50, 75], axis=0)
+    return grid, median, q1, q3, len(series)
+
+
+def _techniques_of(groups: list[Group]) -> tuple[dict[str, tuple[float, float]], str]:
+    """The techniques' objectives on the first group's task, and a note when tasks differ."""
+    first = groups[0].runs[0].config
+    key = lambda c: (c.robot, c.task, c.table1)  # noqa: E731
+    differ = any(key(r.config) != key(first) for g in groups for r in g.runs)
+    techniques = {n: (s.work, s.peak) for n, s in technique_solutions(first).items()}
+    return techniques, (f" (techniques on {groups[0].name}'s task)" if differ else "")
+
+
+def plot_batch_convergence(groups: list[Group], out: Path, formats: Sequence[str],
+                           title: str) -> list[Path]:
+    styles = _group_styles(groups)
+    techniques, note = _techniques_of(groups)
+    with plt.rc_context(_STYLE):
+        fig = _figure(figsize=(8.5, 7.0))
+        axes = fig.subplots(2, 1, sharex=True)
+        all_work = [v[0] for v in techniques.values()]
+        for group in groups:
+            color, ls = styles[group.name]
+            for ax, column in zip(axes, ("best_work", "hypervolume")):
+                band = _band(group, column)
+                if band is None:
+                    continue
+                grid, median, q1, q3, n = band
+                ax.fill_between(grid, q1, q3, color=color, alpha=0.18, lw=0, step="post")
+                ax.plot(grid, median, color=color, ls=ls, lw=1.8, drawstyle="steps-post",
+                        label=f"{group.name} ({n} seed{'s' if n > 1 else ''})")
+                if column == "best_work":
+                    all_work += list(q1) + list(q3)
+        _technique_lines(axes[0], techniques, 0)
+        _log_if_spans(axes[0], all_work)
+        axes[0].set_ylabel("best total work W (J)")
+        axes[0].set_title(f"{title}: median across seeds, interquartile band{note}")
+        axes[1].set_ylabel("hypervolume (J Nm)")
+        axes[1].set_xlabel("evaluations")
+        _sci(axes[1])
+        axes[0].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False,
+                       borderaxespad=0)
+        return _save(fig, out, "batch_convergence", formats)
+
+
+def plot_batch_final(groups: list[Group], out: Path, formats: Sequence[str],
+                     title: str) -> list[Path]:
+    styles = _group_styles(groups)
+    techniques, note = _techniques_of(groups)
+    with plt.rc_context(_STYLE):
+        fig = _figure(figsize=(8.5, 1.8 + 0.5 * len(groups)))
+        ax = fig.add_subplot()
+        values = [v[0] for v in techniques.values()]
+        for i, group in enumerate(groups):
+            works = np.array([r.best.get("total_work") for r in group.runs
+                              if r.best.get("total_work") is not None], dtype=float)
+            if works.size == 0:
+                continue
+            values += list(works)
+            color = styles[group.name][0]
+            jitter = np.linspace(-0.15, 0.15, works.size) if works.size > 1 else np.zeros(1)
+            ax.plot(works, i + jitter, "o", color=color, ms=5, mec="k", mew=0.4)
+            ax.plot([np.median(works)] * 2, [i - 0.3, i + 0.3], color=color, lw=3)
+        for name, (work, _) in techniques.items():
+            ax.axvline(work, color=technique_color(name), ls="--", lw=1.0, label=name)
+        ax.set_yticks(range(len(groups)), [g.name for g in groups])
+        ax.invert_yaxis()
+        _log_if_spans(ax, values, "x")
+        if ax.get_xscale() == "linear":
+            _sci(ax, "x")
+        ax.set_xlabel("final best total work W (J)")
+        ax.set_title(f"{title}: final best work per run{note}")
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0,
+                  title="paper's techniques")
+        return _save(fig, out, "batch_final", formats)
+
+
+def plot_batch_pareto(groups: list[Group], out: Path, formats: Sequence[str],
+                      title: str) -> list[Path]:
+    styles = _group_styles(groups)
+    techniques, note = _techniques_of(groups)
+    with plt.rc_context(_STYLE):
+        fig = _figure(figsize=(8.5, 5.2))
+        ax = fig.add_subplot()
+        everything = [np.array(list(techniques.values()))]
+        fronts = []
+        for group in groups:
+            color, ls = styles[group.name]
+            points = np.vstack([r.front.reshape(-1, 2) for r in group.runs])
+            if points.shape[0] == 0:
+                continue
+            ax.plot(points[:, 0], points[:, 1], "o", color=color, ms=2.5, alpha=0.3, zorder=2)
+            front = points[non_dominated_2d(points)]
+            front = front[np.argsort(front[:, 0], kind="stable")]
+            fronts.append(front)
+            everything.append(points)
+            ax.plot(front[:, 0], front[:, 1], color=color, ls=ls, lw=1.6, marker="o", ms=3.5,
+                    drawstyle="steps-post", zorder=3, label=f"{group.name} ({front.shape[0]})")
+        if fronts:
+            union = np.vstack(fronts)
+            union = union[non_dominated_2d(union)]
+            union = union[np.argsort(union[:, 0], kind="stable")]
+            best = union[np.argmin(union[:, 0])]
+            _mark_choice(ax, "best_work", best, f"lowest work ({_num(best[0])} J, {_num(best[1])} Nm)")
+            knee = knee_index(union)
+            if knee is not None:
+                _mark_choice(ax, "knee", union[knee], f"knee of all fronts ({_num(union[knee, 0])} "
+                                                      f"J, {_num(union[knee, 1])} Nm)")
+        _mark_techniques(ax, techniques)
+        _pareto_axes(ax, np.vstack(everything))
+        ax.set_title(f"{title}: fronts per group{note}")
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0)
+        return _save(fig, out, "batch_pareto", formats)
+
+
+def plot_batch(batch_dir: str | Path, formats: Sequence[str] = ("png",), runs: bool = False,
+               report: bool = True, animate: bool = True) -> list[Path]:
+    """Figures of a batch into ``batch_dir/plots``, then ``report.md``.
+
+    Args:
+        runs: also draw every run's own figures and report (``plot_run``) first.
+        animate: write the GIF of the batch's lowest-work motion.
+    """
+    formats = _check_formats(formats)
+    batch_dir = Path(batch_dir)
+    groups = load_batch(batch_dir)
+    if not groups:
+        raise ResultsDirError(f"{batch_dir}: holds no run directories (<group>/seed-<s>/)")
+    paths: list[Path] = []
+    if runs:
+        for group in groups:
+            for run in group.runs:
+                paths += plot_run(run.path, formats, animate=animate)
+    out = batch_dir / "plots"
+    title = batch_dir.resolve().name
+    paths += plot_batch_convergence(groups, out, formats, title)
+    paths += plot_batch_final(groups, out, formats, title)
+    paths += plot_batch_pareto(groups, out, formats, title)
+    finished = [r for g in groups for r in g.runs if r.has_best]
+    if finished:
+        best = min(finished, key=lambda r: r.best["total_work"])
+        solution = run_solution(best, "best_work")
+        label = f"{best.path.parent.name}, {best.path.name}"
+        paths += _solution_figures(solution, best.config, out, formats,
+                                   f"lowest-work run of the batch ({label})", animate=animate)
+    if report:
+        paths.append(write_report(batch_dir))
+    return paths
+
+
+def plot_any(path: str | Path, formats: Sequence[str] = ("png",), runs: bool = False,
+             animate: bool = True) -> list[Path]:
+    """Draw the figures and report of a run, Table 1 or batch directory, whichever ``path`` is.
+
+    Args:
+        formats: any of png, pdf, svg (GIF animations are always GIF).
+        runs: for a batch, also every run's own figures and report.
+        animate: write the GIF animations.
+
+    Raises:
+        ResultsDirError: if ``path`` is none of them, or a format is unknown.
+    """
+    kind = kind_of(path)
+    if kind == TABLE1:
+        return plot_table1(path, formats)
+    if kind == RUN:
+        return plot_run(path, formats, animate=animate)
+    assert kind == BATCH
+    return plot_batch(path, formats, runs=runs, animate=animate)

@@ -1,0 +1,168 @@
+"""Figures and reports: drawn from the saved files alone, for runs, Table 1 runs and batches."""
+import re
+import shutil
+from pathlib import Path
+
+import pytest
+import yaml
+
+from search import plots, report
+from search.batch import run_batch
+from search.config import load_config, load_experiment
+from search.results import RunDirectory
+from search.runner import run_search
+from search.table1 import run_table1
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: Tiny budgets on the configs' own 2000-step grid (their blend bounds are valid on it).
+TINY = [("plots", False), ("algorithm.population", 12), ("algorithm.generations", 2)]
+SAVED = ("config.yaml", "manifest.json", "convergence.csv", "pareto.csv", "best.json")
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+def _search(config_name, out, overrides=()):
+    config, resolved = load_config(ROOT / "configs" / config_name, TINY + list(overrides))
+    run_search(config, resolved, RunDirectory(out), progress=False)
+    return out
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory):
+    """A small NSGA-II run, a Table 1 run and a 2-config x 2-seed batch, without figures."""
+    root = tmp_path_factory.mktemp("results")
+    nsga2 = _search("paper_nsga2.yaml", root / "nsga2")
+    config, resolved = load_config(ROOT / "configs" / "paper_table1.yaml",
+                                   [("task.steps", 400)])
+    run_table1(config, resolved, RunDirectory(root / "table1"))
+    experiment_file = root / "tiny.yaml"
+    experiment_file.write_text(yaml.safe_dump({
+        "configs": [str(ROOT / "configs" / "paper_random_bilinear.yaml"),
+                    str(ROOT / "configs" / "paper_nsga2.yaml")],
+        "seeds": [1, 2],
+        "overrides": {"plots": [False], "algorithm.population": [12],
+                      "algorithm.generations": [2], "algorithm.evaluations": [40]}}))
+    run_batch(load_experiment(experiment_file), root / "batch", jobs=1, progress=False)
+    return {"run": nsga2, "table1": root / "table1", "batch": root / "batch"}
+
+
+def _check_png(path: Path) -> None:
+    data = path.read_bytes()
+    assert data[:8] == PNG, path
+    assert len(data) > 1024, path
+
+
+def _stems(paths):
+    return {p.stem for p in paths if p.parent.name == "plots"}
+
+
+def _check_report(directory: Path) -> str:
+    text = (directory / "report.md").read_text()
+    links = re.findall(r"\]\(([^)]+)\)", text)
+    assert links, "the report embeds its figures"
+    for link in links:
+        assert not Path(link).is_absolute()
+        assert (directory / link).is_file(), link
+    for figure in (directory / "plots").glob("*.png"):
+        assert f"plots/{figure.name}" in text, figure.name
+    return text
+
+
+def test_plot_run_writes_every_figure_and_a_report(results):
+    """A search run: convergence, front, histories, stick figure, comparison and a small GIF."""
+    paths = plots.plot_run(results["run"])
+    stems = _stems(paths)
+    assert {"convergence", "pareto", "history_best_work", "stick_best_work",
+            "compare_techniques", "motion_best_work"} <= stems
+    for path in paths:
+        assert path.exists()
+        if path.suffix == ".png":
+            _check_png(path)
+    gif = results["run"] / "plots" / "motion_best_work.gif"
+    assert gif.read_bytes()[:6] == b"GIF89a" and 1024 < gif.stat().st_size < 1_000_000
+    assert paths[-1] == results["run"] / "report.md"
+    text = _check_report(results["run"])
+    assert "Best solution" in text and "W / W(linear)" in text
+
+
+def test_plot_any_detects_table1_and_batch_directories(results):
+    """plot_any draws the Table 1 figures and the batch's figures, each with its report."""
+    assert report.kind_of(results["table1"]) == report.TABLE1
+    assert report.kind_of(results["batch"]) == report.BATCH
+    assert report.kind_of(results["run"]) == report.RUN
+    table1 = _stems(plots.plot_any(results["table1"]))
+    assert {"table1_bars", "compare_techniques", "stick_linear"} <= table1
+    assert {f"history_{report.slug(t)}" for t in ("a+a-", "cos_var", "linear", "bilinear")} <= table1
+    batch = _stems(plots.plot_any(results["batch"], animate=False))
+    assert {"batch_convergence", "batch_final", "batch_pareto", "history_best_work",
+            "stick_best_work"} <= batch
+    for kind in ("table1", "batch"):
+        for png in (results[kind] / "plots").glob("*.png"):
+            _check_png(png)
+    assert "misprint" in _check_report(results["table1"])
+    text = _check_report(results["batch"])
+    assert "paper_nsga2" in text and "seed" in text
+
+
+def test_replotting_needs_only_the_saved_files(results, tmp_path, monkeypatch):
+    """With only config, manifest, convergence, front and best left, no search is re-run."""
+    def refuse(*args, **kwargs):
+        raise AssertionError("a figure must not re-run the search")
+
+    monkeypatch.setattr("search.runner.run_search", refuse)
+    monkeypatch.setattr("search.problem.Problem.evaluate", refuse)
+    run = tmp_path / "run"
+    shutil.copytree(results["run"], run)
+    for path in run.iterdir():
+        if path.name not in SAVED:
+            shutil.rmtree(path) if path.is_dir() else path.unlink()
+    paths = plots.plot_any(run, animate=False)
+    assert {"convergence", "pareto", "history_best_work"} <= _stems(paths)
+    for path in paths:
+        if path.suffix == ".png":
+            _check_png(path)
+    _check_report(run)
+
+    batch = tmp_path / "batch"
+    shutil.copytree(results["batch"], batch)
+    for path in batch.glob("*/seed-*/*"):
+        if path.name not in SAVED:
+            shutil.rmtree(path) if path.is_dir() else path.unlink()
+    shutil.rmtree(batch / "plots", ignore_errors=True)
+    (batch / "summary.csv").unlink()     # still a batch: its <group>/seed-<s>/ runs say so
+    assert "batch_pareto" in _stems(plots.plot_any(batch, animate=False))
+
+
+def test_other_formats_and_chosen_solutions(results, tmp_path):
+    """PDF and SVG on request; any front point or paper technique can be drawn; bad input fails."""
+    paths = plots.plot_solution(results["run"], "linear", formats=("pdf", "svg"), stick=False)
+    assert sorted(p.name for p in paths) == ["history_linear.pdf", "history_linear.svg"]
+    for path in paths:
+        head = path.read_bytes()[:200]
+        assert head.startswith(b"%PDF") or b"<svg" in head or b"<?xml" in head
+    run = plots.load_run(results["run"])
+    lowest = plots.run_solution(run, "lowest_peak")
+    assert lowest.peak == pytest.approx(run.front[:, 1].min(), rel=1e-9)
+    assert plots.run_solution(run, "best_work").work == pytest.approx(run.best["total_work"],
+                                                                       rel=1e-9)
+    with pytest.raises(report.ResultsDirError, match="format"):
+        plots.plot_run(results["run"], formats=("jpg",))
+    with pytest.raises(report.ResultsDirError, match="solution"):
+        plots.plot_solution(results["run"], "fastest")
+    with pytest.raises(report.ResultsDirError, match="not a results directory"):
+        plots.plot_any(tmp_path)
+
+
+def test_a_run_without_feasible_solutions_still_plots(tmp_path):
+    """Under an unreachable torque limit: convergence and techniques only, and a report saying so."""
+    run = _search("paper_ga_multisegment.yaml", tmp_path / "limited",
+                  [("algorithm.torque_limit", [1e-9, 1e-9, 1e-9])])
+    stems = _stems(plots.plot_run(run, animate=False))
+    assert "pareto" in stems and "history_best_work" not in stems
+    assert "no feasible genome" in _check_report(run).lower()
+
+
+def test_knee_is_the_point_farthest_from_the_extremes_line():
+    front = [[0.0, 1.0], [0.2, 0.2], [0.5, 0.1], [1.0, 0.0]]
+    assert report.knee_index(front) == 1
+    assert report.knee_index(front[:2]) is None
