@@ -112,6 +112,17 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from .bench import format_table, run_benchmark
+    try:
+        result = run_benchmark(tuple(args.sizes), args.samples, args.repeats)
+    except ValueError as error:
+        print(f"search: error: {error}", file=sys.stderr)
+        return 2
+    print(json.dumps(result, indent=2) if args.json else format_table(result), end="")
+    return 0
+
+
 def _cmd_keys(args: argparse.Namespace) -> int:
     from .config import describe_keys
     print(describe_keys(), end="")
@@ -159,6 +170,15 @@ def build_parser() -> argparse.ArgumentParser:
                       help="for a batch, also draw every run's own figures and report")
     plot.add_argument("--no-animation", action="store_true", help="skip the GIF animations")
     plot.set_defaults(handler=_cmd_plot)
+
+    bench = commands.add_parser("bench", help="time the evaluators: naive loop, numpy, fused")
+    bench.add_argument("--sizes", type=int, nargs="+", default=[20, 200, 1000],
+                       help="batch sizes P (default: 20 200 1000)")
+    bench.add_argument("--samples", type=int, default=2001, help="samples per trajectory, N + 1")
+    bench.add_argument("--repeats", type=int, default=5,
+                       help="timed calls per measurement (median)")
+    bench.add_argument("--json", action="store_true", help="print the raw result as JSON")
+    bench.set_defaults(handler=_cmd_bench)
 
     keys = commands.add_parser("keys", help="print the reference of every config key")
     keys.set_defaults(handler=_cmd_keys)

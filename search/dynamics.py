@@ -190,14 +190,18 @@ def evaluate_numpy(q: np.ndarray, dt: float, robot: Robot) -> Evaluation:
     return Evaluation(work=work, peak_torque=peak)
 
 
-def evaluate(q: np.ndarray, dt: float, robot: Robot) -> Evaluation:
+def evaluate(q: np.ndarray, dt: float, robot: Robot, threads: int | None = None) -> Evaluation:
     """Work and peak torques of a batch of trajectories: the project's default evaluator.
+
+    Uses the fused numba kernel (:func:`search.fused.evaluate_fused`), which agrees with
+    :func:`evaluate_numpy` to rounding; falls back to numpy where numba is missing.
 
     Args:
         q: joint angles in rad, shape (P, N + 1, J) (a single (N + 1, J) trajectory is accepted
             and treated as P = 1). Never written to.
         dt: time step in s.
         robot: the arm.
+        threads: numba threads for the fused path (None: numba's default); ignored by numpy.
 
     Returns:
         An :class:`Evaluation`: ``work`` (P, J) in J, ``total_work`` (P,) in J, ``peak_torque``
@@ -206,4 +210,7 @@ def evaluate(q: np.ndarray, dt: float, robot: Robot) -> Evaluation:
     q = np.asarray(q, dtype=float)
     if q.ndim == 2:
         q = q[None]
+    from .fused import evaluate_fused, numba_available  # local: search.fused imports this module
+    if numba_available():
+        return evaluate_fused(q, dt, robot, threads=threads)
     return evaluate_numpy(q, dt, robot)

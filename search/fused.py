@@ -1,21 +1,40 @@
 """Fused, parallel evaluator: work and peak torques in one pass per trajectory (numba).
 
-Computes exactly what :func:`search.dynamics.evaluate_numpy` computes (same finite differences,
-same closed-form A(theta) and b(theta, thetadot) of the paper's eq. 2-4, same sums), but walks
-each trajectory once, sample by sample, keeping only the running sums and maxima: no
-(P, N, 3) temporaries, so the kernel's memory is the (P, J) outputs only. Trajectories are
-spread over threads with ``numba.prange``; each trajectory is computed by one thread in sample
-order, so results do not depend on the thread count.
+Computes what :func:`search.dynamics.evaluate_numpy` computes (the same forward differences,
+bit for bit, the same closed-form A(theta) and b(theta, thetadot) of the paper's eq. 2-4, the
+same sums in the same sample order), but walks each trajectory once, keeping only running sums
+and maxima: no (P, N, 3) temporaries, so the kernel's memory is its (P, J) outputs. Pairs of
+trajectories are spread over threads with ``numba.prange``; each trajectory is computed by one
+thread in sample order, so the results do not depend on the thread count. One thread
+(``threads=1``, or NUMBA_NUM_THREADS=1) runs a serial kernel that never starts numba's thread
+pool; so does a process forked from one that started it, since numba's OpenMP layer does not
+survive fork (see :func:`_parallel_allowed`).
 
-Per sample it takes 4 trigonometric calls (cos and sin of theta2 and theta3) and gets
-cos/sin(theta2 + theta3) by angle addition; the robot's constant coefficients are folded before
-the kernel is called.
+Where the time goes, and what was done about it (P = 1000 trajectories of 2001 samples, one
+core of the 2-core AMD EPYC VM this was written on; ``python -m search.bench`` for the full table):
+
+* a first, straightforward kernel (libm sin/cos, one trajectory at a time) took 110 ms, about
+  62 ms of it in trigonometry: 4 values per sample (cos and sin of theta2 and theta3;
+  cos/sin(theta2 + theta3) come by angle addition), as 2 sincos calls;
+* :func:`_sincos` is inlined instead of calling libm: the FreeBSD msun (fdlibm) algorithm,
+  within 1 ulp of libm on every argument tested, falling back to libm for |x| >= 4e5 rad and for
+  non-finite x (92 ms);
+* one sample is a long chain of dependent operations, so two trajectories are walked in
+  lockstep, two independent chains the CPU overlaps (81 ms, 2.5e7 samples/s; the arithmetic other
+  than trigonometry is about half of it);
+* the finite differences keep numpy's divisions by dt: multiplying by 1/dt would save another
+  ~8 %, but the velocities and accelerations then differ from the numpy path's in the last bit,
+  amplified by 1/dt in the accelerations; as it is they are equal, whatever dt.
+
+The robot's constant coefficients are folded once, outside the kernel (:func:`robot_coefficients`).
 
 numba is optional at import time: without it this module still imports, :func:`numba_available`
-returns False, and :func:`evaluate_fused` raises an ImportError that says so (the numpy path,
-:func:`search.dynamics.evaluate_numpy`, is the fallback).
+returns False and :func:`evaluate_fused` raises an ImportError that says so; the numpy path,
+:func:`search.dynamics.evaluate_numpy`, is the fallback.
 """
 from __future__ import annotations
+
+import os
 
 import numpy as np
 
@@ -35,14 +54,15 @@ def numba_available() -> bool:
 
 
 def robot_coefficients(robot: Robot) -> np.ndarray:
-    """The constant coefficients of A(theta) and b(theta, thetadot) for the fused kernel.
+    """The constant coefficients of A(theta) and b(theta, thetadot) used by the fused kernel.
 
-    With c2 = cos theta2, c3 = cos theta3, c23 = cos(theta2 + theta3) (s for sines):
+    With c2 = cos theta2, c3 = cos theta3, c23 = cos(theta2 + theta3), s the sines:
 
-    * a22 = a22_0 + k2 c3, a12 = a22 + k12 c2 + k1 c23 / 2, a11 = a12 + a11_1 + k12 c2 + k1 c23 / 2,
-      a23 = a33 + k2 c3 / 2, a13 = a23 + k1 c23 / 2, with a33 = m3 l3^2 / 3,
-      a22_0 = (m2/3 + m3) l2^2 + a33, a11_1 = (m1/3 + m2 + m3) l1^2, k1 = m3 l3 l1, k2 = m3 l3 l2;
-    * b uses k12 = (m2/2 + m3) l1 l2 and h1 = m3 l3 l1 / 2, h2 = m3 l3 l2 / 2 (kg m^2).
+    * A: a22 = a22_0 + k2 c3, a12 = a22 + k12 c2 + k1 c23 / 2,
+      a11 = a12 + a11_1 + k12 c2 + k1 c23 / 2, a23 = a33 + k2 c3 / 2, a13 = a23 + k1 c23 / 2,
+      where a33 = m3 l3^2 / 3, a22_0 = (m2/3 + m3) l2^2 + a33, a11_1 = (m1/3 + m2 + m3) l1^2,
+      k12 = (m2/2 + m3) l1 l2, k1 = m3 l3 l1, k2 = m3 l3 l2;
+    * b: k12 s2, h1 s23 and h2 s3 times velocity products, h1 = k1 / 2, h2 = k2 / 2.
 
     Args:
         robot: a 3-link robot.
@@ -61,99 +81,237 @@ def robot_coefficients(robot: Robot) -> np.ndarray:
     return np.array([a11_1, a22_0, a33, k12, k1, k2, 0.5 * k1, 0.5 * k2])
 
 
+# sin/cos after FreeBSD msun (s_sin.c, k_sin.c, k_cos.c, e_rem_pio2.c "medium" case).
+_INVPIO2 = 6.36619772367581382433e-01  # 2 / pi
+_PIO2_1 = 1.57079632673412561417e+00   # first 33 bits of pi / 2
+_PIO2_1T = 6.07710050650619224932e-11  # pi / 2 - _PIO2_1
+_PIO2_2 = 6.07710050630396597660e-11   # second 33 bits of pi / 2
+_PIO2_2T = 2.02226624879595063154e-21  # pi / 2 - (_PIO2_1 + _PIO2_2)
+_PIO2_3 = 2.02226624871116645580e-21   # third 33 bits of pi / 2
+_PIO2_3T = 8.47842766036889956997e-32  # pi / 2 - (_PIO2_1 + _PIO2_2 + _PIO2_3)
+_TO_INT = 6755399441055744.0           # 1.5 * 2**52: x + _TO_INT - _TO_INT rounds x to an integer
+_PIO4 = 0.7853981633974483
+_REDUCE_LIMIT = 4.0e5                  # below 2**19 pi / 2, where this reduction is exact
+_S1, _S2, _S3 = -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04
+_S4, _S5, _S6 = 2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10
+_C1, _C2, _C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05
+_C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11
+
+
 if numba is not None:
 
-    @njit(parallel=True, fastmath=False, cache=True)
-    def _evaluate_kernel(q, dt, coefficients):  # pragma: no cover - compiled, tested via wrapper
-        """Work (J) and peak |Gamma| (Nm), each (P, 3), of q (P, N + 1, 3) rad, step dt s."""
-        n_traj, n_samples = q.shape[0], q.shape[1]
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _sincos(x):  # pragma: no cover - compiled
+        """(sin x, cos x) for x in rad, within 1 ulp of libm; libm's for |x| >= 4e5, inf, NaN."""
+        ax = abs(x)
+        if not ax < _REDUCE_LIMIT:
+            return np.sin(x), np.cos(x)
+        if ax <= _PIO4:
+            n = 0
+            y0 = x
+            y1 = 0.0
+        else:  # x = n pi/2 + y0 + y1, by Cody-Waite with 33-bit pieces of pi/2
+            fn = (x * _INVPIO2 + _TO_INT) - _TO_INT
+            n = int(fn)
+            r = x - fn * _PIO2_1
+            w = fn * _PIO2_1T
+            y0 = r - w
+            if abs(y0) < ax * 3.0517578125e-05:  # more than ~15 bits cancelled: refine
+                t = r
+                w = fn * _PIO2_2
+                r = t - w
+                w = fn * _PIO2_2T - ((t - r) - w)
+                y0 = r - w
+                if abs(y0) < ax * 3.552713678800501e-15:  # more than ~48 bits: refine again
+                    t = r
+                    w = fn * _PIO2_3
+                    r = t - w
+                    w = fn * _PIO2_3T - ((t - r) - w)
+                    y0 = r - w
+            y1 = (r - y0) - w
+        z = y0 * y0
+        w = z * z
+        v = z * y0
+        rs = _S2 + z * (_S3 + z * _S4) + z * w * (_S5 + z * _S6)
+        s = y0 - ((z * (0.5 * y1 - v * rs) - y1) - v * _S1)
+        rc = z * (_C1 + z * (_C2 + z * _C3)) + w * w * (_C4 + z * (_C5 + z * _C6))
+        hz = 0.5 * z
+        w = 1.0 - hz
+        c = w + (((1.0 - w) - hz) + (z * rc - y0 * y1))
+        quadrant = n & 3
+        if quadrant == 0:
+            return s, c
+        if quadrant == 1:
+            return c, -s
+        if quadrant == 2:
+            return -s, -c
+        return -c, s
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _torques(t2, t3, d1, d2, d3, dd1, dd2, dd3,
+                 a11_1, a22_0, a33, k12, k1, k2, h1, h2):  # pragma: no cover - compiled
+        """Gamma (Nm) from theta2, theta3 (rad), velocities (rad/s), accelerations (rad/s^2)."""
+        s2, c2 = _sincos(t2)
+        s3, c3 = _sincos(t3)
+        c23 = c2 * c3 - s2 * s3
+        s23 = s2 * c3 + c2 * s3
+        # A(theta), eq. 2
+        u = k1 * c23
+        v = k2 * c3
+        a22 = a22_0 + v
+        a23 = a33 + 0.5 * v
+        a13 = a23 + 0.5 * u
+        a12 = a22 + k12 * c2 + 0.5 * u
+        a11 = a12 + a11_1 + k12 * c2 + 0.5 * u
+        # b(theta, thetadot), eq. 3
+        f2 = k12 * s2
+        f23 = h1 * s23
+        f3 = h2 * s3
+        sum12 = 2.0 * d1 + d2
+        j3 = f3 * d3 * (sum12 + d2 + d3)
+        b1 = f2 * d2 * sum12 + f23 * (d2 + d3) * (sum12 + d3) + j3
+        d1sq = d1 * d1
+        b2 = j3 - (f2 + f23) * d1sq
+        d12 = d1 + d2
+        b3 = -(f23 * d1sq + f3 * d12 * d12)
+        # Gamma = A qdd - b, eq. 4
+        g1 = a11 * dd1 + a12 * dd2 + a13 * dd3 - b1
+        g2 = a12 * dd1 + a22 * dd2 + a23 * dd3 - b2
+        g3 = a13 * dd1 + a23 * dd2 + a33 * dd3 - b3
+        return g1, g2, g3
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _peak(current, g):  # pragma: no cover - compiled
+        """max(current, |g|), NaN as soon as one |g| is NaN (as np.max)."""
+        a = abs(g)
+        if a > current or a != a:
+            return a
+        return current
+
+    @njit(fastmath=False, error_model="numpy", cache=True)
+    def _walk_pair(q, p, r, dt, coefficients, out_work, out_peak):  # pragma: no cover
+        """Work and peaks of trajectories p and r of q into rows p and r of the outputs.
+
+        The two are walked together: two independent dependency chains the CPU overlaps.
+        """
+        x = q[p]
+        y = q[r]
         a11_1, a22_0, a33 = coefficients[0], coefficients[1], coefficients[2]
         k12, k1, k2 = coefficients[3], coefficients[4], coefficients[5]
         h1, h2 = coefficients[6], coefficients[7]
+        d1 = (x[1, 0] - x[0, 0]) / dt
+        d2 = (x[1, 1] - x[0, 1]) / dt
+        d3 = (x[1, 2] - x[0, 2]) / dt
+        f1 = (y[1, 0] - y[0, 0]) / dt
+        f2 = (y[1, 1] - y[0, 1]) / dt
+        f3 = (y[1, 2] - y[0, 2]) / dt
+        w1 = w2 = w3 = m1 = m2 = m3 = 0.0  # x: work sums and peaks
+        v1 = v2 = v3 = n1 = n2 = n3 = 0.0  # y
+        for k in range(x.shape[0] - 2):
+            # qd at k + 1 and qdd at k, exactly as numpy's diff / dt
+            e1 = (x[k + 2, 0] - x[k + 1, 0]) / dt
+            e2 = (x[k + 2, 1] - x[k + 1, 1]) / dt
+            e3 = (x[k + 2, 2] - x[k + 1, 2]) / dt
+            E1 = (y[k + 2, 0] - y[k + 1, 0]) / dt
+            E2 = (y[k + 2, 1] - y[k + 1, 1]) / dt
+            E3 = (y[k + 2, 2] - y[k + 1, 2]) / dt
+            g1, g2, g3 = _torques(x[k, 1], x[k, 2], d1, d2, d3,
+                                  (e1 - d1) / dt, (e2 - d2) / dt, (e3 - d3) / dt,
+                                  a11_1, a22_0, a33, k12, k1, k2, h1, h2)
+            G1, G2, G3 = _torques(y[k, 1], y[k, 2], f1, f2, f3,
+                                  (E1 - f1) / dt, (E2 - f2) / dt, (E3 - f3) / dt,
+                                  a11_1, a22_0, a33, k12, k1, k2, h1, h2)
+            w1 += abs(g1 * d1)
+            w2 += abs(g2 * d2)
+            w3 += abs(g3 * d3)
+            v1 += abs(G1 * f1)
+            v2 += abs(G2 * f2)
+            v3 += abs(G3 * f3)
+            m1 = _peak(m1, g1)
+            m2 = _peak(m2, g2)
+            m3 = _peak(m3, g3)
+            n1 = _peak(n1, G1)
+            n2 = _peak(n2, G2)
+            n3 = _peak(n3, G3)
+            d1, d2, d3 = e1, e2, e3
+            f1, f2, f3 = E1, E2, E3
+        out_work[p, 0] = w1 * dt
+        out_work[p, 1] = w2 * dt
+        out_work[p, 2] = w3 * dt
+        out_peak[p, 0] = m1
+        out_peak[p, 1] = m2
+        out_peak[p, 2] = m3
+        out_work[r, 0] = v1 * dt
+        out_work[r, 1] = v2 * dt
+        out_work[r, 2] = v3 * dt
+        out_peak[r, 0] = n1
+        out_peak[r, 1] = n2
+        out_peak[r, 2] = n3
+
+    @njit(parallel=True, fastmath=False, error_model="numpy", cache=True)
+    def _evaluate_parallel(q, dt, coefficients):  # pragma: no cover - compiled
+        """Work (J) and peak |Gamma| (Nm), each (P, 3), of q (P, N + 1, 3) in rad, step dt in s.
+
+        Trajectories go by pairs (p, p + 1), one pair per parallel task; an odd last trajectory
+        is paired with itself.
+        """
+        n_traj = q.shape[0]
         work = np.empty((n_traj, 3))
         peak = np.empty((n_traj, 3))
-        for p in prange(n_traj):
-            x = q[p]
-            # Velocity at k = 0, then carried: qd_k = (q_{k+1} - q_k) / dt, as in numpy.
-            d1 = (x[1, 0] - x[0, 0]) / dt
-            d2 = (x[1, 1] - x[0, 1]) / dt
-            d3 = (x[1, 2] - x[0, 2]) / dt
-            w1 = 0.0
-            w2 = 0.0
-            w3 = 0.0
-            g1max = 0.0
-            g2max = 0.0
-            g3max = 0.0
-            for k in range(n_samples - 2):
-                e1 = (x[k + 2, 0] - x[k + 1, 0]) / dt
-                e2 = (x[k + 2, 1] - x[k + 1, 1]) / dt
-                e3 = (x[k + 2, 2] - x[k + 1, 2]) / dt
-                dd1 = (e1 - d1) / dt
-                dd2 = (e2 - d2) / dt
-                dd3 = (e3 - d3) / dt
-                t2 = x[k, 1]
-                t3 = x[k, 2]
-                c2 = np.cos(t2)
-                s2 = np.sin(t2)
-                c3 = np.cos(t3)
-                s3 = np.sin(t3)
-                c23 = c2 * c3 - s2 * s3
-                s23 = s2 * c3 + c2 * s3
-                # A(theta) of eq. 2
-                u = k1 * c23
-                v = k2 * c3
-                a22 = a22_0 + v
-                a23 = a33 + 0.5 * v
-                a13 = a23 + 0.5 * u
-                a12 = a22 + k12 * c2 + 0.5 * u
-                a11 = a12 + a11_1 + k12 * c2 + 0.5 * u
-                # b(theta, thetadot) of eq. 3
-                f2 = k12 * s2
-                f23 = h1 * s23
-                f3 = h2 * s3
-                sum12 = 2.0 * d1 + d2
-                j3 = f3 * d3 * (sum12 + d2 + d3)
-                b1 = f2 * d2 * sum12 + f23 * (d2 + d3) * (sum12 + d3) + j3
-                d1sq = d1 * d1
-                b2 = j3 - (f2 + f23) * d1sq
-                d12 = d1 + d2
-                b3 = -(f23 * d1sq + f3 * d12 * d12)
-                # Gamma = A qdd - b (eq. 4), power and peaks
-                g1 = a11 * dd1 + a12 * dd2 + a13 * dd3 - b1
-                g2 = a12 * dd1 + a22 * dd2 + a23 * dd3 - b2
-                g3 = a13 * dd1 + a23 * dd2 + a33 * dd3 - b3
-                w1 += abs(g1 * d1)
-                w2 += abs(g2 * d2)
-                w3 += abs(g3 * d3)
-                # max that propagates NaN, like np.max
-                ag = abs(g1)
-                if ag > g1max or ag != ag:
-                    g1max = ag
-                ag = abs(g2)
-                if ag > g2max or ag != ag:
-                    g2max = ag
-                ag = abs(g3)
-                if ag > g3max or ag != ag:
-                    g3max = ag
-                d1 = e1
-                d2 = e2
-                d3 = e3
-            work[p, 0] = w1 * dt
-            work[p, 1] = w2 * dt
-            work[p, 2] = w3 * dt
-            peak[p, 0] = g1max
-            peak[p, 1] = g2max
-            peak[p, 2] = g3max
+        for pair in prange((n_traj + 1) // 2):
+            p = 2 * pair
+            _walk_pair(q, p, min(p + 1, n_traj - 1), dt, coefficients, work, peak)
         return work, peak
+
+    @njit(fastmath=False, error_model="numpy", cache=True)
+    def _evaluate_serial(q, dt, coefficients):  # pragma: no cover - compiled
+        """:func:`_evaluate_parallel` on the calling thread only: no thread pool, fork safe."""
+        n_traj = q.shape[0]
+        work = np.empty((n_traj, 3))
+        peak = np.empty((n_traj, 3))
+        for p in range(0, n_traj, 2):
+            _walk_pair(q, p, min(p + 1, n_traj - 1), dt, coefficients, work, peak)
+        return work, peak
+
+    @njit(cache=True)
+    def _sincos_array(x):  # pragma: no cover - compiled; for tests
+        """(sin, cos) of a 1-d float64 array through :func:`_sincos`."""
+        s = np.empty_like(x)
+        c = np.empty_like(x)
+        for i in range(x.size):
+            s[i], c[i] = _sincos(x[i])
+        return s, c
+
+
+def _require_numba() -> None:
+    if numba is None:
+        raise ImportError("search.fused needs numba (pip install numba); "
+                          "search.dynamics.evaluate_numpy computes the same without it")
+
+
+def sincos(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """sin and cos of an array, by the kernel's own routine (for tests and checks).
+
+    Args:
+        x: angles in rad, any shape.
+
+    Returns:
+        (sin x, cos x), float64 arrays of the shape of x.
+    """
+    _require_numba()
+    x = np.asarray(x, dtype=np.float64)
+    s, c = _sincos_array(np.ascontiguousarray(x).ravel())
+    return s.reshape(x.shape), c.reshape(x.shape)
 
 
 def evaluate_fused(q: np.ndarray, dt: float, robot: Robot, threads: int | None = None
                    ) -> Evaluation:
     """Work and peak torques of a batch of trajectories, fused and parallel (numba).
 
-    Same contract and results as :func:`search.dynamics.evaluate_numpy` (agreement to about
-    1e-13 relative; the sample order of every sum is the same). Non-finite angles give NaN or
-    inf objectives in their own rows only.
+    Same contract and results as :func:`search.dynamics.evaluate_numpy`, to below 1e-15
+    relative on realistic trajectories (same finite differences and summation order; A, b and
+    sin/cos rounded differently; the tests hold it to 1e-12). Non-finite angles give NaN or inf
+    objectives in their own rows only. The results do not depend on ``threads``.
 
     Args:
         q: joint angles in rad, shape (P, N + 1, 3), N >= 2, uniform time step; a single
@@ -161,41 +319,62 @@ def evaluate_fused(q: np.ndarray, dt: float, robot: Robot, threads: int | None =
             fine.
         dt: time step in s.
         robot: a 3-link arm.
-        threads: numba threads for this call (restored afterwards); None keeps numba's current
-            setting (all cores unless NUMBA_NUM_THREADS or an earlier set_num_threads says
-            otherwise).
+        threads: numba threads for this call, restored afterwards; None keeps numba's current
+            setting (all cores unless NUMBA_NUM_THREADS or numba.set_num_threads say otherwise).
+            1 runs on the calling thread without numba's thread pool: use it inside worker
+            processes that already run in parallel. A process forked from one that used the
+            pool always runs this way (numba's OpenMP pool does not survive fork).
 
     Returns:
         An :class:`Evaluation` with ``work`` (J) and ``peak_torque`` (Nm), each (P, 3).
 
     Raises:
         ImportError: numba is not installed.
-        ValueError: bad shapes, a robot that is not 3-link, or a bad thread count.
+        ValueError: bad shapes, a robot that is not 3-link, or threads out of range.
     """
-    if numba is None:
-        raise ImportError("search.fused.evaluate_fused needs numba (pip install numba); "
-                          "search.dynamics.evaluate_numpy computes the same without it")
+    _require_numba()
     q = np.ascontiguousarray(q, dtype=np.float64)
     if q.ndim == 2:
         q = q[None]
     if q.ndim != 3 or q.shape[1] < 3:
         raise ValueError(f"q must have shape (P, N + 1, J) with N + 1 >= 3 samples, got {q.shape}")
     _check_closed_form(robot, q.shape[2])
-    # One compiled signature for every caller: always hand the kernel a read-only view (a new
-    # view object; the caller's array and its flags are untouched).
+    # One compiled signature for every caller: hand the kernel a read-only view (a new view
+    # object; the caller's array and its flags are untouched).
     view = q.view()
     view.flags.writeable = False
     coefficients = robot_coefficients(robot)
-    if threads is None:
-        work, peak = _evaluate_kernel(view, float(dt), coefficients)
+    if threads is not None and not 1 <= threads <= numba.config.NUMBA_NUM_THREADS:
+        raise ValueError(f"threads must be in 1..{numba.config.NUMBA_NUM_THREADS}, got {threads}")
+    if not _parallel_allowed(threads):
+        work, peak = _evaluate_serial(view, float(dt), coefficients)
+    elif threads is None:
+        work, peak = _evaluate_parallel(view, float(dt), coefficients)
     else:
-        if not 1 <= int(threads) <= numba.config.NUMBA_NUM_THREADS:
-            raise ValueError(f"threads must be in 1..{numba.config.NUMBA_NUM_THREADS}, "
-                             f"got {threads}")
         previous = numba.get_num_threads()
         numba.set_num_threads(int(threads))
         try:
-            work, peak = _evaluate_kernel(view, float(dt), coefficients)
+            work, peak = _evaluate_parallel(view, float(dt), coefficients)
         finally:
             numba.set_num_threads(previous)
     return Evaluation(work=work, peak_torque=peak)
+
+
+#: The process that first started numba's thread pool here; see :func:`_parallel_allowed`.
+_POOL_PID: int | None = None
+
+
+def _parallel_allowed(threads: int | None) -> bool:
+    """Whether to run the parallel kernel: not for one thread, and not in a forked child.
+
+    numba's OpenMP thread pool (its default threading layer on Linux without TBB) does not
+    survive fork(): a child of a process that used it is killed when it starts it again, and a
+    fork-based multiprocessing pool then hangs. A forked child (a different pid than the one that
+    started the pool) therefore takes the serial kernel, whose results are the same bits.
+    """
+    global _POOL_PID
+    if (threads is None and numba.get_num_threads() == 1) or threads == 1:
+        return False
+    if _POOL_PID is None:
+        _POOL_PID = os.getpid()
+    return _POOL_PID == os.getpid()
