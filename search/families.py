@@ -79,19 +79,21 @@ def cos_var(task: Task) -> np.ndarray:
     return _straight(task, 0.5 * (1 - np.cos(np.pi * task.times / task.duration)))
 
 
-def via_point_path(task: Task, via_values: np.ndarray, blend: np.ndarray,
-                   segment_weights: np.ndarray | None = None) -> np.ndarray:
-    """Blended paths from the start posture through K via points to the end posture.
+def via_point_knots(task: Task, via_values: np.ndarray, blend: np.ndarray,
+                    segment_weights: np.ndarray | None = None
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Knots of blended paths from the start posture through K via points to the end posture.
 
     Args:
-        task: the task (postures, duration, grid).
+        task: the task (postures, duration).
         via_values: interior knot angles in rad, shape (P, K, J); K may be 0.
         blend: blend duration in s, shape (P,), each in (0, T/2].
         segment_weights: relative durations of the K + 1 segments between tau_0 = b/2 and
             tau_M = T - b/2, shape (P, K + 1), positive; None means equal durations.
 
     Returns:
-        Joint angles in rad, shape (P, N + 1, J).
+        (knot_times (P, K + 2) in s, knot_values (P, K + 2, J) in rad, blend (P,) in s): the
+        arguments of :func:`blended_path`.
     """
     n_traj, n_via, _ = via_values.shape
     start = np.broadcast_to(np.asarray(task.start), (n_traj, 1, task.n_joints))
@@ -104,7 +106,17 @@ def via_point_path(task: Task, via_values: np.ndarray, blend: np.ndarray,
     cumulative /= cumulative[:, -1:]
     first = 0.5 * blend[:, None]
     times = first + cumulative * (task.duration - 2 * first)
-    return blended_path(task.times, times, values, blend)
+    return times, values, np.asarray(blend, dtype=float)
+
+
+def via_point_path(task: Task, via_values: np.ndarray, blend: np.ndarray,
+                   segment_weights: np.ndarray | None = None) -> np.ndarray:
+    """Blended paths through via points (see :func:`via_point_knots` for the arguments).
+
+    Returns:
+        Joint angles in rad, shape (P, N + 1, J).
+    """
+    return blended_path(task.times, *via_point_knots(task, via_values, blend, segment_weights))
 
 
 def linear(task: Task, blend_duration: float) -> np.ndarray:
@@ -193,15 +205,13 @@ class MultiSegment:
             extra += [1.0] * (self.via_points + 1)
         return np.concatenate([fractions, extra])
 
-    def trajectories(self, genomes: np.ndarray, task: Task) -> np.ndarray:
-        """Joint angles for a batch of genomes.
+    def knots(self, genomes: np.ndarray, task: Task
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Knot times (P, K + 2), knot angles (P, K + 2, J) and blends (P,) of a batch of genomes.
 
         Args:
             genomes: shape (P, D), see the class docstring for the layout. Never written to.
             task: the task.
-
-        Returns:
-            Joint angles in rad, shape (P, N + 1, J).
         """
         genomes = np.atleast_2d(np.asarray(genomes, dtype=float))
         n_joints = task.n_joints
@@ -217,4 +227,16 @@ class MultiSegment:
         weights = None
         if self.segment_weight_bounds is not None:
             weights = genomes[:, column:column + self.via_points + 1]
-        return via_point_path(task, via, blend, weights)
+        return via_point_knots(task, via, blend, weights)
+
+    def trajectories(self, genomes: np.ndarray, task: Task) -> np.ndarray:
+        """Joint angles for a batch of genomes.
+
+        Args:
+            genomes: shape (P, D), see the class docstring for the layout. Never written to.
+            task: the task.
+
+        Returns:
+            Joint angles in rad, shape (P, N + 1, J).
+        """
+        return blended_path(task.times, *self.knots(genomes, task))

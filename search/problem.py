@@ -10,6 +10,9 @@ from .families import MultiSegment
 from .robot import Robot
 from .task import Task
 
+#: Samples per chunk of trajectories generated and evaluated at once (64 MiB of angles at J = 3).
+CHUNK_SAMPLES = 1 << 21
+
 #: Objective value given to infeasible genomes (non-finite torques, or a violated torque limit,
 #: to which the violation is added): worse than any real work or torque, so it loses every
 #: comparison, yet finite, so crowding distances and medians stay defined.
@@ -59,12 +62,14 @@ class Problem:
         task: the manoeuvre and its grid.
         family: maps genomes (P, D) to trajectories (P, N + 1, J).
         torque_limit: per-joint limits on |Gamma_i| in Nm, or None.
+        threads: evaluator threads (None: all cores); results do not depend on it.
     """
 
     robot: Robot
     task: Task
     family: MultiSegment
     torque_limit: tuple[float, ...] | None = None
+    threads: int | None = None
 
     @property
     def n_genes(self) -> int:
@@ -91,8 +96,17 @@ class Problem:
         """
         genomes = np.atleast_2d(np.asarray(genomes, dtype=float))
         task = self.task if refine == 1 else self.task.refined(refine)
+        # Chunks bound the memory of the trajectories: about CHUNK_SAMPLES x J doubles each.
+        step = max(1, CHUNK_SAMPLES // (task.steps + 1))
+        work = np.empty((genomes.shape[0], task.n_joints))
+        peak = np.empty_like(work)
         with np.errstate(all="ignore"):
-            result = evaluate(self.family.trajectories(genomes, task), task.dt, self.robot)
+            for start in range(0, genomes.shape[0], step):
+                block = slice(start, start + step)
+                part = evaluate(self.family.trajectories(genomes[block], task), task.dt,
+                                self.robot, threads=self.threads)
+                work[block], peak[block] = part.work, part.peak_torque
+        result = Evaluation(work=work, peak_torque=peak)
         violation = np.where(result.feasible, 0.0, np.inf)
         if self.torque_limit is not None:
             excess = np.maximum(result.peak_torque - np.asarray(self.torque_limit), 0.0).sum(1)
