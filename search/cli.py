@@ -94,6 +94,9 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else (Path("results") / experiment.name)
     summaries = run_batch(experiment, out, jobs=args.jobs, resume=args.resume, force=args.force,
                           progress=not args.quiet)
+    if not args.no_plots:
+        from .plots import plot_batch
+        plot_batch(out)
     print((out / "summary.md").read_text())
     print(f"{len(summaries)} runs; results in {out}")
     return 0
@@ -120,6 +123,13 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         print(f"search: error: {error}", file=sys.stderr)
         return 2
     print(json.dumps(result, indent=2) if args.json else format_table(result), end="")
+    return 0
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from .reproduce import reproduce
+    index = reproduce(Path(args.out), jobs=args.jobs, force=args.force, progress=not args.quiet)
+    print(f"curated results: {index}")
     return 0
 
 
@@ -154,6 +164,7 @@ def build_parser() -> argparse.ArgumentParser:
     batch.add_argument("--resume", action="store_true",
                        help="skip finished runs and resume unfinished ones")
     batch.add_argument("--quiet", action="store_true", help="no progress bar")
+    batch.add_argument("--no-plots", action="store_true", help="skip the batch figures")
     batch.set_defaults(handler=_cmd_batch)
 
     evaluate = commands.add_parser("evaluate", help="work and peak torques of a trajectory CSV")
@@ -179,6 +190,14 @@ def build_parser() -> argparse.ArgumentParser:
                        help="timed calls per measurement (median)")
     bench.add_argument("--json", action="store_true", help="print the raw result as JSON")
     bench.set_defaults(handler=_cmd_bench)
+
+    again = commands.add_parser("reproduce",
+                                help="regenerate results/paper/: Table 1 and the algorithm batch")
+    again.add_argument("--out", default="results/paper", help="where (default: results/paper)")
+    again.add_argument("--jobs", type=int, default=2, help="parallel worker processes")
+    again.add_argument("--force", action="store_true", help="replace existing results")
+    again.add_argument("--quiet", action="store_true", help="no progress bar")
+    again.set_defaults(handler=_cmd_reproduce)
 
     keys = commands.add_parser("keys", help="print the reference of every config key")
     keys.set_defaults(handler=_cmd_keys)

@@ -70,3 +70,9 @@ def test_evaluate_rejects_bad_csv(tmp_path, content, message):
     assert "Traceback" not in result.stderr
     assert message in result.stderr and "bad.csv" in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
+
+
+def test_config_reference_page_is_up_to_date():
+    """configs/README.md is exactly what `search keys` prints, so docs and loader cannot drift."""
+    from search.config import describe_keys
+    assert (ROOT / "configs" / "README.md").read_text() == describe_keys()
