@@ -1,33 +1,48 @@
-"""Timings of the evaluators: a naive per-sample loop, the numpy path, the fused numba path.
+"""Timings of the evaluators and of a whole GA generation.
+
+Evaluators: a naive per-sample loop, the numpy path, the fused numba path on stored angles, and
+the knots kernel (:func:`search.fused.evaluate_knots`), which generates the angles inside the
+kernel; the latter is compared with what it replaces, numpy's generation
+(:func:`search.families.blended_path`) followed by the fused evaluation.
+
+GA generation: ``GeneticAlgorithm.step()`` of ``configs/paper_ga_multisegment.yaml`` (3 via
+points and a searched blend; its population set to P, its grid to the benchmark's samples), on
+one core (``threads=1``) and on all of numba's threads, with the share of the generation spent in
+``Problem.evaluate`` (trajectory generation + evaluation) and, in a separate instrumented pass on
+one core, where the rest goes (DEAP's clone, selection, crossover and mutation, and the archive
+and bookkeeping of ``Algorithm.evaluate``).
 
 Throughput is in samples per second, where the samples of a batch are P * (N + 1): every
-trajectory sample counted once (P trajectories of N + 1 samples each). Every timing is the
+trajectory sample counted once (P trajectories of N + 1 samples each); for a GA generation, the
+individuals it evaluates (P minus the unchanged elites, usually) times N + 1. Every timing is the
 median of ``repeats`` calls with ``time.perf_counter``, after one warm-up call (which also pays
 numba's compilation, or loads it from numba's cache). The trajectories are realistic ones: the
 3-via-point multi-segment family with random genomes within its bounds, on the paper's task.
 
-    python -m search.bench                      # the default sizes, a table on stdout
+    python -m search.bench                      # the default sizes, tables on stdout
     python -m search.bench --sizes 1000 --json  # the raw result
 
-A hook for timings measured elsewhere (for example a full GA generation): ``extra_timings`` in the
-result, a dict of name -> seconds that :func:`format_table` prints as it finds it.
+A hook for timings measured elsewhere: ``extra_timings`` in the result, a dict of name -> seconds
+that :func:`format_table` prints as it finds it.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import platform
 import statistics
 import subprocess
 import time
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
 from . import fused
 from .dynamics import bias_vector, evaluate_numpy, mass_matrix
-from .families import MultiSegment
+from .families import MultiSegment, blended_path
 from .robot import Robot
 from .task import Task
 
@@ -93,8 +108,13 @@ def machine_info() -> dict:
     return info
 
 
-def trajectories(n_traj: int, samples: int, seed: int = 0) -> tuple[np.ndarray, Task]:
-    """Random 3-via-point multi-segment trajectories on the paper's task.
+#: The GA a generation is timed on (its population and grid are set by the benchmark).
+GA_CONFIG = Path(__file__).resolve().parent.parent / "configs" / "paper_ga_multisegment.yaml"
+
+
+def knots(n_traj: int, samples: int, seed: int = 0
+          ) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], Task]:
+    """Knots of random 3-via-point multi-segment trajectories on the paper's task.
 
     Args:
         n_traj: P.
@@ -102,17 +122,35 @@ def trajectories(n_traj: int, samples: int, seed: int = 0) -> tuple[np.ndarray, 
         seed: seed of the genome draw.
 
     Returns:
-        (q in rad of shape (P, N + 1, 3), the task).
+        ((knot_times, knot_values, blend), the task): the arguments of
+        :func:`search.families.blended_path` after the sample times.
     """
     task = Task.paper(steps=samples - 1)
     family = MultiSegment(via_points=3)
     low, high = family.bounds(task.n_joints)
     genomes = np.random.default_rng(seed).uniform(low, high, size=(n_traj, low.size))
-    return family.trajectories(genomes, task), task
+    return family.knots(genomes, task), task
+
+
+def trajectories(n_traj: int, samples: int, seed: int = 0) -> tuple[np.ndarray, Task]:
+    """The trajectories of :func:`knots` (same arguments).
+
+    Returns:
+        (q in rad of shape (P, N + 1, 3), the task).
+    """
+    arrays, task = knots(n_traj, samples, seed)
+    return blended_path(task.times, *arrays), task
+
+
+def _max_rel_diff(got, reference) -> float:
+    return float(max(
+        np.max(np.abs(got.work - reference.work) / np.abs(reference.work)),
+        np.max(np.abs(got.peak_torque - reference.peak_torque) / np.abs(reference.peak_torque))))
 
 
 def run_benchmark(sizes: tuple[int, ...] = (20, 200, 1000), samples: int = 2001,
-                  repeats: int = 5, naive_trajectories: int = 2, seed: int = 0) -> dict:
+                  repeats: int = 5, naive_trajectories: int = 2, seed: int = 0,
+                  ga: bool = True) -> dict:
     """Time the evaluators on batches of ``sizes`` trajectories of ``samples`` samples.
 
     Args:
@@ -120,15 +158,21 @@ def run_benchmark(sizes: tuple[int, ...] = (20, 200, 1000), samples: int = 2001,
         samples: N + 1, samples per trajectory.
         repeats: timed calls per measurement (the median is kept), after one warm-up.
         naive_trajectories: P for the naive per-sample loop (slow: keep it small).
-        seed: seed of the random genomes.
+        seed: seed of the random genomes (and of the GA).
+        ga: also time GA generations (:func:`run_ga_benchmark`) for the same sizes.
 
     Returns:
         A JSON-serialisable dict: ``machine`` (see :func:`machine_info`), ``samples``,
         ``repeats``, ``naive`` (P, seconds, samples_per_s), ``rows`` (one per size: P, seconds and
         samples/s of ``numpy``, ``fused_1`` (one thread), ``fused_all`` (all numba threads), the
         ratios ``fused_1_over_numpy``, ``fused_all_over_numpy``, ``all_over_1``, and
-        ``max_rel_diff`` of the fused objectives from numpy's), and ``extra_timings``, an empty
-        dict of name -> seconds for timings measured elsewhere.
+        ``max_rel_diff`` of the fused objectives from numpy's; and for the generation:
+        ``generate`` (numpy's blended_path alone), ``generate_fused_1`` (it plus ``fused_1``),
+        ``knots_1`` and ``knots_all`` (the knots kernel), the ratios
+        ``knots_1_over_generate_fused_1`` and ``knots_all_over_1``, ``knots_max_rel_diff`` from
+        numpy's objectives and ``knots_equal_fused``), ``ga`` (see :func:`run_ga_benchmark`;
+        empty when ``ga`` is False), and ``extra_timings``, an empty dict of name -> seconds for
+        timings measured elsewhere.
     """
     if samples < 4 or repeats < 1 or naive_trajectories < 1 or min(sizes, default=0) < 1:
         raise ValueError(f"need samples >= 4, repeats >= 1 and batch sizes >= 1; got "
@@ -147,30 +191,149 @@ def run_benchmark(sizes: tuple[int, ...] = (20, 200, 1000), samples: int = 2001,
     have_numba = fused.numba_available()
     threads = result["machine"]["numba_threads"]
     for n_traj in sizes:
-        q, task = trajectories(n_traj, samples, seed)
+        arrays, task = knots(n_traj, samples, seed)
+        q = blended_path(task.times, *arrays)
         count = q.shape[0] * q.shape[1]
         row: dict = {"P": n_traj, "samples": count}
         row["numpy_s"] = _median_time(lambda: evaluate_numpy(q, task.dt, robot), repeats)
+        row["generate_s"] = _median_time(lambda: blended_path(task.times, *arrays), repeats)
         if have_numba:
             row["fused_1_s"] = _median_time(
                 lambda: fused.evaluate_fused(q, task.dt, robot, threads=1), repeats)
             row["fused_all_s"] = _median_time(
                 lambda: fused.evaluate_fused(q, task.dt, robot, threads=threads), repeats)
+            row["knots_1_s"] = _median_time(
+                lambda: fused.evaluate_knots(*arrays, task.times, task.dt, robot, threads=1),
+                repeats)
+            row["knots_all_s"] = _median_time(
+                lambda: fused.evaluate_knots(*arrays, task.times, task.dt, robot,
+                                             threads=threads), repeats)
+            row["generate_fused_1_s"] = row["generate_s"] + row["fused_1_s"]
             reference = evaluate_numpy(q, task.dt, robot)
             got = fused.evaluate_fused(q, task.dt, robot)
-            row["max_rel_diff"] = float(max(
-                np.max(np.abs(got.work - reference.work) / np.abs(reference.work)),
-                np.max(np.abs(got.peak_torque - reference.peak_torque)
-                       / np.abs(reference.peak_torque))))
-        for name in ("numpy", "fused_1", "fused_all"):
+            from_knots = fused.evaluate_knots(*arrays, task.times, task.dt, robot)
+            row["max_rel_diff"] = _max_rel_diff(got, reference)
+            row["knots_max_rel_diff"] = _max_rel_diff(from_knots, reference)
+            row["knots_equal_fused"] = bool(
+                np.array_equal(from_knots.work, got.work)
+                and np.array_equal(from_knots.peak_torque, got.peak_torque))
+        for name in ("numpy", "fused_1", "fused_all", "generate_fused_1", "knots_1",
+                     "knots_all"):
             if f"{name}_s" in row:
                 row[f"{name}_samples_per_s"] = count / row[f"{name}_s"]
         if have_numba:
             row["fused_1_over_numpy"] = row["numpy_s"] / row["fused_1_s"]
             row["fused_all_over_numpy"] = row["numpy_s"] / row["fused_all_s"]
             row["all_over_1"] = row["fused_1_s"] / row["fused_all_s"]
+            row["knots_1_over_generate_fused_1"] = row["generate_fused_1_s"] / row["knots_1_s"]
+            row["knots_all_over_1"] = row["knots_1_s"] / row["knots_all_s"]
         result["rows"].append(row)
+    result["ga"] = run_ga_benchmark(sizes, samples, repeats, seed) if ga else []
     return result
+
+
+class _Clock:
+    """Wraps callables to add their wall time to named totals (for the GA breakdown)."""
+
+    def __init__(self) -> None:
+        self.totals: dict[str, float] = {}
+
+    def wrap(self, name: str, call: Callable) -> Callable:
+        self.totals.setdefault(name, 0.0)
+
+        def timed(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return call(*args, **kwargs)
+            finally:
+                self.totals[name] += time.perf_counter() - start
+        return timed
+
+
+def _time_generations(problem, config, repeats: int, seed: int,
+                      breakdown: bool = False) -> dict:
+    """Median wall time of ``step()`` and of the ``Problem.evaluate`` inside it.
+
+    With ``breakdown``, DEAP's operators and ``Algorithm.evaluate`` are wrapped too and the
+    median per-generation seconds of each part are returned instead (the wrappers add a little).
+    """
+    from .algorithms.ga import GeneticAlgorithm
+    clock = _Clock()
+    problem = dataclasses.replace(problem)  # a private copy whose evaluate is timed
+    object.__setattr__(problem, "evaluate", clock.wrap("evaluate", problem.evaluate))
+    algorithm = GeneticAlgorithm(problem, config.algorithm, seed, (1.0, 1.0))
+    if breakdown:
+        for name in ("clone", "select", "mate", "mutate"):
+            algorithm.toolbox.register(name, clock.wrap(name, getattr(algorithm.toolbox, name)))
+        algorithm.evaluate = clock.wrap("algorithm_evaluate", algorithm.evaluate)
+    algorithm.start()
+    algorithm.step()  # warm-up
+    steps, parts, evaluated = [], [], []
+    for _ in range(repeats):
+        for name in clock.totals:
+            clock.totals[name] = 0.0
+        before = algorithm.evaluations
+        start = time.perf_counter()
+        algorithm.step()
+        steps.append(time.perf_counter() - start)
+        parts.append(dict(clock.totals))
+        evaluated.append(algorithm.evaluations - before)
+    out = {"step_s": statistics.median(steps),
+           "evaluate_s": statistics.median(part["evaluate"] for part in parts),
+           "evaluate_share": sum(part["evaluate"] for part in parts) / sum(steps),
+           "evaluated": statistics.median(evaluated)}
+    if breakdown:
+        seconds = {name: statistics.median(part[name] for part in parts) for name in clock.totals}
+        seconds["archive_and_bookkeeping"] = seconds.pop("algorithm_evaluate") - seconds["evaluate"]
+        seconds["other"] = out["step_s"] - sum(seconds.values())
+        out["breakdown_s"] = seconds
+    return out
+
+
+def run_ga_benchmark(sizes: tuple[int, ...] = (20, 200, 1000), samples: int = 2001,
+                     repeats: int = 5, seed: int = 0) -> list[dict]:
+    """Time GA generations (see the module docstring) for populations ``sizes``.
+
+    Returns:
+        One dict per P: ``P``, ``samples`` (N + 1), ``evaluated`` (individuals evaluated per
+        generation), ``one_core`` and ``all_cores`` (``step_s``, ``evaluate_s``,
+        ``evaluate_share``, ``samples_per_s``), ``all_over_1``, and ``breakdown_s`` (one core:
+        seconds per generation in evaluate, clone, select, mate, mutate, archive_and_bookkeeping
+        and other). Empty without numba (the numpy path would take minutes) or when the GA config
+        is not found beside the package.
+    """
+    if not fused.numba_available() or not GA_CONFIG.exists():
+        return []
+    from .config import MIN_BLEND_STEPS, ConfigError, load_config
+    from .runner import build_problem
+    rows = []
+    for n_traj in sizes:
+        overrides = [("algorithm.population", n_traj), ("task.steps", samples - 1)]
+        try:
+            config, _ = load_config(GA_CONFIG, overrides)
+        except ConfigError:  # a coarse grid: raise the shortest blend to 10 of its steps
+            config, _ = load_config(GA_CONFIG)
+            low, high = config.family.blend_bounds
+            shortest = MIN_BLEND_STEPS * config.task.duration / (samples - 1)
+            overrides.append(("family.blend_bounds", [max(low, shortest), high]))
+            try:
+                config, _ = load_config(GA_CONFIG, overrides)
+            except ConfigError as error:
+                rows.append({"P": n_traj, "samples": samples, "skipped": error.message})
+                continue
+        problem = build_problem(config)
+        row: dict = {"P": n_traj, "samples": samples}
+        for label, threads in (("one_core", 1), ("all_cores", None)):
+            timing = _time_generations(dataclasses.replace(problem, threads=threads), config,
+                                       repeats, seed)
+            timing["samples_per_s"] = timing["evaluated"] * samples / timing["step_s"]
+            row["evaluated"] = timing.pop("evaluated")
+            row[label] = timing
+        row["all_over_1"] = row["one_core"]["step_s"] / row["all_cores"]["step_s"]
+        row["breakdown_s"] = _time_generations(dataclasses.replace(problem, threads=1), config,
+                                               repeats, seed, breakdown=True)["breakdown_s"]
+        rows.append(row)
+    return rows
 
 
 def format_table(result: dict) -> str:
@@ -193,7 +356,10 @@ def format_table(result: dict) -> str:
                  f"{naive['seconds'] * 1e3:.1f} | {naive['samples_per_s']:.3g} |")
     threads = machine["numba_threads"]
     labels = {"numpy": "numpy (evaluate_numpy)", "fused_1": "fused, 1 thread",
-              "fused_all": f"fused, {threads} threads"}
+              "fused_all": f"fused, {threads} threads",
+              "generate_fused_1": "numpy generation + fused, 1 thread",
+              "knots_1": "knots kernel (generation inside), 1 thread",
+              "knots_all": f"knots kernel (generation inside), {threads} threads"}
     for row in result["rows"]:
         for name, label in labels.items():
             if f"{name}_s" in row:
@@ -207,6 +373,42 @@ def format_table(result: dict) -> str:
             lines.append(f"| {row['P']} | {row['fused_1_over_numpy']:.2f}x | "
                          f"{row['fused_all_over_numpy']:.2f}x | {row['all_over_1']:.2f}x | "
                          f"{row['max_rel_diff']:.1e} |")
+        lines += ["", "| P | numpy generation (ms) | knots kernel 1 thread / (numpy generation "
+                      "+ fused 1 thread) | knots all threads / 1 thread | knots max rel. diff. "
+                      "from numpy | knots == fused, bit for bit |",
+                  "|---:|---:|---:|---:|---:|---|"]
+        for row in ratio_rows:
+            lines.append(f"| {row['P']} | {row['generate_s'] * 1e3:.1f} | "
+                         f"{row['knots_1_over_generate_fused_1']:.2f}x | "
+                         f"{row['knots_all_over_1']:.2f}x | {row['knots_max_rel_diff']:.1e} | "
+                         f"{'yes' if row['knots_equal_fused'] else 'NO'} |")
+    ga_rows = result.get("ga") or []
+    timed = [row for row in ga_rows if "skipped" not in row]
+    if ga_rows:
+        lines += ["", f"GA generation (GeneticAlgorithm.step() of {GA_CONFIG.name}, population P, "
+                      f"N + 1 = {result['samples']}; share = time in Problem.evaluate, i.e. "
+                      "trajectory generation + evaluation; samples/s = individuals evaluated x "
+                      "(N + 1) / generation time)", "",
+                  "| P | evaluated | ms, 1 core | share, 1 core | samples/s, 1 core "
+                  f"| ms, {threads} threads | share, {threads} threads | samples/s, {threads} "
+                  "threads | all / 1 |", "|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+        for row in ga_rows:
+            if "skipped" in row:
+                lines.append(f"| {row['P']} | skipped: {row['skipped']} | | | | | | | |")
+                continue
+            one, every = row["one_core"], row["all_cores"]
+            lines.append(f"| {row['P']} | {row['evaluated']:g} | {one['step_s'] * 1e3:.1f} | "
+                         f"{one['evaluate_share']:.0%} | {one['samples_per_s']:.3g} | "
+                         f"{every['step_s'] * 1e3:.1f} | {every['evaluate_share']:.0%} | "
+                         f"{every['samples_per_s']:.3g} | {row['all_over_1']:.2f}x |")
+    if timed:
+        parts = list(timed[0]["breakdown_s"])
+        lines += ["", "Where a 1-core GA generation goes (ms; instrumented pass, so the total "
+                      "is a little above the table's)", "",
+                  "| P | " + " | ".join(parts) + " |", "|---:|" + "---:|" * len(parts)]
+        for row in timed:
+            lines.append(f"| {row['P']} | " + " | ".join(
+                f"{row['breakdown_s'][part] * 1e3:.2f}" for part in parts) + " |")
     if result.get("extra_timings"):
         lines += ["", "| extra timing | time (s) |", "|---|---:|"]
         lines += [f"| {name} | {seconds:.4g} |"

@@ -26,11 +26,29 @@ core of the 2-core AMD EPYC VM this was written on; ``python -m search.bench`` f
   ~8 %, but the velocities and accelerations then differ from the numpy path's in the last bit,
   amplified by 1/dt in the accelerations; as it is they are equal, whatever dt.
 
+Generating the trajectories inside the kernel (:func:`evaluate_knots`): once the evaluation was
+fused, numpy's generation of the blended paths (:func:`search.families.blended_path`) took ~80 %
+of ``Problem.evaluate`` (P = 1000: 391 ms of generation for 82 ms of evaluation, one core).
+:func:`evaluate_knots` takes the knots instead and generates each sample's angles on the fly, by
+numpy's operations in numpy's order, so q, hence every objective, is the same bits as
+``evaluate_fused(blended_path(...))`` (required: the accelerations divide last-bit differences of q
+by dt^2). P = 1000 x 2001 samples, one core: 111 ms, against 473 ms for numpy's generation plus the
+fused evaluation (4.3x), with no (P, N + 1, 3) array; the generation itself costs about 16 ns
+per sample (4 segments) on top of the evaluation's ~40 ns. Measured and kept or not:
+
+* segments the averaging window has not reached yet are skipped (their term, exactly
+  0.0 * slope, is added): ~3 %; breaking out of the segment loop instead (knots are increasing)
+  was slower (branchier), and so was a cheaper formula for the segments already passed;
+* two trajectories walked in lockstep, as :func:`_walk_pair`: ~2.5 % faster than one at a time;
+* the divisions by 2 * half are not the bottleneck (a multiplication by the reciprocal, which
+  would change bits, saves ~9 % of the generation only).
+
 The robot's constant coefficients are folded once, outside the kernel (:func:`robot_coefficients`).
 
 numba is optional at import time: without it this module still imports, :func:`numba_available`
-returns False and :func:`evaluate_fused` raises an ImportError that says so; the numpy path,
-:func:`search.dynamics.evaluate_numpy`, is the fallback.
+returns False and :func:`evaluate_fused` and :func:`evaluate_knots` raise an ImportError that says
+so; the numpy path, :func:`search.dynamics.evaluate_numpy` (with numpy's generation), is the
+fallback.
 """
 from __future__ import annotations
 
@@ -282,6 +300,201 @@ if numba is not None:
             s[i], c[i] = _sincos(x[i])
         return s, c
 
+    # -- blended via-point paths generated inside the kernel (see evaluate_knots)
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _np_max(x, y):  # pragma: no cover - compiled
+        """np.maximum of two floats: NaN if either is NaN, else the larger (y on ties)."""
+        if x != x:
+            return x
+        return x if x > y else y
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _np_min(x, y):  # pragma: no cover - compiled
+        """np.minimum of two floats: NaN if either is NaN, else the smaller (y on ties)."""
+        if x != x:
+            return x
+        return x if x < y else y
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _ramp_exact(x, a, b):  # pragma: no cover - compiled
+        """families._ramp_integral(x, a, b) for one float, with numpy's NaN semantics."""
+        w = _np_min(_np_max(x, a), b) - a
+        return 0.5 * (w * w) + (b - a) * _np_max(x - b, 0.0)
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _ramp_fast(x, a, b, d):  # pragma: no cover - compiled
+        """:func:`_ramp_exact` for finite x, a < b finite, d = b - a: the same operations."""
+        u = x if x > a else a
+        u = u if u < b else b
+        w = u - a
+        m = x - b
+        m = m if m > 0.0 else 0.0
+        return 0.5 * (w * w) + d * m
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _segments(knot_times, knot_values, blend, p, seg):  # pragma: no cover - compiled
+        """Fill seg (M, 9) with trajectory p's segments; return (half, 2 half, fast).
+
+        ``fast`` says the skip of segments the window has not reached (later <= a) is exact:
+        0 < half < inf and every segment has finite a < b, so that both ramp integrals are
+        exactly 0, the fraction exactly +0.0 and its term exactly 0.0 * slope (kept in seg).
+        """
+        half = 0.5 * blend[p]
+        fast = 0.0 < half < np.inf
+        for j in range(seg.shape[0]):
+            a = knot_times[p, j]
+            b = knot_times[p, j + 1]
+            d = b - a
+            seg[j, 0] = a
+            seg[j, 1] = b
+            seg[j, 2] = d
+            for i in range(3):
+                s = (knot_values[p, j + 1, i] - knot_values[p, j, i]) / d
+                seg[j, 3 + i] = s
+                seg[j, 6 + i] = 0.0 * s
+            if not (a < b and d < np.inf):
+                fast = False
+        return half, 2.0 * half, fast
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _sample(knot_values, p, seg, tk, half, two_half, fast):  # pragma: no cover - compiled
+        """q(tk) of trajectory p, with numpy blended_path's operations in its order."""
+        later = tk + half
+        earlier = tk - half
+        q1 = knot_values[p, 0, 0]
+        q2 = knot_values[p, 0, 1]
+        q3 = knot_values[p, 0, 2]
+        for j in range(seg.shape[0]):
+            a = seg[j, 0]
+            if fast:
+                if later <= a:  # fraction exactly +0.0: add its exact term, 0.0 * slope
+                    q1 += seg[j, 6]
+                    q2 += seg[j, 7]
+                    q3 += seg[j, 8]
+                    continue
+                b = seg[j, 1]
+                d = seg[j, 2]
+                f = (_ramp_fast(later, a, b, d) - _ramp_fast(earlier, a, b, d)) / two_half
+            else:
+                b = seg[j, 1]
+                f = (_ramp_exact(later, a, b) - _ramp_exact(earlier, a, b)) / two_half
+            q1 += f * seg[j, 3]
+            q2 += f * seg[j, 4]
+            q3 += f * seg[j, 5]
+        return q1, q2, q3
+
+    @njit(fastmath=False, error_model="numpy", cache=True)
+    def _walk_knots_pair(knot_times, knot_values, blend, t, dt, coefficients, p, r,
+                         out_work, out_peak):  # pragma: no cover - compiled
+        """:func:`_walk_pair` on the blended paths p and r, generated sample by sample.
+
+        Only q at k, k + 1, k + 2 is kept (a rolling window), as scalars.
+        """
+        n_seg = knot_times.shape[1] - 1
+        seg_x = np.empty((n_seg, 9))
+        seg_y = np.empty((n_seg, 9))
+        hx, tx, fx = _segments(knot_times, knot_values, blend, p, seg_x)
+        hy, ty, fy = _segments(knot_times, knot_values, blend, r, seg_y)
+        a11_1, a22_0, a33 = coefficients[0], coefficients[1], coefficients[2]
+        k12, k1, k2 = coefficients[3], coefficients[4], coefficients[5]
+        h1, h2 = coefficients[6], coefficients[7]
+        x1, x2, x3 = _sample(knot_values, p, seg_x, t[0], hx, tx, fx)   # q_k
+        y1, y2, y3 = _sample(knot_values, r, seg_y, t[0], hy, ty, fy)
+        u1, u2, u3 = _sample(knot_values, p, seg_x, t[1], hx, tx, fx)   # q_{k+1}
+        z1, z2, z3 = _sample(knot_values, r, seg_y, t[1], hy, ty, fy)
+        d1 = (u1 - x1) / dt
+        d2 = (u2 - x2) / dt
+        d3 = (u3 - x3) / dt
+        f1 = (z1 - y1) / dt
+        f2 = (z2 - y2) / dt
+        f3 = (z3 - y3) / dt
+        w1 = w2 = w3 = m1 = m2 = m3 = 0.0
+        v1 = v2 = v3 = n1 = n2 = n3 = 0.0
+        for k in range(t.shape[0] - 2):
+            s1, s2, s3 = _sample(knot_values, p, seg_x, t[k + 2], hx, tx, fx)  # q_{k+2}
+            S1, S2, S3 = _sample(knot_values, r, seg_y, t[k + 2], hy, ty, fy)
+            e1 = (s1 - u1) / dt
+            e2 = (s2 - u2) / dt
+            e3 = (s3 - u3) / dt
+            E1 = (S1 - z1) / dt
+            E2 = (S2 - z2) / dt
+            E3 = (S3 - z3) / dt
+            g1, g2, g3 = _torques(x2, x3, d1, d2, d3,
+                                  (e1 - d1) / dt, (e2 - d2) / dt, (e3 - d3) / dt,
+                                  a11_1, a22_0, a33, k12, k1, k2, h1, h2)
+            G1, G2, G3 = _torques(y2, y3, f1, f2, f3,
+                                  (E1 - f1) / dt, (E2 - f2) / dt, (E3 - f3) / dt,
+                                  a11_1, a22_0, a33, k12, k1, k2, h1, h2)
+            w1 += abs(g1 * d1)
+            w2 += abs(g2 * d2)
+            w3 += abs(g3 * d3)
+            v1 += abs(G1 * f1)
+            v2 += abs(G2 * f2)
+            v3 += abs(G3 * f3)
+            m1 = _peak(m1, g1)
+            m2 = _peak(m2, g2)
+            m3 = _peak(m3, g3)
+            n1 = _peak(n1, G1)
+            n2 = _peak(n2, G2)
+            n3 = _peak(n3, G3)
+            x2, x3 = u2, u3
+            y2, y3 = z2, z3
+            u1, u2, u3 = s1, s2, s3
+            z1, z2, z3 = S1, S2, S3
+            d1, d2, d3 = e1, e2, e3
+            f1, f2, f3 = E1, E2, E3
+        out_work[p, 0] = w1 * dt
+        out_work[p, 1] = w2 * dt
+        out_work[p, 2] = w3 * dt
+        out_peak[p, 0] = m1
+        out_peak[p, 1] = m2
+        out_peak[p, 2] = m3
+        out_work[r, 0] = v1 * dt
+        out_work[r, 1] = v2 * dt
+        out_work[r, 2] = v3 * dt
+        out_peak[r, 0] = n1
+        out_peak[r, 1] = n2
+        out_peak[r, 2] = n3
+
+    @njit(parallel=True, fastmath=False, error_model="numpy", cache=True)
+    def _evaluate_knots_parallel(knot_times, knot_values, blend, t, dt,
+                                 coefficients):  # pragma: no cover - compiled
+        """Work and peaks (P, 3) of the blended paths of the knots, pairs spread by prange."""
+        n_traj = knot_times.shape[0]
+        work = np.empty((n_traj, 3))
+        peak = np.empty((n_traj, 3))
+        for pair in prange((n_traj + 1) // 2):
+            p = 2 * pair
+            _walk_knots_pair(knot_times, knot_values, blend, t, dt, coefficients,
+                             p, min(p + 1, n_traj - 1), work, peak)
+        return work, peak
+
+    @njit(fastmath=False, error_model="numpy", cache=True)
+    def _evaluate_knots_serial(knot_times, knot_values, blend, t, dt,
+                               coefficients):  # pragma: no cover - compiled
+        """:func:`_evaluate_knots_parallel` on the calling thread only: fork safe."""
+        n_traj = knot_times.shape[0]
+        work = np.empty((n_traj, 3))
+        peak = np.empty((n_traj, 3))
+        for p in range(0, n_traj, 2):
+            _walk_knots_pair(knot_times, knot_values, blend, t, dt, coefficients,
+                             p, min(p + 1, n_traj - 1), work, peak)
+        return work, peak
+
+    @njit(fastmath=False, error_model="numpy", cache=True)
+    def _blended_path_array(knot_times, knot_values, blend, t):  # pragma: no cover - for tests
+        """q (P, N + 1, 3) by the kernel's own sample generator (:func:`_sample`)."""
+        n_traj = knot_times.shape[0]
+        q = np.empty((n_traj, t.shape[0], 3))
+        seg = np.empty((knot_times.shape[1] - 1, 9))
+        for p in range(n_traj):
+            half, two_half, fast = _segments(knot_times, knot_values, blend, p, seg)
+            for k in range(t.shape[0]):
+                q[p, k, 0], q[p, k, 1], q[p, k, 2] = _sample(knot_values, p, seg, t[k], half,
+                                                             two_half, fast)
+        return q
+
 
 def _require_numba() -> None:
     if numba is None:
@@ -378,3 +591,99 @@ def _parallel_allowed(threads: int | None) -> bool:
     if _POOL_PID is None:
         _POOL_PID = os.getpid()
     return _POOL_PID == os.getpid()
+
+
+def _knot_arrays(knot_times: np.ndarray, knot_values: np.ndarray, blend: np.ndarray,
+                 times: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Contiguous float64 read-only views of the knot arrays (one compiled signature), checked."""
+    arrays = []
+    for array in (knot_times, knot_values, blend, times):
+        array = np.ascontiguousarray(array, dtype=np.float64)
+        view = array.view()
+        view.flags.writeable = False
+        arrays.append(view)
+    knot_times, knot_values, blend, times = arrays
+    n_traj = knot_times.shape[0] if knot_times.ndim == 2 else -1
+    if (knot_times.ndim != 2 or knot_times.shape[1] < 1 or knot_values.ndim != 3
+            or knot_values.shape[:2] != knot_times.shape or blend.shape != (n_traj,)):
+        raise ValueError(
+            f"need knot_times (P, M + 1), knot_values (P, M + 1, J) and blend (P,); got "
+            f"{knot_times.shape}, {knot_values.shape} and {blend.shape}")
+    if times.ndim != 1 or times.shape[0] < 3:
+        raise ValueError(f"times must have shape (N + 1,) with N + 1 >= 3, got {times.shape}")
+    if not np.isfinite(times).all():
+        raise ValueError("times must be finite")
+    return knot_times, knot_values, blend, times
+
+
+def blended_path(t: np.ndarray, knot_times: np.ndarray, knot_values: np.ndarray,
+                 blend: np.ndarray) -> np.ndarray:
+    """:func:`search.families.blended_path` by the kernel's sample generator (for tests).
+
+    The same arguments and, bit for bit, the same q (J = 3 only): what :func:`evaluate_knots`
+    differentiates without storing it.
+    """
+    _require_numba()
+    knot_times, knot_values, blend, t = _knot_arrays(knot_times, knot_values, blend, t)
+    if knot_values.shape[2] != 3:
+        raise ValueError(f"the kernel generates 3 joints, got {knot_values.shape[2]}")
+    return _blended_path_array(knot_times, knot_values, blend, t)
+
+
+def evaluate_knots(knot_times: np.ndarray, knot_values: np.ndarray, blend: np.ndarray,
+                   times: np.ndarray, dt: float, robot: Robot, threads: int | None = None
+                   ) -> Evaluation:
+    """Work and peak torques of blended via-point paths given by their knots, fused (numba).
+
+    The same objectives as ``evaluate_fused(families.blended_path(times, knot_times,
+    knot_values, blend), dt, robot)``, bit for bit, without the (P, N + 1, 3) angles: each
+    trajectory's angles are generated sample by sample inside the kernel, by the operations of
+    :func:`search.families.blended_path` and ``_ramp_integral`` in their order (so q is the
+    same bits, which matters: the accelerations divide differences of q by dt^2), and only the
+    angles at k, k + 1, k + 2 are kept. Memory: the (P, 3) outputs and the inputs.
+
+    Per sample, a segment the averaging window has not reached yet (t + b/2 <= its start) has a
+    fraction of exactly +0.0; its term, exactly 0.0 * slope, is added without computing the two
+    ramp integrals and the division. This shortcut is taken only where it is exact (finite
+    0 < b/2 and finite a < b for every segment); other rows (NaN, inf, degenerate knots) take
+    numpy's operations throughout, NaN semantics included, and give non-finite objectives in
+    their own rows only, as the numpy path.
+
+    Args:
+        knot_times: knot times in s, shape (P, M + 1) (see :func:`search.families.blended_path`).
+        knot_values: joint angles at the knots in rad, shape (P, M + 1, 3).
+        blend: blend durations in s, shape (P,).
+        times: the sample times in s, shape (N + 1,), N >= 2; pass ``task.times`` (the exact
+            grid the numpy path uses). The grid must be uniform with step ``dt``.
+        dt: time step in s.
+        robot: a 3-link arm.
+        threads: as for :func:`evaluate_fused`.
+
+    Returns:
+        An :class:`Evaluation` with ``work`` (J) and ``peak_torque`` (Nm), each (P, 3).
+
+    Raises:
+        ImportError: numba is not installed.
+        ValueError: bad shapes, a robot that is not 3-link, or threads out of range.
+    """
+    _require_numba()
+    knot_times, knot_values, blend, times = _knot_arrays(knot_times, knot_values, blend, times)
+    _check_closed_form(robot, knot_values.shape[2])
+    coefficients = robot_coefficients(robot)
+    if threads is not None and not 1 <= threads <= numba.config.NUMBA_NUM_THREADS:
+        raise ValueError(f"threads must be in 1..{numba.config.NUMBA_NUM_THREADS}, got {threads}")
+    arguments = (knot_times, knot_values, blend, times, float(dt), coefficients)
+    if knot_times.shape[0] == 0:
+        return Evaluation(work=np.empty((0, 3)), peak_torque=np.empty((0, 3)))
+    if not _parallel_allowed(threads):
+        work, peak = _evaluate_knots_serial(*arguments)
+    elif threads is None:
+        work, peak = _evaluate_knots_parallel(*arguments)
+    else:
+        previous = numba.get_num_threads()
+        numba.set_num_threads(int(threads))
+        try:
+            work, peak = _evaluate_knots_parallel(*arguments)
+        finally:
+            numba.set_num_threads(previous)
+    return Evaluation(work=work, peak_torque=peak)

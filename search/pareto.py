@@ -26,20 +26,30 @@ def non_dominated(objectives: np.ndarray) -> np.ndarray:
 
 
 def non_dominated_2d(objectives: np.ndarray) -> np.ndarray:
-    """Same as :func:`non_dominated` for M = 2, in O(P log P) (for large archives)."""
-    f = np.asarray(objectives, dtype=float)
+    """Same as :func:`non_dominated` for M = 2, in O(P log P) (for large archives).
+
+    Vectorised sweep: sorted by f0 then f1, a point is on the front when its f1 is below every
+    earlier one (NaN never is, and does not count as earlier); exact duplicates of a front point,
+    which the sort puts right after it, are kept with it.
+    """
+    f = np.asarray(objectives, dtype=float).reshape(-1, 2)
+    n_points = f.shape[0]
+    mask = np.zeros(n_points, dtype=bool)
+    if n_points == 0:
+        return mask
     order = np.lexsort((f[:, 1], f[:, 0]))          # by f0, then f1
-    mask = np.zeros(f.shape[0], dtype=bool)
-    best_f1 = np.inf
-    last = None
-    for index in order:
-        point = (f[index, 0], f[index, 1])
-        if point[1] < best_f1:
-            mask[index] = True
-            best_f1 = point[1]
-            last = point
-        elif last is not None and point == last:
-            mask[index] = True                      # an exact duplicate of a front point
+    s = f[order]
+    earlier_best = np.empty(n_points)
+    earlier_best[0] = np.inf
+    np.minimum.accumulate(np.where(np.isnan(s[:-1, 1]), np.inf, s[:-1, 1]),  # NaN: ignored
+                          out=earlier_best[1:])
+    front = s[:, 1] < earlier_best
+    # Runs of exactly equal points (0.0 == -0.0; a NaN equals nothing): a run whose first point
+    # is on the front is kept whole; no later point of a run can be on the front by itself.
+    starts = np.ones(n_points, dtype=bool)
+    starts[1:] = (s[1:, 0] != s[:-1, 0]) | (s[1:, 1] != s[:-1, 1])
+    run = np.cumsum(starts) - 1
+    mask[order] = front[starts][run]
     return mask
 
 

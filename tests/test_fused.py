@@ -1,6 +1,7 @@
 """The fused numba evaluator: same objectives as the numpy reference, and a pure function."""
 from __future__ import annotations
 
+import json
 import multiprocessing
 import subprocess
 import sys
@@ -11,6 +12,8 @@ import pytest
 from search import bench, families, fused
 from search.dynamics import evaluate_numpy
 from search.paper import BEST_BILINEAR_MIDPOINT_DEG, BLEND_DURATION
+from search.pareto import non_dominated_2d
+from search.problem import INFEASIBLE, Problem
 from search.robot import Robot
 from search.task import Task
 
@@ -221,10 +224,259 @@ def test_benchmark_runs_and_formats():
     row = result["rows"][0]
     assert row["samples"] == 3 * 41 and row["max_rel_diff"] < RTOL
     assert {"numpy_samples_per_s", "fused_1_samples_per_s", "fused_all_samples_per_s",
-            "fused_1_over_numpy", "all_over_1"} <= row.keys()
+            "fused_1_over_numpy", "all_over_1", "knots_1_samples_per_s",
+            "knots_all_samples_per_s", "knots_1_over_generate_fused_1"} <= row.keys()
+    assert row["knots_equal_fused"] and row["knots_max_rel_diff"] < RTOL
+    (ga,) = result["ga"]  # a coarse grid: the GA config's shortest blend is raised to 10 steps
+    assert ga["P"] == 3 and ga["evaluated"] >= 1
+    for timing in (ga["one_core"], ga["all_cores"]):
+        assert timing["step_s"] > 0 and 0 < timing["evaluate_share"] < 1
+    assert {"evaluate", "clone", "select", "mate", "mutate",
+            "archive_and_bookkeeping", "other"} == ga["breakdown_s"].keys()
     assert result["extra_timings"] == {}
     result["extra_timings"]["ga_generation"] = 0.5
     table = bench.format_table(result)
     assert result["machine"]["cpu"] in table and "ga_generation" in table
+    assert "GA generation" in table and "archive_and_bookkeeping" in table
+    json.dumps(result)  # serialisable
     with pytest.raises(ValueError, match="samples"):
         bench.run_benchmark(sizes=(3,), samples=3)
+
+
+# -- the knots kernel: blended paths generated inside the kernel
+
+SEARCHED = families.MultiSegment(via_points=3, blend_bounds=(0.1, 10.0),
+                                 segment_weight_bounds=(0.2, 1.0))
+BILINEAR = families.MultiSegment(via_points=1, via_bounds=(0.0, 1.0), blend_duration=0.64,
+                                 name="bilinear")
+
+
+def random_genomes(family: families.MultiSegment, n_traj: int, seed: int) -> np.ndarray:
+    low, high = family.bounds(TASK.n_joints)
+    return np.random.default_rng(seed).uniform(low, high, size=(n_traj, low.size))
+
+
+def same_bits(got: np.ndarray, expected: np.ndarray) -> bool:
+    """Equal bit patterns: the sign of zero and NaN payloads included."""
+    return (got.shape == expected.shape
+            and np.array_equal(got.view(np.uint64), expected.view(np.uint64)))
+
+
+def random_knots(n_traj: int, n_knots: int, seed: int, duration: float = 20.0):
+    """Arbitrary blended-path knots: uneven times, blends wider than segments, zero angles."""
+    rng = np.random.default_rng(seed)
+    blend = rng.uniform(0.05, duration / 2, n_traj)
+    inner = np.sort(rng.uniform(0.0, 1.0, (n_traj, n_knots)), axis=1)
+    inner[:, 0], inner[:, -1] = 0.0, 1.0
+    times = 0.5 * blend[:, None] + inner * (duration - blend[:, None])
+    values = rng.uniform(-3.0, 3.0, (n_traj, n_knots, 3))
+    values[0] = 0.0
+    values[1, :, 0] = -0.0  # a joint held at -0.0: every term added to it must be kept
+    return times, values, blend
+
+
+@pytest.mark.parametrize("family", [SEARCHED, BILINEAR, families.MultiSegment(via_points=0)],
+                         ids=["3-via-searched", "bilinear", "linear"])
+@pytest.mark.parametrize("refine", [1, 10])
+def test_kernel_generates_numpys_blended_paths_bit_for_bit(family, refine):
+    """The kernel's sample generator gives families.blended_path's q, every bit."""
+    task = TASK if refine == 1 else TASK.refined(refine)
+    arrays = family.knots(random_genomes(family, 9 if refine == 1 else 3, seed=20), task)
+    expected = families.blended_path(task.times, *arrays)
+    assert same_bits(fused.blended_path(task.times, *arrays), expected)
+
+
+def test_kernel_generates_arbitrary_knots_bit_for_bit():
+    """Uneven knots, blends longer than segments, other grids, -0.0 angles: still every bit."""
+    for n_knots, steps, seed in ((2, 2000, 21), (5, 157, 22), (8, 999, 23)):
+        t = np.linspace(0.0, 20.0, steps + 1)
+        arrays = random_knots(12, n_knots, seed)
+        assert same_bits(fused.blended_path(t, *arrays), families.blended_path(t, *arrays))
+
+
+def test_evaluate_knots_equals_fused_evaluation_of_generated_paths():
+    """evaluate_knots == evaluate_fused(blended_path(...)), bit for bit, whatever the threads."""
+    arrays = SEARCHED.knots(random_genomes(SEARCHED, 23, seed=24), TASK)
+    stored = fused.evaluate_fused(families.blended_path(TASK.times, *arrays), TASK.dt, ROBOT)
+    for threads in (None, 1):
+        got = fused.evaluate_knots(*arrays, TASK.times, TASK.dt, ROBOT, threads=threads)
+        np.testing.assert_array_equal(got.work, stored.work)
+        np.testing.assert_array_equal(got.peak_torque, stored.peak_torque)
+    q = families.blended_path(TASK.times, *arrays)
+    expected = evaluate_numpy(q, TASK.dt, ROBOT)
+    np.testing.assert_allclose(got.work, expected.work, rtol=RTOL, atol=0)
+    np.testing.assert_allclose(got.peak_torque, expected.peak_torque, rtol=RTOL, atol=0)
+
+
+def test_evaluate_knots_odd_batches_and_batch_of_one():
+    """Odd P (the last one walked with itself) and P = 1 give the batch's rows exactly."""
+    arrays = SEARCHED.knots(random_genomes(SEARCHED, 5, seed=25), TASK)
+    batch = fused.evaluate_knots(*arrays, TASK.times, TASK.dt, ROBOT)
+    for p in range(5):
+        one = fused.evaluate_knots(*(a[p:p + 1] for a in arrays), TASK.times, TASK.dt, ROBOT)
+        np.testing.assert_array_equal(one.work[0], batch.work[p])
+        np.testing.assert_array_equal(one.peak_torque[0], batch.peak_torque[p])
+    empty = fused.evaluate_knots(*(a[:0] for a in arrays), TASK.times, TASK.dt, ROBOT)
+    assert empty.work.shape == (0, 3) and empty.peak_torque.shape == (0, 3)
+
+
+def bad_genomes() -> tuple[np.ndarray, list[int]]:
+    """Genomes of SEARCHED: clean ones, non-finite ones, and finite but degenerate ones."""
+    genomes = random_genomes(SEARCHED, 10, seed=26)
+    blend, weights = 9, slice(10, 14)
+    genomes[1, 0] = np.nan          # a via gene
+    genomes[2, 4] = np.inf
+    genomes[3, blend] = np.nan
+    genomes[4, blend] = np.inf
+    genomes[5, blend] = 0.0         # zero blend: 0 / 0 in every fraction
+    genomes[6, 11] = np.nan         # a segment weight
+    genomes[7, weights] = [0.5, 0.0, 0.5, 0.5]   # a zero-length segment: a == b
+    genomes[8, weights] = [0.5, -0.2, 0.9, 0.5]  # finite, but knots out of order
+    return genomes, [0, 9]
+
+
+def test_non_finite_and_degenerate_knots_match_numpy_in_their_rows_only():
+    """Bad rows take numpy's operations (no shortcut): the same q bits, NaN where numpy's is,
+    and the same objectives, NaN and inf included; the clean rows are untouched."""
+    genomes, clean_rows = bad_genomes()
+    with np.errstate(all="ignore"):
+        arrays = SEARCHED.knots(genomes, TASK)
+        expected_q = families.blended_path(TASK.times, *arrays)
+        expected = fused.evaluate_fused(expected_q, TASK.dt, ROBOT)
+    assert same_bits(fused.blended_path(TASK.times, *arrays), expected_q)
+    got = fused.evaluate_knots(*arrays, TASK.times, TASK.dt, ROBOT)
+    np.testing.assert_array_equal(got.work, expected.work)
+    np.testing.assert_array_equal(got.peak_torque, expected.peak_torque)
+    assert list(np.flatnonzero(got.feasible)) == [0, 8, 9]  # out-of-order knots are finite
+    alone = fused.evaluate_knots(*(a[clean_rows] for a in arrays), TASK.times, TASK.dt, ROBOT)
+    np.testing.assert_array_equal(got.work[clean_rows], alone.work)
+
+
+def _knots_work_in_child(arrays) -> np.ndarray:
+    return fused.evaluate_knots(*arrays, TASK.times, TASK.dt, ROBOT).work
+
+
+@pytest.mark.skipif("fork" not in multiprocessing.get_all_start_methods(), reason="no fork")
+def test_evaluate_knots_in_forked_child_of_a_parallel_parent():
+    """As evaluate_fused: a fork-based pool's workers evaluate (serially) after the parent used
+    the thread pool, with the same bits."""
+    arrays = SEARCHED.knots(random_genomes(SEARCHED, 4, seed=27), TASK)
+    parent = fused.evaluate_knots(*arrays, TASK.times, TASK.dt, ROBOT)
+    with multiprocessing.get_context("fork").Pool(2) as pool:
+        children = pool.map_async(_knots_work_in_child, [arrays, arrays]).get(timeout=60)
+    for work in children:
+        np.testing.assert_array_equal(work, parent.work)
+
+
+def test_evaluate_knots_refuses_bad_input():
+    times, values, blend = random_knots(2, 3, seed=28)
+    with pytest.raises(ValueError, match="knot_times"):
+        fused.evaluate_knots(times, values[:, :2], blend, TASK.times, TASK.dt, ROBOT)
+    with pytest.raises(ValueError, match="knot_times"):
+        fused.evaluate_knots(times, values, blend[:1], TASK.times, TASK.dt, ROBOT)
+    with pytest.raises(ValueError, match="times"):
+        fused.evaluate_knots(times, values, blend, TASK.times[:2], TASK.dt, ROBOT)
+    with pytest.raises(ValueError, match="3 joints"):
+        fused.evaluate_knots(times, values[..., :2], blend, TASK.times, TASK.dt, ROBOT)
+    with pytest.raises(ValueError, match="threads"):
+        fused.evaluate_knots(times, values, blend, TASK.times, TASK.dt, ROBOT, threads=0)
+
+
+# -- Problem.evaluate: the knots kernel, bit for bit the numpy-generation path
+
+@pytest.mark.parametrize("family", [SEARCHED, BILINEAR], ids=["3-via-searched", "bilinear"])
+@pytest.mark.parametrize("refine", [1, 10])
+def test_problem_evaluate_equals_the_numpy_generation_path(family, refine, monkeypatch):
+    """Problem.evaluate (knots kernel, no stored angles) gives the objectives of the numpy
+    generation path bit for bit, and numpy's reference evaluation to 1e-12."""
+    problem = Problem(robot=ROBOT, task=TASK, family=family, torque_limit=(200.0, 100.0, 20.0))
+    genomes = random_genomes(family, 24 if refine == 1 else 4, seed=29)
+    task = TASK if refine == 1 else TASK.refined(refine)
+    generated = problem._evaluate_generated(genomes, task)
+    reference = evaluate_numpy(family.trajectories(genomes, task), task.dt, ROBOT)
+
+    def no_angles(*args, **kwargs):
+        raise AssertionError("Problem.evaluate generated (P, N + 1, J) angles")
+    monkeypatch.setattr(families, "blended_path", no_angles)
+    got = problem.evaluate(genomes, refine=refine)
+    np.testing.assert_array_equal(got.evaluation.work, generated.work)
+    np.testing.assert_array_equal(got.evaluation.peak_torque, generated.peak_torque)
+    np.testing.assert_allclose(got.evaluation.work, reference.work, rtol=RTOL, atol=0)
+    np.testing.assert_allclose(got.evaluation.peak_torque, reference.peak_torque, rtol=RTOL,
+                               atol=0)
+    assert got.violation.shape == (genomes.shape[0],) and np.isfinite(got.violation).all()
+
+
+def test_problem_evaluate_bad_genomes_are_infeasible_in_their_rows_only():
+    """Non-finite and degenerate genomes: infeasible (INFEASIBLE objectives) where the numpy
+    generation path says so, the other rows exact."""
+    problem = Problem(robot=ROBOT, task=TASK, family=SEARCHED)
+    genomes, clean_rows = bad_genomes()
+    got = problem.evaluate(genomes)
+    with np.errstate(all="ignore"):
+        generated = problem._evaluate_generated(genomes, TASK)
+    np.testing.assert_array_equal(got.feasible, generated.feasible)
+    assert got.feasible[clean_rows].all() and not got.feasible[1:8].any()
+    assert (got.work[~got.feasible] >= INFEASIBLE).all()
+    np.testing.assert_array_equal(got.evaluation.work[got.feasible],
+                                  generated.work[got.feasible])
+
+
+# -- the archive filter (search.pareto.non_dominated_2d, vectorised for the GA generation)
+
+def _sweep_non_dominated_2d(f: np.ndarray) -> np.ndarray:
+    """The former Python sweep of non_dominated_2d: the semantics the vectorised one keeps."""
+    order = np.lexsort((f[:, 1], f[:, 0]))
+    mask = np.zeros(f.shape[0], dtype=bool)
+    best_f1, last = np.inf, None
+    for index in order:
+        point = (f[index, 0], f[index, 1])
+        if point[1] < best_f1:
+            mask[index], best_f1, last = True, point[1], point
+        elif last is not None and point == last:
+            mask[index] = True
+    return mask
+
+
+def test_vectorised_archive_filter_equals_the_sweep():
+    """Ties, duplicates, -0.0, inf and NaN: the same mask as the former loop, point for point."""
+    rng = np.random.default_rng(30)
+    for trial in range(600):
+        n = int(rng.integers(0, 50))
+        f = rng.integers(-2, 3, size=(n, 2)).astype(float)
+        if trial % 2:
+            special = rng.random((n, 2))
+            f[special < 0.1] = np.nan
+            f[(special >= 0.1) & (special < 0.2)] = np.inf
+            f[(special >= 0.2) & (special < 0.3)] = -np.inf
+            f[(special >= 0.3) & (special < 0.4)] = -0.0
+        np.testing.assert_array_equal(non_dominated_2d(f), _sweep_non_dominated_2d(f))
+
+
+def test_problem_evaluate_without_numba_takes_the_numpy_path():
+    """With numba unimportable, Problem.evaluate still works (numpy generation and evaluation)
+    and agrees with the knots kernel to 1e-12."""
+    genomes = random_genomes(SEARCHED, 3, seed=31)
+    expected = Problem(robot=ROBOT, task=TASK, family=SEARCHED).evaluate(genomes).evaluation.work
+    code = (
+        "import sys\n"
+        "class Block:\n"
+        "    def find_spec(self, name, path=None, target=None):\n"
+        "        if name == 'numba' or name.startswith('numba.'):\n"
+        "            raise ImportError('blocked')\n"
+        "sys.meta_path.insert(0, Block())\n"
+        "import numpy as np\n"
+        "from search import fused, families\n"
+        "from search.problem import Problem\n"
+        "from search.robot import Robot\n"
+        "from search.task import Task\n"
+        "assert not fused.numba_available()\n"
+        "family = families.MultiSegment(via_points=3, blend_bounds=(0.1, 10.0),\n"
+        "                               segment_weight_bounds=(0.2, 1.0))\n"
+        f"genomes = np.array({genomes.tolist()!r})\n"
+        "work = Problem(robot=Robot.paper(), task=Task.paper(), family=family)"
+        ".evaluate(genomes).evaluation.work\n"
+        "print(repr(work.tolist()))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
+    np.testing.assert_allclose(np.array(eval(out.stdout)), expected, rtol=RTOL, atol=0)

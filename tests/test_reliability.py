@@ -55,14 +55,15 @@ def test_torque_limit_violation_orders_infeasible_genomes(nsga2_config):
 
 def test_a_run_goes_on_when_some_genomes_fail(nsga2_config, monkeypatch):
     """Infeasible genomes in a generation are logged in the `infeasible` column; the run ends."""
-    original = MultiSegment.trajectories
+    original = MultiSegment.knots
 
     def every_seventh_fails(self, genomes, task):
-        q = original(self, genomes, task)
-        q[::7] = np.nan
-        return q
+        times, values, blend = original(self, genomes, task)
+        values = values.copy()
+        values[::7, 1] = np.nan
+        return times, values, blend
 
-    monkeypatch.setattr(MultiSegment, "trajectories", every_seventh_fails)
+    monkeypatch.setattr(MultiSegment, "knots", every_seventh_fails)
     problem = build_problem(nsga2_config)
     algorithm = ALGORITHMS["nsga2"](problem, nsga2_config.algorithm, 1, (1.0, 1.0))
     algorithm.start()

@@ -47,6 +47,14 @@ def python_random_state(seed_sequence: np.random.SeedSequence) -> tuple:
     return generator.getstate()
 
 
+def clone(individual: list) -> list:
+    """A copy of an individual and its fitness: DEAP's default deepcopy, without its cost
+    (a deepcopy was an eighth of a 200-individual generation)."""
+    twin = type(individual)(individual)
+    twin.fitness.wvalues = individual.fitness.wvalues
+    return twin
+
+
 def make_individuals(genomes: np.ndarray, kind: type) -> list:
     return [kind(map(float, row)) for row in genomes]
 
@@ -59,6 +67,7 @@ def _clip(individual: list, low: np.ndarray, high: np.ndarray) -> list:
 def build_toolbox(config: AlgorithmConfig, low: np.ndarray, high: np.ndarray) -> base.Toolbox:
     """Selection, crossover and mutation from the config, on genes bounded by [low, high]."""
     toolbox = base.Toolbox()
+    toolbox.register("clone", clone)
     n_genes = low.size
     lows, highs = low.tolist(), high.tolist()
 
