@@ -16,7 +16,7 @@ import numpy as np
 from ..config import AlgorithmConfig
 from ..pareto import hypervolume_2d, non_dominated_2d
 from ..problem import Objectives, Problem
-from .deap_setup import python_random_state
+from .deap_setup import build_toolbox, python_random_state
 
 #: Columns of convergence.csv, in order; ``wall_time`` (s since the run began) is the only one
 #: that differs between two runs of the same config and seed.
@@ -124,3 +124,20 @@ class Algorithm:
         self.rng.bit_generator.state = state.pop("rng")
         self.__dict__.update(state)
 
+
+
+class PopulationAlgorithm(Algorithm):
+    """An algorithm with a DEAP population and a toolbox of operators built from the config.
+
+    The toolbox is rebuilt from the config, not checkpointed; the population is.
+    """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.toolbox = build_toolbox(self.config, self.low, self.high)
+        self.population: list = []
+
+    def state(self) -> dict:
+        state = super().state()
+        state.pop("toolbox")
+        return state

@@ -11,22 +11,12 @@ from __future__ import annotations
 import numpy as np
 from deap import algorithms, creator, tools
 
-from .base import Algorithm
-from .deap_setup import build_toolbox, make_individuals, own_random
+from .base import PopulationAlgorithm
+from .deap_setup import make_individuals, own_random
 
 
-class GeneticAlgorithm(Algorithm):
+class GeneticAlgorithm(PopulationAlgorithm):
     name = "ga"
-
-    def __init__(self, *args, **kwargs):
-        super().__init__(*args, **kwargs)
-        self.toolbox = build_toolbox(self.config, self.low, self.high)
-        self.population: list = []
-
-    def state(self) -> dict:
-        state = super().state()
-        state.pop("toolbox")
-        return state
 
     def _assign(self, individuals: list) -> None:
         if not individuals:

@@ -15,22 +15,12 @@ import random
 import numpy as np
 from deap import creator, tools
 
-from .base import Algorithm
-from .deap_setup import build_toolbox, make_individuals, own_random
+from .base import PopulationAlgorithm
+from .deap_setup import make_individuals, own_random
 
 
-class NSGA2(Algorithm):
+class NSGA2(PopulationAlgorithm):
     name = "nsga2"
-
-    def __init__(self, *args, **kwargs):
-        super().__init__(*args, **kwargs)
-        self.toolbox = build_toolbox(self.config, self.low, self.high)
-        self.population: list = []
-
-    def state(self) -> dict:
-        state = super().state()
-        state.pop("toolbox")
-        return state
 
     def _assign(self, individuals: list) -> None:
         objectives = self.evaluate(np.array(individuals, dtype=float))
