@@ -108,6 +108,14 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
     results = Path(args.results)
     kind = kind_of(results)
+    if args.solution:
+        from .plots import plot_solution
+        if kind != "run":
+            raise ResultsDirError(f"{results}: --solution needs a run directory, not a {kind}")
+        paths = plot_solution(results, args.solution, args.format,
+                              animate=not args.no_animation)
+        print("\n".join(str(p) for p in paths))
+        return 0
     paths = plot_any(results, args.format, runs=args.runs, animate=not args.no_animation)
     figures = [p for p in paths if p.name != "report.md"]
     print(f"{kind} directory: {len(figures)} figure files in {results / 'plots'}")
@@ -180,6 +188,9 @@ def build_parser() -> argparse.ArgumentParser:
     plot.add_argument("--runs", action="store_true",
                       help="for a batch, also draw every run's own figures and report")
     plot.add_argument("--no-animation", action="store_true", help="skip the GIF animations")
+    plot.add_argument("--solution", metavar="WHICH",
+                      help="only the time histories, stick figure and GIF of one solution of a "
+                           "run: best_work, knee, lowest_peak, a+a-, cos_var, linear, bilinear")
     plot.set_defaults(handler=_cmd_plot)
 
     bench = commands.add_parser("bench", help="time the evaluators: naive loop, numpy, fused")

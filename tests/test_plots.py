@@ -166,3 +166,16 @@ def test_knee_is_the_point_farthest_from_the_extremes_line():
     front = [[0.0, 1.0], [0.2, 0.2], [0.5, 0.1], [1.0, 0.0]]
     assert report.knee_index(front) == 1
     assert report.knee_index(front[:2]) is None
+
+
+def test_plot_command_draws_a_chosen_solution(results, tmp_path, capsys):
+    """`search plot RUN --solution lowest_peak` writes that solution's figures; bad input exits 2."""
+    from search import cli
+
+    run = tmp_path / "run"
+    shutil.copytree(results["run"], run)
+    assert cli.main(["plot", str(run), "--solution", "lowest_peak", "--no-animation"]) == 0
+    _check_png(run / "plots" / "history_lowest_peak.png")
+    _check_png(run / "plots" / "stick_lowest_peak.png")
+    assert cli.main(["plot", str(run), "--solution", "nonsense"]) == 2
+    assert "unknown solution" in capsys.readouterr().err
