@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import gc
 import json
 import os
 import platform
@@ -268,6 +269,7 @@ def _time_generations(problem, config, repeats: int, seed: int,
         algorithm.evaluate = clock.wrap("algorithm_evaluate", algorithm.evaluate)
     algorithm.start()
     algorithm.step()  # warm-up
+    gc.freeze()       # as search.runner does before a run's loop
     steps, parts, evaluated = [], [], []
     for _ in range(repeats):
         for name in clock.totals:

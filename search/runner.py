@@ -13,6 +13,7 @@ Files written (each atomically):
 """
 from __future__ import annotations
 
+import gc
 import pickle
 import sys
 import time
@@ -144,6 +145,10 @@ def run_search(config: RunConfig, resolved: dict, run_dir: RunDirectory, resume:
             bar.update(1)
             bar.set_postfix(best_work=f"{algorithm.best_work:.4g}")
 
+    # Move everything allocated so far (numpy, numba, DEAP, the config) out of the cyclic
+    # collector's sight: its full passes over them paused a 30 ms generation for another 30 ms
+    # every few generations. Objects created from here on are collected as usual.
+    gc.freeze()
     try:
         if algorithm.generation < 0:
             advance(algorithm.start)
