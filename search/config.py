@@ -645,6 +645,28 @@ def _check_consistency(config: RunConfig, data: dict,
     return config
 
 
+def load_saved_config(path: str | Path) -> RunConfig:
+    """A run directory's ``config.yaml``, for drawing its results rather than running it.
+
+    The file is a resolved config. Each key is still read with its type and per-key checks; if
+    today's cross-key rules (added after the run was made) refuse it, it is accepted anyway.
+
+    Raises:
+        ConfigError: if the file is missing, not YAML, or a key fails its own checks.
+    """
+    path = Path(path)
+    try:
+        return load_config(path)[0]
+    except ConfigError:
+        def fail(key: str, message: str, line: int | None = None) -> ConfigError:
+            return ConfigError(path, key, message, line)
+
+        data, _ = _read_yaml(path, fail)
+        if not isinstance(data, dict):
+            raise fail("", "expected a mapping of keys at the top level") from None
+        return _build(RunConfig, data, "", fail)
+
+
 def load_experiment(path: str | Path) -> ExperimentConfig:
     """Load and validate an experiment file; every config it names is loaded once to check it.
 

@@ -248,22 +248,14 @@ def saved_config(directory: str | Path):
     Raises:
         ResultsDirError: if there is no config.yaml, or it cannot be read even so.
     """
-    import yaml
-
-    from . import config as config_module
+    from .config import ConfigError, load_saved_config
     path = Path(directory) / "config.yaml"
     if not path.exists():
         raise ResultsDirError(f"{directory}: config.yaml is missing")
     try:
-        return config_module.load_config(path)[0]
-    except config_module.ConfigError as error:
-        def fail(key: str, message: str, line: int | None = None):
-            return config_module.ConfigError(path, key, message, line)
-        try:
-            data = yaml.safe_load(path.read_text())
-            return config_module._build(config_module.RunConfig, data, "", fail)
-        except Exception:
-            raise ResultsDirError(str(error)) from None
+        return load_saved_config(path)
+    except ConfigError as error:
+        raise ResultsDirError(str(error)) from None
 
 
 def _load(path: Path):
