@@ -57,16 +57,16 @@ def plan(experiment: ExperimentConfig, out: Path) -> list[BatchRun]:
 
 
 def run_one(run: BatchRun, resume: bool, threads: int | None) -> dict:
-    """Run one batch entry in this process; returns its summary with its identity."""
-    if threads is not None:
-        os.environ.setdefault("NUMBA_NUM_THREADS", str(threads))
+    """Run one batch entry in this process, its evaluator on ``threads`` threads (results do not
+    depend on it); returns its summary with its identity."""
     from .runner import run_search
     config, resolved = load_config(run.config, list(run.overrides), seed=run.seed)
     run_dir = RunDirectory(Path(run.out), resume=resume)
     if run_dir.completed:
         summary = run_dir.manifest().get("summary", {})
     else:
-        summary = run_search(config, resolved, run_dir, resume=resume, progress=False)
+        summary = run_search(config, resolved, run_dir, resume=resume, progress=False,
+                             threads=threads)
     return {"config": config.name, "overrides": run.label, "seed": run.seed, "out": run.out,
             **summary}
 
@@ -93,7 +93,7 @@ def run_batch(experiment: ExperimentConfig, out: Path, jobs: int = 1, resume: bo
         import shutil
         for run in runs:
             shutil.rmtree(run.out, ignore_errors=True)
-    threads = max(1, (os.cpu_count() or 1) // max(1, jobs))
+    threads = max(1, (os.cpu_count() or 1) // max(1, jobs))  # no oversubscription
     tasks = (delayed(run_one)(run, resume, threads) for run in runs)
     results = Parallel(n_jobs=jobs, return_as="generator_unordered")(tasks)
     if progress:

@@ -44,9 +44,11 @@ def build_family(config: RunConfig) -> MultiSegment:
                         segment_weight_bounds=family.segment_weight_bounds, name=family.name)
 
 
-def build_problem(config: RunConfig) -> Problem:
+def build_problem(config: RunConfig, threads: int | None = None) -> Problem:
+    """The problem a config describes; ``threads`` for its evaluator (None: all cores)."""
     return Problem(robot=config.robot_model(), task=config.task_model(),
-                   family=build_family(config), torque_limit=config.algorithm.torque_limit)
+                   family=build_family(config), torque_limit=config.algorithm.torque_limit,
+                   threads=threads)
 
 
 def technique_objectives(config: RunConfig) -> dict[str, tuple[float, float]]:
@@ -98,7 +100,7 @@ def _progress(total: int, enabled: bool, label: str):
 
 
 def run_search(config: RunConfig, resolved: dict, run_dir: RunDirectory, resume: bool = False,
-               progress: bool = True) -> dict:
+               progress: bool = True, threads: int | None = None) -> dict:
     """Run the search a config describes; write its files into ``run_dir``.
 
     Args:
@@ -107,11 +109,12 @@ def run_search(config: RunConfig, resolved: dict, run_dir: RunDirectory, resume:
         run_dir: where to write.
         resume: continue from ``checkpoint.pkl`` when it exists.
         progress: show a progress bar.
+        threads: evaluator threads (None: all cores); the results do not depend on it.
 
     Returns:
         A summary: best total work, evaluations, hypervolume, front size, wall time.
     """
-    problem = build_problem(config)
+    problem = build_problem(config, threads)
     reference = hypervolume_reference(config)
     algorithm: Algorithm = ALGORITHMS[config.algorithm.name](problem, config.algorithm,
                                                             config.seed, reference)
