@@ -39,7 +39,7 @@ def reproduce(out: Path, jobs: int = 2, force: bool = False, progress: bool = Tr
     atomic_write_text(index, "\n".join([
         "# Curated results: the paper's task",
         "",
-        "Regenerate with `search reproduce --force` (a few minutes on 2 cores).",
+        "Regenerate with `search reproduce --force` (under a minute on 2 cores).",
         "",
         "* [Table 1, reproduced](table1/report.md): the paper's four techniques, ours beside "
         "the published values.",
