@@ -19,8 +19,9 @@ median of ``repeats`` calls with ``time.perf_counter``, after one warm-up call (
 numba's compilation, or loads it from numba's cache). The trajectories are realistic ones: the
 3-via-point multi-segment family with random genomes within its bounds, on the paper's task.
 
-    python -m search.bench                      # the default sizes, tables on stdout
-    python -m search.bench --sizes 1000 --json  # the raw result
+    search bench                      # the default sizes, tables on stdout
+    search bench --sizes 1000 --json  # the raw result
+    search bench --large 100000       # time and peak memory of 100,000 genomes at once
 
 A hook for timings measured elsewhere: ``extra_timings`` in the result, a dict of name -> seconds
 that :func:`format_table` prints as it finds it.
@@ -418,23 +419,28 @@ def format_table(result: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def main(argv: list[str] | None = None) -> int:
-    """``python -m search.bench``: run the benchmark, print the table (or the JSON)."""
-    parser = argparse.ArgumentParser(prog="python -m search.bench",
-                                     description=__doc__.split("\n")[0])
-    parser.add_argument("--sizes", type=int, nargs="+", default=[20, 200, 1000],
-                        help="batch sizes P (default: 20 200 1000)")
-    parser.add_argument("--samples", type=int, default=2001, help="N + 1 per trajectory")
-    parser.add_argument("--repeats", type=int, default=5, help="timed calls per measurement")
-    parser.add_argument("--json", action="store_true", help="print the raw result as JSON")
-    args = parser.parse_args(argv)
-    try:
-        result = run_benchmark(tuple(args.sizes), args.samples, args.repeats)
-    except ValueError as error:
-        parser.error(str(error))
-    print(json.dumps(result, indent=2) if args.json else format_table(result), end="")
-    return 0
+def run_large(count: int = 100_000, samples: int = 2001, seed: int = 0) -> dict:
+    """Evaluate ``count`` random genomes of the GA config in one ``Problem.evaluate`` call.
 
+    Returns:
+        ``count``, ``samples``, ``seconds`` and ``peak_rss_mb``: this process's peak resident
+        memory (``getrusage``) afterwards, which bounds the call's own.
+    """
+    import resource
 
-if __name__ == "__main__":
-    raise SystemExit(main())
+    from .config import load_config
+    from .runner import build_problem
+    shortest = max(0.1, 10 * 20.0 / (samples - 1))  # the 10-step blend minimum on this grid
+    config, _ = load_config(Path(__file__).resolve().parents[1] / "configs" /
+                            "paper_ga_multisegment.yaml",
+                            [("task.steps", samples - 1), ("family.blend_bounds", [shortest, 10.0])])
+    problem = build_problem(config)
+    low, high = problem.bounds()
+    genomes = np.random.default_rng(seed).uniform(low, high, size=(count, low.size))
+    problem.evaluate(genomes[:2])  # compile or load the kernels first
+    began = time.perf_counter()
+    problem.evaluate(genomes)
+    seconds = time.perf_counter() - began
+    peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return {"count": count, "samples": samples, "seconds": seconds,
+            "peak_rss_mb": peak_kb / 1024}

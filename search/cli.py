@@ -124,7 +124,14 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from .bench import format_table, run_benchmark
+    from .bench import format_table, run_benchmark, run_large
+    if args.large:
+        result = run_large(args.large, args.samples)
+        print(json.dumps(result, indent=2) if args.json else
+              f"{result['count']} trajectories x {result['samples']} samples in one "
+              f"Problem.evaluate: {result['seconds']:.2f} s, peak resident memory "
+              f"{result['peak_rss_mb']:.0f} MB")
+        return 0
     try:
         result = run_benchmark(tuple(args.sizes), args.samples, args.repeats)
     except ValueError as error:
@@ -200,6 +207,9 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--repeats", type=int, default=5,
                        help="timed calls per measurement (median)")
     bench.add_argument("--json", action="store_true", help="print the raw result as JSON")
+    bench.add_argument("--large", type=int, metavar="P",
+                       help="instead: time and peak memory of P random genomes in one "
+                            "Problem.evaluate (e.g. 100000)")
     bench.set_defaults(handler=_cmd_bench)
 
     again = commands.add_parser("reproduce",

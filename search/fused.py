@@ -11,7 +11,7 @@ pool; so does a process forked from one that started it, since numba's OpenMP la
 survive fork (see :func:`_parallel_allowed`).
 
 Where the time goes, and what was done about it (P = 1000 trajectories of 2001 samples, one
-core of the 2-core AMD EPYC VM this was written on; ``python -m search.bench`` for the full table):
+core of the 2-core AMD EPYC VM this was written on; ``search bench`` for the full table):
 
 * a first, straightforward kernel (libm sin/cos, one trajectory at a time) took 110 ms, about
   62 ms of it in trigonometry: 4 values per sample (cos and sin of theta2 and theta3;

@@ -480,3 +480,10 @@ def test_problem_evaluate_without_numba_takes_the_numpy_path():
     )
     out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
     np.testing.assert_allclose(np.array(eval(out.stdout)), expected, rtol=RTOL, atol=0)
+
+
+def test_large_evaluation_reports_time_and_memory():
+    """`search bench --large` evaluates every genome in one call and reports its peak memory."""
+    result = bench.run_large(count=300, samples=201)
+    assert result["count"] == 300 and result["samples"] == 201
+    assert result["seconds"] > 0 and result["peak_rss_mb"] > 10
