@@ -13,7 +13,7 @@ from search.results import read_csv
 
 ROOT = Path(__file__).resolve().parents[1]
 SETTINGS = ["--set", "task.steps=400", "--set", "family.blend_bounds=[0.5, 10.0]",
-            "--set", "algorithm.generations=30",
+            "--set", "algorithm.generations=120",
             "--set", "algorithm.checkpoint_every=2", "--no-plots", "--quiet"]
 
 
