@@ -93,7 +93,7 @@ def run_batch(experiment: ExperimentConfig, out: Path, jobs: int = 1, resume: bo
         import shutil
         for run in runs:
             shutil.rmtree(run.out, ignore_errors=True)
-    threads = max(1, (os.cpu_count() or 1) // max(1, jobs))  # no oversubscription
+    threads = max(1, _cores() // max(1, jobs))  # no oversubscription
     tasks = (delayed(run_one)(run, resume, threads) for run in runs)
     results = Parallel(n_jobs=jobs, return_as="generator_unordered")(tasks)
     if progress:
@@ -102,6 +102,16 @@ def run_batch(experiment: ExperimentConfig, out: Path, jobs: int = 1, resume: bo
     summaries = sorted(results, key=lambda r: (r["config"], r["overrides"], r["seed"]))
     write_summary(out, summaries)
     return summaries
+
+
+def _cores() -> int:
+    """Cores this process may use, capped by numba's thread limit (NUMBA_NUM_THREADS)."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    try:
+        import numba
+        return max(1, min(cores or 1, numba.config.NUMBA_NUM_THREADS))
+    except ImportError:
+        return max(1, cores or 1)
 
 
 def _quantiles(values: list[float]) -> tuple[float, float, float]:

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -45,6 +46,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             plot_table1(run_dir.path)
         print((run_dir.file("table1.md")).read_text())
     elif args.resume and run_dir.completed:
+        run_dir.ensure_same_config(resolved)
         print(json.dumps(run_dir.manifest().get("summary", {}), indent=2))
         print(f"{run_dir.path} is complete already; nothing to resume")
         return 0
@@ -58,24 +60,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
-    from .config import RobotConfig, _build, _read_yaml
+    from .config import load_robot
     from .dynamics import evaluate
     from .robot import Robot
     from .trajectory_io import read_trajectory_csv
 
-    if args.robot:
-        path = Path(args.robot)
-
-        def fail(key: str, message: str, line: int | None = None) -> ConfigError:
-            return ConfigError(path, key, message, line)
-
-        data, _ = _read_yaml(path, fail)
-        if not isinstance(data, dict):
-            raise fail("", "expected a mapping with masses and lengths")
-        robot_config = _build(RobotConfig, data, "", fail)
-        robot = Robot(robot_config.masses, robot_config.lengths, robot_config.name)
-    else:
-        robot = Robot.paper()
+    robot = load_robot(args.robot) if args.robot else Robot.paper()
     q, dt = read_trajectory_csv(args.trajectory, robot.n_joints)
     result = evaluate(q[None], dt, robot)
     report = {f"W{i + 1}": float(w) for i, w in enumerate(result.work[0])}
@@ -154,6 +144,16 @@ def _cmd_keys(args: argparse.Namespace) -> int:
     return 0
 
 
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got '{text}'") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="search", description="Low-work trajectories for planar arms by evolutionary search.")
@@ -173,7 +173,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     batch = commands.add_parser("batch", help="run an experiment: configs x seeds x overrides")
     batch.add_argument("experiment", help="an experiment YAML (see experiments/)")
-    batch.add_argument("--jobs", type=int, default=1, help="parallel worker processes")
+    batch.add_argument("--jobs", type=_positive_int, default=1, help="parallel worker processes")
     batch.add_argument("--out", help="batch directory (default: results/NAME)")
     batch.add_argument("--force", action="store_true", help="replace existing runs")
     batch.add_argument("--resume", action="store_true",
@@ -215,7 +215,7 @@ def build_parser() -> argparse.ArgumentParser:
     again = commands.add_parser("reproduce",
                                 help="regenerate results/paper/: Table 1 and the algorithm batch")
     again.add_argument("--out", default="results/paper", help="where (default: results/paper)")
-    again.add_argument("--jobs", type=int, default=2, help="parallel worker processes")
+    again.add_argument("--jobs", type=_positive_int, default=2, help="parallel worker processes")
     again.add_argument("--force", action="store_true", help="replace existing results")
     again.add_argument("--quiet", action="store_true", help="no progress bar")
     again.set_defaults(handler=_cmd_reproduce)
@@ -236,6 +236,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("search: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # output piped into head & co: not an error of ours
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except Exception as error:  # noqa: BLE001 - only the runner's Interrupted is expected here
         from .runner import Interrupted
         if isinstance(error, Interrupted):

@@ -158,16 +158,18 @@ class OperatorConfig:
 
     name: str = _doc("operator name (selection: tournament, best; crossover: sbx, blend, "
                      "uniform; mutation: polynomial, gaussian)")
-    probability: float | None = _doc("probability of applying it to an individual or pair",
-                                     _probability, default=None)
-    eta: float | None = _doc("distribution index of sbx and polynomial", _positive, default=None)
+    probability: float | None = _doc("probability of applying it to a pair (crossover) or an "
+                                     "individual (mutation); null: 0.9 for crossover, 1.0 for "
+                                     "mutation", _probability, default=None)
+    eta: float | None = _doc("distribution index of sbx and polynomial; null: 15 (sbx), "
+                             "20 (polynomial)", _positive, default=None)
     gene_probability: float | None = _doc(
-        "per-gene probability (mutation, uniform crossover); null means 1/D", _probability,
-        default=None)
-    size: int | None = _doc("tournament size", _at_least(2), default=None)
+        "per-gene probability (mutation, uniform crossover); null: 1/D (mutation), 0.5 "
+        "(uniform)", _probability, default=None)
+    size: int | None = _doc("tournament size; null: 3", _at_least(2), default=None)
     sigma: float | None = _doc("gaussian mutation: standard deviation as a fraction of each "
-                               "gene's range", _positive, default=None)
-    alpha: float | None = _doc("blend crossover alpha", _positive, default=None)
+                               "gene's range; null: 0.1", _positive, default=None)
+    alpha: float | None = _doc("blend crossover alpha; null: 0.5", _positive, default=None)
 
 
 @dataclass(frozen=True)
@@ -645,6 +647,31 @@ def _check_consistency(config: RunConfig, data: dict,
     return config
 
 
+def load_robot(path: str | Path) -> Robot:
+    """A robot YAML (``masses``, ``lengths``, ``name``), validated as a run config's robot is.
+
+    Raises:
+        ConfigError: naming the file, the key and the line.
+    """
+    path = Path(path)
+    lines: dict[str, int] = {}
+
+    def fail(key: str, message: str, line: int | None = None) -> ConfigError:
+        return ConfigError(path, key, message, line if line is not None else _line_of(lines, key))
+
+    data, node = _read_yaml(path, fail)
+    lines.update(_key_lines(node))
+    if not isinstance(data, dict):
+        raise fail("", f"expected a mapping with masses and lengths, got {_describe(data)}")
+    robot = _build(RobotConfig, data, "", fail)
+    if len(robot.lengths) != len(robot.masses):
+        raise fail("lengths", f"has {len(robot.lengths)} values for {len(robot.masses)} masses")
+    if len(robot.masses) != 3:
+        raise fail("masses", f"the paper's closed-form dynamics supports 3 links only, got "
+                             f"{len(robot.masses)}")
+    return Robot(masses=robot.masses, lengths=robot.lengths, name=robot.name)
+
+
 def load_saved_config(path: str | Path) -> RunConfig:
     """A run directory's ``config.yaml``, for drawing its results rather than running it.
 
@@ -705,13 +732,14 @@ def load_experiment(path: str | Path) -> ExperimentConfig:
             raise fail(f"overrides.{key}", problem)
         if not values:
             raise fail(f"overrides.{key}", "needs at least one value")
+    names: dict[str, int] = {}
     for index, config in enumerate(experiment.configs):
         if not Path(config).is_file():
             raise fail(f"configs[{index}]", f"config file {written[index]} not found "
                                             f"(paths are relative to the experiment file)")
         for combination in override_grid(experiment.overrides):
             try:
-                load_config(config, combination)
+                name = load_config(config, combination)[0].name
             except ConfigError as error:
                 values = dict(combination)
                 if error.override in values:
@@ -724,6 +752,10 @@ def load_experiment(path: str | Path) -> ExperimentConfig:
                                   f"{path}, configs[{index}]"
                                   + (f", with {context}" if context else "") + ")",
                                   error.line) from None
+        if names.setdefault(name, index) != index:
+            raise fail(f"configs[{index}]", f"{written[index]} is named '{name}' like "
+                       f"{written[names[name]]}: their runs would share one directory; give one "
+                       f"a `name:`")
     return experiment
 
 

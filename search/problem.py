@@ -15,9 +15,10 @@ from .task import Task
 CHUNK_SAMPLES = 1 << 21
 
 #: Objective value given to infeasible genomes (non-finite torques, or a violated torque limit,
-#: to which the violation is added): worse than any real work or torque, so it loses every
-#: comparison, yet finite, so crowding distances and medians stay defined.
-INFEASIBLE = 1e12
+#: to which the violation in Nm is added): above any work (J) or peak torque (Nm) of a planar arm
+#: here, so it loses every comparison, yet finite, so crowding distances and medians stay
+#: defined; small enough that violations down to ~1e-10 Nm still order the infeasible ones.
+INFEASIBLE = 1e6
 
 
 @dataclass(frozen=True)

@@ -22,11 +22,16 @@ EXPERIMENT = ROOT / "experiments" / "paper_algorithms.yaml"
 
 def reproduce(out: Path, jobs: int = 2, force: bool = False, progress: bool = True) -> Path:
     """Regenerate the curated paper results into ``out``; returns the index file."""
-    if out.exists() and any(out.iterdir()):
+    mine = [out / "table1", out / "algorithms", out / "README.md"]
+    if any(path.exists() for path in mine):
         if not force:
             raise ResultsExistError(f"{out}: results exist already; pass --force to replace "
                                     f"them, or choose another --out")
-        shutil.rmtree(out)
+        for path in mine:  # only what reproduce writes, never anything else in OUT
+            if path.is_dir():
+                shutil.rmtree(path)
+            else:
+                path.unlink(missing_ok=True)
     from .plots import plot_batch, plot_table1
 
     config, resolved = load_config(TABLE1_CONFIG)

@@ -121,6 +121,7 @@ def run_search(config: RunConfig, resolved: dict, run_dir: RunDirectory, resume:
     checkpoint = run_dir.file("checkpoint.pkl")
     rows: list[dict] = []
     if resume and checkpoint.exists():
+        run_dir.ensure_same_config(resolved)
         saved = pickle.loads(checkpoint.read_bytes())
         algorithm.restore(saved["algorithm"])
         rows = saved["rows"]
@@ -164,7 +165,8 @@ def run_search(config: RunConfig, resolved: dict, run_dir: RunDirectory, resume:
         generation = pickle.loads(snapshot)["algorithm"]["generation"]
         raise Interrupted(
             f"interrupted; checkpoint of generation {generation} written to {checkpoint}; "
-            f"continue with: search run CONFIG --out {run_dir.path} --resume") from None
+            f"continue with the same command plus --resume (same --out {run_dir.path}, --seed "
+            f"and --set)") from None
     finally:
         if bar is not None:
             bar.close()

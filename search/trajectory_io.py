@@ -27,12 +27,20 @@ def read_trajectory_csv(path: str | Path, n_joints: int = 3) -> tuple[np.ndarray
     """
     path = Path(path)
     try:
-        with open(path, newline="") as stream:
+        with open(path, newline="", encoding="utf-8") as stream:
             reader = csv.reader(stream)
             header = [name.strip() for name in next(reader, [])]
             rows = [row for row in reader if row]
     except FileNotFoundError:
         raise InputError(f"{path}: file not found") from None
+    except IsADirectoryError:
+        raise InputError(f"{path}: is a directory, not a CSV file") from None
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not a text (UTF-8) CSV file") from None
+    except OSError as error:
+        raise InputError(f"{path}: cannot read: {error.strerror or error}") from None
+    except csv.Error as error:
+        raise InputError(f"{path}: not a readable CSV: {error}") from None
     wanted = ["t"] + [f"theta{i + 1}" for i in range(n_joints)]
     missing = [name for name in wanted if name not in header]
     if missing:

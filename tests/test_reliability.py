@@ -50,7 +50,9 @@ def test_torque_limit_violation_orders_infeasible_genomes(nsga2_config):
     assert infeasible.any() and limited.feasible.any()
     assert limited.work[infeasible].min() > limited.work[limited.feasible].max()
     order = np.argsort(excess[infeasible])
-    assert (np.diff(limited.work[infeasible][order]) >= 0).all()
+    steps = np.diff(excess[infeasible][order])
+    rises = np.diff(limited.work[infeasible][order])
+    assert (rises[steps > 1e-9] > 0).all(), "distinct violations give distinct objectives"
 
 
 def test_a_run_goes_on_when_some_genomes_fail(nsga2_config, monkeypatch):
@@ -74,13 +76,55 @@ def test_a_run_goes_on_when_some_genomes_fail(nsga2_config, monkeypatch):
 
 
 def test_existing_directory_is_refused_without_a_flag(tmp_path):
-    """RunDirectory refuses a non-empty directory unless resume or force is given."""
-    (tmp_path / "run").mkdir()
-    (tmp_path / "run" / "something.csv").write_text("x\n")
+    """A non-empty directory is refused without --resume or --force; --force replaces only a
+    results directory (one with a manifest), and then nothing of the old run is left."""
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "thesis.tex").write_text("x\n")
+    for force in (False, True):
+        with pytest.raises(ResultsExistError):
+            RunDirectory(other, force=force)
+    assert (other / "thesis.tex").exists()
+    run = tmp_path / "run"
+    RunDirectory(run).start({"seed": 1}, 1)
+    (run / "checkpoint.pkl").write_bytes(b"old")
     with pytest.raises(ResultsExistError):
-        RunDirectory(tmp_path / "run")
-    RunDirectory(tmp_path / "run", resume=True)
-    RunDirectory(tmp_path / "run", force=True)
+        RunDirectory(run)
+    RunDirectory(run, resume=True)
+    assert (run / "checkpoint.pkl").exists()
+    RunDirectory(run, force=True)
+    assert not any(run.iterdir())
+
+
+def test_resume_with_another_config_is_refused(tmp_path):
+    """--resume checks the config against the run's saved one: a changed key is named, exit 2."""
+    from search import cli
+    out = tmp_path / "run"
+    base = ["run", str(ROOT / "configs/paper_ga_multisegment.yaml"), "--out", str(out),
+            "--set", "algorithm.generations=3", "--no-plots", "--quiet"]
+    assert cli.main(base) == 0
+    assert cli.main(base + ["--resume", "--seed", "7"]) == 2
+    assert cli.main(base + ["--resume", "--set", "algorithm.population=60"]) == 2
+    assert cli.main(base + ["--resume"]) == 0   # the same config: complete already, fine
+
+
+def test_reproduce_force_removes_only_its_own_outputs(tmp_path, monkeypatch):
+    """`search reproduce --force` replaces table1/, algorithms/ and README.md, nothing else."""
+    from search import reproduce
+    out = tmp_path / "paper"
+    (out / "table1").mkdir(parents=True)
+    (out / "mine.txt").write_text("keep me\n")
+    with pytest.raises(ResultsExistError):
+        reproduce.reproduce(out, force=False)
+    calls = []
+    monkeypatch.setattr(reproduce, "run_table1", lambda *a: calls.append("table1"))
+    monkeypatch.setattr(reproduce, "run_batch", lambda *a, **k: [])
+    import search.plots
+    monkeypatch.setattr(search.plots, "plot_table1", lambda *a: None)
+    monkeypatch.setattr(search.plots, "plot_batch", lambda *a: None)
+    reproduce.reproduce(out, force=True, progress=False)
+    assert (out / "mine.txt").read_text() == "keep me\n"
+    assert calls == ["table1"] and (out / "README.md").exists()
 
 
 def test_batch_resume_skips_finished_and_finishes_unfinished(tmp_path):
@@ -103,3 +147,31 @@ def test_batch_resume_skips_finished_and_finishes_unfinished(tmp_path):
     assert json.loads((unfinished / "manifest.json").read_text())["completed"]
     assert [r["best_work"] for r in first] == [r["best_work"] for r in second]
     assert len(read_csv(out / "summary.csv")) == 3
+
+
+def test_two_configs_with_one_name_are_refused_in_an_experiment(tmp_path):
+    """Runs are grouped by config name: two configs named alike would share run directories."""
+    from search.config import ConfigError
+    for folder in ("a", "b"):
+        (tmp_path / folder).mkdir()
+        text = (ROOT / "configs/paper_random_bilinear.yaml").read_text()
+        text = text.replace("robot: robots/paper.yaml",
+                            f"robot: {ROOT / 'configs/robots/paper.yaml'}")
+        (tmp_path / folder / "run.yaml").write_text(text)
+    experiment = tmp_path / "exp.yaml"
+    experiment.write_text("configs: [a/run.yaml, b/run.yaml]\nseeds: [1]\n")
+    with pytest.raises(ConfigError, match="configs\\[1\\].*named 'run'"):
+        load_experiment(experiment)
+
+
+def test_an_operator_without_probability_keeps_its_default_rate(tmp_path):
+    """`crossover: {name: sbx}` means SBX at the default rate (0.9), not a GA that never mates."""
+    from search.algorithms.deap_setup import rates
+    config, _ = load_config(ROOT / "configs/paper_ga_multisegment.yaml",
+                            [("algorithm.crossover", {"name": "sbx"}),
+                             ("algorithm.mutation", {"name": "polynomial"})])
+    assert rates(config.algorithm) == (0.9, 1.0)
+    algorithm = ALGORITHMS["ga"](build_problem(config), config.algorithm, 1, (1.0, 1.0))
+    algorithm.start()
+    algorithm.step()
+    assert algorithm.evaluations > 1.5 * config.algorithm.population

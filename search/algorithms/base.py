@@ -18,8 +18,11 @@ from ..pareto import hypervolume_2d, non_dominated_2d
 from ..problem import Objectives, Problem
 from .deap_setup import build_toolbox, python_random_state
 
-#: Columns of convergence.csv, in order; ``wall_time`` (s since the run began) is the only one
-#: that differs between two runs of the same config and seed.
+#: Columns of convergence.csv, in order. ``best_work`` and ``best_peak_torque`` are the best so
+#: far; ``median_work`` and ``infeasible`` describe the genomes evaluated in that generation;
+#: ``front_size`` and ``hypervolume`` the non-dominated set of every feasible genome so far;
+#: ``wall_time`` (s since the run began) is the only one that differs between two runs of the
+#: same config and seed.
 LOG_COLUMNS = ("generation", "evaluations", "best_work", "median_work", "best_peak_torque",
                "front_size", "hypervolume", "infeasible", "wall_time")
 
@@ -79,6 +82,10 @@ class Algorithm:
                 self.best_genome = np.array(genomes[index], dtype=float)
             pool_genomes = np.concatenate([self.archive_genomes, genomes[feasible]])
             pool = np.concatenate([self.archive_objectives, matrix[feasible]])
+            # A genome evaluated again (an elite, an unchanged child) is one point, not two.
+            _, first = np.unique(pool_genomes, axis=0, return_index=True)
+            first.sort()
+            pool_genomes, pool = pool_genomes[first], pool[first]
             keep = non_dominated_2d(pool)
             self.archive_genomes, self.archive_objectives = pool_genomes[keep], pool[keep]
         self._last = objectives

@@ -64,6 +64,21 @@ def _clip(individual: list, low: np.ndarray, high: np.ndarray) -> list:
     return individual
 
 
+#: Operator rates used where the config leaves ``probability`` null.
+DEFAULT_CROSSOVER_PROBABILITY = 0.9
+DEFAULT_MUTATION_PROBABILITY = 1.0
+
+
+def _given(value, default):
+    return default if value is None else value
+
+
+def rates(config: AlgorithmConfig) -> tuple[float, float]:
+    """(crossover probability per pair, mutation probability per individual)."""
+    return (_given(config.crossover.probability, DEFAULT_CROSSOVER_PROBABILITY),
+            _given(config.mutation.probability, DEFAULT_MUTATION_PROBABILITY))
+
+
 def build_toolbox(config: AlgorithmConfig, low: np.ndarray, high: np.ndarray) -> base.Toolbox:
     """Selection, crossover and mutation from the config, on genes bounded by [low, high]."""
     toolbox = base.Toolbox()
@@ -90,13 +105,13 @@ def build_toolbox(config: AlgorithmConfig, low: np.ndarray, high: np.ndarray) ->
             return _clip(a, low, high), _clip(b, low, high)
         toolbox.register("mate", blend)
     elif crossover.name == "uniform":
-        toolbox.register("mate", tools.cxUniform, indpb=crossover.gene_probability or 0.5)
+        toolbox.register("mate", tools.cxUniform, indpb=_given(crossover.gene_probability, 0.5))
     else:
         raise ConfigError(None, "algorithm.crossover.name",
                           f"unknown crossover '{crossover.name}'; choose sbx, blend or uniform")
 
     mutation = config.mutation
-    gene_probability = mutation.gene_probability or 1.0 / n_genes
+    gene_probability = _given(mutation.gene_probability, 1.0 / n_genes)
     if mutation.name == "polynomial":
         toolbox.register("mutate", tools.mutPolynomialBounded, eta=mutation.eta or 20.0,
                          low=lows, up=highs, indpb=gene_probability)

@@ -15,7 +15,7 @@ import numpy as np
 from deap import algorithms, creator
 
 from .base import PopulationAlgorithm
-from .deap_setup import make_individuals, own_random
+from .deap_setup import make_individuals, own_random, rates
 
 
 class GeneticAlgorithm(PopulationAlgorithm):
@@ -43,9 +43,7 @@ class GeneticAlgorithm(PopulationAlgorithm):
             best = heapq.nlargest(elites, self.population, key=attrgetter("fitness"))
             kept = [self.toolbox.clone(ind) for ind in best]
             parents = self.toolbox.select(self.population, size - elites)
-            offspring = algorithms.varAnd(parents, self.toolbox,
-                                          self.config.crossover.probability or 0.0,
-                                          self.config.mutation.probability or 0.0)
+            offspring = algorithms.varAnd(parents, self.toolbox, *rates(self.config))
         self.generation += 1
         self._assign([ind for ind in offspring if not ind.fitness.valid])
         self.population = kept + offspring

@@ -16,7 +16,7 @@ import numpy as np
 from deap import creator, tools
 
 from .base import PopulationAlgorithm
-from .deap_setup import make_individuals, own_random
+from .deap_setup import make_individuals, own_random, rates
 
 
 class NSGA2(PopulationAlgorithm):
@@ -37,8 +37,7 @@ class NSGA2(PopulationAlgorithm):
             self.population = tools.selNSGA2(population, len(population))  # sets crowding
 
     def step(self) -> None:
-        crossover = self.config.crossover.probability or 0.0
-        mutation = self.config.mutation.probability or 0.0
+        crossover, mutation = rates(self.config)
         with own_random(self.random_state):
             parents = tools.selTournamentDCD(self.population, len(self.population))
             offspring = [self.toolbox.clone(ind) for ind in parents]
