@@ -647,13 +647,9 @@ def _check_consistency(config: RunConfig, data: dict,
     return config
 
 
-def load_robot(path: str | Path) -> Robot:
-    """A robot YAML (``masses``, ``lengths``, ``name``), validated as a run config's robot is.
-
-    Raises:
-        ConfigError: naming the file, the key and the line.
-    """
-    path = Path(path)
+def _read_mapping(path: Path, expected: str
+                  ) -> tuple[dict, typing.Callable[..., ConfigError]]:
+    """A YAML file holding a mapping, and the error maker that gives its keys' lines."""
     lines: dict[str, int] = {}
 
     def fail(key: str, message: str, line: int | None = None) -> ConfigError:
@@ -662,7 +658,17 @@ def load_robot(path: str | Path) -> Robot:
     data, node = _read_yaml(path, fail)
     lines.update(_key_lines(node))
     if not isinstance(data, dict):
-        raise fail("", f"expected a mapping with masses and lengths, got {_describe(data)}")
+        raise fail("", f"expected {expected}, got {_describe(data)}")
+    return data, fail
+
+
+def load_robot(path: str | Path) -> Robot:
+    """A robot YAML (``masses``, ``lengths``, ``name``), validated as a run config's robot is.
+
+    Raises:
+        ConfigError: naming the file, the key and the line.
+    """
+    data, fail = _read_mapping(Path(path), "a mapping with masses and lengths")
     robot = _build(RobotConfig, data, "", fail)
     if len(robot.lengths) != len(robot.masses):
         raise fail("lengths", f"has {len(robot.lengths)} values for {len(robot.masses)} masses")
@@ -702,15 +708,7 @@ def load_experiment(path: str | Path) -> ExperimentConfig:
         value causes names ``overrides.KEY`` of the experiment file.
     """
     path = Path(path)
-    lines: dict[str, int] = {}
-
-    def fail(key: str, message: str, line: int | None = None) -> ConfigError:
-        return ConfigError(path, key, message, line if line is not None else _line_of(lines, key))
-
-    data, node = _read_yaml(path, fail)
-    lines.update(_key_lines(node))
-    if not isinstance(data, dict):
-        raise fail("", f"expected a mapping of keys at the top level, got {_describe(data)}")
+    data, fail = _read_mapping(path, "a mapping of keys at the top level")
     if "overrides" in data and data["overrides"] is None:  # `overrides:` with nothing under it
         data = {k: v for k, v in data.items() if k != "overrides"}
     data.setdefault("name", path.stem)
