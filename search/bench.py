@@ -28,10 +28,8 @@ that :func:`format_table` prints as it finds it.
 """
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import gc
-import json
 import os
 import platform
 import statistics

@@ -20,7 +20,6 @@ import time
 
 import numpy as np
 
-from . import paper
 from .algorithms import ALGORITHMS, LOG_COLUMNS, Algorithm
 from .config import RunConfig
 from .dynamics import evaluate

@@ -1,6 +1,5 @@
 """Checkpoints: a run killed with SIGKILL and resumed ends with the files of an uninterrupted run."""
 import json
-import os
 import signal
 import subprocess
 import sys

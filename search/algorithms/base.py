@@ -82,11 +82,12 @@ class Algorithm:
                 self.best_genome = np.array(genomes[index], dtype=float)
             pool_genomes = np.concatenate([self.archive_genomes, genomes[feasible]])
             pool = np.concatenate([self.archive_objectives, matrix[feasible]])
+            front = np.flatnonzero(non_dominated_2d(pool))
             # A genome evaluated again (an elite, an unchanged child) is one point, not two.
-            _, first = np.unique(pool_genomes, axis=0, return_index=True)
-            first.sort()
-            pool_genomes, pool = pool_genomes[first], pool[first]
-            keep = non_dominated_2d(pool)
+            first = {}
+            for index in front:
+                first.setdefault(pool_genomes[index].tobytes(), index)
+            keep = np.fromiter(first.values(), dtype=np.intp, count=len(first))
             self.archive_genomes, self.archive_objectives = pool_genomes[keep], pool[keep]
         self._last = objectives
         return objectives
@@ -96,7 +97,6 @@ class Algorithm:
         last = self._last
         feasible = last.feasible
         works = last.evaluation.total_work[feasible]
-        peaks = last.evaluation.max_peak_torque[feasible]
         return {
             "generation": self.generation,
             "evaluations": self.evaluations,

@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 import contextlib
+import itertools
 import random
 from typing import Iterator
 
@@ -48,11 +49,25 @@ def python_random_state(seed_sequence: np.random.SeedSequence) -> tuple:
 
 
 def clone(individual: list) -> list:
-    """A copy of an individual and its fitness: DEAP's default deepcopy, without its cost
-    (a deepcopy was an eighth of a 200-individual generation)."""
-    twin = type(individual)(individual)
-    twin.fitness.wvalues = individual.fitness.wvalues
+    """A copy of an individual and its fitness, for the toolbox's ``clone``.
+
+    What DEAP's default (a deepcopy) and the creator's constructor produce, a new list of the
+    same genes with a new fitness of the same weighted values, built directly: a deepcopy was
+    an eighth of a 200-individual generation, the constructor still a thirtieth.
+    """
+    twin = list.__new__(type(individual))
+    twin[:] = individual
+    fitness = object.__new__(type(individual.fitness))
+    fitness.wvalues = individual.fitness.wvalues
+    twin.fitness = fitness
     return twin
+
+
+def genome_array(individuals: list, n_genes: int) -> np.ndarray:
+    """The genes of a list of individuals as a (P, D) float array."""
+    flat = np.fromiter(itertools.chain.from_iterable(individuals), dtype=float,
+                       count=len(individuals) * n_genes)
+    return flat.reshape(len(individuals), n_genes)
 
 
 def make_individuals(genomes: np.ndarray, kind: type) -> list:

@@ -11,11 +11,10 @@ from __future__ import annotations
 import heapq
 from operator import attrgetter
 
-import numpy as np
 from deap import algorithms, creator
 
 from .base import PopulationAlgorithm
-from .deap_setup import make_individuals, own_random, rates
+from .deap_setup import genome_array, make_individuals, own_random, rates
 
 
 class GeneticAlgorithm(PopulationAlgorithm):
@@ -24,9 +23,9 @@ class GeneticAlgorithm(PopulationAlgorithm):
     def _assign(self, individuals: list) -> None:
         if not individuals:
             return
-        objectives = self.evaluate(np.array(individuals, dtype=float))
-        for individual, work in zip(individuals, objectives.work):
-            individual.fitness.values = (float(work),)
+        objectives = self.evaluate(genome_array(individuals, self.low.size))
+        for individual, work in zip(individuals, objectives.work.tolist()):
+            individual.fitness.values = (work,)
 
     def start(self) -> None:
         genomes = self.rng.uniform(self.low, self.high, size=(self.config.population,

@@ -12,20 +12,19 @@ from __future__ import annotations
 
 import random
 
-import numpy as np
 from deap import creator, tools
 
 from .base import PopulationAlgorithm
-from .deap_setup import make_individuals, own_random, rates
+from .deap_setup import genome_array, make_individuals, own_random, rates
 
 
 class NSGA2(PopulationAlgorithm):
     name = "nsga2"
 
     def _assign(self, individuals: list) -> None:
-        objectives = self.evaluate(np.array(individuals, dtype=float))
-        for individual, row in zip(individuals, objectives.matrix()):
-            individual.fitness.values = (float(row[0]), float(row[1]))
+        objectives = self.evaluate(genome_array(individuals, self.low.size))
+        for individual, row in zip(individuals, objectives.matrix().tolist()):
+            individual.fitness.values = tuple(row)
 
     def start(self) -> None:
         genomes = self.rng.uniform(self.low, self.high, size=(self.config.population,
