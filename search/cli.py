@@ -6,6 +6,7 @@ status 2, never a traceback.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -35,7 +36,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise ConfigError(args.config, error.key, error.message) from None
     config, resolved = load_config(args.config, overrides, seed=args.seed)
     if args.no_plots:
-        config = type(config)(**{**config.__dict__, "plots": False})
+        config = dataclasses.replace(config, plots=False)
     out = Path(args.out) if args.out else default_out_dir(config.name)
     run_dir = RunDirectory(out, force=args.force, resume=args.resume)
     if config.job == "table1":

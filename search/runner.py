@@ -22,11 +22,10 @@ import numpy as np
 
 from .algorithms import ALGORITHMS, LOG_COLUMNS, Algorithm
 from .config import RunConfig
-from .dynamics import evaluate
 from .families import MultiSegment
 from .problem import Problem
 from .results import RunDirectory, atomic_write_bytes, write_csv, write_json
-from .table1 import reference_trajectories
+from .table1 import compute_table1
 from .trajectory_io import write_trajectory_csv
 
 
@@ -52,14 +51,10 @@ def build_problem(config: RunConfig, threads: int | None = None) -> Problem:
 
 def technique_objectives(config: RunConfig) -> dict[str, tuple[float, float]]:
     """(total work J, peak torque Nm) of the paper's four techniques on the config's task."""
-    robot, task = config.robot_model(), config.task_model()
-    trajectories = reference_trajectories(task, config.table1.blend_duration,
-                                          np.radians(config.table1.bilinear_midpoint_deg))
-    out = {}
-    for name, q in trajectories.items():
-        result = evaluate(q, task.dt, robot)
-        out[name] = (float(result.total_work[0]), float(result.max_peak_torque[0]))
-    return out
+    rows = compute_table1(config.robot_model(), config.task_model(),
+                          config.table1.blend_duration,
+                          np.radians(config.table1.bilinear_midpoint_deg))
+    return {name: (row[3], max(row[4:])) for name, row in rows.items()}
 
 
 def hypervolume_reference(config: RunConfig) -> tuple[float, float]:

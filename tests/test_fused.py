@@ -196,15 +196,21 @@ def test_kernel_sincos_is_within_one_ulp_of_libm():
     assert np.signbit(s[1])
 
 
+#: Python source that makes numba unimportable in a fresh interpreter.
+BLOCK_NUMBA = (
+    "import sys\n"
+    "class Block:\n"
+    "    def find_spec(self, name, path=None, target=None):\n"
+    "        if name == 'numba' or name.startswith('numba.'):\n"
+    "            raise ImportError('blocked')\n"
+    "sys.meta_path.insert(0, Block())\n"
+)
+
+
 def test_module_imports_without_numba():
     """With numba unimportable, search.fused imports; evaluate_fused explains what is missing."""
     code = (
-        "import sys\n"
-        "class Block:\n"
-        "    def find_spec(self, name, path=None, target=None):\n"
-        "        if name == 'numba' or name.startswith('numba.'):\n"
-        "            raise ImportError('blocked')\n"
-        "sys.meta_path.insert(0, Block())\n"
+        BLOCK_NUMBA +
         "import numpy as np\n"
         "from search import fused\n"
         "assert not fused.numba_available()\n"
@@ -459,12 +465,7 @@ def test_problem_evaluate_without_numba_takes_the_numpy_path():
     genomes = random_genomes(SEARCHED, 3, seed=31)
     expected = Problem(robot=ROBOT, task=TASK, family=SEARCHED).evaluate(genomes).evaluation.work
     code = (
-        "import sys\n"
-        "class Block:\n"
-        "    def find_spec(self, name, path=None, target=None):\n"
-        "        if name == 'numba' or name.startswith('numba.'):\n"
-        "            raise ImportError('blocked')\n"
-        "sys.meta_path.insert(0, Block())\n"
+        BLOCK_NUMBA +
         "import numpy as np\n"
         "from search import fused, families\n"
         "from search.problem import Problem\n"
