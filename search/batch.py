@@ -1,27 +1,44 @@
 """Batches: an experiment's configs x seeds x override grid, run in parallel with joblib.
 
-Each run is shipped to a worker as plain data (a config path, overrides, a seed, a directory);
-the worker builds its own problem and DEAP objects, and writes only its own run directory, so a
-run's files do not depend on how many workers there were. Layout::
+Each run is shipped to a worker as plain data (a config path, overrides, a seed, a folder);
+the worker builds its own problem and DEAP objects, runs it through ``search.runner.run`` and
+writes only its own run folder, so a run's files do not depend on how many workers there were.
+Layout::
 
-    OUT/<config name>[__<overrides>]/seed-<seed>/   one run directory each
-    OUT/summary.csv, OUT/summary.md                 median and spread across seeds
+    OUT/<config name>[__<overrides>]/seed-<seed>/   one run folder each
+    OUT/summary.csv, OUT/summary.md                 median and spread across seeds, per group
+    OUT/runs.csv                                    one row per run: status, message, figures
+
+A run that fails for a reason of its own is recorded (``status: failed`` and its message in its
+manifest and in ``runs.csv``) and the others go on; ``--resume`` retries it. Workers stop
+within a second when the process that started them dies.
 """
 from __future__ import annotations
 
+import hashlib
 import os
+import re
+import sys
+import threading
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .config import ExperimentConfig, load_config, override_grid
-from .results import RunDirectory, ResultsExistError, atomic_write_text, write_csv
+from .config import ConfigError, ExperimentConfig, load_config, override_grid
+from .results import RunDirectory, atomic_write_text, write_csv
 
-SUMMARY_COLUMNS = ("config", "overrides", "runs", "best_work_median", "best_work_q1",
+SUMMARY_COLUMNS = ("config", "overrides", "runs", "failed", "best_work_median", "best_work_q1",
                    "best_work_q3", "best_work_min", "best_work_max", "hypervolume_median",
                    "hypervolume_q1", "hypervolume_q3", "evaluations_median")
+RUN_COLUMNS = ("config", "overrides", "seed", "status", "best_work", "hypervolume",
+               "evaluations", "folder", "message")
+
+#: Longest group-folder name; longer labels are cut and made unique by a hash (file systems
+#: allow 255 bytes a name).
+MAX_NAME = 120
 
 
 @dataclass(frozen=True)
@@ -33,74 +50,117 @@ class BatchRun:
     seed: int
     out: str
     label: str
+    group: str
+
+
+def folder_name(text: str) -> str:
+    """``text`` as a folder name: unchanged when it is short and made of safe characters, else
+    the safe characters, cut, and a hash of the whole text, so that two texts never share a
+    name."""
+    safe = re.sub(r"[^A-Za-z0-9._=+,@-]+", "_", text)
+    if safe == text and len(text.encode()) <= MAX_NAME and text not in (".", ".."):
+        return text
+    digest = hashlib.sha1(text.encode("utf-8", "surrogatepass")).hexdigest()[:10]
+    return f"{safe[:MAX_NAME - 11]}-{digest}"
 
 
 def _label(overrides: list[tuple[str, Any]], varied: set[str]) -> str:
     """Name a combination by the keys that take several values (single values apply to all)."""
-    return "__".join(f"{key}={value}" for key, value in overrides
-                     if key in varied).replace("/", "_")
+    return "__".join(f"{key}={value}" for key, value in overrides if key in varied)
 
 
 def plan(experiment: ExperimentConfig, out: Path) -> list[BatchRun]:
-    """Every run of the experiment, in a fixed order."""
+    """Every run of the experiment, in a fixed order, each with a folder of its own.
+
+    Raises:
+        ConfigError: if two runs would share a folder.
+    """
     runs = []
     varied = {key for key, values in experiment.overrides.items() if len(values) > 1}
+    folders: dict[str, str] = {}
     for config_path in experiment.configs:
         for combination in override_grid(experiment.overrides):
             config, _ = load_config(config_path, combination)
             label = _label(combination, varied)
-            group = config.name + (f"__{label}" if label else "")
+            group = folder_name(config.name + (f"__{label}" if label else ""))
+            if folders.setdefault(group, label) != label:
+                raise ConfigError(None, "overrides", f"two combinations map to the folder "
+                                  f"{group}: {folders[group]!r} and {label!r}")
             for seed in experiment.seeds:
                 runs.append(BatchRun(config_path, tuple(combination), seed,
-                                     str(out / group / f"seed-{seed}"), label))
+                                     str(out / group / f"seed-{seed}"), label, config.name))
     return runs
 
 
-def run_one(run: BatchRun, resume: bool, threads: int | None) -> dict:
+def _watch_parent(parent: int) -> None:
+    """End this worker process when the process that started the batch has died (a kill -9
+    of the parent would otherwise leave its workers writing for many seconds)."""
+    while True:
+        if os.getppid() != parent:
+            os._exit(1)
+        time.sleep(0.2)
+
+
+_WATCHED: set[int] = set()
+
+
+def run_one(run: BatchRun, threads: int | None, parent: int | None = None) -> dict:
     """Run one batch entry in this process, its evaluator on ``threads`` threads (results do not
-    depend on it); returns its summary with its identity."""
-    from .runner import run_search
-    config, resolved = load_config(run.config, list(run.overrides), seed=run.seed)
-    run_dir = RunDirectory(Path(run.out), resume=resume)
-    if run_dir.completed:
-        summary = run_dir.manifest().get("summary", {})
-    else:
-        summary = run_search(config, resolved, run_dir, resume=resume, progress=False,
-                             threads=threads)
-    return {"config": config.name, "overrides": run.label, "seed": run.seed, "out": run.out,
-            **summary}
+    depend on it); continue it when its folder holds an earlier, unfinished start.
+
+    Never raises for a failure of the run's own: returns its status (``completed``, ``failed``
+    or ``interrupted``), message and summary figures, with its identity.
+    """
+    from .runner import Interrupted, run as run_config
+    if parent is not None and parent != os.getpid() and parent not in _WATCHED:
+        _WATCHED.add(parent)
+        threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+    identity = {"config": run.group, "overrides": run.label, "seed": run.seed, "out": run.out}
+    try:
+        config, _ = load_config(run.config, list(run.overrides), seed=run.seed)
+        result = run_config(config, Path(run.out), resume=True, progress=False,
+                            threads=threads, source=run.config)
+    except Interrupted as error:
+        return {**identity, "status": "interrupted", "message": str(error)}
+    except Exception as error:  # noqa: BLE001 - contained: recorded, the batch goes on
+        message = " ".join(f"{type(error).__name__}: {error}".split())
+        return {**identity, "status": "failed", "message": message}
+    return {**identity, "status": "completed", "message": "", **result.summary}
 
 
 def run_batch(experiment: ExperimentConfig, out: Path, jobs: int = 1, resume: bool = False,
               force: bool = False, progress: bool = True) -> list[dict]:
-    """Run every entry of an experiment; write summary.csv and summary.md.
+    """Run every entry of an experiment; write summary.csv, summary.md and runs.csv.
 
     Args:
         experiment: the validated experiment.
-        out: the batch's directory.
+        out: the batch's folder.
         jobs: worker processes (joblib, loky backend).
-        resume: skip finished runs, resume unfinished ones from their checkpoints.
-        force: allow writing into an existing batch directory (existing run directories are
-            then replaced).
+        resume: keep finished runs, continue unfinished ones, retry failed ones.
+        force: replace an existing batch folder of ours (only files the project made).
+
+    Returns:
+        One dict per run (identity, ``status``, ``message`` and summary figures), in the plan's
+        order.
     """
     from joblib import Parallel, delayed
 
-    if out.exists() and any(out.iterdir()) and not (resume or force):
-        raise ResultsExistError(f"{out}: results exist already; pass --resume to continue or "
-                                f"--force to replace them, or choose another --out")
     runs = plan(experiment, out)
-    if force and not resume:
-        import shutil
-        for run in runs:
-            shutil.rmtree(run.out, ignore_errors=True)
-    threads = max(1, _cores() // max(1, jobs))  # no oversubscription
-    tasks = (delayed(run_one)(run, resume, threads) for run in runs)
-    results = Parallel(n_jobs=jobs, return_as="generator_unordered")(tasks)
-    if progress:
-        from tqdm import tqdm
-        results = tqdm(results, total=len(runs), desc=experiment.name, unit="run")
-    summaries = sorted(results, key=lambda r: (r["config"], r["overrides"], r["seed"]))
-    write_summary(out, summaries)
+    with RunDirectory(out, kind="batch", force=force, resume=resume) as batch_dir:
+        batch_dir.start(None, None)
+        threads = max(1, _cores() // max(1, jobs))  # no oversubscription
+        parent = os.getpid()
+        tasks = (delayed(run_one)(run, threads, parent) for run in runs)
+        results = Parallel(n_jobs=jobs, return_as="generator_unordered")(tasks)
+        if progress:
+            from tqdm import tqdm
+            results = tqdm(results, total=len(runs), desc=experiment.name, unit="run")
+        order = {run.out: index for index, run in enumerate(runs)}
+        summaries = sorted(results, key=lambda r: order[r["out"]])
+        write_summary(batch_dir.path, summaries)
+        failed = [s for s in summaries if s["status"] != "completed"]
+        batch_dir.finish(status="failed" if failed else "completed",
+                         failed=[str(Path(s["out"]).relative_to(batch_dir.path)) for s in failed])
     return summaries
 
 
@@ -127,13 +187,14 @@ def summarize(summaries: list[dict]) -> list[list]:
     for summary in summaries:
         groups.setdefault((summary["config"], summary["overrides"]), []).append(summary)
     rows = []
-    for (config, label), members in groups.items():
+    for (config, label), everyone in groups.items():
+        members = [m for m in everyone if m.get("status", "completed") == "completed"]
         works = [m.get("best_work") for m in members]
         finite = [w for w in works if w is not None]
         median, q1, q3 = _quantiles(works)
         hv_median, hv_q1, hv_q3 = _quantiles([m.get("hypervolume") for m in members])
         evaluations, _, _ = _quantiles([m.get("evaluations") for m in members])
-        rows.append([config, label, len(members), median, q1, q3,
+        rows.append([config, label, len(everyone), len(everyone) - len(members), median, q1, q3,
                      min(finite) if finite else float("nan"),
                      max(finite) if finite else float("nan"), hv_median, hv_q1, hv_q3,
                      evaluations])
@@ -141,12 +202,24 @@ def summarize(summaries: list[dict]) -> list[list]:
 
 
 def write_summary(out: Path, summaries: list[dict]) -> None:
+    """summary.csv and summary.md (per group, across seeds) and runs.csv (per run)."""
     rows = summarize(summaries)
     write_csv(out / "summary.csv", SUMMARY_COLUMNS, rows)
+    write_csv(out / "runs.csv", RUN_COLUMNS,
+              [[s["config"], s["overrides"], s["seed"], s["status"], s.get("best_work"),
+                s.get("hypervolume"), s.get("evaluations"),
+                str(Path(s["out"]).relative_to(out)), s.get("message", "")] for s in summaries])
     lines = ["# Batch summary", "",
              "Best total work W (J) and hypervolume (J Nm) across seeds: median [q1, q3].", "",
-             "| config | overrides | runs | best W | min W | hypervolume |", "|---|---|---|---|---|---|"]
+             "| config | overrides | runs | failed | best W | min W | hypervolume |",
+             "|---|---|---|---|---|---|---|"]
     for row in rows:
-        lines.append(f"| {row[0]} | {row[1] or '-'} | {row[2]} | {row[3]:.4g} [{row[4]:.4g}, "
-                     f"{row[5]:.4g}] | {row[6]:.4g} | {row[8]:.4g} [{row[9]:.4g}, {row[10]:.4g}] |")
+        lines.append(f"| {row[0]} | {row[1] or '-'} | {row[2]} | {row[3]} | {row[4]:.4g} "
+                     f"[{row[5]:.4g}, {row[6]:.4g}] | {row[7]:.4g} | {row[9]:.4g} "
+                     f"[{row[10]:.4g}, {row[11]:.4g}] |")
+    failed = [s for s in summaries if s["status"] != "completed"]
+    if failed:
+        lines += ["", "Runs that did not complete (`search batch --resume` retries them):", ""]
+        lines += [f"* `{Path(s['out']).relative_to(out)}`: {s['status']}: {s.get('message', '')}"
+                  for s in failed]
     atomic_write_text(out / "summary.md", "\n".join(lines) + "\n")

@@ -257,35 +257,38 @@ def _time_generations(problem, config, repeats: int, seed: int,
     With ``breakdown``, DEAP's operators and ``Algorithm.evaluate`` are wrapped too and the
     median per-generation seconds of each part are returned instead (the wrappers add a little).
     """
+    from . import archive as archive_module
     from .algorithms.ga import GeneticAlgorithm
+    from .runner import one_generation
     clock = _Clock()
     problem = dataclasses.replace(problem)  # a private copy whose evaluate is timed
     object.__setattr__(problem, "evaluate", clock.wrap("evaluate", problem.evaluate))
-    algorithm = GeneticAlgorithm(problem, config.algorithm, seed, (1.0, 1.0))
+    algorithm = GeneticAlgorithm(*problem.bounds(), config.algorithm, seed)
+    archive = archive_module.Archive(problem.n_genes, (1.0, 1.0))
     if breakdown:
         for name in ("clone", "select", "mate", "mutate"):
             algorithm.toolbox.register(name, clock.wrap(name, getattr(algorithm.toolbox, name)))
-        algorithm.evaluate = clock.wrap("algorithm_evaluate", algorithm.evaluate)
-    algorithm.start()
-    algorithm.step()  # warm-up
+        archive.add = clock.wrap("archive", archive.add)
+    one_generation(algorithm, problem, archive)
+    one_generation(algorithm, problem, archive)  # warm-up
     gc.freeze()       # as search.runner does before a run's loop
     steps, parts, evaluated = [], [], []
     for _ in range(repeats):
         for name in clock.totals:
             clock.totals[name] = 0.0
-        before = algorithm.evaluations
+        before = archive.evaluations
         start = time.perf_counter()
-        algorithm.step()
+        one_generation(algorithm, problem, archive)
         steps.append(time.perf_counter() - start)
         parts.append(dict(clock.totals))
-        evaluated.append(algorithm.evaluations - before)
+        evaluated.append(archive.evaluations - before)
     out = {"step_s": statistics.median(steps),
            "evaluate_s": statistics.median(part["evaluate"] for part in parts),
            "evaluate_share": sum(part["evaluate"] for part in parts) / sum(steps),
            "evaluated": statistics.median(evaluated)}
     if breakdown:
         seconds = {name: statistics.median(part[name] for part in parts) for name in clock.totals}
-        seconds["archive_and_bookkeeping"] = seconds.pop("algorithm_evaluate") - seconds["evaluate"]
+        seconds["archive_and_bookkeeping"] = seconds.pop("archive")
         seconds["other"] = out["step_s"] - sum(seconds.values())
         out["breakdown_s"] = seconds
     return out
@@ -306,7 +309,7 @@ def run_ga_benchmark(sizes: tuple[int, ...] = (20, 200, 1000), samples: int = 20
     if not fused.numba_available() or not GA_CONFIG.exists():
         return []
     from .config import MIN_BLEND_STEPS, ConfigError, load_config
-    from .runner import build_problem
+    from .build import build_problem
     rows = []
     for n_traj in sizes:
         overrides = [("algorithm.population", n_traj), ("task.steps", samples - 1)]
@@ -427,7 +430,7 @@ def run_large(count: int = 100_000, samples: int = 2001, seed: int = 0) -> dict:
     import resource
 
     from .config import load_config
-    from .runner import build_problem
+    from .build import build_problem
     shortest = max(0.1, 10 * 20.0 / (samples - 1))  # the 10-step blend minimum on this grid
     config, _ = load_config(Path(__file__).resolve().parents[1] / "configs" /
                             "paper_ga_multisegment.yaml",

@@ -6,7 +6,6 @@ status 2, never a traceback.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import os
 import sys
@@ -14,49 +13,28 @@ from pathlib import Path
 
 from .config import ConfigError, load_config, parse_override
 from .report import ResultsDirError
-from .results import ResultsExistError, RunDirectory
+from .checkpoint import CheckpointError
+from .results import ResultsExistError, finite_json
 from .trajectory_io import InputError
 
-USAGE_ERRORS = (ConfigError, InputError, ResultsExistError, ResultsDirError)
-
-
-def default_out_dir(name: str, root: Path = Path("results")) -> Path:
-    """results/NAME, or results/NAME-2, -3, ... when taken: a default never overwrites."""
-    candidate, number = root / name, 1
-    while candidate.exists() and any(candidate.iterdir()):
-        number += 1
-        candidate = root / f"{name}-{number}"
-    return candidate
+USAGE_ERRORS = (ConfigError, InputError, ResultsExistError, ResultsDirError, CheckpointError)
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from .runner import run
     try:
         overrides = [parse_override(text) for text in args.set or []]
     except ConfigError as error:
         raise ConfigError(args.config, error.key, error.message) from None
-    config, resolved = load_config(args.config, overrides, seed=args.seed)
-    if args.no_plots:
-        config = dataclasses.replace(config, plots=False)
-    out = Path(args.out) if args.out else default_out_dir(config.name)
-    run_dir = RunDirectory(out, force=args.force, resume=args.resume)
-    if config.job == "table1":
-        from .table1 import run_table1
-        run_table1(config, resolved, run_dir)
-        if config.plots:
-            from .plots import plot_table1
-            plot_table1(run_dir.path)
-        print((run_dir.file("table1.md")).read_text())
-    elif args.resume and run_dir.completed:
-        run_dir.ensure_same_config(resolved)
-        print(json.dumps(run_dir.manifest().get("summary", {}), indent=2))
-        print(f"{run_dir.path} is complete already; nothing to resume")
-        return 0
+    config, _ = load_config(args.config, overrides, seed=args.seed)
+    out = Path(args.out) if args.out else None
+    result = run(config, out, force=args.force, resume=args.resume, progress=not args.quiet,
+                 plots=False if args.no_plots else None, source=args.config)
+    if result.job == "table1":
+        print(result.path.joinpath("table1.md").read_text())
     else:
-        from .runner import run_search
-        summary = run_search(config, resolved, run_dir, resume=args.resume,
-                             progress=not args.quiet)
-        print(json.dumps(summary, indent=2))
-    print(f"results in {run_dir.path}")
+        print(json.dumps(finite_json(result.summary), indent=2))
+    print(f"results in {result.path}")
     return 0
 
 
@@ -85,11 +63,19 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else (Path("results") / experiment.name)
     summaries = run_batch(experiment, out, jobs=args.jobs, resume=args.resume, force=args.force,
                           progress=not args.quiet)
+    out = out.resolve()
     if not args.no_plots:
         from .plots import plot_batch
         plot_batch(out)
     print((out / "summary.md").read_text())
     print(f"{len(summaries)} runs; results in {out}")
+    failed = [s for s in summaries if s["status"] != "completed"]
+    if failed:
+        names = ", ".join(f"{Path(s['out']).relative_to(out)} ({s['message']})" for s in failed)
+        print(f"search: {len(failed)} of {len(summaries)} runs did not complete: {names}; "
+              f"`search batch {args.experiment} --resume` retries them"
+              [:2000], file=sys.stderr)
+        return 1
     return 0
 
 
@@ -226,23 +212,43 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _os_error_text(error: OSError) -> str:
+    """One line for an OSError: the file, and what the system said."""
+    where = error.filename if error.filename is not None else ""
+    if error.filename2 is not None:
+        where = f"{where} -> {error.filename2}"
+    what = error.strerror or str(error)
+    return f"{where}: {what}" if where else what
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
 def main(argv: list[str] | None = None) -> int:
+    """The ``search`` command; returns the exit status (0 ok, 1 failed runs, 2 bad input or
+    unusable files, 130 interrupted)."""
+    from .runner import Interrupted
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return args.handler(args)
     except USAGE_ERRORS as error:
-        print(f"search: error: {error}", file=sys.stderr)
+        print(f"search: error: {_one_line(error)}", file=sys.stderr)
         return 2
+    except Interrupted as error:
+        print(f"search: {_one_line(error)}", file=sys.stderr)
+        return 130
     except KeyboardInterrupt:
         print("search: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:  # output piped into head & co: not an error of ours
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
-    except Exception as error:  # noqa: BLE001 - only the runner's Interrupted is expected here
-        from .runner import Interrupted
-        if isinstance(error, Interrupted):
-            print(f"search: {error}", file=sys.stderr)
-            return 130
-        raise
+    except OSError as error:  # a full disk, a read-only folder, a name too long, ...
+        print(f"search: error: {_one_line(_os_error_text(error))}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print("search: error: out of memory; lower algorithm.population, task.steps or the "
+              "batch's --jobs", file=sys.stderr)
+        return 2

@@ -52,7 +52,7 @@ from .report import (BATCH, RUN, SOLUTION_LABELS, SOLUTIONS, TABLE1, ResultsDirE
                      write_report)
 from .results import atomic_write_bytes, read_csv  # noqa: E402
 from .robot import Robot  # noqa: E402
-from .runner import build_problem, hypervolume_reference  # noqa: E402
+from .build import build_problem, hypervolume_reference  # noqa: E402
 from .table1 import reference_trajectories  # noqa: E402
 
 __all__ = ["plot_any", "plot_run", "plot_table1", "plot_batch", "plot_solution", "FORMATS",

@@ -1,27 +1,61 @@
-"""Result writers: one run directory per run, files written atomically, nothing overwritten.
+"""Result folders: ownership, one writer at a time, atomic writers, nothing lost or overwritten.
 
-A run directory holds ``config.yaml`` (the resolved config), ``manifest.json`` (seed, package
-versions, start and end times, and ``completed``), and the run's own outputs.
+A folder is *ours* (a run, Table 1, batch or reproduce folder) only when its ``manifest.json``
+is a JSON object written by this project: ``"tool": "search"``, a ``"run_id"`` and a ``"kind"``.
+A bare ``manifest.json`` (web apps and browser extensions have one) does not make a folder ours.
+
+Rules every command follows (see :class:`RunDirectory`):
+
+* a folder that is not empty and not ours is never written into, with or without ``--force`` or
+  ``--resume``;
+* ``--force`` removes only files this project makes (:func:`own_entries`), and refuses when the
+  folder holds anything else; it never applies to the current folder, its ancestors or the home
+  folder; paths are resolved (``..``, symlinks) before any check;
+* one process writes a folder at a time: an exclusive ``flock`` on ``.lock`` inside it, which the
+  kernel frees when the holder dies, even by kill -9.
 """
 from __future__ import annotations
 
 import csv
+import errno
+import fcntl
 import io
 import json
 import os
 import platform
 import shutil
+import sys
 import tempfile
 import time
+import uuid
 from importlib import metadata
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
 import yaml
 
+TOOL = "search"
+MANIFEST = "manifest.json"
+LOCK = ".lock"
+
+#: What each kind of folder holds that this project wrote: file names, and folder names whose
+#: content is ours too (``plots/`` of figures). Subfolders that are ours themselves (a batch's
+#: ``group/seed-N`` runs, reproduce's ``table1/`` and ``algorithms/``) are checked on their own.
+OWN_FILES = {
+    "run": {"config.yaml", MANIFEST, LOCK, "convergence.csv", "pareto.csv", "best.json",
+            "best_trajectory.csv", "checkpoint.json", "report.md", "report.html",
+            "history_best_work.csv", "history_knee.csv", "history_lowest_peak.csv"},
+    "table1": {"config.yaml", MANIFEST, LOCK, "table1.csv", "table1.md", "report.md",
+               "report.html"},
+    "batch": {MANIFEST, LOCK, "summary.csv", "summary.md", "runs.csv", "report.md",
+              "report.html"},
+    "reproduce": {MANIFEST, LOCK, "README.md"},
+}
+FIGURE_SUFFIXES = {".png", ".svg", ".pdf", ".gif"}
+
 
 class ResultsExistError(FileExistsError):
-    """The output directory exists and the caller asked neither to resume nor to force."""
+    """A results folder cannot be used as asked: taken, foreign, protected or locked."""
 
 
 def _file_mode() -> int:
@@ -36,7 +70,7 @@ FILE_MODE = _file_mode()
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` via a temporary file in the same directory and a rename, so a
-    reader (or a crash) never sees a partial file."""
+    reader (or a crash, or a full disk) never sees a partial file."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -69,18 +103,45 @@ def write_csv(path: Path, header: Sequence[str], rows: Iterable[Sequence[Any]]) 
     atomic_write_text(path, csv_text(header, rows))
 
 
+def append_csv_rows(path: Path, header: Sequence[str], rows: Iterable[Sequence[Any]]) -> None:
+    """Append rows to a CSV, writing the header first when the file is new or empty.
+
+    Each call ends with a flush and fsync-free close: a crash loses at most the rows of this
+    call, never earlier ones (the runner rewrites the file from its checkpoint on resume).
+    """
+    path = Path(path)
+    new = not path.exists() or path.stat().st_size == 0
+    text = csv_text(header, rows)
+    if not new:
+        text = text.split("\n", 1)[1]
+    with open(path, "a", encoding="utf-8") as stream:
+        stream.write(text)
+
+
 def read_csv(path: Path) -> list[dict[str, str]]:
     with open(path, newline="") as stream:
         return list(csv.DictReader(stream))
 
 
 def write_json(path: Path, data: Any) -> None:
-    atomic_write_text(path, json.dumps(data, indent=2, sort_keys=False) + "\n")
+    """Strict JSON (no NaN or Infinity: they become null), indented."""
+    atomic_write_text(path, json.dumps(finite_json(data), indent=2, allow_nan=False) + "\n")
+
+
+def finite_json(value: Any) -> Any:
+    """``value`` with every non-finite float replaced by None, so that it is strict JSON."""
+    if isinstance(value, float):
+        return value if value == value and value not in (float("inf"), float("-inf")) else None
+    if isinstance(value, dict):
+        return {k: finite_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [finite_json(v) for v in value]
+    return value
 
 
 def package_versions() -> dict[str, str]:
     versions = {"python": platform.python_version()}
-    for name in ("search", "numpy", "deap", "joblib", "matplotlib", "pyyaml", "numba"):
+    for name in ("search", "numpy", "deap", "joblib", "matplotlib", "pyyaml", "numba", "cma"):
         try:
             versions[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
@@ -88,56 +149,298 @@ def package_versions() -> dict[str, str]:
     return versions
 
 
-class RunDirectory:
-    """The directory of one run.
+def tool_version() -> str:
+    try:
+        return metadata.version(TOOL)
+    except metadata.PackageNotFoundError:
+        return "unknown"
 
-    Args:
-        path: where the run writes.
-        force: replace an existing run directory (one holding a manifest.json) as a whole.
-        resume: continue in an existing directory.
+
+# ----------------------------------------------------------------------------- ownership
+
+def read_manifest(path: Path) -> dict | None:
+    """The manifest of folder ``path`` if this project wrote it, else None (missing, damaged,
+    foreign)."""
+    try:
+        data = json.loads((Path(path) / MANIFEST).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if (isinstance(data, dict) and data.get("tool") == TOOL
+            and isinstance(data.get("run_id"), str) and data.get("kind") in OWN_FILES):
+        return data
+    return None
+
+
+def is_ours(path: Path) -> bool:
+    return Path(path).is_dir() and not Path(path).is_symlink() and read_manifest(path) is not None
+
+
+def resolve(path: str | Path) -> Path:
+    """``path`` made absolute with ``~``, ``..`` and symlinks resolved, before any check."""
+    try:
+        return Path(os.path.realpath(Path(path).expanduser()))
+    except (OSError, ValueError, RuntimeError) as error:
+        raise ResultsExistError(f"{path}: cannot resolve the path: {error}") from None
+
+
+def protected(path: Path) -> str | None:
+    """Why ``--force`` may never remove ``path`` (resolved), or None."""
+    here = resolve(Path.cwd())
+    if path == here or path in here.parents:
+        return "is the current folder or one of its ancestors"
+    home = resolve(Path.home())
+    if path == home or path in home.parents:
+        return "is the home folder or one of its ancestors"
+    return None
+
+
+def _is_own_figure_folder(path: Path) -> bool:
+    return path.is_dir() and not path.is_symlink() and all(
+        entry.is_file() and not entry.is_symlink()
+        and (entry.suffix in FIGURE_SUFFIXES or _is_temporary(entry.name))
+        for entry in path.iterdir())
+
+
+def _is_temporary(name: str) -> bool:
+    return name.startswith(".") and name.endswith(".tmp")
+
+
+def foreign_entry(path: Path, kind: str) -> Path | None:
+    """The first entry of our folder ``path`` (of ``kind``) that this project did not make, or
+    None when everything in it is ours. Subfolders that are ours are checked recursively."""
+    names = OWN_FILES[kind]
+    for entry in sorted(Path(path).iterdir()):
+        if entry.is_symlink():
+            return entry
+        if entry.is_file():
+            if entry.name in names or _is_temporary(entry.name):
+                continue
+            return entry
+        if not entry.is_dir():
+            return entry
+        if entry.name == "plots" and _is_own_figure_folder(entry):
+            continue
+        inner = read_manifest(entry)
+        if inner is not None:
+            found = foreign_entry(entry, inner["kind"])
+            if found is not None:
+                return found
+            continue
+        if kind == "batch" and entry.is_dir():
+            # A batch's group folder holds only run folders of ours.
+            for run in sorted(entry.iterdir()):
+                manifest = read_manifest(run) if run.is_dir() and not run.is_symlink() else None
+                if manifest is None:
+                    return run
+                found = foreign_entry(run, manifest["kind"])
+                if found is not None:
+                    return found
+            continue
+        return entry
+    return None
+
+
+def remove_own(path: Path) -> None:
+    """Remove our folder ``path`` whole, after checking that everything in it is ours.
 
     Raises:
-        ResultsExistError: if ``path`` exists, is not empty, and neither flag is set.
+        ResultsExistError: naming the first entry this project did not make; nothing is removed.
+    """
+    manifest = read_manifest(path)
+    if manifest is None:
+        raise ResultsExistError(f"{path}: not a folder of {TOOL}'s results (no manifest.json "
+                                f"of ours); --force replaces only the project's own folders")
+    found = foreign_entry(path, manifest["kind"])
+    if found is not None:
+        raise ResultsExistError(f"{found}: not a file {TOOL} wrote; --force will not delete it: "
+                                f"move it away, or choose another --out")
+    shutil.rmtree(path)
+
+
+# ----------------------------------------------------------------------------- locking
+
+class FolderLock:
+    """An exclusive, OS-level lock on ``folder/.lock`` (flock): freed by the kernel when the
+    holding process ends, however it ends. The file records the holder's pid and command."""
+
+    def __init__(self, folder: Path):
+        self.path = Path(folder) / LOCK
+        self._fd: int | None = None
+
+    @staticmethod
+    def holder(folder: Path) -> str | None:
+        """A description of the process holding ``folder``'s lock, or None if it is free.
+
+        Opens the lock file read-only, so it never changes a foreign folder."""
+        path = Path(folder) / LOCK
+        try:
+            fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW)
+        except OSError:
+            return None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except OSError as error:
+            if error.errno not in (errno.EWOULDBLOCK, errno.EAGAIN):
+                return None
+            text = os.read(fd, 4096).decode("utf-8", "replace").strip().replace("\n", " ")
+            return text or "another process"
+        finally:
+            os.close(fd)
+        return None
+
+    def acquire(self) -> None:
+        """Take the lock or raise :class:`ResultsExistError` naming its holder."""
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, FILE_MODE)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as error:
+            os.close(fd)
+            if error.errno in (errno.EWOULDBLOCK, errno.EAGAIN):
+                raise ResultsExistError(
+                    f"{self.path.parent}: in use by {FolderLock.holder(self.path.parent) or 'another process'}; "
+                    f"wait for it to finish, or stop it") from None
+            raise
+        os.ftruncate(fd, 0)
+        command = " ".join([Path(sys.argv[0]).name] + sys.argv[1:])[:300]
+        os.write(fd, f"process {os.getpid()} ({command})\n".encode("utf-8", "replace"))
+        self._fd = fd
+
+    def release(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)  # closing the descriptor frees the flock
+            self._fd = None
+
+
+def _entries_besides_lock(path: Path) -> list[Path]:
+    return [entry for entry in path.iterdir() if entry.name != LOCK]
+
+
+def clear_own(path: Path) -> None:
+    """Empty our folder ``path`` but for its lock file, after checking that all of it is ours.
+
+    Raises:
+        ResultsExistError: naming the first entry this project did not make; nothing is removed.
+    """
+    manifest = read_manifest(path)
+    if manifest is None:
+        raise ResultsExistError(f"{path}: not a folder of {TOOL}'s results (no manifest.json "
+                                f"of ours); --force replaces only the project's own folders")
+    found = foreign_entry(path, manifest["kind"])
+    if found is not None:
+        raise ResultsExistError(f"{found}: not a file {TOOL} wrote; --force will not delete it: "
+                                f"move it away, or choose another --out")
+    for entry in _entries_besides_lock(path):
+        if entry.is_dir() and not entry.is_symlink():
+            shutil.rmtree(entry)
+        else:
+            entry.unlink()
+
+
+class RunDirectory:
+    """The folder of one run, Table 1 run, batch or reproduce, held exclusively while open.
+
+    Use as a context manager (the lock is released on exit; a process that dies releases it too).
+    Nothing is created or changed until every check has passed.
+
+    Args:
+        path: where to write; resolved (``~``, ``..``, symlinks) before any check.
+        kind: ``run``, ``table1``, ``batch`` or ``reproduce``.
+        force: replace an existing folder of ours of the same kind (only files this project
+            made; never the current folder, its ancestors or the home folder).
+        resume: continue in an existing folder of ours of the same kind.
+
+    Raises:
+        ResultsExistError: the folder is a file, foreign, of another kind, in use, protected, or
+            holds results and neither flag is set.
     """
 
-    def __init__(self, path: Path, force: bool = False, resume: bool = False):
-        self.path = Path(path)
-        if self.path.exists() and any(self.path.iterdir()) and not resume:
-            if not force:
+    def __init__(self, path: str | Path, kind: str = "run", force: bool = False,
+                 resume: bool = False):
+        self.path = resolve(path)
+        self.kind = kind
+        self._lock = FolderLock(self.path)
+        self.resumed = False
+        folder = self.path
+        if folder.exists() and not folder.is_dir():
+            raise ResultsExistError(f"{folder}: exists and is not a folder; choose another --out")
+        if folder.is_dir() and _entries_besides_lock(folder):
+            holder = FolderLock.holder(folder)
+            if holder is not None:
+                raise ResultsExistError(f"{folder}: in use by {holder}; wait for it to end or "
+                                        f"stop it")
+            if read_manifest(folder) is None:
                 raise ResultsExistError(
-                    f"{self.path}: results exist already; pass --resume to continue or --force "
-                    f"to replace them, or choose another --out")
-            if not (self.path / "manifest.json").exists():
-                raise ResultsExistError(
-                    f"{self.path}: not a results directory (no manifest.json); --force replaces "
-                    f"only a run's own directory, choose another --out")
-            shutil.rmtree(self.path)  # --force: nothing of the old run may mix with the new
-        self.path.mkdir(parents=True, exist_ok=True)
+                    f"{folder}: not empty and not a folder of {TOOL}'s results (no manifest.json "
+                    f"of ours); {TOOL} never writes into it: choose another --out")
+        folder.mkdir(parents=True, exist_ok=True)
+        self._lock.acquire()
+        try:
+            self._check_locked(force, resume)
+        except BaseException:
+            self._lock.release()
+            raise
+
+    def _check_locked(self, force: bool, resume: bool) -> None:
+        """The checks that must see the folder as it is under the lock."""
+        folder = self.path
+        if not _entries_besides_lock(folder):
+            return
+        manifest = read_manifest(folder)
+        if manifest is None:
+            raise ResultsExistError(f"{folder}: not a folder of {TOOL}'s results; choose another "
+                                    f"--out")
+        if manifest["kind"] != self.kind:
+            raise ResultsExistError(f"{folder}: holds a {manifest['kind']} folder, not a "
+                                    f"{self.kind}; choose another --out")
+        if force:
+            why = protected(folder)
+            if why:
+                raise ResultsExistError(f"{folder}: {why}; --force never replaces it")
+            clear_own(folder)
+        elif resume:
+            self.resumed = True
+        else:
+            raise ResultsExistError(f"{folder}: results exist already; pass --resume to continue "
+                                    f"or --force to replace them, or choose another --out")
+
+    def __enter__(self) -> "RunDirectory":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Release the folder's lock."""
+        self._lock.release()
 
     def file(self, name: str) -> Path:
         return self.path / name
 
     @property
     def manifest_path(self) -> Path:
-        return self.file("manifest.json")
+        return self.file(MANIFEST)
 
     def manifest(self) -> dict:
-        if self.manifest_path.exists():
-            return json.loads(self.manifest_path.read_text())
-        return {}
+        return read_manifest(self.path) or {}
 
     @property
     def completed(self) -> bool:
-        return bool(self.manifest().get("completed"))
+        return self.manifest().get("status") == "completed"
 
-    def start(self, resolved_config: dict, seed: int) -> None:
-        """Record the resolved config, the seed and the package versions; mark incomplete."""
-        atomic_write_text(self.file("config.yaml"), yaml.safe_dump(plain(resolved_config),
-                                                                  sort_keys=False))
+    def start(self, resolved_config: dict | None, seed: int | None) -> None:
+        """Record the resolved config, the seed and the package versions; mark it running."""
+        if resolved_config is not None:
+            atomic_write_text(self.file("config.yaml"),
+                              yaml.safe_dump(plain(resolved_config), sort_keys=False))
         previous = self.manifest()
         write_json(self.manifest_path, {
-            "seed": seed,
+            "tool": TOOL,
+            "version": tool_version(),
+            "kind": self.kind,
+            "run_id": previous.get("run_id", uuid.uuid4().hex),
+            "status": "running",
             "completed": False,
+            "seed": seed,
             "started": previous.get("started", time.strftime("%Y-%m-%dT%H:%M:%S%z")),
             "versions": package_versions(),
         })
@@ -146,23 +449,30 @@ class RunDirectory:
         """Refuse to continue a run with a config other than the one it was started with.
 
         Raises:
-            ConfigError: naming the run's config.yaml and the dotted keys that differ.
+            ConfigError: naming the run's config.yaml and the dotted keys that differ, or saying
+                that the file is damaged.
         """
         from .config import ConfigError
         path = self.file("config.yaml")
         if not path.exists():
             return
-        changed = _differences(yaml.safe_load(path.read_text()), plain(resolved_config))
+        try:
+            saved = yaml.safe_load(path.read_text(encoding="utf-8"))
+        except (yaml.YAMLError, UnicodeDecodeError, RecursionError) as error:
+            raise ConfigError(path, "", f"damaged ({type(error).__name__}); cannot check what "
+                              "the run was started with: start afresh with --force") from None
+        changed = _differences(saved, plain(resolved_config))
         if changed:
             raise ConfigError(path, ", ".join(changed[:4]),
                               "differs from the config this run was started with; resume with "
                               "the same config, --seed and --set, or start afresh with --force")
 
-    def finish(self, **extra: Any) -> None:
-        """Mark the run complete, with any summary figures given."""
+    def finish(self, status: str = "completed", **extra: Any) -> None:
+        """Mark the run ``completed`` (or ``failed``, ``interrupted``), with summary figures."""
         manifest = self.manifest()
         manifest.update(extra)
-        manifest["completed"] = True
+        manifest["status"] = status
+        manifest["completed"] = status == "completed"
         manifest["finished"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
         write_json(self.manifest_path, manifest)
 

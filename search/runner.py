@@ -1,68 +1,180 @@
-"""One search run, from a validated config to its run directory.
+"""One run, from a config to its results folder: the project's single run path.
 
-Files written (each atomically):
+``run(config, out)`` is what the CLI, batches and ``search reproduce`` call. It checks the size
+of what the config asks for, takes the results folder (see ``results.RunDirectory``), runs the
+job the config names (a search, or the paper's Table 1), writes the results, draws the figures
+and returns a :class:`RunResult` with numpy arrays.
 
-* ``convergence.csv``: one row per generation (columns in ``algorithms.LOG_COLUMNS``);
+A search's loop belongs to this module, not to the algorithms (they are ask/tell objects)::
+
+    genomes = algorithm.ask(); objectives = problem.evaluate(genomes)
+    algorithm.tell(genomes, objectives); archive.add(genomes, objectives); log; checkpoint
+
+SIGINT, SIGTERM and SIGHUP only set a flag, which the loop reads between generations: no signal
+ever lands inside a compiled kernel. The run then writes its checkpoint and stops with
+:class:`Interrupted`, whose message says how to resume.
+
+Files of a search run (each written atomically, ``convergence.csv`` appended a row at a time):
+
+* ``convergence.csv``: one row per generation (columns in ``archive.LOG_COLUMNS``);
 * ``pareto.csv``: ``work,peak_torque,`` then the genes, for the non-dominated set of every
   feasible genome the run evaluated, by increasing work;
 * ``best.json``: the lowest-work genome, its objectives, per-joint work and peaks, and the same
   trajectory re-evaluated on a ``refine_factor`` times finer grid;
 * ``best_trajectory.csv``: that trajectory (``t,theta1..``), readable by ``search evaluate``;
-* ``checkpoint.pkl``: the algorithm's whole state every ``checkpoint_every`` generations;
+* ``checkpoint.json``: plain-data state every ``checkpoint_every`` generations (never a pickle);
 * ``config.yaml`` and ``manifest.json`` (see ``results.RunDirectory``).
 """
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import gc
-import pickle
+import signal
 import sys
+import threading
 import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator
 
 import numpy as np
 
-from .algorithms import ALGORITHMS, LOG_COLUMNS, Algorithm
-from .config import RunConfig
-from .families import MultiSegment
+from .algorithms import ALGORITHMS, Algorithm
+from .archive import LOG_COLUMNS, Archive
+from .build import build_problem, hypervolume_reference
+from .checkpoint import NAME as CHECKPOINT, CheckpointError, read_checkpoint, write_checkpoint
+from .config import ConfigError, RunConfig, load_config
 from .problem import Problem
-from .results import RunDirectory, atomic_write_bytes, write_csv, write_json
-from .table1 import compute_table1
+from .results import RunDirectory, append_csv_rows, read_csv, write_csv, write_json
+from .sizing import check_size
 from .trajectory_io import write_trajectory_csv
 
 
 class Interrupted(Exception):
-    """The run was stopped by Ctrl-C after writing a checkpoint; the message says how to resume."""
+    """The run was stopped by a signal after writing a checkpoint; the message says how to
+    resume."""
 
 
-def build_family(config: RunConfig) -> MultiSegment:
-    """The trajectory family a config names (``bilinear`` is the one-via-point multisegment)."""
-    family = config.family
-    via_points = 1 if family.name == "bilinear" else family.via_points
-    return MultiSegment(via_points=via_points, via_bounds=family.via_bounds,
-                        blend_duration=family.blend_duration, blend_bounds=family.blend_bounds,
-                        segment_weight_bounds=family.segment_weight_bounds, name=family.name)
+@dataclass(frozen=True)
+class RunResult:
+    """What a run produced, as arrays (the same as its files hold).
+
+    Attributes:
+        path: the results folder.
+        job: ``search`` or ``table1``.
+        summary: the headline figures (best work J, evaluations, hypervolume J Nm, wall time s).
+        front_genomes: genomes of the non-dominated set, shape (F, D), by increasing work.
+        front_objectives: their (work J, peak torque Nm), shape (F, 2).
+        best_genome: the lowest-work genome, shape (D,), or None (none feasible, or Table 1).
+        best: ``best.json`` as a dict (per-joint work and peaks, fine-grid figures), or None.
+        convergence: ``convergence.csv`` by column, each an array of one value per generation.
+        table1: for ``job: table1``, technique -> (W1, W2, W3, W, max_G1, max_G2, max_G3).
+    """
+
+    path: Path
+    job: str
+    summary: dict
+    front_genomes: np.ndarray
+    front_objectives: np.ndarray
+    best_genome: np.ndarray | None
+    best: dict | None
+    convergence: dict[str, np.ndarray]
+    table1: dict[str, tuple[float, ...]] | None = None
 
 
-def build_problem(config: RunConfig, threads: int | None = None) -> Problem:
-    """The problem a config describes; ``threads`` for its evaluator (None: all cores)."""
-    return Problem(robot=config.robot_model(), task=config.task_model(),
-                   family=build_family(config), torque_limit=config.algorithm.torque_limit,
-                   threads=threads)
+def default_out_dir(name: str, root: Path = Path("results")) -> Path:
+    """results/NAME, or results/NAME-2, -3, ... when taken: a default never overwrites."""
+    candidate, number = root / name, 1
+    while candidate.exists() and (not candidate.is_dir() or any(candidate.iterdir())):
+        number += 1
+        candidate = root / f"{name}-{number}"
+    return candidate
 
 
-def technique_objectives(config: RunConfig) -> dict[str, tuple[float, float]]:
-    """(total work J, peak torque Nm) of the paper's four techniques on the config's task."""
-    rows = compute_table1(config.robot_model(), config.task_model(),
-                          config.table1.blend_duration,
-                          np.radians(config.table1.bilinear_midpoint_deg))
-    return {name: (row[3], max(row[4:])) for name, row in rows.items()}
+def run(config: RunConfig | str | Path, out: str | Path | None = None, *, force: bool = False,
+        resume: bool = False, progress: bool = True, threads: int | None = None,
+        plots: bool | None = None, source: str | Path | None = None) -> RunResult:
+    """Run a config (a path to its YAML, or a loaded :class:`RunConfig`) into ``out``.
+
+    Args:
+        config: the run's config.
+        out: its results folder (default: ``results/NAME``, or ``NAME-2``... when taken).
+        force: replace an existing results folder of ours (only the files we made).
+        resume: continue an interrupted run from its checkpoint; a finished one is returned.
+        progress: show a progress bar.
+        threads: evaluator threads (None: all cores); the results do not depend on it.
+        plots: draw the figures (None: as the config's ``plots`` says).
+        source: the config's file, for error messages when ``config`` is already loaded.
+
+    Raises:
+        ConfigError: the config is invalid or asks for more than the machine holds.
+        ResultsExistError: the folder cannot be used as asked.
+        CheckpointError: the checkpoint to resume from is damaged.
+        Interrupted: a signal stopped the run (after its checkpoint).
+    """
+    if not isinstance(config, RunConfig):
+        source = config
+        config = load_config(config)[0]
+    resolved = dataclasses.asdict(config)
+    try:
+        check_size(config)
+    except ConfigError as error:
+        raise ConfigError(source, error.key, error.message) from None
+    path = Path(out) if out is not None else default_out_dir(config.name)
+    draw = config.plots if plots is None else plots
+    kind = "table1" if config.job == "table1" else "run"
+    with RunDirectory(path, kind=kind, force=force, resume=resume) as run_dir:
+        if run_dir.resumed:
+            run_dir.ensure_same_config(resolved)
+        try:
+            return _run_job(config, resolved, run_dir, progress, threads, draw)
+        except Interrupted:
+            raise
+        except Exception as error:
+            if run_dir.manifest():   # started: say so in the manifest, for batches and users
+                run_dir.finish(status="failed",
+                               message=" ".join(f"{type(error).__name__}: {error}".split()))
+            raise
 
 
-def hypervolume_reference(config: RunConfig) -> tuple[float, float]:
-    """The config's reference point, or 1.1 x the worst work and peak of the four techniques."""
-    if config.algorithm.hypervolume_reference is not None:
-        return config.algorithm.hypervolume_reference
-    points = np.array(list(technique_objectives(config).values()))
-    return tuple(float(v) for v in 1.1 * points.max(axis=0))
+def _run_job(config: RunConfig, resolved: dict, run_dir: RunDirectory, progress: bool,
+             threads: int | None, draw: bool) -> RunResult:
+    """The job a config names, in an open results folder."""
+    if config.job == "table1":
+        from .table1 import run_table1
+        rows = run_table1(config, resolved, run_dir)
+        if draw:
+            _draw(run_dir.path, table1=True)
+        return RunResult(run_dir.path, "table1", {}, np.empty((0, 0)), np.empty((0, 2)),
+                         None, None, {}, table1=rows)
+    if run_dir.resumed and run_dir.completed:
+        return load_result(run_dir.path)
+    run_search(config, resolved, run_dir, progress=progress, threads=threads)
+    if draw:
+        _draw(run_dir.path)
+    return load_result(run_dir.path)
+
+
+def load_result(path: Path) -> RunResult:
+    """The :class:`RunResult` of a finished search run, read from its files."""
+    from .results import read_manifest
+    manifest = read_manifest(path) or {}
+    rows = read_csv(path / "pareto.csv")
+    values = np.array([[float(v) for v in row.values()] for row in rows], dtype=float)
+    values = values.reshape(len(rows), -1) if rows else np.empty((0, 2))
+    best = None
+    best_path = path / "best.json"
+    if best_path.exists():
+        import json
+        best = json.loads(best_path.read_text())
+    genome = None
+    if best and best.get("genes"):
+        genome = np.array(list(best["genes"].values()), dtype=float)
+    log = read_csv(path / "convergence.csv")
+    convergence = {c: np.array([float(row[c]) for row in log]) for c in LOG_COLUMNS}
+    return RunResult(path, "search", manifest.get("summary", {}), values[:, 2:], values[:, :2],
+                     genome, best, convergence)
 
 
 def solution_report(problem: Problem, genome: np.ndarray, refine: int) -> dict:
@@ -81,9 +193,53 @@ def solution_report(problem: Problem, genome: np.ndarray, refine: int) -> dict:
             "total_work": fine_total,
             "work": fine.work[0].tolist(),
             "peak_torque": fine.peak_torque[0].tolist(),
-            "relative_difference": (fine_total - total) / total,
+            "relative_difference": (fine_total - total) / total if total else None,
         },
     }
+
+
+def one_generation(algorithm: Algorithm, problem: Problem, archive: Archive) -> None:
+    """Ask for a generation, evaluate it in one vectorized call, tell it, archive it."""
+    genomes = algorithm.ask()
+    objectives = problem.evaluate(genomes) if genomes.shape[0] else None
+    algorithm.tell(genomes, objectives)
+    if objectives is not None:
+        archive.add(genomes, objectives)
+
+
+class StopFlag:
+    """Set by SIGINT, SIGTERM or SIGHUP; read by the loop between generations."""
+
+    def __init__(self) -> None:
+        self.signal: int | None = None
+
+    def __bool__(self) -> bool:
+        return self.signal is not None
+
+
+@contextlib.contextmanager
+def stop_on_signals() -> Iterator[StopFlag]:
+    """Within the block, the usual stop signals set the returned flag instead of raising.
+
+    Only the main thread can install handlers; elsewhere (a Dask worker's thread) the flag
+    simply stays unset.
+    """
+    flag = StopFlag()
+    if threading.current_thread() is not threading.main_thread():
+        yield flag
+        return
+    names = ("SIGINT", "SIGTERM", "SIGHUP")
+    numbers = [getattr(signal, name) for name in names if hasattr(signal, name)]
+
+    def handler(number, frame):
+        flag.signal = number
+
+    previous = {number: signal.signal(number, handler) for number in numbers}
+    try:
+        yield flag
+    finally:
+        for number, old in previous.items():
+            signal.signal(number, old)
 
 
 def _progress(total: int, enabled: bool, label: str):
@@ -93,15 +249,31 @@ def _progress(total: int, enabled: bool, label: str):
     return tqdm(total=total, desc=label, unit="gen", leave=False)
 
 
-def run_search(config: RunConfig, resolved: dict, run_dir: RunDirectory, resume: bool = False,
-               progress: bool = True, threads: int | None = None) -> dict:
-    """Run the search a config describes; write its files into ``run_dir``.
+def _restore(path: Path, algorithm: Algorithm, archive: Archive) -> tuple[list[dict], float]:
+    """Continue ``algorithm`` and ``archive`` from the checkpoint at ``path``."""
+    saved = read_checkpoint(path)
+    try:
+        algorithm.restore(saved["algorithm"])
+        archive.restore(saved["archive"])
+        rows = [{c: row[c] for c in LOG_COLUMNS} for row in saved["rows"]]
+        elapsed = float(saved["elapsed"])
+        if len(rows) != algorithm.generation + 1:
+            raise ValueError("log rows and generations disagree")
+    except (KeyError, TypeError, ValueError, IndexError) as error:
+        raise CheckpointError(f"{path}: does not fit this run's config ({error}); start afresh "
+                              f"with --force") from None
+    return rows, elapsed
+
+
+def run_search(config: RunConfig, resolved: dict, run_dir: RunDirectory, progress: bool = True,
+               threads: int | None = None) -> dict:
+    """Run the search a config describes in ``run_dir`` (resumed when ``run_dir.resumed`` and a
+    checkpoint exists); write its files.
 
     Args:
         config: the validated config.
         resolved: the resolved config as plain data (saved as config.yaml).
-        run_dir: where to write.
-        resume: continue from ``checkpoint.pkl`` when it exists.
+        run_dir: the open results folder.
         progress: show a progress bar.
         threads: evaluator threads (None: all cores); the results do not depend on it.
 
@@ -110,94 +282,90 @@ def run_search(config: RunConfig, resolved: dict, run_dir: RunDirectory, resume:
     """
     problem = build_problem(config, threads)
     reference = hypervolume_reference(config)
-    algorithm: Algorithm = ALGORITHMS[config.algorithm.name](problem, config.algorithm,
-                                                            config.seed, reference)
-    checkpoint = run_dir.file("checkpoint.pkl")
+    low, high = problem.bounds()
+    algorithm: Algorithm = ALGORITHMS[config.algorithm.name](low, high, config.algorithm,
+                                                             config.seed)
+    archive = Archive(problem.n_genes, reference)
+    checkpoint = run_dir.file(CHECKPOINT)
     rows: list[dict] = []
-    if resume and checkpoint.exists():
-        run_dir.ensure_same_config(resolved)
-        saved = pickle.loads(checkpoint.read_bytes())
-        algorithm.restore(saved["algorithm"])
-        rows = saved["rows"]
-    else:
-        run_dir.start(resolved, config.seed)
-    total = (algorithm.total_generations if hasattr(algorithm, "total_generations")
-             else config.algorithm.generations + 1)
-    bar = _progress(total, progress, config.name)
+    elapsed = 0.0
+    if run_dir.resumed and checkpoint.exists():
+        rows, elapsed = _restore(checkpoint, algorithm, archive)
+    run_dir.start(resolved, config.seed)
+    log = run_dir.file("convergence.csv")
+    write_csv(log, LOG_COLUMNS, [[row[c] for c in LOG_COLUMNS] for row in rows])
+
+    def save() -> None:
+        write_checkpoint(checkpoint, {"algorithm": algorithm.state(), "archive": archive.state(),
+                                      "rows": rows, "elapsed": elapsed})
+
+    bar = _progress(algorithm.total_generations, progress, config.name)
     if bar is not None:
         bar.update(len(rows))
-    # The state after the last finished generation, pickled in memory each generation (a few
-    # kB), so that an interrupt mid-generation still checkpoints a consistent state.
-    snapshot = pickle.dumps({"algorithm": algorithm.state(), "rows": rows})
-
-    def advance(action) -> None:
-        nonlocal snapshot
-        began = time.perf_counter()
-        action()
-        algorithm.elapsed += time.perf_counter() - began
-        rows.append(algorithm.log_row())
-        write_csv(run_dir.file("convergence.csv"), LOG_COLUMNS,
-                  [[row[c] for c in LOG_COLUMNS] for row in rows])
-        snapshot = pickle.dumps({"algorithm": algorithm.state(), "rows": rows})
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix(best_work=f"{algorithm.best_work:.4g}")
-
     # Move everything allocated so far (numpy, numba, DEAP, the config) out of the cyclic
     # collector's sight: its full passes over them paused a 30 ms generation for another 30 ms
     # every few generations. Objects created from here on are collected as usual.
     gc.freeze()
     try:
-        if algorithm.generation < 0:
-            advance(algorithm.start)
-        while not algorithm.done:
-            advance(algorithm.step)
-            if algorithm.generation % config.algorithm.checkpoint_every == 0:
-                atomic_write_bytes(checkpoint, snapshot)
-    except KeyboardInterrupt:
-        atomic_write_bytes(checkpoint, snapshot)
-        generation = pickle.loads(snapshot)["algorithm"]["generation"]
-        raise Interrupted(
-            f"interrupted; checkpoint of generation {generation} written to {checkpoint}; "
-            f"continue with the same command plus --resume (same --out {run_dir.path}, --seed "
-            f"and --set)") from None
+        with stop_on_signals() as stop:
+            while not algorithm.done and not stop:
+                began = time.perf_counter()
+                one_generation(algorithm, problem, archive)
+                elapsed += time.perf_counter() - began
+                row = archive.log_row(algorithm.generation, elapsed)
+                rows.append(row)
+                append_csv_rows(log, LOG_COLUMNS, [[row[c] for c in LOG_COLUMNS]])
+                if algorithm.generation % config.algorithm.checkpoint_every == 0:
+                    save()
+                if bar is not None:
+                    bar.update(1)
+                    bar.set_postfix(best_work=f"{archive.best_work:.4g}")
+            save()
+            if stop:
+                run_dir.finish(status="interrupted")
+                raise Interrupted(
+                    f"stopped by {signal.Signals(stop.signal).name}; checkpoint of generation "
+                    f"{algorithm.generation} in {checkpoint}; continue with the same command "
+                    f"plus --resume (same --out {run_dir.path}, --seed and --set)")
+            return _write_results(config, problem, archive, rows, run_dir, reference,
+                                  elapsed)
     finally:
         if bar is not None:
             bar.close()
-    atomic_write_bytes(checkpoint, snapshot)
 
-    genomes, objectives = algorithm.front()
+
+def _write_results(config: RunConfig, problem: Problem, archive: Archive, rows: list[dict],
+                   run_dir: RunDirectory, reference: tuple[float, float],
+                   elapsed: float) -> dict:
+    genomes, objectives = archive.front()
     write_csv(run_dir.file("pareto.csv"), ["work", "peak_torque"] + problem.gene_names,
               [list(map(float, f)) + list(map(float, g)) for f, g in zip(objectives, genomes)])
-    if algorithm.best_genome is None:
-        summary = {"best_work": None, "evaluations": algorithm.evaluations,
+    if archive.best_genome is None:
+        summary = {"best_work": None, "evaluations": archive.evaluations,
                    "message": "no feasible genome was found"}
         write_json(run_dir.file("best.json"), summary)
         run_dir.finish(summary=summary)
-        if config.plots:
-            _plot(run_dir)
         return summary
-    best = solution_report(problem, algorithm.best_genome, config.refine_factor)
+    best = solution_report(problem, archive.best_genome, config.refine_factor)
     best = {"algorithm": config.algorithm.name, "family": config.family.name,
-            "seed": config.seed, "evaluations": algorithm.evaluations, **best,
+            "seed": config.seed, "evaluations": archive.evaluations, **best,
             "hypervolume_reference": list(reference)}
     write_json(run_dir.file("best.json"), best)
     write_trajectory_csv(run_dir.file("best_trajectory.csv"), problem.task.times,
-                         problem.trajectories(algorithm.best_genome[None])[0])
+                         problem.trajectories(archive.best_genome[None])[0])
     last = rows[-1]
     summary = {"best_work": best["total_work"], "fine_grid_work": best["fine_grid"]["total_work"],
-               "best_peak_torque": last["best_peak_torque"], "evaluations": algorithm.evaluations,
+               "best_peak_torque": last["best_peak_torque"], "evaluations": archive.evaluations,
                "front_size": last["front_size"], "hypervolume": last["hypervolume"],
-               "wall_time": algorithm.elapsed}
+               "wall_time": elapsed}
     run_dir.finish(summary=summary)
-    if config.plots:
-        _plot(run_dir)
     return summary
 
 
-def _plot(run_dir: RunDirectory) -> None:
+def _draw(path: Path, table1: bool = False) -> None:
+    """The figures and report of a finished run; a figure never fails a run."""
     try:
-        from .plots import plot_run
-        plot_run(run_dir.path)
-    except Exception as error:  # noqa: BLE001 - the results are saved; a figure never fails a run
+        from .plots import plot_run, plot_table1
+        (plot_table1 if table1 else plot_run)(path)
+    except Exception as error:  # noqa: BLE001 - the results are saved
         print(f"search: warning: figures not drawn: {error}", file=sys.stderr)

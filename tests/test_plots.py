@@ -9,9 +9,7 @@ import yaml
 from search import plots, report
 from search.batch import run_batch
 from search.config import load_config, load_experiment
-from search.results import RunDirectory
-from search.runner import run_search
-from search.table1 import run_table1
+from search.runner import run as run_config
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -22,8 +20,8 @@ PNG = b"\x89PNG\r\n\x1a\n"
 
 
 def _search(config_name, out, overrides=()):
-    config, resolved = load_config(ROOT / "configs" / config_name, TINY + list(overrides))
-    run_search(config, resolved, RunDirectory(out), progress=False)
+    config, _ = load_config(ROOT / "configs" / config_name, TINY + list(overrides))
+    run_config(config, out, progress=False)
     return out
 
 
@@ -32,9 +30,9 @@ def results(tmp_path_factory):
     """A small NSGA-II run, a Table 1 run and a 2-config x 2-seed batch, without figures."""
     root = tmp_path_factory.mktemp("results")
     nsga2 = _search("paper_nsga2.yaml", root / "nsga2")
-    config, resolved = load_config(ROOT / "configs" / "paper_table1.yaml",
-                                   [("task.steps", 400)])
-    run_table1(config, resolved, RunDirectory(root / "table1"))
+    config, _ = load_config(ROOT / "configs" / "paper_table1.yaml",
+                            [("task.steps", 400), ("plots", False)])
+    run_config(config, root / "table1", progress=False)
     experiment_file = root / "tiny.yaml"
     experiment_file.write_text(yaml.safe_dump({
         "configs": [str(ROOT / "configs" / "paper_random_bilinear.yaml"),

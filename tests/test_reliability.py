@@ -11,7 +11,9 @@ from search.config import load_config, load_experiment
 from search.families import MultiSegment
 from search.problem import INFEASIBLE
 from search.results import ResultsExistError, RunDirectory, read_csv
-from search.runner import build_problem
+from search.archive import Archive
+from search.build import build_problem
+from search.runner import one_generation
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -67,12 +69,12 @@ def test_a_run_goes_on_when_some_genomes_fail(nsga2_config, monkeypatch):
 
     monkeypatch.setattr(MultiSegment, "knots", every_seventh_fails)
     problem = build_problem(nsga2_config)
-    algorithm = ALGORITHMS["nsga2"](problem, nsga2_config.algorithm, 1, (1.0, 1.0))
-    algorithm.start()
-    for _ in range(3):
-        algorithm.step()
-    assert algorithm.log_row()["infeasible"] > 0
-    assert np.isfinite(algorithm.best_work)
+    algorithm = ALGORITHMS["nsga2"](*problem.bounds(), nsga2_config.algorithm, 1)
+    archive = Archive(problem.n_genes, (1.0, 1.0))
+    for _ in range(4):
+        one_generation(algorithm, problem, archive)
+    assert archive.log_row(algorithm.generation, 0.0)["infeasible"] > 0
+    assert np.isfinite(archive.best_work)
 
 
 def test_existing_directory_is_refused_without_a_flag(tmp_path):
@@ -86,14 +88,17 @@ def test_existing_directory_is_refused_without_a_flag(tmp_path):
             RunDirectory(other, force=force)
     assert (other / "thesis.tex").exists()
     run = tmp_path / "run"
-    RunDirectory(run).start({"seed": 1}, 1)
-    (run / "checkpoint.pkl").write_bytes(b"old")
+    with RunDirectory(run) as run_dir:
+        run_dir.start({"seed": 1}, 1)
+    (run / "checkpoint.json").write_text("{}")
     with pytest.raises(ResultsExistError):
         RunDirectory(run)
-    RunDirectory(run, resume=True)
-    assert (run / "checkpoint.pkl").exists()
-    RunDirectory(run, force=True)
-    assert not any(run.iterdir())
+    with RunDirectory(run, resume=True):
+        pass
+    assert (run / "checkpoint.json").exists()
+    with RunDirectory(run, force=True):
+        pass
+    assert [p.name for p in run.iterdir()] == [".lock"]
 
 
 def test_resume_with_another_config_is_refused(tmp_path):
@@ -108,23 +113,20 @@ def test_resume_with_another_config_is_refused(tmp_path):
     assert cli.main(base + ["--resume"]) == 0   # the same config: complete already, fine
 
 
-def test_reproduce_force_removes_only_its_own_outputs(tmp_path, monkeypatch):
-    """`search reproduce --force` replaces table1/, algorithms/ and README.md, nothing else."""
+def test_reproduce_force_refuses_a_folder_holding_foreign_files(tmp_path, monkeypatch):
+    """`search reproduce --force` replaces only a reproduce folder of ours, and refuses one that
+    holds a file it did not write (the file is kept)."""
     from search import reproduce
     out = tmp_path / "paper"
-    (out / "table1").mkdir(parents=True)
+    with RunDirectory(out, kind="reproduce") as folder:
+        folder.start(None, None)
+    (out / "table1").mkdir()
     (out / "mine.txt").write_text("keep me\n")
-    with pytest.raises(ResultsExistError):
-        reproduce.reproduce(out, force=False)
-    calls = []
-    monkeypatch.setattr(reproduce, "run_table1", lambda *a: calls.append("table1"))
-    monkeypatch.setattr(reproduce, "run_batch", lambda *a, **k: [])
-    import search.plots
-    monkeypatch.setattr(search.plots, "plot_table1", lambda *a: None)
-    monkeypatch.setattr(search.plots, "plot_batch", lambda *a: None)
-    reproduce.reproduce(out, force=True, progress=False)
-    assert (out / "mine.txt").read_text() == "keep me\n"
-    assert calls == ["table1"] and (out / "README.md").exists()
+    with pytest.raises(ResultsExistError, match="mine.txt"):
+        reproduce.reproduce(out, force=True, progress=False)
+    with pytest.raises(ResultsExistError, match="results exist"):
+        reproduce.reproduce(out, force=False, progress=False)
+    assert (out / "mine.txt").read_text() == "keep me\n" and (out / "table1").is_dir()
 
 
 def test_batch_resume_skips_finished_and_finishes_unfinished(tmp_path):
@@ -136,7 +138,7 @@ def test_batch_resume_skips_finished_and_finishes_unfinished(tmp_path):
     finished, unfinished = runs[0], runs[-1]
     stamp = (finished / "best.json").stat().st_mtime_ns
     manifest = json.loads((unfinished / "manifest.json").read_text())
-    manifest["completed"] = False
+    manifest["status"], manifest["completed"] = "running", False
     (unfinished / "manifest.json").write_text(json.dumps(manifest))
     (unfinished / "best.json").unlink()
     with pytest.raises(ResultsExistError):
@@ -171,7 +173,9 @@ def test_an_operator_without_probability_keeps_its_default_rate(tmp_path):
                             [("algorithm.crossover", {"name": "sbx"}),
                              ("algorithm.mutation", {"name": "polynomial"})])
     assert rates(config.algorithm) == (0.9, 1.0)
-    algorithm = ALGORITHMS["ga"](build_problem(config), config.algorithm, 1, (1.0, 1.0))
-    algorithm.start()
-    algorithm.step()
-    assert algorithm.evaluations > 1.5 * config.algorithm.population
+    problem = build_problem(config)
+    algorithm = ALGORITHMS["ga"](*problem.bounds(), config.algorithm, 1)
+    archive = Archive(problem.n_genes, (1.0, 1.0))
+    one_generation(algorithm, problem, archive)
+    one_generation(algorithm, problem, archive)
+    assert archive.evaluations > 1.5 * config.algorithm.population

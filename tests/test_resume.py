@@ -42,7 +42,7 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path, config):
     out = tmp_path / "killed"
     process = subprocess.Popen(command(config, out), stdout=subprocess.DEVNULL,
                                stderr=subprocess.DEVNULL)
-    wait_for(out / "checkpoint.pkl", process)
+    wait_for(out / "checkpoint.json", process)
     process.send_signal(signal.SIGKILL)
     process.wait()
     assert not json.loads((out / "manifest.json").read_text())["completed"]
@@ -59,20 +59,46 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path, config):
     assert json.loads((out / "manifest.json").read_text())["completed"]
 
 
-def test_ctrl_c_writes_a_checkpoint_and_says_how_to_resume(tmp_path):
-    """SIGINT ends the run cleanly (exit 130, no traceback) with a resumable checkpoint."""
+#: A long run of tiny generations: the interrupt lands thousands of generations before the end.
+LONG = ["--set", "algorithm.population=8", "--set", "algorithm.generations=3000",
+        "--set", "algorithm.checkpoint_every=1000"]
+
+
+def rows_written(path):
+    try:
+        return max(0, len(path.read_text().splitlines()) - 1)
+    except FileNotFoundError:
+        return 0
+
+
+@pytest.mark.parametrize("stop", ["SIGINT", "SIGTERM", "SIGHUP"])
+def test_a_stop_signal_checkpoints_says_how_to_resume_and_resumes_exactly(tmp_path, stop):
+    """A stop signal ends the run between generations: exit 130, one line naming --resume, a
+    checkpoint of the last whole generation; resumed, it equals a run never stopped."""
     out = tmp_path / "interrupted"
-    process = subprocess.Popen(command("paper_nsga2.yaml", out), stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True)
-    wait_for(out / "convergence.csv", process)
-    process.send_signal(signal.SIGINT)
+    process = subprocess.Popen(command("paper_nsga2.yaml", out, *LONG),
+                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while rows_written(out / "convergence.csv") < 3:
+        assert process.poll() is None, process.stderr.read()
+        assert time.monotonic() < deadline, "the run never started its generations"
+        time.sleep(0.01)
+    process.send_signal(getattr(signal, stop))
     _, stderr = process.communicate(timeout=60)
-    if process.returncode == 0:
-        pytest.skip("the run finished before the interrupt arrived")
-    assert process.returncode == 130
-    assert "Traceback" not in stderr and "--resume" in stderr
-    assert (out / "checkpoint.pkl").exists()
-    resumed = subprocess.run(command("paper_nsga2.yaml", out, "--resume"), capture_output=True,
-                             text=True, timeout=300)
+    assert process.returncode == 130, stderr
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1 and "--resume" in lines[0] and stop in lines[0], stderr
+    saved = json.loads((out / "checkpoint.json").read_text())
+    assert saved["algorithm"]["generation"] == rows_written(out / "convergence.csv") - 1 < 3000
+    assert json.loads((out / "manifest.json").read_text())["status"] == "interrupted"
+
+    resumed = subprocess.run(command("paper_nsga2.yaml", out, *LONG, "--resume"),
+                             capture_output=True, text=True, timeout=300)
     assert resumed.returncode == 0, resumed.stderr
-    assert json.loads((out / "manifest.json").read_text())["completed"]
+    reference = tmp_path / "reference"
+    subprocess.run(command("paper_nsga2.yaml", reference, *LONG), check=True,
+                   capture_output=True, timeout=300)
+    for name in ("pareto.csv", "best.json"):
+        assert (out / name).read_text() == (reference / name).read_text(), name
+    assert rows_without_time(out / "convergence.csv") == rows_without_time(
+        reference / "convergence.csv")

@@ -10,8 +10,9 @@ import pytest
 
 from search.batch import run_batch
 from search.config import load_config, load_experiment
-from search.results import RunDirectory, read_csv
-from search.runner import run_search, technique_objectives
+from search.build import technique_objectives
+from search.results import read_csv
+from search.runner import run as run_config
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -23,9 +24,8 @@ SEARCHED_BLEND = [("family.blend_bounds", [0.4, 10.0])]
 def run(config_name, tmp_path, overrides=(), seed=None):
     config, resolved = load_config(ROOT / "configs" / config_name, FAST + list(overrides),
                                    seed=seed)
-    run_dir = RunDirectory(tmp_path / config.name)
-    summary = run_search(config, resolved, run_dir, progress=False)
-    return config, run_dir.path, summary
+    result = run_config(config, tmp_path / config.name, progress=False)
+    return config, result.path, result.summary
 
 
 def test_ga_finds_less_work_than_every_paper_technique(tmp_path):

@@ -1,5 +1,8 @@
-"""Search algorithms, registered by the name a config gives them (``algorithm.name``)."""
-from .base import LOG_COLUMNS, Algorithm
+"""Search algorithms, registered by the name a config gives them (``algorithm.name``).
+
+Each is an ask/tell object (see ``base.Algorithm``); a new one is a module here and a line below.
+"""
+from .base import Algorithm
 from .ga import GeneticAlgorithm
 from .nsga2 import NSGA2
 from .random_search import RandomSearch
@@ -8,4 +11,4 @@ ALGORITHMS: dict[str, type[Algorithm]] = {
     cls.name: cls for cls in (RandomSearch, GeneticAlgorithm, NSGA2)
 }
 
-__all__ = ["ALGORITHMS", "LOG_COLUMNS", "Algorithm"]
+__all__ = ["ALGORITHMS", "Algorithm"]

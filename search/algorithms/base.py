@@ -1,150 +1,150 @@
-"""What every search algorithm shares: seeding, whole-generation evaluation, the archive, the log.
+"""What every search algorithm shares: the ask/tell protocol, seeding and plain-data state.
 
-An algorithm is a small state machine: ``start()`` evaluates the initial generation, ``step()``
-one more, ``done`` says when the budget is spent. The runner drives it, logs a row after each call
-and checkpoints ``state()``; ``restore(state)`` continues exactly where it stopped.
+An algorithm proposes genomes and learns their objectives; it never evaluates anything itself::
 
-Every random draw of a run comes from two sources, both derived from the run's seed with
-``np.random.SeedSequence(seed)`` and both held by the algorithm: a numpy ``Generator`` (initial
-genomes, random draws) and a private Python ``random`` state that DEAP's operators use (see
+    while not algorithm.done:
+        genomes = algorithm.ask()                   # (P, D)
+        algorithm.tell(genomes, problem.evaluate(genomes))
+
+The runner (``search.runner``) owns that loop, the archive of what was found, the log, the
+checkpoints and the stop flag, so evaluation can happen anywhere (one vectorized call here, a
+cluster elsewhere). ``state()`` is plain data (numbers, lists, numpy arrays) taken between
+generations; ``restore(state)`` continues bit for bit where it stopped.
+
+Every random draw comes from two sources, both derived from the run's seed with
+``np.random.SeedSequence(seed)`` and both in the state: a numpy ``Generator`` (initial genomes,
+random draws) and a private Python ``random`` state that DEAP's operators use (see
 ``deap_setup.own_random``). Nothing depends on which process or how many workers ran it.
 """
 from __future__ import annotations
 
+from typing import ClassVar
+
 import numpy as np
 
 from ..config import AlgorithmConfig
-from ..pareto import hypervolume_2d, non_dominated_2d
-from ..problem import Objectives, Problem
-from .deap_setup import build_toolbox, python_random_state
+from ..problem import Objectives
+from .deap_setup import python_random_state
 
-#: Columns of convergence.csv, in order. ``best_work`` and ``best_peak_torque`` are the best so
-#: far; ``median_work`` and ``infeasible`` describe the genomes evaluated in that generation;
-#: ``front_size`` and ``hypervolume`` the non-dominated set of every feasible genome so far;
-#: ``wall_time`` (s since the run began) is the only one that differs between two runs of the
-#: same config and seed.
-LOG_COLUMNS = ("generation", "evaluations", "best_work", "median_work", "best_peak_torque",
-               "front_size", "hypervolume", "infeasible", "wall_time")
+
+def _random_state_from_plain(value) -> tuple:
+    """A ``random.getstate()`` tuple from its JSON form (lists)."""
+    version, internal, gauss = value
+    internal = tuple(int(v) for v in internal)
+    if len(internal) != 625:
+        raise ValueError("Python random state of the wrong length")
+    return int(version), internal, None if gauss is None else float(gauss)
 
 
 class Algorithm:
-    """Base class; subclasses implement ``start`` and ``step``.
+    """Base class; subclasses implement ``ask`` and ``tell``.
 
     Args:
-        problem: what to optimise.
+        low, high: gene bounds, shape (D,) each.
         config: the algorithm's settings.
         seed: the run's seed.
-        reference: hypervolume reference point (W in J, peak torque in Nm).
     """
 
-    name = "base"
+    name: ClassVar[str] = "base"
 
-    def __init__(self, problem: Problem, config: AlgorithmConfig, seed: int,
-                 reference: tuple[float, float]):
-        self.problem = problem
+    def __init__(self, low: np.ndarray, high: np.ndarray, config: AlgorithmConfig, seed: int):
+        self.low, self.high = np.asarray(low, dtype=float), np.asarray(high, dtype=float)
         self.config = config
-        self.reference = reference
         numpy_seed, python_seed = np.random.SeedSequence(seed).spawn(2)
         self.rng = np.random.Generator(np.random.PCG64(numpy_seed))
         self.random_state = [python_random_state(python_seed)]
-        self.low, self.high = problem.bounds()
-        self.generation = -1
-        self.evaluations = 0
-        self.elapsed = 0.0          # s of wall time spent in start/step, kept by the runner
-        self.archive_genomes = np.empty((0, problem.n_genes))
-        self.archive_objectives = np.empty((0, 2))
-        self.best_genome: np.ndarray | None = None
-        self.best_work = np.inf
-        self._last: Objectives | None = None
+        self.generation = -1       # the last generation told; -1 before the first
+        self.told = 0              # genomes told so far
+
+    @property
+    def n_genes(self) -> int:
+        return self.low.size
 
     # -- to implement
-    def start(self) -> None:
+    def ask(self) -> np.ndarray:
+        """The genomes of the next generation to evaluate, shape (P, D) (P may be 0)."""
         raise NotImplementedError
 
-    def step(self) -> None:
+    def tell(self, genomes: np.ndarray, objectives: Objectives | None) -> None:
+        """Their objectives (None when ``genomes`` is empty); ends the generation."""
         raise NotImplementedError
 
     @property
     def done(self) -> bool:
         return self.generation >= self.config.generations
 
-    # -- shared machinery
-    def evaluate(self, genomes: np.ndarray) -> Objectives:
-        """Evaluate one generation in one call; update the archive, the best and the counters."""
-        objectives = self.problem.evaluate(genomes)
-        self.evaluations += genomes.shape[0]
-        matrix = objectives.matrix()
-        feasible = objectives.feasible
-        if feasible.any():
-            index = int(np.argmin(np.where(feasible, objectives.work, np.inf)))
-            if objectives.work[index] < self.best_work:
-                self.best_work = float(objectives.work[index])
-                self.best_genome = np.array(genomes[index], dtype=float)
-            pool_genomes = np.concatenate([self.archive_genomes, genomes[feasible]])
-            pool = np.concatenate([self.archive_objectives, matrix[feasible]])
-            front = np.flatnonzero(non_dominated_2d(pool))
-            # A genome evaluated again (an elite, an unchanged child) is one point, not two.
-            first = {}
-            for index in front:
-                first.setdefault(pool_genomes[index].tobytes(), index)
-            keep = np.fromiter(first.values(), dtype=np.intp, count=len(first))
-            self.archive_genomes, self.archive_objectives = pool_genomes[keep], pool[keep]
-        self._last = objectives
-        return objectives
+    @property
+    def total_generations(self) -> int:
+        """Generations of a whole run, the initial one included (for progress bars)."""
+        return self.config.generations + 1
 
-    def log_row(self) -> dict:
-        """The convergence row after the latest ``start``/``step``."""
-        last = self._last
-        feasible = last.feasible
-        works = last.evaluation.total_work[feasible]
-        return {
-            "generation": self.generation,
-            "evaluations": self.evaluations,
-            "best_work": self.best_work,
-            "median_work": float(np.median(works)) if works.size else float("nan"),
-            "best_peak_torque": float(self.archive_objectives[:, 1].min())
-            if self.archive_objectives.size else float("nan"),
-            "front_size": int(self.archive_objectives.shape[0]),
-            "hypervolume": hypervolume_2d(self.archive_objectives, self.reference),
-            "infeasible": int((~feasible).sum()),
-            "wall_time": self.elapsed,
-        }
+    def _told(self, genomes: np.ndarray) -> None:
+        self.generation += 1
+        self.told += genomes.shape[0]
 
-    def front(self) -> tuple[np.ndarray, np.ndarray]:
-        """Non-dominated (work, peak torque) of every feasible genome evaluated so far.
-
-        Returns:
-            (genomes (F, D), objectives (F, 2)), sorted by increasing work.
-        """
-        order = np.argsort(self.archive_objectives[:, 0], kind="stable")
-        return self.archive_genomes[order], self.archive_objectives[order]
-
-    # -- checkpoints
+    # -- plain-data state
     def state(self) -> dict:
-        """Everything needed to continue the run (picklable; the problem is not included)."""
-        state = {k: v for k, v in self.__dict__.items() if k not in ("problem", "config", "rng")}
-        state["rng"] = self.rng.bit_generator.state
-        return state
+        """Everything needed to continue, as plain data; taken between generations."""
+        return {"algorithm": self.name, "generation": self.generation, "told": self.told,
+                "numpy_random": self.rng.bit_generator.state,
+                "python_random": list(self.random_state[0])}
 
     def restore(self, state: dict) -> None:
-        state = dict(state)
-        self.rng.bit_generator.state = state.pop("rng")
-        self.__dict__.update(state)
+        """Continue from :meth:`state`; raises KeyError, TypeError or ValueError if it does not
+        fit this algorithm."""
+        if state["algorithm"] != self.name:
+            raise ValueError(f"state of algorithm {state['algorithm']!r}, not {self.name!r}")
+        self.generation = int(state["generation"])
+        self.told = int(state["told"])
+        self.rng.bit_generator.state = state["numpy_random"]
+        self.random_state = [_random_state_from_plain(state["python_random"])]
 
+    def _check_genomes(self, genomes) -> np.ndarray:
+        genomes = np.asarray(genomes, dtype=float)
+        if genomes.ndim != 2 or genomes.shape[1] != self.n_genes:
+            raise ValueError(f"genomes of shape {genomes.shape}, expected (P, {self.n_genes})")
+        return genomes
 
 
 class PopulationAlgorithm(Algorithm):
     """An algorithm with a DEAP population and a toolbox of operators built from the config.
 
-    The toolbox is rebuilt from the config, not checkpointed; the population is.
+    The toolbox is rebuilt from the config, never checkpointed; the population is, as genome
+    and fitness arrays.
     """
+
+    #: The DEAP individual class (from deap_setup's creator classes).
+    individual_class: ClassVar[str] = ""
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
+        from .deap_setup import build_toolbox
         self.toolbox = build_toolbox(self.config, self.low, self.high)
         self.population: list = []
+        self._pending: list = []    # asked individuals awaiting their objectives
 
     def state(self) -> dict:
+        from .deap_setup import genome_array
         state = super().state()
-        state.pop("toolbox")
+        population = self.population
+        state["genomes"] = genome_array(population, self.n_genes)
+        state["fitness"] = np.array([ind.fitness.values for ind in population], dtype=float)
+        state["crowding"] = np.array([getattr(ind.fitness, "crowding_dist", np.nan)
+                                      for ind in population], dtype=float)
         return state
+
+    def restore(self, state: dict) -> None:
+        from deap import creator
+        from .deap_setup import make_individuals
+        super().restore(state)
+        genomes = self._check_genomes(state["genomes"])
+        fitness = np.asarray(state["fitness"], dtype=float)
+        crowding = np.asarray(state["crowding"], dtype=float)
+        if fitness.shape[0] != genomes.shape[0] or crowding.shape != (genomes.shape[0],):
+            raise ValueError("population arrays of different lengths")
+        population = make_individuals(genomes, getattr(creator, self.individual_class))
+        for individual, values, distance in zip(population, fitness.tolist(), crowding.tolist()):
+            individual.fitness.values = tuple(values)
+            if distance == distance:   # not NaN: DEAP's selNSGA2 had set it
+                individual.fitness.crowding_dist = distance
+        self.population = population

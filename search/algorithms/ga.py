@@ -11,38 +11,40 @@ from __future__ import annotations
 import heapq
 from operator import attrgetter
 
+import numpy as np
 from deap import algorithms, creator
 
+from ..problem import Objectives
 from .base import PopulationAlgorithm
 from .deap_setup import genome_array, make_individuals, own_random, rates
 
 
 class GeneticAlgorithm(PopulationAlgorithm):
     name = "ga"
+    individual_class = "WorkIndividual"
 
-    def _assign(self, individuals: list) -> None:
-        if not individuals:
-            return
-        objectives = self.evaluate(genome_array(individuals, self.low.size))
-        for individual, work in zip(individuals, objectives.work.tolist()):
-            individual.fitness.values = (work,)
+    def ask(self) -> np.ndarray:
+        if self.generation < 0:
+            genomes = self.rng.uniform(self.low, self.high,
+                                       size=(self.config.population, self.n_genes))
+            self._kept, self._offspring = [], make_individuals(genomes, creator.WorkIndividual)
+        else:
+            size, elites = self.config.population, min(self.config.elites,
+                                                       self.config.population)
+            with own_random(self.random_state):
+                # heapq.nlargest is documented equal to sorted(...)[:k], i.e. DEAP's selBest,
+                # but O(P) for few elites instead of a full sort.
+                best = heapq.nlargest(elites, self.population, key=attrgetter("fitness"))
+                self._kept = [self.toolbox.clone(ind) for ind in best]
+                parents = self.toolbox.select(self.population, size - elites)
+                self._offspring = algorithms.varAnd(parents, self.toolbox, *rates(self.config))
+        self._pending = [ind for ind in self._offspring if not ind.fitness.valid]
+        return genome_array(self._pending, self.n_genes)
 
-    def start(self) -> None:
-        genomes = self.rng.uniform(self.low, self.high, size=(self.config.population,
-                                                              self.low.size))
-        self.population = make_individuals(genomes, creator.WorkIndividual)
-        self.generation = 0
-        self._assign(self.population)
-
-    def step(self) -> None:
-        size, elites = self.config.population, min(self.config.elites, self.config.population)
-        with own_random(self.random_state):
-            # heapq.nlargest is documented equal to sorted(...)[:k], i.e. DEAP's selBest, but
-            # O(P) for few elites instead of a full sort: 3% of a 200-individual generation.
-            best = heapq.nlargest(elites, self.population, key=attrgetter("fitness"))
-            kept = [self.toolbox.clone(ind) for ind in best]
-            parents = self.toolbox.select(self.population, size - elites)
-            offspring = algorithms.varAnd(parents, self.toolbox, *rates(self.config))
-        self.generation += 1
-        self._assign([ind for ind in offspring if not ind.fitness.valid])
-        self.population = kept + offspring
+    def tell(self, genomes: np.ndarray, objectives: Objectives | None) -> None:
+        if objectives is not None:
+            for individual, work in zip(self._pending, objectives.work.tolist()):
+                individual.fitness.values = (work,)
+        self.population = self._kept + self._offspring
+        self._pending = self._kept = self._offspring = []
+        self._told(genomes)

@@ -12,45 +12,50 @@ from __future__ import annotations
 
 import random
 
+import numpy as np
 from deap import creator, tools
 
+from ..problem import Objectives
 from .base import PopulationAlgorithm
 from .deap_setup import genome_array, make_individuals, own_random, rates
 
 
 class NSGA2(PopulationAlgorithm):
     name = "nsga2"
+    individual_class = "WorkPeakIndividual"
 
-    def _assign(self, individuals: list) -> None:
-        objectives = self.evaluate(genome_array(individuals, self.low.size))
-        for individual, row in zip(individuals, objectives.matrix().tolist()):
-            individual.fitness.values = tuple(row)
+    def ask(self) -> np.ndarray:
+        if self.generation < 0:
+            genomes = self.rng.uniform(self.low, self.high,
+                                       size=(self.config.population, self.n_genes))
+            self._offspring = make_individuals(genomes, creator.WorkPeakIndividual)
+        else:
+            crossover, mutation = rates(self.config)
+            with own_random(self.random_state):
+                parents = tools.selTournamentDCD(self.population, len(self.population))
+                offspring = [self.toolbox.clone(ind) for ind in parents]
+                for first, second in zip(offspring[::2], offspring[1::2]):
+                    if random.random() <= crossover:
+                        self.toolbox.mate(first, second)
+                        del first.fitness.values, second.fitness.values
+                for child in offspring:
+                    if random.random() <= mutation:
+                        self.toolbox.mutate(child)
+                        del child.fitness.values
+            self._offspring = offspring
+        self._pending = [ind for ind in self._offspring if not ind.fitness.valid]
+        return genome_array(self._pending, self.n_genes)
 
-    def start(self) -> None:
-        genomes = self.rng.uniform(self.low, self.high, size=(self.config.population,
-                                                              self.low.size))
-        population = make_individuals(genomes, creator.WorkPeakIndividual)
-        self.generation = 0
-        self._assign(population)
+    def tell(self, genomes: np.ndarray, objectives: Objectives | None) -> None:
+        if objectives is not None:
+            for individual, row in zip(self._pending, objectives.matrix().tolist()):
+                individual.fitness.values = tuple(row)
+        first = self.generation < 0
         with own_random(self.random_state):
-            self.population = tools.selNSGA2(population, len(population))  # sets crowding
-
-    def step(self) -> None:
-        crossover, mutation = rates(self.config)
-        with own_random(self.random_state):
-            parents = tools.selTournamentDCD(self.population, len(self.population))
-            offspring = [self.toolbox.clone(ind) for ind in parents]
-            for first, second in zip(offspring[::2], offspring[1::2]):
-                if random.random() <= crossover:
-                    self.toolbox.mate(first, second)
-                    del first.fitness.values, second.fitness.values
-            for child in offspring:
-                if random.random() <= mutation:
-                    self.toolbox.mutate(child)
-                    del child.fitness.values
-        self.generation += 1
-        changed = [ind for ind in offspring if not ind.fitness.valid]
-        if changed:
-            self._assign(changed)
-        with own_random(self.random_state):
-            self.population = tools.selNSGA2(self.population + offspring, len(self.population))
+            if first:   # sets the crowding distances the first tournaments use
+                self.population = tools.selNSGA2(self._offspring, len(self._offspring))
+            else:
+                self.population = tools.selNSGA2(self.population + self._offspring,
+                                                 len(self.population))
+        self._pending = self._offspring = []
+        self._told(genomes)

@@ -7,6 +7,9 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
+from ..problem import Objectives
 from .base import Algorithm
 
 
@@ -15,17 +18,15 @@ class RandomSearch(Algorithm):
 
     @property
     def done(self) -> bool:
-        return self.evaluations >= self.config.evaluations
+        return self.told >= self.config.evaluations
 
     @property
     def total_generations(self) -> int:
         return math.ceil(self.config.evaluations / self.config.batch_size)
 
-    def start(self) -> None:
-        self.step()
+    def ask(self) -> np.ndarray:
+        size = min(self.config.batch_size, self.config.evaluations - self.told)
+        return self.rng.uniform(self.low, self.high, size=(size, self.n_genes))
 
-    def step(self) -> None:
-        size = min(self.config.batch_size, self.config.evaluations - self.evaluations)
-        genomes = self.rng.uniform(self.low, self.high, size=(size, self.low.size))
-        self.generation += 1
-        self.evaluate(genomes)
+    def tell(self, genomes: np.ndarray, objectives: Objectives | None) -> None:
+        self._told(genomes)

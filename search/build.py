@@ -1,0 +1,44 @@
+"""From a validated config to the objects a run works with: family, problem, reference point.
+
+Plots, reports and the runner all build their problem here, so a config means one thing.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .config import RunConfig
+from .families import MultiSegment
+from .problem import Problem
+from .table1 import compute_table1
+
+
+def build_family(config: RunConfig) -> MultiSegment:
+    """The trajectory family a config names (``bilinear`` is the one-via-point multisegment;
+    the loader has set its ``via_points`` to 1)."""
+    family = config.family
+    return MultiSegment(via_points=family.via_points, via_bounds=family.via_bounds,
+                        blend_duration=family.blend_duration, blend_bounds=family.blend_bounds,
+                        segment_weight_bounds=family.segment_weight_bounds, name=family.name)
+
+
+def build_problem(config: RunConfig, threads: int | None = None) -> Problem:
+    """The problem a config describes; ``threads`` for its evaluator (None: all cores)."""
+    return Problem(robot=config.robot_model(), task=config.task_model(),
+                   family=build_family(config), torque_limit=config.algorithm.torque_limit,
+                   threads=threads)
+
+
+def technique_objectives(config: RunConfig) -> dict[str, tuple[float, float]]:
+    """(total work J, peak torque Nm) of the paper's four techniques on the config's task."""
+    rows = compute_table1(config.robot_model(), config.task_model(),
+                          config.table1.blend_duration,
+                          np.radians(config.table1.bilinear_midpoint_deg))
+    return {name: (row[3], max(row[4:])) for name, row in rows.items()}
+
+
+def hypervolume_reference(config: RunConfig) -> tuple[float, float]:
+    """The config's reference point, or 1.1 x the worst work and peak of the four techniques."""
+    if config.algorithm.hypervolume_reference is not None:
+        return config.algorithm.hypervolume_reference
+    points = np.array(list(technique_objectives(config).values()))
+    return tuple(float(v) for v in 1.1 * points.max(axis=0))

@@ -1,0 +1,580 @@
+"""Smooth trajectory families with analytic derivatives: a via-point spline and a dense spline.
+
+Both families give exact angles, velocities and accelerations at any time (``states``), start and
+end at rest at the task's postures exactly, and come with their own quadrature rule
+(``quadrature``): a composite Gauss-Legendre rule cut at every breakpoint of the trajectory
+(:func:`search.states.gauss_legendre`). Their objective (``evaluate``) is therefore the work
+integral itself, resolved inside every phase however short, not a sum over a time grid that a
+sharp push could slip between.
+
+Why two families. A low-work motion on a long manoeuvre is a short push, a torque-free coast
+along a geodesic of the inertia metric, and a short stop. The coast needs a smooth path; the
+push and the stop need each joint to have its own timing (a shared time law pushes every joint
+along the path tangent at once, and some joint then brakes while the others push).
+
+* :class:`ViaSpline` (``spline``): a cubic spline path through K via points, followed by each
+  joint with its own time law: a speed profile that ramps up over a searched duration with a
+  searched shape, cruises, and ramps down (a trapezoid when the shape genes are 1).
+* :class:`DenseSpline` (``dense``): every joint a clamped cubic spline in time through many
+  free knots whose times crowd towards t = 0 and t = T, where the pushes happen.
+
+Gene bounds scale with the task: via and knot angles may swing ``swing`` times the largest joint
+displacement away from the straight line, and durations are fractions of T with a floor of a
+few time steps of the task's grid. Genomes are (P, D) arrays in the gene order of
+``gene_names``; angles in rad, durations in s.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .dynamics import Evaluation
+from .robot import Robot
+from .states import CHUNK_SAMPLES, evaluate_states, gauss_legendre
+from .task import Task
+
+# --------------------------------------------------------------------------------------------
+# Cubic splines, batched
+# --------------------------------------------------------------------------------------------
+
+
+def _curvature_map(knots: np.ndarray, ends: str) -> np.ndarray:
+    """The matrix M with m = M y: second derivatives of the cubic spline through values y.
+
+    Args:
+        knots: increasing knot abscissae, shape (K + 1,), K >= 1.
+        ends: "clamped" (first derivative zero at both ends) or "natural" (second derivative
+            zero at both ends).
+
+    Returns:
+        M, shape (K + 1, K + 1), in 1/unit(knots)^2.
+    """
+    h = np.diff(knots)
+    n = knots.size
+    lhs = np.zeros((n, n))
+    rhs = np.zeros((n, n))  # rhs @ y is the right-hand side
+    for k in range(1, n - 1):  # continuity of the first derivative at interior knots
+        lhs[k, k - 1:k + 2] = h[k - 1] / 6, (h[k - 1] + h[k]) / 3, h[k] / 6
+        rhs[k, k - 1:k + 2] = 1 / h[k - 1], -1 / h[k - 1] - 1 / h[k], 1 / h[k]
+    if ends == "clamped":  # f'(x_0) = 0 and f'(x_K) = 0
+        lhs[0, :2] = h[0] / 3, h[0] / 6
+        rhs[0, :2] = -1 / h[0], 1 / h[0]
+        lhs[-1, -2:] = h[-1] / 6, h[-1] / 3
+        rhs[-1, -2:] = 1 / h[-1], -1 / h[-1]
+    elif ends == "natural":
+        lhs[0, 0] = lhs[-1, -1] = 1.0
+    else:
+        raise ValueError(f"unknown spline end condition {ends!r}")
+    return np.linalg.solve(lhs, rhs)
+
+
+def _piece_weights(knots: np.ndarray, x: np.ndarray):
+    """Where each x falls among the knots, and the weights of the cubic-spline formula there.
+
+    f(x) = cA y_k + cB y_k+1 + cmA m_k + cmB m_k+1 on piece k = ``index`` (x outside the knots
+    uses the end pieces' cubics), and likewise for f' and f''.
+
+    Returns:
+        (index, value, slope, curvature): index of shape x.shape; each of the last three a
+        4-tuple (for y_k, y_k+1, m_k, m_k+1) of arrays of shape x.shape.
+    """
+    index = np.clip(np.searchsorted(knots, x, side="right") - 1, 0, knots.size - 2)
+    h = knots[index + 1] - knots[index]
+    a = (knots[index + 1] - x) / h
+    b = 1.0 - a
+    value = (a, b, (a**3 - a) * h**2 / 6, (b**3 - b) * h**2 / 6)
+    slope = (-1 / h, 1 / h, -(3 * a**2 - 1) * h / 6, (3 * b**2 - 1) * h / 6)
+    zero = np.zeros_like(a)
+    curvature = (zero, zero, a, b)
+    return index, value, slope, curvature
+
+
+def spline_basis(knots: np.ndarray, x: np.ndarray, ends: str
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Matrices that map knot values to a cubic spline's value and derivatives at points x.
+
+    Args:
+        knots: increasing knot abscissae, shape (K + 1,).
+        x: evaluation points, shape (S,).
+        ends: end condition, see :func:`_curvature_map`.
+
+    Returns:
+        (B0, B1, B2), each of shape (S, K + 1): f(x) = B0 @ y, f'(x) = B1 @ y, f''(x) = B2 @ y.
+    """
+    curvature_map = _curvature_map(knots, ends)
+    identity = np.eye(knots.size)
+    index, *terms = _piece_weights(knots, np.asarray(x, dtype=float))
+    rows = (identity[index], identity[index + 1], curvature_map[index], curvature_map[index + 1])
+    return tuple(sum(c[:, None] * r for c, r in zip(term, rows)) for term in terms)
+
+
+def spline_eval(knots: np.ndarray, values: np.ndarray, x: np.ndarray, ends: str
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Cubic splines through (knots, values), each evaluated at its own points.
+
+    Args:
+        knots: increasing knot abscissae, shape (K + 1,), shared by all splines.
+        values: knot values, shape (P, K + 1, J): P x J splines.
+        x: evaluation points, shape (P, S, J) (spline (p, j) at x[p, :, j]).
+        ends: end condition, see :func:`_curvature_map`.
+
+    Returns:
+        (f, f', f''), each of shape (P, S, J), derivatives with respect to x.
+    """
+    curvature = np.einsum("kl,plj->pkj", _curvature_map(knots, ends), values)
+    index, *terms = _piece_weights(knots, x)
+    gathered = (np.take_along_axis(values, index, axis=1),
+                np.take_along_axis(values, index + 1, axis=1),
+                np.take_along_axis(curvature, index, axis=1),
+                np.take_along_axis(curvature, index + 1, axis=1))
+    return tuple(sum(c * g for c, g in zip(term, gathered)) for term in terms)
+
+
+# --------------------------------------------------------------------------------------------
+# Per-joint time laws
+# --------------------------------------------------------------------------------------------
+
+
+def _ramp(x: np.ndarray, start_slope: np.ndarray, end_slope: np.ndarray):
+    """The normalised speed ramp phi (cubic Hermite, phi(0) = 0, phi(1) = 1), its integral, slope.
+
+    phi(x) = (3x^2 - 2x^3) + alpha (x^3 - 2x^2 + x) + beta (x^3 - x^2), alpha = phi'(0) and
+    beta = phi'(1): alpha = beta = 1 is the linear ramp of a trapezoidal speed profile, alpha =
+    2, beta = 0 a push that is strongest at once and fades smoothly, alpha < 0 a start that first
+    moves backwards.
+
+    Returns:
+        (integral_0^x phi, phi(x), phi'(x)), each of the broadcast shape.
+    """
+    x2, x3, x4 = x**2, x**3, x**4
+    integral = (x3 - x4 / 2) + start_slope * (x4 / 4 - 2 * x3 / 3 + x2 / 2) + end_slope * (x4 / 4 - x3 / 3)
+    phi = (3 * x2 - 2 * x3) + start_slope * (x3 - 2 * x2 + x) + end_slope * (x3 - x2)
+    dphi = (6 * x - 6 * x2) + start_slope * (3 * x2 - 4 * x + 1) + end_slope * (3 * x2 - 2 * x)
+    return integral, phi, dphi
+
+
+def _ramp_area(start_slope: np.ndarray, end_slope: np.ndarray) -> np.ndarray:
+    """integral_0^1 phi = 1/2 + (alpha - beta) / 12 (see :func:`_ramp`)."""
+    return 0.5 + (start_slope - end_slope) / 12
+
+
+def time_law(t: np.ndarray, duration: float, accel: np.ndarray, decel: np.ndarray,
+             accel_shape: np.ndarray, decel_shape: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-joint progress s_i(t) from 0 at rest to 1 at rest: ramp up, cruise, ramp down.
+
+    s_i' = v_i phi(t / a_i) on [0, a_i], v_i on [a_i, T - d_i], v_i phi((T - t) / d_i) on
+    [T - d_i, T], with the ramp phi of :func:`_ramp`; the cruise speed v_i makes s_i(T) = 1.
+
+    Args:
+        t: times in s, shape (S,) or (P, S).
+        duration: T in s.
+        accel, decel: ramp durations a_i, d_i in s, shape (P, J), a_i + d_i < T.
+        accel_shape, decel_shape: (alpha, beta) of each ramp, shape (P, J, 2); the decel ramp is
+            the mirror image in time of a ramp with these shape genes.
+
+    Returns:
+        (s, s', s''), each of shape (P, S, J), in 1, 1/s, 1/s^2.
+    """
+    t = np.asarray(t, dtype=float)
+    t = (t[None] if t.ndim == 1 else t)[:, :, None]
+    a, d = accel[:, None, :], decel[:, None, :]
+    sa = [accel_shape[:, None, :, k] for k in (0, 1)]
+    sd = [decel_shape[:, None, :, k] for k in (0, 1)]
+    area_a, area_d = _ramp_area(*sa), _ramp_area(*sd)
+    speed = 1.0 / (duration - a * (1 - area_a) - d * (1 - area_d))
+    ia, pa, dpa = _ramp(np.clip(t / a, 0.0, 1.0), *sa)
+    idd, pd, dpd = _ramp(np.clip((duration - t) / d, 0.0, 1.0), *sd)
+    in_accel, in_decel = t < a, t > duration - d
+    s = np.where(in_accel, speed * a * ia,
+                 np.where(in_decel, 1.0 - speed * d * idd, speed * (a * area_a + t - a)))
+    ds = speed * np.where(in_accel, pa, np.where(in_decel, pd, 1.0))
+    dds = speed * np.where(in_accel, dpa / a, np.where(in_decel, -dpd / d, 0.0))
+    return s, ds, dds
+
+
+# --------------------------------------------------------------------------------------------
+# Shared helpers
+# --------------------------------------------------------------------------------------------
+
+
+def _swing_scale(task: Task) -> float:
+    """The angle scale of the bounds: the largest joint displacement in rad."""
+    scale = float(np.abs(task.displacement).max())
+    if scale == 0.0:
+        raise ValueError("the task does not move any joint; there is nothing to search")
+    return scale
+
+
+def _line(task: Task, fractions: np.ndarray) -> np.ndarray:
+    """Postures on the straight line at the given fractions of the way, shape (..., J)."""
+    return np.asarray(task.start) + np.asarray(fractions)[..., None] * task.displacement
+
+
+def _path_points(path: np.ndarray | None, task: Task, fractions: np.ndarray) -> np.ndarray:
+    """Postures at the given fractions along a sampled path (or the straight line), (K, J).
+
+    Args:
+        path: postures in rad, shape (M, J), at equally spaced values of the path's parameter
+            from the start to the end posture, traversed at constant parameter speed (such as a
+            geodesic sampled at equal times); None for the straight line.
+    """
+    if path is None:
+        return _line(task, fractions)
+    path = np.asarray(path, dtype=float)
+    grid = np.linspace(0.0, 1.0, path.shape[0])
+    return np.stack([np.interp(fractions, grid, path[:, i]) for i in range(path.shape[1])], axis=-1)
+
+
+def _evaluate_chunked(family, genomes: np.ndarray, task: Task, robot: Robot) -> Evaluation:
+    """Work and peaks of genomes on the family's own quadrature, chunked over genomes."""
+    genomes = np.atleast_2d(np.asarray(genomes, dtype=float))
+    n_nodes = family.quadrature(genomes[:1], task)[0].shape[-1]  # the same for every genome
+    step = max(1, CHUNK_SAMPLES // n_nodes)
+    works, peaks = [], []
+    for start in range(0, genomes.shape[0], step):
+        block = genomes[start:start + step]
+        times, weights = family.quadrature(block, task)
+        evaluation = evaluate_states(*family.states(block, times, task), weights, robot)
+        works.append(evaluation.work)
+        peaks.append(evaluation.peak_torque)
+    return Evaluation(work=np.concatenate(works), peak_torque=np.concatenate(peaks))
+
+
+def evaluate_on_grid(family, genomes: np.ndarray, task: Task, robot: Robot,
+                     factor: int = 10) -> Evaluation:
+    """Work and peaks on a uniform grid ``factor`` times finer than the task's (trapezoid rule).
+
+    The independent check of a family's own quadrature: exact states, a plain grid.
+
+    Args:
+        family: a family of this module.
+        genomes: shape (P, D).
+        task: the task; its grid is refined ``factor`` times.
+        robot: the arm.
+        factor: refinement of the task's grid.
+
+    Returns:
+        An :class:`~search.dynamics.Evaluation`, arrays of shape (P, J).
+    """
+    fine = task.refined(factor)
+    genomes = np.atleast_2d(np.asarray(genomes, dtype=float))
+    step = max(1, CHUNK_SAMPLES // (fine.steps + 1))
+    works, peaks = [], []
+    for start in range(0, genomes.shape[0], step):
+        states = family.states(genomes[start:start + step], fine.times, task)
+        evaluation = evaluate_states(*states, fine.dt, robot)
+        works.append(evaluation.work)
+        peaks.append(evaluation.peak_torque)
+    return Evaluation(work=np.concatenate(works), peak_torque=np.concatenate(peaks))
+
+
+# --------------------------------------------------------------------------------------------
+# The families
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ViaSpline:
+    """A cubic spline path through K via points, each joint on its own ramp-cruise-ramp time law.
+
+    Joint i follows q_i(t) = c_i(s_i(t)): c_i is the natural cubic spline through the start
+    angle, the K via angles (at equally spaced values of the path parameter u in (0, 1)) and the
+    end angle; s_i is the time law of :func:`time_law` (ramp up over a_i, cruise, ramp down over
+    d_i). With equal time genes for all joints the motion follows the spline path; different
+    ramps let the joints start and stop in sequence.
+
+    Gene layout (length K J + 6 J):
+
+    * K x J via angles in rad, via-major (via 1: joints 1..J, via 2: ...); bounds: the straight
+      line at u_k, plus or minus ``swing`` times the largest joint displacement;
+    * per joint (joint-major): ramp-up duration a_i and ramp-down duration d_i in s, bounds
+      [``min_phase_steps`` dt, ``max_phase_fraction`` T];
+    * per joint: the shape (alpha, beta) of the ramp up, then of the ramp down, bounds
+      ``shape_bounds`` (1, 1 is a linear ramp).
+
+    Attributes:
+        via_points: K.
+        swing: half-width of the via bounds, in units of the largest joint displacement.
+        min_phase_steps: the shortest ramp, in time steps of the task's grid.
+        max_phase_fraction: the longest ramp, as a fraction of T (below 1/2).
+        shape_bounds: (low, high) of the ramp shape genes alpha = phi'(0), beta = phi'(1).
+        quadrature_pieces: the time axis is cut into this many equal pieces, and at every ramp
+            end, for the quadrature.
+        quadrature_order: Gauss-Legendre nodes per piece.
+    """
+
+    via_points: int = 4
+    swing: float = 1.0
+    min_phase_steps: int = 10
+    max_phase_fraction: float = 0.45
+    shape_bounds: tuple[float, float] = (-3.0, 3.0)
+    quadrature_pieces: int = 16
+    quadrature_order: int = 6
+    name: str = field(default="spline", compare=False)
+
+    def __post_init__(self) -> None:
+        if self.via_points < 1:
+            raise ValueError("via_points must be at least 1")
+        if not 0 < self.max_phase_fraction < 0.5:
+            raise ValueError("max_phase_fraction must lie in (0, 1/2)")
+        low, high = self.shape_bounds
+        # The ramp's area 1/2 + (alpha - beta)/12 must stay in [0, 1] so the cruise speed is
+        # finite for every pair of ramps shorter than T/2.
+        if not low <= high or high - low > 6:
+            raise ValueError("shape_bounds must satisfy low <= high <= low + 6")
+
+    def n_genes(self, n_joints: int) -> int:
+        """Genome length D for an arm of ``n_joints`` joints."""
+        return (self.via_points + 6) * n_joints
+
+    def gene_names(self, n_joints: int) -> list[str]:
+        names = [f"via{k + 1}_theta{i + 1}" for k in range(self.via_points)
+                 for i in range(n_joints)]
+        for what in ("accel_duration", "decel_duration"):
+            names += [f"{what}_theta{i + 1}" for i in range(n_joints)]
+        for what in ("accel_alpha", "accel_beta", "decel_alpha", "decel_beta"):
+            names += [f"{what}_theta{i + 1}" for i in range(n_joints)]
+        return names
+
+    def via_parameters(self) -> np.ndarray:
+        """Path parameters u_k of the via points, shape (K,)."""
+        return np.arange(1, self.via_points + 1) / (self.via_points + 1)
+
+    def bounds(self, task: Task) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper gene bounds, each of shape (D,), from the task's postures and T."""
+        n_joints = task.n_joints
+        centre = _line(task, self.via_parameters()).ravel()
+        half = self.swing * _swing_scale(task)
+        shortest = self.min_phase_steps * task.dt
+        longest = self.max_phase_fraction * task.duration
+        if shortest >= longest:
+            raise ValueError(f"the task's grid is too coarse: {self.min_phase_steps} steps of "
+                             f"{task.dt} s exceed {self.max_phase_fraction} T")
+        low = np.concatenate([centre - half, np.full(2 * n_joints, shortest),
+                              np.full(4 * n_joints, self.shape_bounds[0])])
+        high = np.concatenate([centre + half, np.full(2 * n_joints, longest),
+                               np.full(4 * n_joints, self.shape_bounds[1])])
+        return low, high
+
+    def initial_genome(self, task: Task, path: np.ndarray | None = None) -> np.ndarray:
+        """Via points on the straight line (or on ``path``), linear ramps of T/20, shape (D,).
+
+        Args:
+            task: the task.
+            path: optional postures (M, J) in rad along a path from start to end, at equally
+                spaced values of its parameter and traversed at constant parameter speed (e.g.
+                a geodesic sampled at equal times); via k is taken at parameter u_k.
+        """
+        low, high = self.bounds(task)
+        n_joints = task.n_joints
+        via = _path_points(path, task, self.via_parameters()).ravel()
+        ramps = np.full(2 * n_joints, task.duration / 20)
+        shapes = np.ones(4 * n_joints)
+        return np.clip(np.concatenate([via, ramps, shapes]), low, high)
+
+    def decode(self, genomes: np.ndarray, task: Task) -> dict[str, np.ndarray]:
+        """Named parameters of a batch of genomes (P, D).
+
+        Returns:
+            ``via_parameters`` (K,) path parameters u_k; ``via_angles`` (P, K, J) rad;
+            ``accel_duration`` and ``decel_duration`` (P, J) s; ``accel_shape`` and
+            ``decel_shape`` (P, J, 2) as (alpha, beta); ``cruise_speed`` (P, J) in 1/s, the
+            rate of the path parameter while cruising.
+        """
+        genomes = np.atleast_2d(np.asarray(genomes, dtype=float))
+        n_traj, n_joints = genomes.shape[0], task.n_joints
+        n_via = self.via_points * n_joints
+        timing = genomes[:, n_via:n_via + 2 * n_joints].reshape(n_traj, 2, n_joints)
+        shapes = genomes[:, n_via + 2 * n_joints:].reshape(n_traj, 4, n_joints)
+        accel_shape = np.stack([shapes[:, 0], shapes[:, 1]], axis=-1)
+        decel_shape = np.stack([shapes[:, 2], shapes[:, 3]], axis=-1)
+        accel, decel = timing[:, 0], timing[:, 1]
+        cruise = 1.0 / (task.duration - accel * (1 - _ramp_area(shapes[:, 0], shapes[:, 1]))
+                        - decel * (1 - _ramp_area(shapes[:, 2], shapes[:, 3])))
+        return {
+            "via_parameters": self.via_parameters(),
+            "via_angles": genomes[:, :n_via].reshape(n_traj, self.via_points, n_joints),
+            "accel_duration": accel, "decel_duration": decel,
+            "accel_shape": accel_shape, "decel_shape": decel_shape,
+            "cruise_speed": cruise,
+        }
+
+    def states(self, genomes: np.ndarray, times: np.ndarray, task: Task
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Exact angles, velocities and accelerations of a batch of genomes.
+
+        Args:
+            genomes: shape (P, D).
+            times: sample times in s within [0, T], shape (S,) or (P, S).
+            task: the task.
+
+        Returns:
+            (q, qd, qdd), each of shape (P, S, J), in rad, rad/s, rad/s^2.
+        """
+        p = self.decode(genomes, task)
+        n_traj = p["via_angles"].shape[0]
+        ends = np.broadcast_to(np.asarray(task.start), (n_traj, 1, task.n_joints))
+        finals = np.broadcast_to(np.asarray(task.end), (n_traj, 1, task.n_joints))
+        values = np.concatenate([ends, p["via_angles"], finals], axis=1)
+        knots = np.concatenate([[0.0], self.via_parameters(), [1.0]])
+        s, ds, dds = time_law(times, task.duration, p["accel_duration"], p["decel_duration"],
+                              p["accel_shape"], p["decel_shape"])
+        c, dc, ddc = spline_eval(knots, values, s, "natural")
+        return c, dc * ds, ddc * ds**2 + dc * dds
+
+    def quadrature(self, genomes: np.ndarray, task: Task) -> tuple[np.ndarray, np.ndarray]:
+        """Nodes and weights of each genome's work integral, each of shape (P, S).
+
+        The time axis is cut into ``quadrature_pieces`` equal pieces and at each joint's ramp
+        ends (where accelerations may jump), and each piece gets ``quadrature_order``
+        Gauss-Legendre nodes (see :func:`search.states.gauss_legendre`).
+        """
+        p = self.decode(genomes, task)
+        grid = np.broadcast_to(np.linspace(0.0, task.duration, self.quadrature_pieces + 1),
+                               (p["accel_duration"].shape[0], self.quadrature_pieces + 1))
+        cuts = np.concatenate([grid, p["accel_duration"],
+                               task.duration - p["decel_duration"]], axis=1)
+        return gauss_legendre(np.sort(np.clip(cuts, 0.0, task.duration), axis=1),
+                              self.quadrature_order)
+
+    def evaluate(self, genomes: np.ndarray, task: Task, robot: Robot) -> Evaluation:
+        """Work (P, J) in J and peak torques (P, J) in Nm on the family's own quadrature."""
+        return _evaluate_chunked(self, genomes, task, robot)
+
+    def trajectories(self, genomes: np.ndarray, task: Task) -> np.ndarray:
+        """Joint angles on the task's grid, shape (P, N + 1, J), for the grid evaluators."""
+        return self.states(genomes, task.times, task)[0]
+
+
+def dense_knot_times(duration: float, knots: int, end_density: float) -> np.ndarray:
+    """Knot times from 0 to T, crowded towards both ends, shape (knots + 2,).
+
+    t_k = T w(k / (knots + 1)) with w(u) = u - lambda sin(2 pi u) / (2 pi): the spacing grows
+    smoothly from (1 - lambda) T / (knots + 1) at the ends to (1 + lambda) T / (knots + 1) in
+    the middle, lambda = (r - 1) / (r + 1) for the ratio r = ``end_density``.
+    """
+    lam = (end_density - 1.0) / (end_density + 1.0)
+    u = np.linspace(0.0, 1.0, knots + 2)
+    return duration * (u - lam * np.sin(2 * np.pi * u) / (2 * np.pi))
+
+
+@dataclass(frozen=True)
+class DenseSpline:
+    """Each joint a clamped cubic spline in time through many free knots, crowded at the ends.
+
+    q_i(t) is the cubic spline with q_i(0) = start_i, q_i(T) = end_i, zero velocity at both
+    ends, through free angles at ``knots`` interior knot times (:func:`dense_knot_times`).
+    Accelerations are continuous, so torques are too. The knots crowd towards t = 0 and t = T,
+    where each joint's push and stop need their own timing; a feature of the motion can be no
+    shorter than the shortest knot interval, which is checked against the task's grid.
+
+    Gene layout (length ``knots`` x J): the knot angles in rad, knot-major (knot 1: joints
+    1..J, knot 2: ...); bounds: the straight line at the knot's time, plus or minus ``swing``
+    times the largest joint displacement.
+
+    Attributes:
+        knots: interior knots per joint.
+        end_density: ratio of the middle knot spacing to the end spacing.
+        swing: half-width of the bounds, in units of the largest joint displacement.
+        min_interval_steps: the shortest knot interval allowed, in time steps of the task grid.
+        quadrature_order: Gauss-Legendre nodes per knot interval.
+    """
+
+    knots: int = 24
+    end_density: float = 8.0
+    swing: float = 1.0
+    min_interval_steps: int = 10
+    quadrature_order: int = 6
+    name: str = field(default="dense", compare=False)
+
+    def __post_init__(self) -> None:
+        if self.knots < 1:
+            raise ValueError("knots must be at least 1")
+        if self.end_density < 1:
+            raise ValueError("end_density must be at least 1")
+
+    def n_genes(self, n_joints: int) -> int:
+        """Genome length D for an arm of ``n_joints`` joints."""
+        return self.knots * n_joints
+
+    def gene_names(self, n_joints: int) -> list[str]:
+        return [f"knot{k + 1}_theta{i + 1}" for k in range(self.knots) for i in range(n_joints)]
+
+    def knot_times(self, task: Task) -> np.ndarray:
+        """All knot times in s, ends included, shape (knots + 2,); refuses too coarse a grid."""
+        times = dense_knot_times(task.duration, self.knots, self.end_density)
+        shortest = float(np.diff(times).min())
+        if shortest < self.min_interval_steps * task.dt * (1 - 1e-9):
+            raise ValueError(f"the shortest knot interval, {shortest:.3g} s, is under "
+                             f"{self.min_interval_steps} steps of the task's grid ({task.dt} s)")
+        return times
+
+    def bounds(self, task: Task) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper gene bounds, each of shape (D,), from the task's postures and T."""
+        centre = _line(task, self.knot_times(task)[1:-1] / task.duration).ravel()
+        half = self.swing * _swing_scale(task)
+        return centre - half, centre + half
+
+    def initial_genome(self, task: Task, path: np.ndarray | None = None) -> np.ndarray:
+        """Knots on the straight line (or ``path``) under a trapezoidal time law, shape (D,).
+
+        The time law has linear ramps of T/20, so the start is a smooth, sensible motion.
+
+        Args:
+            task: the task.
+            path: optional postures (M, J) in rad, at equally spaced values of the path
+                parameter, traversed at constant parameter speed (e.g. a geodesic sampled at
+                equal times); None for the straight line.
+        """
+        ramp = np.full((1, task.n_joints), task.duration / 20)
+        shape = np.ones((1, task.n_joints, 2))
+        s = time_law(self.knot_times(task)[1:-1], task.duration, ramp, ramp, shape, shape)[0]
+        low, high = self.bounds(task)
+        return np.clip(_path_points(path, task, s[0, :, 0]).ravel(), low, high)
+
+    def decode(self, genomes: np.ndarray, task: Task) -> dict[str, np.ndarray]:
+        """Named parameters: ``knot_times`` (knots + 2,) s and ``knot_angles`` (P, knots + 2, J)
+        rad, the end knots (the task's postures) included."""
+        genomes = np.atleast_2d(np.asarray(genomes, dtype=float))
+        n_traj, n_joints = genomes.shape[0], task.n_joints
+        inner = genomes.reshape(n_traj, self.knots, n_joints)
+        start = np.broadcast_to(np.asarray(task.start), (n_traj, 1, n_joints))
+        end = np.broadcast_to(np.asarray(task.end), (n_traj, 1, n_joints))
+        return {"knot_times": self.knot_times(task),
+                "knot_angles": np.concatenate([start, inner, end], axis=1)}
+
+    def states(self, genomes: np.ndarray, times: np.ndarray, task: Task
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Exact angles, velocities and accelerations of a batch of genomes.
+
+        Args:
+            genomes: shape (P, D).
+            times: sample times in s, shape (S,) (shared) or (P, S).
+            task: the task.
+
+        Returns:
+            (q, qd, qdd), each of shape (P, S, J), in rad, rad/s, rad/s^2.
+        """
+        p = self.decode(genomes, task)
+        values = p["knot_angles"]
+        times = np.asarray(times, dtype=float)
+        if times.ndim == 1:  # shared times: three small matrix products
+            basis = spline_basis(p["knot_times"], times, "clamped")
+            return tuple(np.einsum("sk,pkj->psj", b, values) for b in basis)
+        x = np.broadcast_to(times[:, :, None], times.shape + (task.n_joints,))
+        return spline_eval(p["knot_times"], values, x, "clamped")
+
+    def quadrature(self, genomes: np.ndarray, task: Task) -> tuple[np.ndarray, np.ndarray]:
+        """Nodes and weights (S,), shared by all genomes: ``quadrature_order`` Gauss-Legendre
+        nodes on every knot interval, plus the knots (weight zero)."""
+        return gauss_legendre(self.knot_times(task), self.quadrature_order)
+
+    def evaluate(self, genomes: np.ndarray, task: Task, robot: Robot) -> Evaluation:
+        """Work (P, J) in J and peak torques (P, J) in Nm on the family's own quadrature."""
+        return _evaluate_chunked(self, genomes, task, robot)
+
+    def trajectories(self, genomes: np.ndarray, task: Task) -> np.ndarray:
+        """Joint angles on the task's grid, shape (P, N + 1, J), for the grid evaluators."""
+        return self.states(genomes, task.times, task)[0]

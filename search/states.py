@@ -1,0 +1,111 @@
+"""Work and peak torques from analytic states, with a quadrature that resolves every phase.
+
+The paper's evaluator (:mod:`search.dynamics`) differentiates sampled angles by forward
+differences on a uniform grid and sums |Gamma qd| dt. That is exact only in the limit dt -> 0:
+a push a few samples long is under-resolved, and a search over families with short phases can
+then score below what physics allows (below the floor 2 max K).
+
+Families that know their derivatives (:mod:`search.spline`) give q, qd and qdd exactly at any
+time, so the only approximation left is the quadrature of the work integral
+
+    W_i = integral_0^T |Gamma_i(t) qd_i(t)| dt.
+
+This module evaluates that integral with explicit weights. :func:`gauss_legendre` builds the
+rule the families use: the time axis is cut at every breakpoint of the trajectory (knots, phase
+boundaries), where derivatives of the torque may jump, and each piece gets the same number of
+Gauss-Legendre nodes. Inside a piece the integrand is smooth except where a joint's power
+changes sign (a kink of |.|), so the rule's error does not depend on how short a piece is: a
+0.05 s push is integrated as accurately as a 5 s coast, and shortening a phase cannot hide work.
+Breakpoints are added as nodes of weight zero, so the peak torque sees the ends of every piece.
+
+Shapes are batch first: (P, S, J) for P trajectories sampled at S times, J joints. SI units.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .dynamics import Evaluation, _check_closed_form, inverse_dynamics
+from .robot import Robot
+
+#: Samples (trajectories x nodes) evaluated per numpy chunk; bounds the temporaries' memory.
+CHUNK_SAMPLES = 1 << 16
+
+
+def gauss_legendre(breakpoints: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray]:
+    """A composite Gauss-Legendre rule on the pieces between breakpoints, plus the breakpoints.
+
+    Each piece [b_k, b_{k+1}] gets ``order`` Gauss-Legendre nodes (exact for polynomials of
+    degree 2 order - 1 on the piece); every breakpoint is also a node, of weight zero, so peak
+    values at the ends of pieces are seen. Pieces of zero length get zero weights.
+
+    Args:
+        breakpoints: non-decreasing times in s, shape (B,) or (P, B), B >= 2.
+        order: Gauss-Legendre nodes per piece, >= 1.
+
+    Returns:
+        (times, weights), each of shape (..., (B - 1) (order + 1) + 1), times non-decreasing,
+        weights in s summing to b_last - b_first.
+    """
+    breakpoints = np.asarray(breakpoints, dtype=float)
+    x, w = np.polynomial.legendre.leggauss(order)
+    left, right = breakpoints[..., :-1, None], breakpoints[..., 1:, None]
+    half = 0.5 * (right - left)
+    inner = left + half * (x + 1.0)                      # (..., B - 1, order)
+    times = np.concatenate([left, inner], axis=-1)       # each piece: its left end, then nodes
+    weights = np.concatenate([np.zeros_like(left), half * w], axis=-1)
+    lead = breakpoints.shape[:-1]
+    times = np.concatenate([times.reshape(lead + (-1,)), breakpoints[..., -1:]], axis=-1)
+    weights = np.concatenate([weights.reshape(lead + (-1,)), np.zeros(lead + (1,))], axis=-1)
+    return times, weights
+
+
+def trapezoid_weights(n_samples: int, dt: float) -> np.ndarray:
+    """Trapezoid-rule weights on a uniform grid of ``n_samples`` samples ``dt`` s apart, (S,)."""
+    weights = np.full(n_samples, float(dt))
+    weights[[0, -1]] = 0.5 * dt
+    return weights
+
+
+def evaluate_states(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+                    dt_or_weights: float | np.ndarray, robot: Robot) -> Evaluation:
+    """Work and peak torques of trajectories given by their exact states at quadrature nodes.
+
+    Gamma = A(q) qdd - b(q, qd) (eq. 4) at every node, then W_i = sum_s w_s |Gamma_i qd_i| and
+    peak_i = max_s |Gamma_i| over all nodes (zero-weight ones included).
+
+    Args:
+        q, qd, qdd: angles (rad), velocities (rad/s), accelerations (rad/s^2) at S nodes,
+            each of shape (P, S, J).
+        dt_or_weights: a time step in s, for S uniform samples spanning the motion end to end
+            (trapezoid rule: weights dt, and dt / 2 at both ends); or quadrature weights in s of
+            shape (S,) or (P, S), such as those of :func:`gauss_legendre`.
+        robot: the arm.
+
+    Returns:
+        An :class:`Evaluation`: work (P, J) in J and peak_torque (P, J) in Nm.
+    """
+    q, qd, qdd = (np.asarray(a, dtype=float) for a in (q, qd, qdd))
+    if q.ndim != 3 or qd.shape != q.shape or qdd.shape != q.shape:
+        raise ValueError(f"q, qd, qdd must share a shape (P, S, J); got {q.shape}, {qd.shape}, "
+                         f"{qdd.shape}")
+    _check_closed_form(robot, q.shape[2])
+    n_traj, n_nodes, n_joints = q.shape
+    if np.ndim(dt_or_weights) == 0:
+        weights = trapezoid_weights(n_nodes, float(dt_or_weights))[None]
+    else:
+        weights = np.asarray(dt_or_weights, dtype=float)
+        weights = weights[None] if weights.ndim == 1 else weights
+    if weights.shape[-1] != n_nodes or weights.shape[0] not in (1, n_traj):
+        raise ValueError(f"weights of shape {weights.shape} do not fit {n_traj} trajectories of "
+                         f"{n_nodes} nodes")
+    work = np.empty((n_traj, n_joints))
+    peak = np.empty((n_traj, n_joints))
+    step = max(1, CHUNK_SAMPLES // n_nodes)
+    with np.errstate(invalid="ignore", over="ignore"):
+        for start in range(0, n_traj, step):  # chunks of trajectories, to bound memory
+            block = slice(start, start + step)
+            torque = inverse_dynamics(q[block], qd[block], qdd[block], robot)
+            w = weights if weights.shape[0] == 1 else weights[block]
+            work[block] = (np.abs(torque * qd[block]) * w[:, :, None]).sum(axis=1)
+            peak[block] = np.abs(torque).max(axis=1)
+    return Evaluation(work=work, peak_torque=peak)
