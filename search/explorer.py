@@ -35,8 +35,8 @@ from .report import BATCH, RUN, ResultsDirError, kind_of
 from .results import atomic_write_text
 from .runner import build_problem
 
-__all__ = ["write_explorer", "decimate", "round_significant", "script_json", "work_bound",
-           "HISTORY_SAMPLES", "DIGITS"]
+__all__ = ["write_explorer", "explorer_data", "explorer_html", "decimate", "round_significant",
+           "script_json", "work_bound", "HISTORY_SAMPLES", "DIGITS"]
 
 #: Target number of samples of each embedded time history (the result has 1 to 2 times as many).
 HISTORY_SAMPLES = 160
@@ -63,7 +63,8 @@ def round_significant(values: np.ndarray, digits: int = DIGITS) -> np.ndarray:
     x = np.asarray(values, dtype=float)
     finite = np.isfinite(x) & (x != 0)
     magnitude = np.floor(np.log10(np.abs(np.where(finite, x, 1.0))))
-    exponent = (digits - 1 - magnitude).astype(int)
+    # Clipped so that 10**exponent stays finite (values below 1e-300 round to zero).
+    exponent = np.clip(digits - 1 - magnitude, -300, 300).astype(int)
     # One exact power of ten per value and a single division or multiplication by it, so the
     # result is the correctly rounded decimal (multiplying by an inexact 10**-k would not be).
     up = np.round(x * 10.0 ** np.clip(exponent, 0, None)) / 10.0 ** np.clip(exponent, 0, None)
@@ -423,7 +424,6 @@ function tick(x) {  // a short tick label
   var s = x.toExponential(1).replace("e+", "e").replace(".0e", "e");
   return s;
 }
-function isLog(scale) { return scale.log; }
 function scale(d0, d1, r0, r1, log) {
   var f = log ? Math.log10 : function (v) { return v; };
   var a = f(d0), b = f(d1);
@@ -492,13 +492,12 @@ function axes(g, box, xs, ys, xlabel, ylabel, opts) {
   if (ys.d0 < 0 && ys.d1 > 0 && !ys.log) el("line", {x1: box.x, x2: box.x + box.w, y1: ys(0), y2: ys(0), stroke: "#aaa"}, g);
 }
 function stepsPath(xs, ys, x, y) {  // a steps-post line through (x[i], y[i])
-  var d = "", started = false, lastY = null;
+  var d = "", started = false;
   for (var i = 0; i < x.length; i++) {
     if (x[i] === null || y[i] === null) continue;
     var px = xs(x[i]).toFixed(1), py = ys(y[i]).toFixed(1);
     if (!started) { d += "M" + px + " " + py; started = true; }
     else { d += "H" + px + "V" + py; }
-    lastY = py;
   }
   return d;
 }

@@ -236,6 +236,13 @@ def test_batch_page_holds_every_run_coloured_by_config(pages):
         assert len(series["q"]) == len(series["work"])
 
 
+def test_without_a_bound_the_page_has_none(pages, monkeypatch):
+    monkeypatch.setattr(explorer, "work_bound", lambda config: None)
+    data = explorer.explorer_data(pages["run"])
+    assert [s["bound"] for s in data["series"]] == [None, None]
+    assert "null" in explorer.script_json(data)         # and the page's JSON is valid
+
+
 def test_table1_directory_is_refused(tmp_path):
     (tmp_path / "table1.csv").write_text("technique,W\n")
     with pytest.raises(explorer.ResultsDirError, match="Table 1"):
@@ -312,7 +319,7 @@ def test_clicking_a_point_shows_its_numbers(browser, pages, tmp_path):
     page.wait_for_selector("[data-testid=bound-line]", state="detached")
     assert page.locator("circle.point").count() == len(rows)
     page.click("[data-testid=zoom]")
-    page.wait_for_selector("[data-testid=bound-line]")
+    page.wait_for_selector("[data-testid=bound-line]", state="attached")   # a 0-wide line
 
     page.click("[data-testid=prev-point]")        # the neighbour of lower work
     page.wait_for_selector(f"#detail[data-selected='0-{last - 1}']")
