@@ -28,10 +28,11 @@ from typing import Any
 import numpy as np
 
 from .config import ConfigError, ExperimentConfig, load_config, override_grid
-from .results import RunDirectory, atomic_write_text, write_csv
+from .results import RunDirectory, atomic_write_text, resolve, write_csv
 
 SUMMARY_COLUMNS = ("config", "overrides", "runs", "failed", "best_work_median", "best_work_q1",
-                   "best_work_q3", "best_work_min", "best_work_max", "hypervolume_median",
+                   "best_work_q3", "best_work_min", "best_work_max",
+                   "best_work_over_bound_median", "hypervolume_median",
                    "hypervolume_q1", "hypervolume_q3", "evaluations_median")
 RUN_COLUMNS = ("config", "overrides", "seed", "status", "best_work", "hypervolume",
                "evaluations", "folder", "message")
@@ -129,34 +130,34 @@ def run_one(run: BatchRun, threads: int | None, parent: int | None = None) -> di
 
 
 def run_batch(experiment: ExperimentConfig, out: Path, jobs: int = 1, resume: bool = False,
-              force: bool = False, progress: bool = True) -> list[dict]:
+              force: bool = False, progress: bool = True, backend: str = "loky",
+              scheduler: str | None = None) -> list[dict]:
     """Run every entry of an experiment; write summary.csv, summary.md and runs.csv.
 
     Args:
         experiment: the validated experiment.
         out: the batch's folder.
-        jobs: worker processes (joblib, loky backend).
+        jobs: worker processes (loky; or the workers of a Dask LocalCluster).
         resume: keep finished runs, continue unfinished ones, retry failed ones.
         force: replace an existing batch folder of ours (only files the project made).
+        backend: ``loky`` (this machine) or ``dask`` (see :mod:`search.backends`).
+        scheduler: a running Dask scheduler's address (``tcp://HOST:PORT``); without it,
+            ``dask`` starts a LocalCluster of ``jobs`` workers.
 
     Returns:
         One dict per run (identity, ``status``, ``message`` and summary figures), in the plan's
         order.
     """
-    from joblib import Parallel, delayed
+    from .backends import executor
 
-    runs = plan(experiment, out)
-    with RunDirectory(out, kind="batch", force=force, resume=resume) as batch_dir:
+    # Absolute folders: a Dask worker's current folder is not ours.
+    runs = plan(experiment, resolve(out))
+    with executor(backend, jobs, scheduler) as run_all, \
+            RunDirectory(out, kind="batch", force=force, resume=resume) as batch_dir:
         batch_dir.start(None, None)
-        threads = max(1, _cores() // max(1, jobs))  # no oversubscription
-        parent = os.getpid()
-        tasks = (delayed(run_one)(run, threads, parent) for run in runs)
-        results = Parallel(n_jobs=jobs, return_as="generator_unordered")(tasks)
-        if progress:
-            from tqdm import tqdm
-            results = tqdm(results, total=len(runs), desc=experiment.name, unit="run")
         order = {run.out: index for index, run in enumerate(runs)}
-        summaries = sorted(results, key=lambda r: order[r["out"]])
+        summaries = sorted(run_all(runs, progress, experiment.name),
+                           key=lambda r: order[r["out"]])
         write_summary(batch_dir.path, summaries)
         failed = [s for s in summaries if s["status"] != "completed"]
         batch_dir.finish(status="failed" if failed else "completed",
@@ -194,9 +195,10 @@ def summarize(summaries: list[dict]) -> list[list]:
         median, q1, q3 = _quantiles(works)
         hv_median, hv_q1, hv_q3 = _quantiles([m.get("hypervolume") for m in members])
         evaluations, _, _ = _quantiles([m.get("evaluations") for m in members])
+        ratio, _, _ = _quantiles([m.get("best_work_over_bound") for m in members])
         rows.append([config, label, len(everyone), len(everyone) - len(members), median, q1, q3,
                      min(finite) if finite else float("nan"),
-                     max(finite) if finite else float("nan"), hv_median, hv_q1, hv_q3,
+                     max(finite) if finite else float("nan"), ratio, hv_median, hv_q1, hv_q3,
                      evaluations])
     return rows
 
@@ -211,12 +213,12 @@ def write_summary(out: Path, summaries: list[dict]) -> None:
                 str(Path(s["out"]).relative_to(out)), s.get("message", "")] for s in summaries])
     lines = ["# Batch summary", "",
              "Best total work W (J) and hypervolume (J Nm) across seeds: median [q1, q3].", "",
-             "| config | overrides | runs | failed | best W | min W | hypervolume |",
-             "|---|---|---|---|---|---|---|"]
+             "| config | overrides | runs | failed | best W | min W | best W / bound | "
+             "hypervolume |", "|---|---|---|---|---|---|---|---|"]
     for row in rows:
         lines.append(f"| {row[0]} | {row[1] or '-'} | {row[2]} | {row[3]} | {row[4]:.4g} "
-                     f"[{row[5]:.4g}, {row[6]:.4g}] | {row[7]:.4g} | {row[9]:.4g} "
-                     f"[{row[10]:.4g}, {row[11]:.4g}] |")
+                     f"[{row[5]:.4g}, {row[6]:.4g}] | {row[7]:.4g} | {row[9]:.3g} | "
+                     f"{row[10]:.4g} [{row[11]:.4g}, {row[12]:.4g}] |")
     failed = [s for s in summaries if s["status"] != "completed"]
     if failed:
         lines += ["", "Runs that did not complete (`search batch --resume` retries them):", ""]

@@ -4,6 +4,8 @@ Plots, reports and the runner all build their problem here, so a config means on
 """
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from .config import RunConfig
@@ -42,3 +44,17 @@ def hypervolume_reference(config: RunConfig) -> tuple[float, float]:
         return config.algorithm.hypervolume_reference
     points = np.array(list(technique_objectives(config).values()))
     return tuple(float(v) for v in 1.1 * points.max(axis=0))
+
+
+@functools.lru_cache(maxsize=32)
+def _work_bound(robot, start: tuple, end: tuple, duration: float) -> float:
+    from .bound import work_lower_bound
+    from .task import Task
+    return work_lower_bound(robot, Task(start=start, end=end, duration=duration, steps=3)).bound
+
+
+def work_bound(config: RunConfig) -> float:
+    """The physical lower bound on the work of the config's task, d^2 / T^2 in J (see
+    ``search.bound``); computed once per robot, postures and duration in a process."""
+    task = config.task_model()
+    return _work_bound(config.robot_model(), task.start, task.end, task.duration)

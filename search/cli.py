@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 from pathlib import Path
@@ -14,10 +15,11 @@ from pathlib import Path
 from .config import ConfigError, load_config, parse_override
 from .report import ResultsDirError
 from .checkpoint import CheckpointError
-from .results import ResultsExistError, finite_json
+from .results import DamagedFileError, ResultsExistError, finite_json, tool_version
 from .trajectory_io import InputError
 
-USAGE_ERRORS = (ConfigError, InputError, ResultsExistError, ResultsDirError, CheckpointError)
+USAGE_ERRORS = (ConfigError, InputError, ResultsExistError, ResultsDirError, CheckpointError,
+                DamagedFileError)
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -51,7 +53,11 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     report["W"] = float(result.total_work[0])
     report.update({f"max_G{i + 1}": float(p) for i, p in enumerate(result.peak_torque[0])})
     report.update({"dt": dt, "samples": int(q.shape[0])})
-    print(json.dumps(report, indent=2))
+    if not all(math.isfinite(v) for v in report.values()):
+        bad = ", ".join(k for k, v in report.items() if not math.isfinite(v))
+        raise InputError(f"{args.trajectory}: {bad} not finite (time step {dt:.3g} s): the "
+                         f"trajectory is outside what double precision can evaluate")
+    print(json.dumps(report, indent=2, allow_nan=False))
     return 0
 
 
@@ -62,11 +68,13 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     experiment = load_experiment(args.experiment)
     out = Path(args.out) if args.out else (Path("results") / experiment.name)
     summaries = run_batch(experiment, out, jobs=args.jobs, resume=args.resume, force=args.force,
-                          progress=not args.quiet)
+                          progress=not args.quiet, backend=args.backend, scheduler=args.scheduler)
     out = out.resolve()
     if not args.no_plots:
-        from .plots import plot_batch
-        plot_batch(out)
+        from .outputs import draw
+        if not args.quiet:
+            print("search: drawing the batch figures and report...", file=sys.stderr, flush=True)
+        draw(out)
     print((out / "summary.md").read_text())
     print(f"{len(summaries)} runs; results in {out}")
     failed = [s for s in summaries if s["status"] != "completed"]
@@ -80,7 +88,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
-    from .plots import plot_any
+    from .outputs import draw
     from .report import kind_of
 
     results = Path(args.results)
@@ -93,8 +101,14 @@ def _cmd_plot(args: argparse.Namespace) -> int:
                               animate=not args.no_animation)
         print("\n".join(str(p) for p in paths))
         return 0
-    paths = plot_any(results, args.format, runs=args.runs, animate=not args.no_animation)
-    figures = [p for p in paths if p.name != "report.md"]
+    try:
+        paths = draw(results, args.format, runs=args.runs, animate=not args.no_animation)
+    except (KeyError, ValueError, TypeError, IndexError) as error:
+        if isinstance(error, USAGE_ERRORS):
+            raise
+        raise DamagedFileError(f"{results}: a saved file is damaged or of another version "
+                               f"({type(error).__name__}: {error})") from None
+    figures = [p for p in paths if p.name not in ("report.md", "report.html")]
     print(f"{kind} directory: {len(figures)} figure files in {results / 'plots'}")
     print(f"report: {results / 'report.md'}")
     return 0
@@ -125,6 +139,16 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bound(args: argparse.Namespace) -> int:
+    from .bound import bound_summary
+    config, _ = load_config(args.config)
+    summary = bound_summary(config.robot_model(), config.task_model())
+    if not args.path:
+        summary.pop("path_deg", None)
+    print(json.dumps(finite_json(summary), indent=2, allow_nan=False))
+    return 0
+
+
 def _cmd_keys(args: argparse.Namespace) -> int:
     from .config import describe_keys
     print(describe_keys(), end="")
@@ -144,6 +168,7 @@ def _positive_int(text: str) -> int:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="search", description="Low-work trajectories for planar arms by evolutionary search.")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {tool_version()}")
     commands = parser.add_subparsers(dest="command", required=True)
 
     run = commands.add_parser("run", help="run one config")
@@ -167,6 +192,13 @@ def build_parser() -> argparse.ArgumentParser:
                        help="skip finished runs and resume unfinished ones")
     batch.add_argument("--quiet", action="store_true", help="no progress bar")
     batch.add_argument("--no-plots", action="store_true", help="skip the batch figures")
+    batch.add_argument("--backend", choices=("loky", "dask"), default="loky",
+                       help="where the runs execute: local worker processes (loky, the default) "
+                            "or a Dask cluster (needs pip install -e '.[distributed]')")
+    batch.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                       help="with --backend dask: a running scheduler (the batch folder must be on "
+                            "a file system its workers share); without it, a LocalCluster of "
+                            "--jobs workers on this machine")
     batch.set_defaults(handler=_cmd_batch)
 
     evaluate = commands.add_parser("evaluate", help="work and peak torques of a trajectory CSV")
@@ -206,6 +238,13 @@ def build_parser() -> argparse.ArgumentParser:
     again.add_argument("--force", action="store_true", help="replace existing results")
     again.add_argument("--quiet", action="store_true", help="no progress bar")
     again.set_defaults(handler=_cmd_reproduce)
+
+    bound = commands.add_parser(
+        "bound", help="the physical lower bound on the work of a config's task (d^2 / T^2)")
+    bound.add_argument("config", help="a run YAML (its robot and task are used)")
+    bound.add_argument("--path", action="store_true",
+                       help="also print the geodesic's vertices (deg)")
+    bound.set_defaults(handler=_cmd_bound)
 
     keys = commands.add_parser("keys", help="print the reference of every config key")
     keys.set_defaults(handler=_cmd_keys)

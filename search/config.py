@@ -106,6 +106,13 @@ def _file_name(value: str) -> str | None:
 OPERATORS = {"selection": ("tournament", "best"), "crossover": ("sbx", "blend", "uniform"),
              "mutation": ("polynomial", "gaussian")}
 
+#: Largest config or robot file read (bytes): anything bigger is not one.
+MAX_YAML_BYTES = 1 << 20
+
+#: The range of time steps dt = T / N in s: outside it dt^2 (in the accelerations) leaves the
+#: range where double precision keeps its digits, and no manipulator moves on such scales.
+DT_RANGE = (1e-9, 1e6)
+
 #: The shortest blend, in time steps, whose work forward differences resolve.
 MIN_BLEND_STEPS = 10
 
@@ -426,6 +433,14 @@ def _build(cls: type, data: dict, prefix: str, fail: typing.Callable[[str, str],
 def _read_yaml(path: Path, fail_file: typing.Callable[..., ConfigError]) -> tuple[Any, yaml.Node]:
     """Read one YAML file; ``fail_file(key, message, line=None)`` makes the errors."""
     try:
+        regular, size = path.is_file(), path.stat().st_size if path.is_file() else 0
+    except (OSError, ValueError):
+        regular, size = False, 0
+    if path.exists() and not path.is_dir() and not regular:  # /dev/zero, a FIFO: never ends
+        raise fail_file("", "not a regular file")
+    if size > MAX_YAML_BYTES:
+        raise fail_file("", f"over {MAX_YAML_BYTES // 2**20} MiB: not a config")
+    try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise fail_file("", "file not found") from None
@@ -595,6 +610,14 @@ def _check_consistency(config: RunConfig, data: dict,
                                              f"got {len(limit)}")
 
     task, family = config.task, config.family
+    if not all(map(math.isfinite, task.start_deg + task.end_deg)):
+        raise fail("task.start_deg", "angles must be finite numbers")
+    if tuple(task.start_deg) == tuple(task.end_deg):
+        raise fail("task.end_deg", "equals task.start_deg: the arm would not move")
+    dt = task.duration / task.steps
+    if not DT_RANGE[0] <= dt <= DT_RANGE[1]:
+        raise fail("task.duration", f"{task.duration} s over {task.steps} steps gives a time "
+                   f"step of {dt:.3g} s, outside [{DT_RANGE[0]:g}, {DT_RANGE[1]:g}] s")
     half = task.duration / 2
     shortest = MIN_BLEND_STEPS * task.duration / task.steps
     search = config.job == "search"

@@ -33,7 +33,7 @@ from .plots import (TECHNIQUE_COLORS, RunData, algorithm_color, front_choices, l
                     load_run, technique_solutions)
 from .report import BATCH, RUN, ResultsDirError, kind_of
 from .results import atomic_write_text
-from .runner import build_problem
+from .build import build_problem
 
 __all__ = ["write_explorer", "explorer_data", "explorer_html", "decimate", "round_significant",
            "script_json", "work_bound", "HISTORY_SAMPLES", "DIGITS"]

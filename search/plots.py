@@ -22,6 +22,7 @@ non-interactive Agg backend, so no screen is needed.
 """
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import os
@@ -50,8 +51,9 @@ from .problem import INFEASIBLE  # noqa: E402
 from .report import (BATCH, RUN, SOLUTION_LABELS, SOLUTIONS, TABLE1, ResultsDirError,  # noqa: E402
                      batch_runs, kind_of, knee_index, saved_config, slug,
                      write_report)
-from .results import atomic_write_bytes, read_csv  # noqa: E402
+from .results import DamagedFileError, atomic_write_bytes, read_csv, read_json  # noqa: E402
 from .robot import Robot  # noqa: E402
+from .archive import LOG_COLUMNS  # noqa: E402
 from .build import build_problem, hypervolume_reference  # noqa: E402
 from .table1 import reference_trajectories  # noqa: E402
 
@@ -198,25 +200,59 @@ class RunData:
 
 
 def load_run(path: Path) -> RunData:
+    """Read a run folder back.
+
+    Raises:
+        ResultsDirError: config.yaml missing or unreadable.
+        DamagedFileError: a saved file that does not hold what this version writes.
+    """
     path = Path(path)
     config = saved_config(path)
     convergence = {}
     if (path / "convergence.csv").exists():
         rows = read_csv(path / "convergence.csv")
-        if rows:
-            convergence = {c: _floats(rows, c) for c in rows[0]}
+        with _damaged(path / "convergence.csv"):
+            _expect_header(path / "convergence.csv", LOG_COLUMNS)
+            if rows:
+                convergence = {c: _floats(rows, c) for c in rows[0]}
     gene_names = build_problem(config).gene_names
     front = np.zeros((0, 2))
     genes = np.zeros((0, len(gene_names)))
     if (path / "pareto.csv").exists():
         rows = read_csv(path / "pareto.csv")
-        if rows:
-            front = np.array([[float(r["work"]), float(r["peak_torque"])] for r in rows])
-            genes = np.array([[float(r[name]) for name in gene_names] for r in rows])
-            order = np.argsort(front[:, 0], kind="stable")
-            front, genes = front[order], genes[order]
-    best = json.loads((path / "best.json").read_text()) if (path / "best.json").exists() else {}
+        with _damaged(path / "pareto.csv"):
+            _expect_header(path / "pareto.csv", ["work", "peak_torque"] + gene_names)
+            if rows:
+                front = np.array([[float(r["work"]), float(r["peak_torque"])] for r in rows])
+                genes = np.array([[float(r[name]) for name in gene_names] for r in rows])
+                order = np.argsort(front[:, 0], kind="stable")
+                front, genes = front[order], genes[order]
+    best = read_json(path / "best.json") if (path / "best.json").exists() else {}
+    with _damaged(path / "best.json"):
+        if not isinstance(best, dict):
+            raise TypeError("not a mapping")
+        if best.get("genes") is not None:
+            if set(best["genes"]) != set(gene_names):
+                raise KeyError("genes")
+            [float(v) for v in best["genes"].values()]
     return RunData(path, config, convergence, front, genes, best)
+
+
+def _expect_header(path: Path, columns) -> None:
+    with open(path, encoding="utf-8") as stream:
+        header = stream.readline().rstrip("\r\n").split(",")
+    if header != list(columns):
+        raise ValueError(f"columns {','.join(header)[:80]!r}, expected {','.join(columns)[:80]!r}")
+
+
+@contextlib.contextmanager
+def _damaged(path: Path):
+    """Turn what a damaged file raises while it is interpreted into one clear error."""
+    try:
+        yield
+    except (KeyError, ValueError, TypeError, IndexError, AttributeError) as error:
+        raise DamagedFileError(f"{path}: damaged or of another version "
+                               f"({type(error).__name__}: {error})") from None
 
 
 def _blend_windows_genome(config: RunConfig, genome: np.ndarray) -> list[tuple[float, float]]:

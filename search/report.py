@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .results import atomic_write_text, read_csv
+from .results import DamagedFileError, atomic_write_text, read_csv, read_json
 
 RUN, TABLE1, BATCH = "run", "table1", "batch"
 
@@ -258,6 +258,20 @@ def saved_config(directory: str | Path):
         raise ResultsDirError(str(error)) from None
 
 
+def _mapping(path: Path) -> dict:
+    """A JSON mapping the project saved, {} when the file is missing.
+
+    Raises:
+        DamagedFileError: when it is there but not a JSON mapping.
+    """
+    if not path.exists():
+        return {}
+    data = read_json(path)
+    if not isinstance(data, dict):
+        raise DamagedFileError(f"{path}: damaged (not a JSON mapping)")
+    return data
+
+
 def _load(path: Path):
     return saved_config(path)
 
@@ -280,10 +294,8 @@ def _family_text(config) -> str:
 def _run_sections(directory: Path) -> list[str]:
     from .table1 import compute_table1
     config = _load(directory)
-    manifest = json.loads((directory / "manifest.json").read_text()) \
-        if (directory / "manifest.json").exists() else {}
-    best = json.loads((directory / "best.json").read_text()) \
-        if (directory / "best.json").exists() else {}
+    manifest = _mapping(directory / "manifest.json")
+    best = _mapping(directory / "best.json")
     summary = manifest.get("summary", {})
     algorithm = config.algorithm
     budget = (f"{algorithm.evaluations} draws in batches of {algorithm.batch_size}"
@@ -401,8 +413,7 @@ def _batch_sections(directory: Path) -> list[str]:
         lines += _demote(summary.read_text()) + [""]
     rows = []
     for run in batch_runs(directory):
-        manifest = json.loads((run / "manifest.json").read_text()) \
-            if (run / "manifest.json").exists() else {}
+        manifest = _mapping(run / "manifest.json")
         figures = manifest.get("summary", {})
         relative = run.relative_to(directory).as_posix()
         link = f"[report]({relative}/report.md)" if (run / "report.md").exists() else "-"

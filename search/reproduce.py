@@ -24,7 +24,7 @@ def reproduce(out: Path, jobs: int = 2, force: bool = False, progress: bool = Tr
     ``out`` is a folder of kind ``reproduce``: ``--force`` replaces it only when everything in
     it was written by this project (see ``results.RunDirectory``).
     """
-    from .plots import plot_batch
+    from .outputs import draw
     from .runner import run
 
     with RunDirectory(out, kind="reproduce", force=force) as folder:
@@ -37,7 +37,7 @@ def reproduce(out: Path, jobs: int = 2, force: bool = False, progress: bool = Tr
                               jobs=jobs, progress=progress)
         if progress:
             print("search: batch figures and report...", flush=True)
-        plot_batch(folder.path / "algorithms")
+        draw(folder.path / "algorithms")
         index = folder.path / "README.md"
         atomic_write_text(index, "\n".join([
             "# Curated results: the paper's task",

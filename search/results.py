@@ -118,9 +118,36 @@ def append_csv_rows(path: Path, header: Sequence[str], rows: Iterable[Sequence[A
         stream.write(text)
 
 
+class DamagedFileError(ValueError):
+    """A results file that cannot be read back; the message names it."""
+
+
 def read_csv(path: Path) -> list[dict[str, str]]:
-    with open(path, newline="") as stream:
-        return list(csv.DictReader(stream))
+    """The rows of a CSV the project wrote, as dicts.
+
+    Raises:
+        DamagedFileError: not UTF-8 text, not CSV, or a row longer than the header.
+    """
+    try:
+        with open(path, newline="", encoding="utf-8") as stream:
+            rows = list(csv.DictReader(stream))
+    except (UnicodeDecodeError, csv.Error) as error:
+        raise DamagedFileError(f"{path}: damaged ({type(error).__name__})") from None
+    if any(None in row or None in row.values() for row in rows):
+        raise DamagedFileError(f"{path}: damaged (rows do not match the header)")
+    return rows
+
+
+def read_json(path: Path) -> Any:
+    """A JSON file the project wrote.
+
+    Raises:
+        DamagedFileError: not UTF-8 text or not JSON.
+    """
+    try:
+        return json.loads(Path(path).read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, ValueError, RecursionError) as error:
+        raise DamagedFileError(f"{path}: damaged ({type(error).__name__})") from None
 
 
 def write_json(path: Path, data: Any) -> None:

@@ -42,7 +42,7 @@ import numpy as np
 
 from .algorithms import ALGORITHMS, Algorithm
 from .archive import LOG_COLUMNS, Archive
-from .build import build_problem, hypervolume_reference
+from .build import build_problem, hypervolume_reference, work_bound
 from .checkpoint import NAME as CHECKPOINT, CheckpointError, read_checkpoint, write_checkpoint
 from .config import ConfigError, RunConfig, load_config
 from .problem import Problem
@@ -145,7 +145,7 @@ def _run_job(config: RunConfig, resolved: dict, run_dir: RunDirectory, progress:
         from .table1 import run_table1
         rows = run_table1(config, resolved, run_dir)
         if draw:
-            _draw(run_dir.path, table1=True)
+            _draw(run_dir.path)
         return RunResult(run_dir.path, "table1", {}, np.empty((0, 0)), np.empty((0, 2)),
                          None, None, {}, table1=rows)
     if run_dir.resumed and run_dir.completed:
@@ -347,9 +347,12 @@ def _write_results(config: RunConfig, problem: Problem, archive: Archive, rows: 
         run_dir.finish(summary=summary)
         return summary
     best = solution_report(problem, archive.best_genome, config.refine_factor)
+    bound = work_bound(config)
     best = {"algorithm": config.algorithm.name, "family": config.family.name,
             "seed": config.seed, "evaluations": archive.evaluations, **best,
-            "hypervolume_reference": list(reference)}
+            "hypervolume_reference": list(reference), "work_lower_bound": bound,
+            "work_over_bound": best["total_work"] / bound,
+            "fine_grid_work_over_bound": best["fine_grid"]["total_work"] / bound}
     write_json(run_dir.file("best.json"), best)
     write_trajectory_csv(run_dir.file("best_trajectory.csv"), problem.task.times,
                          problem.trajectories(archive.best_genome[None])[0])
@@ -357,15 +360,17 @@ def _write_results(config: RunConfig, problem: Problem, archive: Archive, rows: 
     summary = {"best_work": best["total_work"], "fine_grid_work": best["fine_grid"]["total_work"],
                "best_peak_torque": last["best_peak_torque"], "evaluations": archive.evaluations,
                "front_size": last["front_size"], "hypervolume": last["hypervolume"],
+               "work_lower_bound": bound, "best_work_over_bound": best["work_over_bound"],
                "wall_time": elapsed}
     run_dir.finish(summary=summary)
     return summary
 
 
-def _draw(path: Path, table1: bool = False) -> None:
-    """The figures and report of a finished run; a figure never fails a run."""
+def _draw(path: Path) -> None:
+    """The figures and reports of a finished run; a figure never fails a run."""
     try:
-        from .plots import plot_run, plot_table1
-        (plot_table1 if table1 else plot_run)(path)
+        from .outputs import draw
+        draw(path)
     except Exception as error:  # noqa: BLE001 - the results are saved
-        print(f"search: warning: figures not drawn: {error}", file=sys.stderr)
+        print(f"search: warning: figures not drawn: {' '.join(str(error).split())}",
+              file=sys.stderr)

@@ -7,6 +7,10 @@ from pathlib import Path
 import numpy as np
 
 
+#: Largest trajectory file read (bytes); its samples are held in memory several times over.
+MAX_CSV_BYTES = 1 << 30
+
+
 class InputError(ValueError):
     """A trajectory file that cannot be evaluated; the message names the file and the problem."""
 
@@ -26,6 +30,10 @@ def read_trajectory_csv(path: str | Path, n_joints: int = 3) -> tuple[np.ndarray
             samples, or a non-uniform time step.
     """
     path = Path(path)
+    if path.exists() and not path.is_dir() and not path.is_file():
+        raise InputError(f"{path}: not a regular file")
+    if path.is_file() and path.stat().st_size > MAX_CSV_BYTES:
+        raise InputError(f"{path}: over {MAX_CSV_BYTES // 2**30} GiB; split the trajectory")
     try:
         with open(path, newline="", encoding="utf-8") as stream:
             reader = csv.reader(stream)
@@ -57,8 +65,11 @@ def read_trajectory_csv(path: str | Path, n_joints: int = 3) -> tuple[np.ndarray
         row = int(np.argwhere(~np.isfinite(values))[0, 0]) + 2
         raise InputError(f"{path}: line {row}: NaN or infinite value")
     t = values[:, 0]
-    steps = np.diff(t)
-    dt = (t[-1] - t[0]) / (len(t) - 1)
+    with np.errstate(over="ignore", invalid="ignore"):
+        steps = np.diff(t)
+        dt = (t[-1] - t[0]) / (len(t) - 1)
+    if not np.isfinite(dt) or not np.isfinite(steps).all():
+        raise InputError(f"{path}: times too far apart to compute a time step (overflow)")
     if dt <= 0 or np.max(np.abs(steps - dt)) > 1e-6 * dt:
         worst = int(np.argmax(np.abs(steps - dt)))
         raise InputError(f"{path}: the time step must be uniform: step {worst + 1} is "
