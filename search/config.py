@@ -183,11 +183,15 @@ class OperatorConfig:
 class AlgorithmConfig:
     """The search algorithm and its budget."""
 
-    name: str = _doc("random, ga or nsga2", _one_of("random", "ga", "nsga2"), default="ga")
-    population: int = _doc("individuals per generation (ga, nsga2)", _at_least(2), default=100)
+    name: str = _doc("random, ga, nsga2 or cmaes", _one_of("random", "ga", "nsga2", "cmaes"),
+                     default="ga")
+    population: int = _doc("individuals per generation (ga, nsga2); cmaes: the first "
+                           "restart's population (lambda, doubled at each restart)",
+                           _at_least(2), default=100)
     generations: int = _doc("generations after the initial one (ga, nsga2)", _at_least(0),
                             default=50)
-    evaluations: int = _doc("number of random draws (random)", _at_least(1), default=2000)
+    evaluations: int = _doc("number of random draws (random); evaluation budget (cmaes: a "
+                            "generation under way is finished)", _at_least(1), default=2000)
     batch_size: int = _doc("draws evaluated per vectorized call and log row (random)",
                            _at_least(1), default=200)
     elites: int = _doc("best individuals copied unchanged into the next generation (ga); "
@@ -204,8 +208,15 @@ class AlgorithmConfig:
     hypervolume_reference: tuple[float, float] | None = _doc(
         "hypervolume reference point (W in J, peak torque in Nm); null: 1.1 x the worst of the "
         "paper's four techniques on this task", _positive, default=None)
-    checkpoint_every: int = _doc("generations between checkpoints (ga, nsga2)", _at_least(1),
-                                 default=5)
+    checkpoint_every: int = _doc("generations between checkpoints", _at_least(1), default=5)
+    sigma0: float = _doc("cmaes: initial step size, as a fraction of every gene's range",
+                         _positive, default=0.2)
+    restarts: int = _doc("cmaes: IPOP restarts at most, per stage (each doubles the population)",
+                         _at_least(0), default=9)
+    peak_limits: tuple[float, ...] | None = _doc(
+        "cmaes: peak-torque limits in Nm for a constraint sweep (one stage per limit, loosest "
+        "first, each minimising W with max |Gamma| <= the limit); null: minimise W alone",
+        _positive, default=None)
 
 
 @dataclass(frozen=True)

@@ -84,6 +84,10 @@ class Problem:
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         return self.family.bounds(self.task.n_joints)
 
+    def initial_genome(self) -> np.ndarray:
+        """A sensible genome to start a local search from: the straight line."""
+        return self.family.straight_line_genome(self.task.n_joints)
+
     def trajectories(self, genomes: np.ndarray, refine: int = 1) -> np.ndarray:
         """Joint angles (P, N * refine + 1, J) in rad for genomes (P, D)."""
         task = self.task if refine == 1 else self.task.refined(refine)

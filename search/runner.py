@@ -284,7 +284,7 @@ def run_search(config: RunConfig, resolved: dict, run_dir: RunDirectory, progres
     reference = hypervolume_reference(config)
     low, high = problem.bounds()
     algorithm: Algorithm = ALGORITHMS[config.algorithm.name](low, high, config.algorithm,
-                                                             config.seed)
+                                                             config.seed, problem.initial_genome())
     archive = Archive(problem.n_genes, reference)
     checkpoint = run_dir.file(CHECKPOINT)
     rows: list[dict] = []

@@ -43,11 +43,14 @@ class Algorithm:
         low, high: gene bounds, shape (D,) each.
         config: the algorithm's settings.
         seed: the run's seed.
+        initial: a genome to start from, shape (D,), for algorithms that start from one point
+            (cmaes); the population-based ones draw their first generation uniformly.
     """
 
     name: ClassVar[str] = "base"
 
-    def __init__(self, low: np.ndarray, high: np.ndarray, config: AlgorithmConfig, seed: int):
+    def __init__(self, low: np.ndarray, high: np.ndarray, config: AlgorithmConfig, seed: int,
+                 initial: np.ndarray | None = None):
         self.low, self.high = np.asarray(low, dtype=float), np.asarray(high, dtype=float)
         self.config = config
         numpy_seed, python_seed = np.random.SeedSequence(seed).spawn(2)

@@ -1,0 +1,175 @@
+"""CMA-ES (Hansen and Ostermeier 2001) through the reference implementation, ``cma``, with
+IPOP restarts (Auger and Hansen 2005), ask/tell, and an optional constraint sweep for fronts.
+
+Genes are searched in normalised coordinates, x = (gene - low) / (high - low) in [0, 1]^D, with
+``cma``'s own bound handling, so one ``sigma0`` (a fraction of every gene's range) fits every
+family. The first start is the family's initial genome (a straight line, or a geodesic when the
+family offers one); each restart (when ``cma`` reports a stop condition) begins at a uniform
+random point with twice the population (IPOP), at most ``restarts`` times per stage.
+
+Fitness is the total work W (J), infeasible genomes ranked behind every feasible one by their
+violation (``Objectives.work``). With ``peak_limits`` [P_1, ...] the budget is split into one
+stage per limit, loosest first, each minimising W subject to peak torque <= P_k (a genome above
+the limit ranks behind every one below it, by its relative excess) and warm-started from the
+previous stage's best genome: the runner's archive of every evaluation then holds a front of work
+against peak torque.
+
+Randomness: ``cma`` draws its samples through the ``randn`` option, here the run's own numpy
+``Generator``; ``cma``'s global-seeding path is switched off (``seed: nan``), and it writes no
+files and reads no signal file (``verbose: -10``, ``verb_log: 0``).
+
+Checkpoints are plain data: a restart's starting point, population and generator state, and the
+fitness of every generation told since. ``restore`` rebuilds the strategy and replays those
+generations (``ask`` then ``tell`` with the recorded fitness, no evaluation), which reproduces
+the strategy's state bit for bit.
+"""
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+
+from ..problem import INFEASIBLE, Objectives
+from .base import Algorithm
+
+
+class CMAES(Algorithm):
+    name = "cmaes"
+
+    def __init__(self, low, high, config, seed, initial: np.ndarray | None = None):
+        super().__init__(low, high, config, seed, initial)
+        span = self.high - self.low
+        self._span = np.where(span > 0, span, 1.0)
+        if initial is None:
+            initial = 0.5 * (self.low + self.high)
+        self._initial = np.clip((np.asarray(initial, dtype=float) - self.low) / self._span, 0, 1)
+        limits = config.peak_limits
+        self.limits = sorted(limits, reverse=True) if limits else [None]
+        self.stage = 0
+        self.stage_told = 0            # evaluations told in the current stage
+        self.stage_best: tuple[np.ndarray, float] | None = None   # (x, fitness) of this stage
+        self.restart = 0
+        self._record: dict = {}
+        self._start_restart(self._initial, self._first_popsize())
+
+    # -- budget
+    @property
+    def stage_budget(self) -> int:
+        return math.ceil(self.config.evaluations / len(self.limits))
+
+    @property
+    def done(self) -> bool:
+        return self.told >= self.config.evaluations
+
+    @property
+    def total_generations(self) -> int:
+        return max(1, math.ceil(self.config.evaluations / self._first_popsize()))
+
+    def _first_popsize(self) -> int:
+        return max(4, int(self.config.population))
+
+    # -- the strategy
+    def _new_strategy(self, x0: np.ndarray, popsize: int):
+        import cma
+        options = {"bounds": [0.0, 1.0], "popsize": popsize, "seed": np.nan,
+                   "randn": lambda *shape: self.rng.standard_normal(shape),
+                   "verbose": -10, "verb_log": 0, "verb_disp": 0, "maxfevals": np.inf,
+                   "CMA_diagonal": False}
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return cma.CMAEvolutionStrategy(list(x0), self.config.sigma0, options)
+
+    def _start_restart(self, x0: np.ndarray, popsize: int) -> None:
+        self._record = {"x0": np.array(x0, dtype=float), "popsize": int(popsize),
+                        "rng": self.rng.bit_generator.state, "fitness": []}
+        self._es = self._new_strategy(x0, popsize)
+        self._asked: list | None = None
+
+    def ask(self) -> np.ndarray:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            self._asked = self._es.ask()
+        x = np.array(self._asked, dtype=float)
+        return self.low + np.clip(x, 0.0, 1.0) * self._span
+
+    def _fitness(self, objectives: Objectives) -> np.ndarray:
+        fitness = np.asarray(objectives.work, dtype=float)
+        limit = self.limits[self.stage]
+        if limit is not None:
+            excess = np.maximum(objectives.peak_torque / limit - 1.0, 0.0)
+            fitness = np.where((excess > 0) & (fitness < INFEASIBLE),
+                               INFEASIBLE / 2 + np.minimum(excess, INFEASIBLE / 4), fitness)
+        return np.where(np.isfinite(fitness), fitness, INFEASIBLE * 2)
+
+    def tell(self, genomes: np.ndarray, objectives: Objectives | None) -> None:
+        fitness = self._fitness(objectives)
+        self._tell_strategy(fitness)
+        self._record["fitness"].append(fitness)
+        x = np.array(self._asked, dtype=float)
+        best = int(np.argmin(fitness))
+        if self.stage_best is None or fitness[best] < self.stage_best[1]:
+            self.stage_best = (x[best].copy(), float(fitness[best]))
+        self.stage_told += genomes.shape[0]
+        self._told(genomes)
+        self._next_restart_or_stage()
+
+    def _tell_strategy(self, fitness: np.ndarray) -> None:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            self._es.tell(self._asked, fitness.tolist())
+
+    def _next_restart_or_stage(self) -> None:
+        if self.done:
+            return
+        if self.stage_told >= self.stage_budget and self.stage + 1 < len(self.limits):
+            self.stage += 1
+            self.stage_told, self.restart = 0, 0
+            start = self.stage_best[0] if self.stage_best is not None else self._initial
+            self.stage_best = None
+            self._start_restart(start, self._first_popsize())
+        elif self._es.stop() and self.restart < self.config.restarts:
+            self.restart += 1
+            x0 = self.rng.uniform(0.0, 1.0, self.n_genes)
+            self._start_restart(x0, 2 * self._record["popsize"])
+
+    # -- plain-data state
+    def state(self) -> dict:
+        state = super().state()
+        record = self._record
+        state.update({
+            "stage": self.stage, "stage_told": self.stage_told, "restart": self.restart,
+            "stage_best_x": None if self.stage_best is None else self.stage_best[0],
+            "stage_best_fitness": None if self.stage_best is None else self.stage_best[1],
+            "restart_x0": record["x0"], "restart_popsize": record["popsize"],
+            "restart_rng": record["rng"],
+            "restart_fitness": np.array(record["fitness"]).reshape(-1, record["popsize"]),
+        })
+        return state
+
+    def restore(self, state: dict) -> None:
+        super().restore(state)
+        self.stage, self.stage_told = int(state["stage"]), int(state["stage_told"])
+        self.restart = int(state["restart"])
+        if not 0 <= self.stage < len(self.limits):
+            raise ValueError("stage outside the config's peak limits")
+        best_x = state["stage_best_x"]
+        self.stage_best = None if best_x is None else (
+            np.asarray(best_x, dtype=float), float(state["stage_best_fitness"]))
+        now = self.rng.bit_generator.state
+        x0 = np.asarray(state["restart_x0"], dtype=float)
+        popsize = int(state["restart_popsize"])
+        fitness = np.asarray(state["restart_fitness"], dtype=float).reshape(-1, popsize)
+        if x0.shape != (self.n_genes,):
+            raise ValueError("restart point of the wrong length")
+        # Rebuild the strategy as it began, then replay its generations without evaluating.
+        self.rng.bit_generator.state = state["restart_rng"]
+        self._start_restart(x0, popsize)
+        for row in fitness:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                self._asked = self._es.ask()
+            self._tell_strategy(row)
+            self._record["fitness"].append(row)
+        if self.rng.bit_generator.state != now:
+            raise ValueError("replaying the strategy did not reach the saved generator state")
