@@ -138,8 +138,8 @@ RUN_CASES = [
     # unknown names
     ("unknown-family", GA, "name: multisegment", "name: trilinear", [], "family.name",
      "name: trilinear", ("choose one of bilinear, multisegment",)),
-    ("unknown-algorithm", GA, "name: ga", "name: cmaes", [], "algorithm.name", "name: cmaes",
-     ("choose one of random, ga, nsga2",)),
+    ("unknown-algorithm", GA, "name: ga", "name: cma-es", [], "algorithm.name", "name: cma-es",
+     ("choose one of random, ga, nsga2, cmaes", "did you mean 'cmaes'")),
     ("unknown-job", TABLE1, "job: table1", "job: table2", [], "job", "job:",
      ("did you mean 'table1'",)),
     ("unknown-selection", GA, "name: tournament", "name: tournement", [],
