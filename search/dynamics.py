@@ -16,51 +16,15 @@ Units are SI: rad, rad/s, rad/s^2, Nm, J.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from .evaluation import Evaluation, check_closed_form as _check_closed_form
+from .fused import evaluate_fused, numba_available
 from .robot import Robot
 
 #: Samples evaluated per numpy chunk; bounds the memory of the temporaries (about 25 arrays of
 #: this many samples x J doubles) whatever the batch size.
 CHUNK_SAMPLES = 1 << 17
-
-
-@dataclass(frozen=True)
-class Evaluation:
-    """Objectives of a batch of P trajectories.
-
-    Attributes:
-        work: per-joint mechanical work W_i in J, shape (P, J).
-        peak_torque: per-joint peak |Gamma_i| in Nm, shape (P, J).
-    """
-
-    work: np.ndarray
-    peak_torque: np.ndarray
-
-    @property
-    def total_work(self) -> np.ndarray:
-        """Total mechanical work W = sum_i W_i in J, shape (P,)."""
-        return self.work.sum(axis=1)
-
-    @property
-    def max_peak_torque(self) -> np.ndarray:
-        """Largest peak torque over all joints, max_i max_t |Gamma_i|, in Nm, shape (P,)."""
-        return self.peak_torque.max(axis=1)
-
-    @property
-    def feasible(self) -> np.ndarray:
-        """True where every objective is finite, shape (P,)."""
-        return np.isfinite(self.work).all(axis=1) & np.isfinite(self.peak_torque).all(axis=1)
-
-
-def _check_closed_form(robot: Robot, n_joints: int) -> None:
-    if robot.n_joints != 3 or n_joints != 3:
-        raise ValueError(
-            f"the paper's closed-form dynamics is for 3 joints; got a {robot.n_joints}-link robot "
-            f"and trajectories with {n_joints} joints"
-        )
 
 
 def finite_differences(q: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -210,7 +174,6 @@ def evaluate(q: np.ndarray, dt: float, robot: Robot, threads: int | None = None)
     q = np.asarray(q, dtype=float)
     if q.ndim == 2:
         q = q[None]
-    from .fused import evaluate_fused, numba_available  # local: search.fused imports this module
     if numba_available():
         return evaluate_fused(q, dt, robot, threads=threads)
     return evaluate_numpy(q, dt, robot)

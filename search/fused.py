@@ -56,7 +56,7 @@ import os
 
 import numpy as np
 
-from .dynamics import Evaluation, _check_closed_form
+from .evaluation import Evaluation, check_closed_form as _check_closed_form
 from .robot import Robot
 
 try:

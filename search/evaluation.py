@@ -1,0 +1,46 @@
+"""What an evaluator returns, shared by the numpy reference (``search.dynamics``), the fused
+numba kernels (``search.fused``) and the analytic-state evaluator (``search.states``)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .robot import Robot
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Objectives of a batch of P trajectories.
+
+    Attributes:
+        work: per-joint mechanical work W_i in J, shape (P, J).
+        peak_torque: per-joint peak |Gamma_i| in Nm, shape (P, J).
+    """
+
+    work: np.ndarray
+    peak_torque: np.ndarray
+
+    @property
+    def total_work(self) -> np.ndarray:
+        """Total mechanical work W = sum_i W_i in J, shape (P,)."""
+        return self.work.sum(axis=1)
+
+    @property
+    def max_peak_torque(self) -> np.ndarray:
+        """Largest peak torque over all joints, max_i max_t |Gamma_i|, in Nm, shape (P,)."""
+        return self.peak_torque.max(axis=1)
+
+    @property
+    def feasible(self) -> np.ndarray:
+        """True where every objective is finite, shape (P,)."""
+        return np.isfinite(self.work).all(axis=1) & np.isfinite(self.peak_torque).all(axis=1)
+
+
+def check_closed_form(robot: Robot, n_joints: int) -> None:
+    """Refuse what the paper's closed-form 3-link dynamics cannot evaluate."""
+    if robot.n_joints != 3 or n_joints != 3:
+        raise ValueError(
+            f"the paper's closed-form dynamics is for 3 joints; got a {robot.n_joints}-link robot "
+            f"and trajectories with {n_joints} joints"
+        )
