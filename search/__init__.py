@@ -2,13 +2,19 @@
 
 Public API::
 
+    import search
+    result = search.run("configs/paper_ga_multisegment.yaml", "results/ga")   # a RunResult
+    result.best_genome, result.front_objectives, result.convergence["best_work"]
+
     from search import Robot, Task, evaluate
-    result = evaluate(q, dt, Robot.paper())   # q: (P, N + 1, 3) rad; dt in s
-    result.work, result.total_work, result.peak_torque   # (P, 3) J, (P,) J, (P, 3) Nm
+    evaluation = evaluate(q, dt, Robot.paper())   # q: (P, N + 1, 3) rad; dt in s
+    evaluation.work, evaluation.total_work, evaluation.peak_torque   # (P, 3) J, (P,) J, (P, 3) Nm
 """
-from .dynamics import Evaluation, evaluate
+from .dynamics import evaluate
+from .evaluation import Evaluation
 from .robot import Robot
+from .runner import RunResult, run
 from .task import Task
 
-__all__ = ["Evaluation", "Robot", "Task", "evaluate"]
+__all__ = ["Evaluation", "Robot", "RunResult", "Task", "evaluate", "run"]
 __version__ = "0.1.0"

@@ -36,7 +36,7 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator
+from typing import Iterator, Sequence
 
 import numpy as np
 
@@ -94,7 +94,9 @@ def default_out_dir(name: str, root: Path = Path("results")) -> Path:
 
 def run(config: RunConfig | str | Path, out: str | Path | None = None, *, force: bool = False,
         resume: bool = False, progress: bool = True, threads: int | None = None,
-        plots: bool | None = None, source: str | Path | None = None) -> RunResult:
+        plots: bool | None = None, seed: int | None = None,
+        overrides: dict | Sequence[tuple[str, object]] = (),
+        source: str | Path | None = None) -> RunResult:
     """Run a config (a path to its YAML, or a loaded :class:`RunConfig`) into ``out``.
 
     Args:
@@ -105,6 +107,9 @@ def run(config: RunConfig | str | Path, out: str | Path | None = None, *, force:
         progress: show a progress bar.
         threads: evaluator threads (None: all cores); the results do not depend on it.
         plots: draw the figures (None: as the config's ``plots`` says).
+        seed: replaces the config's seed (when ``config`` is a path).
+        overrides: dotted keys and values, as ``--set`` gives them (when ``config`` is a path):
+            ``{"algorithm.generations": 20}``.
         source: the config's file, for error messages when ``config`` is already loaded.
 
     Raises:
@@ -115,7 +120,11 @@ def run(config: RunConfig | str | Path, out: str | Path | None = None, *, force:
     """
     if not isinstance(config, RunConfig):
         source = config
-        config = load_config(config)[0]
+        pairs = list(overrides.items()) if isinstance(overrides, dict) else list(overrides)
+        config = load_config(config, pairs, seed=seed)[0]
+    elif seed is not None or overrides:
+        raise TypeError("seed and overrides apply to a config file; for a loaded RunConfig "
+                        "use dataclasses.replace")
     resolved = dataclasses.asdict(config)
     try:
         check_size(config)
