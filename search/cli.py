@@ -12,6 +12,8 @@ import os
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from .config import ConfigError, load_config, parse_override
 from .report import ResultsDirError
 from .checkpoint import CheckpointError
@@ -57,6 +59,26 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         bad = ", ".join(k for k, v in report.items() if not math.isfinite(v))
         raise InputError(f"{args.trajectory}: {bad} not finite (time step {dt:.3g} s): the "
                          f"trajectory is outside what double precision can evaluate")
+    for target in (args.history, args.plot):
+        if target and Path(target).exists():
+            raise InputError(f"{target}: exists already; remove it or choose another name")
+    if np.abs(q).max() > 4 * math.pi:
+        print(f"search: warning: {args.trajectory}: angles up to {np.abs(q).max():.4g}: the "
+              f"columns are read in rad; were they written in degrees?", file=sys.stderr)
+    if args.history or args.plot:
+        from .dynamics import torque_history
+        history = torque_history(q[None], dt, robot)
+    if args.history:
+        from .results import atomic_write_text
+        from .trajectory_io import history_csv_text
+        atomic_write_text(Path(args.history), history_csv_text(history))
+    if args.plot:
+        from .plots import Solution, plot_history
+        target = Path(args.plot)
+        solution = Solution("trajectory", Path(args.trajectory).name, q, report["W"],
+                            max(float(p) for p in result.peak_torque[0]), "#000000")
+        plot_history(solution, robot, dt, target.parent, target.stem,
+                     (target.suffix.lstrip(".") or "png",), Path(args.trajectory).name)
     print(json.dumps(report, indent=2, allow_nan=False))
     return 0
 
@@ -204,6 +226,11 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate = commands.add_parser("evaluate", help="work and peak torques of a trajectory CSV")
     evaluate.add_argument("trajectory", help="CSV with columns t,theta1,theta2,theta3 (s, rad)")
     evaluate.add_argument("--robot", help="robot YAML (default: the paper's arm)")
+    evaluate.add_argument("--history", metavar="OUT.csv",
+                          help="also write t, angles, speeds, accelerations, torques and power "
+                               "per joint (units in the header)")
+    evaluate.add_argument("--plot", metavar="OUT.png",
+                          help="also draw those histories (png, svg or pdf)")
     evaluate.set_defaults(handler=_cmd_evaluate)
 
     plot = commands.add_parser(

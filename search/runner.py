@@ -46,9 +46,10 @@ from .build import build_problem, hypervolume_reference, work_bound
 from .checkpoint import NAME as CHECKPOINT, CheckpointError, read_checkpoint, write_checkpoint
 from .config import ConfigError, RunConfig, load_config
 from .problem import Problem
-from .results import RunDirectory, append_csv_rows, read_csv, write_csv, write_json
+from .results import (RunDirectory, append_csv_rows, atomic_write_text, read_csv, write_csv,
+                      write_json)
 from .sizing import check_size
-from .trajectory_io import write_trajectory_csv
+from .trajectory_io import history_csv_text, write_trajectory_csv
 
 
 class Interrupted(Exception):
@@ -365,6 +366,7 @@ def _write_results(config: RunConfig, problem: Problem, archive: Archive, rows: 
     write_json(run_dir.file("best.json"), best)
     write_trajectory_csv(run_dir.file("best_trajectory.csv"), problem.task.times,
                          problem.trajectories(archive.best_genome[None])[0])
+    _write_histories(problem, archive, run_dir)
     last = rows[-1]
     summary = {"best_work": best["total_work"], "fine_grid_work": best["fine_grid"]["total_work"],
                "best_peak_torque": last["best_peak_torque"], "evaluations": archive.evaluations,
@@ -373,6 +375,24 @@ def _write_results(config: RunConfig, problem: Problem, archive: Archive, rows: 
                "wall_time": elapsed}
     run_dir.finish(summary=summary)
     return summary
+
+
+def _write_histories(problem: Problem, archive: Archive, run_dir: RunDirectory) -> None:
+    """history_<which>.csv of the lowest-work, knee and lowest-peak solutions: t, angles,
+    speeds, accelerations, torques and power per joint, on the task's grid."""
+    from .dynamics import torque_history
+    from .report import knee_index
+    genomes, objectives = archive.front()
+    chosen = {"best_work": archive.best_genome}
+    knee = knee_index(objectives)
+    if knee is not None:
+        chosen["knee"] = genomes[knee]
+    if len(genomes):
+        chosen["lowest_peak"] = genomes[int(np.argmin(objectives[:, 1]))]
+    for which, genome in chosen.items():
+        q = problem.trajectories(np.asarray(genome)[None])
+        history = torque_history(q, problem.task.dt, problem.robot)
+        atomic_write_text(run_dir.file(f"history_{which}.csv"), history_csv_text(history))
 
 
 def _draw(path: Path) -> None:

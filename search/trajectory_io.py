@@ -86,3 +86,43 @@ def write_trajectory_csv(path: str | Path, t: np.ndarray, q: np.ndarray) -> str:
         from .results import atomic_write_text
         atomic_write_text(Path(path), text)
     return text
+
+
+#: Quantities of a time-history CSV: (history key, column stem, unit).
+HISTORY_COLUMNS = (("q", "theta", "rad"), ("qd", "omega", "rad/s"), ("qdd", "alpha", "rad/s^2"),
+                   ("torque", "torque", "Nm"), ("power", "power", "W"))
+
+
+def history_csv_text(history: dict) -> str:
+    """CSV text of one trajectory's time histories, units in the header: ``t [s]``, then per
+    joint the angle, speed, acceleration, torque and power.
+
+    Args:
+        history: as ``search.dynamics.torque_history`` gives it, for one trajectory: ``t`` of
+            shape (S,), and ``q``, ``qd``, ``qdd``, ``torque``, ``power`` of shape (S, J) (or
+            (1, S, J)).
+    """
+    arrays = [np.asarray(history["t"], dtype=float)[:, None]]
+    header = ["t [s]"]
+    for key, stem, unit in HISTORY_COLUMNS:
+        values = np.asarray(history[key], dtype=float)
+        values = values[0] if values.ndim == 3 else values
+        arrays.append(values)
+        header += [f"{stem}{j + 1} [{unit}]" for j in range(values.shape[1])]
+    table = np.concatenate(arrays, axis=1)
+    lines = [",".join(header)] + [",".join(map(repr, row)) for row in table.tolist()]
+    return "\n".join(lines) + "\n"
+
+
+def read_history_csv(path: str | Path) -> dict[str, np.ndarray]:
+    """Read a CSV written by :func:`history_csv_text` back into arrays (``t`` (S,), the rest
+    (S, J))."""
+    with open(path, encoding="utf-8") as stream:
+        header = stream.readline().rstrip("\n").split(",")
+    values = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    out = {"t": values[:, 0]}
+    for key, stem, unit in HISTORY_COLUMNS:
+        columns = [i for i, name in enumerate(header) if name.startswith(stem)
+                   and name.endswith(f"[{unit}]")]
+        out[key] = values[:, columns]
+    return out
