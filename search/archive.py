@@ -10,12 +10,12 @@ import numpy as np
 from .pareto import hypervolume_2d, non_dominated_2d
 from .problem import Objectives
 
-#: Columns of convergence.csv, in order. ``best_work`` and ``best_peak_torque`` are the best so
-#: far; ``median_work`` and ``infeasible`` describe the genomes evaluated in that generation;
+#: Columns of convergence.csv, in order. ``best_work`` is the lowest total work so far and
+#: ``lowest_peak_torque`` the lowest peak torque so far (of another genome, as a rule); ``median_work`` and ``infeasible`` describe the genomes evaluated in that generation;
 #: ``front_size`` and ``hypervolume`` the non-dominated set of every feasible genome so far;
 #: ``wall_time`` (s since the run began) is the only one that differs between two runs of the
 #: same config and seed.
-LOG_COLUMNS = ("generation", "evaluations", "best_work", "median_work", "best_peak_torque",
+LOG_COLUMNS = ("generation", "evaluations", "best_work", "median_work", "lowest_peak_torque",
                "front_size", "hypervolume", "infeasible", "wall_time")
 
 
@@ -68,7 +68,7 @@ class Archive:
             "evaluations": self.evaluations,
             "best_work": self.best_work,
             "median_work": self.last_median_work,
-            "best_peak_torque": float(self.objectives[:, 1].min())
+            "lowest_peak_torque": float(self.objectives[:, 1].min())
             if self.objectives.size else float("nan"),
             "front_size": int(self.objectives.shape[0]),
             "hypervolume": hypervolume_2d(self.objectives, self.reference),

@@ -418,11 +418,11 @@ def _batch_sections(directory: Path) -> list[str]:
         relative = run.relative_to(directory).as_posix()
         link = f"[report]({relative}/report.md)" if (run / "report.md").exists() else "-"
         rows.append([run.parent.name, run.name.partition("-")[2], _g(figures.get("best_work")),
-                     _g(figures.get("best_peak_torque")), _g(figures.get("hypervolume")),
+                     _g(figures.get("best_work_peak_torque")), _g(figures.get("hypervolume")),
                      _g(figures.get("evaluations"), 6),
                      "yes" if manifest.get("completed") else "no", f"`{relative}`", link])
     if rows:
-        lines += ["## Runs", "", *_table(["group", "seed", "best W (J)", "peak torque (Nm)",
+        lines += ["## Runs", "", *_table(["group", "seed", "best W (J)", "its peak torque (Nm)",
                                           "hypervolume (J Nm)", "evaluations", "completed",
                                           "directory", "report"], rows)]
     return lines

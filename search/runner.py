@@ -369,7 +369,8 @@ def _write_results(config: RunConfig, problem: Problem, archive: Archive, rows: 
     _write_histories(problem, archive, run_dir)
     last = rows[-1]
     summary = {"best_work": best["total_work"], "fine_grid_work": best["fine_grid"]["total_work"],
-               "best_peak_torque": last["best_peak_torque"], "evaluations": archive.evaluations,
+               "best_work_peak_torque": best["max_peak_torque"],
+               "lowest_peak_torque": last["lowest_peak_torque"], "evaluations": archive.evaluations,
                "front_size": last["front_size"], "hypervolume": last["hypervolume"],
                "work_lower_bound": bound, "best_work_over_bound": best["work_over_bound"],
                "wall_time": elapsed}
