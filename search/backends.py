@@ -1,0 +1,148 @@
+"""Where a batch's runs execute: worker processes on this machine (joblib's loky) or a Dask
+cluster.
+
+Either way each run of the plan (a :class:`~search.batch.BatchRun`: config path, overrides,
+seed, folder; plain data, no arrays) is one call of :func:`search.batch.run_one`, and the
+results come back as the runs finish. A run's files depend only on its config and seed, never
+on which worker ran it, in what order or how often it was started.
+
+Dask: the workers write the run folders themselves, so the batch folder must be on a file
+system every worker sees at the same path (a shared file system: NFS and the like). Results
+do not travel back to the client, because a run folder is more than its results: it holds the
+checkpoint that a rerun continues from when a worker dies mid-run. The ownership and locking
+rules are those of a local batch: the client process holds the batch folder's lock, and each
+worker holds the lock (``flock`` on ``.lock``) of the run folder it writes, which the kernel
+frees when that worker dies; Dask then runs the task again on a live worker (its
+``allowed-failures``, 3 by default, bounds how often), and the rerun continues the run from
+its last checkpoint, or starts it afresh: the same files either way.
+"""
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import os
+import sys
+from typing import Callable, Iterable, Iterator, Sequence
+
+from .batch import BatchRun, _cores, run_one
+from .config import ConfigError
+
+BACKENDS = ("loky", "dask")
+INSTALL_HINT = "pip install -e '.[distributed]'"
+
+#: Runs a plan: (runs, progress, desc) -> result dicts, in the order the runs finish.
+Runner = Callable[[Sequence[BatchRun], bool, str], Iterator[dict]]
+
+
+@contextlib.contextmanager
+def executor(backend: str = "loky", jobs: int = 1,
+             scheduler: str | None = None) -> Iterator[Runner]:
+    """Start a backend (connect to the cluster, or start one) and yield its runner.
+
+    Args:
+        backend: ``loky`` (``jobs`` local worker processes) or ``dask``.
+        jobs: local worker processes; for ``dask`` without ``scheduler``, the workers of the
+            LocalCluster started here (one thread each); ignored with ``scheduler``.
+        scheduler: the address of a running Dask scheduler, ``tcp://HOST:PORT``.
+
+    Raises:
+        ConfigError: an unknown backend, a scheduler without ``dask``, or dask not installed.
+        OSError: the scheduler could not be reached.
+    """
+    if backend not in BACKENDS:
+        raise ConfigError(None, "--backend", f"unknown backend {backend!r}; one of "
+                          f"{', '.join(BACKENDS)}")
+    if backend == "loky":
+        if scheduler:
+            raise ConfigError(None, "--scheduler", "needs --backend dask")
+        yield lambda runs, progress, desc: _run_loky(runs, jobs, progress, desc)
+        return
+    with _dask_client(jobs, scheduler) as (client, threads):
+        yield lambda runs, progress, desc: _run_dask(client, threads, runs, progress, desc)
+
+
+def _run_loky(runs: Sequence[BatchRun], jobs: int, progress: bool, desc: str) -> Iterator[dict]:
+    from joblib import Parallel, delayed
+    threads = max(1, _cores() // max(1, jobs))  # no oversubscription
+    parent = os.getpid()  # the workers end when this process dies
+    tasks = (delayed(run_one)(run, threads, parent) for run in runs)
+    results = Parallel(n_jobs=jobs, return_as="generator_unordered")(tasks)
+    yield from _progress(results, len(runs), progress, desc)
+
+
+def _distributed():
+    """The ``distributed`` module, or a one-line ConfigError saying how to install it."""
+    try:
+        import distributed
+    except ImportError:
+        raise ConfigError(None, "--backend dask",
+                          f"needs dask's distributed scheduler, which is not installed: "
+                          f"{INSTALL_HINT}") from None
+    return distributed
+
+
+@contextlib.contextmanager
+def _dask_client(jobs: int, scheduler: str | None):
+    """A client of the cluster at ``scheduler``, or of a LocalCluster of ``jobs`` single-thread
+    worker processes on the loopback interface; with the evaluator threads a task may use."""
+    distributed = _distributed()
+    if scheduler:
+        # A remote worker's cores are its own business: one evaluator thread a task, and the
+        # cluster's parallelism is its worker threads (`dask worker --nthreads`).
+        with distributed.Client(scheduler) as client:
+            yield client, 1
+        return
+    with distributed.LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
+                                  host="127.0.0.1", dashboard_address="127.0.0.1:0") as cluster, \
+            distributed.Client(cluster) as client:
+        yield client, max(1, _cores() // max(1, jobs))
+
+
+def task_key(run: BatchRun) -> str:
+    """The Dask key of a run's task: the same for the same run folder, unique across folders."""
+    digest = hashlib.sha1(run.out.encode("utf-8", "surrogatepass")).hexdigest()[:16]
+    return f"search-run-{digest}"
+
+
+def _run_dask(client, threads: int, runs: Sequence[BatchRun], progress: bool,
+              desc: str) -> Iterator[dict]:
+    distributed = _distributed()
+    if progress:
+        print(describe(client), file=sys.stderr)
+    # Each task ships only its BatchRun; run_one is found by name on the worker, which has the
+    # project installed. It never raises for a run's own failure: retries are for the rest.
+    futures = {client.submit(run_one, run, threads, None, key=task_key(run), pure=False,
+                             retries=2): run for run in runs}
+    for future in _progress(distributed.as_completed(futures), len(runs), progress, desc):
+        run = futures.pop(future)
+        try:
+            result = future.result()
+        except Exception as error:  # noqa: BLE001 - KilledWorker: its workers died too often
+            result = failed(run, error)
+        future.release()
+        yield result
+
+
+def describe(client) -> str:
+    """One line: the scheduler, its workers and threads, and the dashboard's address."""
+    threads = client.nthreads()
+    line = (f"dask: scheduler {client.scheduler.address}, {len(threads)} workers, "
+            f"{sum(threads.values())} threads")
+    if "dashboard" in client.scheduler_info().get("services", {}):
+        line += f"; dashboard {client.dashboard_link}"
+    return line
+
+
+def failed(run: BatchRun, error: BaseException) -> dict:
+    """The result of a run whose task never returned, in :func:`run_one`'s form."""
+    message = " ".join(f"{type(error).__name__}: {error}".split())
+    return {"config": run.group, "overrides": run.label, "seed": run.seed, "out": run.out,
+            "status": "failed", "message": message}
+
+
+def _progress(results: Iterable, total: int, progress: bool, desc: str) -> Iterable:
+    """``results``, behind a finished / total progress bar when ``progress``."""
+    if not progress:
+        return results
+    from tqdm import tqdm
+    return tqdm(results, total=total, desc=desc, unit="run")
