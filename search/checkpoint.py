@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from .results import atomic_write_text
+from .results import atomic_write_text, read_text
 
 #: Version of the checkpoint layout; a file of another version is refused, not guessed at.
 FORMAT = 1
@@ -68,9 +68,8 @@ def read_checkpoint(path: Path) -> dict:
         CheckpointError: unreadable, not JSON, another format, or malformed arrays.
     """
     try:
-        text = Path(path).read_text(encoding="utf-8")
-        data = json.loads(text)
-    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as error:
+        data = json.loads(read_text(Path(path)))
+    except (OSError, ValueError, RecursionError) as error:
         raise CheckpointError(f"{path}: damaged checkpoint ({type(error).__name__}); start "
                               f"afresh with --force") from None
     if not isinstance(data, dict) or data.get("format") != FORMAT:

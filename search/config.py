@@ -22,6 +22,9 @@ import numpy as np
 import yaml
 
 from . import paper
+from .algorithms import ALGORITHMS
+from .algorithms.base import COMMON_KEYS
+from .algorithms.deap_setup import OPERATORS as _OPERATOR_REGISTRY
 from .robot import Robot
 from .task import Task
 
@@ -102,9 +105,8 @@ def _file_name(value: str) -> str | None:
     return None
 
 
-#: Operator names, per operator key of ``algorithm`` (built in search.algorithms.deap_setup).
-OPERATORS = {"selection": ("tournament", "best"), "crossover": ("sbx", "blend", "uniform"),
-             "mutation": ("polynomial", "gaussian")}
+#: Operator names, per operator key of ``algorithm``: exactly the registered ones.
+OPERATORS = {key: tuple(names) for key, names in _OPERATOR_REGISTRY.items()}
 
 #: Largest config or robot file read (bytes): anything bigger is not one.
 MAX_YAML_BYTES = 1 << 20
@@ -183,8 +185,7 @@ class OperatorConfig:
 class AlgorithmConfig:
     """The search algorithm and its budget."""
 
-    name: str = _doc("random, ga, nsga2 or cmaes", _one_of("random", "ga", "nsga2", "cmaes"),
-                     default="ga")
+    name: str = _doc(", ".join(ALGORITHMS), _one_of(*ALGORITHMS), default="ga")
     population: int = _doc("individuals per generation (ga, nsga2); cmaes: the first "
                            "restart's population (lambda, doubled at each restart)",
                            _at_least(2), default=100)
@@ -519,13 +520,19 @@ def _dotted_problem(key: Any) -> str | None:
 
 
 def load_config(path: str | Path, overrides: typing.Sequence[tuple[str, Any]] = (),
-                seed: int | None = None) -> tuple[RunConfig, dict]:
+                seed: int | None = None,
+                shared: typing.Sequence[tuple[str, Any]] = ()) -> tuple[RunConfig, dict]:
     """Load and validate a run config.
+
+    A key given a value of its own (not its default) that the config's algorithm, or its job,
+    does not read is refused: ``population`` for random search, ``algorithm.*`` for Table 1.
 
     Args:
         path: the YAML file.
         overrides: (dotted key, value) pairs applied after reading, as ``--set`` does.
         seed: replaces the config's seed when given.
+        shared: overrides an experiment gives every config: applied like ``overrides`` where
+            they apply to the config's algorithm and job, left out where they do not.
 
     Returns:
         (config, resolved): the validated config and the plain dict it was built from, with the
@@ -578,6 +585,9 @@ def load_config(path: str | Path, overrides: typing.Sequence[tuple[str, Any]] = 
         data = {}
     if not isinstance(data, dict):
         raise fail("", f"expected a mapping of keys at the top level, got {_describe(data)}")
+    if shared:
+        shared = _applicable(shared, data, overrides)
+        overrides = list(shared) + list(overrides)
     for key, value in overrides:
         problem = _dotted_problem(key)
         if problem:
@@ -595,8 +605,80 @@ def load_config(path: str | Path, overrides: typing.Sequence[tuple[str, Any]] = 
     data.setdefault("name", path.stem)
     config = _build(RunConfig, data, "", fail)
     config = _check_consistency(config, data, fail)
+    _check_applicable(config, data, fail)
     resolved = dataclasses.asdict(config)
     return config, resolved
+
+
+def _reads(job: str, algorithm: str) -> dict[str, frozenset[str] | None]:
+    """The keys of each section the job and its algorithm read (None: all of them)."""
+    if job == "table1":
+        return {"algorithm": frozenset(), "family": frozenset()}
+    entry = ALGORITHMS.get(algorithm)
+    return {"algorithm": None if entry is None else COMMON_KEYS | entry.keys, "family": None}
+
+
+def _section_value(data: dict, section: str, key: str, overrides) -> Any:
+    for dotted, value in reversed(list(overrides)):
+        if dotted == f"{section}.{key}":
+            return value
+    written = data.get(section)
+    return written.get(key) if isinstance(written, dict) else None
+
+
+def _applicable(shared, data: dict, overrides) -> list[tuple[str, Any]]:
+    """The experiment-wide overrides that mean something for this config."""
+    everything = list(shared) + list(overrides)
+    job = next((v for k, v in reversed(everything) if k == "job"), data.get("job", "search"))
+    algorithm = _section_value(data, "algorithm", "name", everything) or "ga"
+    reads = _reads(job, algorithm)
+    kept = []
+    for key, value in shared:
+        section, _, rest = key.partition(".")
+        wanted = reads.get(section)
+        if wanted is not None and rest.split(".")[0] not in wanted:
+            continue
+        kept.append((key, value))
+    return kept
+
+
+def _check_applicable(config: RunConfig, data: dict,
+                      fail: typing.Callable[..., ConfigError]) -> None:
+    """Refuse keys with values of their own that the job or the algorithm never reads."""
+    reads = _reads(config.job, config.algorithm.name)
+    for section, wanted in reads.items():
+        written = data.get(section)
+        if wanted is None or not isinstance(written, dict):
+            continue
+        defaults = {f.name: f.default for f in dataclasses.fields(type(getattr(config, section)))}
+        for key in written:
+            if key in wanted or key not in defaults:
+                continue
+            if getattr(getattr(config, section), key) == defaults[key]:
+                continue
+            user = ("job table1" if config.job == "table1"
+                    else f"algorithm {config.algorithm.name}")
+            if section == "algorithm" and config.job != "table1":
+                users = [n for n, c in ALGORITHMS.items() if key in c.keys]
+                hint = f" (read by {', '.join(users)})" if users else ""
+            else:
+                hint = ""
+            raise fail(f"{section}.{key}", f"does not apply to {user}{hint}; remove it")
+
+
+def _check_robot(robot: RobotConfig, fail: typing.Callable[..., ConfigError],
+                 prefix: str = "robot.") -> None:
+    """Link inertias m l^2 (and the arm's reach) must be finite, positive doubles."""
+    with np.errstate(all="ignore"):
+        masses, lengths = (np.asarray(v, dtype=float) for v in (robot.masses, robot.lengths))
+        if masses.shape != lengths.shape:
+            return
+        inertia = masses * lengths ** 2 * masses.sum() * lengths.sum() ** 2
+    for index, value in enumerate(inertia):
+        if not (np.isfinite(value) and value > 0):
+            raise fail(f"{prefix}lengths[{index}]",
+                       f"mass {masses[index]:g} kg and length {lengths[index]:g} m give inertias "
+                       f"outside double precision; give them in kg and m")
 
 
 def _check_consistency(config: RunConfig, data: dict,
@@ -608,6 +690,7 @@ def _check_consistency(config: RunConfig, data: dict,
                                    "supports 3 links only")
     if len(config.robot.lengths) != n_joints:
         raise fail("robot.lengths", f"has {len(config.robot.lengths)} values for {n_joints} masses")
+    _check_robot(config.robot, fail)
     for key in ("start_deg", "end_deg"):
         got = len(getattr(config.task, key))
         if got != n_joints:
@@ -709,6 +792,7 @@ def load_robot(path: str | Path) -> Robot:
     if len(robot.masses) != 3:
         raise fail("masses", f"the paper's closed-form dynamics supports 3 links only, got "
                              f"{len(robot.masses)}")
+    _check_robot(robot, fail, prefix="")
     return Robot(masses=robot.masses, lengths=robot.lengths, name=robot.name)
 
 
@@ -771,7 +855,7 @@ def load_experiment(path: str | Path) -> ExperimentConfig:
                                             f"(paths are relative to the experiment file)")
         for combination in override_grid(experiment.overrides):
             try:
-                name = load_config(config, combination)[0].name
+                name = load_config(config, shared=combination)[0].name
             except ConfigError as error:
                 values = dict(combination)
                 if error.override in values:

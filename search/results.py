@@ -23,6 +23,7 @@ import io
 import json
 import os
 import platform
+import re
 import shutil
 import sys
 import tempfile
@@ -52,6 +53,16 @@ OWN_FILES = {
     "reproduce": {MANIFEST, LOCK, "README.md"},
 }
 FIGURE_SUFFIXES = {".png", ".svg", ".pdf", ".gif"}
+#: The figure files ``search.plots`` writes into a ``plots/`` folder (stems as in
+#: ``search.report.known_figure``); anything else there is the user's.
+FIGURE_NAME = re.compile(r"(convergence|pareto|compare_techniques|table1_bars|batch_convergence|"
+                         r"batch_final|batch_pareto|(history|stick|motion)_[A-Za-z0-9_+\-]+)"
+                         r"\.(png|svg|pdf|gif)")
+#: Largest results file read back (manifests, configs, checkpoints, CSVs): a symlink to
+#: /dev/zero or a huge foreign file must not be read until memory runs out.
+MAX_READ_BYTES = 1 << 30
+#: Longest file or folder name most file systems take, in bytes.
+NAME_MAX = 255
 
 
 class ResultsExistError(FileExistsError):
@@ -122,6 +133,25 @@ class DamagedFileError(ValueError):
     """A results file that cannot be read back; the message names it."""
 
 
+def read_text(path: Path, limit: int = MAX_READ_BYTES) -> str:
+    """The text of a file this project wrote: a regular file (not a symlink, FIFO or device) of
+    at most ``limit`` bytes, in UTF-8.
+
+    Raises:
+        FileNotFoundError: when it is missing.
+        DamagedFileError: when it is anything else than such a file.
+    """
+    path = Path(path)
+    if path.is_symlink() or (path.exists() and not path.is_file()):
+        raise DamagedFileError(f"{path}: not a regular file (results files never are)")
+    if path.stat().st_size > limit:
+        raise DamagedFileError(f"{path}: over {limit} bytes: not a file of ours")
+    try:
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise DamagedFileError(f"{path}: damaged (not UTF-8 text)") from None
+
+
 def read_csv(path: Path) -> list[dict[str, str]]:
     """The rows of a CSV the project wrote, as dicts.
 
@@ -129,9 +159,8 @@ def read_csv(path: Path) -> list[dict[str, str]]:
         DamagedFileError: not UTF-8 text, not CSV, or a row longer than the header.
     """
     try:
-        with open(path, newline="", encoding="utf-8") as stream:
-            rows = list(csv.DictReader(stream))
-    except (UnicodeDecodeError, csv.Error) as error:
+        rows = list(csv.DictReader(io.StringIO(read_text(path), newline="")))
+    except csv.Error as error:
         raise DamagedFileError(f"{path}: damaged ({type(error).__name__})") from None
     if any(None in row or None in row.values() for row in rows):
         raise DamagedFileError(f"{path}: damaged (rows do not match the header)")
@@ -144,9 +173,10 @@ def read_json(path: Path) -> Any:
     Raises:
         DamagedFileError: not UTF-8 text or not JSON.
     """
+    text = read_text(path)
     try:
-        return json.loads(Path(path).read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, ValueError, RecursionError) as error:
+        return json.loads(text)
+    except (ValueError, RecursionError) as error:
         raise DamagedFileError(f"{path}: damaged ({type(error).__name__})") from None
 
 
@@ -189,8 +219,8 @@ def read_manifest(path: Path) -> dict | None:
     """The manifest of folder ``path`` if this project wrote it, else None (missing, damaged,
     foreign)."""
     try:
-        data = json.loads((Path(path) / MANIFEST).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+        data = json.loads(read_text(Path(path) / MANIFEST, limit=1 << 20))
+    except (OSError, ValueError, RecursionError):   # DamagedFileError is a ValueError
         return None
     if (isinstance(data, dict) and data.get("tool") == TOOL
             and isinstance(data.get("run_id"), str) and data.get("kind") in OWN_FILES):
@@ -221,11 +251,13 @@ def protected(path: Path) -> str | None:
     return None
 
 
-def _is_own_figure_folder(path: Path) -> bool:
-    return path.is_dir() and not path.is_symlink() and all(
-        entry.is_file() and not entry.is_symlink()
-        and (entry.suffix in FIGURE_SUFFIXES or _is_temporary(entry.name))
-        for entry in path.iterdir())
+def _stray_figure(path: Path) -> Path | None:
+    """The first entry of a ``plots/`` folder that is not a figure of ours, or None."""
+    for entry in sorted(path.iterdir()):
+        if entry.is_symlink() or not entry.is_file() or not (
+                FIGURE_NAME.fullmatch(entry.name) or _is_temporary(entry.name)):
+            return entry
+    return None
 
 
 def _is_temporary(name: str) -> bool:
@@ -245,8 +277,11 @@ def foreign_entry(path: Path, kind: str) -> Path | None:
             return entry
         if not entry.is_dir():
             return entry
-        if entry.name == "plots" and _is_own_figure_folder(entry):
-            continue
+        if entry.name == "plots" and entry.is_dir():
+            stray = _stray_figure(entry)
+            if stray is None:
+                continue
+            return stray
         inner = read_manifest(entry)
         if inner is not None:
             found = foreign_entry(entry, inner["kind"])
@@ -384,6 +419,11 @@ class RunDirectory:
     def __init__(self, path: str | Path, kind: str = "run", force: bool = False,
                  resume: bool = False):
         self.path = resolve(path)
+        long = [part for part in self.path.parts if len(part.encode("utf-8", "surrogateescape"))
+                > NAME_MAX]
+        if long:
+            raise ResultsExistError(f"{path}: a name of {len(long[0].encode())} bytes; file "
+                                    f"systems take at most {NAME_MAX}")
         self.kind = kind
         self._lock = FolderLock(self.path)
         self.resumed = False
@@ -484,8 +524,8 @@ class RunDirectory:
         if not path.exists():
             return
         try:
-            saved = yaml.safe_load(path.read_text(encoding="utf-8"))
-        except (yaml.YAMLError, UnicodeDecodeError, RecursionError) as error:
+            saved = yaml.safe_load(read_text(path, limit=1 << 20))
+        except (yaml.YAMLError, DamagedFileError, RecursionError) as error:
             raise ConfigError(path, "", f"damaged ({type(error).__name__}); cannot check what "
                               "the run was started with: start afresh with --force") from None
         changed = _differences(saved, plain(resolved_config))

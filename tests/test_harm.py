@@ -1163,13 +1163,13 @@ def test_c7_plot_with_a_corrupt_file(tmp_path, capsys, plotted_run, name, conten
 
 HUGE_SIZES = {
     "ga-population": (("--set", "algorithm.population=1000000000"), "algorithm.population"),
-    "nsga2-population": (("--set", "algorithm.name=nsga2", "--set",
-                          "algorithm.population=1000000000"), "algorithm.population"),
+    # Whole `algorithm` mappings: keys of the tiny GA config (elites) do not apply to others.
+    "nsga2-population": (("--set", "algorithm={name: nsga2, population: 1000000000}"),
+                         "algorithm.population"),
     "via-points": (("--set", "family.via_points=1000000"), "family.via_points"),
     # Beyond the two sizes the brief names: a random search's batch is a population too.
-    "random-batch": (("--set", "algorithm.name=random", "--set",
-                      "algorithm.evaluations=1000000000", "--set",
-                      "algorithm.batch_size=1000000000"),
+    "random-batch": (("--set", "algorithm={name: random, evaluations: 1000000000, "
+                      "batch_size: 1000000000}"),
                      ("algorithm.batch_size", "algorithm.evaluations")),
 }
 

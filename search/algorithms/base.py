@@ -18,13 +18,18 @@ random draws) and a private Python ``random`` state that DEAP's operators use (s
 """
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
-from ..config import AlgorithmConfig
 from ..problem import Objectives
 from .deap_setup import python_random_state
+
+if TYPE_CHECKING:
+    from ..config import AlgorithmConfig
+
+#: ``algorithm`` keys every algorithm reads.
+COMMON_KEYS = frozenset({"name", "torque_limit", "hypervolume_reference", "checkpoint_every"})
 
 
 def _random_state_from_plain(value) -> tuple:
@@ -48,8 +53,11 @@ class Algorithm:
     """
 
     name: ClassVar[str] = "base"
+    #: The ``algorithm`` keys of the config this algorithm reads, beside ``COMMON_KEYS``; the
+    #: config loader refuses any other one given a value of its own.
+    keys: ClassVar[frozenset[str]] = frozenset()
 
-    def __init__(self, low: np.ndarray, high: np.ndarray, config: AlgorithmConfig, seed: int,
+    def __init__(self, low: np.ndarray, high: np.ndarray, config: "AlgorithmConfig", seed: int,
                  initial: np.ndarray | None = None):
         self.low, self.high = np.asarray(low, dtype=float), np.asarray(high, dtype=float)
         self.config = config

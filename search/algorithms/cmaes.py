@@ -36,6 +36,7 @@ from .base import Algorithm
 
 class CMAES(Algorithm):
     name = "cmaes"
+    keys = frozenset({"population", "evaluations", "sigma0", "restarts", "peak_limits"})
 
     def __init__(self, low, high, config, seed, initial: np.ndarray | None = None):
         super().__init__(low, high, config, seed, initial)

@@ -12,12 +12,14 @@ from __future__ import annotations
 import contextlib
 import itertools
 import random
-from typing import Iterator
+from typing import TYPE_CHECKING, Iterator
 
 import numpy as np
 from deap import base, creator, tools
 
-from ..config import AlgorithmConfig, ConfigError
+if TYPE_CHECKING:
+    from ..config import AlgorithmConfig
+
 
 if not hasattr(creator, "FitnessWork"):
     creator.create("FitnessWork", base.Fitness, weights=(-1.0,))
@@ -88,56 +90,76 @@ def _given(value, default):
     return default if value is None else value
 
 
-def rates(config: AlgorithmConfig) -> tuple[float, float]:
+def rates(config: "AlgorithmConfig") -> tuple[float, float]:
     """(crossover probability per pair, mutation probability per individual)."""
     return (_given(config.crossover.probability, DEFAULT_CROSSOVER_PROBABILITY),
             _given(config.mutation.probability, DEFAULT_MUTATION_PROBABILITY))
 
 
-def build_toolbox(config: AlgorithmConfig, low: np.ndarray, high: np.ndarray) -> base.Toolbox:
+def _tournament(operator, low, high):
+    return tools.selTournament, {"tournsize": operator.size or 3}
+
+
+def _best(operator, low, high):
+    return tools.selBest, {}
+
+
+def _sbx(operator, low, high):
+    return tools.cxSimulatedBinaryBounded, {"eta": operator.eta or 15.0, "low": low.tolist(),
+                                            "up": high.tolist()}
+
+
+def _blend(operator, low, high):
+    alpha = operator.alpha or 0.5
+
+    def blend(a, b):
+        tools.cxBlend(a, b, alpha)
+        return _clip(a, low, high), _clip(b, low, high)
+    return blend, {}
+
+
+def _uniform(operator, low, high):
+    return tools.cxUniform, {"indpb": _given(operator.gene_probability, 0.5)}
+
+
+def _gene_probability(operator, low):
+    return _given(operator.gene_probability, 1.0 / low.size)
+
+
+def _polynomial(operator, low, high):
+    return tools.mutPolynomialBounded, {"eta": operator.eta or 20.0, "low": low.tolist(),
+                                        "up": high.tolist(),
+                                        "indpb": _gene_probability(operator, low)}
+
+
+def _gaussian(operator, low, high):
+    sigma = ((operator.sigma or 0.1) * (high - low)).tolist()
+    rate = _gene_probability(operator, low)
+
+    def gaussian(individual):
+        tools.mutGaussian(individual, mu=0.0, sigma=sigma, indpb=rate)
+        return (_clip(individual, low, high),)
+    return gaussian, {}
+
+
+#: The operators a config may name, per operator key of ``algorithm``: name -> a builder
+#: (operator config, low, high) -> (DEAP function, its keyword arguments). The config loader
+#: accepts exactly these names.
+OPERATORS = {
+    "selection": {"tournament": _tournament, "best": _best},
+    "crossover": {"sbx": _sbx, "blend": _blend, "uniform": _uniform},
+    "mutation": {"polynomial": _polynomial, "gaussian": _gaussian},
+}
+#: The toolbox alias each operator key is registered under.
+TOOLBOX_NAMES = {"selection": "select", "crossover": "mate", "mutation": "mutate"}
+
+
+def build_toolbox(config: "AlgorithmConfig", low: np.ndarray, high: np.ndarray) -> base.Toolbox:
     """Selection, crossover and mutation from the config, on genes bounded by [low, high]."""
     toolbox = base.Toolbox()
     toolbox.register("clone", clone)
-    n_genes = low.size
-    lows, highs = low.tolist(), high.tolist()
-
-    selection = config.selection
-    if selection.name == "tournament":
-        toolbox.register("select", tools.selTournament, tournsize=selection.size or 3)
-    elif selection.name == "best":
-        toolbox.register("select", tools.selBest)
-    else:
-        raise ConfigError(None, "algorithm.selection.name",
-                          f"unknown selection '{selection.name}'; choose tournament or best")
-
-    crossover = config.crossover
-    if crossover.name == "sbx":
-        toolbox.register("mate", tools.cxSimulatedBinaryBounded, eta=crossover.eta or 15.0,
-                         low=lows, up=highs)
-    elif crossover.name == "blend":
-        def blend(a, b, alpha=crossover.alpha or 0.5):
-            tools.cxBlend(a, b, alpha)
-            return _clip(a, low, high), _clip(b, low, high)
-        toolbox.register("mate", blend)
-    elif crossover.name == "uniform":
-        toolbox.register("mate", tools.cxUniform, indpb=_given(crossover.gene_probability, 0.5))
-    else:
-        raise ConfigError(None, "algorithm.crossover.name",
-                          f"unknown crossover '{crossover.name}'; choose sbx, blend or uniform")
-
-    mutation = config.mutation
-    gene_probability = _given(mutation.gene_probability, 1.0 / n_genes)
-    if mutation.name == "polynomial":
-        toolbox.register("mutate", tools.mutPolynomialBounded, eta=mutation.eta or 20.0,
-                         low=lows, up=highs, indpb=gene_probability)
-    elif mutation.name == "gaussian":
-        sigma = ((mutation.sigma or 0.1) * (high - low)).tolist()
-
-        def gaussian(individual):
-            tools.mutGaussian(individual, mu=0.0, sigma=sigma, indpb=gene_probability)
-            return (_clip(individual, low, high),)
-        toolbox.register("mutate", gaussian)
-    else:
-        raise ConfigError(None, "algorithm.mutation.name",
-                          f"unknown mutation '{mutation.name}'; choose polynomial or gaussian")
+    for key, alias in TOOLBOX_NAMES.items():
+        operator = getattr(config, key)
+        function, arguments = OPERATORS[key][operator.name](operator, low, high)
+        toolbox.register(alias, function, **arguments)
     return toolbox

@@ -21,6 +21,8 @@ from .deap_setup import genome_array, make_individuals, own_random, rates
 
 class GeneticAlgorithm(PopulationAlgorithm):
     name = "ga"
+    keys = frozenset({"population", "generations", "elites", "selection", "crossover",
+                      "mutation"})
     individual_class = "WorkIndividual"
 
     def ask(self) -> np.ndarray:

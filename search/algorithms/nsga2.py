@@ -22,6 +22,7 @@ from .deap_setup import genome_array, make_individuals, own_random, rates
 
 class NSGA2(PopulationAlgorithm):
     name = "nsga2"
+    keys = frozenset({"population", "generations", "crossover", "mutation"})
     individual_class = "WorkPeakIndividual"
 
     def ask(self) -> np.ndarray:

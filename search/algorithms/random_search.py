@@ -15,6 +15,7 @@ from .base import Algorithm
 
 class RandomSearch(Algorithm):
     name = "random"
+    keys = frozenset({"evaluations", "batch_size"})
 
     @property
     def done(self) -> bool:
