@@ -20,8 +20,9 @@ SMALL = [("task.steps", 200), ("family.blend_bounds", [1.0, 10.0]),
 
 
 def make(name, seed=3, extra=()):
+    """The paper's task on a coarse grid, with a small budget for algorithm ``name``."""
     config, _ = load_config(ROOT / "configs/paper_nsga2.yaml",
-                            SMALL + [("algorithm.name", name)] + list(extra))
+                            [("algorithm", {"name": name})] + list(extra), shared=SMALL)
     problem = build_problem(config)
     algorithm = ALGORITHMS[name](*problem.bounds(), config.algorithm, seed,
                                  problem.initial_genome())
