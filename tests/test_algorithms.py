@@ -111,7 +111,7 @@ def test_cmaes_sweep_visits_every_peak_limit_and_meets_them():
     keeps its peak torque under the tightest limit."""
     limits = [2e-4, 8e-5]
     problem, algorithm = make("cmaes", extra=[("algorithm.peak_limits", limits),
-                                              ("algorithm.evaluations", 480)])
+                                              ("algorithm.evaluations", 1200)])
     stages = set()
     while not algorithm.done:
         stages.add(algorithm.stage)
