@@ -229,6 +229,20 @@ class MultiSegment:
             weights = genomes[:, column:column + self.via_points + 1]
         return via_point_knots(task, via, blend, weights)
 
+    def decode(self, genomes: np.ndarray, task: Task) -> dict[str, np.ndarray]:
+        """The named parameters of a batch of genomes (P, D), in SI units.
+
+        Returns:
+            ``via_angles`` (P, K, J) rad, ``blend_duration`` (P,) s, ``knot_times`` (P, K + 2)
+            s (start and end knots included), ``knot_angles`` (P, K + 2, J) rad, and
+            ``blend_windows`` (P, K + 2, 2) s: the interval of each parabolic blend.
+        """
+        times, values, blend = self.knots(genomes, task)
+        half = 0.5 * blend[:, None]
+        return {"via_angles": values[:, 1:-1], "blend_duration": blend, "knot_times": times,
+                "knot_angles": values,
+                "blend_windows": np.stack([times - half, times + half], axis=-1)}
+
     def trajectories(self, genomes: np.ndarray, task: Task) -> np.ndarray:
         """Joint angles for a batch of genomes.
 

@@ -112,3 +112,23 @@ def test_generation_never_writes_its_input(task):
     genomes = np.tile(family.straight_line_genome(3), (4, 1))
     genomes.setflags(write=False)
     family.trajectories(genomes, task)
+
+
+def test_multisegment_decode_names_what_the_genes_mean():
+    """decode gives the via angles the genes place (eq. 9), the blend and the knot times, and
+    the blends' windows are centred on the knots with the blend's width."""
+    import numpy as np
+    from search.families import MultiSegment
+    from search.task import Task
+    task = Task.paper()
+    family = MultiSegment(via_points=2, blend_bounds=(0.2, 9.0), segment_weight_bounds=(0.5, 2.0))
+    genome = np.array([[0.5, -1.0, 2.0, 0.25, 0.0, 1.0, 3.0, 1.0, 2.0, 1.0]])
+    decoded = family.decode(genome, task)
+    start, span = np.array(task.start), np.array(task.displacement)
+    np.testing.assert_allclose(decoded["via_angles"][0, 0], start + [0.5, -1.0, 2.0] * span)
+    np.testing.assert_allclose(decoded["via_angles"][0, 1], start + [0.25, 0.0, 1.0] * span)
+    assert decoded["blend_duration"][0] == 3.0
+    times = decoded["knot_times"][0]
+    assert times[0] == 1.5 and times[-1] == task.duration - 1.5
+    np.testing.assert_allclose(np.diff(times), np.array([1.0, 2.0, 1.0]) / 4 * (task.duration - 3.0))
+    np.testing.assert_allclose(decoded["blend_windows"][0, :, 1] - decoded["blend_windows"][0, :, 0], 3.0)
