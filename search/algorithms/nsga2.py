@@ -3,7 +3,8 @@
 Each generation: binary tournaments on dominance and crowding (``selTournamentDCD``), crossover
 of each pair with probability ``crossover.probability``, mutation of each child with
 ``mutation.probability``, one vectorized evaluation of the children, and ``selNSGA2`` on parents
-plus children. A per-joint torque limit, when set, is a constraint: violating genomes get
+plus children (the same choices as DEAP's, its non-dominated sort vectorized in
+``nondominated``). A per-joint torque limit, when set, is a constraint: violating genomes get
 objectives beyond any feasible value, growing with the violation, so a feasible genome always
 wins and among infeasible ones the smaller violation wins (Deb's constrained domination).
 The population must be a multiple of 4 (``selTournamentDCD``).
@@ -18,6 +19,7 @@ from deap import creator, tools
 from ..problem import Objectives
 from .base import PopulationAlgorithm
 from .deap_setup import genome_array, make_individuals, own_random, rates
+from .nondominated import select_nsga2
 
 
 class NSGA2(PopulationAlgorithm):
@@ -47,16 +49,25 @@ class NSGA2(PopulationAlgorithm):
         self._pending = [ind for ind in self._offspring if not ind.fitness.valid]
         return genome_array(self._pending, self.n_genes)
 
+    @staticmethod
+    def _select(individuals: list, k: int) -> list:
+        """DEAP's ``selNSGA2(individuals, k)``, the same choices and crowding distances, with
+        the whole population's non-dominated sort in numpy (``nondominated.select_nsga2``)."""
+        values = np.array([ind.fitness.values for ind in individuals], dtype=float)
+        chosen, crowding = select_nsga2(values, k)
+        for individual, distance in zip(individuals, crowding.tolist()):
+            if distance == distance:
+                individual.fitness.crowding_dist = distance
+        return [individuals[i] for i in chosen.tolist()]
+
     def tell(self, genomes: np.ndarray, objectives: Objectives | None) -> None:
         if objectives is not None:
             for individual, row in zip(self._pending, objectives.matrix().tolist()):
                 individual.fitness.values = tuple(row)
-        first = self.generation < 0
-        with own_random(self.random_state):
-            if first:   # sets the crowding distances the first tournaments use
-                self.population = tools.selNSGA2(self._offspring, len(self._offspring))
-            else:
-                self.population = tools.selNSGA2(self.population + self._offspring,
-                                                 len(self.population))
+        if self.generation < 0:   # sets the crowding distances the first tournaments use
+            self.population = self._select(self._offspring, len(self._offspring))
+        else:
+            self.population = self._select(self.population + self._offspring,
+                                           len(self.population))
         self._pending = self._offspring = []
         self._told(genomes)
