@@ -15,13 +15,22 @@ along the path tangent at once, and some joint then brakes while the others push
 * :class:`ViaSpline` (``spline``): a cubic spline path through K via points, followed by each
   joint with its own time law: a speed profile that ramps up over a searched duration with a
   searched shape, cruises, and ramps down (a trapezoid when the shape genes are 1).
-* :class:`DenseSpline` (``dense``): every joint a clamped cubic spline in time through many
-  free knots whose times crowd towards t = 0 and t = T, where the pushes happen.
+* :class:`DenseSpline` (``dense``): every joint a cubic spline in time through many knots
+  whose times crowd towards t = 0 and t = T, where the pushes happen; its genes are the
+  joints' accelerations at the knots, which CMA-ES can drive (knot angles 0.2 s apart cannot).
 
-Gene bounds scale with the task: via and knot angles may swing ``swing`` times the largest joint
-displacement away from the straight line, and durations are fractions of T with a floor of a
-few time steps of the task's grid. Genomes are (P, D) arrays in the gene order of
-``gene_names``; angles in rad, durations in s.
+Gene bounds scale with the task, never with a joint's own displacement (which starves joints
+that move little): via angles may swing ``swing`` times the largest joint displacement D away
+from the straight line, knot accelerations may change a joint's velocity by a multiple of D / T,
+and durations are fractions of T with a floor of a few time steps of the task's grid (the
+shortest feature a family can make, so that grid-based cross-checks resolve it too). Genomes
+are (P, D) arrays in the gene order of ``gene_names``; angles in rad, durations in s.
+
+Each family has: ``n_genes(J)``, ``gene_names(J)``, ``bounds(task)``, ``initial_genome(task,
+path=None)``, ``decode(genomes, task)`` (named parameters), ``states(genomes, times, task)``
+(exact q, qd, qdd), ``quadrature(genomes, task)`` (nodes and weights of its work integral),
+``evaluate(genomes, task, robot)`` (work and peaks on that quadrature) and
+``trajectories(genomes, task)`` (angles on the task's grid, for the grid evaluators).
 """
 from __future__ import annotations
 
@@ -29,7 +38,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .dynamics import Evaluation
+from .evaluation import Evaluation
 from .robot import Robot
 from .states import CHUNK_SAMPLES, evaluate_states, gauss_legendre
 from .task import Task
@@ -44,8 +53,9 @@ def _curvature_map(knots: np.ndarray, ends: str) -> np.ndarray:
 
     Args:
         knots: increasing knot abscissae, shape (K + 1,), K >= 1.
-        ends: "clamped" (first derivative zero at both ends) or "natural" (second derivative
-            zero at both ends).
+        ends: "clamped" (first derivative zero at both ends), "natural" (second derivative
+            zero at both ends) or "not-a-knot" (third derivative continuous at the second and
+            the last-but-one knot, so a cubic is its own spline; needs K >= 3).
 
     Returns:
         M, shape (K + 1, K + 1), in 1/unit(knots)^2.
@@ -64,6 +74,11 @@ def _curvature_map(knots: np.ndarray, ends: str) -> np.ndarray:
         rhs[-1, -2:] = 1 / h[-1], -1 / h[-1]
     elif ends == "natural":
         lhs[0, 0] = lhs[-1, -1] = 1.0
+    elif ends == "not-a-knot":  # third derivative continuous at the second and last-but-one knot
+        if n < 4:
+            raise ValueError("a not-a-knot spline needs at least 4 knots")
+        lhs[0, :3] = h[1], -(h[0] + h[1]), h[0]
+        lhs[-1, -3:] = h[-1], -(h[-2] + h[-1]), h[-2]
     else:
         raise ValueError(f"unknown spline end condition {ends!r}")
     return np.linalg.solve(lhs, rhs)
@@ -88,25 +103,6 @@ def _piece_weights(knots: np.ndarray, x: np.ndarray):
     zero = np.zeros_like(a)
     curvature = (zero, zero, a, b)
     return index, value, slope, curvature
-
-
-def spline_basis(knots: np.ndarray, x: np.ndarray, ends: str
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Matrices that map knot values to a cubic spline's value and derivatives at points x.
-
-    Args:
-        knots: increasing knot abscissae, shape (K + 1,).
-        x: evaluation points, shape (S,).
-        ends: end condition, see :func:`_curvature_map`.
-
-    Returns:
-        (B0, B1, B2), each of shape (S, K + 1): f(x) = B0 @ y, f'(x) = B1 @ y, f''(x) = B2 @ y.
-    """
-    curvature_map = _curvature_map(knots, ends)
-    identity = np.eye(knots.size)
-    index, *terms = _piece_weights(knots, np.asarray(x, dtype=float))
-    rows = (identity[index], identity[index + 1], curvature_map[index], curvature_map[index + 1])
-    return tuple(sum(c[:, None] * r for c, r in zip(term, rows)) for term in terms)
 
 
 def spline_eval(knots: np.ndarray, values: np.ndarray, x: np.ndarray, ends: str
@@ -300,23 +296,27 @@ class ViaSpline:
         min_phase_steps: the shortest ramp, in time steps of the task's grid.
         max_phase_fraction: the longest ramp, as a fraction of T (below 1/2).
         shape_bounds: (low, high) of the ramp shape genes alpha = phi'(0), beta = phi'(1).
-        quadrature_pieces: the time axis is cut into this many equal pieces, and at every ramp
-            end, for the quadrature.
+        quadrature_pieces: the time axis is cut into this many equal pieces for the quadrature,
+        ramp_pieces: and every ramp into this many.
         quadrature_order: Gauss-Legendre nodes per piece.
     """
 
-    via_points: int = 4
+    via_points: int = 6
     swing: float = 1.0
     min_phase_steps: int = 10
     max_phase_fraction: float = 0.45
     shape_bounds: tuple[float, float] = (-3.0, 3.0)
     quadrature_pieces: int = 16
+    ramp_pieces: int = 4
     quadrature_order: int = 6
+    path_ends: str = "not-a-knot"
     name: str = field(default="spline", compare=False)
 
     def __post_init__(self) -> None:
-        if self.via_points < 1:
-            raise ValueError("via_points must be at least 1")
+        if self.path_ends not in ("not-a-knot", "natural"):
+            raise ValueError("path_ends must be 'not-a-knot' or 'natural'")
+        if self.via_points < (2 if self.path_ends == "not-a-knot" else 1):
+            raise ValueError("via_points must be at least 2 (1 for a natural spline)")
         if not 0 < self.max_phase_fraction < 0.5:
             raise ValueError("max_phase_fraction must lie in (0, 1/2)")
         low, high = self.shape_bounds
@@ -421,21 +421,25 @@ class ViaSpline:
         knots = np.concatenate([[0.0], self.via_parameters(), [1.0]])
         s, ds, dds = time_law(times, task.duration, p["accel_duration"], p["decel_duration"],
                               p["accel_shape"], p["decel_shape"])
-        c, dc, ddc = spline_eval(knots, values, s, "natural")
+        c, dc, ddc = spline_eval(knots, values, s, self.path_ends)
         return c, dc * ds, ddc * ds**2 + dc * dds
 
     def quadrature(self, genomes: np.ndarray, task: Task) -> tuple[np.ndarray, np.ndarray]:
         """Nodes and weights of each genome's work integral, each of shape (P, S).
 
-        The time axis is cut into ``quadrature_pieces`` equal pieces and at each joint's ramp
-        ends (where accelerations may jump), and each piece gets ``quadrature_order``
-        Gauss-Legendre nodes (see :func:`search.states.gauss_legendre`).
+        The time axis is cut into ``quadrature_pieces`` equal pieces, and every joint's ramps
+        into ``ramp_pieces`` equal pieces (ramp ends are where accelerations may jump; inside a
+        short ramp a joint's power may change sign, a kink the subdivision keeps local); each
+        piece gets ``quadrature_order`` Gauss-Legendre nodes (:func:`search.states.gauss_legendre`).
         """
         p = self.decode(genomes, task)
+        n_traj = p["accel_duration"].shape[0]
         grid = np.broadcast_to(np.linspace(0.0, task.duration, self.quadrature_pieces + 1),
-                               (p["accel_duration"].shape[0], self.quadrature_pieces + 1))
-        cuts = np.concatenate([grid, p["accel_duration"],
-                               task.duration - p["decel_duration"]], axis=1)
+                               (n_traj, self.quadrature_pieces + 1))
+        fractions = np.arange(1, self.ramp_pieces + 1) / self.ramp_pieces
+        ups = (p["accel_duration"][:, :, None] * fractions).reshape(n_traj, -1)
+        downs = task.duration - (p["decel_duration"][:, :, None] * fractions).reshape(n_traj, -1)
+        cuts = np.concatenate([grid, ups, downs], axis=1)
         return gauss_legendre(np.sort(np.clip(cuts, 0.0, task.duration), axis=1),
                               self.quadrature_order)
 
@@ -460,31 +464,100 @@ def dense_knot_times(duration: float, knots: int, end_density: float) -> np.ndar
     return duration * (u - lam * np.sin(2 * np.pi * u) / (2 * np.pi))
 
 
+def _knot_integrals(knot_times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Velocities and angle changes at the knots of a piecewise-linear acceleration, from rest.
+
+    Returns:
+        (V, Q), each of shape (M, M) for M knots: with accelerations m at the knots (linear in
+        between), the velocity at knot k is V[k] @ m and the angle change since t_0 is Q[k] @ m.
+    """
+    h = np.diff(knot_times)
+    n = knot_times.size
+    velocity, angle = np.zeros((n, n)), np.zeros((n, n))
+    unit = np.eye(n)
+    for k in range(n - 1):  # a loop over knots, once per call
+        velocity[k + 1] = velocity[k] + h[k] * (unit[k] + unit[k + 1]) / 2
+        angle[k + 1] = angle[k] + h[k] * velocity[k] + h[k] ** 2 * (unit[k] / 3 + unit[k + 1] / 6)
+    return velocity, angle
+
+
+def acceleration_basis(knot_times: np.ndarray, x: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Matrices from knot accelerations to angle change, velocity and acceleration at times x.
+
+    The acceleration is linear between knots (so the motion is a C2 cubic spline), the motion
+    starts at rest at t_0 and times beyond the last knot continue its last piece.
+
+    Args:
+        knot_times: increasing knot times in s, shape (M,).
+        x: evaluation times in s, shape (...,).
+
+    Returns:
+        (B0, B1, B2), each of shape (..., M): q(x) - q(t_0) = B0 @ m, qd(x) = B1 @ m,
+        qdd(x) = B2 @ m for knot accelerations m.
+    """
+    velocity, angle = _knot_integrals(knot_times)
+    unit = np.eye(knot_times.size)
+    x = np.asarray(x, dtype=float)
+    index = np.clip(np.searchsorted(knot_times, x, side="right") - 1, 0, knot_times.size - 2)
+    h = (knot_times[index + 1] - knot_times[index])[..., None]
+    tau = (x - knot_times[index])[..., None]
+    left, right = unit[index], unit[index + 1]
+    slope = (right - left) / h                              # d qdd / dt on the piece
+    b2 = left + slope * tau
+    b1 = velocity[index] + left * tau + slope * tau**2 / 2
+    b0 = angle[index] + velocity[index] * tau + left * tau**2 / 2 + slope * tau**3 / 6
+    return b0, b1, b2
+
+
+def _apply_basis(basis: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """basis (S, M) or (P, S, M) applied to knot values (P, M, J): shape (P, S, J)."""
+    if basis.ndim == 3:
+        return basis @ values
+    n_traj, n_knots, n_joints = values.shape
+    flat = basis @ values.transpose(1, 0, 2).reshape(n_knots, n_traj * n_joints)  # one BLAS call
+    return flat.reshape(-1, n_traj, n_joints).transpose(1, 0, 2)
+
+
 @dataclass(frozen=True)
 class DenseSpline:
-    """Each joint a clamped cubic spline in time through many free knots, crowded at the ends.
+    """Each joint a C2 cubic spline in time through many knots, crowded at the ends of the motion.
 
-    q_i(t) is the cubic spline with q_i(0) = start_i, q_i(T) = end_i, zero velocity at both
-    ends, through free angles at ``knots`` interior knot times (:func:`dense_knot_times`).
-    Accelerations are continuous, so torques are too. The knots crowd towards t = 0 and t = T,
-    where each joint's push and stop need their own timing; a feature of the motion can be no
-    shorter than the shortest knot interval, which is checked against the task's grid.
+    The genes are the joints' accelerations at the knots (``knots`` interior knots plus t = 0
+    and t = T, times from :func:`dense_knot_times`); the acceleration is linear between knots,
+    so each joint's angle is a cubic spline through its knot angles, with continuous
+    accelerations and torques. Integrated from rest at the start posture, a genome's
+    accelerations generally do not end at rest at the end posture: the unique acceleration
+    profile affine in time, alpha_i + beta_i t, is added to every joint's accelerations so that
+    it does. A feature of the motion can be no shorter than the shortest knot interval, kept to
+    at least ``min_interval_steps`` steps of the task's grid (see :meth:`knot_times`).
 
-    Gene layout (length ``knots`` x J): the knot angles in rad, knot-major (knot 1: joints
-    1..J, knot 2: ...); bounds: the straight line at the knot's time, plus or minus ``swing``
-    times the largest joint displacement.
+    Why accelerations and not knot angles: the torque, hence the work, is driven by the
+    accelerations. Perturbing one knot angle changes the accelerations around it by the angle
+    over the squared knot spacing, so knot-angle genes 0.2 s apart near the ends are thousands
+    of times more sensitive than those 1.5 s apart in the middle, and independent perturbations
+    of neighbours make wild accelerations; CMA-ES then crawls. A knot acceleration changes the
+    velocity by (acceleration x spacing) after the knot, a local and evenly scaled effect; with
+    bounds proportional to 1 / spacing, a gene's full range means the same velocity change
+    whatever the knot.
+
+    Gene layout (length (``knots`` + 2) x J): accelerations in rad/s^2, knot-major (knot 0 at
+    t = 0: joints 1..J, knot 1: ...). Bounds: plus or minus ``accel_swing`` D / (T h_k), with D
+    the largest joint displacement and h_k the mean length of the knot intervals next to knot
+    k: a gene at its bound changes the joint's velocity by about ``accel_swing`` D / T, that many
+    times the mean speed of the joint that moves most.
 
     Attributes:
         knots: interior knots per joint.
         end_density: ratio of the middle knot spacing to the end spacing.
-        swing: half-width of the bounds, in units of the largest joint displacement.
+        accel_swing: half-width of the bounds, see above.
         min_interval_steps: the shortest knot interval allowed, in time steps of the task grid.
         quadrature_order: Gauss-Legendre nodes per knot interval.
     """
 
     knots: int = 24
     end_density: float = 8.0
-    swing: float = 1.0
+    accel_swing: float = 8.0
     min_interval_steps: int = 10
     quadrature_order: int = 6
     name: str = field(default="dense", compare=False)
@@ -497,53 +570,87 @@ class DenseSpline:
 
     def n_genes(self, n_joints: int) -> int:
         """Genome length D for an arm of ``n_joints`` joints."""
-        return self.knots * n_joints
+        return (self.knots + 2) * n_joints
 
     def gene_names(self, n_joints: int) -> list[str]:
-        return [f"knot{k + 1}_theta{i + 1}" for k in range(self.knots) for i in range(n_joints)]
+        return [f"knot{k}_accel_theta{i + 1}" for k in range(self.knots + 2)
+                for i in range(n_joints)]
 
     def knot_times(self, task: Task) -> np.ndarray:
-        """All knot times in s, ends included, shape (knots + 2,); refuses too coarse a grid."""
+        """All knot times in s, ends included, shape (knots + 2,).
+
+        The layout of :func:`dense_knot_times` with ``end_density``, made less crowded where
+        needed so that no interval is shorter than ``min_interval_steps`` steps of the task's
+        grid; a grid too coarse even for equal intervals is refused.
+        """
+        shortest = self.min_interval_steps * task.dt
         times = dense_knot_times(task.duration, self.knots, self.end_density)
-        shortest = float(np.diff(times).min())
-        if shortest < self.min_interval_steps * task.dt * (1 - 1e-9):
-            raise ValueError(f"the shortest knot interval, {shortest:.3g} s, is under "
+        if np.diff(times).min() >= shortest * (1 - 1e-9):
+            return times
+        u = 1.0 / (self.knots + 1)  # the first interval is the shortest: solve for its lambda
+        lam = (u - shortest / task.duration) / (np.sin(2 * np.pi * u) / (2 * np.pi))
+        if lam < 0:
+            raise ValueError(f"{self.knots} knots in {task.duration} s leave intervals under "
                              f"{self.min_interval_steps} steps of the task's grid ({task.dt} s)")
-        return times
+        return dense_knot_times(task.duration, self.knots, (1 + lam) / (1 - lam))
 
     def bounds(self, task: Task) -> tuple[np.ndarray, np.ndarray]:
         """Lower and upper gene bounds, each of shape (D,), from the task's postures and T."""
-        centre = _line(task, self.knot_times(task)[1:-1] / task.duration).ravel()
-        half = self.swing * _swing_scale(task)
-        return centre - half, centre + half
+        h = np.diff(self.knot_times(task))
+        spacing = np.concatenate([h[:1], (h[:-1] + h[1:]) / 2, h[-1:]])
+        half = self.accel_swing * _swing_scale(task) / (task.duration * spacing)
+        half = np.repeat(half, task.n_joints)
+        return -half, half
 
     def initial_genome(self, task: Task, path: np.ndarray | None = None) -> np.ndarray:
-        """Knots on the straight line (or ``path``) under a trapezoidal time law, shape (D,).
+        """The knot accelerations of a smooth motion along the straight line (or ``path``).
 
-        The time law has linear ramps of T/20, so the start is a smooth, sensible motion.
+        The motion: the cubic spline through the path's postures at the knot times, under a
+        trapezoidal time law with linear ramps of T/20 (so it starts and stops smoothly).
 
         Args:
             task: the task.
             path: optional postures (M, J) in rad, at equally spaced values of the path
                 parameter, traversed at constant parameter speed (e.g. a geodesic sampled at
                 equal times); None for the straight line.
+
+        Returns:
+            The genome, shape (D,), clipped to the bounds.
         """
+        times = self.knot_times(task)
         ramp = np.full((1, task.n_joints), task.duration / 20)
         shape = np.ones((1, task.n_joints, 2))
-        s = time_law(self.knot_times(task)[1:-1], task.duration, ramp, ramp, shape, shape)[0]
+        progress = time_law(times, task.duration, ramp, ramp, shape, shape)[0][0, :, 0]
+        angles = _path_points(path, task, progress)
+        angles[[0, -1]] = task.start, task.end
         low, high = self.bounds(task)
-        return np.clip(_path_points(path, task, s[0, :, 0]).ravel(), low, high)
+        return np.clip((_curvature_map(times, "clamped") @ angles).ravel(), low, high)
 
     def decode(self, genomes: np.ndarray, task: Task) -> dict[str, np.ndarray]:
-        """Named parameters: ``knot_times`` (knots + 2,) s and ``knot_angles`` (P, knots + 2, J)
-        rad, the end knots (the task's postures) included."""
+        """Named parameters of a batch of genomes (P, D).
+
+        Returns:
+            ``knot_times`` (M,) in s, M = knots + 2, ends included; ``knot_accelerations``
+            (P, M, J) in rad/s^2, the genes plus the affine correction; ``correction`` (P, 2, J),
+            its (alpha in rad/s^2, beta in rad/s^3); ``knot_velocities`` (P, M, J) in rad/s and
+            ``knot_angles`` (P, M, J) in rad of the resulting motion.
+        """
         genomes = np.atleast_2d(np.asarray(genomes, dtype=float))
         n_traj, n_joints = genomes.shape[0], task.n_joints
-        inner = genomes.reshape(n_traj, self.knots, n_joints)
-        start = np.broadcast_to(np.asarray(task.start), (n_traj, 1, n_joints))
-        end = np.broadcast_to(np.asarray(task.end), (n_traj, 1, n_joints))
-        return {"knot_times": self.knot_times(task),
-                "knot_angles": np.concatenate([start, inner, end], axis=1)}
+        times = self.knot_times(task)
+        accel = genomes.reshape(n_traj, times.size, n_joints)
+        velocity, angle = _knot_integrals(times)
+        duration = times[-1]
+        # alpha + beta t added to the accelerations adds alpha T + beta T^2/2 to the final
+        # velocity and alpha T^2/2 + beta T^3/6 to the final angle: solve for rest at the end.
+        system = np.array([[duration, duration**2 / 2], [duration**2 / 2, duration**3 / 6]])
+        residual = np.stack([-velocity[-1] @ accel, task.displacement - angle[-1] @ accel],
+                            axis=1)                                           # (P, 2, J)
+        correction = np.einsum("ab,pbj->paj", np.linalg.inv(system), residual)
+        accel = accel + correction[:, :1] + correction[:, 1:] * times[None, :, None]
+        return {"knot_times": times, "knot_accelerations": accel, "correction": correction,
+                "knot_velocities": np.einsum("kl,plj->pkj", velocity, accel),
+                "knot_angles": np.asarray(task.start) + np.einsum("kl,plj->pkj", angle, accel)}
 
     def states(self, genomes: np.ndarray, times: np.ndarray, task: Task
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -551,20 +658,17 @@ class DenseSpline:
 
         Args:
             genomes: shape (P, D).
-            times: sample times in s, shape (S,) (shared) or (P, S).
+            times: sample times in s within [0, T], shape (S,) (shared) or (P, S).
             task: the task.
 
         Returns:
             (q, qd, qdd), each of shape (P, S, J), in rad, rad/s, rad/s^2.
         """
         p = self.decode(genomes, task)
-        values = p["knot_angles"]
-        times = np.asarray(times, dtype=float)
-        if times.ndim == 1:  # shared times: three small matrix products
-            basis = spline_basis(p["knot_times"], times, "clamped")
-            return tuple(np.einsum("sk,pkj->psj", b, values) for b in basis)
-        x = np.broadcast_to(times[:, :, None], times.shape + (task.n_joints,))
-        return spline_eval(p["knot_times"], values, x, "clamped")
+        accel = p["knot_accelerations"]
+        b0, b1, b2 = acceleration_basis(p["knot_times"], times)
+        q, qd, qdd = (_apply_basis(b, accel) for b in (b0, b1, b2))
+        return np.asarray(task.start) + q, qd, qdd
 
     def quadrature(self, genomes: np.ndarray, task: Task) -> tuple[np.ndarray, np.ndarray]:
         """Nodes and weights (S,), shared by all genomes: ``quadrature_order`` Gauss-Legendre

@@ -24,7 +24,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .dynamics import Evaluation, _check_closed_form, inverse_dynamics
+from .dynamics import inverse_dynamics
+from .evaluation import Evaluation, check_closed_form
 from .robot import Robot
 
 #: Samples (trajectories x nodes) evaluated per numpy chunk; bounds the temporaries' memory.
@@ -88,7 +89,7 @@ def evaluate_states(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
     if q.ndim != 3 or qd.shape != q.shape or qdd.shape != q.shape:
         raise ValueError(f"q, qd, qdd must share a shape (P, S, J); got {q.shape}, {qd.shape}, "
                          f"{qdd.shape}")
-    _check_closed_form(robot, q.shape[2])
+    check_closed_form(robot, q.shape[2])
     n_traj, n_nodes, n_joints = q.shape
     if np.ndim(dt_or_weights) == 0:
         weights = trapezoid_weights(n_nodes, float(dt_or_weights))[None]
