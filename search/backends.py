@@ -1,9 +1,9 @@
 """Where a batch's runs execute: worker processes on this machine (joblib's loky) or a Dask
 cluster.
 
-Either way each run of the plan (a :class:`~search.batch.BatchRun`: config path, overrides,
-seed, folder; plain data, no arrays) is one call of :func:`search.batch.run_one`, and the
-results come back as the runs finish. A run's files depend only on its config and seed, never
+Either way each run of the plan (a ``search.batch.BatchRun``: config path, overrides, seed,
+folder; plain data, no arrays) is one call of the batch's ``work`` function (``run_one``), and
+the results come back as the runs finish. This module knows nothing of what a run does. A run's files depend only on its config and seed, never
 on which worker ran it, in what order or how often it was started.
 
 Dask: the workers write the run folders themselves, so the batch folder must be on a file
@@ -22,16 +22,30 @@ import contextlib
 import hashlib
 import os
 import sys
-from typing import Callable, Iterable, Iterator, Sequence
+from typing import Any, Callable, Iterable, Iterator, Sequence
 
-from .batch import BatchRun, _cores, run_one
 from .config import ConfigError
 
 BACKENDS = ("loky", "dask")
 INSTALL_HINT = "pip install -e '.[distributed]'"
 
-#: Runs a plan: (runs, progress, desc) -> result dicts, in the order the runs finish.
-Runner = Callable[[Sequence[BatchRun], bool, str], Iterator[dict]]
+#: One run: (run, evaluator threads, the pid whose death ends a local worker, or None) -> its
+#: result dict; never raises for a run's own failure.
+Work = Callable[[Any, int, "int | None"], dict]
+#: The result of a run whose task never came back: (run, error) -> its result dict.
+Lost = Callable[[Any, BaseException], dict]
+#: Runs a plan: (runs, work, lost, progress, desc) -> result dicts, as the runs finish.
+Runner = Callable[[Sequence[Any], Work, Lost, bool, str], Iterator[dict]]
+
+
+def cores() -> int:
+    """Cores this process may use, capped by numba's thread limit (NUMBA_NUM_THREADS)."""
+    count = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    try:
+        import numba
+        return max(1, min(count or 1, numba.config.NUMBA_NUM_THREADS))
+    except ImportError:
+        return max(1, count or 1)
 
 
 @contextlib.contextmanager
@@ -55,17 +69,20 @@ def executor(backend: str = "loky", jobs: int = 1,
     if backend == "loky":
         if scheduler:
             raise ConfigError(None, "--scheduler", "needs --backend dask")
-        yield lambda runs, progress, desc: _run_loky(runs, jobs, progress, desc)
+        yield lambda runs, work, lost, progress, desc: _run_loky(runs, work, jobs, progress,
+                                                                 desc)
         return
     with _dask_client(jobs, scheduler) as (client, threads):
-        yield lambda runs, progress, desc: _run_dask(client, threads, runs, progress, desc)
+        yield lambda runs, work, lost, progress, desc: _run_dask(client, threads, runs, work,
+                                                                 lost, progress, desc)
 
 
-def _run_loky(runs: Sequence[BatchRun], jobs: int, progress: bool, desc: str) -> Iterator[dict]:
+def _run_loky(runs: Sequence[Any], work: Work, jobs: int, progress: bool,
+              desc: str) -> Iterator[dict]:
     from joblib import Parallel, delayed
-    threads = max(1, _cores() // max(1, jobs))  # no oversubscription
+    threads = max(1, cores() // max(1, jobs))  # no oversubscription
     parent = os.getpid()  # the workers end when this process dies
-    tasks = (delayed(run_one)(run, threads, parent) for run in runs)
+    tasks = (delayed(work)(run, threads, parent) for run in runs)
     results = Parallel(n_jobs=jobs, return_as="generator_unordered")(tasks)
     yield from _progress(results, len(runs), progress, desc)
 
@@ -95,30 +112,31 @@ def _dask_client(jobs: int, scheduler: str | None):
     with distributed.LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
                                   host="127.0.0.1", dashboard_address="127.0.0.1:0") as cluster, \
             distributed.Client(cluster) as client:
-        yield client, max(1, _cores() // max(1, jobs))
+        yield client, max(1, cores() // max(1, jobs))
 
 
-def task_key(run: BatchRun) -> str:
+def task_key(run: Any) -> str:
     """The Dask key of a run's task: the same for the same run folder, unique across folders."""
     digest = hashlib.sha1(run.out.encode("utf-8", "surrogatepass")).hexdigest()[:16]
     return f"search-run-{digest}"
 
 
-def _run_dask(client, threads: int, runs: Sequence[BatchRun], progress: bool,
-              desc: str) -> Iterator[dict]:
+def _run_dask(client, threads: int, runs: Sequence[Any], work: Work, lost: Lost,
+              progress: bool, desc: str) -> Iterator[dict]:
     distributed = _distributed()
     if progress:
         print(describe(client), file=sys.stderr)
-    # Each task ships only its BatchRun; run_one is found by name on the worker, which has the
-    # project installed. It never raises for a run's own failure: retries are for the rest.
-    futures = {client.submit(run_one, run, threads, None, key=task_key(run), pure=False,
+    # Each task ships only its run (plain data); `work` is found by name on the worker, which
+    # has the project installed. It never raises for a run's own failure: retries are for the
+    # rest (a worker lost mid-task).
+    futures = {client.submit(work, run, threads, None, key=task_key(run), pure=False,
                              retries=2): run for run in runs}
     for future in _progress(distributed.as_completed(futures), len(runs), progress, desc):
         run = futures.pop(future)
         try:
             result = future.result()
         except Exception as error:  # noqa: BLE001 - KilledWorker: its workers died too often
-            result = failed(run, error)
+            result = lost(run, error)
         future.release()
         yield result
 
@@ -131,13 +149,6 @@ def describe(client) -> str:
     if "dashboard" in client.scheduler_info().get("services", {}):
         line += f"; dashboard {client.dashboard_link}"
     return line
-
-
-def failed(run: BatchRun, error: BaseException) -> dict:
-    """The result of a run whose task never returned, in :func:`run_one`'s form."""
-    message = " ".join(f"{type(error).__name__}: {error}".split())
-    return {"config": run.group, "overrides": run.label, "seed": run.seed, "out": run.out,
-            "status": "failed", "message": message}
 
 
 def _progress(results: Iterable, total: int, progress: bool, desc: str) -> Iterable:

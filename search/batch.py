@@ -28,7 +28,8 @@ from typing import Any
 import numpy as np
 
 from .config import ConfigError, ExperimentConfig, load_config, override_grid
-from .results import RunDirectory, atomic_write_text, resolve, write_csv
+from .results import (TOOL, ResultsExistError, RunDirectory, atomic_write_text, read_manifest,
+                      resolve, write_csv)
 
 SUMMARY_COLUMNS = ("config", "overrides", "runs", "failed", "best_work_median", "best_work_q1",
                    "best_work_q3", "best_work_min", "best_work_max",
@@ -81,7 +82,7 @@ def plan(experiment: ExperimentConfig, out: Path) -> list[BatchRun]:
     folders: dict[str, str] = {}
     for config_path in experiment.configs:
         for combination in override_grid(experiment.overrides):
-            config, _ = load_config(config_path, combination)
+            config, _ = load_config(config_path, shared=combination)
             label = _label(combination, varied)
             group = folder_name(config.name + (f"__{label}" if label else ""))
             if folders.setdefault(group, label) != label:
@@ -105,6 +106,14 @@ def _watch_parent(parent: int) -> None:
 _WATCHED: set[int] = set()
 
 
+def lost_run(run: BatchRun, error: BaseException) -> dict:
+    """The result of a run whose task never returned (its workers kept dying), in
+    :func:`run_one`'s form."""
+    message = " ".join(f"{type(error).__name__}: {error}".split())
+    return {"config": run.group, "overrides": run.label, "seed": run.seed, "out": run.out,
+            "status": "failed", "message": message}
+
+
 def run_one(run: BatchRun, threads: int | None, parent: int | None = None) -> dict:
     """Run one batch entry in this process, its evaluator on ``threads`` threads (results do not
     depend on it); continue it when its folder holds an earlier, unfinished start.
@@ -118,7 +127,7 @@ def run_one(run: BatchRun, threads: int | None, parent: int | None = None) -> di
         threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
     identity = {"config": run.group, "overrides": run.label, "seed": run.seed, "out": run.out}
     try:
-        config, _ = load_config(run.config, list(run.overrides), seed=run.seed)
+        config, _ = load_config(run.config, seed=run.seed, shared=list(run.overrides))
         result = run_config(config, Path(run.out), resume=True, progress=False,
                             threads=threads, source=run.config)
     except Interrupted as error:
@@ -127,6 +136,16 @@ def run_one(run: BatchRun, threads: int | None, parent: int | None = None) -> di
         message = " ".join(f"{type(error).__name__}: {error}".split())
         return {**identity, "status": "failed", "message": message}
     return {**identity, "status": "completed", "message": "", **result.summary}
+
+
+def _refuse_foreign_runs(runs: list[BatchRun]) -> None:
+    """Refuse, before any run starts, a batch whose run folders hold something not ours."""
+    for run in runs:
+        folder = Path(run.out)
+        if folder.exists() and (not folder.is_dir() or folder.is_symlink()
+                                or (any(folder.iterdir()) and read_manifest(folder) is None)):
+            raise ResultsExistError(f"{folder}: not a run folder of {TOOL}'s; the batch never "
+                                    f"writes into it: move it away, or choose another --out")
 
 
 def run_batch(experiment: ExperimentConfig, out: Path, jobs: int = 1, resume: bool = False,
@@ -154,25 +173,16 @@ def run_batch(experiment: ExperimentConfig, out: Path, jobs: int = 1, resume: bo
     runs = plan(experiment, resolve(out))
     with executor(backend, jobs, scheduler) as run_all, \
             RunDirectory(out, kind="batch", force=force, resume=resume) as batch_dir:
+        _refuse_foreign_runs(runs)
         batch_dir.start(None, None)
         order = {run.out: index for index, run in enumerate(runs)}
-        summaries = sorted(run_all(runs, progress, experiment.name),
+        summaries = sorted(run_all(runs, run_one, lost_run, progress, experiment.name),
                            key=lambda r: order[r["out"]])
         write_summary(batch_dir.path, summaries)
         failed = [s for s in summaries if s["status"] != "completed"]
         batch_dir.finish(status="failed" if failed else "completed",
                          failed=[str(Path(s["out"]).relative_to(batch_dir.path)) for s in failed])
     return summaries
-
-
-def _cores() -> int:
-    """Cores this process may use, capped by numba's thread limit (NUMBA_NUM_THREADS)."""
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    try:
-        import numba
-        return max(1, min(cores or 1, numba.config.NUMBA_NUM_THREADS))
-    except ImportError:
-        return max(1, cores or 1)
 
 
 def _quantiles(values: list[float]) -> tuple[float, float, float]:

@@ -2,20 +2,24 @@
 
 * ``creator`` classes are created here, once, at import: ``FitnessWork`` (minimise W),
   ``FitnessWorkPeak`` (minimise W and peak torque), and list-based individuals for each.
-* DEAP's operators draw from Python's global ``random``. Each run owns a private
-  ``random.Random`` state; :func:`own_random` swaps it into the global module for the duration of
-  one step and takes it back after, so runs never share or leak random state, whatever else runs
-  in the process.
+* DEAP's operators draw from the ``random`` their modules imported. That name is replaced here,
+  once, by a stand-in that sends each call to the generator of the calling thread: each run owns
+  a private ``random.Random`` state, which :func:`own_random` hands to its thread for one step,
+  so runs never share or leak random state, whatever else runs in the process, and other
+  threads drawing from the global ``random`` (a Dask worker's event loop does) cannot change a
+  run's draws.
 """
 from __future__ import annotations
 
 import contextlib
 import itertools
 import random
+import threading
 from typing import TYPE_CHECKING, Iterator
 
 import numpy as np
-from deap import base, creator, tools
+from deap import algorithms, base, creator, tools
+from deap.tools import crossover, emo, mutation, selection
 
 if TYPE_CHECKING:
     from ..config import AlgorithmConfig
@@ -28,20 +32,49 @@ if not hasattr(creator, "FitnessWork"):
     creator.create("WorkPeakIndividual", list, fitness=creator.FitnessWorkPeak)
 
 
+class _ThreadRandom(threading.local):
+    """Stands in for the ``random`` module inside DEAP's operator modules: a call goes to the
+    generator its thread holds through :func:`own_random`, else to the global ``random``."""
+
+    generator: random.Random | None = None
+
+    # The calls DEAP's operators make most, spelled out: __getattr__ costs twice as much.
+    def random(self) -> float:
+        return (self.generator or random).random()
+
+    def choice(self, sequence):
+        return (self.generator or random).choice(sequence)
+
+    def __getattr__(self, name: str):
+        return getattr(self.generator or random, name)
+
+
+_THREAD_RANDOM = _ThreadRandom()
+# The global ``random`` is shared by every thread of the process (a Dask worker's event loop
+# draws from it about twice a second), so a run's draws may never pass through it.
+for _module in (crossover, emo, mutation, selection, algorithms):
+    _module.random = _THREAD_RANDOM
+
+
 @contextlib.contextmanager
-def own_random(state: list) -> Iterator[None]:
-    """Run a block with Python's global ``random`` in ``state[0]``; store the new state back.
+def own_random(state: list) -> Iterator[random.Random]:
+    """Run a block with DEAP's operators drawing from ``state[0]`` in this thread only; store
+    the new state back. Other threads, and the global ``random``, are not touched.
 
     Args:
         state: a one-element list holding a ``random.getstate()`` tuple; updated in place.
+
+    Yields:
+        The generator in that state, for the block's own draws.
     """
-    outside = random.getstate()
-    random.setstate(state[0])
+    generator = random.Random()
+    generator.setstate(state[0])
+    outside, _THREAD_RANDOM.generator = _THREAD_RANDOM.generator, generator
     try:
-        yield
+        yield generator
     finally:
-        state[0] = random.getstate()
-        random.setstate(outside)
+        state[0] = generator.getstate()
+        _THREAD_RANDOM.generator = outside
 
 
 def python_random_state(seed_sequence: np.random.SeedSequence) -> tuple:

@@ -11,8 +11,6 @@ The population must be a multiple of 4 (``selTournamentDCD``).
 """
 from __future__ import annotations
 
-import random
-
 import numpy as np
 from deap import creator, tools
 
@@ -34,15 +32,15 @@ class NSGA2(PopulationAlgorithm):
             self._offspring = make_individuals(genomes, creator.WorkPeakIndividual)
         else:
             crossover, mutation = rates(self.config)
-            with own_random(self.random_state):
+            with own_random(self.random_state) as draw:
                 parents = tools.selTournamentDCD(self.population, len(self.population))
                 offspring = [self.toolbox.clone(ind) for ind in parents]
                 for first, second in zip(offspring[::2], offspring[1::2]):
-                    if random.random() <= crossover:
+                    if draw.random() <= crossover:
                         self.toolbox.mate(first, second)
                         del first.fitness.values, second.fitness.values
                 for child in offspring:
-                    if random.random() <= mutation:
+                    if draw.random() <= mutation:
                         self.toolbox.mutate(child)
                         del child.fitness.values
             self._offspring = offspring
