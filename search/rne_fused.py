@@ -1,0 +1,535 @@
+"""Recursive Newton-Euler evaluation of any planar arm in one compiled pass per trajectory (numba).
+
+Computes what :func:`search.rne.measures_rne` computes, for any :class:`search.arm.Arm` of
+J <= 6 links: the paper's forward differences (numpy's operations, so the same bits), the RNE
+recursion of :mod:`search.rne` sample by sample, and every measure of :mod:`search.measures`
+(absolute work, positive work, squared torque integral, peak torque) as running sums and maxima.
+No (P, N, J) temporaries: the kernel's memory is its four (P, J) outputs. Trajectories are
+spread over threads with ``numba.prange``, each computed by one thread in sample order, so the
+results do not depend on the thread count; ``threads=1`` (or a process forked from one that
+started numba's pool) runs a serial kernel, as :func:`search.fused.evaluate_fused` does.
+
+Per sample and link: one sincos of the relative angle (from link 2 on; link 1's only with
+gravity, which enters as an upward acceleration of the base), a 2-D rotation forward and one
+backward, a dozen multiply-adds; the sincos is :func:`search.fused._sincos` (fdlibm's, inlined).
+On the paper's arm that is as many sincos as the closed-form kernel (2 per sample) and ~1.4
+times its arithmetic, and :func:`evaluate_rne_fused` takes 1.2-1.3 times as long as
+:func:`search.fused.evaluate_fused` on one core (:func:`benchmark_rne`).
+
+How it is written, and why (P = 1000 trajectories of 2001 samples, J = 3, one core):
+
+* a loop over the links with per-link scratch arrays, the recursion in an inlined helper that
+  takes those arrays: 4x the closed form. numba reference-counts arrays passed to a helper,
+  atomic operations on every call, so per sample;
+* the same loop written out inside the walker: 1.5x (loads and stores of the scratch arrays in
+  the dependency chains of the recursion);
+* the recursion unrolled for 6 links, each step guarded by the number of links n (branches
+  taken the same way at every sample) and every per-link quantity a scalar: 1.2-1.3x. This is
+  :func:`_walk`; the guarded steps are small scalar helpers (:func:`_outward`, :func:`_inward`,
+  :func:`_rotate`, :func:`_accumulate`).
+
+The arm's parameters are handed over as one (5, J) array (lengths, masses, centre-of-mass
+offsets, inertias, offsets times masses) and three floats (payload mass, payload inertia,
+gravity), so one compiled kernel serves every arm. The first call compiles it (about 10-20 s
+on 2 cores, with its serial and parallel drivers); numba's on-disk cache serves later processes.
+"""
+from __future__ import annotations
+
+import statistics
+import time
+
+import numpy as np
+
+from . import fused
+from .arm import Arm
+from .evaluation import Evaluation
+from .families import MultiSegment
+from .measures import Measures
+from .rne import measures_rne
+from .robot import Robot
+from .task import Task
+
+if fused.numba_available():
+    import numba
+    from numba import njit, prange
+
+    from .fused import _peak, _sincos
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _outward(ax, ay, w, al, length, angle, d, dd, com):  # pragma: no cover - compiled
+        """One step of the forward recursion, from link i - 1 to link i.
+
+        Args: (ax, ay), the acceleration of joint i - 1 in link i - 1's frame (m/s^2); w, al,
+        link i - 1's absolute angular speed (rad/s) and acceleration (rad/s^2); length, link
+        i - 1's (m); angle, d, dd, joint i's relative angle (rad), speed and acceleration; com,
+        link i's centre-of-mass offset (m).
+
+        Returns: (ax, ay) of joint i in link i's frame, link i's w and al, sin and cos of the
+        angle, and (cx, cy), the acceleration of link i's centre of mass in its frame.
+        """
+        s, c = _sincos(angle)
+        w_sq = w * w
+        ux = ax - w_sq * length
+        uy = ay + al * length
+        ax = c * ux + s * uy
+        ay = c * uy - s * ux
+        w = w + d
+        al = al + dd
+        return ax, ay, w, al, s, c, ax - w * w * com, ay + al * com
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _inward(fx, fy, moment, length, mass, inertia, com_mass, al, cx, cy):  # pragma: no cover
+        """One step of the backward recursion: link i's (f_i, n_i) from (f_{i+1}, n_{i+1}).
+
+        f_{i+1} = (fx, fy) in link i's frame (N), n_{i+1} = moment (Nm); link i's length (m),
+        mass (kg), inertia (kg m^2), offset times mass (kg m), angular acceleration al (rad/s^2)
+        and centre-of-mass acceleration (cx, cy) (m/s^2). Returns (fx, fy, moment) of link i.
+        """
+        moment = moment + inertia * al + com_mass * cy + length * fy
+        return fx + mass * cx, fy + mass * cy, moment
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _rotate(fx, fy, s, c):  # pragma: no cover - compiled
+        """(fx, fy) from link i + 1's frame into link i's, s and c of joint i + 1's angle."""
+        return c * fx - s * fy, s * fx + c * fy
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _accumulate(w_abs, w_pos, g_sq, g_max, g, d, full):  # pragma: no cover - compiled
+        """The running sums and maximum of one joint, after its torque g (Nm) at speed d."""
+        power = g * d
+        if full:
+            if not power <= 0.0:  # max(0, power), NaN kept as np.maximum keeps it
+                w_pos += power
+            g_sq += g * g
+        return w_abs + abs(power), w_pos, g_sq, _peak(g_max, g)
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _store(out, p, n, scale, v1, v2, v3, v4, v5, v6):  # pragma: no cover - compiled
+        """out[p, :n] = (v1, ..., vn) * scale."""
+        out[p, 0] = v1 * scale
+        if n > 1:
+            out[p, 1] = v2 * scale
+        if n > 2:
+            out[p, 2] = v3 * scale
+        if n > 3:
+            out[p, 3] = v4 * scale
+        if n > 4:
+            out[p, 4] = v5 * scale
+        if n > 5:
+            out[p, 5] = v6 * scale
+
+    @njit(fastmath=False, error_model="numpy", cache=True)
+    def _walk(q, p, dt, links, payload_mass, payload_inertia, gravity, full,
+              work, positive, squared, peak):  # pragma: no cover - compiled
+        """The measures of trajectory p of q (P, N + 1, J) into row p of the outputs.
+
+        links: (5, J) lengths (m), masses (kg), centre-of-mass offsets (m), inertias (kg m^2)
+        and offsets times masses (kg m). full: False computes work and peak only (positive and
+        squared are left as they are).
+
+        The recursion is unrolled for 6 links, each step guarded by the number of links n (see
+        the module docstring for why). Joint i's quantities: d (qd_k), e (qd_{k+1}), dd (qdd_k), s and c (sin, cos of its
+        angle), cx, cy (its link's centre-of-mass acceleration), al (its link's absolute
+        angular acceleration), g (its torque), and its sums wa, wp, sq and maximum pk.
+        """
+        n = links.shape[1]
+        ln, ms, cm, it, mc = links[0], links[1], links[2], links[3], links[4]
+        x = q[p]
+        last = n - 1
+        d1 = d2 = d3 = d4 = d5 = d6 = 0.0
+        e1 = e2 = e3 = e4 = e5 = e6 = 0.0
+        dd1 = dd2 = dd3 = dd4 = dd5 = dd6 = 0.0
+        s2 = s3 = s4 = s5 = s6 = 0.0
+        c2 = c3 = c4 = c5 = c6 = 1.0
+        cx1 = cx2 = cx3 = cx4 = cx5 = cx6 = 0.0
+        cy1 = cy2 = cy3 = cy4 = cy5 = cy6 = 0.0
+        al1 = al2 = al3 = al4 = al5 = al6 = 0.0
+        g2 = g3 = g4 = g5 = g6 = 0.0
+        wa1 = wa2 = wa3 = wa4 = wa5 = wa6 = 0.0
+        wp1 = wp2 = wp3 = wp4 = wp5 = wp6 = 0.0
+        sq1 = sq2 = sq3 = sq4 = sq5 = sq6 = 0.0
+        pk1 = pk2 = pk3 = pk4 = pk5 = pk6 = 0.0
+        d1 = (x[1, 0] - x[0, 0]) / dt
+        if n > 1:
+            d2 = (x[1, 1] - x[0, 1]) / dt
+        if n > 2:
+            d3 = (x[1, 2] - x[0, 2]) / dt
+        if n > 3:
+            d4 = (x[1, 3] - x[0, 3]) / dt
+        if n > 4:
+            d5 = (x[1, 4] - x[0, 4]) / dt
+        if n > 5:
+            d6 = (x[1, 5] - x[0, 5]) / dt
+        for k in range(x.shape[0] - 2):
+            # qd at k + 1 and qdd at k, exactly as numpy's diff / dt
+            e1 = (x[k + 2, 0] - x[k + 1, 0]) / dt
+            dd1 = (e1 - d1) / dt
+            if n > 1:
+                e2 = (x[k + 2, 1] - x[k + 1, 1]) / dt
+                dd2 = (e2 - d2) / dt
+            if n > 2:
+                e3 = (x[k + 2, 2] - x[k + 1, 2]) / dt
+                dd3 = (e3 - d3) / dt
+            if n > 3:
+                e4 = (x[k + 2, 3] - x[k + 1, 3]) / dt
+                dd4 = (e4 - d4) / dt
+            if n > 4:
+                e5 = (x[k + 2, 4] - x[k + 1, 4]) / dt
+                dd5 = (e5 - d5) / dt
+            if n > 5:
+                e6 = (x[k + 2, 5] - x[k + 1, 5]) / dt
+                dd6 = (e6 - d6) / dt
+            # forward, base to tip; gravity as an upward acceleration of the base
+            ax = 0.0
+            ay = 0.0
+            if gravity != 0.0:
+                s, c = _sincos(x[k, 0])
+                ax = gravity * s
+                ay = gravity * c
+            w = d1
+            al = dd1
+            cx1 = ax - w * w * cm[0]
+            cy1 = ay + al * cm[0]
+            al1 = al
+            if n > 1:
+                ax, ay, w, al, s2, c2, cx2, cy2 = _outward(ax, ay, w, al, ln[0], x[k, 1], d2, dd2,
+                                                           cm[1])
+                al2 = al
+            if n > 2:
+                ax, ay, w, al, s3, c3, cx3, cy3 = _outward(ax, ay, w, al, ln[1], x[k, 2], d3, dd3,
+                                                           cm[2])
+                al3 = al
+            if n > 3:
+                ax, ay, w, al, s4, c4, cx4, cy4 = _outward(ax, ay, w, al, ln[2], x[k, 3], d4, dd4,
+                                                           cm[3])
+                al4 = al
+            if n > 4:
+                ax, ay, w, al, s5, c5, cx5, cy5 = _outward(ax, ay, w, al, ln[3], x[k, 4], d5, dd5,
+                                                           cm[4])
+                al5 = al
+            if n > 5:
+                ax, ay, w, al, s6, c6, cx6, cy6 = _outward(ax, ay, w, al, ln[4], x[k, 5], d6, dd6,
+                                                           cm[5])
+                al6 = al
+            # backward, from the payload at the tip (in the last link's frame) to the base
+            fx = payload_mass * (ax - w * w * ln[last])
+            fy = payload_mass * (ay + al * ln[last])
+            moment = payload_inertia * al
+            if n > 5:
+                fx, fy, g6 = _inward(fx, fy, moment, ln[5], ms[5], it[5], mc[5], al6, cx6, cy6)
+                fx, fy = _rotate(fx, fy, s6, c6)
+                moment = g6
+            if n > 4:
+                fx, fy, g5 = _inward(fx, fy, moment, ln[4], ms[4], it[4], mc[4], al5, cx5, cy5)
+                fx, fy = _rotate(fx, fy, s5, c5)
+                moment = g5
+            if n > 3:
+                fx, fy, g4 = _inward(fx, fy, moment, ln[3], ms[3], it[3], mc[3], al4, cx4, cy4)
+                fx, fy = _rotate(fx, fy, s4, c4)
+                moment = g4
+            if n > 2:
+                fx, fy, g3 = _inward(fx, fy, moment, ln[2], ms[2], it[2], mc[2], al3, cx3, cy3)
+                fx, fy = _rotate(fx, fy, s3, c3)
+                moment = g3
+            if n > 1:
+                fx, fy, g2 = _inward(fx, fy, moment, ln[1], ms[1], it[1], mc[1], al2, cx2, cy2)
+                fx, fy = _rotate(fx, fy, s2, c2)
+                moment = g2
+            _, _, g1 = _inward(fx, fy, moment, ln[0], ms[0], it[0], mc[0], al1, cx1, cy1)
+            # the measures at sample k
+            wa1, wp1, sq1, pk1 = _accumulate(wa1, wp1, sq1, pk1, g1, d1, full)
+            if n > 1:
+                wa2, wp2, sq2, pk2 = _accumulate(wa2, wp2, sq2, pk2, g2, d2, full)
+            if n > 2:
+                wa3, wp3, sq3, pk3 = _accumulate(wa3, wp3, sq3, pk3, g3, d3, full)
+            if n > 3:
+                wa4, wp4, sq4, pk4 = _accumulate(wa4, wp4, sq4, pk4, g4, d4, full)
+            if n > 4:
+                wa5, wp5, sq5, pk5 = _accumulate(wa5, wp5, sq5, pk5, g5, d5, full)
+            if n > 5:
+                wa6, wp6, sq6, pk6 = _accumulate(wa6, wp6, sq6, pk6, g6, d6, full)
+            d1, d2, d3, d4, d5, d6 = e1, e2, e3, e4, e5, e6
+        _store(work, p, n, dt, wa1, wa2, wa3, wa4, wa5, wa6)
+        _store(peak, p, n, 1.0, pk1, pk2, pk3, pk4, pk5, pk6)
+        if full:
+            _store(positive, p, n, dt, wp1, wp2, wp3, wp4, wp5, wp6)
+            _store(squared, p, n, dt, sq1, sq2, sq3, sq4, sq5, sq6)
+
+    @njit(parallel=True, fastmath=False, error_model="numpy", cache=True)
+    def _measures_parallel(q, dt, links, payload_mass, payload_inertia, gravity,
+                           full):  # pragma: no cover - compiled
+        """The measures, each (P, J), of q (P, N + 1, J): one trajectory per prange task.
+
+        Without ``full``, positive and squared are (0, J).
+        """
+        n_traj, n_joints = q.shape[0], q.shape[2]
+        work = np.empty((n_traj, n_joints))
+        peak = np.empty((n_traj, n_joints))
+        rows = n_traj if full else 0
+        positive = np.empty((rows, n_joints))
+        squared = np.empty((rows, n_joints))
+        for p in prange(n_traj):
+            _walk(q, p, dt, links, payload_mass, payload_inertia, gravity, full,
+                  work, positive, squared, peak)
+        return work, positive, squared, peak
+
+    @njit(fastmath=False, error_model="numpy", cache=True)
+    def _measures_serial(q, dt, links, payload_mass, payload_inertia, gravity,
+                         full):  # pragma: no cover - compiled
+        """:func:`_measures_parallel` on the calling thread only: no thread pool, fork safe."""
+        n_traj, n_joints = q.shape[0], q.shape[2]
+        work = np.empty((n_traj, n_joints))
+        peak = np.empty((n_traj, n_joints))
+        rows = n_traj if full else 0
+        positive = np.empty((rows, n_joints))
+        squared = np.empty((rows, n_joints))
+        for p in range(n_traj):
+            _walk(q, p, dt, links, payload_mass, payload_inertia, gravity, full,
+                  work, positive, squared, peak)
+        return work, positive, squared, peak
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    """A contiguous float64 read-only view: one compiled signature for every caller."""
+    view = np.ascontiguousarray(array, dtype=np.float64).view()
+    view.flags.writeable = False
+    return view
+
+
+def _arm_arguments(arm: Arm) -> tuple:
+    """The kernel's view of an arm: links (5, J) (Arm.link_parameters and c_i m_i), 3 floats."""
+    links = arm.link_parameters()
+    links = np.vstack([links, links[2] * links[1]])
+    return (_read_only(links), float(arm.payload_mass), float(arm.payload_inertia),
+            float(arm.gravity))
+
+
+def _checked(q: np.ndarray, arm: Arm) -> np.ndarray:
+    """q as float64 (P, N + 1, J), (N + 1, J) being P = 1, or a ValueError."""
+    q = np.asarray(q, dtype=np.float64)
+    if q.ndim == 2:
+        q = q[None]
+    if q.ndim != 3 or q.shape[1] < 3 or q.shape[2] != arm.n_joints:
+        raise ValueError(f"q must have shape (P, N + 1, {arm.n_joints}) with N + 1 >= 3 samples, "
+                         f"got {q.shape}")
+    return q
+
+
+def _require_numba() -> None:
+    if not fused.numba_available():
+        raise ImportError("search.rne_fused needs numba (pip install numba); "
+                          "search.rne.measures_rne computes the same without it")
+
+
+def _run(q: np.ndarray, dt: float, arm: Arm, threads: int | None, full: bool) -> tuple:
+    """The kernel's four arrays (work, positive, squared, peak) for q, serial or parallel."""
+    _require_numba()
+    q = _checked(q, arm)
+    if threads is not None and not 1 <= threads <= numba.config.NUMBA_NUM_THREADS:
+        raise ValueError(f"threads must be in 1..{numba.config.NUMBA_NUM_THREADS}, got {threads}")
+    arguments = (_read_only(q), float(dt), *_arm_arguments(arm), bool(full))
+    if not fused._parallel_allowed(threads):
+        return _measures_serial(*arguments)
+    if threads is None:
+        return _measures_parallel(*arguments)
+    previous = numba.get_num_threads()
+    numba.set_num_threads(int(threads))
+    try:
+        return _measures_parallel(*arguments)
+    finally:
+        numba.set_num_threads(previous)
+
+
+def measures_fused(q: np.ndarray, dt: float, arm: Arm, threads: int | None = None) -> Measures:
+    """Every energy measure of a batch of trajectories, by RNE, in one fused pass (numba).
+
+    Same contract and results as :func:`search.rne.measures_rne` (the same forward differences
+    and operations in the same order; sin/cos and the sums rounded differently: agreement to
+    ~1e-15 relative). Non-finite angles give NaN or inf measures in their own rows only. The
+    results do not depend on ``threads``.
+
+    Args:
+        q: joint angles in rad, shape (P, N + 1, J), N >= 2, uniform step, J = the arm's; a
+            single (N + 1, J) trajectory is P = 1. Never written to; read-only arrays are fine.
+        dt: time step in s.
+        arm: the arm (any J <= 6).
+        threads: numba threads for this call, restored afterwards, as in
+            :func:`search.fused.evaluate_fused`: None keeps numba's current setting; 1 runs on
+            the calling thread without numba's pool (for worker processes; also what a process
+            forked from one that used the pool does).
+
+    Returns:
+        :class:`search.measures.Measures`, each array (P, J).
+
+    Raises:
+        ImportError: numba is not installed.
+        ValueError: bad shapes or threads out of range.
+    """
+    return Measures(*_run(q, dt, arm, threads, full=True))
+
+
+def evaluate_rne_fused(q: np.ndarray, dt: float, arm: Arm, threads: int | None = None
+                       ) -> Evaluation:
+    """Work (J) and peak torques (Nm), each (P, J), fused: :func:`measures_fused`'s two.
+
+    The same arguments as :func:`measures_fused`; the kernel skips the other measures (about
+    10 % faster). On the paper's arm (``Arm.from_robot(Robot.paper())``) the same as
+    :func:`search.fused.evaluate_fused` and :func:`search.dynamics.evaluate_numpy` to rounding.
+    """
+    work, _, _, peak = _run(q, dt, arm, threads, full=False)
+    return Evaluation(work=work, peak_torque=peak)
+
+
+# -- benchmark (for ``search bench``)
+
+def benchmark_arm(n_joints: int) -> Arm:
+    """The arm the benchmark times for J links: the general case, vertical plane and payload.
+
+    J homogeneous bars of 0.1 m and 0.2 kg each, a 0.05 kg payload with 1e-5 kg m^2 of inertia,
+    g = 9.81 m/s^2 (so the sincos of theta_1 that gravity needs is timed too).
+    """
+    return Arm(lengths=(0.1,) * n_joints, masses=(0.2,) * n_joints, payload_mass=0.05,
+               payload_inertia=1e-5, gravity=9.81, name=f"benchmark-{n_joints}")
+
+
+def benchmark_trajectories(n_joints: int, n_traj: int, samples: int, seed: int = 0,
+                           start: tuple[float, ...] | None = None,
+                           end: tuple[float, ...] | None = None) -> tuple[np.ndarray, Task]:
+    """Realistic trajectories: the 3-via-point multi-segment family, random genomes in bounds.
+
+    Args:
+        n_joints: J.
+        n_traj: P.
+        samples: N + 1 per trajectory, over 20 s.
+        seed: seed of the postures (when not given) and of the genomes.
+        start, end: the postures in rad (default: uniform in [-pi/2, pi/2] per joint).
+
+    Returns:
+        (q in rad of shape (P, N + 1, J), the task).
+    """
+    rng = np.random.default_rng(seed)
+    if start is None:
+        start = tuple(rng.uniform(-np.pi / 2, np.pi / 2, n_joints))
+    if end is None:
+        end = tuple(rng.uniform(-np.pi / 2, np.pi / 2, n_joints))
+    task = Task(start=start, end=end, duration=20.0, steps=samples - 1)
+    family = MultiSegment(via_points=3)
+    low, high = family.bounds(n_joints)
+    genomes = rng.uniform(low, high, size=(n_traj, low.size))
+    return family.trajectories(genomes, task), task
+
+
+def _median_time(call, repeats: int) -> float:
+    call()  # warm-up: compilation or cache load, first touch of memory
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        call()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def _max_rel_diff(got, reference, fields) -> float:
+    return float(max(np.max(np.abs(getattr(got, f) - getattr(reference, f))
+                            / np.abs(getattr(reference, f))) for f in fields))
+
+
+def benchmark_rne(n_traj: int = 1000, samples: int = 2001, repeats: int = 5,
+                  joints: tuple[int, ...] = (2, 3, 6), threads: tuple[int, ...] = (1, 2),
+                  check_trajectories: int = 8, seed: int = 0) -> dict:
+    """Time the RNE kernel for several J, and against the closed-form kernel on the paper's arm.
+
+    Every timing is the median of ``repeats`` calls after one warm-up call; throughput is in
+    samples per second, samples = P * (N + 1) (every trajectory sample counted once, as
+    ``search bench`` does).
+
+    Args:
+        n_traj: P, trajectories per call.
+        samples: N + 1, samples per trajectory.
+        repeats: timed calls per figure.
+        joints: the J to time, each on :func:`benchmark_arm` (gravity and a payload).
+        threads: numba thread counts to time (those above numba's maximum are skipped).
+        check_trajectories: trajectories on which the kernel is compared with the numpy RNE.
+        seed: seed of the trajectories.
+
+    Returns:
+        A JSON-serialisable dict: ``P``, ``samples``, ``repeats``, ``samples_definition``,
+        ``rows`` (one per J and thread count: ``J``, ``threads``, ``evaluate_s`` and
+        ``evaluate_samples_per_s`` (work and peak, :func:`evaluate_rne_fused`), ``measures_s``
+        and ``measures_samples_per_s`` (all four measures, :func:`measures_fused`),
+        ``max_rel_diff`` of the measures from :func:`search.rne.measures_rne`), and
+        ``paper`` (one per thread count, on the paper's arm and trajectories like
+        ``search bench``'s: ``closed_s`` and ``closed_samples_per_s`` of
+        :func:`search.fused.evaluate_fused`, ``rne_s`` and ``rne_samples_per_s`` of
+        :func:`evaluate_rne_fused`, ``rne_over_closed`` (time ratio), ``max_rel_diff``).
+
+    Raises:
+        ImportError: numba is not installed.
+    """
+    _require_numba()
+    if n_traj < 1 or samples < 4 or repeats < 1:
+        raise ValueError(f"need n_traj >= 1, samples >= 4, repeats >= 1; got {n_traj}, "
+                         f"{samples}, {repeats}")
+    threads = tuple(t for t in threads if 1 <= t <= numba.config.NUMBA_NUM_THREADS)
+    count = n_traj * samples
+    result: dict = {"P": n_traj, "samples": samples, "repeats": repeats,
+                    "samples_definition": "P * (N + 1): every trajectory sample counted once",
+                    "rows": [], "paper": []}
+    for n_joints in joints:
+        arm = benchmark_arm(n_joints)
+        q, task = benchmark_trajectories(n_joints, n_traj, samples, seed)
+        check = q[:check_trajectories]
+        fields = ("work", "positive_work", "squared_torque", "peak_torque")
+        max_rel_diff = _max_rel_diff(measures_fused(check, task.dt, arm),
+                                     measures_rne(check, task.dt, arm), fields)
+        for count_threads in threads:
+            row = {"J": n_joints, "threads": count_threads, "max_rel_diff": max_rel_diff}
+            row["evaluate_s"] = _median_time(
+                lambda: evaluate_rne_fused(q, task.dt, arm, threads=count_threads), repeats)
+            row["measures_s"] = _median_time(
+                lambda: measures_fused(q, task.dt, arm, threads=count_threads), repeats)
+            row["evaluate_samples_per_s"] = count / row["evaluate_s"]
+            row["measures_samples_per_s"] = count / row["measures_s"]
+            result["rows"].append(row)
+    robot = Robot.paper()
+    arm = Arm.from_robot(robot)
+    q, task = benchmark_trajectories(3, n_traj, samples, seed,
+                                     start=tuple(np.radians([-60.0, 100.0, -20.0])),
+                                     end=tuple(np.radians([75.0, 60.0, 20.0])))
+    check = q[:check_trajectories]
+    max_rel_diff = _max_rel_diff(evaluate_rne_fused(check, task.dt, arm),
+                                 fused.evaluate_fused(check, task.dt, robot),
+                                 ("work", "peak_torque"))
+    for count_threads in threads:
+        row = {"threads": count_threads, "max_rel_diff": max_rel_diff}
+        row["closed_s"] = _median_time(
+            lambda: fused.evaluate_fused(q, task.dt, robot, threads=count_threads), repeats)
+        row["rne_s"] = _median_time(
+            lambda: evaluate_rne_fused(q, task.dt, arm, threads=count_threads), repeats)
+        row["closed_samples_per_s"] = count / row["closed_s"]
+        row["rne_samples_per_s"] = count / row["rne_s"]
+        row["rne_over_closed"] = row["rne_s"] / row["closed_s"]
+        result["paper"].append(row)
+    return result
+
+
+def format_rne_benchmark(result: dict) -> str:
+    """The result of :func:`benchmark_rne` as Markdown tables."""
+    lines = [f"RNE kernel: P = {result['P']} trajectories x {result['samples']} samples, "
+             f"medians of {result['repeats']} calls after a warm-up; samples/s = P (N + 1) / time",
+             "", "| J | threads | work + peak: ms | samples/s | all four measures: ms | samples/s "
+                 "| max rel. diff. from numpy RNE |",
+             "|---:|---:|---:|---:|---:|---:|---:|"]
+    for row in result["rows"]:
+        lines.append(f"| {row['J']} | {row['threads']} | {row['evaluate_s'] * 1e3:.1f} | "
+                     f"{row['evaluate_samples_per_s']:.3g} | {row['measures_s'] * 1e3:.1f} | "
+                     f"{row['measures_samples_per_s']:.3g} | {row['max_rel_diff']:.1e} |")
+    lines += ["", "Paper's arm (J = 3, horizontal plane): closed form (search.fused) against RNE",
+              "", "| threads | closed form: ms | samples/s | RNE: ms | samples/s | RNE / closed "
+                  "| max rel. diff. |", "|---:|---:|---:|---:|---:|---:|---:|"]
+    for row in result["paper"]:
+        lines.append(f"| {row['threads']} | {row['closed_s'] * 1e3:.1f} | "
+                     f"{row['closed_samples_per_s']:.3g} | {row['rne_s'] * 1e3:.1f} | "
+                     f"{row['rne_samples_per_s']:.3g} | {row['rne_over_closed']:.2f}x | "
+                     f"{row['max_rel_diff']:.1e} |")
+    return "\n".join(lines)
