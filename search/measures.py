@@ -7,8 +7,9 @@ k = 0..N-2; see :mod:`search.dynamics`), per joint i, on a uniform grid of step 
   delivers or absorbs counts: drives that pay for braking as for pushing.
 * positive work: W+_i = sum_k max(0, Gamma_ik qd_ik) dt, in J. Only the energy a drive delivers
   to the arm counts; braking is free (drives that cannot regenerate but brake without cost, e.g.
-  a mechanical brake or a dissipative damper). W+_i <= W_i, and for a rest-to-rest motion in the
-  horizontal plane W+_i - (W_i - W+_i) sums over joints to the change of kinetic energy, about 0.
+  a mechanical brake or a dissipative damper). W+_i <= W_i, and 2 W+_i - W_i = sum_k Gamma_ik
+  qd_ik dt is joint i's net work: summed over joints, the change of K + V (to first order in
+  dt), so 0 for a rest-to-rest motion in the horizontal plane.
 * squared torque integral: Q_i = sum_k Gamma_ik^2 dt, in N^2 m^2 s. For a DC motor the copper
   loss is R i^2 = R Gamma^2 / k_t^2, so Q_i times R_i / k_t,i^2 (ohm / (N m / A)^2) is the
   energy lost in the windings of joint i, in J: a proxy for electrical losses.

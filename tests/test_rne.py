@@ -210,6 +210,10 @@ def test_energy_balance_with_potential_energy_converges_in_dt():
     ratios = np.array(errors[1:]) / np.array(errors[:-1])
     assert np.all((ratios > 0.4) & (ratios < 0.6)), ratios
     assert errors[-1] < 2e-3 * scale
+    if fused.numba_available():  # the kernel's net work, 2 W+ - W, is the same sum
+        kernel = rne_fused.measures_fused(q, duration / steps, arm)
+        net = (2 * kernel.positive_work - kernel.work).sum()
+        assert net == pytest.approx(signed_work, rel=1e-10)
 
 
 # -- the measures
