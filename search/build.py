@@ -9,18 +9,14 @@ import functools
 import numpy as np
 
 from .config import RunConfig
-from .families import MultiSegment
+from .families import FAMILIES
 from .problem import Problem
 from .table1 import compute_table1
 
 
-def build_family(config: RunConfig) -> MultiSegment:
-    """The trajectory family a config names (``bilinear`` is the one-via-point multisegment;
-    the loader has set its ``via_points`` to 1)."""
-    family = config.family
-    return MultiSegment(via_points=family.via_points, via_bounds=family.via_bounds,
-                        blend_duration=family.blend_duration, blend_bounds=family.blend_bounds,
-                        segment_weight_bounds=family.segment_weight_bounds, name=family.name)
+def build_family(config: RunConfig):
+    """The trajectory family a config names, from the family registry (``families.FAMILIES``)."""
+    return FAMILIES[config.family.name].build(config.family)
 
 
 def build_problem(config: RunConfig, threads: int | None = None) -> Problem:

@@ -25,6 +25,7 @@ from . import paper
 from .algorithms import ALGORITHMS
 from .algorithms.base import COMMON_KEYS
 from .algorithms.deap_setup import OPERATORS as _OPERATOR_REGISTRY
+from .families import FAMILIES
 from .robot import Robot
 from .task import Task
 
@@ -141,24 +142,47 @@ class TaskConfig:
 
 @dataclass(frozen=True)
 class FamilyConfig:
-    """The trajectory family searched over (see search.families for the gene layout)."""
+    """The trajectory family searched over (see search.families and search.spline for the gene
+    layouts). Keys a family does not read are refused when given a value of their own."""
 
-    name: str = _doc("bilinear or multisegment", _one_of("bilinear", "multisegment"),
-                     default="multisegment")
-    via_points: int = _doc("K, interior via points (multisegment; bilinear is K = 1, and only 1 "
-                           "may be written with it)", _at_least(0), default=3)
+    name: str = _doc(", ".join(FAMILIES) + ": blended via-point lines (bilinear, multisegment), a "
+                     "spline path with per-joint timing (spline), or a dense spline of knot "
+                     "accelerations (dense)", _one_of(*FAMILIES), default="multisegment")
+    via_points: int | None = _doc("K, interior via points (multisegment, spline); null: 3 for "
+                                  "multisegment, 6 for spline; bilinear is K = 1, and only 1 "
+                                  "may be written with it", _at_least(0), default=None)
     via_bounds: tuple[float, float] = _doc(
-        "bounds of every via gene, as fractions of each joint's start-to-end displacement",
-        _interval, default=(-1.0, 2.0))
-    blend_duration: float = _doc("blend duration in s when it is not searched; at most T/2 and, "
-                                 "for a search, at least 10 time steps (10 T / N)", _positive,
-                                 default=paper.BLEND_DURATION)
+        "bounds of every via gene, as fractions of each joint's start-to-end displacement "
+        "(bilinear, multisegment)", _interval, default=(-1.0, 2.0))
+    blend_duration: float = _doc("blend duration in s when it is not searched (bilinear, "
+                                 "multisegment); at most T/2 and, for a search, at least 10 time "
+                                 "steps (10 T / N)", _positive, default=paper.BLEND_DURATION)
     blend_bounds: tuple[float, float] | None = _doc(
         "bounds in s of the blend-duration gene, within [10 T / N, T/2]; null keeps "
-        "blend_duration fixed", _interval, default=None)
+        "blend_duration fixed (multisegment)", _interval, default=None)
     segment_weight_bounds: tuple[float, float] | None = _doc(
-        "bounds of the relative segment-duration genes; null spaces via points equally",
+        "bounds of the relative segment-duration genes; null spaces via points equally "
+        "(multisegment)", _interval, default=None)
+    swing: float | None = _doc("spline: how far via angles may leave the straight line, in "
+                               "units of the largest joint displacement; null: 1", _positive,
+                               default=None)
+    min_phase_steps: int | None = _doc("spline, dense: the shortest ramp (spline) or knot "
+                                       "interval (dense), in time steps of the task's grid; "
+                                       "null: 10", _at_least(1), default=None)
+    max_phase_fraction: float | None = _doc("spline: the longest ramp up or down, as a fraction "
+                                            "of T, below 1/2; null: 0.45", _positive,
+                                            default=None)
+    shape_bounds: tuple[float, float] | None = _doc(
+        "spline: bounds of the ramp-shape genes (1, 1 is a linear ramp); null: [-3, 3]",
         _interval, default=None)
+    knots: int | None = _doc("dense: interior knots per joint; null: 24", _at_least(1),
+                             default=None)
+    end_density: float | None = _doc("dense: how much closer knots lie at the ends of the "
+                                     "motion than in the middle; null: 8", _positive,
+                                     default=None)
+    accel_swing: float | None = _doc("dense: half-width of the knot-acceleration bounds, in "
+                                     "velocity changes of the mean speed of the joint that "
+                                     "moves most; null: 8", _positive, default=None)
 
 
 @dataclass(frozen=True)
@@ -610,12 +634,14 @@ def load_config(path: str | Path, overrides: typing.Sequence[tuple[str, Any]] = 
     return config, resolved
 
 
-def _reads(job: str, algorithm: str) -> dict[str, frozenset[str] | None]:
+def _reads(job: str, algorithm: str, family_name: str) -> dict[str, frozenset[str] | None]:
     """The keys of each section the job and its algorithm read (None: all of them)."""
     if job == "table1":
         return {"algorithm": frozenset(), "family": frozenset()}
     entry = ALGORITHMS.get(algorithm)
-    return {"algorithm": None if entry is None else COMMON_KEYS | entry.keys, "family": None}
+    family = FAMILIES.get(family_name)
+    return {"algorithm": None if entry is None else COMMON_KEYS | entry.keys,
+            "family": None if family is None else family.keys | {"name"}}
 
 
 def _section_value(data: dict, section: str, key: str, overrides) -> Any:
@@ -631,7 +657,8 @@ def _applicable(shared, data: dict, overrides) -> list[tuple[str, Any]]:
     everything = list(shared) + list(overrides)
     job = next((v for k, v in reversed(everything) if k == "job"), data.get("job", "search"))
     algorithm = _section_value(data, "algorithm", "name", everything) or "ga"
-    reads = _reads(job, algorithm)
+    family = _section_value(data, "family", "name", everything) or "multisegment"
+    reads = _reads(job, algorithm, family)
     kept = []
     for key, value in shared:
         section, _, rest = key.partition(".")
@@ -645,7 +672,7 @@ def _applicable(shared, data: dict, overrides) -> list[tuple[str, Any]]:
 def _check_applicable(config: RunConfig, data: dict,
                       fail: typing.Callable[..., ConfigError]) -> None:
     """Refuse keys with values of their own that the job or the algorithm never reads."""
-    reads = _reads(config.job, config.algorithm.name)
+    reads = _reads(config.job, config.algorithm.name, config.family.name)
     for section, wanted in reads.items():
         written = data.get(section)
         if wanted is None or not isinstance(written, dict):
@@ -656,8 +683,9 @@ def _check_applicable(config: RunConfig, data: dict,
                 continue
             if getattr(getattr(config, section), key) == defaults[key]:
                 continue
-            user = ("job table1" if config.job == "table1"
-                    else f"algorithm {config.algorithm.name}")
+            user = ("job table1" if config.job == "table1" else
+                    f"algorithm {config.algorithm.name}" if section == "algorithm" else
+                    f"family {config.family.name}")
             if section == "algorithm" and config.job != "table1":
                 users = [n for n, c in ALGORITHMS.items() if key in c.keys]
                 hint = f" (read by {', '.join(users)})" if users else ""
@@ -722,20 +750,32 @@ def _check_consistency(config: RunConfig, data: dict,
                 f"differences under-report the work of blends only a few samples long; raise it "
                 f"or make task.steps larger")
 
+    entry = FAMILIES[family.name]
+    if family.via_points is None and entry.via_points is not None and search:
+        family = dataclasses.replace(family, via_points=entry.via_points)
+        config = dataclasses.replace(config, family=family)
+    blended = family.name in ("bilinear", "multisegment")
     bounds = family.blend_bounds
-    if bounds is not None:
+    if blended and bounds is not None:
         if bounds[0] <= 0:
             raise fail("family.blend_bounds[0]", f"must be positive, got {bounds[0]}")
         if bounds[1] > half:
             raise fail("family.blend_bounds[1]", f"{bounds[1]} s is over T/2 = {half} s")
         if search and bounds[0] < shortest * (1 - 1e-9):
             raise fail("family.blend_bounds[0]", too_short(bounds[0]))
-    else:
+    elif blended:
         if family.blend_duration > half:
             raise fail("family.blend_duration",
                        f"{family.blend_duration} s is over T/2 = {half} s")
         if search and family.blend_duration < shortest * (1 - 1e-9):
             raise fail("family.blend_duration", too_short(family.blend_duration))
+    if family.name == "spline" and family.max_phase_fraction is not None \
+            and not family.max_phase_fraction < 0.5:
+        raise fail("family.max_phase_fraction", f"must be below 1/2, got "
+                                                f"{family.max_phase_fraction}")
+    if family.name == "spline" and family.via_points is not None and family.via_points < 2:
+        raise fail("family.via_points", f"the spline path needs at least 2 via points, got "
+                                        f"{family.via_points}")
     if config.table1.blend_duration > half:
         raise fail("table1.blend_duration", f"{config.table1.blend_duration} s is over "
                                             f"T/2 = {half} s")

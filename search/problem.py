@@ -2,11 +2,13 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from .dynamics import Evaluation, evaluate
+from .dynamics import Evaluation, evaluate, inverse_dynamics, torque_history
 from .families import MultiSegment
+from .spline import evaluate_on_grid
 from .fused import evaluate_knots, numba_available
 from .robot import Robot
 from .task import Task
@@ -69,9 +71,15 @@ class Problem:
 
     robot: Robot
     task: Task
-    family: MultiSegment
+    family: Any
     torque_limit: tuple[float, ...] | None = None
     threads: int | None = None
+
+    @property
+    def analytic(self) -> bool:
+        """True for families with exact states and a quadrature of their own (spline, dense);
+        False for the via-point families, evaluated by the paper's forward differences."""
+        return not isinstance(self.family, MultiSegment)
 
     @property
     def n_genes(self) -> int:
@@ -82,24 +90,51 @@ class Problem:
         return self.family.gene_names(self.task.n_joints)
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper gene bounds, each (D,); the analytic families' scale with the task."""
+        if self.analytic:
+            return self.family.bounds(self.task)
         return self.family.bounds(self.task.n_joints)
 
     def initial_genome(self) -> np.ndarray:
         """A sensible genome to start a local search from: the straight line."""
+        if self.analytic:
+            return self.family.initial_genome(self.task)
         return self.family.straight_line_genome(self.task.n_joints)
+
+    def decode(self, genomes: np.ndarray) -> dict[str, np.ndarray]:
+        """The named parameters of genomes (P, D): the family's own ``decode``."""
+        return self.family.decode(np.atleast_2d(np.asarray(genomes, dtype=float)), self.task)
 
     def trajectories(self, genomes: np.ndarray, refine: int = 1) -> np.ndarray:
         """Joint angles (P, N * refine + 1, J) in rad for genomes (P, D)."""
         task = self.task if refine == 1 else self.task.refined(refine)
         return self.family.trajectories(genomes, task)
 
+    def history(self, genome: np.ndarray) -> dict[str, np.ndarray]:
+        """Time histories of one genome on the task's grid, as
+        ``search.dynamics.torque_history`` gives them: the analytic families' exact states at
+        the samples, the via-point families' forward differences (the objective's own)."""
+        genome = np.asarray(genome, dtype=float)[None]
+        if not self.analytic:
+            return torque_history(self.trajectories(genome), self.task.dt, self.robot)
+        q, qd, qdd = self.family.states(genome, self.task.times, self.task)
+        torque = inverse_dynamics(q, qd, qdd, self.robot)
+        return {"t": self.task.times, "q": q, "qd": qd, "qdd": qdd, "torque": torque,
+                "power": torque * qd}
+
     def evaluate(self, genomes: np.ndarray, refine: int = 1) -> Objectives:
         """Objectives of a whole generation in one vectorized call.
 
-        With numba, the family's knots go to :func:`search.fused.evaluate_knots`, which generates
-        the angles inside the kernel: the same bits as generating them with the family's numpy
-        code and evaluating those, but in O(P) memory, whatever P and the grid. Without numba, the
-        family's trajectories are generated and evaluated in chunks of ``CHUNK_SAMPLES`` samples.
+        Via-point families: with numba, the family's knots go to
+        :func:`search.fused.evaluate_knots`, which generates the angles inside the kernel: the
+        same bits as generating them with the family's numpy code and evaluating those, but in
+        O(P) memory, whatever P and the grid. Without numba, the family's trajectories are
+        generated and evaluated in chunks of ``CHUNK_SAMPLES`` samples.
+
+        Analytic families (spline, dense): the work integral on the family's own quadrature,
+        which resolves every phase of the motion however short (``search.states``); with
+        ``refine``, the independent check: exact states on a uniform grid ``refine`` times finer
+        than the task's (``search.spline.evaluate_on_grid``).
 
         Args:
             genomes: shape (P, D). Never written to.
@@ -108,7 +143,11 @@ class Problem:
         genomes = np.atleast_2d(np.asarray(genomes, dtype=float))
         task = self.task if refine == 1 else self.task.refined(refine)
         with np.errstate(all="ignore"):
-            if numba_available():
+            if self.analytic:
+                result = (self.family.evaluate(genomes, self.task, self.robot) if refine == 1
+                          else evaluate_on_grid(self.family, genomes, self.task, self.robot,
+                                                factor=refine))
+            elif numba_available():
                 # The angles are generated inside the kernel from the knots, sample by sample
                 # (the same bits as the family's numpy generator): nothing (P, N) sized exists.
                 knot_times, knot_values, blend = self.family.knots(genomes, task)

@@ -39,6 +39,7 @@ from pathlib import Path
 from typing import Iterator, Sequence
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from .algorithms import ALGORITHMS, Algorithm
 from .archive import LOG_COLUMNS, Archive
@@ -317,7 +318,10 @@ def run_search(config: RunConfig, resolved: dict, run_dir: RunDirectory, progres
     # every few generations. Objects created from here on are collected as usual.
     gc.freeze()
     try:
-        with stop_on_signals() as stop:
+        # One BLAS thread: the linear algebra here is small (CMA-ES's eigendecompositions, the
+        # spline bases), where OpenBLAS's threads cost more than they give (10x on a loaded
+        # machine), and a fixed thread count keeps BLAS results the same on every machine.
+        with stop_on_signals() as stop, threadpool_limits(limits=1, user_api="blas"):
             while not algorithm.done and not stop:
                 began = time.perf_counter()
                 one_generation(algorithm, problem, archive)
@@ -381,7 +385,6 @@ def _write_results(config: RunConfig, problem: Problem, archive: Archive, rows: 
 def _write_histories(problem: Problem, archive: Archive, run_dir: RunDirectory) -> None:
     """history_<which>.csv of the lowest-work, knee and lowest-peak solutions: t, angles,
     speeds, accelerations, torques and power per joint, on the task's grid."""
-    from .dynamics import torque_history
     from .report import knee_index
     genomes, objectives = archive.front()
     chosen = {"best_work": archive.best_genome}
@@ -391,8 +394,7 @@ def _write_histories(problem: Problem, archive: Archive, run_dir: RunDirectory) 
     if len(genomes):
         chosen["lowest_peak"] = genomes[int(np.argmin(objectives[:, 1]))]
     for which, genome in chosen.items():
-        q = problem.trajectories(np.asarray(genome)[None])
-        history = torque_history(q, problem.task.dt, problem.robot)
+        history = problem.history(genome)
         atomic_write_text(run_dir.file(f"history_{which}.csv"), history_csv_text(history))
 
 

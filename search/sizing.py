@@ -37,11 +37,13 @@ def estimate_memory(config: RunConfig) -> dict[str, int]:
     ``grid`` (samples of the task grid, on the finest grid the run evaluates)."""
     n_joints = len(config.robot.masses)
     family = config.family
-    genes = (family.via_points * n_joints + (family.blend_bounds is not None)
-             + (family.via_points + 1) * (family.segment_weight_bounds is not None))
+    knots = (family.via_points or family.knots or 0) + 2
+    genes = knots * n_joints + 2 * knots + 6 * n_joints   # the most any family has for it
     algorithm = config.algorithm
     size = algorithm.batch_size if algorithm.name == "random" else algorithm.population
-    knots = (family.via_points + 2) * (n_joints + 1) * 24
+    if algorithm.name == "cmaes":   # IPOP doubles lambda at each restart
+        size *= 2 ** algorithm.restarts
+    knots = knots * (n_joints + 1) * 24
     samples = config.task.steps * config.refine_factor + 1
     return {"generation": size * (genes * BYTES_PER_GENE + knots),
             "grid": samples * BYTES_PER_SAMPLE}
@@ -56,11 +58,13 @@ def check_size(config: RunConfig, available: int | None = None) -> None:
     """
     if config.job == "search":
         most = max(1, config.task.steps // MIN_BLEND_STEPS)
-        if config.family.via_points > most:
-            raise ConfigError(None, "family.via_points",
-                              f"{config.family.via_points} via points on {config.task.steps} "
-                              f"steps leave segments under {MIN_BLEND_STEPS} steps, which the "
-                              f"grid cannot resolve; at most {most}")
+        for key in ("via_points", "knots"):
+            value = getattr(config.family, key)
+            if value is not None and value > most:
+                raise ConfigError(None, f"family.{key}",
+                                  f"{value} {key.replace('_', ' ')} on {config.task.steps} steps "
+                                  f"leave pieces under {MIN_BLEND_STEPS} steps, which the grid "
+                                  f"cannot resolve; at most {most}")
     available = available_memory() if available is None else available
     need = estimate_memory(config)
     if config.job != "search":
