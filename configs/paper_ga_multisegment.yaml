@@ -20,3 +20,5 @@ algorithm:
   crossover: {name: sbx, probability: 0.9, eta: 5}    # eta 5: wider children; escapes the
                                                        # local optima eta 15 sticks in (1 seed in 5)
   mutation: {name: polynomial, probability: 1.0, eta: 20}
+  hypervolume_reference: [1.25e-4, 4.5e-4]   # (W in J, peak torque in Nm): the NSGA-II and
+                                             # random configs' point, so hypervolumes compare

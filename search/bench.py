@@ -25,6 +25,10 @@ numba's compilation, or loads it from numba's cache). The trajectories are reali
 
 A hook for timings measured elsewhere: ``extra_timings`` in the result, a dict of name -> seconds
 that :func:`format_table` prints as it finds it.
+
+Each phase (the naive loop, each batch size, each GA population, the large evaluation) announces
+itself in one line through ``say`` (stderr by default, so ``--json`` output stays clean; None for
+silence).
 """
 from __future__ import annotations
 
@@ -36,6 +40,7 @@ import statistics
 import subprocess
 import time
 from pathlib import Path
+import sys
 from typing import Callable
 
 import numpy as np
@@ -45,6 +50,16 @@ from .dynamics import bias_vector, evaluate_numpy, mass_matrix
 from .families import MultiSegment, blended_path
 from .robot import Robot
 from .task import Task
+
+
+def say_stderr(text: str) -> None:
+    """One progress line on stderr."""
+    print(f"search: {text}", file=sys.stderr, flush=True)
+
+
+def _tell(say: Callable[[str], None] | None, text: str) -> None:
+    if say is not None:
+        say(text)
 
 
 def naive_evaluate(q: np.ndarray, dt: float, robot: Robot) -> tuple[np.ndarray, np.ndarray]:
@@ -150,7 +165,7 @@ def _max_rel_diff(got, reference) -> float:
 
 def run_benchmark(sizes: tuple[int, ...] = (20, 200, 1000), samples: int = 2001,
                   repeats: int = 5, naive_trajectories: int = 2, seed: int = 0,
-                  ga: bool = True) -> dict:
+                  ga: bool = True, say: Callable[[str], None] | None = say_stderr) -> dict:
     """Time the evaluators on batches of ``sizes`` trajectories of ``samples`` samples.
 
     Args:
@@ -160,6 +175,7 @@ def run_benchmark(sizes: tuple[int, ...] = (20, 200, 1000), samples: int = 2001,
         naive_trajectories: P for the naive per-sample loop (slow: keep it small).
         seed: seed of the random genomes (and of the GA).
         ga: also time GA generations (:func:`run_ga_benchmark`) for the same sizes.
+        say: where each phase announces itself (None: nowhere).
 
     Returns:
         A JSON-serialisable dict: ``machine`` (see :func:`machine_info`), ``samples``,
@@ -184,6 +200,8 @@ def run_benchmark(sizes: tuple[int, ...] = (20, 200, 1000), samples: int = 2001,
                     "rows": [], "extra_timings": {}}
 
     q, task = trajectories(naive_trajectories, samples, seed)
+    _tell(say, f"bench: the naive per-sample loop, P = {naive_trajectories} trajectories of "
+               f"{samples} samples...")
     seconds = _median_time(lambda: naive_evaluate(q, task.dt, robot), max(1, min(repeats, 3)))
     result["naive"] = {"P": naive_trajectories, "seconds": seconds,
                        "samples_per_s": q.shape[0] * q.shape[1] / seconds}
@@ -191,6 +209,8 @@ def run_benchmark(sizes: tuple[int, ...] = (20, 200, 1000), samples: int = 2001,
     have_numba = fused.numba_available()
     threads = result["machine"]["numba_threads"]
     for n_traj in sizes:
+        _tell(say, f"bench: numpy, fused and knots evaluators, P = {n_traj} trajectories "
+                   f"(median of {repeats} calls each)...")
         arrays, task = knots(n_traj, samples, seed)
         q = blended_path(task.times, *arrays)
         count = q.shape[0] * q.shape[1]
@@ -228,7 +248,7 @@ def run_benchmark(sizes: tuple[int, ...] = (20, 200, 1000), samples: int = 2001,
             row["knots_1_over_generate_fused_1"] = row["generate_fused_1_s"] / row["knots_1_s"]
             row["knots_all_over_1"] = row["knots_1_s"] / row["knots_all_s"]
         result["rows"].append(row)
-    result["ga"] = run_ga_benchmark(sizes, samples, repeats, seed) if ga else []
+    result["ga"] = run_ga_benchmark(sizes, samples, repeats, seed, say) if ga else []
     return result
 
 
@@ -295,8 +315,10 @@ def _time_generations(problem, config, repeats: int, seed: int,
 
 
 def run_ga_benchmark(sizes: tuple[int, ...] = (20, 200, 1000), samples: int = 2001,
-                     repeats: int = 5, seed: int = 0) -> list[dict]:
-    """Time GA generations (see the module docstring) for populations ``sizes``.
+                     repeats: int = 5, seed: int = 0,
+                     say: Callable[[str], None] | None = say_stderr) -> list[dict]:
+    """Time GA generations (see the module docstring) for populations ``sizes``; ``say``
+    hears of each population.
 
     Returns:
         One dict per P: ``P``, ``samples`` (N + 1), ``evaluated`` (individuals evaluated per
@@ -326,6 +348,8 @@ def run_ga_benchmark(sizes: tuple[int, ...] = (20, 200, 1000), samples: int = 20
                 rows.append({"P": n_traj, "samples": samples, "skipped": error.message})
                 continue
         problem = build_problem(config)
+        _tell(say, f"bench: GA generations of {n_traj} individuals, one core and all cores, "
+                   f"then where one core's time goes...")
         row: dict = {"P": n_traj, "samples": samples}
         for label, threads in (("one_core", 1), ("all_cores", None)):
             timing = _time_generations(dataclasses.replace(problem, threads=threads), config,
@@ -420,8 +444,10 @@ def format_table(result: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def run_large(count: int = 100_000, samples: int = 2001, seed: int = 0) -> dict:
-    """Evaluate ``count`` random genomes of the GA config in one ``Problem.evaluate`` call.
+def run_large(count: int = 100_000, samples: int = 2001, seed: int = 0,
+              say: Callable[[str], None] | None = say_stderr) -> dict:
+    """Evaluate ``count`` random genomes of the GA config in one ``Problem.evaluate`` call
+    (announced through ``say``).
 
     Returns:
         ``count``, ``samples``, ``seconds`` and ``peak_rss_mb``: this process's peak resident
@@ -439,6 +465,7 @@ def run_large(count: int = 100_000, samples: int = 2001, seed: int = 0) -> dict:
     low, high = problem.bounds()
     genomes = np.random.default_rng(seed).uniform(low, high, size=(count, low.size))
     problem.evaluate(genomes[:2])  # compile or load the kernels first
+    _tell(say, f"bench: {count} trajectories x {samples} samples in one Problem.evaluate...")
     began = time.perf_counter()
     problem.evaluate(genomes)
     seconds = time.perf_counter() - began

@@ -16,21 +16,37 @@ Figures (file stems; each in every requested format):
 * batch: ``batch_convergence``, ``batch_final``, ``batch_pareto``, and ``history_best_work``,
   ``stick_best_work``, ``motion_best_work.gif`` of the batch's lowest-work run.
 
-Colours are fixed per technique, algorithm, solution and joint (``TECHNIQUE_COLORS`` and the
-others below), so one technique or algorithm has one colour in every figure. Drawing uses the
-non-interactive Agg backend, so no screen is needed.
+What the figures promise, so that none misleads:
+
+* every Pareto axis is logarithmic in both objectives, whatever the algorithm, and shows the
+  physical lower bound on W (``best.json``'s ``work_lower_bound``, else
+  :func:`search.build.work_bound`) as a vertical line;
+* the paper's techniques and the bound, drawn as horizontal lines in convergence plots, are each
+  labelled beside their line, the labels pushed apart where lines nearly coincide (linear and
+  bilinear differ by 0.5%);
+* torques are drawn one panel per joint, each on its own scale (joint 3's torque is ten times
+  smaller than the others'), with a zoomed twin panel when the blends' spikes dwarf the rest;
+* a batch's hypervolumes are drawn only when all its runs measure them from the same reference
+  point (else the panel is replaced by a note naming the references).
+
+Long phases (the figures of a folder, a GIF) announce themselves in one line through ``say``
+(by default :func:`say_stderr`; ``None`` for silence). Colours are fixed per technique,
+algorithm, solution and joint (``TECHNIQUE_COLORS`` and the others below), so one technique or
+algorithm has one colour in every figure. Drawing uses the non-interactive Agg backend, so no
+screen is needed.
 """
 from __future__ import annotations
 
 import contextlib
 import io
-import json
 import os
+import sys
 import tempfile
+import textwrap
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
 import matplotlib
 
@@ -51,14 +67,15 @@ from .problem import INFEASIBLE  # noqa: E402
 from .report import (BATCH, RUN, SOLUTION_LABELS, SOLUTIONS, TABLE1, ResultsDirError,  # noqa: E402
                      batch_runs, kind_of, knee_index, saved_config, slug,
                      write_report)
-from .results import DamagedFileError, atomic_write_bytes, read_csv, read_json  # noqa: E402
+from .results import (FIGURE_SUFFIXES, FILE_MODE, DamagedFileError, atomic_write_bytes,  # noqa: E402
+                      read_csv, read_json)
 from .robot import Robot  # noqa: E402
 from .archive import LOG_COLUMNS  # noqa: E402
-from .build import build_problem, hypervolume_reference  # noqa: E402
+from .build import build_problem, hypervolume_reference, work_bound  # noqa: E402
 from .table1 import reference_trajectories  # noqa: E402
 
 __all__ = ["plot_any", "plot_run", "plot_table1", "plot_batch", "plot_solution", "FORMATS",
-           "ResultsDirError"]
+           "ResultsDirError", "say_stderr", "written_summary", "MixedReferencesError"]
 
 FORMATS = ("png", "pdf", "svg")
 
@@ -76,14 +93,40 @@ JOINT_COLORS = ("#1b4f72", "#b9770e", "#7b241c")
 LINESTYLES = ("-", "--", ":", "-.")
 
 DPI = 110
-GIF_FRAMES, GIF_DPI, GIF_FPS = 40, 60, 10
+#: The animation: frames, resolution (6 in x GIF_DPI = 540 px square) and speed.
+GIF_FRAMES, GIF_DPI, GIF_FPS, GIF_INCHES = 40, 90, 10, 6.0
 STICK_INSTANTS = 15
+#: Characters per line of a wrapped figure title (long batch and run names).
+TITLE_WIDTH = 64
 
 _STYLE = {"font.size": 9, "axes.titlesize": 10, "axes.labelsize": 9, "legend.fontsize": 8,
           "axes.grid": True, "grid.alpha": 0.3, "grid.linewidth": 0.6,
           "axes.spines.top": False, "axes.spines.right": False, "figure.dpi": DPI,
           "savefig.dpi": DPI, "axes.formatter.use_mathtext": True,
           "axes.formatter.limits": (-3, 4)}
+
+
+Say = Callable[[str], None]
+
+
+def say_stderr(text: str) -> None:
+    """One progress line on stderr, as the ``search`` command writes them."""
+    print(f"search: {text}", file=sys.stderr, flush=True)
+
+
+def _tell(say: Say | None, text: str) -> None:
+    if say is not None:
+        say(text)
+
+
+class MixedReferencesError(ResultsDirError):
+    """A batch whose runs measure hypervolume from different reference points."""
+
+
+def _wrap(title: str, width: int = TITLE_WIDTH) -> str:
+    """A title broken into lines of at most ``width`` characters (explicit newlines kept)."""
+    return "\n".join(textwrap.fill(line, width, break_on_hyphens=False)
+                     for line in title.split("\n"))
 
 
 def _num(value: float, digits: int = 3) -> str:
@@ -127,7 +170,8 @@ def _save(fig, out: Path, stem: str, formats: Sequence[str]) -> list[Path]:
     try:
         for fmt in formats:
             buffer = io.BytesIO()
-            fig.savefig(buffer, format=fmt, metadata=_METADATA.get(fmt))
+            with plt.rc_context(_STYLE):
+                fig.savefig(buffer, format=fmt, metadata=_METADATA.get(fmt))
             path = out / f"{stem}.{fmt}"
             atomic_write_bytes(path, buffer.getvalue())
             paths.append(path)
@@ -198,6 +242,21 @@ class RunData:
     def has_best(self) -> bool:
         return self.best.get("total_work") is not None and bool(self.best.get("genes"))
 
+    @property
+    def reference(self) -> tuple[float, float]:
+        """The hypervolume reference point (J, Nm) the run measured from: best.json's, else the
+        one its config gives (what the runner uses)."""
+        saved = self.best.get("hypervolume_reference")
+        if saved is not None:
+            return float(saved[0]), float(saved[1])
+        return tuple(float(v) for v in hypervolume_reference(self.config))
+
+    @property
+    def bound(self) -> float:
+        """The lower bound on W (J) of the run's task: best.json's, else computed."""
+        saved = self.best.get("work_lower_bound")
+        return float(saved) if saved is not None else work_bound(self.config)
+
 
 def load_run(path: Path) -> RunData:
     """Read a run folder back.
@@ -256,21 +315,14 @@ def _damaged(path: Path):
 
 
 def _blend_windows_genome(config: RunConfig, genome: np.ndarray) -> list[tuple[float, float]]:
-    """Blend intervals (s) of a via-point genome: width b centred on every knot."""
-    family = build_problem(config).family
-    task = config.task_model()
-    n_via = family.n_via_genes(task.n_joints)
-    column = n_via
-    blend = family.blend_duration
-    if family.blend_bounds is not None:
-        blend = float(genome[column])
-        column += 1
-    weights = np.ones(family.via_points + 1)
-    if family.segment_weight_bounds is not None:
-        weights = np.asarray(genome[column:column + family.via_points + 1], dtype=float)
-    cumulative = np.concatenate([[0.0], np.cumsum(weights)]) / np.sum(weights)
-    knots = blend / 2 + cumulative * (task.duration - blend)
-    return [(k - blend / 2, k + blend / 2) for k in knots]
+    """Blend intervals (s) of a via-point genome: width b centred on every knot (none for a
+    family without blended knots)."""
+    problem = build_problem(config)
+    if not hasattr(problem.family, "knots"):
+        return []
+    times, _, blend = problem.family.knots(np.asarray(genome, dtype=float)[None], problem.task)
+    half = 0.5 * float(blend[0])
+    return [(float(k) - half, float(k) + half) for k in times[0]]
 
 
 def _technique_blends(name: str, config: RunConfig) -> list[tuple[float, float]]:
@@ -343,74 +395,148 @@ def run_solution(run: RunData, which: str) -> Solution:
 # ------------------------------------------------------------------------------ figures
 
 
-def _shade_blends(ax, blends, label: bool) -> None:
-    """Shade the blend windows; when they overlap, mark their centres (the knots) instead."""
-    overlapping = any(b[0] < a[1] - 1e-12 for a, b in zip(blends, blends[1:]))
-    for i, (start, end) in enumerate(blends):
-        if overlapping:
-            width = end - start
+#: Blends covering more of the motion than this are marked by their knots, not shaded: shading
+#: that covers (nearly) the whole plot says nothing.
+SHADE_COVERAGE = 0.5
+
+
+def blend_coverage(blends: Sequence[tuple[float, float]], duration: float) -> float:
+    """The fraction of [0, duration] inside at least one blend window."""
+    covered, reach = 0.0, 0.0
+    for start, end in sorted(blends):
+        start, end = max(start, reach, 0.0), min(end, duration)
+        if end > start:
+            covered += end - start
+        reach = max(reach, end)
+    return covered / duration if duration > 0 else 0.0
+
+
+def _shade_blends(ax, blends, duration: float, label: bool) -> None:
+    """Shade the blend windows; when they overlap or cover most of the motion, mark their
+    centres (the knots) instead."""
+    if not blends:
+        return
+    width = blends[0][1] - blends[0][0]
+    coverage = blend_coverage(blends, duration)
+    if coverage > SHADE_COVERAGE:
+        for i, (start, end) in enumerate(blends):
             ax.axvline(0.5 * (start + end), color="#777777", lw=0.9, ls=":",
-                       label=f"knot (blends of {width:.3g} s overlap)" if (label and i == 0)
-                       else None)
-        else:
-            ax.axvspan(start, end, color="#999999", alpha=0.18, lw=0,
-                       label=f"blend ({end - start:.3g} s)" if (label and i == 0) else None)
+                       label=f"knot (blends of {width:.3g} s\ncover {coverage:.0%} of the "
+                             f"motion)" if (label and i == 0) else None)
+        return
+    for i, (start, end) in enumerate(blends):
+        ax.axvspan(start, end, color="#999999", alpha=0.18, lw=0,
+                   label=f"blend ({width:.3g} s)" if (label and i == 0) else None)
 
 
-def _zoom_limit(torque: np.ndarray) -> float | None:
-    """A y limit showing the regular torques when the blends' spikes dwarf them, else None."""
-    magnitude = np.abs(torque)
-    peak = magnitude.max()
-    typical = max(float(np.percentile(magnitude[:, j], 75)) for j in range(torque.shape[1]))
-    if typical > 0 and peak > 5 * typical:
-        return 1.6 * typical
+#: A joint's torque is zoomed on when its peak passes 5 times its 75th percentile in brief spikes:
+#: above the zoomed limit for less than this fraction of the motion.
+SPIKE_FRACTION = 0.1
+
+
+def zoom_limit(torque: np.ndarray) -> float | None:
+    """A y limit (Nm) showing one joint's regular torque when brief blend spikes dwarf it, else
+    None: 1.6 times the 75th percentile of abs(torque), when the peak is over 5 times that
+    percentile and the torque exceeds the limit for less than ``SPIKE_FRACTION`` of the samples.
+
+    Args:
+        torque: one joint's torque history in Nm, shape (n,).
+    """
+    magnitude = np.abs(np.asarray(torque, dtype=float))
+    typical = float(np.percentile(magnitude, 75))
+    if typical > 0 and magnitude.max() > 5 * typical:
+        limit = 1.6 * typical
+        if np.mean(magnitude > limit) < SPIKE_FRACTION:
+            return limit
     return None
 
 
-def plot_history(solution: Solution, robot: Robot, dt: float, out: Path, stem: str,
-                 formats: Sequence[str], title: str) -> list[Path]:
-    """Joint angles (deg), speeds (deg/s) and torques (Nm) against time, stacked.
+def history_figure(solution: Solution, robot: Robot, dt: float, title: str,
+                   torque_limit: Sequence[float] | None = None):
+    """The figure of :func:`plot_history` (not saved): angles and speeds of all joints, then
+    one torque panel per joint on its own scale, and beside it a zoomed twin for a joint whose
+    blend spikes dwarf its regular torque (as the paper's Figs. 11 and 16).
 
-    When the blends' torque spikes dwarf the rest (the linear and bilinear techniques), a fourth
-    panel zooms on the regular torques, as the paper's Figs. 11 and 16.
+    Args:
+        torque_limit: per-joint limits on abs(Gamma_i) in Nm, drawn as dashed lines, or None.
     """
     h = torque_history(solution.q[None], dt, robot)
     t, q, qd, torque = h["t"], np.degrees(h["q"][0]), np.degrees(h["qd"][0]), h["torque"][0]
-    zoom = _zoom_limit(torque)
-    panels = [("joint angle (deg)", q, r"$\theta_{%d}$"), ("joint speed (deg/s)", qd,
-                                                           r"$\omega_{%d}$"),
-              ("torque (Nm)", torque, r"$\Gamma_{%d}$")]
-    if zoom is not None:
-        panels.append(("torque, zoomed (Nm)", torque, r"$\Gamma_{%d}$"))
+    n_joints = torque.shape[1]
+    duration = dt * (solution.q.shape[0] - 1)
+    zooms = [zoom_limit(torque[:, j]) for j in range(n_joints)]
+    # One column, so every panel has the same time axis; a zoomed twin right below its joint.
+    mosaic, heights = [["angle"], ["speed"]], [1.3, 1.3]
+    for j in range(n_joints):
+        mosaic.append([f"torque{j}"])
+        heights.append(1.0)
+        if zooms[j] is not None:
+            mosaic.append([f"zoom{j}"])
+            heights.append(0.8)
     with plt.rc_context(_STYLE):
-        fig = _figure(figsize=(7.5, 2.0 + 1.9 * len(panels)))
-        axes = fig.subplots(len(panels), 1, sharex=True)
-        for index, (ax, (ylabel, values, symbol)) in enumerate(zip(axes, panels)):
-            _shade_blends(ax, solution.blends, label=index == 0)
-            for j in range(values.shape[1]):
+        fig = _figure(figsize=(7.5, 1.0 + 1.45 * sum(heights)))
+        axes = fig.subplot_mosaic(mosaic, sharex=True, height_ratios=heights)
+        for key, values, symbol, ylabel in (("angle", q, r"$\theta_{%d}$", "joint angle (deg)"),
+                                            ("speed", qd, r"$\omega_{%d}$",
+                                             "joint speed (deg/s)")):
+            ax = axes[key]
+            _shade_blends(ax, solution.blends, duration, label=key == "angle")
+            for j in range(n_joints):
                 ax.plot(t, values[:, j], color=JOINT_COLORS[j % len(JOINT_COLORS)], lw=1.3,
                         label=symbol % (j + 1))
-            ax.set_ylabel(ylabel)
             ax.axhline(0, color="k", lw=0.5, alpha=0.5)
-            if "torque" in ylabel:
-                _sci(ax)
-            if index == 3:
-                ax.set_ylim(-zoom, zoom)
+            ax.set_ylabel(ylabel)
             ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False,
                       borderaxespad=0)
-        axes[-1].set_xlabel("time (s)")
-        axes[-1].set_xlim(0, dt * (solution.q.shape[0] - 1))
-        fig.suptitle(f"{title}\nW = {_num(solution.work, 4)} J, peak torque = {_num(solution.peak, 4)} Nm")
-        return _save(fig, out, stem, formats)
+        for j in range(n_joints):
+            color = JOINT_COLORS[j % len(JOINT_COLORS)]
+            peak = float(np.abs(torque[:, j]).max())
+            keys = [f"torque{j}"] + ([f"zoom{j}"] if zooms[j] is not None else [])
+            for key in keys:
+                ax = axes[key]
+                _shade_blends(ax, solution.blends, duration, label=False)
+                ax.plot(t, torque[:, j], color=color, lw=1.3)
+                ax.axhline(0, color="k", lw=0.5, alpha=0.5)
+                if torque_limit is not None:
+                    for sign in (1, -1):
+                        ax.axhline(sign * torque_limit[j], color="#d62728", ls="--", lw=1.0,
+                                   label="limit" if sign == 1 else None)
+                _sci(ax)
+            main = axes[keys[0]]
+            main.set_ylabel(f"$\\Gamma_{{{j + 1}}}$ (Nm)")
+            note = f"max |Γ{j + 1}| = {_num(peak)} Nm"
+            if torque_limit is not None:
+                note += f" (limit {_num(torque_limit[j])})"
+            main.text(0.99, 0.95, note, transform=main.transAxes, ha="right", va="top",
+                      fontsize=8, bbox={"fc": "white", "ec": "none", "alpha": 0.8, "pad": 1})
+            if zooms[j] is not None:
+                zoom = axes[keys[1]]
+                zoom.set_ylim(-zooms[j], zooms[j])
+                zoom.set_ylabel(f"$\\Gamma_{{{j + 1}}}$, zoomed")
+                zoom.text(0.99, 0.95, "zoomed: the blends' spikes are off scale",
+                          transform=zoom.transAxes, ha="right", va="top", fontsize=8,
+                          bbox={"fc": "white", "ec": "none", "alpha": 0.8, "pad": 1})
+        axes[mosaic[-1][0]].set_xlabel("time (s)")
+        axes["angle"].set_xlim(0, duration)
+        fig.suptitle(f"{_wrap(title)}\nW = {_num(solution.work, 4)} J, peak torque = "
+                     f"{_num(solution.peak, 4)} Nm")
+    return fig
+
+
+def plot_history(solution: Solution, robot: Robot, dt: float, out: Path, stem: str,
+                 formats: Sequence[str], title: str,
+                 torque_limit: Sequence[float] | None = None) -> list[Path]:
+    """Joint angles (deg) and speeds (deg/s), then torque (Nm) one panel per joint, against
+    time (see :func:`history_figure`); saved as ``out/stem.<format>``."""
+    return _save(history_figure(solution, robot, dt, title, torque_limit), out, stem, formats)
 
 
 def _arm_points(robot: Robot, q: np.ndarray) -> np.ndarray:
     return robot.joint_positions(q) * 100.0     # cm
 
 
-def plot_stick(solution: Solution, robot: Robot, dt: float, out: Path, stem: str,
-               formats: Sequence[str], title: str) -> list[Path]:
-    """The arm at evenly spaced instants, lighter earlier, and the tip's path (paper Fig. 12)."""
+def stick_figure(solution: Solution, robot: Robot, dt: float, title: str):
+    """The figure of :func:`plot_stick` (not saved)."""
     points = _arm_points(robot, solution.q)                      # (N + 1, J + 1, 2)
     samples = points.shape[0]
     duration = dt * (samples - 1)
@@ -418,7 +544,7 @@ def plot_stick(solution: Solution, robot: Robot, dt: float, out: Path, stem: str
     cmap = plt.get_cmap("viridis_r")
     norm = Normalize(0.0, duration)
     with plt.rc_context(_STYLE):
-        fig = _figure(figsize=(6.4, 5.6))
+        fig = _figure(figsize=(6.4, 5.9))
         ax = fig.add_subplot()
         ax.plot(points[:, -1, 0], points[:, -1, 1], color="#555555", lw=1.0, ls="--",
                 label="tip path", zorder=1)
@@ -438,49 +564,81 @@ def plot_stick(solution: Solution, robot: Robot, dt: float, out: Path, stem: str
         ax.legend(loc="best")
         bar = fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=cmap), ax=ax, shrink=0.8)
         bar.set_label("time (s)")
-        ax.set_title(f"{title}: the arm at {STICK_INSTANTS} instants")
-        return _save(fig, out, stem, formats)
+        # A figure-wide title, wrapped: an axes title of a long batch name ran off the figure.
+        fig.suptitle(_wrap(f"{title}: the arm at {STICK_INSTANTS} instants"))
+    return fig
+
+
+def plot_stick(solution: Solution, robot: Robot, dt: float, out: Path, stem: str,
+               formats: Sequence[str], title: str) -> list[Path]:
+    """The arm at evenly spaced instants, lighter earlier, and the tip's path (paper Fig. 12)."""
+    return _save(stick_figure(solution, robot, dt, title), out, stem, formats)
+
+
+#: Font sizes of the animation (points at GIF_DPI: 12 pt is 15 px of a 540 px frame).
+_GIF_STYLE = {**_STYLE, "font.size": 12, "axes.titlesize": 13, "axes.labelsize": 12,
+              "xtick.labelsize": 11, "ytick.labelsize": 11, "figure.dpi": GIF_DPI,
+              "savefig.dpi": GIF_DPI}
+
+
+def animation_figure(solution: Solution, robot: Robot, dt: float, title: str):
+    """The animation's figure and its frame function ``draw(k)`` (sample index k).
+
+    The layout is fixed (no layout engine), so nothing is re-laid per frame; the wrapped title
+    sits above the axes, inside the figure.
+    """
+    points = _arm_points(robot, solution.q)
+    # A square window around everything the arm sweeps (and the base), so that it fills the frame.
+    low, high = points.reshape(-1, 2).min(axis=0), points.reshape(-1, 2).max(axis=0)
+    centre, half = 0.5 * (low + high), 0.5 * float(np.max(high - low)) * 1.1
+    lines = _wrap(title, 48).count("\n") + 1
+    top = 0.92 - 0.045 * lines
+    with plt.rc_context(_GIF_STYLE):
+        fig = plt.figure(figsize=(GIF_INCHES, GIF_INCHES))
+        ax = fig.add_axes((0.15, 0.1, 0.8, top - 0.1))
+        ax.plot(points[:, -1, 0], points[:, -1, 1], color="#bbbbbb", lw=1.2, ls="--")
+        ax.plot([0], [0], "ks", ms=8)
+        trace, = ax.plot([], [], color="#555555", lw=1.6)
+        arm, = ax.plot([], [], "-o", color=JOINT_COLORS[0], lw=4, ms=7)
+        # Above the axes, where the arm never is.
+        clock = fig.text(0.95, top + 0.012, "", ha="right", va="bottom")
+        ax.set_xlim(centre[0] - half, centre[0] + half)
+        ax.set_ylim(centre[1] - half, centre[1] + half)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (cm)")
+        ax.set_ylabel("y (cm)")
+        fig.text(0.5, 0.975, _wrap(title, 48), ha="center", va="top",
+                 fontsize=_GIF_STYLE["axes.titlesize"])
+
+    def draw(k):
+        arm.set_data(points[k, :, 0], points[k, :, 1])
+        trace.set_data(points[:k + 1, -1, 0], points[:k + 1, -1, 1])
+        clock.set_text(f"t = {k * dt:5.2f} s")
+        return arm, trace, clock
+
+    return fig, draw
 
 
 def plot_animation(solution: Solution, robot: Robot, dt: float, out: Path, stem: str,
                    title: str) -> Path:
-    """An animated GIF of the arm's motion (Pillow, no ffmpeg), small: 40 frames at 60 dpi."""
-    points = _arm_points(robot, solution.q)
-    samples = points.shape[0]
+    """An animated GIF of the arm's motion (Pillow, no ffmpeg): GIF_FRAMES frames of
+    GIF_INCHES x GIF_DPI pixels, with the file mode of every other output."""
+    samples = solution.q.shape[0]
     frames = np.linspace(0, samples - 1, GIF_FRAMES).round().astype(int)
-    reach = float(np.sum(robot.lengths)) * 100.0 * 1.08
-    with plt.rc_context({**_STYLE, "figure.dpi": GIF_DPI, "savefig.dpi": GIF_DPI}):
-        fig = plt.figure(figsize=(4.2, 4.2))       # a fixed layout: nothing re-laid per frame
-        ax = fig.add_axes((0.16, 0.12, 0.8, 0.78))
-        ax.plot(points[:, -1, 0], points[:, -1, 1], color="#bbbbbb", lw=1.0, ls="--")
-        ax.plot([0], [0], "ks", ms=6)
-        trace, = ax.plot([], [], color="#555555", lw=1.2)
-        arm, = ax.plot([], [], "-o", color=JOINT_COLORS[0], lw=3, ms=5)
-        clock = ax.text(0.02, 0.96, "", transform=ax.transAxes, va="top")
-        ax.set_xlim(-reach, reach)
-        ax.set_ylim(-reach, reach)
-        ax.set_aspect("equal")
-        ax.set_xlabel("x (cm)")
-        ax.set_ylabel("y (cm)")
-        ax.set_title(title, fontsize=9)
-
-        def draw(k):
-            arm.set_data(points[k, :, 0], points[k, :, 1])
-            trace.set_data(points[:k + 1, -1, 0], points[:k + 1, -1, 1])
-            clock.set_text(f"t = {k * dt:5.2f} s")
-            return arm, trace, clock
-
-        movie = animation.FuncAnimation(fig, draw, frames=frames, blit=False)
-        path = out / f"{stem}.gif"
-        out.mkdir(parents=True, exist_ok=True)
-        handle, temporary = tempfile.mkstemp(dir=out, prefix=f".{stem}.", suffix=".gif")
-        os.close(handle)
-        try:
+    fig, draw = animation_figure(solution, robot, dt, title)
+    path = out / f"{stem}.gif"
+    out.mkdir(parents=True, exist_ok=True)
+    handle, temporary = tempfile.mkstemp(dir=out, prefix=f".{stem}.", suffix=".gif")
+    os.close(handle)
+    try:
+        with plt.rc_context(_GIF_STYLE):
+            movie = animation.FuncAnimation(fig, draw, frames=frames, blit=False)
             movie.save(temporary, writer=animation.PillowWriter(fps=GIF_FPS), dpi=GIF_DPI)
-            os.replace(temporary, path)
-        finally:
-            Path(temporary).unlink(missing_ok=True)
-            plt.close(fig)
+        os.chmod(temporary, FILE_MODE)      # mkstemp's 0o600 otherwise
+        os.replace(temporary, path)
+    finally:
+        Path(temporary).unlink(missing_ok=True)
+        plt.close(fig)
     return path
 
 
@@ -522,18 +680,74 @@ def _styles(solutions: Sequence[Solution]) -> list[tuple[str, float]]:
     return [("-", 2.2) if s.key in SOLUTION_COLORS else ("--", 1.2) for s in solutions]
 
 
-def _technique_lines(ax, techniques: dict[str, tuple[float, float]], index: int) -> None:
-    for name, values in techniques.items():
-        ax.axhline(values[index], color=technique_color(name), ls="--", lw=1.0,
-                   label=f"{name} (paper's technique)")
+#: Dash patterns of the techniques' reference lines: linear and bilinear (0.5% apart) dash in
+#: turns, so where they coincide both colours still show.
+TECHNIQUE_DASHES = {"linear": (0, (5, 5)), "bilinear": (5, (5, 5))}
+BOUND_COLOR = "#000000"
 
 
-def plot_convergence(run: RunData, out: Path, formats: Sequence[str]) -> list[Path]:
-    """Best and median total work against evaluations; hypervolume below when logged."""
+def _levels(techniques: dict[str, tuple[float, float]], bound: float | None
+            ) -> list[tuple[str, float, str, object]]:
+    """(label, W in J, colour, line style) of each horizontal reference line of a work axis."""
+    levels = [(f"{name} {_num(values[0])} J", values[0], technique_color(name),
+               TECHNIQUE_DASHES.get(name, (0, (5, 3)))) for name, values in techniques.items()]
+    if bound is not None:
+        levels.append((f"lower bound {_num(bound)} J", bound, BOUND_COLOR, ":"))
+    return levels
+
+
+def _level_handles(levels) -> list:
+    """Legend entries explaining the labelled reference lines."""
+    handles = [Line2D([], [], color="#777777", ls=(0, (5, 3)), lw=1.1,
+                      label="the paper's techniques\n(labelled lines)")]
+    if any(color == BOUND_COLOR for _, _, color, _ in levels):
+        handles.append(Line2D([], [], color=BOUND_COLOR, ls=":", lw=1.1,
+                              label="lower bound on W, d²/T²"))
+    return handles
+
+
+def _draw_levels(ax, levels) -> None:
+    for _, value, color, style in levels:
+        ax.axhline(value, color=color, ls=style, lw=1.1, zorder=1)
+
+
+#: Height (points) kept between the labels of two reference lines.
+LEVEL_LABEL_GAP = 12.0
+
+
+def _label_levels(ax, levels) -> None:
+    """Label each reference line at the right end of the axes, pushing labels apart where lines
+    nearly coincide. Call once the y scale and limits are final."""
+    if not levels:
+        return
+    ax.get_ylim()                                    # settles the autoscaled limits
+    to_axes = ax.transScale + ax.transLimits         # data to axes fraction, layout-free
+    height = ax.get_position().height * ax.figure.get_figheight() * 72.0
+    gap = LEVEL_LABEL_GAP / max(height, 1.0)
+    x0 = ax.get_xlim()[0]
+    rows = sorted(((to_axes.transform((x0, value))[1], label, color)
+                   for label, value, color, _ in levels), key=lambda row: row[0])
+    heights = []
+    for y, _, _ in rows:
+        heights.append(max(y + 0.004, heights[-1] + gap) if heights else y + 0.004)
+    overflow = heights[-1] - (1.0 - gap)
+    if overflow > 0:                                 # shift down, keeping the gaps
+        for i in range(len(heights) - 1, -1, -1):
+            limit = (1.0 - gap) if i == len(heights) - 1 else heights[i + 1] - gap
+            heights[i] = min(heights[i], limit)
+    for (_, label, color), y in zip(rows, heights):
+        ax.text(0.995, y, label, transform=ax.transAxes, ha="right", va="bottom", fontsize=7.5,
+                color=color, zorder=8, gid="level-label",
+                bbox={"fc": "white", "ec": "none", "alpha": 0.75, "pad": 0.6})
+
+
+def convergence_figure(run: RunData):
+    """The figure of :func:`plot_convergence` (not saved), or None without a log."""
     c = run.convergence
     if not c or "evaluations" not in c:
-        return []
+        return None
     techniques = {n: (s.work, s.peak) for n, s in technique_solutions(run.config).items()}
+    levels = _levels(techniques, run.bound)
     hv = c.get("hypervolume")
     show_hv = hv is not None and np.isfinite(hv).any() and np.nanmax(hv) > 0
     color = algorithm_color(run.algorithm)
@@ -546,8 +760,8 @@ def plot_convergence(run: RunData, out: Path, formats: Sequence[str]) -> list[Pa
         if "median_work" in c:
             ax.plot(x, c["median_work"], color=color, lw=1.2, ls=":",
                     label="median of the generation")
-        _technique_lines(ax, techniques, 0)
-        reference_works = [v[0] for v in techniques.values()]
+        _draw_levels(ax, levels)
+        reference_works = [level[1] for level in levels]
         _log_if_spans(ax, np.concatenate([c["best_work"], c.get("median_work", []),
                                           reference_works]))
         finite_x = x[np.isfinite(x)]
@@ -557,18 +771,27 @@ def plot_convergence(run: RunData, out: Path, formats: Sequence[str]) -> list[Pa
             ax.set_ylim(0.8 * min(reference_works), 1.2 * max(reference_works))
             ax.text(0.5, 0.5, "no feasible evaluation", transform=ax.transAxes, ha="center",
                     va="center", fontsize=12, color="#555555")
+        _label_levels(ax, levels)
         ax.set_ylabel("total work W (J)")
-        ax.set_title(f"{run.config.name}: {run.algorithm}, seed {run.config.seed}")
-        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0)
+        ax.set_title(_wrap(f"{run.config.name}: {run.algorithm}, seed {run.config.seed}", 70))
+        ax.legend(handles=ax.get_legend_handles_labels()[0] + _level_handles(levels),
+                  loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0)
         if show_hv:
             axes[1].plot(x, hv, color=color, lw=2, marker="o", ms=2.5)
-            reference = hypervolume_reference(run.config)
+            reference = run.reference
             axes[1].set_ylabel("hypervolume (J Nm)")
             axes[1].set_title(f"hypervolume of the front so far, reference point "
                               f"({_num(reference[0])} J, {_num(reference[1])} Nm)")
             _sci(axes[1])
         axes[-1].set_xlabel("evaluations")
-        return _save(fig, out, "convergence", formats)
+    return fig
+
+
+def plot_convergence(run: RunData, out: Path, formats: Sequence[str]) -> list[Path]:
+    """Best and median total work against evaluations, with the paper's techniques and the
+    lower bound on W labelled; the hypervolume below when logged."""
+    fig = convergence_figure(run)
+    return [] if fig is None else _save(fig, out, "convergence", formats)
 
 
 _LABEL_OFFSETS = {"a+a-": (7, 3), "cos_var": (7, 3), "linear": (7, 3), "bilinear": (-7, -11)}
@@ -590,22 +813,57 @@ def _mark_choice(ax, key: str, point, label: str) -> None:
             else "k", mew=0.8, zorder=7, label=label)
 
 
+def _tick_text(value: float, _position=None) -> str:
+    """A log-axis tick label: 2e-5, 0.05, 300 (one significant digit, as the ticks are)."""
+    if value <= 0 or not np.isfinite(value):
+        return ""
+    if 1e-2 <= value < 1e4:
+        return f"{value:.3g}"
+    mantissa, exponent = f"{value:.0e}".split("e")
+    return f"{mantissa}e{int(exponent)}"
+
+
+def _log_axis(ax, axis: str) -> None:
+    """A log axis with ticks at 1, 2, 3 and 5 per decade, labelled compactly (the default
+    10^x labels of a sub-decade span collide)."""
+    (ax.set_xscale if axis == "x" else ax.set_yscale)("log")
+    target = ax.xaxis if axis == "x" else ax.yaxis
+    target.set_major_locator(ticker.LogLocator(base=10, subs=(1.0, 2.0, 3.0, 5.0)))
+    target.set_major_formatter(ticker.FuncFormatter(_tick_text))
+    target.set_minor_locator(ticker.LogLocator(base=10, subs=np.arange(1.0, 10.0)))
+    target.set_minor_formatter(ticker.NullFormatter())
+
+
 def _pareto_axes(ax, values: np.ndarray) -> None:
-    _log_if_spans(ax, values[:, 0], "x", ratio=10)
-    _log_if_spans(ax, values[:, 1], "y", ratio=10)
-    ax.set_xlabel("total work W (J)")
-    ax.set_ylabel("peak torque max$_i$ max$_t$ |Γ$_i$| (Nm)")
-    for axis in ("x", "y"):
-        if (ax.get_xscale() if axis == "x" else ax.get_yscale()) == "linear":
-            _sci(ax, axis)
+    """Log scales on both objectives, for every algorithm alike (as the explorer's)."""
+    _log_axis(ax, "x")
+    _log_axis(ax, "y")
+    finite = values[np.all(np.isfinite(values) & (values > 0), axis=1)]
+    if finite.size:
+        low, high = finite.min(axis=0), finite.max(axis=0)
+        ax.set_xlim(low[0] / 1.15, high[0] * 1.15)
+        ax.set_ylim(low[1] / 1.2, high[1] * 1.2)
+    ax.set_xlabel("total work W (J), log scale")
+    ax.set_ylabel("peak torque max$_i$ max$_t$ |Γ$_i$| (Nm), log scale")
 
 
-def plot_pareto(run: RunData, out: Path, formats: Sequence[str]) -> list[Path]:
-    """The run's front, the paper's techniques, the lowest-work and knee points."""
+def _mark_bound(ax, bound: float | None, note: str = "") -> None:
+    if bound is not None:
+        ax.axvline(bound, color=BOUND_COLOR, ls=":", lw=1.3, zorder=1,
+                   label=f"lower bound on W ({_num(bound)} J){note}")
+
+
+def _ratio_text(work: float, bound: float | None) -> str:
+    return f", W / bound {work / bound:.2f}" if bound else ""
+
+
+def pareto_figure(run: RunData):
+    """The figure of :func:`plot_pareto` (not saved)."""
     techniques = {n: (s.work, s.peak) for n, s in technique_solutions(run.config).items()}
     front = run.front
+    bound = run.bound
     with plt.rc_context(_STYLE):
-        fig = _figure(figsize=(7.8, 5.0))
+        fig = _figure(figsize=(9.0, 5.2))
         ax = fig.add_subplot()
         if front.shape[0]:
             ax.plot(front[:, 0], front[:, 1], color=algorithm_color(run.algorithm),
@@ -616,63 +874,86 @@ def plot_pareto(run: RunData, out: Path, formats: Sequence[str]) -> list[Path]:
                 if key in choices:
                     point = front[choices[key]]
                     _mark_choice(ax, key, point, f"{SOLUTION_LABELS[key]} ({_num(point[0])} J, "
-                                                 f"{_num(point[1])} Nm)")
+                                                 f"{_num(point[1])} Nm"
+                                                 f"{_ratio_text(point[0], bound)})")
         _mark_techniques(ax, techniques)
-        reference = hypervolume_reference(run.config)
+        _mark_bound(ax, bound)
+        reference = run.reference
         ax.plot(*reference, ls="none", marker="x", color="#555555", ms=7,
                 label="hypervolume reference")
         values = np.vstack([front.reshape(-1, 2), np.array(list(techniques.values())),
-                            [reference]])
+                            [reference], [[bound, reference[1]]]])
         _pareto_axes(ax, values)
         ax.set_title(f"{run.config.name}: work against peak torque")
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0)
-        return _save(fig, out, "pareto", formats)
+    return fig
+
+
+def plot_pareto(run: RunData, out: Path, formats: Sequence[str]) -> list[Path]:
+    """The run's front, the paper's techniques, the lowest-work and knee points, the bound."""
+    return _save(pareto_figure(run), out, "pareto", formats)
 
 
 # ------------------------------------------------------------------------------ entry points
 
 
+def _torque_limit(config: RunConfig) -> tuple[float, ...] | None:
+    algorithm = getattr(config, "algorithm", None)
+    return getattr(algorithm, "torque_limit", None) if config.job != "table1" else None
+
+
 def _solution_figures(solution: Solution, config: RunConfig, out: Path,
                       formats: Sequence[str], title: str, animate: bool,
-                      stick: bool = True) -> list[Path]:
+                      stick: bool = True, say: Say | None = None) -> list[Path]:
     robot, dt = config.robot_model(), config.task_model().dt
     name = slug(solution.key)
-    paths = plot_history(solution, robot, dt, out, f"history_{name}", formats, title)
+    paths = plot_history(solution, robot, dt, out, f"history_{name}", formats, title,
+                         _torque_limit(config))
     if stick:
         paths += plot_stick(solution, robot, dt, out, f"stick_{name}", formats, title)
     if animate:
+        _tell(say, f"writing the animation {out / f'motion_{name}.gif'} "
+                   f"({GIF_FRAMES} frames)...")
         paths.append(plot_animation(solution, robot, dt, out, f"motion_{name}", title))
     return paths
 
 
 def plot_solution(run_dir: str | Path, which: str = "best_work",
                   formats: Sequence[str] = ("png",), stick: bool = True,
-                  animate: bool = False) -> list[Path]:
-    """Time histories (and stick figure) of one solution of a run, into ``run_dir/plots``.
+                  animate: bool = False, report: bool = True,
+                  say: Say | None = say_stderr) -> list[Path]:
+    """Time histories (and stick figure) of one solution of a run, into ``run_dir/plots``;
+    then ``report.md`` again, so that it shows them.
 
     Args:
         which: ``best_work``, ``knee``, ``lowest_peak``, or a paper technique (``a+a-``,
             ``cos_var``, ``linear``, ``bilinear``) on the run's task.
         stick: also draw ``stick_<which>``.
         animate: also write ``motion_<which>.gif``.
+        report: rewrite ``report.md``, which lists every figure in plots/.
+        say: where the line announcing the GIF goes (None: nowhere).
     """
     formats = _check_formats(formats)
     run = load_run(Path(run_dir))
     solution = run_solution(run, which)
     title = (f"{run.config.name}: {solution.label}" if which not in TECHNIQUE_COLORS
              else f"the paper's {which} technique")
-    return _solution_figures(solution, run.config, Path(run_dir) / "plots", formats, title,
-                             animate, stick)
+    paths = _solution_figures(solution, run.config, Path(run_dir) / "plots", formats, title,
+                              animate, stick, say)
+    if report:
+        paths.append(write_report(run_dir))
+    return paths
 
 
 def plot_run(run_dir: str | Path, formats: Sequence[str] = ("png",), report: bool = True,
-             animate: bool = True) -> list[Path]:
+             animate: bool = True, say: Say | None = say_stderr) -> list[Path]:
     """Every figure of one search run, into ``run_dir/plots``; then ``report.md``.
 
     Args:
         formats: any of png, pdf, svg.
         report: write ``report.md`` at the end.
         animate: write the GIF of the lowest-work motion (a few seconds).
+        say: where the lines announcing the long phases go (None: nowhere).
 
     Returns:
         The files written (figures, then the report).
@@ -680,16 +961,18 @@ def plot_run(run_dir: str | Path, formats: Sequence[str] = ("png",), report: boo
     formats = _check_formats(formats)
     run_dir = Path(run_dir)
     if kind_of(run_dir) == TABLE1:
-        return plot_table1(run_dir, formats, report)
+        return plot_table1(run_dir, formats, report, say)
     run = load_run(run_dir)
     out = run_dir / "plots"
+    _tell(say, f"drawing the figures of {run_dir} (convergence, front, time histories, "
+               f"stick figure)...")
     paths = plot_convergence(run, out, formats)
     paths += plot_pareto(run, out, formats)
     if run.has_best or run.front.shape[0]:
         best = run_solution(run, "best_work")
         name = run.config.name
         paths += _solution_figures(best, run.config, out, formats,
-                                   f"{name}: lowest-work solution", animate=animate)
+                                   f"{name}: lowest-work solution", animate=False)
         choices = front_choices(run)
         best_row = choices.get("best_work")
         for key in ("knee", "lowest_peak"):
@@ -703,13 +986,21 @@ def plot_run(run_dir: str | Path, formats: Sequence[str] = ("png",), report: boo
         paths += plot_compare([best, *techniques.values()], run.config.robot_model(),
                               run.config.task_model().dt, out, "compare_techniques", formats,
                               f"{name}: lowest-work solution beside the paper's techniques")
+        if animate:
+            _tell(say, f"writing the animation {out / 'motion_best_work.gif'} "
+                       f"({GIF_FRAMES} frames)...")
+            paths.append(plot_animation(best, run.config.robot_model(),
+                                        run.config.task_model().dt, out, "motion_best_work",
+                                        f"{name}: lowest-work solution"))
     if report:
         paths.append(write_report(run_dir))
     return paths
 
 
-def plot_table1_bars(run_dir: Path, out: Path, formats: Sequence[str]) -> list[Path]:
-    """Ours against the paper's Table 1, one panel per column."""
+def plot_table1_bars(run_dir: Path, out: Path, formats: Sequence[str],
+                     bound: float | None = None) -> list[Path]:
+    """Ours against the paper's Table 1, one panel per column; ``bound`` (J), the lower bound
+    on W of the task, as a line on the total-work panel."""
     rows = read_csv(run_dir / "table1.csv")
     columns = paper.TABLE1_COLUMNS
     names = [r["technique"] for r in rows]
@@ -735,6 +1026,8 @@ def plot_table1_bars(run_dir: Path, out: Path, formats: Sequence[str]) -> list[P
                     ax.annotate("0.0%" if text in ("+0.0%", "-0.0%") else text, (x[i], max(ours[i, c], published[i, c])),
                                 xytext=(0, 2), textcoords="offset points", ha="center",
                                 fontsize=7)
+            if column == "W" and bound is not None:
+                ax.axhline(bound, color=BOUND_COLOR, ls=":", lw=1.3)
             ax.set_xticks(x, names, rotation=30)
             ax.set_title(titles.get(column, column))
             ax.margins(y=0.15)
@@ -745,20 +1038,25 @@ def plot_table1_bars(run_dir: Path, out: Path, formats: Sequence[str]) -> list[P
         legend.legend(handles=[Patch(facecolor="#cccccc", edgecolor="k", label="ours"),
                                Patch(facecolor="#cccccc", alpha=0.35, hatch="///", edgecolor="k",
                                      label="paper (Table 1)")]
-                      + [Patch(color=technique_color(n), label=n) for n in names],
+                      + [Patch(color=technique_color(n), label=n) for n in names]
+                      + ([Line2D([], [], color=BOUND_COLOR, ls=":", lw=1.3,
+                                 label=f"lower bound on W\n({_num(bound)} J, d²/T²)")]
+                         if bound is not None else []),
                       loc="center", frameon=False)
         fig.suptitle("Table 1 of Dumitriu et al. (2018): ours beside the paper's")
         return _save(fig, out, "table1_bars", formats)
 
 
 def plot_table1(run_dir: str | Path, formats: Sequence[str] = ("png",),
-                report: bool = True) -> list[Path]:
+                report: bool = True, say: Say | None = say_stderr) -> list[Path]:
     """Figures of a Table 1 run: the comparison bars, the four techniques, the linear motion."""
     formats = _check_formats(formats)
     run_dir = Path(run_dir)
     config = saved_config(run_dir)
     out = run_dir / "plots"
-    paths = plot_table1_bars(run_dir, out, formats)
+    paths = plot_table1_bars(run_dir, out, formats, work_bound(config))   # reads table1.csv
+    _tell(say, f"drawing the Table 1 figures of {run_dir} (the four techniques' time "
+               f"histories, the linear motion)...")
     robot, dt = config.robot_model(), config.task_model().dt
     techniques = technique_solutions(config)
     for name, solution in techniques.items():
@@ -838,17 +1136,66 @@ def _techniques_of(groups: list[Group]) -> tuple[dict[str, tuple[float, float]],
     return techniques, (f" (techniques on {groups[0].name}'s task)" if differ else "")
 
 
-def plot_batch_convergence(groups: list[Group], out: Path, formats: Sequence[str],
-                           title: str) -> list[Path]:
+def batch_references(groups: list[Group]) -> dict[tuple[float, float], list[str]]:
+    """The hypervolume reference points of a batch's runs: point -> the runs (``group/seed-s``)
+    that measured from it. One key: the batch's hypervolumes compare."""
+    out: dict[tuple[float, float], list[str]] = {}
+    for group in groups:
+        for run in group.runs:
+            out.setdefault(run.reference, []).append(f"{group.name}/{run.path.name}")
+    return out
+
+
+def _references_text(references: dict[tuple[float, float], list[str]]) -> str:
+    parts = []
+    for point, runs in references.items():
+        groups = sorted({name.rpartition("/")[0] for name in runs})
+        parts.append(f"({_num(point[0])} J, {_num(point[1])} Nm) for {', '.join(groups)}")
+    return "; ".join(parts)
+
+
+def check_references(groups: list[Group]) -> None:
+    """Refuse a batch whose runs measure hypervolume from different reference points.
+
+    Raises:
+        MixedReferencesError: naming the points and the groups using each.
+    """
+    references = batch_references(groups)
+    if len(references) > 1:
+        raise MixedReferencesError(
+            f"the runs measure hypervolume from {len(references)} reference points "
+            f"({_references_text(references)}): their hypervolumes do not compare; set one "
+            f"algorithm.hypervolume_reference for all configs")
+
+
+def _batch_bound(groups: list[Group]) -> float | None:
+    """The lower bound on W of the first group's task (the one the techniques are drawn on)."""
+    return groups[0].runs[0].bound
+
+
+def batch_convergence_figure(groups: list[Group], title: str, say: Say | None = None):
+    """The figure of :func:`plot_batch_convergence` (not saved).
+
+    The hypervolume panel is drawn only when every run measured from one reference point;
+    otherwise a note replaces it (and ``say`` is told).
+    """
     styles = _group_styles(groups)
     techniques, note = _techniques_of(groups)
+    levels = _levels(techniques, _batch_bound(groups))
+    try:
+        check_references(groups)
+        mixed = None
+    except MixedReferencesError as error:
+        mixed = str(error)
+        _tell(say, f"warning: batch_convergence without its hypervolume panel: {mixed}")
     with plt.rc_context(_STYLE):
-        fig = _figure(figsize=(8.5, 7.0))
-        axes = fig.subplots(2, 1, sharex=True)
-        all_work = [v[0] for v in techniques.values()]
+        fig = _figure(figsize=(8.5, 5.4 if mixed else 7.0))
+        axes = fig.subplots(2, 1, sharex=True, height_ratios=(4, 1) if mixed else (1, 1))
+        all_work = [level[1] for level in levels]
+        columns = ("best_work",) if mixed else ("best_work", "hypervolume")
         for group in groups:
             color, ls = styles[group.name]
-            for ax, column in zip(axes, ("best_work", "hypervolume")):
+            for ax, column in zip(axes, columns):
                 band = _band(group, column)
                 if band is None:
                     continue
@@ -858,26 +1205,47 @@ def plot_batch_convergence(groups: list[Group], out: Path, formats: Sequence[str
                         label=f"{group.name} ({n} seed{'s' if n > 1 else ''})")
                 if column == "best_work":
                     all_work += list(q1) + list(q3)
-        _technique_lines(axes[0], techniques, 0)
+        _draw_levels(axes[0], levels)
         _log_if_spans(axes[0], all_work)
+        _label_levels(axes[0], levels)
         axes[0].set_ylabel("best total work W (J)")
-        axes[0].set_title(f"{title}: median across seeds, interquartile band{note}")
-        axes[1].set_ylabel("hypervolume (J Nm)")
+        axes[0].set_title(_wrap(f"{title}: median across seeds, interquartile band{note}",
+                                80))
+        if mixed:
+            axes[1].set_axis_off()
+            axes[1].text(0.5, 0.5, _wrap("Hypervolume not shown: " + mixed, 90),
+                         transform=axes[1].transAxes, ha="center", va="center", fontsize=9,
+                         color="#7b241c")
+            axes[0].set_xlabel("evaluations")
+            axes[0].xaxis.set_tick_params(labelbottom=True)
+        else:
+            reference = next(iter(batch_references(groups)))
+            axes[1].set_ylabel("hypervolume (J Nm)")
+            axes[1].set_title(f"hypervolume, reference point ({_num(reference[0])} J, "
+                              f"{_num(reference[1])} Nm) for every run")
+            _sci(axes[1])
         axes[1].set_xlabel("evaluations")
-        _sci(axes[1])
-        axes[0].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False,
+        axes[0].legend(handles=axes[0].get_legend_handles_labels()[0] + _level_handles(levels),
+                       loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False,
                        borderaxespad=0)
-        return _save(fig, out, "batch_convergence", formats)
+    return fig
+
+
+def plot_batch_convergence(groups: list[Group], out: Path, formats: Sequence[str],
+                           title: str, say: Say | None = None) -> list[Path]:
+    return _save(batch_convergence_figure(groups, title, say), out, "batch_convergence",
+                 formats)
 
 
 def plot_batch_final(groups: list[Group], out: Path, formats: Sequence[str],
                      title: str) -> list[Path]:
     styles = _group_styles(groups)
     techniques, note = _techniques_of(groups)
+    bound = _batch_bound(groups)
     with plt.rc_context(_STYLE):
         fig = _figure(figsize=(8.5, 1.8 + 0.5 * len(groups)))
         ax = fig.add_subplot()
-        values = [v[0] for v in techniques.values()]
+        values = [v[0] for v in techniques.values()] + ([bound] if bound else [])
         for i, group in enumerate(groups):
             works = np.array([r.best.get("total_work") for r in group.runs
                               if r.best.get("total_work") is not None], dtype=float)
@@ -889,27 +1257,33 @@ def plot_batch_final(groups: list[Group], out: Path, formats: Sequence[str],
             ax.plot(works, i + jitter, "o", color=color, ms=5, mec="k", mew=0.4)
             ax.plot([np.median(works)] * 2, [i - 0.3, i + 0.3], color=color, lw=3)
         for name, (work, _) in techniques.items():
-            ax.axvline(work, color=technique_color(name), ls="--", lw=1.0, label=name)
+            ax.axvline(work, color=technique_color(name), ls=TECHNIQUE_DASHES.get(
+                name, (0, (5, 3))), lw=1.0, label=f"{name} ({_num(work)} J)")
+        if bound is not None:
+            ax.axvline(bound, color=BOUND_COLOR, ls=":", lw=1.3,
+                       label=f"lower bound ({_num(bound)} J)")
         ax.set_yticks(range(len(groups)), [g.name for g in groups])
         ax.invert_yaxis()
-        _log_if_spans(ax, values, "x")
-        if ax.get_xscale() == "linear":
-            _sci(ax, "x")
-        ax.set_xlabel("final best total work W (J)")
+        _log_axis(ax, "x")
+        ax.set_xlabel("final best total work W (J), log scale")
         ax.set_title(f"{title}: final best work per run{note}")
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0,
                   title="paper's techniques")
         return _save(fig, out, "batch_final", formats)
 
 
-def plot_batch_pareto(groups: list[Group], out: Path, formats: Sequence[str],
-                      title: str) -> list[Path]:
+def batch_pareto_figure(groups: list[Group], title: str):
+    """The figure of :func:`plot_batch_pareto` (not saved)."""
     styles = _group_styles(groups)
     techniques, note = _techniques_of(groups)
+    bound = _batch_bound(groups)
     with plt.rc_context(_STYLE):
-        fig = _figure(figsize=(8.5, 5.2))
+        fig = _figure(figsize=(9.5, 5.4))
         ax = fig.add_subplot()
         everything = [np.array(list(techniques.values()))]
+        if bound is not None:
+            everything.append(np.array([[bound, techniques["a+a-"][1]
+                                         if "a+a-" in techniques else 1.0]]))
         fronts = []
         for group in groups:
             color, ls = styles[group.name]
@@ -928,25 +1302,35 @@ def plot_batch_pareto(groups: list[Group], out: Path, formats: Sequence[str],
             union = union[non_dominated_2d(union)]
             union = union[np.argsort(union[:, 0], kind="stable")]
             best = union[np.argmin(union[:, 0])]
-            _mark_choice(ax, "best_work", best, f"lowest work ({_num(best[0])} J, {_num(best[1])} Nm)")
+            _mark_choice(ax, "best_work", best, f"lowest work ({_num(best[0])} J, "
+                                                f"{_num(best[1])} Nm"
+                                                f"{_ratio_text(best[0], bound)})")
             knee = knee_index(union)
             if knee is not None:
                 _mark_choice(ax, "knee", union[knee], f"knee of all fronts ({_num(union[knee, 0])} "
                                                       f"J, {_num(union[knee, 1])} Nm)")
         _mark_techniques(ax, techniques)
+        _mark_bound(ax, bound)
         _pareto_axes(ax, np.vstack(everything))
         ax.set_title(f"{title}: fronts per group{note}")
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0)
-        return _save(fig, out, "batch_pareto", formats)
+    return fig
+
+
+def plot_batch_pareto(groups: list[Group], out: Path, formats: Sequence[str],
+                      title: str) -> list[Path]:
+    return _save(batch_pareto_figure(groups, title), out, "batch_pareto", formats)
 
 
 def plot_batch(batch_dir: str | Path, formats: Sequence[str] = ("png",), runs: bool = False,
-               report: bool = True, animate: bool = True) -> list[Path]:
+               report: bool = True, animate: bool = True,
+               say: Say | None = say_stderr) -> list[Path]:
     """Figures of a batch into ``batch_dir/plots``, then ``report.md``.
 
     Args:
         runs: also draw every run's own figures and report (``plot_run``) first.
         animate: write the GIF of the batch's lowest-work motion.
+        say: where the lines announcing the long phases (and a skipped hypervolume panel) go.
     """
     formats = _check_formats(formats)
     batch_dir = Path(batch_dir)
@@ -957,10 +1341,12 @@ def plot_batch(batch_dir: str | Path, formats: Sequence[str] = ("png",), runs: b
     if runs:
         for group in groups:
             for run in group.runs:
-                paths += plot_run(run.path, formats, animate=animate)
+                paths += plot_run(run.path, formats, animate=animate, say=say)
     out = batch_dir / "plots"
     title = batch_dir.resolve().name
-    paths += plot_batch_convergence(groups, out, formats, title)
+    _tell(say, f"drawing the batch figures of {batch_dir} (convergence, final works, fronts, "
+               f"the best run's motion)...")
+    paths += plot_batch_convergence(groups, out, formats, title, say)
     paths += plot_batch_final(groups, out, formats, title)
     paths += plot_batch_pareto(groups, out, formats, title)
     finished = [r for g in groups for r in g.runs if r.has_best]
@@ -969,28 +1355,65 @@ def plot_batch(batch_dir: str | Path, formats: Sequence[str] = ("png",), runs: b
         solution = run_solution(best, "best_work")
         label = f"{best.path.parent.name}, {best.path.name}"
         paths += _solution_figures(solution, best.config, out, formats,
-                                   f"lowest-work run of the batch ({label})", animate=animate)
+                                   f"lowest-work run of the batch ({label})", animate=animate,
+                                   say=say)
     if report:
         paths.append(write_report(batch_dir))
     return paths
 
 
 def plot_any(path: str | Path, formats: Sequence[str] = ("png",), runs: bool = False,
-             animate: bool = True) -> list[Path]:
+             animate: bool = True, say: Say | None = say_stderr) -> list[Path]:
     """Draw the figures and report of a run, Table 1 or batch directory, whichever ``path`` is.
 
     Args:
         formats: any of png, pdf, svg (GIF animations are always GIF).
         runs: for a batch, also every run's own figures and report.
         animate: write the GIF animations.
+        say: where the one-line notes of the long phases go (figures, GIF), by default stderr;
+            None for silence.
+
+    Returns:
+        Every file written, figures and reports, each once, in the order written.
 
     Raises:
         ResultsDirError: if ``path`` is none of them, or a format is unknown.
     """
     kind = kind_of(path)
     if kind == TABLE1:
-        return plot_table1(path, formats)
-    if kind == RUN:
-        return plot_run(path, formats, animate=animate)
-    assert kind == BATCH
-    return plot_batch(path, formats, runs=runs, animate=animate)
+        paths = plot_table1(path, formats, say=say)
+    elif kind == RUN:
+        paths = plot_run(path, formats, animate=animate, say=say)
+    else:
+        assert kind == BATCH
+        paths = plot_batch(path, formats, runs=runs, animate=animate, say=say)
+    return list(dict.fromkeys(paths))
+
+
+def written_summary(directory: str | Path, paths: Sequence[Path]) -> str:
+    """What ``search plot`` prints of the files a drawing wrote: the figures in
+    ``directory/plots`` (counted there only), those written in other folders (a batch's runs),
+    and the reports.
+
+    Args:
+        directory: the results directory drawn.
+        paths: the files written (``plot_any``'s or ``draw``'s return value).
+    """
+    directory = Path(directory)
+    plots_dir = (directory / "plots").resolve()
+    paths = list(dict.fromkeys(Path(p).resolve() for p in paths))
+    figures = [p for p in paths if p.suffix in FIGURE_SUFFIXES]
+    here = [p for p in figures if p.parent == plots_dir]
+    elsewhere = {p.parent for p in figures if p.parent != plots_dir}
+    reports = [p for p in paths if p.name in ("report.md", "report.html")]
+    lines = [f"{len(here)} figure file{'s' if len(here) != 1 else ''} in {directory / 'plots'}"]
+    if elsewhere:
+        count = len(figures) - len(here)
+        lines.append(f"{count} more in {len(elsewhere)} other plots/ folder"
+                     f"{'s' if len(elsewhere) != 1 else ''} (the runs')")
+    own = [p for p in reports if p.parent == directory.resolve()]
+    if own:
+        lines.append("report: " + ", ".join(str(directory / p.name) for p in own))
+    if len(reports) > len(own):
+        lines.append(f"{len(reports) - len(own)} more reports in the runs' folders")
+    return "\n".join(lines)

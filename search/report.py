@@ -2,19 +2,25 @@
 
 ``write_report(DIR)`` writes ``DIR/report.md`` for any of the three kinds of results directory:
 
-* a run (``search run`` of a search config): its settings, the best solution beside the paper's
-  four techniques, the via points in degrees, the knee and lowest-peak points of its front;
-* a Table 1 run: ``table1.md``;
-* a batch: ``summary.md`` and one row per run.
+* a run (``search run`` of a search config): its settings (hypervolume reference, lower bound on
+  W), the best solution beside the paper's four techniques with W / bound, its own peak torque
+  (``best_work_peak_torque``) apart from the lowest peak of any evaluation
+  (``lowest_peak_torque``), its via points beside the angles the arm really reaches (the blends
+  cut the corners), and the knee and lowest-peak points of its front;
+* a Table 1 run: ``table1.md``, and each technique's W / bound;
+* a batch: ``summary.md``, one row per run (best W, its own peak, W / bound), and whether all
+  runs share one hypervolume reference point.
 
-Figures are the files ``search.plots`` wrote into ``DIR/plots/``, embedded by relative path
-(PNG, else SVG or GIF; a PDF is linked). This module needs no plotting library; it also holds what
-``search.plots`` and the report share: the kind of a directory, the runs of a batch, the knee of a
-front, and every figure's caption.
+Figures are the files ``search.plots`` wrote into ``DIR/plots/``, every one of them (``search
+plot --solution`` figures included), embedded by relative path (PNG, else SVG or GIF; a PDF is
+linked). A folder inside a ``search reproduce`` folder (``results/paper/*``) is committed, with
+only its tables, reports and PNG/SVG/PDF figures (see ``.gitignore``), so its report links
+nothing else: no GIF and no run folder. This module needs no plotting library; it also holds
+what ``search.plots`` and the report share: the kind of a directory, the runs of a batch, the
+knee of a front, and every figure's caption.
 """
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -101,20 +107,27 @@ def knee_index(front: np.ndarray) -> int | None:
 _CAPTIONS = {
     "convergence": "Convergence: best and median total work of each generation (or batch of "
                    "draws) against evaluations, with the paper's four techniques on the same "
-                   "task as dashed lines; below, the hypervolume of the front found so far.",
-    "pareto": "Front of every feasible evaluation: total work against peak torque. The paper's "
-              "techniques, the lowest-work point and the knee are marked.",
+                   "task (dashed) and the lower bound on W (dotted), each labelled; below, the "
+                   "hypervolume of the front found so far and its reference point.",
+    "pareto": "Front of every feasible evaluation: total work against peak torque, both on log "
+              "scales. The paper's techniques, the lowest-work point and the knee (with their "
+              "W / bound), the lower bound on W (dotted) and the hypervolume reference are "
+              "marked.",
     "compare_techniques": "Joint angles, speeds and cumulative work per joint, against time, "
                           "beside the paper's techniques on the same task.",
     "table1_bars": "Table 1: our values (solid) beside the paper's (hatched), per technique; "
                    "labels give our relative deviation.",
-    "batch_convergence": "Median across seeds of the best total work (top) and of the "
-                         "hypervolume (bottom) against evaluations, with interquartile bands, "
-                         "one line per group.",
-    "batch_final": "Final best total work of every run (dots), per group, with the median "
-                   "(bar) and the paper's techniques (dashed).",
+    "batch_convergence": "Median across seeds of the best total work (top; the paper's "
+                         "techniques dashed, the lower bound on W dotted) and of the "
+                         "hypervolume (bottom, drawn only when every run has the same "
+                         "reference point) against evaluations, with interquartile bands, one "
+                         "line per group.",
+    "batch_final": "Final best total work of every run (dots, log scale), per group, with the "
+                   "median (bar), the paper's techniques (dashed) and the lower bound on W "
+                   "(dotted).",
     "batch_pareto": "Fronts of every group (the non-dominated set of its seeds' fronts, lines; "
-                    "each seed's front, faint dots), with the paper's techniques.",
+                    "each seed's front, faint dots) on log scales, with the paper's techniques "
+                    "and the lower bound on W (dotted).",
 }
 
 _ORDER = ["table1_bars", "batch_convergence", "batch_final", "convergence", "batch_pareto",
@@ -155,9 +168,11 @@ def caption(stem: str, kind: str = RUN) -> str:
         return _CAPTIONS[stem]
     figure, _, name = stem.partition("_")
     if figure == "history":
-        return (f"Time histories of {_solution_text(name)}: joint angles, joint speeds and "
-                f"torques (as the paper's Figs. 2-16). Shaded: the parabolic blends (when blends "
-                f"overlap, dotted lines mark their centres instead).")
+        return (f"Time histories of {_solution_text(name)}: joint angles, joint speeds, and the "
+                f"torque of each joint in a panel of its own scale (as the paper's Figs. 2-16; "
+                f"beside it, zoomed, when the blends' spikes dwarf the rest). Shaded: the "
+                f"parabolic blends (when they overlap or cover most of the motion, dotted lines "
+                f"mark their centres instead).")
     if figure == "stick":
         return (f"Arm motion of {_solution_text(name)} (as the paper's Fig. 12): the links at "
                 f"evenly spaced instants, darker later, and the path of the tip.")
@@ -191,11 +206,33 @@ def figure_files(directory: Path) -> list[tuple[str, Path, list[Path]]]:
     return out
 
 
+#: What a curated folder's report may link: the files .gitignore keeps in results/paper/ (its
+#: tables and reports, and the PNG, SVG and PDF figures of plots/; never a GIF or a run folder).
+COMMITTED_FIGURE_SUFFIXES = (".png", ".svg", ".pdf")
+
+
+def curated(directory: str | Path) -> bool:
+    """True for a folder inside a ``search reproduce`` folder (as ``results/paper/algorithms``):
+    its report is committed, so it links only the files that are committed with it."""
+    from .results import read_manifest
+    manifest = read_manifest(Path(directory).resolve().parent)
+    return manifest is not None and manifest.get("kind") == "reproduce"
+
+
 def _figures_markdown(directory: Path, kind: str) -> list[str]:
     lines = []
+    committed_only = curated(directory)
     for stem, main, files in figure_files(directory):
         relative = main.relative_to(directory).as_posix()
         text = caption(stem, kind)
+        if committed_only:
+            files = [p for p in files if p.suffix in COMMITTED_FIGURE_SUFFIXES]
+            if not files:
+                lines += [f"* `{relative}`: {text} (written by `search reproduce`, not "
+                          f"committed: run it to see this file)", ""]
+                continue
+            main = files[0]
+            relative = main.relative_to(directory).as_posix()
         if main.suffix == ".pdf":
             lines.append(f"* [{stem}]({relative}): {text}")
             continue
@@ -291,6 +328,31 @@ def _family_text(config) -> str:
     return text
 
 
+def _bound_of(config, best: dict) -> float:
+    """The lower bound on W (J) of a run's task: best.json's ``work_lower_bound``, else
+    computed (:func:`search.build.work_bound`)."""
+    if best.get("work_lower_bound") is not None:
+        return float(best["work_lower_bound"])
+    from .build import work_bound
+    return work_bound(config)
+
+
+def _reference_of(config, best: dict) -> tuple[float, float]:
+    """The hypervolume reference point (J, Nm) a run measured from."""
+    if best.get("hypervolume_reference") is not None:
+        return tuple(float(v) for v in best["hypervolume_reference"])
+    from .build import hypervolume_reference
+    return tuple(float(v) for v in hypervolume_reference(config))
+
+
+def _ratio(value, bound) -> str:
+    """W / bound, 3 decimals, or - when either is unknown."""
+    try:
+        return f"{float(value) / float(bound):.3f}" if bound else "-"
+    except (TypeError, ValueError):
+        return "-"
+
+
 def _run_sections(directory: Path) -> list[str]:
     from .table1 import compute_table1
     config = _load(directory)
@@ -298,6 +360,8 @@ def _run_sections(directory: Path) -> list[str]:
     best = _mapping(directory / "best.json")
     summary = manifest.get("summary", {})
     algorithm = config.algorithm
+    bound = _bound_of(config, best)
+    reference = _reference_of(config, best)
     budget = (f"{algorithm.evaluations} draws in batches of {algorithm.batch_size}"
               if algorithm.name == "random" else
               f"population {algorithm.population}, {algorithm.generations} generations")
@@ -309,6 +373,8 @@ def _run_sections(directory: Path) -> list[str]:
                           f"in {_g(config.task.duration)} s, N = {config.task.steps} steps"],
                  ["torque limit (Nm)", str(list(algorithm.torque_limit))
                   if algorithm.torque_limit else "none"],
+                 ["hypervolume reference", f"({_g(reference[0])} J, {_g(reference[1])} Nm)"],
+                 ["lower bound on W (d²/T²)", f"{_g(bound)} J"],
                  ["seed", str(config.seed)],
                  ["evaluations", _g(summary.get("evaluations", best.get("evaluations")), 6)],
                  ["wall time (s)", _g(summary.get("wall_time", _last_wall_time(directory)), 3)],
@@ -321,25 +387,33 @@ def _run_sections(directory: Path) -> list[str]:
     robot, task = config.robot_model(), config.task_model()
     techniques = compute_table1(robot, task, config.table1.blend_duration,
                                 np.radians(config.table1.bilinear_midpoint_deg))
-    reference = techniques["linear"][3]
+    linear = techniques["linear"][3]
     header = ["trajectory", "W1 (J)", "W2 (J)", "W3 (J)", "W (J)", "max Γ1 (Nm)", "max Γ2 (Nm)",
-              "max Γ3 (Nm)", "W / W(linear)"]
+              "max Γ3 (Nm)", "W / W(linear)", "W / bound"]
     fine = best["fine_grid"]
 
     def row(label, work, peaks):
         total = float(np.sum(work))
-        return [label, *map(_g, work), _g(total), *map(_g, peaks), f"{total / reference:.3f}"]
+        return [label, *map(_g, work), _g(total), *map(_g, peaks), f"{total / linear:.3f}",
+                _ratio(total, bound)]
 
     rows = [row(f"**best, N = {task.steps}**", best["work"], best["peak_torque"]),
             row(f"best, N = {fine['steps']} (finer grid)", fine["work"], fine["peak_torque"])]
     rows += [row(name, values[:3], values[4:]) for name, values in techniques.items()]
+    own_peak = summary.get("best_work_peak_torque", best.get("max_peak_torque"))
+    lowest_peak = summary.get("lowest_peak_torque", _last_lowest_peak(directory))
     lines += ["## Best solution (lowest total work)", "",
+              f"W = {_g(best['total_work'])} J, {_ratio(best['total_work'], bound)} times the "
+              f"lower bound {_g(bound)} J; its own peak torque is {_g(own_peak)} Nm "
+              f"(`best_work_peak_torque`). The lowest peak torque of any feasible evaluation, "
+              f"{_g(lowest_peak)} Nm (`lowest_peak_torque`), belongs to another solution as a "
+              f"rule (see the front below).", "",
               f"Its total work on the {config.refine_factor} times finer grid differs by "
               f"{fine['relative_difference']:+.2%}. The paper's techniques are computed on the same "
               f"task and grid (linear and bilinear blends of {_g(config.table1.blend_duration)} s).",
               "", *_table(header, rows)]
     lines += _genes_table(config, best["genes"])
-    lines += _front_table(directory)
+    lines += _front_table(directory, bound)
     return lines
 
 
@@ -349,22 +423,71 @@ def _last_wall_time(directory: Path) -> float | None:
     return float(rows[-1]["wall_time"]) if rows and rows[-1].get("wall_time") else None
 
 
+def _last_lowest_peak(directory: Path) -> float | None:
+    path = directory / "convergence.csv"
+    rows = read_csv(path) if path.exists() else []
+    value = rows[-1].get("lowest_peak_torque") if rows else None
+    return float(value) if value not in (None, "") else None
+
+
+def reached_angles(config, genes: dict[str, float]) -> dict[str, np.ndarray]:
+    """Where the arm of a genome's trajectory really goes, in degrees.
+
+    The blends cut the corners, so the arm passes near, not through, its via points.
+
+    Returns:
+        ``via_times`` (K,) s, the via points' times; ``via_genes`` (K, J) deg, the via angles
+        the genes ask for; ``at_via_times`` (K, J) deg, the angles at those times; ``low`` and
+        ``high`` (J,) deg, the extremes of each joint's angle, and ``low_time``, ``high_time``
+        (J,) s, when they are reached.
+    """
+    from .build import build_problem
+    problem = build_problem(config)
+    genome = np.array([float(genes[name]) for name in problem.gene_names])[None]
+    times, values, _ = problem.family.knots(genome, problem.task)
+    q = np.degrees(problem.trajectories(genome)[0])               # (N + 1, J)
+    t = problem.task.times
+    nearest = np.abs(t[None, :] - times[0, 1:-1, None]).argmin(axis=1)   # (K,)
+    return {"via_times": times[0, 1:-1], "via_genes": np.degrees(values[0, 1:-1]),
+            "at_via_times": q[nearest], "low": q.min(axis=0), "high": q.max(axis=0),
+            "low_time": t[q.argmin(axis=0)], "high_time": t[q.argmax(axis=0)]}
+
+
 def _genes_table(config, genes: dict[str, float]) -> list[str]:
     task = config.task_model()
     n_joints = task.n_joints
-    start, displacement = np.degrees(task.start), np.degrees(task.displacement)
-    rows = []
-    for k in range(config.family.via_points if config.family.name != "bilinear" else 1):
-        fractions = [genes.get(f"via{k + 1}_theta{i + 1}") for i in range(n_joints)]
-        if None in fractions:
-            continue
-        angles = start + np.array(fractions) * displacement
-        rows.append([f"via {k + 1}", *(f"{a:.2f} ({f:+.3f})" for a, f in zip(angles, fractions))])
+    start, end = np.degrees(task.start), np.degrees(task.end)
+    joints = [f"θ{i + 1} (deg)" for i in range(n_joints)]
     lines = []
-    if rows:
+    try:
+        reached = reached_angles(config, genes)
+    except (KeyError, AttributeError):   # genes of a family without via points: listed only
+        reached = None
+    if reached is not None and len(reached["via_times"]):
+        fractions = [[genes.get(f"via{k + 1}_theta{i + 1}") for i in range(n_joints)]
+                     for k in range(len(reached["via_times"]))]
+        rows = []
+        for k, when in enumerate(reached["via_times"]):
+            asked = reached["via_genes"][k]
+            cells = [f"{a:.2f}" + (f" ({f:+.3f})" if f is not None else "")
+                     for a, f in zip(asked, fractions[k])]
+            rows.append([f"via {k + 1}: the genes ask for", _g(when, 3), *cells])
+            rows.append([f"via {k + 1}: the arm is at", _g(when, 3),
+                         *(f"{a:.2f}" for a in reached["at_via_times"][k])])
         lines += ["Via points of the best solution, in degrees (and as fractions of each joint's "
-                  "start-to-end displacement):", "",
-                  *_table(["", *(f"θ{i + 1} (deg)" for i in range(n_joints))], rows)]
+                  "start-to-end displacement), and where the arm really is at their times: the "
+                  "blends cut the corners, so the arm passes near, not through, its via points "
+                  "(the longer the blends, the farther).", "",
+                  *_table(["", "t (s)", *joints], rows)]
+    if reached is not None:
+        rows = [["start", *(f"{a:.2f}" for a in start)],
+                ["end", *(f"{a:.2f}" for a in end)],
+                ["lowest reached", *(f"{a:.2f} (t = {_g(w, 3)} s)"
+                                     for a, w in zip(reached["low"], reached["low_time"]))],
+                ["highest reached", *(f"{a:.2f} (t = {_g(w, 3)} s)"
+                                      for a, w in zip(reached["high"], reached["high_time"]))]]
+        lines += ["The angles the arm reaches along the trajectory (what a drive or a joint "
+                  "limit sees):", "", *_table(["", *joints], rows)]
     extra = [f"{name} = {_g(value)}" for name, value in genes.items()
              if not name.startswith("via")]
     if "blend_duration" not in genes:
@@ -376,7 +499,7 @@ def _genes_table(config, genes: dict[str, float]) -> list[str]:
     return lines
 
 
-def _front_table(directory: Path) -> list[str]:
+def _front_table(directory: Path, bound: float | None = None) -> list[str]:
     path = directory / "pareto.csv"
     if not path.exists():
         return []
@@ -389,20 +512,31 @@ def _front_table(directory: Path) -> list[str]:
     knee = knee_index(front)
     if knee is not None:
         chosen["knee"] = knee
-    table = [[SOLUTION_LABELS[name], _g(front[i, 0]), _g(front[i, 1])]
+    table = [[SOLUTION_LABELS[name], _g(front[i, 0]), _g(front[i, 1]), _ratio(front[i, 0], bound)]
              for name, i in sorted(chosen.items(), key=lambda kv: SOLUTIONS.index(kv[0]))]
     return ["## Front", "", f"{len(front)} non-dominated feasible evaluations, "
             f"from {_g(front[:, 0].min())} to {_g(front[:, 0].max())} J of work and from "
             f"{_g(front[:, 1].min())} to {_g(front[:, 1].max())} Nm of peak torque.", "",
-            *_table(["solution", "W (J)", "peak torque (Nm)"], table)]
+            *_table(["solution", "W (J)", "peak torque (Nm)", "W / bound"], table)]
 
 
 def _table1_sections(directory: Path) -> list[str]:
+    from .build import work_bound
     config = _load(directory)
     lines = [f"# Table 1 run `{config.name}`", ""]
     markdown = directory / "table1.md"
     if markdown.exists():
         lines += _demote(markdown.read_text()) + [""]
+    table = directory / "table1.csv"
+    rows = read_csv(table) if table.exists() else []
+    if rows and "W" in rows[0]:
+        bound = work_bound(config)
+        lines += ["## Against the lower bound on W", "",
+                  f"No motion of this task can take less work than d²/T² = {_g(bound)} J "
+                  f"(`search bound`: d is the kinetic-energy geodesic distance between the "
+                  f"postures, T the duration).", "",
+                  *_table(["technique", "W (J)", "W / bound"],
+                          [[r["technique"], _g(r["W"]), _ratio(r["W"], bound)] for r in rows])]
     return lines
 
 
@@ -411,20 +545,44 @@ def _batch_sections(directory: Path) -> list[str]:
     summary = directory / "summary.md"
     if summary.exists():
         lines += _demote(summary.read_text()) + [""]
+    committed_only = curated(directory)
     rows = []
+    references: dict[tuple, list[str]] = {}
     for run in batch_runs(directory):
         manifest = _mapping(run / "manifest.json")
         figures = manifest.get("summary", {})
+        best = _mapping(run / "best.json")
         relative = run.relative_to(directory).as_posix()
-        link = f"[report]({relative}/report.md)" if (run / "report.md").exists() else "-"
+        try:
+            references.setdefault(_reference_of(saved_config(run), best), []).append(
+                run.parent.name)
+        except ResultsDirError:
+            pass
+        link = (f"[report]({relative}/report.md)"
+                if (run / "report.md").exists() and not committed_only else "-")
         rows.append([run.parent.name, run.name.partition("-")[2], _g(figures.get("best_work")),
-                     _g(figures.get("best_work_peak_torque")), _g(figures.get("hypervolume")),
-                     _g(figures.get("evaluations"), 6),
+                     _g(figures.get("best_work_peak_torque")),
+                     _ratio(figures.get("best_work"), figures.get("work_lower_bound")),
+                     _g(figures.get("hypervolume")), _g(figures.get("evaluations"), 6),
                      "yes" if manifest.get("completed") else "no", f"`{relative}`", link])
     if rows:
-        lines += ["## Runs", "", *_table(["group", "seed", "best W (J)", "its peak torque (Nm)",
+        lines += ["## Runs", "", *_table(["group", "seed", "best W (J)",
+                                          "its own peak torque (Nm)", "W / bound",
                                           "hypervolume (J Nm)", "evaluations", "completed",
                                           "directory", "report"], rows)]
+    if len(references) == 1:
+        (point, _), = references.items()
+        lines += [f"Every run measures hypervolume from the reference point ({_g(point[0])} J, "
+                  f"{_g(point[1])} Nm), so the hypervolumes compare.", ""]
+    elif references:
+        parts = [f"({_g(point[0])} J, {_g(point[1])} Nm) for {', '.join(sorted(set(groups)))}"
+                 for point, groups in references.items()]
+        lines += [f"**The runs measure hypervolume from {len(references)} different reference "
+                  f"points** ({'; '.join(parts)}): hypervolumes of different points do not "
+                  f"compare, and the batch figures leave them out.", ""]
+    if committed_only:
+        lines += ["The run folders, their reports and the animations are not committed: "
+                  "`search reproduce` writes them.", ""]
     return lines
 
 

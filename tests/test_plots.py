@@ -134,8 +134,10 @@ def test_replotting_needs_only_the_saved_files(results, tmp_path, monkeypatch):
 def test_other_formats_and_chosen_solutions(results, tmp_path):
     """PDF and SVG on request; any front point or paper technique can be drawn; bad input fails."""
     paths = plots.plot_solution(results["run"], "linear", formats=("pdf", "svg"), stick=False)
-    assert sorted(p.name for p in paths) == ["history_linear.pdf", "history_linear.svg"]
-    for path in paths:
+    assert sorted(p.name for p in paths) == ["history_linear.pdf", "history_linear.svg",
+                                             "report.md"]
+    assert "plots/history_linear.svg" in (results["run"] / "report.md").read_text()
+    for path in paths[:-1]:
         head = path.read_bytes()[:200]
         assert head.startswith(b"%PDF") or b"<svg" in head or b"<?xml" in head
     run = plots.load_run(results["run"])
