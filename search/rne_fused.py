@@ -419,14 +419,21 @@ def benchmark_trajectories(n_joints: int, n_traj: int, samples: int, seed: int =
     return family.trajectories(genomes, task), task
 
 
-def _median_time(call, repeats: int) -> float:
-    call()  # warm-up: compilation or cache load, first touch of memory
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
+def _median_times(calls: dict, repeats: int) -> dict:
+    """Median wall time in s of each call, after a warm-up of each (compilation, first touch).
+
+    The calls take turns, so that a change of the machine's load in the meantime (other
+    processes) affects them alike and their ratios stay fair.
+    """
+    for call in calls.values():
         call()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+    times: dict = {name: [] for name in calls}
+    for _ in range(repeats):
+        for name, call in calls.items():
+            start = time.perf_counter()
+            call()
+            times[name].append(time.perf_counter() - start)
+    return {name: statistics.median(values) for name, values in times.items()}
 
 
 def _max_rel_diff(got, reference, fields) -> float:
@@ -439,7 +446,8 @@ def benchmark_rne(n_traj: int = 1000, samples: int = 2001, repeats: int = 5,
                   check_trajectories: int = 8, seed: int = 0) -> dict:
     """Time the RNE kernel for several J, and against the closed-form kernel on the paper's arm.
 
-    Every timing is the median of ``repeats`` calls after one warm-up call; throughput is in
+    Every timing is the median of ``repeats`` calls after one warm-up call, the calls compared
+    in a row (work + peak and all measures; closed form and RNE) taking turns; throughput is in
     samples per second, samples = P * (N + 1) (every trajectory sample counted once, as
     ``search bench`` does).
 
@@ -484,10 +492,10 @@ def benchmark_rne(n_traj: int = 1000, samples: int = 2001, repeats: int = 5,
                                      measures_rne(check, task.dt, arm), fields)
         for count_threads in threads:
             row = {"J": n_joints, "threads": count_threads, "max_rel_diff": max_rel_diff}
-            row["evaluate_s"] = _median_time(
-                lambda: evaluate_rne_fused(q, task.dt, arm, threads=count_threads), repeats)
-            row["measures_s"] = _median_time(
-                lambda: measures_fused(q, task.dt, arm, threads=count_threads), repeats)
+            row.update(_median_times({
+                "evaluate_s": lambda: evaluate_rne_fused(q, task.dt, arm, threads=count_threads),
+                "measures_s": lambda: measures_fused(q, task.dt, arm, threads=count_threads)},
+                repeats))
             row["evaluate_samples_per_s"] = count / row["evaluate_s"]
             row["measures_samples_per_s"] = count / row["measures_s"]
             result["rows"].append(row)
@@ -502,10 +510,10 @@ def benchmark_rne(n_traj: int = 1000, samples: int = 2001, repeats: int = 5,
                                  ("work", "peak_torque"))
     for count_threads in threads:
         row = {"threads": count_threads, "max_rel_diff": max_rel_diff}
-        row["closed_s"] = _median_time(
-            lambda: fused.evaluate_fused(q, task.dt, robot, threads=count_threads), repeats)
-        row["rne_s"] = _median_time(
-            lambda: evaluate_rne_fused(q, task.dt, arm, threads=count_threads), repeats)
+        row.update(_median_times({
+            "closed_s": lambda: fused.evaluate_fused(q, task.dt, robot, threads=count_threads),
+            "rne_s": lambda: evaluate_rne_fused(q, task.dt, arm, threads=count_threads)},
+            repeats))
         row["closed_samples_per_s"] = count / row["closed_s"]
         row["rne_samples_per_s"] = count / row["rne_s"]
         row["rne_over_closed"] = row["rne_s"] / row["closed_s"]
