@@ -454,7 +454,7 @@ def zoom_limit(torque: np.ndarray) -> float | None:
 def history_figure(solution: Solution, robot: Robot, dt: float, title: str,
                    torque_limit: Sequence[float] | None = None):
     """The figure of :func:`plot_history` (not saved): angles and speeds of all joints, then
-    one torque panel per joint on its own scale, and beside it a zoomed twin for a joint whose
+    one torque panel per joint on its own scale, and below it a zoomed twin for a joint whose
     blend spikes dwarf its regular torque (as the paper's Figs. 11 and 16).
 
     Args:

@@ -170,7 +170,7 @@ def caption(stem: str, kind: str = RUN) -> str:
     if figure == "history":
         return (f"Time histories of {_solution_text(name)}: joint angles, joint speeds, and the "
                 f"torque of each joint in a panel of its own scale (as the paper's Figs. 2-16; "
-                f"beside it, zoomed, when the blends' spikes dwarf the rest). Shaded: the "
+                f"below it, zoomed, when the blends' spikes dwarf the rest). Shaded: the "
                 f"parabolic blends (when they overlap or cover most of the motion, dotted lines "
                 f"mark their centres instead).")
     if figure == "stick":
@@ -228,8 +228,8 @@ def _figures_markdown(directory: Path, kind: str) -> list[str]:
         if committed_only:
             files = [p for p in files if p.suffix in COMMITTED_FIGURE_SUFFIXES]
             if not files:
-                lines += [f"* `{relative}`: {text} (written by `search reproduce`, not "
-                          f"committed: run it to see this file)", ""]
+                lines += [f"* `{relative}` (not committed; `search reproduce` writes it): "
+                          f"{text}", ""]
                 continue
             main = files[0]
             relative = main.relative_to(directory).as_posix()
