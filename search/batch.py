@@ -33,7 +33,8 @@ from .results import (TOOL, ResultsExistError, RunDirectory, atomic_write_text, 
 
 SUMMARY_COLUMNS = ("config", "overrides", "runs", "failed", "best_work_median", "best_work_q1",
                    "best_work_q3", "best_work_min", "best_work_max",
-                   "best_work_over_bound_median", "hypervolume_median",
+                   "best_work_over_bound_median", "best_work_peak_torque_median",
+                   "hypervolume_median",
                    "hypervolume_q1", "hypervolume_q3", "evaluations_median")
 RUN_COLUMNS = ("config", "overrides", "seed", "status", "best_work", "hypervolume",
                "evaluations", "folder", "message")
@@ -206,10 +207,12 @@ def summarize(summaries: list[dict]) -> list[list]:
         hv_median, hv_q1, hv_q3 = _quantiles([m.get("hypervolume") for m in members])
         evaluations, _, _ = _quantiles([m.get("evaluations") for m in members])
         ratio, _, _ = _quantiles([m.get("best_work_over_bound") for m in members])
+        # The best-W solution's own peak, not the lowest peak of the run (another solution).
+        own_peak, _, _ = _quantiles([m.get("best_work_peak_torque") for m in members])
         rows.append([config, label, len(everyone), len(everyone) - len(members), median, q1, q3,
                      min(finite) if finite else float("nan"),
-                     max(finite) if finite else float("nan"), ratio, hv_median, hv_q1, hv_q3,
-                     evaluations])
+                     max(finite) if finite else float("nan"), ratio, own_peak, hv_median, hv_q1,
+                     hv_q3, evaluations])
     return rows
 
 
@@ -222,13 +225,14 @@ def write_summary(out: Path, summaries: list[dict]) -> None:
                 s.get("hypervolume"), s.get("evaluations"),
                 str(Path(s["out"]).relative_to(out)), s.get("message", "")] for s in summaries])
     lines = ["# Batch summary", "",
-             "Best total work W (J) and hypervolume (J Nm) across seeds: median [q1, q3].", "",
+             "Best total work W (J) and hypervolume (J Nm) across seeds: median [q1, q3]; "
+             "its peak: the median of each best-W solution's own peak torque (Nm).", "",
              "| config | overrides | runs | failed | best W | min W | best W / bound | "
-             "hypervolume |", "|---|---|---|---|---|---|---|---|"]
+             "its peak | hypervolume |", "|---|---|---|---|---|---|---|---|---|"]
     for row in rows:
         lines.append(f"| {row[0]} | {row[1] or '-'} | {row[2]} | {row[3]} | {row[4]:.4g} "
                      f"[{row[5]:.4g}, {row[6]:.4g}] | {row[7]:.4g} | {row[9]:.3g} | "
-                     f"{row[10]:.4g} [{row[11]:.4g}, {row[12]:.4g}] |")
+                     f"{row[10]:.4g} | {row[11]:.4g} [{row[12]:.4g}, {row[13]:.4g}] |")
     failed = [s for s in summaries if s["status"] != "completed"]
     if failed:
         lines += ["", "Runs that did not complete (`search batch --resume` retries them):", ""]

@@ -94,9 +94,8 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     out = out.resolve()
     if not args.no_plots:
         from .outputs import draw
-        if not args.quiet:
-            print("search: drawing the batch figures and report...", file=sys.stderr, flush=True)
-        draw(out)
+        from .plots import say_stderr
+        draw(out, say=None if args.quiet else say_stderr)
     print((out / "summary.md").read_text())
     print(f"{len(summaries)} runs; results in {out}")
     failed = [s for s in summaries if s["status"] != "completed"]
@@ -111,28 +110,30 @@ def _cmd_batch(args: argparse.Namespace) -> int:
 
 def _cmd_plot(args: argparse.Namespace) -> int:
     from .outputs import draw
+    from .plots import say_stderr, written_summary
     from .report import kind_of
 
     results = Path(args.results)
     kind = kind_of(results)
+    say = None if args.quiet else say_stderr
     if args.solution:
         from .plots import plot_solution
         if kind != "run":
             raise ResultsDirError(f"{results}: --solution needs a run directory, not a {kind}")
         paths = plot_solution(results, args.solution, args.format,
-                              animate=not args.no_animation)
+                              animate=not args.no_animation, say=say)
         print("\n".join(str(p) for p in paths))
         return 0
     try:
-        paths = draw(results, args.format, runs=args.runs, animate=not args.no_animation)
+        paths = draw(results, args.format, runs=args.runs, animate=not args.no_animation,
+                     say=say)
     except (KeyError, ValueError, TypeError, IndexError) as error:
         if isinstance(error, USAGE_ERRORS):
             raise
         raise DamagedFileError(f"{results}: a saved file is damaged or of another version "
                                f"({type(error).__name__}: {error})") from None
-    figures = [p for p in paths if p.name not in ("report.md", "report.html")]
-    print(f"{kind} directory: {len(figures)} figure files in {results / 'plots'}")
-    print(f"report: {results / 'report.md'}")
+    # Counted where they are: with --runs, the runs' figures are in their own plots/ folders.
+    print(f"{kind} directory: {written_summary(results, paths)}")
     return 0
 
 
@@ -241,6 +242,8 @@ def build_parser() -> argparse.ArgumentParser:
     plot.add_argument("--runs", action="store_true",
                       help="for a batch, also draw every run's own figures and report")
     plot.add_argument("--no-animation", action="store_true", help="skip the GIF animations")
+    plot.add_argument("--quiet", action="store_true",
+                      help="no progress lines (what each long phase is doing) on stderr")
     plot.add_argument("--solution", metavar="WHICH",
                       help="only the time histories, stick figure and GIF of one solution of a "
                            "run: best_work, knee, lowest_peak, a+a-, cos_var, linear, bilinear")

@@ -300,7 +300,8 @@ def _dense_family(config: Any) -> DenseSpline:
 
 #: The families a config may name (``family.name``): exactly these.
 FAMILIES: dict[str, FamilyEntry] = {
-    "bilinear": FamilyEntry(frozenset({"via_points", "via_bounds", "blend_duration"}),
+    "bilinear": FamilyEntry(frozenset({"via_points", "via_bounds", "blend_duration",
+                                       "blend_bounds", "segment_weight_bounds"}),
                             _via_point_family, via_points=1),
     "multisegment": FamilyEntry(frozenset({"via_points", "via_bounds", "blend_duration",
                                            "blend_bounds", "segment_weight_bounds"}),

@@ -7,6 +7,7 @@ the per-run directories.
 """
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from .batch import run_batch
@@ -25,19 +26,19 @@ def reproduce(out: Path, jobs: int = 2, force: bool = False, progress: bool = Tr
     it was written by this project (see ``results.RunDirectory``).
     """
     from .outputs import draw
+    from .plots import say_stderr
     from .runner import run
 
     with RunDirectory(out, kind="reproduce", force=force) as folder:
         folder.start(None, None)
         config, _ = load_config(TABLE1_CONFIG)
-        if progress:
-            print("search: Table 1 of the paper (the four techniques, figures)...", flush=True)
-        run(config, folder.path / "table1", progress=progress)
+        run(config, folder.path / "table1", progress=progress)   # it says what it does
         summaries = run_batch(load_experiment(EXPERIMENT), folder.path / "algorithms",
                               jobs=jobs, progress=progress)
         if progress:
-            print("search: batch figures and report...", flush=True)
-        draw(folder.path / "algorithms")
+            print(f"search: the batch of {len(summaries)} runs is done", file=sys.stderr,
+                  flush=True)
+        draw(folder.path / "algorithms", say=say_stderr if progress else None)
         index = folder.path / "README.md"
         atomic_write_text(index, "\n".join([
             "# Curated results: the paper's task",

@@ -53,6 +53,12 @@ from .sizing import check_size
 from .trajectory_io import history_csv_text, write_trajectory_csv
 
 
+#: Least time in s between two periodic checkpoints: a run of many millisecond generations
+#: (CMA-ES) would otherwise spend its time writing them. The first one, the last one and the
+#: one an interrupt writes are always written; results never depend on when they were.
+CHECKPOINT_SECONDS = 5.0
+
+
 class Interrupted(Exception):
     """The run was stopped by a signal after writing a checkpoint; the message says how to
     resume."""
@@ -154,16 +160,19 @@ def _run_job(config: RunConfig, resolved: dict, run_dir: RunDirectory, progress:
     """The job a config names, in an open results folder."""
     if config.job == "table1":
         from .table1 import run_table1
+        if progress:
+            print(f"search: Table 1: the paper's four techniques on {config.name}'s task...",
+                  file=sys.stderr, flush=True)
         rows = run_table1(config, resolved, run_dir)
         if draw:
-            _draw(run_dir.path)
+            _draw(run_dir.path, progress)
         return RunResult(run_dir.path, "table1", {}, np.empty((0, 0)), np.empty((0, 2)),
                          None, None, {}, table1=rows)
     if run_dir.resumed and run_dir.completed:
         return load_result(run_dir.path)
     run_search(config, resolved, run_dir, progress=progress, threads=threads)
     if draw:
-        _draw(run_dir.path)
+        _draw(run_dir.path, progress)
     return load_result(run_dir.path)
 
 
@@ -306,9 +315,12 @@ def run_search(config: RunConfig, resolved: dict, run_dir: RunDirectory, progres
     log = run_dir.file("convergence.csv")
     write_csv(log, LOG_COLUMNS, [[row[c] for c in LOG_COLUMNS] for row in rows])
 
+    saved_at = [-np.inf]   # monotonic time of the last checkpoint
+
     def save() -> None:
         write_checkpoint(checkpoint, {"algorithm": algorithm.state(), "archive": archive.state(),
                                       "rows": rows, "elapsed": elapsed})
+        saved_at[0] = time.monotonic()
 
     bar = _progress(algorithm.total_generations, progress, config.name)
     if bar is not None:
@@ -329,7 +341,8 @@ def run_search(config: RunConfig, resolved: dict, run_dir: RunDirectory, progres
                 row = archive.log_row(algorithm.generation, elapsed)
                 rows.append(row)
                 append_csv_rows(log, LOG_COLUMNS, [[row[c] for c in LOG_COLUMNS]])
-                if algorithm.generation % config.algorithm.checkpoint_every == 0:
+                if (algorithm.generation % config.algorithm.checkpoint_every == 0
+                        and time.monotonic() - saved_at[0] >= CHECKPOINT_SECONDS):
                     save()
                 if bar is not None:
                     bar.update(1)
@@ -398,11 +411,13 @@ def _write_histories(problem: Problem, archive: Archive, run_dir: RunDirectory) 
         atomic_write_text(run_dir.file(f"history_{which}.csv"), history_csv_text(history))
 
 
-def _draw(path: Path) -> None:
-    """The figures and reports of a finished run; a figure never fails a run."""
+def _draw(path: Path, progress: bool = True) -> None:
+    """The figures and reports of a finished run, each long phase announced on stderr when
+    ``progress``; a figure never fails a run."""
     try:
         from .outputs import draw
-        draw(path)
+        from .plots import say_stderr
+        draw(path, say=say_stderr if progress else None)
     except Exception as error:  # noqa: BLE001 - the results are saved
         print(f"search: warning: figures not drawn: {' '.join(str(error).split())}",
               file=sys.stderr)

@@ -4,8 +4,10 @@ IPOP restarts (Auger and Hansen 2005), ask/tell, and an optional constraint swee
 Genes are searched in normalised coordinates, x = (gene - low) / (high - low) in [0, 1]^D, with
 ``cma``'s own bound handling, so one ``sigma0`` (a fraction of every gene's range) fits every
 family. The first start is the family's initial genome (a straight line, or a geodesic when the
-family offers one); each restart (when ``cma`` reports a stop condition) begins at a uniform
-random point with twice the population (IPOP), at most ``restarts`` times per stage.
+family offers one); each restart (when ``cma`` reports a stop condition) begins at the best
+genome found so far with twice the population (IPOP with warm restarts: random restart points
+are hopeless in the dense family's space of knot accelerations), at most ``restarts`` times per
+stage.
 
 Fitness is the total work W (J), infeasible genomes ranked behind every feasible one by their
 violation (``Objectives.work``). With ``peak_limits`` [P_1, ...] the budget is split into one
@@ -76,7 +78,9 @@ class CMAES(Algorithm):
         options = {"bounds": [0.0, 1.0], "popsize": popsize, "seed": np.nan,
                    "randn": lambda *shape: self.rng.standard_normal(shape),
                    "verbose": -10, "verb_log": 0, "verb_disp": 0, "maxfevals": np.inf,
-                   "CMA_diagonal": False}
+                   # Works are ~1e-5 J: an absolute tolerance would be meaningless. Stop when the
+                   # generation's spread is a millionth of what the strategy has gained so far.
+                   "tolfun": 0.0, "tolfunrel": 1e-6, "tolx": 1e-9}
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             return cma.CMAEvolutionStrategy(list(x0), self.config.sigma0, options)
@@ -131,7 +135,7 @@ class CMAES(Algorithm):
             self._start_restart(start, self._first_popsize())
         elif self._es.stop() and self.restart < self.config.restarts:
             self.restart += 1
-            x0 = self.rng.uniform(0.0, 1.0, self.n_genes)
+            x0 = self.stage_best[0] if self.stage_best is not None else self._initial
             self._start_restart(x0, 2 * self._record["popsize"])
 
     # -- plain-data state
