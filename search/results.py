@@ -512,27 +512,44 @@ class RunDirectory:
             "versions": package_versions(),
         })
 
-    def ensure_same_config(self, resolved_config: dict) -> None:
+    def ensure_same_config(self, resolved_config: dict,
+                           extendable: Sequence[str] = ()) -> list[str]:
         """Refuse to continue a run with a config other than the one it was started with.
 
+        Args:
+            resolved_config: the config to continue with, as plain data.
+            extendable: dotted keys (budgets) that may grow: a finished run continues to the
+                larger budget.
+
+        Returns:
+            The extendable keys whose values grew.
+
         Raises:
-            ConfigError: naming the run's config.yaml and the dotted keys that differ, or saying
-                that the file is damaged.
+            ConfigError: naming the run's config.yaml and the dotted keys that differ (an
+                extendable one that shrank included), or saying that the file is damaged.
         """
         from .config import ConfigError
         path = self.file("config.yaml")
         if not path.exists():
-            return
+            return []
         try:
             saved = yaml.safe_load(read_text(path, limit=1 << 20))
         except (yaml.YAMLError, DamagedFileError, RecursionError) as error:
             raise ConfigError(path, "", f"damaged ({type(error).__name__}); cannot check what "
                               "the run was started with: start afresh with --force") from None
-        changed = _differences(saved, plain(resolved_config))
-        if changed:
-            raise ConfigError(path, ", ".join(changed[:4]),
+        new = plain(resolved_config)
+        changed = _differences(saved, new)
+        grown = [key for key in changed if key in extendable
+                 and _grows(_at(saved, key), _at(new, key))]
+        others = [key for key in changed if key not in grown]
+        if others:
+            hint = (f" (only {', '.join(extendable)} may grow, to extend a run)"
+                    if extendable else "")
+            raise ConfigError(path, ", ".join(others[:4]),
                               "differs from the config this run was started with; resume with "
-                              "the same config, --seed and --set, or start afresh with --force")
+                              "the same config, --seed and --set, or start afresh with --force"
+                              + hint)
+        return grown
 
     def finish(self, status: str = "completed", **extra: Any) -> None:
         """Mark the run ``completed`` (or ``failed``, ``interrupted``), with summary figures."""
@@ -551,6 +568,17 @@ def plain(value: Any) -> Any:
     if isinstance(value, (list, tuple)):
         return [plain(v) for v in value]
     return value
+
+
+def _at(data: Any, dotted: str) -> Any:
+    for part in dotted.split("."):
+        data = data.get(part) if isinstance(data, dict) else None
+    return data
+
+
+def _grows(old: Any, new: Any) -> bool:
+    return (isinstance(old, int) and isinstance(new, int) and not isinstance(old, bool)
+            and new > old)
 
 
 def _differences(old: Any, new: Any, prefix: str = "") -> list[str]:

@@ -58,6 +58,10 @@ from .trajectory_io import history_csv_text, write_trajectory_csv
 #: one an interrupt writes are always written; results never depend on when they were.
 CHECKPOINT_SECONDS = 5.0
 
+#: Budget keys a finished run may be resumed with larger values of, to continue it:
+#: ``search run C --resume --set algorithm.generations=300``.
+BUDGETS = ("algorithm.generations", "algorithm.evaluations")
+
 
 class Interrupted(Exception):
     """The run was stopped by a signal after writing a checkpoint; the message says how to
@@ -142,10 +146,9 @@ def run(config: RunConfig | str | Path, out: str | Path | None = None, *, force:
     draw = config.plots if plots is None else plots
     kind = "table1" if config.job == "table1" else "run"
     with RunDirectory(path, kind=kind, force=force, resume=resume) as run_dir:
-        if run_dir.resumed:
-            run_dir.ensure_same_config(resolved)
+        extended = run_dir.ensure_same_config(resolved, BUDGETS) if run_dir.resumed else []
         try:
-            return _run_job(config, resolved, run_dir, progress, threads, draw)
+            return _run_job(config, resolved, run_dir, progress, threads, draw, bool(extended))
         except Interrupted:
             raise
         except Exception as error:
@@ -156,8 +159,9 @@ def run(config: RunConfig | str | Path, out: str | Path | None = None, *, force:
 
 
 def _run_job(config: RunConfig, resolved: dict, run_dir: RunDirectory, progress: bool,
-             threads: int | None, draw: bool) -> RunResult:
-    """The job a config names, in an open results folder."""
+             threads: int | None, draw: bool, extended: bool = False) -> RunResult:
+    """The job a config names, in an open results folder (``extended``: a finished run given
+    a larger budget, continued from its last checkpoint)."""
     if config.job == "table1":
         from .table1 import run_table1
         if progress:
@@ -168,7 +172,7 @@ def _run_job(config: RunConfig, resolved: dict, run_dir: RunDirectory, progress:
             _draw(run_dir.path, progress)
         return RunResult(run_dir.path, "table1", {}, np.empty((0, 0)), np.empty((0, 2)),
                          None, None, {}, table1=rows)
-    if run_dir.resumed and run_dir.completed:
+    if run_dir.resumed and run_dir.completed and not extended:
         return load_result(run_dir.path)
     run_search(config, resolved, run_dir, progress=progress, threads=threads)
     if draw:

@@ -179,3 +179,32 @@ def test_an_operator_without_probability_keeps_its_default_rate(tmp_path):
     one_generation(algorithm, problem, archive)
     one_generation(algorithm, problem, archive)
     assert archive.evaluations > 1.5 * config.algorithm.population
+
+
+@pytest.mark.parametrize("config, budget, small, large", [
+    ("paper_ga_multisegment.yaml", "algorithm.generations", 6, 12),
+    ("paper_random_bilinear.yaml", "algorithm.evaluations", 100, 220),
+])
+def test_a_finished_run_extended_equals_one_with_the_larger_budget(tmp_path, config, budget,
+                                                                   small, large):
+    """`--resume --set BUDGET=larger` continues a finished run from its last generation; the
+    files equal those of a run given the larger budget from the start. A smaller budget, or any
+    other key, is refused."""
+    from search import cli
+    base = ["run", str(ROOT / "configs" / config), "--set", "task.steps=400", "--no-plots",
+            "--quiet"]
+    if "ga" in config:
+        base += ["--set", "family.blend_bounds=[0.5, 10.0]"]
+    out, reference = tmp_path / "extended", tmp_path / "reference"
+    assert cli.main(base + ["--out", str(out), "--set", f"{budget}={small}"]) == 0
+    assert cli.main(base + ["--out", str(out), "--set", f"{budget}={large}", "--resume"]) == 0
+    assert cli.main(base + ["--out", str(reference), "--set", f"{budget}={large}"]) == 0
+    for name in ("pareto.csv", "best.json", "best_trajectory.csv"):
+        assert (out / name).read_bytes() == (reference / name).read_bytes(), name
+    without_time = [[row[c] for c in row if c != "wall_time"]
+                    for row in read_csv(out / "convergence.csv")]
+    assert without_time == [[row[c] for c in row if c != "wall_time"]
+                            for row in read_csv(reference / "convergence.csv")]
+    assert cli.main(base + ["--out", str(out), "--set", f"{budget}={small}", "--resume"]) == 2
+    assert cli.main(base + ["--out", str(out), "--set", f"{budget}={large}", "--seed", "9",
+                            "--resume"]) == 2
