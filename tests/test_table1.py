@@ -37,3 +37,18 @@ def test_ordering_as_in_the_paper(table):
     assert work["linear"] < work["bilinear"] < work["cos_var"] < work["a+a-"]
     assert max(table["a+a-"][4], table["cos_var"][4]) < min(table["linear"][4],
                                                             table["bilinear"][4])
+
+
+def test_a_five_times_shorter_manoeuvre_costs_25_times_the_work_and_the_torques():
+    """Time scaling: q(t) -> q(t T / T') multiplies speeds by T/T' and accelerations by
+    (T/T')^2; the torques are quadratic in speed and linear in acceleration (no gravity), so
+    with T = 4 s instead of 20 s (blends scaled alike) every W and peak grows by 25, within 2%
+    (the grid's steps scale too; the forward differences differ only in rounding)."""
+    slow = Task.paper()
+    fast = Task(start=slow.start, end=slow.end, duration=4.0, steps=slow.steps)
+    midpoint = np.radians(paper.BEST_BILINEAR_MIDPOINT_DEG)
+    reference = compute_table1(Robot.paper(), slow, paper.BLEND_DURATION, midpoint)
+    scaled = compute_table1(Robot.paper(), fast, paper.BLEND_DURATION * 4.0 / 20.0, midpoint)
+    for technique, row in reference.items():
+        np.testing.assert_allclose(np.array(scaled[technique]) / np.array(row), 25.0,
+                                   rtol=0.02, err_msg=technique)
