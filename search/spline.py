@@ -143,10 +143,11 @@ def _ramp(x: np.ndarray, start_slope: np.ndarray, end_slope: np.ndarray):
     Returns:
         (integral_0^x phi, phi(x), phi'(x)), each of the broadcast shape.
     """
-    x2, x3, x4 = x**2, x**3, x**4
-    integral = (x3 - x4 / 2) + start_slope * (x4 / 4 - 2 * x3 / 3 + x2 / 2) + end_slope * (x4 / 4 - x3 / 3)
-    phi = (3 * x2 - 2 * x3) + start_slope * (x3 - 2 * x2 + x) + end_slope * (x3 - x2)
-    dphi = (6 * x - 6 * x2) + start_slope * (3 * x2 - 4 * x + 1) + end_slope * (3 * x2 - 2 * x)
+    # phi = c1 x + c2 x^2 + c3 x^3 in Horner form (the Hermite basis expanded)
+    c1, c2, c3 = start_slope, 3 - 2 * start_slope - end_slope, start_slope + end_slope - 2
+    phi = x * (c1 + x * (c2 + x * c3))
+    integral = x * x * (c1 / 2 + x * (c2 / 3 + x * (c3 / 4)))
+    dphi = c1 + x * (2 * c2 + x * (3 * c3))
     return integral, phi, dphi
 
 
@@ -275,30 +276,39 @@ def evaluate_on_grid(family, genomes: np.ndarray, task: Task, robot: Robot,
 class ViaSpline:
     """A cubic spline path through K via points, each joint on its own ramp-cruise-ramp time law.
 
-    Joint i follows q_i(t) = c_i(s_i(t)): c_i is the natural cubic spline through the start
-    angle, the K via angles (at equally spaced values of the path parameter u in (0, 1)) and the
-    end angle; s_i is the time law of :func:`time_law` (ramp up over a_i, cruise, ramp down over
-    d_i). With equal time genes for all joints the motion follows the spline path; different
-    ramps let the joints start and stop in sequence.
+    Joint i follows q_i(t) = c_i(s_i(t)): c_i is the cubic spline (``path_ends``: not-a-knot by
+    default, so a smooth path's curvature at the ends is kept) through the start angle, the K via
+    angles at equally spaced values u_k of the path parameter u in (0, 1), and the end angle;
+    s_i is the time law of :func:`time_law`: ramp up over a_i, cruise, ramp down over d_i. With
+    equal time genes for all joints the motion follows the spline path; different ramps let the
+    joints start and stop in sequence, and a ramp shape alpha < 0 lets a joint first move
+    against its path (a kick that sets up the others' push).
 
-    Gene layout (length K J + 6 J):
+    Gene layout (length (K + 6) J, as ``gene_names``):
 
     * K x J via angles in rad, via-major (via 1: joints 1..J, via 2: ...); bounds: the straight
       line at u_k, plus or minus ``swing`` times the largest joint displacement;
-    * per joint (joint-major): ramp-up duration a_i and ramp-down duration d_i in s, bounds
+    * J ramp-up durations a_i, then J ramp-down durations d_i, in s; bounds
       [``min_phase_steps`` dt, ``max_phase_fraction`` T];
-    * per joint: the shape (alpha, beta) of the ramp up, then of the ramp down, bounds
-      ``shape_bounds`` (1, 1 is a linear ramp).
+    * J ramp-up alphas, J ramp-up betas, J ramp-down alphas, J ramp-down betas (the ramp shape
+      of :func:`_ramp`; alpha = beta = 1 is a trapezoidal speed profile); bounds
+      ``shape_bounds``.
+
+    The shortest ramp, ``min_phase_steps`` steps of the task's grid, is the shortest feature of
+    a motion: the family's own quadrature resolves any ramp, and this floor keeps the motions
+    also resolvable by grid-based cross-checks (forward differences on the task's grid).
 
     Attributes:
-        via_points: K.
+        via_points: K (at least 2 for a not-a-knot path).
         swing: half-width of the via bounds, in units of the largest joint displacement.
         min_phase_steps: the shortest ramp, in time steps of the task's grid.
         max_phase_fraction: the longest ramp, as a fraction of T (below 1/2).
-        shape_bounds: (low, high) of the ramp shape genes alpha = phi'(0), beta = phi'(1).
-        quadrature_pieces: the time axis is cut into this many equal pieces for the quadrature,
-        ramp_pieces: and every ramp into this many.
+        shape_bounds: (low, high) of the ramp shape genes; high - low <= 6 keeps every ramp's
+            area in [0, 1], so the cruise speed stays finite.
+        quadrature_pieces: equal pieces of [0, T] for the quadrature, ...
+        ramp_pieces: ... and equal pieces of every ramp (both cut at every ramp end).
         quadrature_order: Gauss-Legendre nodes per piece.
+        path_ends: end condition of the path splines, "not-a-knot" or "natural".
     """
 
     via_points: int = 6
@@ -529,8 +539,11 @@ class DenseSpline:
     accelerations and torques. Integrated from rest at the start posture, a genome's
     accelerations generally do not end at rest at the end posture: the unique acceleration
     profile affine in time, alpha_i + beta_i t, is added to every joint's accelerations so that
-    it does. A feature of the motion can be no shorter than the shortest knot interval, kept to
-    at least ``min_interval_steps`` steps of the task's grid (see :meth:`knot_times`).
+    it does (so the 2 J gene directions alpha + beta t_k are redundant: genomes that differ by
+    one decode to the same motion, which CMA-ES does not mind). A feature of the motion can be
+    no shorter than the shortest knot interval, about (1 - lambda) T / (``knots`` + 1) (T / 109
+    with the defaults, see :func:`dense_knot_times`); the task's grid must sample it at least
+    ``min_interval_steps`` times (see :meth:`knot_times`).
 
     Why accelerations and not knot angles: the torque, hence the work, is driven by the
     accelerations. Perturbing one knot angle changes the accelerations around it by the angle
@@ -551,14 +564,16 @@ class DenseSpline:
         knots: interior knots per joint.
         end_density: ratio of the middle knot spacing to the end spacing.
         accel_swing: half-width of the bounds, see above.
-        min_interval_steps: the shortest knot interval allowed, in time steps of the task grid.
+        min_interval_steps: the fewest time steps of the task's grid in the shortest knot
+            interval (the family's own quadrature does not need them; grid-based cross-checks
+            on the task's grid do).
         quadrature_order: Gauss-Legendre nodes per knot interval.
     """
 
     knots: int = 24
     end_density: float = 8.0
     accel_swing: float = 8.0
-    min_interval_steps: int = 10
+    min_interval_steps: int = 2
     quadrature_order: int = 6
     name: str = field(default="dense", compare=False)
 
@@ -577,22 +592,20 @@ class DenseSpline:
                 for i in range(n_joints)]
 
     def knot_times(self, task: Task) -> np.ndarray:
-        """All knot times in s, ends included, shape (knots + 2,).
+        """All knot times in s, ends included, shape (knots + 2,), from T alone.
 
-        The layout of :func:`dense_knot_times` with ``end_density``, made less crowded where
-        needed so that no interval is shorter than ``min_interval_steps`` steps of the task's
-        grid; a grid too coarse even for equal intervals is refused.
+        The layout depends on the duration only, never on the task's grid, so a genome is the
+        same motion on any grid (``trajectories`` on a refined task is the same trajectory,
+        sampled finer). A grid that samples the shortest interval fewer than
+        ``min_interval_steps`` times is refused.
         """
-        shortest = self.min_interval_steps * task.dt
         times = dense_knot_times(task.duration, self.knots, self.end_density)
-        if np.diff(times).min() >= shortest * (1 - 1e-9):
-            return times
-        u = 1.0 / (self.knots + 1)  # the first interval is the shortest: solve for its lambda
-        lam = (u - shortest / task.duration) / (np.sin(2 * np.pi * u) / (2 * np.pi))
-        if lam < 0:
-            raise ValueError(f"{self.knots} knots in {task.duration} s leave intervals under "
-                             f"{self.min_interval_steps} steps of the task's grid ({task.dt} s)")
-        return dense_knot_times(task.duration, self.knots, (1 + lam) / (1 - lam))
+        shortest = float(np.diff(times).min())
+        if shortest < self.min_interval_steps * task.dt * (1 - 1e-9):
+            raise ValueError(f"the shortest knot interval, {shortest:.3g} s, is under "
+                             f"{self.min_interval_steps} steps of the task's grid ({task.dt} s): "
+                             "use fewer knots, a lower end_density or a finer grid")
+        return times
 
     def bounds(self, task: Task) -> tuple[np.ndarray, np.ndarray]:
         """Lower and upper gene bounds, each of shape (D,), from the task's postures and T."""

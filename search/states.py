@@ -12,11 +12,18 @@ time, so the only approximation left is the quadrature of the work integral
 
 This module evaluates that integral with explicit weights. :func:`gauss_legendre` builds the
 rule the families use: the time axis is cut at every breakpoint of the trajectory (knots, phase
-boundaries), where derivatives of the torque may jump, and each piece gets the same number of
-Gauss-Legendre nodes. Inside a piece the integrand is smooth except where a joint's power
-changes sign (a kink of |.|), so the rule's error does not depend on how short a piece is: a
-0.05 s push is integrated as accurately as a 5 s coast, and shortening a phase cannot hide work.
-Breakpoints are added as nodes of weight zero, so the peak torque sees the ends of every piece.
+boundaries, where derivatives of the torque may jump), and each piece gets the same number of
+Gauss-Legendre nodes. The rule's accuracy on a piece does not depend on the piece's length, so
+a 0.05 s push gets as many nodes as a 5 s coast and shortening a phase cannot hide work, while
+the whole motion needs only a few hundred nodes (a uniform grid fine enough for the shortest
+push would need tens of thousands). Breakpoints are added as nodes of weight zero, so the peak
+torque sees the ends of every piece.
+
+Inside a piece the integrand is smooth except where a joint's power changes sign, a kink of
+|.|; there any rule is only second order in the piece length (a uniform trapezoid rule as much as
+a Gauss rule), which is why the families also cut long phases into several pieces. On every
+solution of the CMA-ES runs of the families the rule and a 10x finer uniform grid agreed
+within 0.2 % (see search.spline).
 
 Shapes are batch first: (P, S, J) for P trajectories sampled at S times, J joints. SI units.
 """
@@ -24,8 +31,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .dynamics import inverse_dynamics
-from .evaluation import Evaluation, check_closed_form
+from .dynamics import torques
+from .evaluation import Evaluation
 from .robot import Robot
 
 #: Samples (trajectories x nodes) evaluated per numpy chunk; bounds the temporaries' memory.
@@ -71,8 +78,9 @@ def evaluate_states(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
                     dt_or_weights: float | np.ndarray, robot: Robot) -> Evaluation:
     """Work and peak torques of trajectories given by their exact states at quadrature nodes.
 
-    Gamma = A(q) qdd - b(q, qd) (eq. 4) at every node, then W_i = sum_s w_s |Gamma_i qd_i| and
-    peak_i = max_s |Gamma_i| over all nodes (zero-weight ones included).
+    Gamma = A(q) qdd - b(q, qd) (eq. 4) at every node (recursive Newton-Euler for an arm other
+    than the paper's model: :func:`search.dynamics.torques`), then W_i = sum_s w_s |Gamma_i qd_i|
+    and peak_i = max_s |Gamma_i| over all nodes (zero-weight ones included).
 
     Args:
         q, qd, qdd: angles (rad), velocities (rad/s), accelerations (rad/s^2) at S nodes,
@@ -80,7 +88,7 @@ def evaluate_states(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
         dt_or_weights: a time step in s, for S uniform samples spanning the motion end to end
             (trapezoid rule: weights dt, and dt / 2 at both ends); or quadrature weights in s of
             shape (S,) or (P, S), such as those of :func:`gauss_legendre`.
-        robot: the arm.
+        robot: the arm (1 to 6 links).
 
     Returns:
         An :class:`Evaluation`: work (P, J) in J and peak_torque (P, J) in Nm.
@@ -89,7 +97,8 @@ def evaluate_states(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
     if q.ndim != 3 or qd.shape != q.shape or qdd.shape != q.shape:
         raise ValueError(f"q, qd, qdd must share a shape (P, S, J); got {q.shape}, {qd.shape}, "
                          f"{qdd.shape}")
-    check_closed_form(robot, q.shape[2])
+    if q.shape[2] != robot.n_joints:
+        raise ValueError(f"states of {q.shape[2]} joints for a {robot.n_joints}-link arm")
     n_traj, n_nodes, n_joints = q.shape
     if np.ndim(dt_or_weights) == 0:
         weights = trapezoid_weights(n_nodes, float(dt_or_weights))[None]
@@ -105,7 +114,7 @@ def evaluate_states(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
     with np.errstate(invalid="ignore", over="ignore"):
         for start in range(0, n_traj, step):  # chunks of trajectories, to bound memory
             block = slice(start, start + step)
-            torque = inverse_dynamics(q[block], qd[block], qdd[block], robot)
+            torque = torques(q[block], qd[block], qdd[block], robot)
             w = weights if weights.shape[0] == 1 else weights[block]
             work[block] = (np.abs(torque * qd[block]) * w[:, :, None]).sum(axis=1)
             peak[block] = np.abs(torque).max(axis=1)

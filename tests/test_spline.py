@@ -225,10 +225,12 @@ def test_dense_bounds_scale_with_the_task(task, other_task):
         np.testing.assert_allclose(low, -high)
         np.testing.assert_allclose(high * tk.duration * spacing / np.abs(tk.displacement).max(),
                                    family.accel_swing, rtol=1e-12)
-    # on a coarse grid the knots crowd less: the shortest interval is 10 steps
-    coarse = Task.paper(steps=200)
-    assert np.diff(family.knot_times(coarse)).min() == pytest.approx(10 * coarse.dt)
-    with pytest.raises(ValueError, match="intervals under 10 steps"):
+    # the first interval, T (u - lambda sin(2 pi u) / (2 pi)) with u = 1/13, lambda = 7/9, is
+    # 0.388 s at T = 20 s: it needs 2 steps of the grid
+    first = 20 * (1 / 13 - 7 / 9 * np.sin(2 * np.pi / 13) / (2 * np.pi))
+    np.testing.assert_allclose(np.diff(family.knot_times(Task.paper(steps=200))).min(), first,
+                               rtol=1e-12)
+    with pytest.raises(ValueError, match="under 2 steps"):
         family.knot_times(Task.paper(steps=100))
 
 
@@ -239,6 +241,15 @@ def test_dense_knot_times_crowd_at_the_ends():
     np.testing.assert_allclose(h, h[::-1], rtol=1e-9)                  # symmetric
     assert np.all(np.diff(h[:13]) > 0)                                # growing to the middle
     assert h[12] / h[0] == pytest.approx(8.0, rel=0.05)
+
+
+@pytest.mark.parametrize("family", FAMILIES, ids=lambda f: f.name)
+def test_a_genome_is_the_same_motion_on_any_grid(family, task):
+    """Decoding ignores the task's grid: trajectories on a refined task are the same motion."""
+    genomes = random_genomes(family, task, 3, seed=9, spread=0.3)
+    coarse = family.trajectories(genomes, task)
+    fine = family.trajectories(genomes, task.refined(10))
+    np.testing.assert_allclose(fine[:, ::10], coarse, rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("family", FAMILIES, ids=lambda f: f.name)
