@@ -16,6 +16,7 @@ from .results import RunDirectory, atomic_write_text
 
 ROOT = Path(__file__).resolve().parents[1]
 TABLE1_CONFIG = ROOT / "configs" / "paper_table1.yaml"
+NSGA2_CONFIG = ROOT / "configs" / "paper_nsga2.yaml"
 EXPERIMENT = ROOT / "experiments" / "paper_algorithms.yaml"
 
 
@@ -33,6 +34,8 @@ def reproduce(out: Path, jobs: int = 2, force: bool = False, progress: bool = Tr
         folder.start(None, None)
         config, _ = load_config(TABLE1_CONFIG)
         run(config, folder.path / "table1", progress=progress)   # it says what it does
+        # One NSGA-II run with its own figures and front explorer (report.html).
+        run(NSGA2_CONFIG, folder.path / "nsga2", progress=progress)
         summaries = run_batch(load_experiment(EXPERIMENT), folder.path / "algorithms",
                               jobs=jobs, progress=progress)
         if progress:
@@ -47,6 +50,9 @@ def reproduce(out: Path, jobs: int = 2, force: bool = False, progress: bool = Tr
             "",
             "* [Table 1, reproduced](table1/report.md): the paper's four techniques, ours beside "
             "the published values.",
+            "* [NSGA-II, one run](nsga2/report.md) of `configs/paper_nsga2.yaml`, and its "
+            "[front explorer](nsga2/report.html) (open it in a browser: hover and click the "
+            "front).",
             f"* [Random search, GA and NSGA-II](algorithms/report.md): {len(summaries)} runs of "
             "`experiments/paper_algorithms.yaml`, with the Pareto fronts and convergence "
             "figures.",
