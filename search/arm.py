@@ -18,6 +18,8 @@ Conventions (the paper's, extended):
 """
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 
@@ -147,20 +149,24 @@ class Arm:
 
     @classmethod
     def from_robot(cls, robot) -> "Arm":
-        """The arm of a :class:`search.robot.Robot`: homogeneous bars, no payload, no gravity.
+        """The arm of a robot: the same physics, as a plain :class:`Arm`.
 
         Args:
-            robot: anything with ``masses``, ``lengths`` and ``name`` (a ``Robot``).
+            robot: an :class:`Arm` (a :class:`search.robot.Robot` is one), or anything with
+                ``masses``, ``lengths`` and ``name``: homogeneous bars, no payload, no gravity.
         """
+        if isinstance(robot, Arm):
+            return cls(**{f.name: getattr(robot, f.name) for f in dataclasses.fields(Arm)})
         return cls(lengths=tuple(robot.lengths), masses=tuple(robot.masses),
                    name=getattr(robot, "name", "arm"))
 
-    @property
+    @functools.cached_property
     def is_paper_model(self) -> bool:
         """True where the paper's closed form (search.dynamics, eq. 2-4) describes this arm.
 
         That is: 3 links, homogeneous bars (c_i = l_i / 2 and I_i = m_i l_i^2 / 12, as computed
-        by the defaults), no payload and no gravity. Limits do not matter.
+        by the defaults), no payload and no gravity. Limits do not matter. (Computed once per
+        arm: the closed-form paths ask on every call.)
         """
         bars = Arm(lengths=self.lengths, masses=self.masses)
         return (self.n_joints == 3 and self.com_offsets == bars.com_offsets

@@ -23,6 +23,13 @@ trajectory tried falls below. The polyline's d approaches the continuous one fro
 1/M^2: on the paper's task it changes by 3.6e-5 (relative) from M = 64 to M = 128, where it lies
 about 1.2e-5 above the limit.
 
+The argument needs the horizontal plane: with gravity, sum_i Gamma_i qd_i = d(K + V)/dt, and
+a motion may let its weight do part of the work (lowering the arm) or must pay to lift it, so
+d^2 / T^2 bounds nothing. :func:`work_lower_bound` refuses an arm with gravity
+(:class:`BoundNotApplicable`) rather than return a wrong number. For any arm in the horizontal
+plane the metric is its mass matrix: the paper's closed form (eq. 2) for the paper's model,
+recursive Newton-Euler (:func:`search.rne.mass_matrix`) for every other arm.
+
 Units: angles in rad; A in kg m^2; d in sqrt(kg m^2) rad = sqrt(J) s; the bound in J.
 """
 from __future__ import annotations
@@ -34,7 +41,9 @@ import numpy as np
 from scipy.fft import dst
 from scipy.optimize import minimize
 
-from . import dynamics
+from . import dynamics, rne
+from .arm import Arm
+from .config import ConfigError
 from .robot import Robot
 from .task import Task
 
@@ -49,6 +58,39 @@ BUMP_AMPLITUDES = (0.5, 1.0, 2.0)
 #: Central-difference step in rad for the derivatives of A: about the cube root of the machine
 #: epsilon, which balances truncation and rounding errors for angles of order 1.
 DERIVATIVE_STEP = 1e-5
+
+
+class BoundNotApplicable(ConfigError):
+    """The work bound does not hold for this arm (gravity); the message says why.
+
+    A ConfigError (so ``search bound`` ends in one line and exit status 2) and a ValueError.
+    """
+
+    def __init__(self, reason: str):
+        super().__init__(None, "robot.gravity", reason)
+        self.reason = reason
+
+
+def not_applicable_reason(robot: Arm) -> str | None:
+    """Why the bound d^2 / T^2 does not hold for ``robot`` (an arm with gravity), or None."""
+    gravity = float(getattr(robot, "gravity", 0.0))
+    if gravity == 0.0:
+        return None
+    return (f"no lower bound on W in the vertical plane: the bound d^2/T^2 holds for an arm in "
+            f"the horizontal plane (gravity 0) only, and {getattr(robot, 'name', 'this arm')!r} "
+            f"has gravity {gravity:g} m/s^2, whose potential energy can pay for part of a motion")
+
+
+def potential_energy_change(robot: Arm, task: Task) -> float:
+    """|V(end) - V(start)| in J: with gravity, a weaker bound on W that does hold.
+
+    sum_i |Gamma_i qd_i| >= |sum_i Gamma_i qd_i| = |d(K + V)/dt|, and K = 0 at both ends of a
+    rest-to-rest motion, so W >= |Delta V| (0 in the horizontal plane).
+    """
+    arm = Arm.from_robot(robot)
+    postures = np.stack([np.asarray(task.start, dtype=float), np.asarray(task.end, dtype=float)])
+    start, end = rne.potential_energy(postures, arm)
+    return float(abs(end - start))
 
 
 @dataclass(frozen=True, eq=False)
@@ -283,8 +325,12 @@ def geodesic_distance(mass_matrix: MassMatrix, start, end, segments: int = 16,
 
 
 def robot_mass_matrix(robot: Robot) -> MassMatrix:
-    """The closed-form A(q) of :func:`search.dynamics.mass_matrix` for ``robot`` (3 links)."""
-    return lambda q: dynamics.mass_matrix(q, robot)
+    """A(q) of ``robot``: the closed form (:func:`search.dynamics.mass_matrix`) for the paper's
+    model, recursive Newton-Euler (:func:`search.rne.mass_matrix`) for any other arm."""
+    if dynamics.closed_form_applies(robot):
+        return lambda q: dynamics.mass_matrix(q, robot)
+    arm = Arm.from_robot(robot)
+    return lambda q: rne.mass_matrix(q, arm)
 
 
 def work_lower_bound(robot: Robot, task: Task, mass_matrix: MassMatrix | None = None,
@@ -292,14 +338,23 @@ def work_lower_bound(robot: Robot, task: Task, mass_matrix: MassMatrix | None = 
     """The lower bound d^2 / T^2 on the total mechanical work of any motion that does ``task``.
 
     Args:
-        robot: the arm; its closed-form mass matrix is used unless ``mass_matrix`` is given.
+        robot: the arm, in the horizontal plane; its mass matrix (:func:`robot_mass_matrix`) is
+            used unless ``mass_matrix`` is given.
         task: start and end postures (rad) and duration T (s); its time grid is not used.
         mass_matrix: A(q) of another arm (see :data:`MassMatrix`), overriding the robot's.
         **options: passed to :func:`geodesic_distance` (segments, tolerance, ...).
 
     Returns:
         A :class:`WorkBound`, ``bound`` in J.
+
+    Raises:
+        BoundNotApplicable: the arm has gravity (see the module docstring).
     """
+    reason = not_applicable_reason(robot)
+    if reason is not None:
+        raise BoundNotApplicable(f"{reason}; what holds is W >= |V(end) - V(start)| = "
+                                 f"{potential_energy_change(robot, task):.4g} J (the net work of "
+                                 f"a rest-to-rest motion)")
     metric = mass_matrix if mass_matrix is not None else robot_mass_matrix(robot)
     geodesic = geodesic_distance(metric, task.start, task.end, **options)
     return WorkBound(bound=geodesic.distance**2 / task.duration**2, distance=geodesic.distance,
@@ -308,6 +363,9 @@ def work_lower_bound(robot: Robot, task: Task, mass_matrix: MassMatrix | None = 
 
 def bound_summary(robot: Robot, task: Task, mass_matrix: MassMatrix | None = None) -> dict:
     """The work bound of ``task`` as plain JSON-able values, for ``search bound CONFIG``.
+
+    Raises:
+        BoundNotApplicable: the arm has gravity: ``search bound`` says so in one line.
 
     Returns:
         A dict: ``bound_J`` (J), ``distance`` (sqrt(J) s), ``duration_s``, ``segments``,

@@ -23,7 +23,7 @@ def build_problem(config: RunConfig, threads: int | None = None) -> Problem:
     """The problem a config describes; ``threads`` for its evaluator (None: all cores)."""
     return Problem(robot=config.robot_model(), task=config.task_model(),
                    family=build_family(config), torque_limit=config.algorithm.torque_limit,
-                   threads=threads)
+                   threads=threads, objectives=config.objectives)
 
 
 def technique_objectives(config: RunConfig) -> dict[str, tuple[float, float]]:
@@ -31,7 +31,9 @@ def technique_objectives(config: RunConfig) -> dict[str, tuple[float, float]]:
     rows = compute_table1(config.robot_model(), config.task_model(),
                           config.table1.blend_duration,
                           np.radians(config.table1.bilinear_midpoint_deg))
-    return {name: (row[3], max(row[4:])) for name, row in rows.items()}
+    # Each row is (W_1..W_J, W, max_G1..max_G_J): W sits after the J per-joint works.
+    n_joints = config.task_model().n_joints
+    return {name: (row[n_joints], max(row[n_joints + 1:])) for name, row in rows.items()}
 
 
 def hypervolume_reference(config: RunConfig) -> tuple[float, float]:
@@ -44,13 +46,19 @@ def hypervolume_reference(config: RunConfig) -> tuple[float, float]:
 
 @functools.lru_cache(maxsize=32)
 def _work_bound(robot, start: tuple, end: tuple, duration: float) -> float:
-    from .bound import work_lower_bound
+    from .bound import BoundNotApplicable, work_lower_bound
     from .task import Task
-    return work_lower_bound(robot, Task(start=start, end=end, duration=duration, steps=3)).bound
+    try:
+        return work_lower_bound(robot, Task(start=start, end=end, duration=duration,
+                                            steps=3)).bound
+    except BoundNotApplicable:
+        return float("nan")
 
 
 def work_bound(config: RunConfig) -> float:
     """The physical lower bound on the work of the config's task, d^2 / T^2 in J (see
-    ``search.bound``); computed once per robot, postures and duration in a process."""
+    ``search.bound``); computed once per robot, postures and duration in a process. NaN where
+    no bound holds (an arm with gravity: ``search.bound.not_applicable_reason`` says why);
+    results files write it as null."""
     task = config.task_model()
     return _work_bound(config.robot_model(), task.start, task.end, task.duration)

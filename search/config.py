@@ -25,7 +25,9 @@ from . import paper
 from .algorithms import ALGORITHMS
 from .algorithms.base import COMMON_KEYS
 from .algorithms.deap_setup import OPERATORS as _OPERATOR_REGISTRY
+from .arm import MAX_JOINTS
 from .families import FAMILIES
+from .measures import DEFAULT_OBJECTIVES, MEASURE_UNITS, OBJECTIVES, WORK_MEASURES
 from .robot import Robot
 from .task import Task
 
@@ -72,6 +74,12 @@ def _positive(value: Any) -> str | None:
     return None if not bad else f"must be positive, got {bad[0]}"
 
 
+def _non_negative(value: Any) -> str | None:
+    values = value if isinstance(value, (list, tuple)) else [value]
+    bad = [v for v in values if not v >= 0]
+    return None if not bad else f"must be >= 0, got {bad[0]}"
+
+
 def _at_least(limit: int) -> typing.Callable[[Any], str | None]:
     return lambda value: None if value >= limit else f"must be at least {limit}, got {value}"
 
@@ -99,6 +107,18 @@ def _one_of(*names: str) -> typing.Callable[[Any], str | None]:
     return check
 
 
+def _objectives_problem(value: tuple[str, str]) -> str | None:
+    for index, name in enumerate(value):
+        if name not in OBJECTIVES:
+            return f"[{index}]: " + _unknown(name, list(OBJECTIVES), "objective")
+    if value[0] not in WORK_MEASURES:
+        return (f"the first objective is the energy measure minimised: one of "
+                f"{', '.join(WORK_MEASURES)}, got {value[0]!r} (put it second)")
+    if value[0] == value[1]:
+        return f"names {value[0]!r} twice; a front needs two different objectives"
+    return None
+
+
 def _file_name(value: str) -> str | None:
     """Names become directory names (results/NAME, batch groups)."""
     if not value.strip() or value in (".", "..") or any(c in value for c in "/\\\0"):
@@ -122,11 +142,33 @@ MIN_BLEND_STEPS = 10
 
 @dataclass(frozen=True)
 class RobotConfig:
-    """The arm: one homogeneous bar per link."""
+    """The arm: a planar serial chain of 1 to 6 revolute links (see search.arm)."""
 
-    masses: tuple[float, ...] = _doc("link masses in kg, one per link", _positive)
+    masses: tuple[float, ...] = _doc(f"link masses in kg, one per link (1 to {MAX_JOINTS} links)",
+                                     _positive)
     lengths: tuple[float, ...] = _doc("link lengths in m, one per link", _positive)
     name: str = _doc("a label for reports", default="robot")
+    com_offsets: tuple[float, ...] | None = _doc(
+        "per link, the distance in m of its centre of mass from its joint along the link "
+        "(negative: behind the joint, as a counterweight); null: l_i / 2, a homogeneous bar",
+        default=None)
+    inertias: tuple[float, ...] | None = _doc(
+        "per link, its inertia in kg m^2 about its centre of mass, normal to the plane; null: "
+        "m_i l_i^2 / 12, a homogeneous bar", _non_negative, default=None)
+    payload_mass: float = _doc("a point mass in kg rigidly held at the tip (the far end of the "
+                               "last link)", _non_negative, default=0.0)
+    payload_inertia: float = _doc("the payload's inertia in kg m^2 about the tip",
+                                  _non_negative, default=0.0)
+    gravity: float = _doc("g in m/s^2 along -y: 0 is an arm in the horizontal plane (the "
+                          "paper's), 9.81 one in a vertical plane with +y up (theta1 from the "
+                          "horizontal +x axis, counter-clockwise)", _non_negative, default=0.0)
+    joint_limits_deg: tuple[tuple[float, float], ...] | None = _doc(
+        "per joint [low, high] in degrees on its angle (theta1 absolute, the others relative, as "
+        "the task's): a trajectory leaving them at any sample is infeasible; null: none",
+        default=None)
+    torque_limits: tuple[float, ...] | None = _doc(
+        "per-joint limits on abs(Gamma_i) in Nm, a constraint (with algorithm.torque_limit too, "
+        "the tighter applies); null: none", _positive, default=None)
 
 
 @dataclass(frozen=True)
@@ -264,6 +306,14 @@ class RunConfig:
     job: str = _doc("search (an optimisation) or table1 (the paper's Table 1)",
                     _one_of("search", "table1"), default="search")
     seed: int = _doc("seed of every random draw of the run", _at_least(0), default=0)
+    objectives: tuple[str, str] = _doc(
+        "the two objectives of a search: first the energy measure minimised (absolute_work, the "
+        "paper's W = sum_i sum_k abs(Gamma_i thetadot_i) dt in J; positive_work, sum_i sum_k "
+        "max(0, Gamma_i thetadot_i) dt in J, only what the drives deliver; squared_torque, "
+        "sum_i sum_k Gamma_i^2 dt in N^2 m^2 s, a proxy for copper losses), then the other axis "
+        "of a front (peak_torque, max_i max_t abs(Gamma_i) in Nm, or another of those "
+        "measures); ga, cmaes and random minimise the first", _objectives_problem,
+        default=DEFAULT_OBJECTIVES)
     robot: RobotConfig = _doc("the arm, inline or as a path to a robot YAML",
                               default=RobotConfig(masses=(0.1, 0.1, 0.05),
                                                   lengths=(0.08, 0.07, 0.03), name="paper"))
@@ -277,12 +327,24 @@ class RunConfig:
 
     # Derived views for the core, in SI units.
     def robot_model(self) -> Robot:
-        return Robot(masses=self.robot.masses, lengths=self.robot.lengths, name=self.robot.name)
+        return robot_model(self.robot)
 
     def task_model(self) -> Task:
         return Task(start=tuple(np.radians(self.task.start_deg)),
                     end=tuple(np.radians(self.task.end_deg)),
                     duration=self.task.duration, steps=self.task.steps)
+
+
+def robot_model(robot: RobotConfig) -> Robot:
+    """The :class:`Robot` a validated robot config describes, in SI units (limits in rad)."""
+    limits = None
+    if robot.joint_limits_deg is not None:
+        limits = tuple((math.radians(low), math.radians(high))
+                       for low, high in robot.joint_limits_deg)
+    return Robot(masses=robot.masses, lengths=robot.lengths, name=robot.name,
+                 com_offsets=robot.com_offsets, inertias=robot.inertias,
+                 payload_mass=robot.payload_mass, payload_inertia=robot.payload_inertia,
+                 gravity=robot.gravity, joint_limits=limits, torque_limits=robot.torque_limits)
 
 
 @dataclass(frozen=True)
@@ -696,40 +758,79 @@ def _check_applicable(config: RunConfig, data: dict,
 
 def _check_robot(robot: RobotConfig, fail: typing.Callable[..., ConfigError],
                  prefix: str = "robot.") -> None:
-    """Link inertias m l^2 (and the arm's reach) must be finite, positive doubles."""
+    """1 to 6 links, one value per link in every per-link key, joint limits low < high; link
+    inertias m l^2 (and the arm's reach) finite, positive doubles."""
+    n_joints = len(robot.masses)
+    if not 1 <= n_joints <= MAX_JOINTS:
+        raise fail(f"{prefix}masses", f"has {n_joints} values: an arm has 1 to {MAX_JOINTS} "
+                                      f"links")
+    if len(robot.lengths) != n_joints:
+        raise fail(f"{prefix}lengths", f"has {len(robot.lengths)} values for {n_joints} masses")
+    for key in ("com_offsets", "inertias", "joint_limits_deg", "torque_limits"):
+        values = getattr(robot, key)
+        if values is not None and len(values) != n_joints:
+            raise fail(f"{prefix}{key}", f"has {len(values)} values for {n_joints} links, one per "
+                                         f"link")
+    for index, (low, high) in enumerate(robot.joint_limits_deg or ()):
+        if not low < high:
+            raise fail(f"{prefix}joint_limits_deg[{index}]",
+                       f"low ({low}) must be below high ({high}) deg")
     with np.errstate(all="ignore"):
         masses, lengths = (np.asarray(v, dtype=float) for v in (robot.masses, robot.lengths))
-        if masses.shape != lengths.shape:
-            return
         inertia = masses * lengths ** 2 * masses.sum() * lengths.sum() ** 2
     for index, value in enumerate(inertia):
         if not (np.isfinite(value) and value > 0):
             raise fail(f"{prefix}lengths[{index}]",
                        f"mass {masses[index]:g} kg and length {lengths[index]:g} m give inertias "
                        f"outside double precision; give them in kg and m")
+    try:
+        robot_model(robot)
+    except ValueError as error:  # what the checks above do not catch; the arm says which field
+        raise fail(prefix.rstrip(".") or "robot", str(error)) from None
 
 
 def _check_consistency(config: RunConfig, data: dict,
                        fail: typing.Callable[..., ConfigError]) -> RunConfig:
     """Checks across keys; returns the config with bilinear's via_points set to its K = 1."""
-    n_joints = len(config.robot.masses)
-    if n_joints != 3:
-        raise fail("robot.masses", f"has {n_joints} values, but the paper's closed-form dynamics "
-                                   "supports 3 links only")
-    if len(config.robot.lengths) != n_joints:
-        raise fail("robot.lengths", f"has {len(config.robot.lengths)} values for {n_joints} masses")
     _check_robot(config.robot, fail)
+    n_joints = len(config.robot.masses)
+    written_task = data.get("task") if isinstance(data.get("task"), dict) else {}
     for key in ("start_deg", "end_deg"):
         got = len(getattr(config.task, key))
+        if got != n_joints and key not in written_task:
+            raise fail("robot.masses", f"a {n_joints}-link arm, but task.{key} is the paper's "
+                                       f"default, {got} angles: give task.start_deg and "
+                                       f"task.end_deg {n_joints} angles each")
         if got != n_joints:
             raise fail(f"task.{key}", f"needs {n_joints} angles, one per joint, got {got}")
+    written_table1 = data.get("table1") if isinstance(data.get("table1"), dict) else {}
     got = len(config.table1.bilinear_midpoint_deg)
-    if got != n_joints:
+    if got != n_joints and "bilinear_midpoint_deg" not in written_table1:
+        # The paper's midpoint is for its 3 links: another arm's bilinear technique (a reference
+        # on its fronts) goes through the middle of the straight line instead.
+        midpoint = tuple(0.5 * (a + b) for a, b in zip(config.task.start_deg,
+                                                      config.task.end_deg))
+        config = dataclasses.replace(config, table1=dataclasses.replace(
+            config.table1, bilinear_midpoint_deg=midpoint))
+    elif got != n_joints:
         raise fail("table1.bilinear_midpoint_deg", f"needs {n_joints} angles, got {got}")
     limit = config.algorithm.torque_limit
     if limit is not None and len(limit) != n_joints:
         raise fail("algorithm.torque_limit", f"needs {n_joints} values, one per joint, "
                                              f"got {len(limit)}")
+    objectives = tuple(config.objectives)
+    if objectives != DEFAULT_OBJECTIVES and config.job == "table1":
+        raise fail("objectives", "does not apply to job table1 (the paper's W and peaks); "
+                                 "remove it")
+    if config.algorithm.peak_limits is not None and objectives[1] != "peak_torque":
+        raise fail("algorithm.peak_limits", f"limit the peak torque, but the second objective is "
+                                            f"{objectives[1]}: use objectives [..., peak_torque]")
+    units = tuple(MEASURE_UNITS[OBJECTIVES[name]] for name in objectives)
+    if units != ("J", "Nm") and config.algorithm.hypervolume_reference is None \
+            and config.job == "search":
+        raise fail("objectives", f"are in {units[0]} and {units[1]}: give "
+                                 f"algorithm.hypervolume_reference in those units (the default "
+                                 f"is measured in J and Nm, on the paper's techniques)")
 
     task, family = config.task, config.family
     if not all(map(math.isfinite, task.start_deg + task.end_deg)):
@@ -820,20 +921,15 @@ def _read_mapping(path: Path, expected: str
 
 
 def load_robot(path: str | Path) -> Robot:
-    """A robot YAML (``masses``, ``lengths``, ``name``), validated as a run config's robot is.
+    """A robot YAML (the ``robot`` keys), validated as a run config's robot is.
 
     Raises:
         ConfigError: naming the file, the key and the line.
     """
     data, fail = _read_mapping(Path(path), "a mapping with masses and lengths")
     robot = _build(RobotConfig, data, "", fail)
-    if len(robot.lengths) != len(robot.masses):
-        raise fail("lengths", f"has {len(robot.lengths)} values for {len(robot.masses)} masses")
-    if len(robot.masses) != 3:
-        raise fail("masses", f"the paper's closed-form dynamics supports 3 links only, got "
-                             f"{len(robot.masses)}")
     _check_robot(robot, fail, prefix="")
-    return Robot(masses=robot.masses, lengths=robot.lengths, name=robot.name)
+    return robot_model(robot)
 
 
 def load_saved_config(path: str | Path) -> RunConfig:

@@ -13,18 +13,42 @@ W_i = sum_{k=0}^{N-2} |Gamma_ik qd_ik| dt, and its peak torque is max_{k<=N-2} |
 
 Shapes are batch first: (P, N + 1, J) for P trajectories of N + 1 samples and J joints.
 Units are SI: rad, rad/s, rad/s^2, Nm, J.
+
+The closed form holds for the paper's model only (``robot.is_paper_model``: 3 homogeneous bars,
+no payload, no gravity); its functions refuse other arms. The dispatching entry points,
+:func:`evaluate`, :func:`torques`, :func:`torque_history` and :func:`measures`, take any arm
+(:class:`search.robot.Robot`, 1 to 6 links): the closed form for the paper's model, bit for bit
+as before, and recursive Newton-Euler (:mod:`search.rne`, :mod:`search.rne_fused`) otherwise.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from .evaluation import Evaluation, check_closed_form as _check_closed_form
+from . import rne, rne_fused
+from .arm import Arm
+from .evaluation import Evaluation, check_closed_form
 from .fused import evaluate_fused, numba_available
+from .measures import Measures
 from .robot import Robot
 
 #: Samples evaluated per numpy chunk; bounds the memory of the temporaries (about 25 arrays of
 #: this many samples x J doubles) whatever the batch size.
 CHUNK_SAMPLES = 1 << 17
+
+
+def closed_form_applies(robot: Arm) -> bool:
+    """Whether the paper's closed form (eq. 2-4) describes ``robot``: its model of 3 homogeneous
+    bars in the horizontal plane without payload (limits do not matter)."""
+    return bool(getattr(robot, "is_paper_model", robot.n_joints == 3))
+
+
+def _check_closed_form(robot: Arm, n_joints: int) -> None:
+    """Refuse what the closed form cannot evaluate: not 3 joints, or not the paper's model."""
+    check_closed_form(robot, n_joints)
+    if not closed_form_applies(robot):
+        raise ValueError(f"the paper's closed-form dynamics is for 3 homogeneous bars in the "
+                         f"horizontal plane without payload; {robot.name!r} is not one: use "
+                         f"search.dynamics.torques or evaluate (recursive Newton-Euler)")
 
 
 def finite_differences(q: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -107,12 +131,29 @@ def inverse_dynamics(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, robot: Robo
     return np.einsum("...ij,...j->...i", mass_matrix(q, robot), qdd) - bias_vector(q, qd, robot)
 
 
-def torque_history(q: np.ndarray, dt: float, robot: Robot) -> dict[str, np.ndarray]:
-    """Time histories of a few trajectories, for plots and reports.
+def torques(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, robot: Arm) -> np.ndarray:
+    """Joint torques of any arm: :func:`inverse_dynamics` (the closed form) for the paper's
+    model, recursive Newton-Euler (:func:`search.rne.inverse_dynamics`) for every other one.
+
+    Args:
+        q, qd, qdd: angles (rad), velocities (rad/s), accelerations (rad/s^2), shape (..., J).
+        robot: the arm (1 to 6 links).
+
+    Returns:
+        Gamma in Nm, shape (..., J).
+    """
+    if closed_form_applies(robot):
+        return inverse_dynamics(q, qd, qdd, robot)
+    return rne.inverse_dynamics(q, qd, qdd, Arm.from_robot(robot))
+
+
+def torque_history(q: np.ndarray, dt: float, robot: Arm) -> dict[str, np.ndarray]:
+    """Time histories of a few trajectories, for plots and reports; any arm (see :func:`torques`).
 
     Args:
         q: joint angles in rad, shape (P, N + 1, J).
         dt: time step in s.
+        robot: the arm.
 
     Returns:
         A dict of arrays at samples k = 0..N-2: ``t`` (s, shape (N - 1,)), and ``q`` (rad),
@@ -120,7 +161,7 @@ def torque_history(q: np.ndarray, dt: float, robot: Robot) -> dict[str, np.ndarr
     """
     q = np.asarray(q, dtype=float)
     qk, qd, qdd = finite_differences(q, dt)
-    torque = inverse_dynamics(qk, qd, qdd, robot)
+    torque = torques(qk, qd, qdd, robot)
     t = np.arange(qk.shape[1]) * dt
     return {"t": t, "q": qk, "qd": qd, "qdd": qdd, "torque": torque, "power": torque * qd}
 
@@ -154,17 +195,19 @@ def evaluate_numpy(q: np.ndarray, dt: float, robot: Robot) -> Evaluation:
     return Evaluation(work=work, peak_torque=peak)
 
 
-def evaluate(q: np.ndarray, dt: float, robot: Robot, threads: int | None = None) -> Evaluation:
+def evaluate(q: np.ndarray, dt: float, robot: Arm, threads: int | None = None) -> Evaluation:
     """Work and peak torques of a batch of trajectories: the project's default evaluator.
 
-    Uses the fused numba kernel (:func:`search.fused.evaluate_fused`), which agrees with
-    :func:`evaluate_numpy` to rounding; falls back to numpy where numba is missing.
+    The paper's model (:func:`closed_form_applies`) goes to the fused closed-form kernel
+    (:func:`search.fused.evaluate_fused`, which agrees with :func:`evaluate_numpy` to rounding),
+    every other arm to the fused recursive Newton-Euler kernel
+    (:func:`search.rne_fused.evaluate_rne_fused`); without numba, to their numpy references.
 
     Args:
         q: joint angles in rad, shape (P, N + 1, J) (a single (N + 1, J) trajectory is accepted
             and treated as P = 1). Never written to.
         dt: time step in s.
-        robot: the arm.
+        robot: the arm (1 to 6 links).
         threads: numba threads for the fused path (None: numba's default); ignored by numpy.
 
     Returns:
@@ -174,6 +217,33 @@ def evaluate(q: np.ndarray, dt: float, robot: Robot, threads: int | None = None)
     q = np.asarray(q, dtype=float)
     if q.ndim == 2:
         q = q[None]
+    if not closed_form_applies(robot):
+        arm = Arm.from_robot(robot)
+        if numba_available():
+            return rne_fused.evaluate_rne_fused(q, dt, arm, threads=threads)
+        return rne.evaluate_rne(q, dt, arm)
     if numba_available():
         return evaluate_fused(q, dt, robot, threads=threads)
     return evaluate_numpy(q, dt, robot)
+
+
+def measures(q: np.ndarray, dt: float, robot: Arm, threads: int | None = None) -> Measures:
+    """Every energy measure (:mod:`search.measures`) of a batch of trajectories, any arm.
+
+    By recursive Newton-Euler (fused with numba, numpy without), also for the paper's model:
+    there it equals the closed form to ~1e-15 relative, and the closed-form kernels compute work
+    and peaks only.
+
+    Args:
+        q: joint angles in rad, shape (P, N + 1, J), or (N + 1, J) for P = 1. Never written to.
+        dt: time step in s.
+        robot: the arm.
+        threads: numba threads (None: numba's default).
+
+    Returns:
+        :class:`search.measures.Measures`, each array (P, J).
+    """
+    arm = Arm.from_robot(robot)
+    if numba_available():
+        return rne_fused.measures_fused(q, dt, arm, threads=threads)
+    return rne.measures_rne(q, dt, arm)

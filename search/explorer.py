@@ -128,12 +128,16 @@ def _series_arrays(q: np.ndarray, dt: float, robot) -> dict:
 
 
 def work_bound(config) -> float | None:
-    """The lower bound on total work W (J) of a config's robot and task, when search.bound exists."""
+    """The lower bound on total work W (J) of a config's robot and task; None where none holds
+    (an arm with gravity: see ``search.bound``)."""
     try:
         from .bound import work_lower_bound
     except ImportError:
         return None
-    return float(work_lower_bound(config.robot_model(), config.task_model()).bound)
+    robot = config.robot_model()
+    if robot.gravity:   # the bound holds in the horizontal plane only (search.bound)
+        return None
+    return float(work_lower_bound(robot, config.task_model()).bound)
 
 
 # ------------------------------------------------------------------------------ data

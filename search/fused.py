@@ -83,12 +83,17 @@ def robot_coefficients(robot: Robot) -> np.ndarray:
     * b: k12 s2, h1 s23 and h2 s3 times velocity products, h1 = k1 / 2, h2 = k2 / 2.
 
     Args:
-        robot: a 3-link robot.
+        robot: the paper's model: 3 homogeneous bars, no payload, no gravity (any other arm is
+            refused: the closed form would silently be wrong for it; see search.rne_fused).
 
     Returns:
         float64 array (a11_1, a22_0, a33, k12, k1, k2, h1, h2), all in kg m^2.
     """
     _check_closed_form(robot, robot.n_joints)
+    if not getattr(robot, "is_paper_model", True):
+        raise ValueError(f"the closed-form kernel is for 3 homogeneous bars in the horizontal "
+                         f"plane without payload; {robot.name!r} is not one: use "
+                         f"search.rne_fused (or search.dynamics.evaluate, which dispatches)")
     m1, m2, m3 = robot.masses
     l1, l2, l3 = robot.lengths
     a33 = m3 * l3**2 / 3

@@ -27,9 +27,21 @@ import numpy as np
 
 from .evaluation import Evaluation
 
-#: The measures, by the names a config may select (each a field of :class:`Measures`).
+#: The measures, by field of :class:`Measures`, and their units.
 MEASURE_UNITS = {"work": "J", "positive_work": "J", "squared_torque": "N^2 m^2 s",
                  "peak_torque": "Nm"}
+
+#: The objectives a config may select (``objectives: [FIRST, SECOND]``), each the total of one
+#: measure: the :class:`Measures` field it is. ``absolute_work`` is the paper's W.
+OBJECTIVES = {"absolute_work": "work", "positive_work": "positive_work",
+              "squared_torque": "squared_torque", "peak_torque": "peak_torque"}
+
+#: The objectives that may come first: the energy measure a run minimises (GA, CMA-ES and random
+#: search minimise it alone; NSGA-II's front puts it against the second objective).
+WORK_MEASURES = ("absolute_work", "positive_work", "squared_torque")
+
+#: The paper's pair, the default: absolute work against peak torque.
+DEFAULT_OBJECTIVES = ("absolute_work", "peak_torque")
 
 
 @dataclass(frozen=True)
@@ -58,6 +70,12 @@ class Measures:
             raise ValueError(f"unknown measure {name!r}; known: {', '.join(MEASURE_UNITS)}")
         values = getattr(self, name)
         return values.max(axis=-1) if name == "peak_torque" else values.sum(axis=-1)
+
+    def objective(self, name: str) -> np.ndarray:
+        """The total of an objective of :data:`OBJECTIVES` (``absolute_work``...), shape (P,)."""
+        if name not in OBJECTIVES:
+            raise ValueError(f"unknown objective {name!r}; known: {', '.join(OBJECTIVES)}")
+        return self.total(OBJECTIVES[name])
 
     def evaluation(self) -> Evaluation:
         """The paper's two objectives, absolute work and peak torque, as an :class:`Evaluation`."""
@@ -105,3 +123,35 @@ def energy_measures(torque: np.ndarray, qd: np.ndarray, dt: float) -> Measures:
                         positive_work=positive_work(torque, qd, dt),
                         squared_torque=squared_torque(torque, dt),
                         peak_torque=peak_torque(torque))
+
+
+def weighted_measures(torque: np.ndarray, qd: np.ndarray, weights: np.ndarray) -> Measures:
+    """Every measure with quadrature weights instead of a uniform dt (analytic states).
+
+    W_i = sum_s w_s |Gamma_is qd_is|, W+_i = sum_s w_s max(0, Gamma_is qd_is), Q_i = sum_s w_s
+    Gamma_is^2 and peak_i = max_s |Gamma_is| over every node (zero-weight ones included), as
+    :func:`search.states.evaluate_states` computes W and the peaks.
+
+    Args:
+        torque: Gamma in Nm, shape (P, S, J).
+        qd: joint speeds in rad/s at the same nodes, shape (P, S, J).
+        weights: quadrature weights in s, shape (S,), (1, S) or (P, S).
+
+    Returns:
+        :class:`Measures` with arrays of shape (P, J).
+    """
+    torque = np.asarray(torque, dtype=float)
+    qd = np.asarray(qd, dtype=float)
+    weights = np.asarray(weights, dtype=float)
+    weights = weights[None] if weights.ndim == 1 else weights
+    if torque.shape != qd.shape or torque.ndim != 3 or weights.shape[-1] != torque.shape[1] \
+            or weights.shape[0] not in (1, torque.shape[0]):
+        raise ValueError(f"need torque and qd of one shape (P, S, J) and weights (S,) or (P, S); "
+                         f"got {torque.shape}, {qd.shape} and {weights.shape}")
+    w = weights[:, :, None]
+    with np.errstate(invalid="ignore", over="ignore"):
+        power = torque * qd
+        return Measures(work=(np.abs(power) * w).sum(axis=1),
+                        positive_work=(np.maximum(power, 0.0) * w).sum(axis=1),
+                        squared_torque=(torque * torque * w).sum(axis=1),
+                        peak_torque=np.abs(torque).max(axis=1))

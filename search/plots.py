@@ -89,7 +89,8 @@ ALGORITHM_COLORS = {"random": "#7f7f7f", "ga": "#ff7f0e", "nsga2": "#17becf"}
 SOLUTION_COLORS = {"best_work": "#000000", "knee": "#e6ab02", "lowest_peak": "#e377c2"}
 SOLUTION_MARKERS = {"best_work": "*", "knee": "P", "lowest_peak": "X"}
 #: Joints in time histories (a palette shared with no technique or algorithm).
-JOINT_COLORS = ("#1b4f72", "#b9770e", "#7b241c")
+#: One colour per joint, for arms of up to 6 links (the first three are the paper's joints').
+JOINT_COLORS = ("#1b4f72", "#b9770e", "#7b241c", "#1e8449", "#6c3483", "#5d6d7e")
 LINESTYLES = ("-", "--", ":", "-.")
 
 DPI = 110
@@ -252,10 +253,16 @@ class RunData:
         return tuple(float(v) for v in hypervolume_reference(self.config))
 
     @property
-    def bound(self) -> float:
-        """The lower bound on W (J) of the run's task: best.json's, else computed."""
+    def bound(self) -> float | None:
+        """The lower bound on W (J) of the run's task: best.json's, else computed; None where
+        no bound holds (an arm with gravity, see ``search.bound``)."""
         saved = self.best.get("work_lower_bound")
-        return float(saved) if saved is not None else work_bound(self.config)
+        return _finite_or_none(float(saved) if saved is not None else work_bound(self.config))
+
+
+def _finite_or_none(value: float | None) -> float | None:
+    """A bound that exists, or None (:func:`search.build.work_bound` gives NaN for none)."""
+    return value if value is not None and np.isfinite(value) else None
 
 
 def load_run(path: Path) -> RunData:
@@ -882,7 +889,7 @@ def pareto_figure(run: RunData):
         ax.plot(*reference, ls="none", marker="x", color="#555555", ms=7,
                 label="hypervolume reference")
         values = np.vstack([front.reshape(-1, 2), np.array(list(techniques.values())),
-                            [reference], [[bound, reference[1]]]])
+                            [reference]] + ([[[bound, reference[1]]]] if bound else []))
         _pareto_axes(ax, values)
         ax.set_title(f"{run.config.name}: work against peak torque")
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0)
@@ -898,8 +905,14 @@ def plot_pareto(run: RunData, out: Path, formats: Sequence[str]) -> list[Path]:
 
 
 def _torque_limit(config: RunConfig) -> tuple[float, ...] | None:
+    """The per-joint torque limits (Nm) a run's solutions respect: the tighter of the robot's
+    and the algorithm's (a Table 1 run has the robot's only); None without any."""
     algorithm = getattr(config, "algorithm", None)
-    return getattr(algorithm, "torque_limit", None) if config.job != "table1" else None
+    limits = [getattr(config.robot, "torque_limits", None)]
+    if config.job != "table1":
+        limits.append(getattr(algorithm, "torque_limit", None))
+    given = [np.asarray(limit, dtype=float) for limit in limits if limit is not None]
+    return tuple(float(v) for v in np.minimum.reduce(given)) if given else None
 
 
 def _solution_figures(solution: Solution, config: RunConfig, out: Path,
@@ -1054,7 +1067,8 @@ def plot_table1(run_dir: str | Path, formats: Sequence[str] = ("png",),
     run_dir = Path(run_dir)
     config = saved_config(run_dir)
     out = run_dir / "plots"
-    paths = plot_table1_bars(run_dir, out, formats, work_bound(config))   # reads table1.csv
+    paths = plot_table1_bars(run_dir, out, formats,
+                             _finite_or_none(work_bound(config)))   # reads table1.csv
     _tell(say, f"drawing the Table 1 figures of {run_dir} (the four techniques' time "
                f"histories, the linear motion)...")
     robot, dt = config.robot_model(), config.task_model().dt

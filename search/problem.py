@@ -1,26 +1,47 @@
-"""A search problem: robot + task + trajectory family, with objectives for whole generations."""
+"""A search problem: robot + task + trajectory family, with objectives for whole generations.
+
+Objectives: two totals of the measures of :mod:`search.measures`, named by ``objectives``
+(``search.measures.OBJECTIVES``): by default the paper's pair, absolute work W against peak
+torque. The first is the energy measure a run minimises (absolute work, positive work or the
+squared-torque integral), the second the other axis of a front.
+
+Constraints, in every algorithm alike (infeasible genomes get objectives above any feasible
+value, growing with their violation: see :data:`INFEASIBLE`):
+
+* torque limits: per joint, max_t |Gamma_i| <= tau_max_i, the tighter of the robot's
+  ``torque_limits`` and the run's ``torque_limit`` where both are given;
+* joint limits (the robot's ``joint_limits``): low_i <= theta_i <= high_i at every sample of the
+  task's grid (of the finer grid, for a re-evaluation with ``refine``);
+* non-finite torques.
+"""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from .dynamics import Evaluation, evaluate, inverse_dynamics, torque_history
+from .dynamics import (Evaluation, closed_form_applies, evaluate, measures, torque_history,
+                       torques)
 from .families import MultiSegment
-from .spline import evaluate_on_grid
 from .fused import evaluate_knots, numba_available
+from .measures import DEFAULT_OBJECTIVES, OBJECTIVES, Measures, weighted_measures
 from .robot import Robot
+from .spline import evaluate_on_grid
+from .states import CHUNK_SAMPLES as STATE_CHUNK_SAMPLES, trapezoid_weights
 from .task import Task
 
 #: Samples per chunk of trajectories generated and evaluated at once (64 MiB of angles at J = 3).
 CHUNK_SAMPLES = 1 << 21
 
-#: Objective value given to infeasible genomes (non-finite torques, or a violated torque limit,
-#: to which the violation in Nm is added): above any work (J) or peak torque (Nm) of a planar arm
+#: Objective value given to infeasible genomes (non-finite torques, or a violated torque or joint
+#: limit, to which the violation is added): above any work (J) or peak torque (Nm) of a planar arm
 #: here, so it loses every comparison, yet finite, so crowding distances and medians stay
-#: defined; small enough that violations down to ~1e-10 Nm still order the infeasible ones.
+#: defined; small enough that violations down to ~1e-10 still order the infeasible ones.
 INFEASIBLE = 1e6
+
+#: The objectives computed by every evaluator (the others need all measures).
+_BASIC = frozenset({"absolute_work", "peak_torque"})
 
 
 @dataclass(frozen=True)
@@ -28,33 +49,64 @@ class Objectives:
     """Objectives of a generation of P genomes.
 
     Attributes:
-        evaluation: per-joint work and peaks, (P, J) each (J, Nm), as computed.
-        violation: torque-limit excess, sum_i max(0, peak_i - limit_i) in Nm, shape (P,);
-            infinite where the evaluation is not finite.
+        evaluation: per-joint absolute work W_i (J) and peak torques max_t |Gamma_i| (Nm), (P, J)
+            each, as computed (whatever the objectives).
+        violation: how far each genome is from feasible, shape (P,): the torque-limit excess
+            sum_i max(0, peak_i - limit_i) in Nm plus the joint-limit excess
+            sum_i max(0, max_t theta_i - high_i) + max(0, low_i - min_t theta_i) in rad; 0 where
+            feasible, infinite where the evaluation is not finite.
+        measures: every measure (absolute and positive work, squared torque, peak torque), (P, J)
+            each, when the objectives need more than W and the peaks; else None.
+        names: the two objectives (keys of ``search.measures.OBJECTIVES``): ``work`` below is the
+            first, ``peak_torque`` the second.
     """
 
     evaluation: Evaluation
     violation: np.ndarray
+    measures: Measures | None = None
+    names: tuple[str, str] = DEFAULT_OBJECTIVES
 
     @property
     def feasible(self) -> np.ndarray:
         return self.violation == 0
 
+    def total(self, name: str) -> np.ndarray:
+        """The total of objective ``name`` as computed (feasible or not), shape (P,): a sum over
+        joints, a maximum for ``peak_torque``."""
+        if self.measures is not None:
+            return self.measures.objective(name)
+        if name == "absolute_work":
+            return self.evaluation.total_work
+        if name == "peak_torque":
+            return self.evaluation.max_peak_torque
+        raise ValueError(f"objective {name!r} needs every measure; these objectives hold only "
+                         f"work and peaks")
+
+    def _masked(self, name: str) -> np.ndarray:
+        return np.where(self.feasible, self.total(name),
+                        INFEASIBLE + np.minimum(self.violation, INFEASIBLE))
+
     @property
     def work(self) -> np.ndarray:
-        """Total work in J, INFEASIBLE (+ violation) where infeasible, shape (P,)."""
-        return np.where(self.feasible, self.evaluation.total_work,
-                        INFEASIBLE + np.minimum(self.violation, INFEASIBLE))
+        """The first objective (by default the total absolute work W in J), INFEASIBLE
+        (+ violation) where infeasible, shape (P,): what single-objective searches minimise."""
+        return self._masked(self.names[0])
 
     @property
     def peak_torque(self) -> np.ndarray:
-        """max_i max_t |Gamma_i| in Nm, INFEASIBLE (+ violation) where infeasible, shape (P,)."""
-        return np.where(self.feasible, self.evaluation.max_peak_torque,
-                        INFEASIBLE + np.minimum(self.violation, INFEASIBLE))
+        """The second objective (by default max_i max_t |Gamma_i| in Nm), INFEASIBLE
+        (+ violation) where infeasible, shape (P,)."""
+        return self._masked(self.names[1])
 
     def matrix(self) -> np.ndarray:
-        """(work, peak_torque) as shape (P, 2), for multi-objective selection."""
+        """(first, second objective) as shape (P, 2), for multi-objective selection."""
         return np.stack([self.work, self.peak_torque], axis=1)
+
+
+def _limits(*limits: tuple[float, ...] | None) -> np.ndarray | None:
+    """The tightest of several per-joint limits (None: no limit), or None if none is given."""
+    given = [np.asarray(limit, dtype=float) for limit in limits if limit is not None]
+    return np.minimum.reduce(given) if given else None
 
 
 @dataclass(frozen=True)
@@ -62,11 +114,13 @@ class Problem:
     """What a search optimises.
 
     Attributes:
-        robot: the arm.
+        robot: the arm (1 to 6 links; its joint and torque limits are constraints).
         task: the manoeuvre and its grid.
         family: maps genomes (P, D) to trajectories (P, N + 1, J).
-        torque_limit: per-joint limits on |Gamma_i| in Nm, or None.
+        torque_limit: per-joint limits on |Gamma_i| in Nm, or None; combined with the robot's
+            ``torque_limits`` (the tighter applies).
         threads: evaluator threads (None: all cores); results do not depend on it.
+        objectives: the two objectives, keys of ``search.measures.OBJECTIVES``.
     """
 
     robot: Robot
@@ -74,6 +128,13 @@ class Problem:
     family: Any
     torque_limit: tuple[float, ...] | None = None
     threads: int | None = None
+    objectives: tuple[str, str] = field(default=DEFAULT_OBJECTIVES)
+
+    def __post_init__(self) -> None:
+        names = tuple(self.objectives)
+        if len(names) != 2 or any(name not in OBJECTIVES for name in names):
+            raise ValueError(f"objectives must be two of {', '.join(OBJECTIVES)}, got {names}")
+        object.__setattr__(self, "objectives", names)
 
     @property
     def analytic(self) -> bool:
@@ -88,6 +149,17 @@ class Problem:
     @property
     def gene_names(self) -> list[str]:
         return self.family.gene_names(self.task.n_joints)
+
+    @property
+    def torque_limits(self) -> np.ndarray | None:
+        """Per-joint limits on max_t |Gamma_i| in Nm, shape (J,): the tighter of the robot's and
+        ``torque_limit`` (inf for a joint neither limits); None when neither gives any."""
+        return _limits(self.torque_limit, getattr(self.robot, "torque_limits", None))
+
+    @property
+    def needs_measures(self) -> bool:
+        """Whether an objective needs more than absolute work and peak torques."""
+        return not set(self.objectives) <= _BASIC
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Lower and upper gene bounds, each (D,); the analytic families' scale with the task."""
@@ -118,23 +190,27 @@ class Problem:
         if not self.analytic:
             return torque_history(self.trajectories(genome), self.task.dt, self.robot)
         q, qd, qdd = self.family.states(genome, self.task.times, self.task)
-        torque = inverse_dynamics(q, qd, qdd, self.robot)
+        torque = torques(q, qd, qdd, self.robot)
         return {"t": self.task.times, "q": q, "qd": qd, "qdd": qdd, "torque": torque,
                 "power": torque * qd}
 
     def evaluate(self, genomes: np.ndarray, refine: int = 1) -> Objectives:
         """Objectives of a whole generation in one vectorized call.
 
-        Via-point families: with numba, the family's knots go to
+        Via-point families: on the paper's model (closed form), without joint limits and for
+        W and peak torque, with numba, the family's knots go to
         :func:`search.fused.evaluate_knots`, which generates the angles inside the kernel: the
         same bits as generating them with the family's numpy code and evaluating those, but in
-        O(P) memory, whatever P and the grid. Without numba, the family's trajectories are
-        generated and evaluated in chunks of ``CHUNK_SAMPLES`` samples.
+        O(P) memory, whatever P and the grid. Otherwise the family's trajectories are generated
+        in chunks of ``CHUNK_SAMPLES`` samples and evaluated by :func:`search.dynamics.evaluate`
+        (closed form or recursive Newton-Euler, as the arm needs) or, for other measures,
+        :func:`search.dynamics.measures`; the chunk's angles give the joint-limit check.
 
-        Analytic families (spline, dense): the work integral on the family's own quadrature,
-        which resolves every phase of the motion however short (``search.states``); with
-        ``refine``, the independent check: exact states on a uniform grid ``refine`` times finer
-        than the task's (``search.spline.evaluate_on_grid``).
+        Analytic families (spline, dense): the integrals on the family's own quadrature, which
+        resolves every phase of the motion however short (``search.states``); with ``refine``,
+        the independent check: exact states on a uniform grid ``refine`` times finer than the
+        task's (``search.spline.evaluate_on_grid``). Joint limits are checked on the family's
+        angles at the grid's samples.
 
         Args:
             genomes: shape (P, D). Never written to.
@@ -142,34 +218,114 @@ class Problem:
         """
         genomes = np.atleast_2d(np.asarray(genomes, dtype=float))
         task = self.task if refine == 1 else self.task.refined(refine)
+        joint_excess = None
+        every = None
         with np.errstate(all="ignore"):
             if self.analytic:
-                result = (self.family.evaluate(genomes, self.task, self.robot) if refine == 1
-                          else evaluate_on_grid(self.family, genomes, self.task, self.robot,
-                                                factor=refine))
-            elif numba_available():
+                if self.needs_measures:
+                    every = self._analytic_measures(genomes, refine)
+                    result = every.evaluation()
+                elif refine == 1:
+                    result = self.family.evaluate(genomes, self.task, self.robot)
+                else:
+                    result = evaluate_on_grid(self.family, genomes, self.task, self.robot,
+                                              factor=refine)
+                if self.robot.joint_limits is not None:
+                    joint_excess = self._joint_excess_of(genomes, task)
+            elif (numba_available() and closed_form_applies(self.robot)
+                    and not self.needs_measures and self.robot.joint_limits is None):
                 # The angles are generated inside the kernel from the knots, sample by sample
                 # (the same bits as the family's numpy generator): nothing (P, N) sized exists.
                 knot_times, knot_values, blend = self.family.knots(genomes, task)
                 result = evaluate_knots(knot_times, knot_values, blend, task.times, task.dt,
                                         self.robot, threads=self.threads)
             else:
-                result = self._evaluate_generated(genomes, task)
+                result, every, joint_excess = self._generated(genomes, task)
         violation = np.where(result.feasible, 0.0, np.inf)
-        if self.torque_limit is not None:
-            excess = np.maximum(result.peak_torque - np.asarray(self.torque_limit), 0.0).sum(1)
+        limits = self.torque_limits
+        if limits is not None:
+            excess = np.maximum(result.peak_torque - limits, 0.0).sum(1)
             violation = np.where(result.feasible, excess, violation)
-        return Objectives(evaluation=result, violation=violation)
+        if joint_excess is not None:
+            violation = violation + joint_excess
+        return Objectives(evaluation=result, violation=violation, measures=every,
+                          names=self.objectives)
+
+    def _joint_excess(self, q: np.ndarray) -> np.ndarray:
+        """sum_i max(0, max_t theta_i - high_i) + max(0, low_i - min_t theta_i) in rad, shape
+        (P,), of angles q (P, S, J); inf where an angle is NaN."""
+        low, high = np.array(self.robot.joint_limits, dtype=float).T
+        with np.errstate(invalid="ignore"):
+            excess = (np.maximum(q.max(axis=1) - high, 0.0)
+                      + np.maximum(low - q.min(axis=1), 0.0)).sum(axis=1)
+        return np.where(np.isnan(excess), np.inf, excess)
+
+    def _joint_excess_of(self, genomes: np.ndarray, task: Task) -> np.ndarray:
+        """:meth:`_joint_excess` of the family's angles on ``task``'s grid, in chunks."""
+        step = max(1, CHUNK_SAMPLES // (task.steps + 1))
+        return np.concatenate([self._joint_excess(self.family.trajectories(
+            genomes[start:start + step], task)) for start in range(0, genomes.shape[0], step)]
+            or [np.empty(0)])
 
     def _evaluate_generated(self, genomes: np.ndarray, task: Task) -> Evaluation:
-        """The numpy path: trajectories generated by the family, in chunks, then evaluated."""
+        """Work and peaks by the general path (:meth:`_generated`), whatever the arm."""
+        return self._generated(genomes, task)[0]
+
+    def _generated(self, genomes: np.ndarray, task: Task
+                   ) -> tuple[Evaluation, Measures | None, np.ndarray | None]:
+        """The general path: trajectories generated by the family, in chunks, then evaluated.
+
+        Returns:
+            (work and peaks, every measure or None, the joint-limit excess or None).
+        """
         # Chunks bound the memory of the trajectories: about CHUNK_SAMPLES x J doubles each.
         step = max(1, CHUNK_SAMPLES // (task.steps + 1))
-        work = np.empty((genomes.shape[0], task.n_joints))
-        peak = np.empty_like(work)
+        parts, excess = [], []
         for start in range(0, genomes.shape[0], step):
-            block = slice(start, start + step)
-            part = evaluate(self.family.trajectories(genomes[block], task), task.dt,
-                            self.robot, threads=self.threads)
-            work[block], peak[block] = part.work, part.peak_torque
-        return Evaluation(work=work, peak_torque=peak)
+            q = self.family.trajectories(genomes[start:start + step], task)
+            if self.needs_measures:
+                parts.append(measures(q, task.dt, self.robot, threads=self.threads))
+            else:
+                parts.append(evaluate(q, task.dt, self.robot, threads=self.threads))
+            if self.robot.joint_limits is not None:
+                excess.append(self._joint_excess(q))
+        joint_excess = np.concatenate(excess) if excess else None
+        if self.needs_measures:
+            every = _concatenate_measures(parts, task.n_joints)
+            return every.evaluation(), every, joint_excess
+        if not parts:
+            empty = np.empty((0, task.n_joints))
+            return Evaluation(work=empty, peak_torque=empty.copy()), None, joint_excess
+        return (Evaluation(work=np.concatenate([p.work for p in parts]),
+                           peak_torque=np.concatenate([p.peak_torque for p in parts])),
+                None, joint_excess)
+
+    def _analytic_measures(self, genomes: np.ndarray, refine: int) -> Measures:
+        """Every measure of an analytic family: on its own quadrature (``refine`` 1) or with the
+        trapezoid rule on a grid ``refine`` times finer than the task's, in chunks."""
+        task, family = self.task, self.family
+        if refine == 1:
+            n_nodes = family.quadrature(genomes[:1], task)[0].shape[-1]
+        else:
+            fine = task.refined(refine)
+            n_nodes = fine.steps + 1
+            fine_weights = trapezoid_weights(n_nodes, fine.dt)
+        step = max(1, STATE_CHUNK_SAMPLES // n_nodes)
+        parts = []
+        for start in range(0, genomes.shape[0], step):
+            block = genomes[start:start + step]
+            if refine == 1:
+                times, weights = family.quadrature(block, task)
+            else:
+                times, weights = fine.times, fine_weights
+            q, qd, qdd = family.states(block, times, task)
+            parts.append(weighted_measures(torques(q, qd, qdd, self.robot), qd, weights))
+        return _concatenate_measures(parts, task.n_joints)
+
+
+def _concatenate_measures(parts: list[Measures], n_joints: int) -> Measures:
+    """One :class:`Measures` of several chunks' (each (P_k, J)), in order."""
+    names = ("work", "positive_work", "squared_torque", "peak_torque")
+    if not parts:
+        return Measures(*(np.empty((0, n_joints)) for _ in names))
+    return Measures(**{name: np.concatenate([getattr(p, name) for p in parts]) for name in names})

@@ -14,7 +14,7 @@ gravity, which enters as an upward acceleration of the base), a 2-D rotation for
 backward, a dozen multiply-adds; the sincos is :func:`search.fused._sincos` (fdlibm's, inlined).
 On the paper's arm that is as many sincos as the closed-form kernel (2 per sample) and ~1.4
 times its arithmetic, and :func:`evaluate_rne_fused` takes 1.2-1.3 times as long as
-:func:`search.fused.evaluate_fused` on one core (:func:`benchmark_rne`).
+:func:`search.fused.evaluate_fused` on one core (:func:`search.bench.benchmark_rne`).
 
 How it is written, and why (P = 1000 trajectories of 2001 samples, J = 3, one core):
 
@@ -35,19 +35,12 @@ on 2 cores, with its serial and parallel drivers); numba's on-disk cache serves 
 """
 from __future__ import annotations
 
-import statistics
-import time
-
 import numpy as np
 
 from . import fused
 from .arm import Arm
 from .evaluation import Evaluation
-from .families import MultiSegment
 from .measures import Measures
-from .rne import measures_rne
-from .robot import Robot
-from .task import Task
 
 if fused.numba_available():
     import numba
@@ -378,166 +371,3 @@ def evaluate_rne_fused(q: np.ndarray, dt: float, arm: Arm, threads: int | None =
     """
     work, _, _, peak = _run(q, dt, arm, threads, full=False)
     return Evaluation(work=work, peak_torque=peak)
-
-
-# -- benchmark (for ``search bench``)
-
-def benchmark_arm(n_joints: int) -> Arm:
-    """The arm the benchmark times for J links: the general case, vertical plane and payload.
-
-    J homogeneous bars of 0.1 m and 0.2 kg each, a 0.05 kg payload with 1e-5 kg m^2 of inertia,
-    g = 9.81 m/s^2 (so the sincos of theta_1 that gravity needs is timed too).
-    """
-    return Arm(lengths=(0.1,) * n_joints, masses=(0.2,) * n_joints, payload_mass=0.05,
-               payload_inertia=1e-5, gravity=9.81, name=f"benchmark-{n_joints}")
-
-
-def benchmark_trajectories(n_joints: int, n_traj: int, samples: int, seed: int = 0,
-                           start: tuple[float, ...] | None = None,
-                           end: tuple[float, ...] | None = None) -> tuple[np.ndarray, Task]:
-    """Realistic trajectories: the 3-via-point multi-segment family, random genomes in bounds.
-
-    Args:
-        n_joints: J.
-        n_traj: P.
-        samples: N + 1 per trajectory, over 20 s.
-        seed: seed of the postures (when not given) and of the genomes.
-        start, end: the postures in rad (default: uniform in [-pi/2, pi/2] per joint).
-
-    Returns:
-        (q in rad of shape (P, N + 1, J), the task).
-    """
-    rng = np.random.default_rng(seed)
-    if start is None:
-        start = tuple(rng.uniform(-np.pi / 2, np.pi / 2, n_joints))
-    if end is None:
-        end = tuple(rng.uniform(-np.pi / 2, np.pi / 2, n_joints))
-    task = Task(start=start, end=end, duration=20.0, steps=samples - 1)
-    family = MultiSegment(via_points=3)
-    low, high = family.bounds(n_joints)
-    genomes = rng.uniform(low, high, size=(n_traj, low.size))
-    return family.trajectories(genomes, task), task
-
-
-def _median_times(calls: dict, repeats: int) -> dict:
-    """Median wall time in s of each call, after a warm-up of each (compilation, first touch).
-
-    The calls take turns, so that a change of the machine's load in the meantime (other
-    processes) affects them alike and their ratios stay fair.
-    """
-    for call in calls.values():
-        call()
-    times: dict = {name: [] for name in calls}
-    for _ in range(repeats):
-        for name, call in calls.items():
-            start = time.perf_counter()
-            call()
-            times[name].append(time.perf_counter() - start)
-    return {name: statistics.median(values) for name, values in times.items()}
-
-
-def _max_rel_diff(got, reference, fields) -> float:
-    return float(max(np.max(np.abs(getattr(got, f) - getattr(reference, f))
-                            / np.abs(getattr(reference, f))) for f in fields))
-
-
-def benchmark_rne(n_traj: int = 1000, samples: int = 2001, repeats: int = 5,
-                  joints: tuple[int, ...] = (2, 3, 6), threads: tuple[int, ...] = (1, 2),
-                  check_trajectories: int = 8, seed: int = 0) -> dict:
-    """Time the RNE kernel for several J, and against the closed-form kernel on the paper's arm.
-
-    Every timing is the median of ``repeats`` calls after one warm-up call, the calls compared
-    in a row (work + peak and all measures; closed form and RNE) taking turns; throughput is in
-    samples per second, samples = P * (N + 1) (every trajectory sample counted once, as
-    ``search bench`` does).
-
-    Args:
-        n_traj: P, trajectories per call.
-        samples: N + 1, samples per trajectory.
-        repeats: timed calls per figure.
-        joints: the J to time, each on :func:`benchmark_arm` (gravity and a payload).
-        threads: numba thread counts to time (those above numba's maximum are skipped).
-        check_trajectories: trajectories on which the kernel is compared with the numpy RNE.
-        seed: seed of the trajectories.
-
-    Returns:
-        A JSON-serialisable dict: ``P``, ``samples``, ``repeats``, ``samples_definition``,
-        ``rows`` (one per J and thread count: ``J``, ``threads``, ``evaluate_s`` and
-        ``evaluate_samples_per_s`` (work and peak, :func:`evaluate_rne_fused`), ``measures_s``
-        and ``measures_samples_per_s`` (all four measures, :func:`measures_fused`),
-        ``max_rel_diff`` of the measures from :func:`search.rne.measures_rne`), and
-        ``paper`` (one per thread count, on the paper's arm and trajectories like
-        ``search bench``'s: ``closed_s`` and ``closed_samples_per_s`` of
-        :func:`search.fused.evaluate_fused`, ``rne_s`` and ``rne_samples_per_s`` of
-        :func:`evaluate_rne_fused`, ``rne_over_closed`` (time ratio), ``max_rel_diff``).
-
-    Raises:
-        ImportError: numba is not installed.
-    """
-    _require_numba()
-    if n_traj < 1 or samples < 4 or repeats < 1:
-        raise ValueError(f"need n_traj >= 1, samples >= 4, repeats >= 1; got {n_traj}, "
-                         f"{samples}, {repeats}")
-    threads = tuple(t for t in threads if 1 <= t <= numba.config.NUMBA_NUM_THREADS)
-    count = n_traj * samples
-    result: dict = {"P": n_traj, "samples": samples, "repeats": repeats,
-                    "samples_definition": "P * (N + 1): every trajectory sample counted once",
-                    "rows": [], "paper": []}
-    for n_joints in joints:
-        arm = benchmark_arm(n_joints)
-        q, task = benchmark_trajectories(n_joints, n_traj, samples, seed)
-        check = q[:check_trajectories]
-        fields = ("work", "positive_work", "squared_torque", "peak_torque")
-        max_rel_diff = _max_rel_diff(measures_fused(check, task.dt, arm),
-                                     measures_rne(check, task.dt, arm), fields)
-        for count_threads in threads:
-            row = {"J": n_joints, "threads": count_threads, "max_rel_diff": max_rel_diff}
-            row.update(_median_times({
-                "evaluate_s": lambda: evaluate_rne_fused(q, task.dt, arm, threads=count_threads),
-                "measures_s": lambda: measures_fused(q, task.dt, arm, threads=count_threads)},
-                repeats))
-            row["evaluate_samples_per_s"] = count / row["evaluate_s"]
-            row["measures_samples_per_s"] = count / row["measures_s"]
-            result["rows"].append(row)
-    robot = Robot.paper()
-    arm = Arm.from_robot(robot)
-    q, task = benchmark_trajectories(3, n_traj, samples, seed,
-                                     start=tuple(np.radians([-60.0, 100.0, -20.0])),
-                                     end=tuple(np.radians([75.0, 60.0, 20.0])))
-    check = q[:check_trajectories]
-    max_rel_diff = _max_rel_diff(evaluate_rne_fused(check, task.dt, arm),
-                                 fused.evaluate_fused(check, task.dt, robot),
-                                 ("work", "peak_torque"))
-    for count_threads in threads:
-        row = {"threads": count_threads, "max_rel_diff": max_rel_diff}
-        row.update(_median_times({
-            "closed_s": lambda: fused.evaluate_fused(q, task.dt, robot, threads=count_threads),
-            "rne_s": lambda: evaluate_rne_fused(q, task.dt, arm, threads=count_threads)},
-            repeats))
-        row["closed_samples_per_s"] = count / row["closed_s"]
-        row["rne_samples_per_s"] = count / row["rne_s"]
-        row["rne_over_closed"] = row["rne_s"] / row["closed_s"]
-        result["paper"].append(row)
-    return result
-
-
-def format_rne_benchmark(result: dict) -> str:
-    """The result of :func:`benchmark_rne` as Markdown tables."""
-    lines = [f"RNE kernel: P = {result['P']} trajectories x {result['samples']} samples, "
-             f"medians of {result['repeats']} calls after a warm-up; samples/s = P (N + 1) / time",
-             "", "| J | threads | work + peak: ms | samples/s | all four measures: ms | samples/s "
-                 "| max rel. diff. from numpy RNE |",
-             "|---:|---:|---:|---:|---:|---:|---:|"]
-    for row in result["rows"]:
-        lines.append(f"| {row['J']} | {row['threads']} | {row['evaluate_s'] * 1e3:.1f} | "
-                     f"{row['evaluate_samples_per_s']:.3g} | {row['measures_s'] * 1e3:.1f} | "
-                     f"{row['measures_samples_per_s']:.3g} | {row['max_rel_diff']:.1e} |")
-    lines += ["", "Paper's arm (J = 3, horizontal plane): closed form (search.fused) against RNE",
-              "", "| threads | closed form: ms | samples/s | RNE: ms | samples/s | RNE / closed "
-                  "| max rel. diff. |", "|---:|---:|---:|---:|---:|---:|---:|"]
-    for row in result["paper"]:
-        lines.append(f"| {row['threads']} | {row['closed_s'] * 1e3:.1f} | "
-                     f"{row['closed_samples_per_s']:.3g} | {row['rne_s'] * 1e3:.1f} | "
-                     f"{row['rne_samples_per_s']:.3g} | {row['rne_over_closed']:.2f}x | "
-                     f"{row['max_rel_diff']:.1e} |")
-    return "\n".join(lines)
