@@ -175,9 +175,9 @@ RUN_CASES = [
      "algorithm.torque_limit", "torque_limit:", ("needs 3 values",)),
     ("empty-list", GA, "start_deg: [-60, 100, -20]", "start_deg: []", [], "task.start_deg",
      "start_deg:", ("non-empty",)),
-    ("two-links", GA, "robot: robots/paper.yaml",
-     "robot: {masses: [0.1, 0.1], lengths: [0.08, 0.07]}", [], "robot.masses", "robot:",
-     ("3 links",)),
+    ("two-links-three-angles", GA, "robot: robots/paper.yaml",
+     "robot: {masses: [0.1, 0.1], lengths: [0.08, 0.07]}", [], "task.start_deg", "start_deg:",
+     ("needs 2 angles",)),
     # YAML itself
     ("yaml-syntax", GA, "seed: 1", "seed: [1", [], None, "task:", ("YAML syntax error",)),
     ("yaml-tab-indent", GA, "  duration: 20.0", "\tduration: 20.0", [], None, None,
