@@ -434,13 +434,35 @@ class ViaSpline:
         c, dc, ddc = spline_eval(knots, values, s, self.path_ends)
         return c, dc * ds, ddc * ds**2 + dc * dds
 
+    def knot_crossings(self, genomes: np.ndarray, task: Task) -> np.ndarray:
+        """When each joint passes each via point: the first t with s_i(t) = u_k, shape (P, K J).
+
+        There the path's third derivative jumps, so the torque has a corner; a peak on a corner
+        between two nodes would go unseen. Found on a grid of 8 ``quadrature_pieces`` cells by
+        linear interpolation of s_i in the first cell that brackets u_k (s_i is smooth, so the
+        time is off by about s''/s' dt^2/8, a few 1e-4 s); 0 where s_i never reaches u_k.
+        """
+        p = self.decode(genomes, task)
+        grid = np.linspace(0.0, task.duration, 8 * self.quadrature_pieces + 1)
+        s = time_law(grid, task.duration, p["accel_duration"], p["decel_duration"],
+                     p["accel_shape"], p["decel_shape"])[0]                   # (P, G + 1, J)
+        gap = s[:, :, None, :] - self.via_parameters()[None, None, :, None]   # (P, G + 1, K, J)
+        brackets = (gap[:, :-1] <= 0) & (gap[:, 1:] > 0)
+        first = np.argmax(brackets, axis=1)                                    # (P, K, J)
+        before = np.take_along_axis(gap, first[:, None], axis=1)[:, 0]
+        after = np.take_along_axis(gap, first[:, None] + 1, axis=1)[:, 0]
+        step = grid[1] - grid[0]
+        crossing = grid[first] + step * before / (before - after)
+        return np.where(brackets.any(axis=1), crossing, 0.0).reshape(crossing.shape[0], -1)
+
     def quadrature(self, genomes: np.ndarray, task: Task) -> tuple[np.ndarray, np.ndarray]:
         """Nodes and weights of each genome's work integral, each of shape (P, S).
 
-        The time axis is cut into ``quadrature_pieces`` equal pieces, and every joint's ramps
-        into ``ramp_pieces`` equal pieces (ramp ends are where accelerations may jump; inside a
-        short ramp a joint's power may change sign, a kink the subdivision keeps local); each
-        piece gets ``quadrature_order`` Gauss-Legendre nodes (:func:`search.states.gauss_legendre`).
+        The time axis is cut into ``quadrature_pieces`` equal pieces, every joint's ramps into
+        ``ramp_pieces`` equal pieces (ramp ends are where accelerations may jump; inside a
+        short ramp a joint's power may change sign, a kink the subdivision keeps local), and at
+        every via crossing (:meth:`knot_crossings`); each piece gets ``quadrature_order``
+        Gauss-Legendre nodes and end nodes (:func:`search.states.gauss_legendre`).
         """
         p = self.decode(genomes, task)
         n_traj = p["accel_duration"].shape[0]
@@ -449,7 +471,7 @@ class ViaSpline:
         fractions = np.arange(1, self.ramp_pieces + 1) / self.ramp_pieces
         ups = (p["accel_duration"][:, :, None] * fractions).reshape(n_traj, -1)
         downs = task.duration - (p["decel_duration"][:, :, None] * fractions).reshape(n_traj, -1)
-        cuts = np.concatenate([grid, ups, downs], axis=1)
+        cuts = np.concatenate([grid, ups, downs, self.knot_crossings(genomes, task)], axis=1)
         return gauss_legendre(np.sort(np.clip(cuts, 0.0, task.duration), axis=1),
                               self.quadrature_order)
 

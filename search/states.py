@@ -16,8 +16,8 @@ boundaries, where derivatives of the torque may jump), and each piece gets the s
 Gauss-Legendre nodes. The rule's accuracy on a piece does not depend on the piece's length, so
 a 0.05 s push gets as many nodes as a 5 s coast and shortening a phase cannot hide work, while
 the whole motion needs only a few hundred nodes (a uniform grid fine enough for the shortest
-push would need tens of thousands). Breakpoints are added as nodes of weight zero, so the peak
-torque sees the ends of every piece.
+push would need tens of thousands). Each piece also has a node of weight zero just inside each
+end, so the peak torque sees the ends of every piece, from both sides where it jumps.
 
 Inside a piece the integrand is smooth except where a joint's power changes sign, a kink of
 |.|; there any rule is only second order in the piece length (a uniform trapezoid rule as much as
@@ -39,31 +39,36 @@ from .robot import Robot
 CHUNK_SAMPLES = 1 << 16
 
 
+#: Where a piece's end nodes sit, as a fraction of the piece's length inside it: close enough to
+#: give the one-sided limit of a torque that jumps at the breakpoint, far enough to fall inside.
+END_NODE_INSET = 1e-9
+
+
 def gauss_legendre(breakpoints: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray]:
-    """A composite Gauss-Legendre rule on the pieces between breakpoints, plus the breakpoints.
+    """A composite Gauss-Legendre rule on the pieces between breakpoints, with end nodes.
 
     Each piece [b_k, b_{k+1}] gets ``order`` Gauss-Legendre nodes (exact for polynomials of
-    degree 2 order - 1 on the piece); every breakpoint is also a node, of weight zero, so peak
-    values at the ends of pieces are seen. Pieces of zero length get zero weights.
+    degree 2 order - 1 on the piece) and, of weight zero, a node just inside each of its ends
+    (``END_NODE_INSET``), so the peak torque sees both one-sided limits where the torque jumps
+    at a breakpoint. Pieces of zero length get zero weights.
 
     Args:
         breakpoints: non-decreasing times in s, shape (B,) or (P, B), B >= 2.
         order: Gauss-Legendre nodes per piece, >= 1.
 
     Returns:
-        (times, weights), each of shape (..., (B - 1) (order + 1) + 1), times non-decreasing,
-        weights in s summing to b_last - b_first.
+        (times, weights), each of shape (..., (B - 1) (order + 2)), times non-decreasing within
+        [b_first, b_last], weights in s summing to b_last - b_first.
     """
     breakpoints = np.asarray(breakpoints, dtype=float)
     x, w = np.polynomial.legendre.leggauss(order)
+    x = np.concatenate([[-1 + 2 * END_NODE_INSET], x, [1 - 2 * END_NODE_INSET]])
+    w = np.concatenate([[0.0], w, [0.0]])
     left, right = breakpoints[..., :-1, None], breakpoints[..., 1:, None]
     half = 0.5 * (right - left)
-    inner = left + half * (x + 1.0)                      # (..., B - 1, order)
-    times = np.concatenate([left, inner], axis=-1)       # each piece: its left end, then nodes
-    weights = np.concatenate([np.zeros_like(left), half * w], axis=-1)
     lead = breakpoints.shape[:-1]
-    times = np.concatenate([times.reshape(lead + (-1,)), breakpoints[..., -1:]], axis=-1)
-    weights = np.concatenate([weights.reshape(lead + (-1,)), np.zeros(lead + (1,))], axis=-1)
+    times = (left + half * (x + 1.0)).reshape(lead + (-1,))      # piece by piece
+    weights = (half * w).reshape(lead + (-1,))
     return times, weights
 
 

@@ -43,9 +43,11 @@ def test_gauss_legendre_integrates_piecewise_polynomials_exactly():
     """Order n is exact for degree 2n - 1 on each piece, whatever the pieces' lengths."""
     breaks = np.array([0.0, 0.01, 0.5, 0.5, 2.0, 3.0])  # a tiny piece and an empty one
     times, weights = gauss_legendre(breaks, 3)
-    assert times.shape == weights.shape == (5 * 4 + 1,)
+    assert times.shape == weights.shape == (5 * 5,)
     assert np.all(np.diff(times) >= 0)
-    assert set(breaks) <= set(times) and np.all(weights[np.isin(times, breaks)] == 0)
+    ends = times.reshape(5, 5)[:, [0, -1]]             # each piece's end nodes, just inside
+    np.testing.assert_allclose(ends, np.stack([breaks[:-1], breaks[1:]], axis=1), atol=1e-9)
+    assert np.all(weights.reshape(5, 5)[:, [0, -1]] == 0)
     f = np.where(times < 0.5, times**5 - 2 * times, 3 * times**4)  # a jump at 0.5
     exact = (0.5**6 / 6 - 0.5**2) + 3 * (3.0**5 - 0.5**5) / 5
     assert np.sum(weights * f) == pytest.approx(exact, rel=1e-13)
