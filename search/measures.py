@@ -15,6 +15,12 @@ k = 0..N-2; see :mod:`search.dynamics`), per joint i, on a uniform grid of step 
   energy lost in the windings of joint i, in J: a proxy for electrical losses.
 * peak torque: max_k |Gamma_ik|, in Nm.
 
+A run's config selects two of them as its objectives (``objectives: [FIRST, SECOND]``, names in
+:data:`OBJECTIVES`): the totals over joints W = sum_i W_i (``absolute_work``, the default first),
+W+ = sum_i W+_i (``positive_work``), Q = sum_i Q_i (``squared_torque``), and
+max_i max_k |Gamma_ik| (``peak_torque``, the default second). The first must be one of the
+three energy measures: it is what the single-objective searches minimise.
+
 Shapes are batch first: torques and speeds (P, K, J) for P trajectories of K samples and J
 joints (a leading batch axis may be left out); every measure has the shape without the sample
 axis, (P, J). NaN propagates: a NaN torque or speed gives NaN measures in its own row only.
