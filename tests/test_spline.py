@@ -339,6 +339,31 @@ def test_own_quadrature_agrees_with_a_fine_grid(family):
     np.testing.assert_allclose(own.max_peak_torque, fine.max_peak_torque, rtol=1e-2)
 
 
+def test_via_crossings_are_where_joints_pass_the_via_points(task):
+    family = ViaSpline(via_points=3)
+    genomes = random_genomes(family, task, 4, seed=10, spread=0.5)
+    p = family.decode(genomes, task)
+    crossings = family.knot_crossings(genomes, task)                       # (P, K J)
+    s = time_law(crossings, task.duration, p["accel_duration"], p["decel_duration"],
+                 p["accel_shape"], p["decel_shape"])[0]                   # (P, K J, J)
+    at_own_joint = s.reshape(4, 3, 3, 3)[:, :, np.arange(3), np.arange(3)]  # (P, K, J)
+    expected = np.broadcast_to(family.via_parameters()[None, :, None], (4, 3, 3))
+    np.testing.assert_allclose(at_own_joint, expected, atol=1e-3)
+
+
+def test_peak_sees_a_torque_jump_at_a_ramp_end(task):
+    """Ramps ending at full acceleration (beta = 3): the torque jumps there, and the family's
+    peak is the one-sided limit (what a 100x finer grid approaches), not the value after."""
+    family = ViaSpline(via_points=2)
+    genome = family.initial_genome(task)
+    genome[6:12] = 2.0                                   # ramps of 2 s
+    genome[12:] = np.tile(np.repeat([0.0, 3.0], 3), 2)   # alpha = 0, beta = 3
+    own = family.evaluate(genome[None], task, ROBOT).max_peak_torque[0]
+    fine = evaluate_on_grid(family, genome[None], task, ROBOT, factor=100).max_peak_torque[0]
+    assert own == pytest.approx(fine, rel=1e-3)
+    assert own >= fine * (1 - 1e-6)
+
+
 def test_a_push_shorter_than_a_step_fools_the_grid_but_not_the_quadrature():
     """Ramps of 0.3 time steps: the paper's grid evaluator scores the motion below the floor
     2 max K (which every motion's work must reach); the family's quadrature does not, and
