@@ -41,7 +41,7 @@ class Archive:
         """Take in one evaluated generation: genomes (P, D) and their objectives."""
         self.evaluations += genomes.shape[0]
         feasible = objectives.feasible
-        works = objectives.evaluation.total_work[feasible]
+        works = objectives.total(objectives.names[0])[feasible]   # the first objective
         self.last_median_work = float(np.median(works)) if works.size else float("nan")
         self.last_infeasible = int((~feasible).sum())
         if not feasible.any():

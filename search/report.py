@@ -348,9 +348,39 @@ def _reference_of(config, best: dict) -> tuple[float, float]:
 def _ratio(value, bound) -> str:
     """W / bound, 3 decimals, or - when either is unknown."""
     try:
-        return f"{float(value) / float(bound):.3f}" if bound else "-"
+        ratio = float(value) / float(bound) if bound else math.nan
     except (TypeError, ValueError):
         return "-"
+    return f"{ratio:.3f}" if math.isfinite(ratio) else "-"
+
+
+def _bound_text(config, bound) -> str:
+    """The lower bound on W as the settings table shows it, or why there is none."""
+    if bound is not None and math.isfinite(float(bound)):
+        return f"{_g(bound)} J"
+    from .bound import not_applicable_reason
+    return not_applicable_reason(config.robot_model()) or "-"
+
+
+def _torque_limits_of(config) -> list[float] | None:
+    """Per-joint torque limits in Nm: the tighter of the robot's and the algorithm's."""
+    given = [np.asarray(v, dtype=float) for v in (config.robot.torque_limits,
+                                                  config.algorithm.torque_limit)
+             if v is not None]
+    return [float(v) for v in np.minimum.reduce(given)] if given else None
+
+
+def _arm_text(config) -> str:
+    robot = config.robot
+    parts = [f"{robot.name}, {len(robot.masses)} links"]
+    parts.append(f"gravity {_g(robot.gravity)} m/s² (vertical plane)" if robot.gravity
+                 else "horizontal plane")
+    if robot.payload_mass:
+        parts.append(f"payload {_g(robot.payload_mass)} kg")
+    if robot.joint_limits_deg is not None:
+        parts.append("joint limits " + ", ".join(f"[{_g(lo)}, {_g(hi)}]"
+                                                 for lo, hi in robot.joint_limits_deg) + " deg")
+    return "; ".join(parts)
 
 
 def _run_sections(directory: Path) -> list[str]:
@@ -365,16 +395,19 @@ def _run_sections(directory: Path) -> list[str]:
     budget = (f"{algorithm.evaluations} draws in batches of {algorithm.batch_size}"
               if algorithm.name == "random" else
               f"population {algorithm.population}, {algorithm.generations} generations")
+    limits = _torque_limits_of(config)
+    n_joints = len(config.robot.masses)
     lines = [f"# Run `{config.name}`", "",
              *_table(["setting", "value"], [
+                 ["arm", _arm_text(config)],
+                 ["objectives", " against ".join(config.objectives)],
                  ["algorithm", f"{algorithm.name} ({budget})"],
                  ["family", _family_text(config)],
                  ["task", f"{list(config.task.start_deg)} deg to {list(config.task.end_deg)} deg "
                           f"in {_g(config.task.duration)} s, N = {config.task.steps} steps"],
-                 ["torque limit (Nm)", str(list(algorithm.torque_limit))
-                  if algorithm.torque_limit else "none"],
+                 ["torque limit (Nm)", str(limits) if limits else "none"],
                  ["hypervolume reference", f"({_g(reference[0])} J, {_g(reference[1])} Nm)"],
-                 ["lower bound on W (d²/T²)", f"{_g(bound)} J"],
+                 ["lower bound on W (d²/T²)", _bound_text(config, bound)],
                  ["seed", str(config.seed)],
                  ["evaluations", _g(summary.get("evaluations", best.get("evaluations")), 6)],
                  ["wall time (s)", _g(summary.get("wall_time", _last_wall_time(directory)), 3)],
@@ -387,9 +420,9 @@ def _run_sections(directory: Path) -> list[str]:
     robot, task = config.robot_model(), config.task_model()
     techniques = compute_table1(robot, task, config.table1.blend_duration,
                                 np.radians(config.table1.bilinear_midpoint_deg))
-    linear = techniques["linear"][3]
-    header = ["trajectory", "W1 (J)", "W2 (J)", "W3 (J)", "W (J)", "max Γ1 (Nm)", "max Γ2 (Nm)",
-              "max Γ3 (Nm)", "W / W(linear)", "W / bound"]
+    linear = techniques["linear"][n_joints]
+    header = (["trajectory"] + [f"W{i + 1} (J)" for i in range(n_joints)] + ["W (J)"]
+              + [f"max Γ{i + 1} (Nm)" for i in range(n_joints)] + ["W / W(linear)", "W / bound"])
     fine = best["fine_grid"]
 
     def row(label, work, peaks):
@@ -399,12 +432,16 @@ def _run_sections(directory: Path) -> list[str]:
 
     rows = [row(f"**best, N = {task.steps}**", best["work"], best["peak_torque"]),
             row(f"best, N = {fine['steps']} (finer grid)", fine["work"], fine["peak_torque"])]
-    rows += [row(name, values[:3], values[4:]) for name, values in techniques.items()]
+    rows += [row(name, values[:n_joints], values[n_joints + 1:])
+             for name, values in techniques.items()]
     own_peak = summary.get("best_work_peak_torque", best.get("max_peak_torque"))
     lowest_peak = summary.get("lowest_peak_torque", _last_lowest_peak(directory))
     lines += ["## Best solution (lowest total work)", "",
-              f"W = {_g(best['total_work'])} J, {_ratio(best['total_work'], bound)} times the "
-              f"lower bound {_g(bound)} J; its own peak torque is {_g(own_peak)} Nm "
+              f"W = {_g(best['total_work'])} J, "
+              + (f"{_ratio(best['total_work'], bound)} times the lower bound {_g(bound)} J"
+                 if _ratio(best['total_work'], bound) != "-" else "with no lower bound to "
+                 "compare with (see the settings)")
+              + f"; its own peak torque is {_g(own_peak)} Nm "
               f"(`best_work_peak_torque`). The lowest peak torque of any feasible evaluation, "
               f"{_g(lowest_peak)} Nm (`lowest_peak_torque`), belongs to another solution as a "
               f"rule (see the front below).", "",

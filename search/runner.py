@@ -203,7 +203,8 @@ def load_result(path: Path) -> RunResult:
 
 def solution_report(problem: Problem, genome: np.ndarray, refine: int) -> dict:
     """Objectives of one genome on the task's grid and on a ``refine`` times finer one."""
-    coarse = problem.evaluate(genome[None]).evaluation
+    objectives = problem.evaluate(genome[None])
+    coarse = objectives.evaluation
     fine = problem.evaluate(genome[None], refine=refine).evaluation
     total, fine_total = float(coarse.total_work[0]), float(fine.total_work[0])
     return {
@@ -212,6 +213,9 @@ def solution_report(problem: Problem, genome: np.ndarray, refine: int) -> dict:
         "work": coarse.work[0].tolist(),
         "peak_torque": coarse.peak_torque[0].tolist(),
         "max_peak_torque": float(coarse.max_peak_torque[0]),
+        # other objectives than the paper's: their values (the default keeps best.json as it was)
+        **({"objectives": {name: float(objectives.total(name)[0]) for name in objectives.names}}
+           if objectives.names != ("absolute_work", "peak_torque") else {}),
         "fine_grid": {
             "steps": problem.task.steps * refine,
             "total_work": fine_total,
@@ -379,11 +383,17 @@ def _write_results(config: RunConfig, problem: Problem, archive: Archive, rows: 
         return summary
     best = solution_report(problem, archive.best_genome, config.refine_factor)
     bound = work_bound(config)
+    note = None
+    if not np.isfinite(bound):     # no bound holds (gravity): say why instead of a number
+        from .bound import not_applicable_reason
+        bound, note = None, not_applicable_reason(problem.robot)
     best = {"algorithm": config.algorithm.name, "family": config.family.name,
             "seed": config.seed, "evaluations": archive.evaluations, **best,
             "hypervolume_reference": list(reference), "work_lower_bound": bound,
-            "work_over_bound": best["total_work"] / bound,
-            "fine_grid_work_over_bound": best["fine_grid"]["total_work"] / bound}
+            **({"work_lower_bound_note": note} if note else {}),
+            "work_over_bound": best["total_work"] / bound if bound else None,
+            "fine_grid_work_over_bound": (best["fine_grid"]["total_work"] / bound
+                                          if bound else None)}
     write_json(run_dir.file("best.json"), best)
     write_trajectory_csv(run_dir.file("best_trajectory.csv"), problem.task.times,
                          problem.trajectories(archive.best_genome[None])[0])
