@@ -8,7 +8,7 @@ Rules every command follows (see :class:`RunDirectory`):
 
 * a folder that is not empty and not ours is never written into, with or without ``--force`` or
   ``--resume``;
-* ``--force`` removes only files this project makes (:func:`own_entries`), and refuses when the
+* ``--force`` removes only files this project makes (:func:`clear_own`), and refuses when the
   folder holds anything else; it never applies to the current folder, its ancestors or the home
   folder; paths are resolved (``..``, symlinks) before any check;
 * one process writes a folder at a time: an exclusive ``flock`` on ``.lock`` inside it, which the
@@ -300,23 +300,6 @@ def foreign_entry(path: Path, kind: str) -> Path | None:
             continue
         return entry
     return None
-
-
-def remove_own(path: Path) -> None:
-    """Remove our folder ``path`` whole, after checking that everything in it is ours.
-
-    Raises:
-        ResultsExistError: naming the first entry this project did not make; nothing is removed.
-    """
-    manifest = read_manifest(path)
-    if manifest is None:
-        raise ResultsExistError(f"{path}: not a folder of {TOOL}'s results (no manifest.json "
-                                f"of ours); --force replaces only the project's own folders")
-    found = foreign_entry(path, manifest["kind"])
-    if found is not None:
-        raise ResultsExistError(f"{found}: not a file {TOOL} wrote; --force will not delete it: "
-                                f"move it away, or choose another --out")
-    shutil.rmtree(path)
 
 
 # ----------------------------------------------------------------------------- locking
