@@ -324,12 +324,10 @@ def _damaged(path: Path):
 def _blend_windows_genome(config: RunConfig, genome: np.ndarray) -> list[tuple[float, float]]:
     """Blend intervals (s) of a via-point genome: width b centred on every knot (none for a
     family without blended knots)."""
-    problem = build_problem(config)
-    if not hasattr(problem.family, "knots"):
+    windows = build_problem(config).decode(genome).get("blend_windows")
+    if windows is None:
         return []
-    times, _, blend = problem.family.knots(np.asarray(genome, dtype=float)[None], problem.task)
-    half = 0.5 * float(blend[0])
-    return [(float(k) - half, float(k) + half) for k in times[0]]
+    return [(float(low), float(high)) for low, high in windows[0]]
 
 
 def _technique_blends(name: str, config: RunConfig) -> list[tuple[float, float]]:

@@ -481,13 +481,18 @@ def reached_angles(config, genes: dict[str, float]) -> dict[str, np.ndarray]:
     from .build import build_problem
     problem = build_problem(config)
     genome = np.array([float(genes[name]) for name in problem.gene_names])[None]
-    times, values, _ = problem.family.knots(genome, problem.task)
+    decoded = problem.decode(genome)
     q = np.degrees(problem.trajectories(genome)[0])               # (N + 1, J)
     t = problem.task.times
-    nearest = np.abs(t[None, :] - times[0, 1:-1, None]).argmin(axis=1)   # (K,)
-    return {"via_times": times[0, 1:-1], "via_genes": np.degrees(values[0, 1:-1]),
-            "at_via_times": q[nearest], "low": q.min(axis=0), "high": q.max(axis=0),
-            "low_time": t[q.argmin(axis=0)], "high_time": t[q.argmax(axis=0)]}
+    reached = {"low": q.min(axis=0), "high": q.max(axis=0), "low_time": t[q.argmin(axis=0)],
+               "high_time": t[q.argmax(axis=0)], "via_times": np.empty(0),
+               "via_genes": np.empty((0, q.shape[1])), "at_via_times": np.empty((0, q.shape[1]))}
+    if "blend_windows" in decoded:   # the via-point families: knots the blends cut past
+        times, values = decoded["knot_times"], decoded["knot_angles"]
+        nearest = np.abs(t[None, :] - times[0, 1:-1, None]).argmin(axis=1)   # (K,)
+        reached.update(via_times=times[0, 1:-1], via_genes=np.degrees(values[0, 1:-1]),
+                       at_via_times=q[nearest])
+    return reached
 
 
 def _genes_table(config, genes: dict[str, float]) -> list[str]:
@@ -527,7 +532,7 @@ def _genes_table(config, genes: dict[str, float]) -> list[str]:
                   "limit sees):", "", *_table(["", *joints], rows)]
     extra = [f"{name} = {_g(value)}" for name, value in genes.items()
              if not name.startswith("via")]
-    if "blend_duration" not in genes:
+    if "blend_duration" not in genes and config.family.name in ("bilinear", "multisegment"):
         extra.insert(0, f"blend duration = {_g(config.family.blend_duration)} s (fixed)")
     else:
         extra = [e + (" s" if e.startswith("blend_duration") else "") for e in extra]

@@ -179,3 +179,17 @@ def test_plot_command_draws_a_chosen_solution(results, tmp_path, capsys):
     _check_png(run / "plots" / "stick_lowest_peak.png")
     assert cli.main(["plot", str(run), "--solution", "nonsense"]) == 2
     assert "unknown solution" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("config_name", ["paper_spline_cmaes.yaml", "paper_cmaes_spline.yaml"])
+def test_runs_of_the_analytic_families_draw_their_figures_and_reports(tmp_path, config_name):
+    """The dense and spline families have no blend windows nor via knots of the blended kind:
+    their figures, report.md (reached angles) and report.html are drawn all the same."""
+    from search.cli import main
+    out = tmp_path / "run"
+    assert main(["run", str(ROOT / "configs" / config_name), "--out", str(out), "--set",
+                 "algorithm.evaluations=64", "--no-plots", "--quiet"]) == 0
+    assert main(["plot", str(out), "--no-animation", "--quiet"]) == 0
+    assert {"convergence", "pareto", "history_best_work"} <= {p.stem for p in (out / "plots").iterdir()}
+    assert "lowest reached" in (out / "report.md").read_text()
+    assert (out / "report.html").stat().st_size > 0
