@@ -26,7 +26,7 @@ import numpy as np
 
 from . import rne, rne_fused
 from .arm import Arm
-from .evaluation import Evaluation, check_closed_form
+from .evaluation import Evaluation, check_closed_form, finite_differences
 from .fused import evaluate_fused, numba_available
 from .measures import Measures
 from .robot import Robot
@@ -49,22 +49,6 @@ def _check_closed_form(robot: Arm, n_joints: int) -> None:
         raise ValueError(f"the paper's closed-form dynamics is for 3 homogeneous bars in the "
                          f"horizontal plane without payload; {robot.name!r} is not one: use "
                          f"search.dynamics.torques or evaluate (recursive Newton-Euler)")
-
-
-def finite_differences(q: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The paper's forward differences (eq. 5-6), aligned on the samples that have all three.
-
-    Args:
-        q: joint angles in rad, shape (P, N + 1, J), N >= 2.
-        dt: time step in s.
-
-    Returns:
-        (q, qd, qdd), each of shape (P, N - 1, J): angles (rad), velocities (rad/s) and
-        accelerations (rad/s^2) at samples k = 0..N-2.
-    """
-    qd = np.diff(q, axis=1) / dt
-    qdd = np.diff(qd, axis=1) / dt
-    return q[:, :-2], qd[:, :-1], qdd
 
 
 def mass_matrix(q: np.ndarray, robot: Robot) -> np.ndarray:

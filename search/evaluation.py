@@ -1,4 +1,4 @@
-"""What an evaluator returns, shared by the numpy reference (``search.dynamics``), the fused
+"""What an evaluator returns, and the paper's forward differences, shared by the numpy reference (``search.dynamics``), the fused
 numba kernels (``search.fused``) and the analytic-state evaluator (``search.states``)."""
 from __future__ import annotations
 
@@ -44,3 +44,19 @@ def check_closed_form(robot: Robot, n_joints: int) -> None:
             f"the paper's closed-form dynamics is for 3 joints; got a {robot.n_joints}-link robot "
             f"and trajectories with {n_joints} joints"
         )
+
+
+def finite_differences(q: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The paper's forward differences (eq. 5-6), aligned on the samples that have all three.
+
+    Args:
+        q: joint angles in rad, shape (P, N + 1, J), N >= 2.
+        dt: time step in s.
+
+    Returns:
+        (q, qd, qdd), each of shape (P, N - 1, J): angles (rad), velocities (rad/s) and
+        accelerations (rad/s^2) at samples k = 0..N-2.
+    """
+    qd = np.diff(q, axis=1) / dt
+    qdd = np.diff(qd, axis=1) / dt
+    return q[:, :-2], qd[:, :-1], qdd

@@ -29,7 +29,7 @@ import dataclasses
 import numpy as np
 
 from .arm import Arm
-from .evaluation import Evaluation
+from .evaluation import Evaluation, finite_differences
 from .measures import Measures, energy_measures
 
 #: Samples evaluated per numpy chunk: bounds the memory of the temporaries (about 20 arrays of
@@ -179,24 +179,6 @@ def potential_energy(q: np.ndarray, arm: Arm) -> np.ndarray:
     mass = list(masses) + [arm.payload_mass]
     bodies = _centres_and_speeds(q, np.zeros_like(q), arm)
     return arm.gravity * sum(m * y for m, (y, _, _, _) in zip(mass, bodies))
-
-
-def finite_differences(q: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The paper's forward differences (eq. 5-6), as :func:`search.dynamics.finite_differences`.
-
-    (Restated here, the same operations, so that this module does not depend on the closed-form
-    one and search.dynamics may dispatch to it.)
-
-    Args:
-        q: joint angles in rad, shape (P, N + 1, J), N >= 2.
-        dt: time step in s.
-
-    Returns:
-        (q, qd, qdd), each (P, N - 1, J), at samples k = 0..N-2: rad, rad/s, rad/s^2.
-    """
-    qd = np.diff(q, axis=1) / dt
-    qdd = np.diff(qd, axis=1) / dt
-    return q[:, :-2], qd[:, :-1], qdd
 
 
 def _trajectories(q: np.ndarray, arm: Arm) -> np.ndarray:
