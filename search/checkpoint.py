@@ -16,7 +16,8 @@ import numpy as np
 from .results import atomic_write_text, read_text
 
 #: Version of the checkpoint layout; a file of another version is refused, not guessed at.
-FORMAT = 1
+#: 2: populations carry each individual's constraint violation beside its objectives.
+FORMAT = 2
 NAME = "checkpoint.json"
 
 

@@ -5,8 +5,9 @@ Objectives: two totals of the measures of :mod:`search.measures`, named by ``obj
 torque. The first is the energy measure a run minimises (absolute work, positive work or the
 squared-torque integral), the second the other axis of a front.
 
-Constraints, in every algorithm alike (infeasible genomes get objectives above any feasible
-value, growing with their violation: see :data:`INFEASIBLE`):
+Constraints are kept beside the objectives, never folded into them: :class:`Objectives` holds
+the objectives as computed and a violation per genome (0 where feasible), and the algorithms
+apply Deb's rules to the pair (``search.algorithms.constraints``). The constraints:
 
 * torque limits: per joint, max_t |Gamma_i| <= tau_max_i, the tighter of the robot's
   ``torque_limits`` and the run's ``torque_limit`` where both are given;
@@ -34,10 +35,7 @@ from .task import Task
 #: Samples per chunk of trajectories generated and evaluated at once (64 MiB of angles at J = 3).
 CHUNK_SAMPLES = 1 << 21
 
-#: Objective value given to infeasible genomes (non-finite torques, or a violated torque or joint
-#: limit, to which the violation is added): above any work (J) or peak torque (Nm) of a planar arm
-#: here, so it loses every comparison, yet finite, so crowding distances and medians stay
-#: defined; small enough that violations down to ~1e-10 still order the infeasible ones.
+#: TRANSITIONAL (removed once search.plots stops importing it): the old infeasible sentinel.
 INFEASIBLE = 1e6
 
 #: The objectives computed by every evaluator (the others need all measures).
@@ -82,25 +80,28 @@ class Objectives:
         raise ValueError(f"objective {name!r} needs every measure; these objectives hold only "
                          f"work and peaks")
 
-    def _masked(self, name: str) -> np.ndarray:
-        return np.where(self.feasible, self.total(name),
-                        INFEASIBLE + np.minimum(self.violation, INFEASIBLE))
-
     @property
     def work(self) -> np.ndarray:
-        """The first objective (by default the total absolute work W in J), INFEASIBLE
-        (+ violation) where infeasible, shape (P,): what single-objective searches minimise."""
-        return self._masked(self.names[0])
+        """The first objective as computed (by default the total absolute work W in J), shape
+        (P,): what single-objective searches minimise; meaningful where ``feasible``, +inf where
+        the evaluation is not finite."""
+        return self._finite(self.total(self.names[0]))
 
     @property
     def peak_torque(self) -> np.ndarray:
-        """The second objective (by default max_i max_t |Gamma_i| in Nm), INFEASIBLE
-        (+ violation) where infeasible, shape (P,)."""
-        return self._masked(self.names[1])
+        """The second objective as computed (by default max_i max_t |Gamma_i| in Nm), shape
+        (P,), +inf where the evaluation is not finite."""
+        return self._finite(self.total(self.names[1]))
 
     def matrix(self) -> np.ndarray:
-        """(first, second objective) as shape (P, 2), for multi-objective selection."""
+        """(first, second objective) as shape (P, 2), for multi-objective selection; the
+        violation decides between infeasible genomes, not these values."""
         return np.stack([self.work, self.peak_torque], axis=1)
+
+    @staticmethod
+    def _finite(values: np.ndarray) -> np.ndarray:
+        # NaN (a diverged evaluation) would make every comparison false; +inf orders it last.
+        return np.where(np.isnan(values), np.inf, values)
 
 
 def _limits(*limits: tuple[float, ...] | None) -> np.ndarray | None:

@@ -18,7 +18,7 @@ from search.build import build_problem, work_bound
 from search.cli import main
 from search.config import ConfigError, load_config, load_robot
 from search.outputs import draw
-from search.problem import INFEASIBLE, Problem
+from search.problem import Problem
 from search.robot import Robot
 from search.task import Task
 
@@ -251,7 +251,7 @@ def test_joint_limits_of_an_analytic_family():
     inside = ((q >= [-0.1, 0.1]) & (q <= [1.1, 1.2])).all(axis=(1, 2))
     assert 0 < inside.sum() < len(inside)
     np.testing.assert_array_equal(got.feasible, inside)
-    assert (got.work[~inside] > INFEASIBLE).all()
+    assert (got.violation[~inside] > 0).all() and (got.violation[inside] == 0).all()
 
 
 # -- the shipped examples

@@ -13,7 +13,7 @@ from search import bench, families, fused
 from search.dynamics import evaluate_numpy
 from search.paper import BEST_BILINEAR_MIDPOINT_DEG, BLEND_DURATION
 from search.pareto import non_dominated_2d
-from search.problem import INFEASIBLE, Problem
+from search.problem import Problem
 from search.robot import Robot
 from search.task import Task
 
@@ -414,7 +414,7 @@ def test_problem_evaluate_equals_the_numpy_generation_path(family, refine, monke
 
 
 def test_problem_evaluate_bad_genomes_are_infeasible_in_their_rows_only():
-    """Non-finite and degenerate genomes: infeasible (INFEASIBLE objectives) where the numpy
+    """Non-finite and degenerate genomes: infeasible (an infinite violation) where the numpy
     generation path says so, the other rows exact."""
     problem = Problem(robot=ROBOT, task=TASK, family=SEARCHED)
     genomes, clean_rows = bad_genomes()
@@ -423,7 +423,7 @@ def test_problem_evaluate_bad_genomes_are_infeasible_in_their_rows_only():
         generated = problem._evaluate_generated(genomes, TASK)
     np.testing.assert_array_equal(got.feasible, generated.feasible)
     assert got.feasible[clean_rows].all() and not got.feasible[1:8].any()
-    assert (got.work[~got.feasible] >= INFEASIBLE).all()
+    assert np.isinf(got.violation[~got.feasible]).all()
     np.testing.assert_array_equal(got.evaluation.work[got.feasible],
                                   generated.work[got.feasible])
 

@@ -5,11 +5,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from deap import creator
 from search.algorithms import ALGORITHMS
+from search.algorithms.deap_setup import make_individuals, set_fitness
 from search.batch import run_batch
 from search.config import load_config, load_experiment
 from search.families import MultiSegment
-from search.problem import INFEASIBLE
 from search.results import ResultsExistError, RunDirectory, read_csv
 from search.archive import Archive
 from search.build import build_problem
@@ -26,20 +27,23 @@ def nsga2_config():
 
 
 def test_non_finite_genomes_are_infeasible_and_lose(nsga2_config):
-    """A genome giving NaN torques gets INFEASIBLE objectives and is counted, not raised."""
+    """A genome giving NaN torques gets an infinite violation and objectives that lose every
+    comparison (+inf, never NaN), and is counted, not raised."""
     problem = build_problem(nsga2_config)
     genomes = np.tile(problem.family.straight_line_genome(3), (3, 1))
     genomes[1, 0] = np.nan
     genomes[2, 2] = np.inf
     objectives = problem.evaluate(genomes)
     assert objectives.feasible.tolist() == [True, False, False]
-    assert (objectives.work[1:] >= INFEASIBLE).all()
-    assert (objectives.peak_torque[1:] >= INFEASIBLE).all()
+    assert np.isinf(objectives.violation[1:]).all()
+    assert np.isposinf(objectives.work[1:]).all() and np.isposinf(objectives.peak_torque[1:]).all()
     assert objectives.work[0] < 1e-3
 
 
 def test_torque_limit_violation_orders_infeasible_genomes(nsga2_config):
-    """Under a torque limit, a larger violation gives worse objectives; feasible beats all."""
+    """Under a torque limit the objectives stay as computed, the violation is the excess, and
+    Deb's rules (the GA's fitness) rank feasible genomes by W first, then the others by
+    violation."""
     problem = build_problem(nsga2_config)
     low, high = problem.bounds()
     genomes = np.random.default_rng(0).uniform(low, high, size=(50, low.size))
@@ -48,13 +52,16 @@ def test_torque_limit_violation_orders_infeasible_genomes(nsga2_config):
     limited = type(problem)(problem.robot, problem.task, problem.family, limit).evaluate(genomes)
     excess = np.maximum(free.peak_torque - np.array(limit), 0).sum(axis=1)
     np.testing.assert_allclose(limited.violation, excess)
+    np.testing.assert_array_equal(limited.work, free.total_work)   # nothing folded in
     infeasible = ~limited.feasible
     assert infeasible.any() and limited.feasible.any()
-    assert limited.work[infeasible].min() > limited.work[limited.feasible].max()
-    order = np.argsort(excess[infeasible])
-    steps = np.diff(excess[infeasible][order])
-    rises = np.diff(limited.work[infeasible][order])
-    assert (rises[steps > 1e-9] > 0).all(), "distinct violations give distinct objectives"
+    individuals = make_individuals(genomes, creator.WorkIndividual)
+    set_fitness(individuals, limited.work[:, None], limited.violation)
+    ranked = sorted(range(len(individuals)), key=lambda i: individuals[i].fitness, reverse=True)
+    feasible_first = np.flatnonzero(limited.feasible)
+    expected = (feasible_first[np.argsort(limited.work[feasible_first])].tolist()
+                + np.flatnonzero(infeasible)[np.argsort(excess[infeasible])].tolist())
+    assert ranked == expected
 
 
 def test_a_run_goes_on_when_some_genomes_fail(nsga2_config, monkeypatch):

@@ -140,22 +140,26 @@ class PopulationAlgorithm(Algorithm):
         population = self.population
         state["genomes"] = genome_array(population, self.n_genes)
         state["fitness"] = np.array([ind.fitness.values for ind in population], dtype=float)
+        state["violation"] = np.array([ind.fitness.violation for ind in population],
+                                      dtype=float)
         state["crowding"] = np.array([getattr(ind.fitness, "crowding_dist", np.nan)
                                       for ind in population], dtype=float)
         return state
 
     def restore(self, state: dict) -> None:
         from deap import creator
-        from .deap_setup import make_individuals
+        from .deap_setup import make_individuals, set_fitness
         super().restore(state)
         genomes = self._check_genomes(state["genomes"])
         fitness = np.asarray(state["fitness"], dtype=float)
+        violation = np.asarray(state["violation"], dtype=float)
         crowding = np.asarray(state["crowding"], dtype=float)
-        if fitness.shape[0] != genomes.shape[0] or crowding.shape != (genomes.shape[0],):
+        if fitness.shape[0] != genomes.shape[0] or crowding.shape != (genomes.shape[0],) \
+                or violation.shape != crowding.shape:
             raise ValueError("population arrays of different lengths")
         population = make_individuals(genomes, getattr(creator, self.individual_class))
-        for individual, values, distance in zip(population, fitness.tolist(), crowding.tolist()):
-            individual.fitness.values = tuple(values)
+        set_fitness(population, fitness, violation)
+        for individual, distance in zip(population, crowding.tolist()):
             if distance == distance:   # not NaN: DEAP's selNSGA2 had set it
                 individual.fitness.crowding_dist = distance
         self.population = population

@@ -9,10 +9,13 @@ genome found so far with twice the population (IPOP with warm restarts: random r
 are hopeless in the dense family's space of knot accelerations), at most ``restarts`` times per
 stage.
 
-Fitness is the total work W (J), infeasible genomes ranked behind every feasible one by their
-violation (``Objectives.work``). With ``peak_limits`` [P_1, ...] the budget is split into one
-stage per limit, loosest first, each minimising W subject to peak torque <= P_k (a genome above
-the limit ranks behind every one below it, by its relative excess) and warm-started from the
+Fitness is the total work W (J), with Deb's rules for constraints folded into the one number a
+rank-based strategy needs (``cma`` uses the ranks of a generation, and the values only for its
+stop tests): feasible genomes by W; then those above the stage's peak limit, by relative excess;
+then those violating the problem's constraints, by ``Objectives.violation``; diverged ones last.
+With ``peak_limits`` [P_1, ...] the budget is split into one
+stage per limit, loosest first, each minimising W subject to peak torque <= P_k and
+warm-started from the
 previous stage's best genome: the runner's archive of every evaluation then holds a front of work
 against peak torque.
 
@@ -32,8 +35,13 @@ import warnings
 
 import numpy as np
 
-from ..problem import INFEASIBLE, Objectives
+from ..problem import Objectives
 from .base import Algorithm
+
+#: The fitness tiers of infeasible genomes (see the module docstring): above any work in J of
+#: an arm here, so that ``cma`` ranks them behind every feasible genome; finite, as ``cma``
+#: needs; each tier's excess is capped so that the tiers never overlap.
+PENALTY = 1e6
 
 
 class CMAES(Algorithm):
@@ -99,13 +107,17 @@ class CMAES(Algorithm):
         return self.low + np.clip(x, 0.0, 1.0) * self._span
 
     def _fitness(self, objectives: Objectives) -> np.ndarray:
-        fitness = np.asarray(objectives.work, dtype=float)
+        """One number per genome, in Deb's order (module docstring), shape (P,)."""
+        feasible = objectives.feasible
+        fitness = np.where(feasible, objectives.work,
+                           PENALTY + np.minimum(objectives.violation, PENALTY))
         limit = self.limits[self.stage]
         if limit is not None:
-            excess = np.maximum(objectives.peak_torque / limit - 1.0, 0.0)
-            fitness = np.where((excess > 0) & (fitness < INFEASIBLE),
-                               INFEASIBLE / 2 + np.minimum(excess, INFEASIBLE / 4), fitness)
-        return np.where(np.isfinite(fitness), fitness, INFEASIBLE * 2)
+            with np.errstate(invalid="ignore"):
+                excess = np.maximum(objectives.peak_torque / limit - 1.0, 0.0)
+            fitness = np.where((excess > 0) & feasible,
+                               PENALTY / 2 + np.minimum(excess, PENALTY / 4), fitness)
+        return np.where(np.isfinite(fitness), fitness, PENALTY * 2)
 
     def tell(self, genomes: np.ndarray, objectives: Objectives | None) -> None:
         fitness = self._fitness(objectives)

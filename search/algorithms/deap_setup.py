@@ -1,7 +1,8 @@
 """The one place DEAP's global state is touched.
 
 * ``creator`` classes are created here, once, at import: ``FitnessWork`` (minimise W),
-  ``FitnessWorkPeak`` (minimise W and peak torque), and list-based individuals for each.
+  ``FitnessWorkPeak`` (minimise W and peak torque), both ``constraints.ConstrainedFitness``
+  (Deb's rules on a violation beside the values), and list-based individuals for each.
 * DEAP's operators draw from the ``random`` their modules imported. That name is replaced here,
   once, by a stand-in that sends each call to the generator of the calling thread: each run owns
   a private ``random.Random`` state, which :func:`own_random` hands to its thread for one step,
@@ -21,13 +22,15 @@ import numpy as np
 from deap import algorithms, base, creator, tools
 from deap.tools import crossover, emo, mutation, selection
 
+from .constraints import ConstrainedFitness
+
 if TYPE_CHECKING:
     from ..config import AlgorithmConfig
 
 
 if not hasattr(creator, "FitnessWork"):
-    creator.create("FitnessWork", base.Fitness, weights=(-1.0,))
-    creator.create("FitnessWorkPeak", base.Fitness, weights=(-1.0, -1.0))
+    creator.create("FitnessWork", ConstrainedFitness, weights=(-1.0,))
+    creator.create("FitnessWorkPeak", ConstrainedFitness, weights=(-1.0, -1.0))
     creator.create("WorkIndividual", list, fitness=creator.FitnessWork)
     creator.create("WorkPeakIndividual", list, fitness=creator.FitnessWorkPeak)
 
@@ -87,13 +90,15 @@ def clone(individual: list) -> list:
     """A copy of an individual and its fitness, for the toolbox's ``clone``.
 
     What DEAP's default (a deepcopy) and the creator's constructor produce, a new list of the
-    same genes with a new fitness of the same weighted values, built directly: a deepcopy was
+    same genes with a new fitness of the same weighted values and violation, built directly: a
+    deepcopy was
     an eighth of a 200-individual generation, the constructor still a thirtieth.
     """
     twin = list.__new__(type(individual))
     twin[:] = individual
     fitness = object.__new__(type(individual.fitness))
     fitness.wvalues = individual.fitness.wvalues
+    fitness.violation = individual.fitness.violation
     twin.fitness = fitness
     return twin
 
@@ -107,6 +112,14 @@ def genome_array(individuals: list, n_genes: int) -> np.ndarray:
 
 def make_individuals(genomes: np.ndarray, kind: type) -> list:
     return [kind(map(float, row)) for row in genomes]
+
+
+def set_fitness(individuals: list, values: np.ndarray, violation: np.ndarray) -> None:
+    """Give each individual its objective values (row of ``values``, (P, M)) and violation
+    ((P,)); the fitness compares them by Deb's rules."""
+    for individual, row, excess in zip(individuals, values.tolist(), violation.tolist()):
+        individual.fitness.values = tuple(row)
+        individual.fitness.violation = excess
 
 
 def _clip(individual: list, low: np.ndarray, high: np.ndarray) -> list:

@@ -5,6 +5,9 @@ Generational, with elitism: each generation keeps the ``elites`` best unchanged,
 mutation with ``mutation.probability`` per individual), and evaluates all new individuals in one
 vectorized call. Defaults: tournament of 3, SBX (eta 15, p 0.9), polynomial mutation (eta 20,
 1/D per gene), 2 elites.
+
+Constraints (a torque or joint limit) by Deb's rules: tournaments and elitism compare
+feasibility first, then the violation, then W (``constraints.ConstrainedFitness``).
 """
 from __future__ import annotations
 
@@ -16,7 +19,7 @@ from deap import algorithms, creator
 
 from ..problem import Objectives
 from .base import PopulationAlgorithm
-from .deap_setup import genome_array, make_individuals, own_random, rates
+from .deap_setup import genome_array, make_individuals, own_random, rates, set_fitness
 
 
 class GeneticAlgorithm(PopulationAlgorithm):
@@ -45,8 +48,7 @@ class GeneticAlgorithm(PopulationAlgorithm):
 
     def tell(self, genomes: np.ndarray, objectives: Objectives | None) -> None:
         if objectives is not None:
-            for individual, work in zip(self._pending, objectives.work.tolist()):
-                individual.fitness.values = (work,)
+            set_fitness(self._pending, objectives.work[:, None], objectives.violation)
         self.population = self._kept + self._offspring
         self._pending = self._kept = self._offspring = []
         self._told(genomes)

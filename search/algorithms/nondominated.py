@@ -1,5 +1,6 @@
 """NSGA-II's environmental selection on whole populations at once: DEAP's ``selNSGA2``, the same
-choices bit for bit, in numpy.
+choices bit for bit, in numpy, with Deb's constrained domination when violations are given
+(``constraints``: what DEAP's own loop does on a ``ConstrainedFitness``).
 
 DEAP's ``sortNondominated`` compares every pair of fitnesses in Python (4.4 million calls of
 ``Fitness.dominates`` in a 150-generation run of 100, 60% of the run). Here the dominance of all
@@ -15,27 +16,37 @@ produces is kept, because later tournaments depend on it:
   operations in the same order;
 * the last front is cut by decreasing crowding distance, ties in front order (``sorted(...,
   reverse=True)`` is stable).
+
+One departure: a crowding distance DEAP would make NaN (a front holding infinite objectives,
+i.e. diverged evaluations) is 0 here, so such genomes lose the tie-breaks instead of poisoning
+them.
 """
 from __future__ import annotations
 
 import numpy as np
 
+from .constraints import constrained_dominance
 
-def fronts_of(values: np.ndarray, k: int) -> list[np.ndarray]:
+
+def fronts_of(values: np.ndarray, k: int, violation: np.ndarray | None = None
+              ) -> list[np.ndarray]:
     """The first fronts of ``values`` (minimised objectives, shape (P, M)) holding at least
-    ``min(P, k)`` individuals, as index arrays in DEAP's order."""
+    ``min(P, k)`` individuals, as index arrays in DEAP's order; with ``violation`` (P,), by
+    Deb's constrained domination."""
     if k == 0 or values.shape[0] == 0:
         return []
-    unique, first, inverse = np.unique(values, axis=0, return_index=True, return_inverse=True)
+    # Individuals are one entry when their fitnesses are equal: values and violation alike.
+    keys = values if violation is None else np.column_stack([values, violation])
+    unique, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
     inverse = inverse.reshape(-1)
     order = np.argsort(first, kind="stable")             # entries in order of first appearance
     rank = np.empty_like(order)
     rank[order] = np.arange(order.size)
-    fits = unique[order]                                  # (F, M) distinct fitnesses
+    fits = unique[order]                                  # (F, M[+1]) distinct fitnesses
     members = [np.flatnonzero(rank[inverse] == e) for e in range(fits.shape[0])]
-    no_worse = (fits[:, None, :] <= fits[None, :, :]).all(axis=2)
-    better = (fits[:, None, :] < fits[None, :, :]).any(axis=2)
-    dominates = no_worse & better                         # [i, j]: entry i dominates entry j
+    objectives = values.shape[1]
+    dominates = constrained_dominance(                    # [i, j]: entry i dominates entry j
+        fits[:, :objectives], None if violation is None else fits[:, objectives])
     count = dominates.sum(axis=0)
     current = np.flatnonzero(count == 0)
     fronts = [current]
@@ -69,16 +80,20 @@ def crowding_distances(values: np.ndarray) -> np.ndarray:
         if high == low:
             continue
         norm = objectives * float(high - low)
-        distances[order[1:-1]] += (values[order[2:], i] - values[order[:-2], i]) / norm
-    return distances
+        with np.errstate(invalid="ignore"):
+            distances[order[1:-1]] += (values[order[2:], i] - values[order[:-2], i]) / norm
+    return np.where(np.isnan(distances), 0.0, distances)
 
 
-def select_nsga2(values: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+def select_nsga2(values: np.ndarray, k: int, violation: np.ndarray | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
     """DEAP's ``selNSGA2(individuals, k)`` on their objective values.
 
     Args:
         values: minimised objectives of the individuals, shape (P, M).
         k: how many to choose.
+        violation: their constraint violations, shape (P,) (0: feasible), for Deb's rules;
+            None: all feasible.
 
     Returns:
         (chosen, crowding): the chosen individuals' indices in DEAP's order, shape (<= k,), and
@@ -86,7 +101,9 @@ def select_nsga2(values: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
         others), shape (P,).
     """
     values = np.asarray(values, dtype=float)
-    fronts = fronts_of(values, k)
+    if violation is not None:
+        violation = np.asarray(violation, dtype=float)
+    fronts = fronts_of(values, k, violation)
     crowding = np.full(values.shape[0], np.nan)
     for front in fronts:
         crowding[front] = crowding_distances(values[front])

@@ -4,10 +4,10 @@ Each generation: binary tournaments on dominance and crowding (``selTournamentDC
 of each pair with probability ``crossover.probability``, mutation of each child with
 ``mutation.probability``, one vectorized evaluation of the children, and ``selNSGA2`` on parents
 plus children (the same choices as DEAP's, its non-dominated sort vectorized in
-``nondominated``). A per-joint torque limit, when set, is a constraint: violating genomes get
-objectives beyond any feasible value, growing with the violation, so a feasible genome always
-wins and among infeasible ones the smaller violation wins (Deb's constrained domination).
-The population must be a multiple of 4 (``selTournamentDCD``).
+``nondominated``). Constraints (a torque or joint limit) by Deb's constrained domination, in
+the tournaments and the sort alike: a feasible genome dominates an infeasible one, of two
+infeasible ones the smaller violation dominates, feasible ones compare by Pareto dominance
+(``constraints``). The population must be a multiple of 4 (``selTournamentDCD``).
 """
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from deap import creator, tools
 
 from ..problem import Objectives
 from .base import PopulationAlgorithm
-from .deap_setup import genome_array, make_individuals, own_random, rates
+from .deap_setup import genome_array, make_individuals, own_random, rates, set_fitness
 from .nondominated import select_nsga2
 
 
@@ -50,9 +50,11 @@ class NSGA2(PopulationAlgorithm):
     @staticmethod
     def _select(individuals: list, k: int) -> list:
         """DEAP's ``selNSGA2(individuals, k)``, the same choices and crowding distances, with
-        the whole population's non-dominated sort in numpy (``nondominated.select_nsga2``)."""
+        the whole population's constrained non-dominated sort in numpy
+        (``nondominated.select_nsga2``)."""
         values = np.array([ind.fitness.values for ind in individuals], dtype=float)
-        chosen, crowding = select_nsga2(values, k)
+        violation = np.array([ind.fitness.violation for ind in individuals], dtype=float)
+        chosen, crowding = select_nsga2(values, k, violation)
         for individual, distance in zip(individuals, crowding.tolist()):
             if distance == distance:
                 individual.fitness.crowding_dist = distance
@@ -60,8 +62,7 @@ class NSGA2(PopulationAlgorithm):
 
     def tell(self, genomes: np.ndarray, objectives: Objectives | None) -> None:
         if objectives is not None:
-            for individual, row in zip(self._pending, objectives.matrix().tolist()):
-                individual.fitness.values = tuple(row)
+            set_fitness(self._pending, objectives.matrix(), objectives.violation)
         if self.generation < 0:   # sets the crowding distances the first tournaments use
             self.population = self._select(self._offspring, len(self._offspring))
         else:
