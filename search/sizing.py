@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 
+from .build import build_family
 from .config import MIN_BLEND_STEPS, ConfigError, RunConfig
 
 #: Bytes per gene of a generation: the numpy genome arrays plus DEAP's individuals (a list of
@@ -36,9 +37,8 @@ def estimate_memory(config: RunConfig) -> dict[str, int]:
     """Peak bytes by cause: ``generation`` (the genomes of one generation and their copies) and
     ``grid`` (samples of the task grid, on the finest grid the run evaluates)."""
     n_joints = len(config.robot.masses)
-    family = config.family
-    knots = (family.via_points or family.knots or 0) + 2
-    genes = knots * n_joints + 2 * knots + 6 * n_joints   # the most any family has for it
+    genes = build_family(config).n_genes(n_joints)   # a small dataclass, whatever its size
+    knots = (config.family.via_points or config.family.knots or 0) + 2
     algorithm = config.algorithm
     size = algorithm.batch_size if algorithm.name == "random" else algorithm.population
     if algorithm.name == "cmaes":   # IPOP doubles lambda at each restart
