@@ -191,24 +191,6 @@ def _trajectories(q: np.ndarray, arm: Arm) -> np.ndarray:
     return q
 
 
-def torque_history(q: np.ndarray, dt: float, arm: Arm) -> dict[str, np.ndarray]:
-    """Time histories of a few trajectories, as :func:`search.dynamics.torque_history`.
-
-    Args:
-        q: joint angles in rad, shape (P, N + 1, J).
-        dt: time step in s.
-        arm: the arm.
-
-    Returns:
-        A dict of arrays at samples k = 0..N-2: ``t`` (s, shape (N - 1,)), and ``q`` (rad),
-        ``qd`` (rad/s), ``qdd`` (rad/s^2), ``torque`` (Nm), ``power`` (W), each (P, N - 1, J).
-    """
-    qk, qd, qdd = finite_differences(_trajectories(q, arm), dt)
-    torque = inverse_dynamics(qk, qd, qdd, arm)
-    t = np.arange(qk.shape[1]) * dt
-    return {"t": t, "q": qk, "qd": qd, "qdd": qdd, "torque": torque, "power": torque * qd}
-
-
 def measures_rne(q: np.ndarray, dt: float, arm: Arm) -> Measures:
     """Every energy measure (:mod:`search.measures`) of a batch of trajectories, numpy, chunked.
 

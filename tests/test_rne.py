@@ -200,7 +200,7 @@ def test_energy_balance_with_potential_energy_converges_in_dt():
     for steps in (250, 500, 1000, 2000):
         t = np.linspace(0.0, duration, steps + 1)
         q, _ = smooth_motion(t, 3)
-        history = rne.torque_history(q[None], duration / steps, arm)
+        history = dynamics.torque_history(q[None], duration / steps, arm)
         signed_work = (history["torque"] * history["qd"]).sum() * duration / steps
         # the sums cover [t_0, t_{N-1}]: compare with the exact energies there
         end_q, end_qd = smooth_motion(t[[0, steps - 1]], 3)
