@@ -129,3 +129,23 @@ def test_cmaes_leaves_numpy_global_random_state_alone():
     problem, algorithm = make("cmaes")
     advance(problem, algorithm, 3)
     np.testing.assert_array_equal(np.random.get_state()[1], before)
+
+
+@pytest.mark.parametrize("name", sorted(ALGORITHMS))
+def test_an_algorithm_holds_exactly_its_own_parameters(name):
+    """Each algorithm's parameter dataclass: its fields are its ``keys``, each an ``algorithm``
+    key of the config, filled with the config's values, and nothing else (no other algorithm's
+    settings, no raw config)."""
+    import dataclasses
+    from search.config import AlgorithmConfig
+    cls = ALGORITHMS[name]
+    fields = {f.name for f in dataclasses.fields(cls.Parameters)}
+    assert fields == cls.keys
+    assert fields <= {f.name for f in dataclasses.fields(AlgorithmConfig)}
+    config = dataclasses.replace(AlgorithmConfig(), name=name, population=8, evaluations=16,
+                                 batch_size=4, generations=1)
+    algorithm = cls(np.zeros(3), np.ones(3), config, 0)
+    assert type(algorithm.parameters) is cls.Parameters
+    assert {f: getattr(algorithm.parameters, f) for f in fields} == {
+        f: getattr(config, f) for f in fields}
+    assert not hasattr(algorithm, "config")

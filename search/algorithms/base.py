@@ -18,6 +18,7 @@ random draws) and a private Python ``random`` state that DEAP's operators use (s
 """
 from __future__ import annotations
 
+import dataclasses
 from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
@@ -28,8 +29,18 @@ from .deap_setup import python_random_state
 if TYPE_CHECKING:
     from ..config import AlgorithmConfig
 
-#: ``algorithm`` keys every algorithm reads.
+#: ``algorithm`` keys every algorithm's run reads (the runner and the problem read them).
 COMMON_KEYS = frozenset({"name", "torque_limit", "hypervolume_reference", "checkpoint_every"})
+
+
+def parameter_keys(parameters: type) -> frozenset[str]:
+    """The ``algorithm`` keys a parameter dataclass holds: its field names."""
+    return frozenset(field.name for field in dataclasses.fields(parameters))
+
+
+def parameters_from(parameters: type, config: "AlgorithmConfig"):
+    """An algorithm's parameter dataclass, filled from the validated ``algorithm`` section."""
+    return parameters(**{key: getattr(config, key) for key in parameter_keys(parameters)})
 
 
 def _random_state_from_plain(value) -> tuple:
@@ -44,23 +55,30 @@ def _random_state_from_plain(value) -> tuple:
 class Algorithm:
     """Base class; subclasses implement ``ask`` and ``tell``.
 
+    Each algorithm reads its settings from one small frozen dataclass of its own,
+    ``Parameters``, whose fields are exactly the ``algorithm`` keys it reads (``keys``): the
+    config loader refuses any other key given a value of its own, and ``search keys`` lists
+    them per algorithm.
+
     Args:
         low, high: gene bounds, shape (D,) each.
-        config: the algorithm's settings.
+        config: the validated ``algorithm`` section; the algorithm keeps its ``Parameters``.
         seed: the run's seed.
         initial: a genome to start from, shape (D,), for algorithms that start from one point
             (cmaes); the population-based ones draw their first generation uniformly.
     """
 
     name: ClassVar[str] = "base"
-    #: The ``algorithm`` keys of the config this algorithm reads, beside ``COMMON_KEYS``; the
-    #: config loader refuses any other one given a value of its own.
+    #: The algorithm's parameter dataclass (its fields: the ``algorithm`` keys it reads).
+    Parameters: ClassVar[type]
+    #: ``parameter_keys(Parameters)``: the keys of the config this algorithm reads, beside
+    #: ``COMMON_KEYS``; the config loader refuses any other one given a value of its own.
     keys: ClassVar[frozenset[str]] = frozenset()
 
     def __init__(self, low: np.ndarray, high: np.ndarray, config: "AlgorithmConfig", seed: int,
                  initial: np.ndarray | None = None):
         self.low, self.high = np.asarray(low, dtype=float), np.asarray(high, dtype=float)
-        self.config = config
+        self.parameters = parameters_from(self.Parameters, config)
         numpy_seed, python_seed = np.random.SeedSequence(seed).spawn(2)
         self.rng = np.random.Generator(np.random.PCG64(numpy_seed))
         self.random_state = [python_random_state(python_seed)]
@@ -82,12 +100,12 @@ class Algorithm:
 
     @property
     def done(self) -> bool:
-        return self.generation >= self.config.generations
+        return self.generation >= self.parameters.generations
 
     @property
     def total_generations(self) -> int:
         """Generations of a whole run, the initial one included (for progress bars)."""
-        return self.config.generations + 1
+        return self.parameters.generations + 1
 
     def _told(self, genomes: np.ndarray) -> None:
         self.generation += 1
@@ -130,7 +148,7 @@ class PopulationAlgorithm(Algorithm):
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
         from .deap_setup import build_toolbox
-        self.toolbox = build_toolbox(self.config, self.low, self.high)
+        self.toolbox = build_toolbox(self.parameters, self.low, self.high)
         self.population: list = []
         self._pending: list = []    # asked individuals awaiting their objectives
 

@@ -32,11 +32,12 @@ from __future__ import annotations
 
 import math
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..problem import Objectives
-from .base import Algorithm
+from .base import Algorithm, parameter_keys
 
 #: The fitness tiers of infeasible genomes (see the module docstring): above any work in J of
 #: an arm here, so that ``cma`` ranks them behind every feasible genome; finite, as ``cma``
@@ -44,9 +45,21 @@ from .base import Algorithm
 PENALTY = 1e6
 
 
+@dataclass(frozen=True)
+class CMAESParameters:
+    """What CMA-ES reads from ``algorithm`` (units and meaning: ``search keys``)."""
+
+    population: int                            # the first restart's lambda
+    evaluations: int                           # the budget, all stages together
+    sigma0: float                              # initial step, a fraction of each gene's range
+    restarts: int                              # IPOP restarts at most, per stage
+    peak_limits: tuple[float, ...] | None      # Nm, one stage each; None: W alone
+
+
 class CMAES(Algorithm):
     name = "cmaes"
-    keys = frozenset({"population", "evaluations", "sigma0", "restarts", "peak_limits"})
+    Parameters = CMAESParameters
+    keys = parameter_keys(CMAESParameters)
 
     def __init__(self, low, high, config, seed, initial: np.ndarray | None = None):
         super().__init__(low, high, config, seed, initial)
@@ -55,7 +68,7 @@ class CMAES(Algorithm):
         if initial is None:
             initial = 0.5 * (self.low + self.high)
         self._initial = np.clip((np.asarray(initial, dtype=float) - self.low) / self._span, 0, 1)
-        limits = config.peak_limits
+        limits = self.parameters.peak_limits
         self.limits = sorted(limits, reverse=True) if limits else [None]
         self.stage = 0
         self.stage_told = 0            # evaluations told in the current stage
@@ -67,18 +80,18 @@ class CMAES(Algorithm):
     # -- budget
     @property
     def stage_budget(self) -> int:
-        return math.ceil(self.config.evaluations / len(self.limits))
+        return math.ceil(self.parameters.evaluations / len(self.limits))
 
     @property
     def done(self) -> bool:
-        return self.told >= self.config.evaluations
+        return self.told >= self.parameters.evaluations
 
     @property
     def total_generations(self) -> int:
-        return max(1, math.ceil(self.config.evaluations / self._first_popsize()))
+        return max(1, math.ceil(self.parameters.evaluations / self._first_popsize()))
 
     def _first_popsize(self) -> int:
-        return max(4, int(self.config.population))
+        return max(4, int(self.parameters.population))
 
     # -- the strategy
     def _new_strategy(self, x0: np.ndarray, popsize: int):
@@ -91,7 +104,7 @@ class CMAES(Algorithm):
                    "tolfun": 0.0, "tolfunrel": 1e-6, "tolx": 1e-9}
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            return cma.CMAEvolutionStrategy(list(x0), self.config.sigma0, options)
+            return cma.CMAEvolutionStrategy(list(x0), self.parameters.sigma0, options)
 
     def _start_restart(self, x0: np.ndarray, popsize: int) -> None:
         self._record = {"x0": np.array(x0, dtype=float), "popsize": int(popsize),
@@ -145,7 +158,7 @@ class CMAES(Algorithm):
             start = self.stage_best[0] if self.stage_best is not None else self._initial
             self.stage_best = None
             self._start_restart(start, self._first_popsize())
-        elif self._es.stop() and self.restart < self.config.restarts:
+        elif self._es.stop() and self.restart < self.parameters.restarts:
             self.restart += 1
             x0 = self.stage_best[0] if self.stage_best is not None else self._initial
             self._start_restart(x0, 2 * self._record["popsize"])

@@ -25,7 +25,7 @@ from deap.tools import crossover, emo, mutation, selection
 from .constraints import ConstrainedFitness
 
 if TYPE_CHECKING:
-    from ..config import AlgorithmConfig
+    from ..config import AlgorithmConfig  # noqa: F401
 
 
 if not hasattr(creator, "FitnessWork"):
@@ -136,10 +136,11 @@ def _given(value, default):
     return default if value is None else value
 
 
-def rates(config: "AlgorithmConfig") -> tuple[float, float]:
-    """(crossover probability per pair, mutation probability per individual)."""
-    return (_given(config.crossover.probability, DEFAULT_CROSSOVER_PROBABILITY),
-            _given(config.mutation.probability, DEFAULT_MUTATION_PROBABILITY))
+def rates(parameters) -> tuple[float, float]:
+    """(crossover probability per pair, mutation probability per individual) of an
+    algorithm's parameters."""
+    return (_given(parameters.crossover.probability, DEFAULT_CROSSOVER_PROBABILITY),
+            _given(parameters.mutation.probability, DEFAULT_MUTATION_PROBABILITY))
 
 
 def _tournament(operator, low, high):
@@ -200,12 +201,15 @@ OPERATORS = {
 TOOLBOX_NAMES = {"selection": "select", "crossover": "mate", "mutation": "mutate"}
 
 
-def build_toolbox(config: "AlgorithmConfig", low: np.ndarray, high: np.ndarray) -> base.Toolbox:
-    """Selection, crossover and mutation from the config, on genes bounded by [low, high]."""
+def build_toolbox(parameters, low: np.ndarray, high: np.ndarray) -> base.Toolbox:
+    """The operators an algorithm's parameters name (selection, crossover, mutation: those it
+    has), on genes bounded by [low, high]."""
     toolbox = base.Toolbox()
     toolbox.register("clone", clone)
     for key, alias in TOOLBOX_NAMES.items():
-        operator = getattr(config, key)
+        operator = getattr(parameters, key, None)
+        if operator is None:
+            continue
         function, arguments = OPERATORS[key][operator.name](operator, low, high)
         toolbox.register(alias, function, **arguments)
     return toolbox

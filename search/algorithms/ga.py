@@ -12,37 +12,54 @@ feasibility first, then the violation, then W (``constraints.ConstrainedFitness`
 from __future__ import annotations
 
 import heapq
+from dataclasses import dataclass
 from operator import attrgetter
+from typing import TYPE_CHECKING
 
 import numpy as np
 from deap import algorithms, creator
 
 from ..problem import Objectives
-from .base import PopulationAlgorithm
+from .base import PopulationAlgorithm, parameter_keys
 from .deap_setup import genome_array, make_individuals, own_random, rates, set_fitness
+
+if TYPE_CHECKING:   # the config names the algorithms: importing it here would be a cycle
+    from ..config import OperatorConfig
+
+
+@dataclass(frozen=True)
+class GAParameters:
+    """What the GA reads from ``algorithm``."""
+
+    population: int
+    generations: int            # after the initial one
+    elites: int                 # copied unchanged into the next generation
+    selection: OperatorConfig   # names from ``deap_setup.OPERATORS``
+    crossover: OperatorConfig
+    mutation: OperatorConfig
 
 
 class GeneticAlgorithm(PopulationAlgorithm):
     name = "ga"
-    keys = frozenset({"population", "generations", "elites", "selection", "crossover",
-                      "mutation"})
+    Parameters = GAParameters
+    keys = parameter_keys(GAParameters)
     individual_class = "WorkIndividual"
 
     def ask(self) -> np.ndarray:
         if self.generation < 0:
             genomes = self.rng.uniform(self.low, self.high,
-                                       size=(self.config.population, self.n_genes))
+                                       size=(self.parameters.population, self.n_genes))
             self._kept, self._offspring = [], make_individuals(genomes, creator.WorkIndividual)
         else:
-            size, elites = self.config.population, min(self.config.elites,
-                                                       self.config.population)
+            size, elites = self.parameters.population, min(self.parameters.elites,
+                                                       self.parameters.population)
             with own_random(self.random_state):
                 # heapq.nlargest is documented equal to sorted(...)[:k], i.e. DEAP's selBest,
                 # but O(P) for few elites instead of a full sort.
                 best = heapq.nlargest(elites, self.population, key=attrgetter("fitness"))
                 self._kept = [self.toolbox.clone(ind) for ind in best]
                 parents = self.toolbox.select(self.population, size - elites)
-                self._offspring = algorithms.varAnd(parents, self.toolbox, *rates(self.config))
+                self._offspring = algorithms.varAnd(parents, self.toolbox, *rates(self.parameters))
         self._pending = [ind for ind in self._offspring if not ind.fitness.valid]
         return genome_array(self._pending, self.n_genes)
 

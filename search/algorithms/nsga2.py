@@ -11,27 +11,44 @@ infeasible ones the smaller violation dominates, feasible ones compare by Pareto
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
 import numpy as np
 from deap import creator, tools
 
 from ..problem import Objectives
-from .base import PopulationAlgorithm
+from .base import PopulationAlgorithm, parameter_keys
 from .deap_setup import genome_array, make_individuals, own_random, rates, set_fitness
 from .nondominated import select_nsga2
+
+if TYPE_CHECKING:   # the config names the algorithms: importing it here would be a cycle
+    from ..config import OperatorConfig
+
+
+@dataclass(frozen=True)
+class NSGA2Parameters:
+    """What NSGA-II reads from ``algorithm`` (its selection is fixed: DCD tournaments)."""
+
+    population: int             # a multiple of 4
+    generations: int            # after the initial one
+    crossover: OperatorConfig   # names from ``deap_setup.OPERATORS``
+    mutation: OperatorConfig
 
 
 class NSGA2(PopulationAlgorithm):
     name = "nsga2"
-    keys = frozenset({"population", "generations", "crossover", "mutation"})
+    Parameters = NSGA2Parameters
+    keys = parameter_keys(NSGA2Parameters)
     individual_class = "WorkPeakIndividual"
 
     def ask(self) -> np.ndarray:
         if self.generation < 0:
             genomes = self.rng.uniform(self.low, self.high,
-                                       size=(self.config.population, self.n_genes))
+                                       size=(self.parameters.population, self.n_genes))
             self._offspring = make_individuals(genomes, creator.WorkPeakIndividual)
         else:
-            crossover, mutation = rates(self.config)
+            crossover, mutation = rates(self.parameters)
             with own_random(self.random_state) as draw:
                 parents = tools.selTournamentDCD(self.population, len(self.population))
                 offspring = [self.toolbox.clone(ind) for ind in parents]

@@ -6,27 +6,37 @@ evaluated in one vectorized call and logged as one "generation".
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..problem import Objectives
-from .base import Algorithm
+from .base import Algorithm, parameter_keys
+
+
+@dataclass(frozen=True)
+class RandomParameters:
+    """What random search reads from ``algorithm``."""
+
+    evaluations: int      # draws in all
+    batch_size: int       # draws per vectorized call and log row
 
 
 class RandomSearch(Algorithm):
     name = "random"
-    keys = frozenset({"evaluations", "batch_size"})
+    Parameters = RandomParameters
+    keys = parameter_keys(RandomParameters)
 
     @property
     def done(self) -> bool:
-        return self.told >= self.config.evaluations
+        return self.told >= self.parameters.evaluations
 
     @property
     def total_generations(self) -> int:
-        return math.ceil(self.config.evaluations / self.config.batch_size)
+        return math.ceil(self.parameters.evaluations / self.parameters.batch_size)
 
     def ask(self) -> np.ndarray:
-        size = min(self.config.batch_size, self.config.evaluations - self.told)
+        size = min(self.parameters.batch_size, self.parameters.evaluations - self.told)
         return self.rng.uniform(self.low, self.high, size=(size, self.n_genes))
 
     def tell(self, genomes: np.ndarray, objectives: Objectives | None) -> None:
