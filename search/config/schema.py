@@ -1,0 +1,315 @@
+"""Every key a config may hold: the frozen dataclasses, each field's doc, default and check.
+
+Each field's ``doc`` gives its meaning, unit and default, and its ``check`` the per-value rule
+(the registries of algorithms, families, operators and objectives decide which names exist).
+``search keys`` prints them all (search.config.docs), so the page and the loader cannot drift.
+Angles are given in degrees in YAML (``*_deg`` keys) and held in radians by the models.
+"""
+from __future__ import annotations
+
+import math
+import typing
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .. import paper
+from ..algorithms import ALGORITHMS
+from ..algorithms.deap_setup import OPERATORS as _OPERATOR_REGISTRY
+from ..arm import MAX_JOINTS
+from ..families import FAMILIES
+from ..measures import DEFAULT_OBJECTIVES, OBJECTIVES, WORK_MEASURES
+from ..robot import Robot
+from ..task import Task
+from .errors import _describe, _unknown
+
+
+def _doc(text: str, check: typing.Callable[[Any], str | None] | None = None, **kwargs: Any) -> Any:
+    metadata = {"doc": text}
+    if check is not None:
+        metadata["check"] = check
+    return field(metadata=metadata, **kwargs)
+
+
+def _positive(value: Any) -> str | None:
+    values = value if isinstance(value, (list, tuple)) else [value]
+    bad = [v for v in values if not v > 0]
+    return None if not bad else f"must be positive, got {bad[0]}"
+
+
+def _non_negative(value: Any) -> str | None:
+    values = value if isinstance(value, (list, tuple)) else [value]
+    bad = [v for v in values if not v >= 0]
+    return None if not bad else f"must be >= 0, got {bad[0]}"
+
+
+def _at_least(limit: int) -> typing.Callable[[Any], str | None]:
+    return lambda value: None if value >= limit else f"must be at least {limit}, got {value}"
+
+
+def _probability(value: Any) -> str | None:
+    return None if value is None or 0.0 <= value <= 1.0 else f"must be in [0, 1], got {value}"
+
+
+def _interval(value: Any) -> str | None:
+    if value is None:
+        return None
+    low, high = value
+    return None if low < high else f"low ({low}) must be below high ({high})"
+
+
+def _one_of(*names: str) -> typing.Callable[[Any], str | None]:
+    def check(value: Any) -> str | None:
+        return None if value in names else _unknown(value, names)
+    return check
+
+
+def _objectives_problem(value: tuple[str, str]) -> str | None:
+    for index, name in enumerate(value):
+        if name not in OBJECTIVES:
+            return f"[{index}]: " + _unknown(name, list(OBJECTIVES), "objective")
+    if value[0] not in WORK_MEASURES:
+        return (f"the first objective is the energy measure minimised: one of "
+                f"{', '.join(WORK_MEASURES)}, got {value[0]!r} (put it second)")
+    if value[0] == value[1]:
+        return f"names {value[0]!r} twice; a front needs two different objectives"
+    return None
+
+
+def _file_name(value: str) -> str | None:
+    """Names become directory names (results/NAME, batch groups)."""
+    if not value.strip() or value in (".", "..") or any(c in value for c in "/\\\0"):
+        return f"must be a non-empty name usable as a directory, got {_describe(value)}"
+    return None
+
+
+#: Operator names, per operator key of ``algorithm``: exactly the registered ones.
+OPERATORS = {key: tuple(names) for key, names in _OPERATOR_REGISTRY.items()}
+
+#: The range of time steps dt = T / N in s: outside it dt^2 (in the accelerations) leaves the
+#: range where double precision keeps its digits, and no manipulator moves on such scales.
+DT_RANGE = (1e-9, 1e6)
+
+#: The shortest blend, in time steps, whose work forward differences resolve.
+MIN_BLEND_STEPS = 10
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """The arm: a planar serial chain of 1 to 6 revolute links (see search.arm)."""
+
+    masses: tuple[float, ...] = _doc(f"link masses in kg, one per link (1 to {MAX_JOINTS} links)",
+                                     _positive)
+    lengths: tuple[float, ...] = _doc("link lengths in m, one per link", _positive)
+    name: str = _doc("a label for reports", default="robot")
+    com_offsets: tuple[float, ...] | None = _doc(
+        "per link, the distance in m of its centre of mass from its joint along the link "
+        "(negative: behind the joint, as a counterweight); null: l_i / 2, a homogeneous bar",
+        default=None)
+    inertias: tuple[float, ...] | None = _doc(
+        "per link, its inertia in kg m^2 about its centre of mass, normal to the plane; null: "
+        "m_i l_i^2 / 12, a homogeneous bar", _non_negative, default=None)
+    payload_mass: float = _doc("a point mass in kg rigidly held at the tip (the far end of the "
+                               "last link)", _non_negative, default=0.0)
+    payload_inertia: float = _doc("the payload's inertia in kg m^2 about the tip",
+                                  _non_negative, default=0.0)
+    gravity: float = _doc("g in m/s^2 along -y: 0 is an arm in the horizontal plane (the "
+                          "paper's), 9.81 one in a vertical plane with +y up (theta1 from the "
+                          "horizontal +x axis, counter-clockwise)", _non_negative, default=0.0)
+    joint_limits_deg: tuple[tuple[float, float], ...] | None = _doc(
+        "per joint [low, high] in degrees on its angle (theta1 absolute, the others relative, as "
+        "the task's): a trajectory leaving them at any sample is infeasible; null: none",
+        default=None)
+    torque_limits: tuple[float, ...] | None = _doc(
+        "per-joint limits on abs(Gamma_i) in Nm, a constraint (with algorithm.torque_limit too, "
+        "the tighter applies); null: none", _positive, default=None)
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """The manoeuvre: from rest at one posture to rest at another in a fixed time."""
+
+    start_deg: tuple[float, ...] = _doc("initial joint angles in degrees",
+                                        default=(-60.0, 100.0, -20.0))
+    end_deg: tuple[float, ...] = _doc("final joint angles in degrees", default=(75.0, 60.0, 20.0))
+    duration: float = _doc("manoeuvre time T_F in s", _positive, default=20.0)
+    steps: int = _doc("time steps N (the grid has N + 1 samples)", _at_least(3), default=2000)
+
+
+@dataclass(frozen=True)
+class FamilyConfig:
+    """The trajectory family searched over (see search.families and search.spline for the gene
+    layouts). Keys a family does not read are refused when given a value of their own."""
+
+    name: str = _doc(", ".join(FAMILIES) + ": blended via-point lines (bilinear, multisegment), a "
+                     "spline path with per-joint timing (spline), or a dense spline of knot "
+                     "accelerations (dense)", _one_of(*FAMILIES), default="multisegment")
+    via_points: int | None = _doc("K, interior via points (multisegment, spline); null: 3 for "
+                                  "multisegment, 6 for spline; bilinear is K = 1, and only 1 "
+                                  "may be written with it", _at_least(0), default=None)
+    via_bounds: tuple[float, float] = _doc(
+        "bounds of every via gene, as fractions of each joint's start-to-end displacement "
+        "(bilinear, multisegment)", _interval, default=(-1.0, 2.0))
+    blend_duration: float = _doc("blend duration in s when it is not searched (bilinear, "
+                                 "multisegment); at most T/2 and, for a search, at least 10 time "
+                                 "steps (10 T / N)", _positive, default=paper.BLEND_DURATION)
+    blend_bounds: tuple[float, float] | None = _doc(
+        "bounds in s of the blend-duration gene, within [10 T / N, T/2]; null keeps "
+        "blend_duration fixed (multisegment)", _interval, default=None)
+    segment_weight_bounds: tuple[float, float] | None = _doc(
+        "bounds of the relative segment-duration genes; null spaces via points equally "
+        "(multisegment)", _interval, default=None)
+    swing: float | None = _doc("spline: how far via angles may leave the straight line, in "
+                               "units of the largest joint displacement; null: 1", _positive,
+                               default=None)
+    min_phase_steps: int | None = _doc("spline, dense: the shortest ramp (spline) or knot "
+                                       "interval (dense), in time steps of the task's grid; "
+                                       "null: 10", _at_least(1), default=None)
+    max_phase_fraction: float | None = _doc("spline: the longest ramp up or down, as a fraction "
+                                            "of T, below 1/2; null: 0.45", _positive,
+                                            default=None)
+    shape_bounds: tuple[float, float] | None = _doc(
+        "spline: bounds of the ramp-shape genes (1, 1 is a linear ramp); null: [-3, 3]",
+        _interval, default=None)
+    knots: int | None = _doc("dense: interior knots per joint; null: 24", _at_least(1),
+                             default=None)
+    end_density: float | None = _doc("dense: how much closer knots lie at the ends of the "
+                                     "motion than in the middle; null: 8", _positive,
+                                     default=None)
+    accel_swing: float | None = _doc("dense: half-width of the knot-acceleration bounds, in "
+                                     "velocity changes of the mean speed of the joint that "
+                                     "moves most; null: 8", _positive, default=None)
+
+
+@dataclass(frozen=True)
+class OperatorConfig:
+    """A DEAP operator and its rates."""
+
+    name: str = _doc("operator name (selection: tournament, best; crossover: sbx, blend, "
+                     "uniform; mutation: polynomial, gaussian)")
+    probability: float | None = _doc("probability of applying it to a pair (crossover) or an "
+                                     "individual (mutation); null: 0.9 for crossover, 1.0 for "
+                                     "mutation", _probability, default=None)
+    eta: float | None = _doc("distribution index of sbx and polynomial; null: 15 (sbx), "
+                             "20 (polynomial)", _positive, default=None)
+    gene_probability: float | None = _doc(
+        "per-gene probability (mutation, uniform crossover); null: 1/D (mutation), 0.5 "
+        "(uniform)", _probability, default=None)
+    size: int | None = _doc("tournament size; null: 3", _at_least(2), default=None)
+    sigma: float | None = _doc("gaussian mutation: standard deviation as a fraction of each "
+                               "gene's range; null: 0.1", _positive, default=None)
+    alpha: float | None = _doc("blend crossover alpha; null: 0.5", _positive, default=None)
+
+
+@dataclass(frozen=True)
+class AlgorithmConfig:
+    """The search algorithm and its budget."""
+
+    name: str = _doc(", ".join(ALGORITHMS), _one_of(*ALGORITHMS), default="ga")
+    population: int = _doc("individuals per generation (ga, nsga2); cmaes: the first "
+                           "restart's population (lambda, doubled at each restart)",
+                           _at_least(2), default=100)
+    generations: int = _doc("generations after the initial one (ga, nsga2)", _at_least(0),
+                            default=50)
+    evaluations: int = _doc("number of random draws (random); evaluation budget (cmaes: a "
+                            "generation under way is finished)", _at_least(1), default=2000)
+    batch_size: int = _doc("draws evaluated per vectorized call and log row (random)",
+                           _at_least(1), default=200)
+    elites: int = _doc("best individuals copied unchanged into the next generation (ga); "
+                       "below population", _at_least(0), default=2)
+    selection: OperatorConfig = _doc("parent selection",
+                                     default=OperatorConfig(name="tournament", size=3))
+    crossover: OperatorConfig = _doc("crossover", default=OperatorConfig(
+        name="sbx", probability=0.9, eta=15.0))
+    mutation: OperatorConfig = _doc("mutation", default=OperatorConfig(
+        name="polynomial", probability=1.0, eta=20.0))
+    torque_limit: tuple[float, ...] | None = _doc(
+        "per-joint limits on |Gamma_i| in Nm (a constraint); null for none", _positive,
+        default=None)
+    hypervolume_reference: tuple[float, float] | None = _doc(
+        "hypervolume reference point (W in J, peak torque in Nm); null: 1.1 x the worst of the "
+        "paper's four techniques on this task", _positive, default=None)
+    checkpoint_every: int = _doc("generations between checkpoints", _at_least(1), default=5)
+    sigma0: float = _doc("cmaes: initial step size, as a fraction of every gene's range",
+                         _positive, default=0.2)
+    restarts: int = _doc("cmaes: IPOP restarts at most, per stage (each doubles the population)",
+                         _at_least(0), default=9)
+    peak_limits: tuple[float, ...] | None = _doc(
+        "cmaes: peak-torque limits in Nm for a constraint sweep (one stage per limit, loosest "
+        "first, each minimising W with max |Gamma| <= the limit); null: minimise W alone",
+        _positive, default=None)
+
+
+@dataclass(frozen=True)
+class Table1Config:
+    """Choices of the Table 1 reproduction."""
+
+    blend_duration: float = _doc("blend duration in s of the linear and bilinear rows",
+                                 _positive, default=paper.BLEND_DURATION)
+    bilinear_midpoint_deg: tuple[float, ...] = _doc(
+        "joint angles at T/2 of the bilinear row, in degrees",
+        default=paper.BEST_BILINEAR_MIDPOINT_DEG)
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """One run: what to move, how, by which search, from which seed."""
+
+    name: str = _doc("run name (a directory name); default: the file's stem", _file_name,
+                     default="")
+    job: str = _doc("search (an optimisation) or table1 (the paper's Table 1)",
+                    _one_of("search", "table1"), default="search")
+    seed: int = _doc("seed of every random draw of the run", _at_least(0), default=0)
+    objectives: tuple[str, str] = _doc(
+        "the two objectives of a search: first the energy measure minimised (absolute_work, the "
+        "paper's W = sum_i sum_k abs(Gamma_i thetadot_i) dt in J; positive_work, sum_i sum_k "
+        "max(0, Gamma_i thetadot_i) dt in J, only what the drives deliver; squared_torque, "
+        "sum_i sum_k Gamma_i^2 dt in N^2 m^2 s, a proxy for copper losses), then the other axis "
+        "of a front (peak_torque, max_i max_t abs(Gamma_i) in Nm, or another of those "
+        "measures); ga, cmaes and random minimise the first", _objectives_problem,
+        default=DEFAULT_OBJECTIVES)
+    robot: RobotConfig = _doc("the arm, inline or as a path to a robot YAML",
+                              default=RobotConfig(masses=(0.1, 0.1, 0.05),
+                                                  lengths=(0.08, 0.07, 0.03), name="paper"))
+    task: TaskConfig = _doc("the manoeuvre", default=TaskConfig())
+    family: FamilyConfig = _doc("the trajectory family", default=FamilyConfig())
+    algorithm: AlgorithmConfig = _doc("the search", default=AlgorithmConfig())
+    table1: Table1Config = _doc("Table 1 choices", default=Table1Config())
+    refine_factor: int = _doc("the best trajectory is re-evaluated on a grid this many times "
+                              "finer", _at_least(2), default=10)
+    plots: bool = _doc("draw figures at the end of the run", default=True)
+
+    # Derived views for the core, in SI units.
+    def robot_model(self) -> Robot:
+        return robot_model(self.robot)
+
+    def task_model(self) -> Task:
+        return Task(start=tuple(np.radians(self.task.start_deg)),
+                    end=tuple(np.radians(self.task.end_deg)),
+                    duration=self.task.duration, steps=self.task.steps)
+
+
+def robot_model(robot: RobotConfig) -> Robot:
+    """The :class:`Robot` a validated robot config describes, in SI units (limits in rad)."""
+    limits = None
+    if robot.joint_limits_deg is not None:
+        limits = tuple((math.radians(low), math.radians(high))
+                       for low, high in robot.joint_limits_deg)
+    return Robot(masses=robot.masses, lengths=robot.lengths, name=robot.name,
+                 com_offsets=robot.com_offsets, inertias=robot.inertias,
+                 payload_mass=robot.payload_mass, payload_inertia=robot.payload_inertia,
+                 gravity=robot.gravity, joint_limits=limits, torque_limits=robot.torque_limits)
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """A batch: configs x seeds x a grid of overrides, run together by ``search batch``."""
+
+    configs: tuple[str, ...] = _doc("run configs, as paths relative to the experiment file")
+    seeds: tuple[int, ...] = _doc("seeds, distinct and >= 0; every config runs once per seed",
+                                  default=(0,))
+    overrides: dict[str, tuple[Any, ...]] = _doc(
+        "dotted config key -> list of values; the batch runs every combination", default=None)
+    name: str = _doc("experiment name (a directory name); default: the file's stem",
+                     _file_name, default="")
