@@ -225,7 +225,9 @@ class AlgorithmConfig:
     mutation: OperatorConfig = _doc("mutation", default=OperatorConfig(
         name="polynomial", probability=1.0, eta=20.0))
     torque_limit: tuple[float, ...] | None = _doc(
-        "per-joint limits on |Gamma_i| in Nm (a constraint); null for none", _positive,
+        "per-joint limits on |Gamma_i| in Nm, a constraint: the violation (the excess in Nm) "
+        "is kept beside the objectives and compared by Deb's rules (feasible first, then the "
+        "smaller violation); null for none", _positive,
         default=None)
     hypervolume_reference: tuple[float, float] | None = _doc(
         "hypervolume reference point (W in J, peak torque in Nm); null: 1.1 x the worst of the "
