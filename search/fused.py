@@ -10,38 +10,35 @@ thread in sample order, so the results do not depend on the thread count. One th
 pool; so does a process forked from one that started it, since numba's OpenMP layer does not
 survive fork (see :func:`_parallel_allowed`).
 
-Where the time goes, and what was done about it (P = 1000 trajectories of 2001 samples, one
-core of the 2-core AMD EPYC VM this was written on; ``search bench`` for the full table):
+How it is written, and why (``search bench`` measures it):
 
-* a first, straightforward kernel (libm sin/cos, one trajectory at a time) took 110 ms, about
-  62 ms of it in trigonometry: 4 values per sample (cos and sin of theta2 and theta3;
-  cos/sin(theta2 + theta3) come by angle addition), as 2 sincos calls;
-* :func:`_sincos` is inlined instead of calling libm: the FreeBSD msun (fdlibm) algorithm,
-  within 1 ulp of libm on every argument tested, falling back to libm for |x| >= 4e5 rad and for
-  non-finite x (92 ms);
+* trigonometry is most of a sample's cost: 4 values per sample (cos and sin of theta2 and
+  theta3; cos/sin(theta2 + theta3) come by angle addition), as 2 sincos. :func:`_sincos` is
+  inlined instead of calling libm: the FreeBSD msun (fdlibm) algorithm, within 1 ulp of libm on
+  every argument tested, falling back to libm for |x| >= 4e5 rad and for non-finite x;
 * one sample is a long chain of dependent operations, so two trajectories are walked in
-  lockstep, two independent chains the CPU overlaps (81 ms, 2.5e7 samples/s; the arithmetic other
-  than trigonometry is about half of it);
-* the finite differences keep numpy's divisions by dt: multiplying by 1/dt would save another
-  ~8 %, but the velocities and accelerations then differ from the numpy path's in the last bit,
+  lockstep (:func:`_walk_pair`, :func:`_walk_knots_pair`): two independent chains the CPU
+  overlaps. Per sample, both walkers compute the two trajectories' torques (:func:`_torques`),
+  then add them to each one's sums through the same body, :func:`_accumulate` (work and peak
+  by :func:`_work_peak`, which :mod:`search.rne_fused` shares). Torques first, then sums,
+  keeps the two chains side by side: one body doing a trajectory's torques and sums together
+  compiled to slightly slower code;
+* the finite differences keep numpy's divisions by dt: multiplying by 1/dt would be faster,
+  but the velocities and accelerations would then differ from the numpy path's in the last bit,
   amplified by 1/dt in the accelerations; as it is they are equal, whatever dt.
 
 Generating the trajectories inside the kernel (:func:`evaluate_knots`): once the evaluation was
-fused, numpy's generation of the blended paths (:func:`search.families.blended_path`) took ~80 %
-of ``Problem.evaluate`` (P = 1000: 391 ms of generation for 82 ms of evaluation, one core).
-:func:`evaluate_knots` takes the knots instead and generates each sample's angles on the fly, by
-numpy's operations in numpy's order, so q, hence every objective, is the same bits as
-``evaluate_fused(blended_path(...))`` (required: the accelerations divide last-bit differences of q
-by dt^2). P = 1000 x 2001 samples, one core: 111 ms, against 473 ms for numpy's generation plus the
-fused evaluation (4.3x), with no (P, N + 1, 3) array; the generation itself costs about 16 ns
-per sample (4 segments) on top of the evaluation's ~40 ns. Measured and kept or not:
+fused, numpy's generation of the blended paths (:func:`search.families.blended_path`) was most
+of ``Problem.evaluate``. :func:`evaluate_knots` takes the knots instead and generates each
+sample's angles on the fly, by numpy's operations in numpy's order, so q, hence every objective,
+is the same bits as ``evaluate_fused(blended_path(...))`` (required: the accelerations divide
+last-bit differences of q by dt^2), with no (P, N + 1, 3) array. In the generator:
 
 * segments the averaging window has not reached yet are skipped (their term, exactly
-  0.0 * slope, is added): ~3 %; breaking out of the segment loop instead (knots are increasing)
-  was slower (branchier), and so was a cheaper formula for the segments already passed;
-* two trajectories walked in lockstep, as :func:`_walk_pair`: ~2.5 % faster than one at a time;
-* the divisions by 2 * half are not the bottleneck (a multiplication by the reciprocal, which
-  would change bits, saves ~9 % of the generation only).
+  0.0 * slope, is added); breaking out of the segment loop instead (knots are increasing) was
+  slower (branchier), and so was a cheaper formula for the segments already passed;
+* the divisions by 2 * half stay divisions: a multiplication by the reciprocal would change
+  bits for little gain.
 
 The robot's constant coefficients are folded once, outside the kernel (:func:`robot_coefficients`).
 
@@ -171,9 +168,12 @@ if numba is not None:
         return -c, s
 
     @njit(inline="always", fastmath=False, error_model="numpy")
-    def _torques(t2, t3, d1, d2, d3, dd1, dd2, dd3,
-                 a11_1, a22_0, a33, k12, k1, k2, h1, h2):  # pragma: no cover - compiled
-        """Gamma (Nm) from theta2, theta3 (rad), velocities (rad/s), accelerations (rad/s^2)."""
+    def _torques(t2, t3, d1, d2, d3, dd1, dd2, dd3, c):  # pragma: no cover - compiled
+        """Gamma (Nm) from theta2, theta3 (rad), velocities (rad/s), accelerations (rad/s^2).
+
+        c: :func:`robot_coefficients` as a tuple (see :func:`_coefficient_tuple`).
+        """
+        a11_1, a22_0, a33, k12, k1, k2, h1, h2 = c
         s2, c2 = _sincos(t2)
         s3, c3 = _sincos(t3)
         c23 = c2 * c3 - s2 * s3
@@ -211,6 +211,46 @@ if numba is not None:
             return a
         return current
 
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _work_peak(work, peak, g, d):  # pragma: no cover - compiled
+        """One joint's running sum of |power| and peak after a sample of torque g (Nm), speed d.
+
+        Returns (work + |g d|, max(peak, |g|)); the sum is in W, times dt at the end gives J.
+        """
+        return work + abs(g * d), _peak(peak, g)
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _coefficient_tuple(coefficients):  # pragma: no cover - compiled
+        """The 8 floats of :func:`robot_coefficients` as a tuple: scalars in the loops."""
+        return (coefficients[0], coefficients[1], coefficients[2], coefficients[3],
+                coefficients[4], coefficients[5], coefficients[6], coefficients[7])
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _accumulate(sums, g1, g2, g3, d1, d2, d3):  # pragma: no cover - compiled
+        """One trajectory's running sums after its sample k: the body every walker shares.
+
+        Args: sums, (w1, w2, w3, m1, m2, m3), the joints' sums of |power| (W) and peak |Gamma|
+        (Nm) over the samples before k; g, the torques at k (Nm); d, qd_k (rad/s).
+
+        Returns: the sums including sample k.
+        """
+        w1, w2, w3, m1, m2, m3 = sums
+        w1, m1 = _work_peak(w1, m1, g1, d1)
+        w2, m2 = _work_peak(w2, m2, g2, d2)
+        w3, m3 = _work_peak(w3, m3, g3, d3)
+        return w1, w2, w3, m1, m2, m3
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _store(sums, dt, p, out_work, out_peak):  # pragma: no cover - compiled
+        """Row p of the outputs from a trajectory's final sums: work = sum * dt (J), peaks."""
+        w1, w2, w3, m1, m2, m3 = sums
+        out_work[p, 0] = w1 * dt
+        out_work[p, 1] = w2 * dt
+        out_work[p, 2] = w3 * dt
+        out_peak[p, 0] = m1
+        out_peak[p, 1] = m2
+        out_peak[p, 2] = m3
+
     @njit(fastmath=False, error_model="numpy", cache=True)
     def _walk_pair(q, p, r, dt, coefficients, out_work, out_peak):  # pragma: no cover
         """Work and peaks of trajectories p and r of q into rows p and r of the outputs.
@@ -219,17 +259,14 @@ if numba is not None:
         """
         x = q[p]
         y = q[r]
-        a11_1, a22_0, a33 = coefficients[0], coefficients[1], coefficients[2]
-        k12, k1, k2 = coefficients[3], coefficients[4], coefficients[5]
-        h1, h2 = coefficients[6], coefficients[7]
+        c = _coefficient_tuple(coefficients)
         d1 = (x[1, 0] - x[0, 0]) / dt
         d2 = (x[1, 1] - x[0, 1]) / dt
         d3 = (x[1, 2] - x[0, 2]) / dt
         f1 = (y[1, 0] - y[0, 0]) / dt
         f2 = (y[1, 1] - y[0, 1]) / dt
         f3 = (y[1, 2] - y[0, 2]) / dt
-        w1 = w2 = w3 = m1 = m2 = m3 = 0.0  # x: work sums and peaks
-        v1 = v2 = v3 = n1 = n2 = n3 = 0.0  # y
+        sums_x = sums_y = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         for k in range(x.shape[0] - 2):
             # qd at k + 1 and qdd at k, exactly as numpy's diff / dt
             e1 = (x[k + 2, 0] - x[k + 1, 0]) / dt
@@ -239,37 +276,15 @@ if numba is not None:
             E2 = (y[k + 2, 1] - y[k + 1, 1]) / dt
             E3 = (y[k + 2, 2] - y[k + 1, 2]) / dt
             g1, g2, g3 = _torques(x[k, 1], x[k, 2], d1, d2, d3,
-                                  (e1 - d1) / dt, (e2 - d2) / dt, (e3 - d3) / dt,
-                                  a11_1, a22_0, a33, k12, k1, k2, h1, h2)
+                                  (e1 - d1) / dt, (e2 - d2) / dt, (e3 - d3) / dt, c)
             G1, G2, G3 = _torques(y[k, 1], y[k, 2], f1, f2, f3,
-                                  (E1 - f1) / dt, (E2 - f2) / dt, (E3 - f3) / dt,
-                                  a11_1, a22_0, a33, k12, k1, k2, h1, h2)
-            w1 += abs(g1 * d1)
-            w2 += abs(g2 * d2)
-            w3 += abs(g3 * d3)
-            v1 += abs(G1 * f1)
-            v2 += abs(G2 * f2)
-            v3 += abs(G3 * f3)
-            m1 = _peak(m1, g1)
-            m2 = _peak(m2, g2)
-            m3 = _peak(m3, g3)
-            n1 = _peak(n1, G1)
-            n2 = _peak(n2, G2)
-            n3 = _peak(n3, G3)
+                                  (E1 - f1) / dt, (E2 - f2) / dt, (E3 - f3) / dt, c)
+            sums_x = _accumulate(sums_x, g1, g2, g3, d1, d2, d3)
+            sums_y = _accumulate(sums_y, G1, G2, G3, f1, f2, f3)
             d1, d2, d3 = e1, e2, e3
             f1, f2, f3 = E1, E2, E3
-        out_work[p, 0] = w1 * dt
-        out_work[p, 1] = w2 * dt
-        out_work[p, 2] = w3 * dt
-        out_peak[p, 0] = m1
-        out_peak[p, 1] = m2
-        out_peak[p, 2] = m3
-        out_work[r, 0] = v1 * dt
-        out_work[r, 1] = v2 * dt
-        out_work[r, 2] = v3 * dt
-        out_peak[r, 0] = n1
-        out_peak[r, 1] = n2
-        out_peak[r, 2] = n3
+        _store(sums_x, dt, p, out_work, out_peak)
+        _store(sums_y, dt, r, out_work, out_peak)
 
     @njit(parallel=True, fastmath=False, error_model="numpy", cache=True)
     def _evaluate_parallel(q, dt, coefficients):  # pragma: no cover - compiled
@@ -401,9 +416,7 @@ if numba is not None:
         seg_y = np.empty((n_seg, 9))
         hx, tx, fx = _segments(knot_times, knot_values, blend, p, seg_x)
         hy, ty, fy = _segments(knot_times, knot_values, blend, r, seg_y)
-        a11_1, a22_0, a33 = coefficients[0], coefficients[1], coefficients[2]
-        k12, k1, k2 = coefficients[3], coefficients[4], coefficients[5]
-        h1, h2 = coefficients[6], coefficients[7]
+        c = _coefficient_tuple(coefficients)
         x1, x2, x3 = _sample(knot_values, p, seg_x, t[0], hx, tx, fx)   # q_k
         y1, y2, y3 = _sample(knot_values, r, seg_y, t[0], hy, ty, fy)
         u1, u2, u3 = _sample(knot_values, p, seg_x, t[1], hx, tx, fx)   # q_{k+1}
@@ -414,8 +427,7 @@ if numba is not None:
         f1 = (z1 - y1) / dt
         f2 = (z2 - y2) / dt
         f3 = (z3 - y3) / dt
-        w1 = w2 = w3 = m1 = m2 = m3 = 0.0
-        v1 = v2 = v3 = n1 = n2 = n3 = 0.0
+        sums_x = sums_y = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         for k in range(t.shape[0] - 2):
             s1, s2, s3 = _sample(knot_values, p, seg_x, t[k + 2], hx, tx, fx)  # q_{k+2}
             S1, S2, S3 = _sample(knot_values, r, seg_y, t[k + 2], hy, ty, fy)
@@ -426,41 +438,19 @@ if numba is not None:
             E2 = (S2 - z2) / dt
             E3 = (S3 - z3) / dt
             g1, g2, g3 = _torques(x2, x3, d1, d2, d3,
-                                  (e1 - d1) / dt, (e2 - d2) / dt, (e3 - d3) / dt,
-                                  a11_1, a22_0, a33, k12, k1, k2, h1, h2)
+                                  (e1 - d1) / dt, (e2 - d2) / dt, (e3 - d3) / dt, c)
             G1, G2, G3 = _torques(y2, y3, f1, f2, f3,
-                                  (E1 - f1) / dt, (E2 - f2) / dt, (E3 - f3) / dt,
-                                  a11_1, a22_0, a33, k12, k1, k2, h1, h2)
-            w1 += abs(g1 * d1)
-            w2 += abs(g2 * d2)
-            w3 += abs(g3 * d3)
-            v1 += abs(G1 * f1)
-            v2 += abs(G2 * f2)
-            v3 += abs(G3 * f3)
-            m1 = _peak(m1, g1)
-            m2 = _peak(m2, g2)
-            m3 = _peak(m3, g3)
-            n1 = _peak(n1, G1)
-            n2 = _peak(n2, G2)
-            n3 = _peak(n3, G3)
+                                  (E1 - f1) / dt, (E2 - f2) / dt, (E3 - f3) / dt, c)
+            sums_x = _accumulate(sums_x, g1, g2, g3, d1, d2, d3)
+            sums_y = _accumulate(sums_y, G1, G2, G3, f1, f2, f3)
             x2, x3 = u2, u3
             y2, y3 = z2, z3
             u1, u2, u3 = s1, s2, s3
             z1, z2, z3 = S1, S2, S3
             d1, d2, d3 = e1, e2, e3
             f1, f2, f3 = E1, E2, E3
-        out_work[p, 0] = w1 * dt
-        out_work[p, 1] = w2 * dt
-        out_work[p, 2] = w3 * dt
-        out_peak[p, 0] = m1
-        out_peak[p, 1] = m2
-        out_peak[p, 2] = m3
-        out_work[r, 0] = v1 * dt
-        out_work[r, 1] = v2 * dt
-        out_work[r, 2] = v3 * dt
-        out_peak[r, 0] = n1
-        out_peak[r, 1] = n2
-        out_peak[r, 2] = n3
+        _store(sums_x, dt, p, out_work, out_peak)
+        _store(sums_y, dt, r, out_work, out_peak)
 
     @njit(parallel=True, fastmath=False, error_model="numpy", cache=True)
     def _evaluate_knots_parallel(knot_times, knot_values, blend, t, dt,

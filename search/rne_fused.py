@@ -12,21 +12,20 @@ started numba's pool) runs a serial kernel, as :func:`search.fused.evaluate_fuse
 Per sample and link: one sincos of the relative angle (from link 2 on; link 1's only with
 gravity, which enters as an upward acceleration of the base), a 2-D rotation forward and one
 backward, a dozen multiply-adds; the sincos is :func:`search.fused._sincos` (fdlibm's, inlined).
-On the paper's arm that is as many sincos as the closed-form kernel (2 per sample) and ~1.4
-times its arithmetic, and :func:`evaluate_rne_fused` takes 1.2-1.3 times as long as
-:func:`search.fused.evaluate_fused` on one core (:func:`search.bench.benchmark_rne`).
+On the paper's arm that is as many sincos as the closed-form kernel (2 per sample) and somewhat
+more arithmetic (:func:`search.bench.benchmark_rne` compares the two).
 
-How it is written, and why (P = 1000 trajectories of 2001 samples, J = 3, one core):
+How it is written, and why:
 
-* a loop over the links with per-link scratch arrays, the recursion in an inlined helper that
-  takes those arrays: 4x the closed form. numba reference-counts arrays passed to a helper,
-  atomic operations on every call, so per sample;
-* the same loop written out inside the walker: 1.5x (loads and stores of the scratch arrays in
-  the dependency chains of the recursion);
-* the recursion unrolled for 6 links, each step guarded by the number of links n (branches
-  taken the same way at every sample) and every per-link quantity a scalar: 1.2-1.3x. This is
+* not a loop over the links with per-link scratch arrays handed to a helper: numba
+  reference-counts arrays passed to a helper, atomic operations on every call, so per sample;
+* nor that loop written out inside the walker: the loads and stores of the scratch arrays sit
+  in the dependency chains of the recursion;
+* but the recursion unrolled for 6 links, each step guarded by the number of links n (branches
+  taken the same way at every sample) and every per-link quantity a scalar. This is
   :func:`_walk`; the guarded steps are small scalar helpers (:func:`_outward`, :func:`_inward`,
-  :func:`_rotate`, :func:`_accumulate`).
+  :func:`_rotate`, :func:`_accumulate`), and the work and peak sums are the closed-form
+  kernel's own (:func:`search.fused._work_peak`).
 
 The arm's parameters are handed over as one (5, J) array (lengths, masses, centre-of-mass
 offsets, inertias, offsets times masses) and three floats (payload mass, payload inertia,
@@ -46,7 +45,7 @@ if fused.numba_available():
     import numba
     from numba import njit, prange
 
-    from .fused import _peak, _sincos
+    from .fused import _sincos, _work_peak
 
     @njit(inline="always", fastmath=False, error_model="numpy")
     def _outward(ax, ay, w, al, length, angle, d, dd, com):  # pragma: no cover - compiled
@@ -88,13 +87,17 @@ if fused.numba_available():
 
     @njit(inline="always", fastmath=False, error_model="numpy")
     def _accumulate(w_abs, w_pos, g_sq, g_max, g, d, full):  # pragma: no cover - compiled
-        """The running sums and maximum of one joint, after its torque g (Nm) at speed d."""
-        power = g * d
+        """The running sums and maximum of one joint, after its torque g (Nm) at speed d.
+
+        Work and peak by :func:`search.fused._work_peak`, as the closed-form kernel's.
+        """
         if full:
+            power = g * d
             if not power <= 0.0:  # max(0, power), NaN kept as np.maximum keeps it
                 w_pos += power
             g_sq += g * g
-        return w_abs + abs(power), w_pos, g_sq, _peak(g_max, g)
+        w_abs, g_max = _work_peak(w_abs, g_max, g, d)
+        return w_abs, w_pos, g_sq, g_max
 
     @njit(inline="always", fastmath=False, error_model="numpy")
     def _store(out, p, n, scale, v1, v2, v3, v4, v5, v6):  # pragma: no cover - compiled
@@ -121,9 +124,10 @@ if fused.numba_available():
         squared are left as they are).
 
         The recursion is unrolled for 6 links, each step guarded by the number of links n (see
-        the module docstring for why). Joint i's quantities: d (qd_k), e (qd_{k+1}), dd (qdd_k), s and c (sin, cos of its
-        angle), cx, cy (its link's centre-of-mass acceleration), al (its link's absolute
-        angular acceleration), g (its torque), and its sums wa, wp, sq and maximum pk.
+        the module docstring for why). Joint i's quantities: d (qd_k), e (qd_{k+1}), dd (qdd_k),
+        s and c (sin, cos of its angle), cx, cy (its link's centre-of-mass acceleration), al
+        (its link's absolute angular acceleration), g (its torque), and its sums wa, wp, sq and
+        maximum pk.
         """
         n = links.shape[1]
         ln, ms, cm, it, mc = links[0], links[1], links[2], links[3], links[4]
