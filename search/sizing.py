@@ -36,6 +36,9 @@ def available_memory() -> int:
 def estimate_memory(config: RunConfig) -> dict[str, int]:
     """Peak bytes by cause: ``generation`` (the genomes of one generation and their copies) and
     ``grid`` (samples of the task grid, on the finest grid the run evaluates)."""
+    samples = config.task.steps * config.refine_factor + 1
+    if config.job != "search":          # no generations, and the family section is unused
+        return {"generation": 0, "grid": samples * BYTES_PER_SAMPLE}
     n_joints = len(config.robot.masses)
     genes = build_family(config).n_genes(n_joints)   # a small dataclass, whatever its size
     knots = (config.family.via_points or config.family.knots or 0) + 2
@@ -44,7 +47,6 @@ def estimate_memory(config: RunConfig) -> dict[str, int]:
     if algorithm.name == "cmaes":   # IPOP doubles lambda at each restart
         size *= 2 ** algorithm.restarts
     knots = knots * (n_joints + 1) * 24
-    samples = config.task.steps * config.refine_factor + 1
     return {"generation": size * (genes * BYTES_PER_GENE + knots),
             "grid": samples * BYTES_PER_SAMPLE}
 
@@ -67,8 +69,6 @@ def check_size(config: RunConfig, available: int | None = None) -> None:
                                   f"cannot resolve; at most {most}")
     available = available_memory() if available is None else available
     need = estimate_memory(config)
-    if config.job != "search":
-        need["generation"] = 0
     if sum(need.values()) > 0.8 * available:
         key = ("task.steps" if need["grid"] >= need["generation"] else
                "algorithm.batch_size" if config.algorithm.name == "random"
