@@ -117,7 +117,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     kind = kind_of(results)
     say = None if args.quiet else say_stderr
     if args.solution:
-        from .plots import plot_solution
+        from .outputs import plot_solution
         if kind != "run":
             raise ResultsDirError(f"{results}: --solution needs a run directory, not a {kind}")
         paths = plot_solution(results, args.solution, args.format,

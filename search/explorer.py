@@ -29,11 +29,9 @@ from pathlib import Path
 import numpy as np
 
 from .dynamics import evaluate, torque_history
-from .plots import (TECHNIQUE_COLORS, RunData, algorithm_color, front_choices, load_batch,
-                    load_run, technique_solutions)
-from .report import BATCH, RUN, ResultsDirError, kind_of
+from .plots import TECHNIQUE_COLORS, algorithm_color
 from .results import atomic_write_text
-from .build import build_problem
+from .rundir import TABLE1, Batch, Folder, ResultsDirError, Run, kind_of, load
 
 __all__ = ["write_explorer", "explorer_data", "explorer_html", "decimate", "round_significant",
            "script_json", "work_bound", "HISTORY_SAMPLES", "DIGITS"]
@@ -108,22 +106,27 @@ def _finite_list(values: np.ndarray) -> list:
     return [float(v) if np.isfinite(v) else None for v in np.asarray(values, dtype=float)]
 
 
-def _series_arrays(q: np.ndarray, dt: float, robot) -> dict:
+def _series_arrays(q: np.ndarray, dt: float, robot, work: np.ndarray | None = None,
+                   peak: np.ndarray | None = None) -> dict:
     """Per-joint work and peaks on the full grid, and decimated histories, of trajectories.
 
     Args:
         q: joint angles in rad, shape (P, N + 1, J), P >= 1.
+        work, peak: per-joint work (J) and peaks (Nm) of ``q``, (P, J) each, when they are
+            known already; else evaluated here.
 
     Returns:
         JSON-ready lists: ``work_joint`` and ``peak_joint`` (P, J), ``t`` (S,), and ``q``,
         ``torque``, ``power`` as (P, J, S): joint-major, so each curve is one flat list.
     """
-    evaluation = evaluate(q, dt, robot)
+    if work is None or peak is None:
+        evaluation = evaluate(q, dt, robot)
+        work, peak = evaluation.work, evaluation.peak_torque
     history = torque_history(q, dt, robot)
     thin = decimate(history["t"], history)
     curves = {name: round_significant(np.swapaxes(thin[name], 1, 2)).tolist()
               for name in ("q", "torque", "power")}
-    return {"work_joint": evaluation.work.tolist(), "peak_joint": evaluation.peak_torque.tolist(),
+    return {"work_joint": work.tolist(), "peak_joint": peak.tolist(),
             "t": round_significant(thin["t"]).tolist(), **curves}
 
 
@@ -143,20 +146,20 @@ def work_bound(config) -> float | None:
 # ------------------------------------------------------------------------------ data
 
 
-def _run_series(run: RunData, group: str, seed: int | None, color: str,
+def _run_series(run: Run, group: str, seed: int | None, color: str,
                 bound: float | None) -> dict:
     """Everything the page shows of one run."""
     config = run.config
     task, robot = config.task_model(), config.robot_model()
-    problem = build_problem(config)
+    problem = run.problem
     series = {
         "kind": "run", "name": config.name if seed is None else f"{group}, seed {seed}",
         "group": group, "seed": seed, "color": color, "algorithm": run.algorithm,
         "bound": bound, "lengths": list(robot.lengths), "duration": task.duration,
-        "config_text": (run.path / "config.yaml").read_text(),
+        "config_text": run.config_text,
         "gene_names": problem.gene_names,
         "work": run.front[:, 0].tolist(), "peak": run.front[:, 1].tolist(),
-        "genes": run.front_genes.tolist(), "choices": front_choices(run),
+        "genes": run.front_genes.tolist(), "choices": run.choices,
         "convergence": {name: _finite_list(run.convergence[name])
                         for name in ("evaluations", "best_work") if name in run.convergence},
         "work_joint": [], "peak_joint": [], "t": [], "q": [], "torque": [], "power": [],
@@ -168,19 +171,21 @@ def _run_series(run: RunData, group: str, seed: int | None, color: str,
     return series
 
 
-def _technique_series(run: RunData, bound: float | None) -> dict:
+def _technique_series(run: Run, bound: float | None) -> dict:
     """The paper's four techniques on a run's task, as one more series of points."""
     config = run.config
     task, robot = config.task_model(), config.robot_model()
-    solutions = technique_solutions(config)
-    names = list(solutions)
-    q = np.stack([solutions[name].q for name in names])
-    arrays = _series_arrays(q, task.dt, robot)
+    motions = run.techniques
+    names = list(motions)
+    q = np.stack([motions[name].q for name in names])
+    arrays = _series_arrays(q, task.dt, robot, np.stack([motions[n].work for n in names]),
+                            np.stack([motions[n].peak for n in names]))
     return {
         "kind": "techniques", "name": "the paper's techniques", "group": "techniques",
         "seed": None, "color": "#555555", "bound": bound, "lengths": list(robot.lengths),
         "duration": task.duration, "config_text": None, "gene_names": [],
-        "work": [solutions[n].work for n in names], "peak": [solutions[n].peak for n in names],
+        "work": [motions[n].total_work for n in names],
+        "peak": [motions[n].max_peak for n in names],
         "genes": [[] for _ in names], "choices": {}, "labels": names,
         "colors": [TECHNIQUE_COLORS[n] for n in names],
         "shapes": [TECHNIQUE_SHAPES.get(n, "square") for n in names],
@@ -188,7 +193,7 @@ def _technique_series(run: RunData, bound: float | None) -> dict:
     }
 
 
-def _bounds(runs: list[RunData]) -> list[float | None]:
+def _bounds(runs: list[Run]) -> list[float | None]:
     """The work bound of each run, computed once per robot, postures and duration (the bound
     does not depend on the time grid)."""
     known: list[tuple[tuple, float | None]] = []
@@ -206,33 +211,44 @@ def _bounds(runs: list[RunData]) -> list[float | None]:
     return out
 
 
-def explorer_data(directory: str | Path) -> dict:
-    """The data embedded in ``report.html`` of a run or batch directory (see the module doc).
+def _explorable(folder: str | Path | Folder) -> Run | Batch:
+    """The run or batch to explore (loaded when given as a path).
 
     Raises:
-        ResultsDirError: if ``directory`` is neither a run nor a batch (a Table 1 run has no
+        ResultsDirError: for a Table 1 folder (refused before it is read) or no results folder.
+    """
+    kind = kind_of(folder) if isinstance(folder, (str, Path)) else folder.kind
+    if kind == TABLE1:
+        path = folder if isinstance(folder, (str, Path)) else folder.path
+        raise ResultsDirError(f"{path}: a Table 1 run has no front to explore; "
+                              f"report.html is written for search runs and batches")
+    return load(folder) if isinstance(folder, (str, Path)) else folder
+
+
+def explorer_data(folder: str | Path | Folder) -> dict:
+    """The data embedded in ``report.html`` of a run or batch (see the module doc).
+
+    Args:
+        folder: the folder as ``search.rundir`` loaded it, or its path (then loaded here).
+
+    Raises:
+        ResultsDirError: if ``folder`` is neither a run nor a batch (a Table 1 run has no
             front to explore).
     """
-    directory = Path(directory)
-    kind = kind_of(directory)
-    if kind == RUN:
-        run = load_run(directory)
+    folder = _explorable(folder)
+    kind = folder.kind
+    if isinstance(folder, Run):
+        run = folder
         entries = [(run, run.config.name, None, algorithm_color(run.algorithm))]
         title = f"Run {run.config.name}"
-    elif kind == BATCH:
-        groups = load_batch(directory)
-        if not groups:
-            raise ResultsDirError(f"{directory}: holds no run directories (<group>/seed-<s>/)")
+    elif isinstance(folder, Batch):
         entries = []
-        for index, group in enumerate(groups):
+        for index, group in enumerate(folder.groups):
             color = GROUP_COLORS[index % len(GROUP_COLORS)]
             for run in group.runs:
                 seed = run.path.name.partition("-")[2]
                 entries.append((run, group.name, int(seed) if seed.isdigit() else seed, color))
-        title = f"Batch {directory.resolve().name}"
-    else:
-        raise ResultsDirError(f"{directory}: a Table 1 run has no front to explore; "
-                              f"report.html is written for search runs and batches")
+        title = f"Batch {folder.name}"
     runs = [entry[0] for entry in entries]
     bounds = _bounds(runs)
     series = [_run_series(run, group, seed, color, bound)
@@ -276,21 +292,21 @@ def explorer_html(data: dict) -> str:
     ])
 
 
-def write_explorer(directory: str | Path) -> Path:
-    """Write ``directory/report.html``, the interactive front explorer, atomically.
+def write_explorer(folder: str | Path | Folder) -> Path:
+    """Write ``report.html`` of a run or batch, the interactive front explorer, atomically.
 
     Args:
-        directory: a run directory or a batch directory.
+        folder: a run or a batch as ``search.rundir`` loaded it, or its path.
 
     Returns:
         The path of the page.
 
     Raises:
-        ResultsDirError: if ``directory`` is neither a run nor a batch.
+        ResultsDirError: if ``folder`` is neither a run nor a batch.
     """
-    directory = Path(directory)
-    page = explorer_html(explorer_data(directory))
-    path = directory / "report.html"
+    folder = _explorable(folder)
+    page = explorer_html(explorer_data(folder))
+    path = folder.path / "report.html"
     atomic_write_text(path, page)
     return path
 

@@ -1,9 +1,10 @@
 """Figures of results directories, re-drawn from the saved files alone.
 
-``plot_any(DIR)`` draws the figures of a run, a Table 1 run or a batch into ``DIR/plots/`` and then
-writes ``DIR/report.md`` (see ``search.report``). Nothing is searched again: trajectories are
-rebuilt from ``config.yaml`` and the saved genes (``best.json``, ``pareto.csv``), and the paper's
-techniques from the config, each a single cheap evaluation.
+``draw_run``, ``draw_table1`` and ``draw_batch`` draw the figures of a results folder, as
+``search.rundir`` loaded it, into ``DIR/plots/`` (``search.outputs.draw`` loads the folder once,
+draws them, then writes the reports). Nothing is searched again: trajectories are rebuilt from
+``config.yaml`` and the saved genes (``best.json``, ``pareto.csv``), and the paper's techniques
+from the config, each a single cheap evaluation.
 
 Figures (file stems; each in every requested format):
 
@@ -37,14 +38,13 @@ screen is needed.
 """
 from __future__ import annotations
 
-import contextlib
 import io
 import os
 import sys
 import tempfile
 import textwrap
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable, Sequence
 
@@ -61,21 +61,17 @@ import numpy as np  # noqa: E402
 
 from . import paper  # noqa: E402
 from .config import RunConfig  # noqa: E402
-from .dynamics import evaluate, torque_history  # noqa: E402
+from .dynamics import torque_history  # noqa: E402
 from .pareto import non_dominated_2d  # noqa: E402
-from .problem import INFEASIBLE  # noqa: E402
-from .report import (BATCH, RUN, SOLUTION_LABELS, SOLUTIONS, TABLE1, ResultsDirError,  # noqa: E402
-                     batch_runs, kind_of, knee_index, saved_config, slug,
-                     write_report)
-from .results import (FIGURE_SUFFIXES, FILE_MODE, DamagedFileError, atomic_write_bytes,  # noqa: E402
-                      read_csv, read_json)
+from .report import slug  # noqa: E402
+from .results import FIGURE_SUFFIXES, FILE_MODE, atomic_write_bytes  # noqa: E402
 from .robot import Robot  # noqa: E402
-from .archive import LOG_COLUMNS  # noqa: E402
-from .build import build_problem, hypervolume_reference, work_bound  # noqa: E402
-from .table1 import reference_trajectories  # noqa: E402
+from .rundir import (SOLUTION_LABELS, Batch, Group, Motion, ResultsDirError, Run,  # noqa: E402
+                     Table1Run, knee_index, torque_limits)
 
-__all__ = ["plot_any", "plot_run", "plot_table1", "plot_batch", "plot_solution", "FORMATS",
-           "ResultsDirError", "say_stderr", "written_summary", "MixedReferencesError"]
+__all__ = ["draw_run", "draw_table1", "draw_batch", "draw_solution", "check_formats",
+           "FORMATS", "Solution", "plot_history", "say_stderr", "written_summary",
+           "MixedReferencesError"]
 
 FORMATS = ("png", "pdf", "svg")
 
@@ -150,7 +146,12 @@ def algorithm_color(name: str) -> str:
 # ------------------------------------------------------------------------------ files
 
 
-def _check_formats(formats: Sequence[str]) -> tuple[str, ...]:
+def check_formats(formats: Sequence[str]) -> tuple[str, ...]:
+    """The figure formats asked for, lower case, each once.
+
+    Raises:
+        ResultsDirError: for an unknown format, or none.
+    """
     if isinstance(formats, str):
         formats = (formats,)
     formats = tuple(dict.fromkeys(f.lower().lstrip(".") for f in formats))
@@ -217,184 +218,31 @@ class Solution:
     blends: list[tuple[float, float]] = field(default_factory=list)
 
 
-def _floats(rows: list[dict[str, str]], column: str) -> np.ndarray:
-    values = np.array([float(r[column]) if r.get(column) not in (None, "", "None") else np.nan
-                       for r in rows], dtype=float)
-    values[~np.isfinite(values) | (values >= INFEASIBLE)] = np.nan   # infeasible: no data
-    return values
+def solution_of(motion: Motion, color: str | None = None) -> Solution:
+    """A motion of a results folder as a solution to draw, in its fixed colour."""
+    if color is None:
+        color = (technique_color(motion.key) if motion.key in TECHNIQUE_COLORS
+                 else SOLUTION_COLORS.get(motion.key, "#000000"))
+    return Solution(motion.key, motion.label, motion.q, motion.total_work, motion.max_peak,
+                    color, list(motion.blends))
 
 
-@dataclass
-class RunData:
-    """What a run directory holds, read back."""
-
-    path: Path
-    config: RunConfig
-    convergence: dict[str, np.ndarray]
-    front: np.ndarray                  # (F, 2): work J, peak Nm, by increasing work
-    front_genes: np.ndarray            # (F, D)
-    best: dict
-
-    @property
-    def algorithm(self) -> str:
-        return self.config.algorithm.name
-
-    @property
-    def has_best(self) -> bool:
-        return self.best.get("total_work") is not None and bool(self.best.get("genes"))
-
-    @property
-    def reference(self) -> tuple[float, float]:
-        """The hypervolume reference point (J, Nm) the run measured from: best.json's, else the
-        one its config gives (what the runner uses)."""
-        saved = self.best.get("hypervolume_reference")
-        if saved is not None:
-            return float(saved[0]), float(saved[1])
-        return tuple(float(v) for v in hypervolume_reference(self.config))
-
-    @property
-    def bound(self) -> float | None:
-        """The lower bound on W (J) of the run's task: best.json's, else computed; None where
-        no bound holds (an arm with gravity, see ``search.bound``)."""
-        saved = self.best.get("work_lower_bound")
-        return _finite_or_none(float(saved) if saved is not None else work_bound(self.config))
+def technique_solutions(folder: Run | Table1Run) -> dict[str, Solution]:
+    """The paper's four techniques on a folder's task, as solutions to draw."""
+    return {name: solution_of(motion) for name, motion in folder.techniques.items()}
 
 
-def _finite_or_none(value: float | None) -> float | None:
-    """A bound that exists, or None (:func:`search.build.work_bound` gives NaN for none)."""
-    return value if value is not None and np.isfinite(value) else None
+def _technique_objectives(folder: Run | Table1Run) -> dict[str, tuple[float, float]]:
+    return {name: (m.total_work, m.max_peak) for name, m in folder.techniques.items()}
 
 
-def load_run(path: Path) -> RunData:
-    """Read a run folder back.
-
-    Raises:
-        ResultsDirError: config.yaml missing or unreadable.
-        DamagedFileError: a saved file that does not hold what this version writes.
-    """
-    path = Path(path)
-    config = saved_config(path)
-    convergence = {}
-    if (path / "convergence.csv").exists():
-        rows = read_csv(path / "convergence.csv")
-        with _damaged(path / "convergence.csv"):
-            _expect_header(path / "convergence.csv", LOG_COLUMNS)
-            if rows:
-                convergence = {c: _floats(rows, c) for c in rows[0]}
-    gene_names = build_problem(config).gene_names
-    front = np.zeros((0, 2))
-    genes = np.zeros((0, len(gene_names)))
-    if (path / "pareto.csv").exists():
-        rows = read_csv(path / "pareto.csv")
-        with _damaged(path / "pareto.csv"):
-            _expect_header(path / "pareto.csv", ["work", "peak_torque"] + gene_names)
-            if rows:
-                front = np.array([[float(r["work"]), float(r["peak_torque"])] for r in rows])
-                genes = np.array([[float(r[name]) for name in gene_names] for r in rows])
-                order = np.argsort(front[:, 0], kind="stable")
-                front, genes = front[order], genes[order]
-    best = read_json(path / "best.json") if (path / "best.json").exists() else {}
-    with _damaged(path / "best.json"):
-        if not isinstance(best, dict):
-            raise TypeError("not a mapping")
-        if best.get("genes") is not None:
-            if set(best["genes"]) != set(gene_names):
-                raise KeyError("genes")
-            [float(v) for v in best["genes"].values()]
-    return RunData(path, config, convergence, front, genes, best)
-
-
-def _expect_header(path: Path, columns) -> None:
-    with open(path, encoding="utf-8") as stream:
-        header = stream.readline().rstrip("\r\n").split(",")
-    if header != list(columns):
-        raise ValueError(f"columns {','.join(header)[:80]!r}, expected {','.join(columns)[:80]!r}")
-
-
-@contextlib.contextmanager
-def _damaged(path: Path):
-    """Turn what a damaged file raises while it is interpreted into one clear error."""
-    try:
-        yield
-    except (KeyError, ValueError, TypeError, IndexError, AttributeError) as error:
-        raise DamagedFileError(f"{path}: damaged or of another version "
-                               f"({type(error).__name__}: {error})") from None
-
-
-def _blend_windows_genome(config: RunConfig, genome: np.ndarray) -> list[tuple[float, float]]:
-    """Blend intervals (s) of a via-point genome: width b centred on every knot (none for a
-    family without blended knots)."""
-    windows = build_problem(config).decode(genome).get("blend_windows")
-    if windows is None:
-        return []
-    return [(float(low), float(high)) for low, high in windows[0]]
-
-
-def _technique_blends(name: str, config: RunConfig) -> list[tuple[float, float]]:
-    b, duration = config.table1.blend_duration, config.task.duration
-    knots = {"linear": [b / 2, duration - b / 2],
-             "bilinear": [b / 2, duration / 2, duration - b / 2]}.get(name, [])
-    return [(k - b / 2, k + b / 2) for k in knots]
-
-
-def _objectives(q: np.ndarray, dt: float, robot: Robot) -> tuple[float, float]:
-    result = evaluate(q[None], dt, robot)
-    return float(result.total_work[0]), float(result.max_peak_torque[0])
-
-
-def technique_solutions(config: RunConfig) -> dict[str, Solution]:
-    """The paper's four techniques on the config's task, as solutions to draw."""
-    robot, task = config.robot_model(), config.task_model()
-    trajectories = reference_trajectories(task, config.table1.blend_duration,
-                                          np.radians(config.table1.bilinear_midpoint_deg))
-    out = {}
-    for name, q in trajectories.items():
-        work, peak = _objectives(q[0], task.dt, robot)
-        out[name] = Solution(name, name, q[0], work, peak, technique_color(name),
-                             _technique_blends(name, config))
-    return out
-
-
-def _genome_solution(config: RunConfig, genome: np.ndarray, key: str, label: str) -> Solution:
-    problem = build_problem(config)
-    q = problem.trajectories(np.asarray(genome, dtype=float)[None])[0]
-    work, peak = _objectives(q, problem.task.dt, problem.robot)
-    return Solution(key, label, q, work, peak, SOLUTION_COLORS.get(key, "#000000"),
-                    _blend_windows_genome(config, genome))
-
-
-def front_choices(run: RunData) -> dict[str, int]:
-    """Row of ``run.front`` of each highlighted solution (the lowest-work one, knee, lowest peak)."""
-    if run.front.shape[0] == 0:
-        return {}
-    out = {"best_work": int(np.argmin(run.front[:, 0]))}
-    knee = knee_index(run.front)
-    if knee is not None:
-        out["knee"] = knee
-    out["lowest_peak"] = int(np.argmin(run.front[:, 1]))
-    return out
-
-
-def run_solution(run: RunData, which: str) -> Solution:
+def run_solution(run: Run, which: str) -> Solution:
     """A solution of a run: ``best_work``, ``knee``, ``lowest_peak``, or a paper technique.
 
     Raises:
         ResultsDirError: if the run does not hold it.
     """
-    if which in TECHNIQUE_COLORS:
-        return technique_solutions(run.config)[which]
-    label = SOLUTION_LABELS.get(which, which)
-    if which == "best_work" and run.has_best:
-        genes = run.best["genes"]
-        names = build_problem(run.config).gene_names
-        return _genome_solution(run.config, np.array([genes[n] for n in names]), which, label)
-    choices = front_choices(run)
-    if which in choices:
-        return _genome_solution(run.config, run.front_genes[choices[which]], which, label)
-    known = ", ".join(SOLUTIONS + tuple(TECHNIQUE_COLORS))
-    if which not in SOLUTIONS:
-        raise ResultsDirError(f"unknown solution '{which}'; choose from {known}")
-    raise ResultsDirError(f"{run.path}: holds no {label} solution (no feasible front)")
+    return solution_of(run.motion(which))
 
 
 # ------------------------------------------------------------------------------ figures
@@ -746,12 +594,12 @@ def _label_levels(ax, levels) -> None:
                 bbox={"fc": "white", "ec": "none", "alpha": 0.75, "pad": 0.6})
 
 
-def convergence_figure(run: RunData):
+def convergence_figure(run: Run):
     """The figure of :func:`plot_convergence` (not saved), or None without a log."""
     c = run.convergence
     if not c or "evaluations" not in c:
         return None
-    techniques = {n: (s.work, s.peak) for n, s in technique_solutions(run.config).items()}
+    techniques = _technique_objectives(run)
     levels = _levels(techniques, run.bound)
     hv = c.get("hypervolume")
     show_hv = hv is not None and np.isfinite(hv).any() and np.nanmax(hv) > 0
@@ -792,7 +640,7 @@ def convergence_figure(run: RunData):
     return fig
 
 
-def plot_convergence(run: RunData, out: Path, formats: Sequence[str]) -> list[Path]:
+def plot_convergence(run: Run, out: Path, formats: Sequence[str]) -> list[Path]:
     """Best and median total work against evaluations, with the paper's techniques and the
     lower bound on W labelled; the hypervolume below when logged."""
     fig = convergence_figure(run)
@@ -862,9 +710,9 @@ def _ratio_text(work: float, bound: float | None) -> str:
     return f", W / bound {work / bound:.2f}" if bound else ""
 
 
-def pareto_figure(run: RunData):
+def pareto_figure(run: Run):
     """The figure of :func:`plot_pareto` (not saved)."""
-    techniques = {n: (s.work, s.peak) for n, s in technique_solutions(run.config).items()}
+    techniques = _technique_objectives(run)
     front = run.front
     bound = run.bound
     with plt.rc_context(_STYLE):
@@ -874,7 +722,7 @@ def pareto_figure(run: RunData):
             ax.plot(front[:, 0], front[:, 1], color=algorithm_color(run.algorithm),
                     drawstyle="steps-post", lw=1.2, marker="o", ms=3.5, zorder=3,
                     label=f"{run.algorithm} front ({front.shape[0]} points)")
-            choices = front_choices(run)
+            choices = run.choices
             for key in ("best_work", "knee"):
                 if key in choices:
                     point = front[choices[key]]
@@ -894,23 +742,12 @@ def pareto_figure(run: RunData):
     return fig
 
 
-def plot_pareto(run: RunData, out: Path, formats: Sequence[str]) -> list[Path]:
+def plot_pareto(run: Run, out: Path, formats: Sequence[str]) -> list[Path]:
     """The run's front, the paper's techniques, the lowest-work and knee points, the bound."""
     return _save(pareto_figure(run), out, "pareto", formats)
 
 
 # ------------------------------------------------------------------------------ entry points
-
-
-def _torque_limit(config: RunConfig) -> tuple[float, ...] | None:
-    """The per-joint torque limits (Nm) a run's solutions respect: the tighter of the robot's
-    and the algorithm's (a Table 1 run has the robot's only); None without any."""
-    algorithm = getattr(config, "algorithm", None)
-    limits = [getattr(config.robot, "torque_limits", None)]
-    if config.job != "table1":
-        limits.append(getattr(algorithm, "torque_limit", None))
-    given = [np.asarray(limit, dtype=float) for limit in limits if limit is not None]
-    return tuple(float(v) for v in np.minimum.reduce(given)) if given else None
 
 
 def _solution_figures(solution: Solution, config: RunConfig, out: Path,
@@ -919,7 +756,7 @@ def _solution_figures(solution: Solution, config: RunConfig, out: Path,
     robot, dt = config.robot_model(), config.task_model().dt
     name = slug(solution.key)
     paths = plot_history(solution, robot, dt, out, f"history_{name}", formats, title,
-                         _torque_limit(config))
+                         torque_limits(config))
     if stick:
         paths += plot_stick(solution, robot, dt, out, f"stick_{name}", formats, title)
     if animate:
@@ -929,53 +766,41 @@ def _solution_figures(solution: Solution, config: RunConfig, out: Path,
     return paths
 
 
-def plot_solution(run_dir: str | Path, which: str = "best_work",
-                  formats: Sequence[str] = ("png",), stick: bool = True,
-                  animate: bool = False, report: bool = True,
+def draw_solution(run: Run, which: str = "best_work", formats: Sequence[str] = ("png",),
+                  stick: bool = True, animate: bool = False,
                   say: Say | None = say_stderr) -> list[Path]:
-    """Time histories (and stick figure) of one solution of a run, into ``run_dir/plots``;
-    then ``report.md`` again, so that it shows them.
+    """Time histories (and stick figure) of one solution of a run, into ``run.path/plots``.
 
     Args:
         which: ``best_work``, ``knee``, ``lowest_peak``, or a paper technique (``a+a-``,
             ``cos_var``, ``linear``, ``bilinear``) on the run's task.
         stick: also draw ``stick_<which>``.
         animate: also write ``motion_<which>.gif``.
-        report: rewrite ``report.md``, which lists every figure in plots/.
         say: where the line announcing the GIF goes (None: nowhere).
     """
-    formats = _check_formats(formats)
-    run = load_run(Path(run_dir))
+    formats = check_formats(formats)
     solution = run_solution(run, which)
     title = (f"{run.config.name}: {solution.label}" if which not in TECHNIQUE_COLORS
              else f"the paper's {which} technique")
-    paths = _solution_figures(solution, run.config, Path(run_dir) / "plots", formats, title,
-                              animate, stick, say)
-    if report:
-        paths.append(write_report(run_dir))
-    return paths
+    return _solution_figures(solution, run.config, run.path / "plots", formats, title,
+                             animate, stick, say)
 
 
-def plot_run(run_dir: str | Path, formats: Sequence[str] = ("png",), report: bool = True,
-             animate: bool = True, say: Say | None = say_stderr) -> list[Path]:
-    """Every figure of one search run, into ``run_dir/plots``; then ``report.md``.
+def draw_run(run: Run, formats: Sequence[str] = ("png",), animate: bool = True,
+             say: Say | None = say_stderr) -> list[Path]:
+    """Every figure of one search run, into ``run.path/plots``.
 
     Args:
         formats: any of png, pdf, svg.
-        report: write ``report.md`` at the end.
         animate: write the GIF of the lowest-work motion (a few seconds).
         say: where the lines announcing the long phases go (None: nowhere).
 
     Returns:
-        The files written (figures, then the report).
+        The figure files written.
     """
-    formats = _check_formats(formats)
-    run_dir = Path(run_dir)
-    if kind_of(run_dir) == TABLE1:
-        return plot_table1(run_dir, formats, report, say)
-    run = load_run(run_dir)
-    out = run_dir / "plots"
-    _tell(say, f"drawing the figures of {run_dir} (convergence, front, time histories, "
+    formats = check_formats(formats)
+    out = run.path / "plots"
+    _tell(say, f"drawing the figures of {run.path} (convergence, front, time histories, "
                f"stick figure)...")
     paths = plot_convergence(run, out, formats)
     paths += plot_pareto(run, out, formats)
@@ -984,7 +809,7 @@ def plot_run(run_dir: str | Path, formats: Sequence[str] = ("png",), report: boo
         name = run.config.name
         paths += _solution_figures(best, run.config, out, formats,
                                    f"{name}: lowest-work solution", animate=False)
-        choices = front_choices(run)
+        choices = run.choices
         best_row = choices.get("best_work")
         for key in ("knee", "lowest_peak"):
             if key in choices and not np.allclose(run.front[choices[key]], run.front[best_row]):
@@ -992,8 +817,8 @@ def plot_run(run_dir: str | Path, formats: Sequence[str] = ("png",), report: boo
                 paths += _solution_figures(solution, run.config, out, formats,
                                            f"{name}: {SOLUTION_LABELS[key]}", animate=False,
                                            stick=False)
-        techniques = technique_solutions(run.config)
-        best.label = "lowest-work solution"
+        techniques = technique_solutions(run)
+        best = replace(best, label="lowest-work solution")
         paths += plot_compare([best, *techniques.values()], run.config.robot_model(),
                               run.config.task_model().dt, out, "compare_techniques", formats,
                               f"{name}: lowest-work solution beside the paper's techniques")
@@ -1003,16 +828,13 @@ def plot_run(run_dir: str | Path, formats: Sequence[str] = ("png",), report: boo
             paths.append(plot_animation(best, run.config.robot_model(),
                                         run.config.task_model().dt, out, "motion_best_work",
                                         f"{name}: lowest-work solution"))
-    if report:
-        paths.append(write_report(run_dir))
     return paths
 
 
-def plot_table1_bars(run_dir: Path, out: Path, formats: Sequence[str],
-                     bound: float | None = None) -> list[Path]:
-    """Ours against the paper's Table 1, one panel per column; ``bound`` (J), the lower bound
-    on W of the task, as a line on the total-work panel."""
-    rows = read_csv(run_dir / "table1.csv")
+def plot_table1_bars(table1: Table1Run, out: Path, formats: Sequence[str]) -> list[Path]:
+    """Ours against the paper's Table 1, one panel per column; the lower bound on W of the
+    task, where one holds, as a line on the total-work panel."""
+    rows, bound = table1.rows, table1.bound
     columns = paper.TABLE1_COLUMNS
     names = [r["technique"] for r in rows]
     ours = np.array([[float(r[c]) for c in columns] for r in rows])
@@ -1058,19 +880,17 @@ def plot_table1_bars(run_dir: Path, out: Path, formats: Sequence[str],
         return _save(fig, out, "table1_bars", formats)
 
 
-def plot_table1(run_dir: str | Path, formats: Sequence[str] = ("png",),
-                report: bool = True, say: Say | None = say_stderr) -> list[Path]:
+def draw_table1(table1: Table1Run, formats: Sequence[str] = ("png",),
+                say: Say | None = say_stderr) -> list[Path]:
     """Figures of a Table 1 run: the comparison bars, the four techniques, the linear motion."""
-    formats = _check_formats(formats)
-    run_dir = Path(run_dir)
-    config = saved_config(run_dir)
-    out = run_dir / "plots"
-    paths = plot_table1_bars(run_dir, out, formats,
-                             _finite_or_none(work_bound(config)))   # reads table1.csv
-    _tell(say, f"drawing the Table 1 figures of {run_dir} (the four techniques' time "
+    formats = check_formats(formats)
+    config = table1.config
+    out = table1.path / "plots"
+    paths = plot_table1_bars(table1, out, formats)
+    _tell(say, f"drawing the Table 1 figures of {table1.path} (the four techniques' time "
                f"histories, the linear motion)...")
     robot, dt = config.robot_model(), config.task_model().dt
-    techniques = technique_solutions(config)
+    techniques = technique_solutions(table1)
     for name, solution in techniques.items():
         paths += plot_history(solution, robot, dt, out, f"history_{slug(name)}", formats,
                               f"the paper's {name} technique")
@@ -1078,29 +898,10 @@ def plot_table1(run_dir: str | Path, formats: Sequence[str] = ("png",),
                           formats, "the paper's four techniques")
     paths += plot_stick(techniques["linear"], robot, dt, out, "stick_linear", formats,
                         "the paper's linear technique")
-    if report:
-        paths.append(write_report(run_dir))
     return paths
 
 
 # ------------------------------------------------------------------------------ batches
-
-
-@dataclass
-class Group:
-    name: str
-    runs: list[RunData]
-
-    @property
-    def algorithm(self) -> str:
-        return self.runs[0].algorithm
-
-
-def load_batch(batch_dir: Path) -> list[Group]:
-    groups: dict[str, list[RunData]] = {}
-    for path in batch_runs(batch_dir):
-        groups.setdefault(path.parent.name, []).append(load_run(path))
-    return [Group(name, runs) for name, runs in groups.items()]
 
 
 def _group_styles(groups: list[Group]) -> dict[str, tuple[str, str]]:
@@ -1144,7 +945,7 @@ def _techniques_of(groups: list[Group]) -> tuple[dict[str, tuple[float, float]],
     first = groups[0].runs[0].config
     key = lambda c: (c.robot, c.task, c.table1)  # noqa: E731
     differ = any(key(r.config) != key(first) for g in groups for r in g.runs)
-    techniques = {n: (s.work, s.peak) for n, s in technique_solutions(first).items()}
+    techniques = _technique_objectives(groups[0].runs[0])
     return techniques, (f" (techniques on {groups[0].name}'s task)" if differ else "")
 
 
@@ -1334,34 +1135,24 @@ def plot_batch_pareto(groups: list[Group], out: Path, formats: Sequence[str],
     return _save(batch_pareto_figure(groups, title), out, "batch_pareto", formats)
 
 
-def plot_batch(batch_dir: str | Path, formats: Sequence[str] = ("png",), runs: bool = False,
-               report: bool = True, animate: bool = True,
+def draw_batch(batch: Batch, formats: Sequence[str] = ("png",), animate: bool = True,
                say: Say | None = say_stderr) -> list[Path]:
-    """Figures of a batch into ``batch_dir/plots``, then ``report.md``.
+    """The batch figures, into ``batch.path/plots`` (its runs' own: :func:`draw_run`).
 
     Args:
-        runs: also draw every run's own figures and report (``plot_run``) first.
         animate: write the GIF of the batch's lowest-work motion.
         say: where the lines announcing the long phases (and a skipped hypervolume panel) go.
     """
-    formats = _check_formats(formats)
-    batch_dir = Path(batch_dir)
-    groups = load_batch(batch_dir)
-    if not groups:
-        raise ResultsDirError(f"{batch_dir}: holds no run directories (<group>/seed-<s>/)")
-    paths: list[Path] = []
-    if runs:
-        for group in groups:
-            for run in group.runs:
-                paths += plot_run(run.path, formats, animate=animate, say=say)
-    out = batch_dir / "plots"
-    title = batch_dir.resolve().name
-    _tell(say, f"drawing the batch figures of {batch_dir} (convergence, final works, fronts, "
+    formats = check_formats(formats)
+    groups = batch.groups
+    out = batch.path / "plots"
+    title = batch.name
+    _tell(say, f"drawing the batch figures of {batch.path} (convergence, final works, fronts, "
                f"the best run's motion)...")
-    paths += plot_batch_convergence(groups, out, formats, title, say)
+    paths = plot_batch_convergence(groups, out, formats, title, say)
     paths += plot_batch_final(groups, out, formats, title)
     paths += plot_batch_pareto(groups, out, formats, title)
-    finished = [r for g in groups for r in g.runs if r.has_best]
+    finished = [r for r in batch.runs if r.has_best]
     if finished:
         best = min(finished, key=lambda r: r.best["total_work"])
         solution = run_solution(best, "best_work")
@@ -1369,37 +1160,7 @@ def plot_batch(batch_dir: str | Path, formats: Sequence[str] = ("png",), runs: b
         paths += _solution_figures(solution, best.config, out, formats,
                                    f"lowest-work run of the batch ({label})", animate=animate,
                                    say=say)
-    if report:
-        paths.append(write_report(batch_dir))
     return paths
-
-
-def plot_any(path: str | Path, formats: Sequence[str] = ("png",), runs: bool = False,
-             animate: bool = True, say: Say | None = say_stderr) -> list[Path]:
-    """Draw the figures and report of a run, Table 1 or batch directory, whichever ``path`` is.
-
-    Args:
-        formats: any of png, pdf, svg (GIF animations are always GIF).
-        runs: for a batch, also every run's own figures and report.
-        animate: write the GIF animations.
-        say: where the one-line notes of the long phases go (figures, GIF), by default stderr;
-            None for silence.
-
-    Returns:
-        Every file written, figures and reports, each once, in the order written.
-
-    Raises:
-        ResultsDirError: if ``path`` is none of them, or a format is unknown.
-    """
-    kind = kind_of(path)
-    if kind == TABLE1:
-        paths = plot_table1(path, formats, say=say)
-    elif kind == RUN:
-        paths = plot_run(path, formats, animate=animate, say=say)
-    else:
-        assert kind == BATCH
-        paths = plot_batch(path, formats, runs=runs, animate=animate, say=say)
-    return list(dict.fromkeys(paths))
 
 
 def written_summary(directory: str | Path, paths: Sequence[Path]) -> str:

@@ -15,9 +15,11 @@ Figures are the files ``search.plots`` wrote into ``DIR/plots/``, every one of t
 plot --solution`` figures included), embedded by relative path (PNG, else SVG or GIF; a PDF is
 linked). A folder inside a ``search reproduce`` folder (``results/paper/*``) is committed, with
 only its tables, reports and PNG/SVG/PDF figures (see ``.gitignore``), so its report links
-nothing else: no GIF and no run folder. This module needs no plotting library; it also holds
-what ``search.plots`` and the report share: the kind of a directory, the runs of a batch, the
-knee of a front, and every figure's caption.
+nothing else: no GIF and no run folder.
+
+The report is written from the folder as ``search.rundir`` loaded it (the same object the figures
+and the explorer are drawn from); it reads no results file itself. This module needs no
+plotting library.
 """
 from __future__ import annotations
 
@@ -26,80 +28,24 @@ from pathlib import Path
 
 import numpy as np
 
-from .results import DamagedFileError, atomic_write_text, read_csv, read_json
+from .results import atomic_write_text
+from .rundir import (BATCH, RUN, SOLUTION_LABELS, SOLUTIONS, TABLE1, Batch, Folder,
+                     ResultsDirError, Run, Table1Run, as_folder, batch_runs, kind_of, knee_index,
+                     saved_config)
 
-RUN, TABLE1, BATCH = "run", "table1", "batch"
-
-#: The solutions of a run's front that get their own figures, in order.
-SOLUTIONS = ("best_work", "knee", "lowest_peak")
-
-SOLUTION_LABELS = {"best_work": "lowest work", "knee": "knee of the front",
-                   "lowest_peak": "lowest peak torque"}
+__all__ = ["write_report", "caption", "known_figure", "figure_files", "reached_angles", "slug",
+           # where they were before search.rundir: the command line and the runner import them
+           "ResultsDirError", "kind_of", "knee_index", "batch_runs", "saved_config", "RUN",
+           "TABLE1", "BATCH", "SOLUTIONS", "SOLUTION_LABELS"]
 
 #: File-name slugs of the paper's techniques ("a+a-" makes awkward file names and URLs).
 TECHNIQUE_SLUGS = {"a+a-": "accel_decel", "cos_var": "cos_var", "linear": "linear",
                    "bilinear": "bilinear"}
 
 
-class ResultsDirError(ValueError):
-    """A path that is not a run, Table 1 or batch directory, or lacks the files a figure needs."""
-
-
 def slug(name: str) -> str:
     """File-name form of a solution or technique name."""
     return TECHNIQUE_SLUGS.get(name, name)
-
-
-def batch_runs(path: Path) -> list[Path]:
-    """The run directories of a batch (``<group>/seed-<s>/`` holding a config.yaml), in order."""
-    def key(run: Path):
-        seed = run.name.partition("-")[2]
-        return (run.parent.name, int(seed) if seed.isdigit() else 0, run.name)
-    return sorted((p for p in Path(path).glob("*/seed-*")
-                   if p.is_dir() and (p / "config.yaml").exists()), key=key)
-
-
-def kind_of(path: str | Path) -> str:
-    """``run``, ``table1`` or ``batch``: which results directory ``path`` is.
-
-    Raises:
-        ResultsDirError: if it is none of them.
-    """
-    path = Path(path)
-    if not path.is_dir():
-        raise ResultsDirError(f"{path}: no such directory")
-    if (path / "table1.csv").exists():
-        return TABLE1
-    if (path / "convergence.csv").exists() or (path / "best.json").exists():
-        return RUN
-    if (path / "summary.csv").exists() or batch_runs(path):
-        return BATCH
-    raise ResultsDirError(
-        f"{path}: not a results directory (expected convergence.csv of a run, table1.csv of a "
-        f"Table 1 run, or summary.csv and <group>/seed-<s>/ runs of a batch)")
-
-
-def knee_index(front: np.ndarray) -> int | None:
-    """Index of the knee of a 2-D front: the point farthest from the line through its extremes.
-
-    Both objectives are first scaled to [0, 1] over the front; the extremes are the lowest-work
-    and the lowest-peak points. None for fronts of fewer than 3 points.
-
-    Args:
-        front: (work, peak) rows, shape (F, 2).
-    """
-    f = np.asarray(front, dtype=float).reshape(-1, 2)
-    if f.shape[0] < 3:
-        return None
-    span = f.max(axis=0) - f.min(axis=0)
-    g = (f - f.min(axis=0)) / np.where(span > 0, span, 1.0)
-    a, b = g[np.argmin(f[:, 0])], g[np.argmin(f[:, 1])]
-    direction = b - a
-    length = float(np.hypot(*direction))
-    if length == 0:
-        return None
-    distance = np.abs(direction[0] * (g[:, 1] - a[1]) - direction[1] * (g[:, 0] - a[0])) / length
-    return int(np.argmax(distance))
 
 
 # ------------------------------------------------------------------------------ captions
@@ -211,17 +157,10 @@ def figure_files(directory: Path) -> list[tuple[str, Path, list[Path]]]:
 COMMITTED_FIGURE_SUFFIXES = (".png", ".svg", ".pdf")
 
 
-def curated(directory: str | Path) -> bool:
-    """True for a folder inside a ``search reproduce`` folder (as ``results/paper/algorithms``):
-    its report is committed, so it links only the files that are committed with it."""
-    from .results import read_manifest
-    manifest = read_manifest(Path(directory).resolve().parent)
-    return manifest is not None and manifest.get("kind") == "reproduce"
-
-
-def _figures_markdown(directory: Path, kind: str) -> list[str]:
+def _figures_markdown(folder: Folder) -> list[str]:
+    directory, kind = folder.path, folder.kind
     lines = []
-    committed_only = curated(directory)
+    committed_only = folder.curated
     for stem, main, files in figure_files(directory):
         relative = main.relative_to(directory).as_posix()
         text = caption(stem, kind)
@@ -274,45 +213,6 @@ def _table(header: list[str], rows: list[list[str]]) -> list[str]:
     return lines + [""]
 
 
-def saved_config(directory: str | Path):
-    """The config of a results directory, from its ``config.yaml``.
-
-    The file is the resolved config the run was made with. When today's ``load_config`` refuses
-    it (a check added to ``search.config`` after the run was saved), its keys are still read with
-    their types and per-key checks, only the cross-key checks skipped: the files it made are to be
-    drawn, not a new run started.
-
-    Raises:
-        ResultsDirError: if there is no config.yaml, or it cannot be read even so.
-    """
-    from .config import ConfigError, load_saved_config
-    path = Path(directory) / "config.yaml"
-    if not path.exists():
-        raise ResultsDirError(f"{directory}: config.yaml is missing")
-    try:
-        return load_saved_config(path)
-    except ConfigError as error:
-        raise ResultsDirError(str(error)) from None
-
-
-def _mapping(path: Path) -> dict:
-    """A JSON mapping the project saved, {} when the file is missing.
-
-    Raises:
-        DamagedFileError: when it is there but not a JSON mapping.
-    """
-    if not path.exists():
-        return {}
-    data = read_json(path)
-    if not isinstance(data, dict):
-        raise DamagedFileError(f"{path}: damaged (not a JSON mapping)")
-    return data
-
-
-def _load(path: Path):
-    return saved_config(path)
-
-
 def _family_text(config) -> str:
     family = config.family
     if family.name == "bilinear":
@@ -326,23 +226,6 @@ def _family_text(config) -> str:
     if family.segment_weight_bounds is not None:
         text += ", segment durations searched"
     return text
-
-
-def _bound_of(config, best: dict) -> float:
-    """The lower bound on W (J) of a run's task: best.json's ``work_lower_bound``, else
-    computed (:func:`search.build.work_bound`)."""
-    if best.get("work_lower_bound") is not None:
-        return float(best["work_lower_bound"])
-    from .build import work_bound
-    return work_bound(config)
-
-
-def _reference_of(config, best: dict) -> tuple[float, float]:
-    """The hypervolume reference point (J, Nm) a run measured from."""
-    if best.get("hypervolume_reference") is not None:
-        return tuple(float(v) for v in best["hypervolume_reference"])
-    from .build import hypervolume_reference
-    return tuple(float(v) for v in hypervolume_reference(config))
 
 
 def _ratio(value, bound) -> str:
@@ -362,14 +245,6 @@ def _bound_text(config, bound) -> str:
     return not_applicable_reason(config.robot_model()) or "-"
 
 
-def _torque_limits_of(config) -> list[float] | None:
-    """Per-joint torque limits in Nm: the tighter of the robot's and the algorithm's."""
-    given = [np.asarray(v, dtype=float) for v in (config.robot.torque_limits,
-                                                  config.algorithm.torque_limit)
-             if v is not None]
-    return [float(v) for v in np.minimum.reduce(given)] if given else None
-
-
 def _arm_text(config) -> str:
     robot = config.robot
     parts = [f"{robot.name}, {len(robot.masses)} links"]
@@ -383,19 +258,14 @@ def _arm_text(config) -> str:
     return "; ".join(parts)
 
 
-def _run_sections(directory: Path) -> list[str]:
-    from .table1 import compute_table1
-    config = _load(directory)
-    manifest = _mapping(directory / "manifest.json")
-    best = _mapping(directory / "best.json")
-    summary = manifest.get("summary", {})
+def _run_sections(run: Run) -> list[str]:
+    config, manifest, best, summary = run.config, run.manifest, run.best, run.summary
     algorithm = config.algorithm
-    bound = _bound_of(config, best)
-    reference = _reference_of(config, best)
+    bound, reference = run.bound, run.reference
     budget = (f"{algorithm.evaluations} draws in batches of {algorithm.batch_size}"
               if algorithm.name == "random" else
               f"population {algorithm.population}, {algorithm.generations} generations")
-    limits = _torque_limits_of(config)
+    limits = run.torque_limits
     n_joints = len(config.robot.masses)
     lines = [f"# Run `{config.name}`", "",
              *_table(["setting", "value"], [
@@ -405,22 +275,21 @@ def _run_sections(directory: Path) -> list[str]:
                  ["family", _family_text(config)],
                  ["task", f"{list(config.task.start_deg)} deg to {list(config.task.end_deg)} deg "
                           f"in {_g(config.task.duration)} s, N = {config.task.steps} steps"],
-                 ["torque limit (Nm)", str(limits) if limits else "none"],
+                 ["torque limit (Nm)", str(list(limits)) if limits else "none"],
                  ["hypervolume reference", f"({_g(reference[0])} J, {_g(reference[1])} Nm)"],
                  ["lower bound on W (d²/T²)", _bound_text(config, bound)],
                  ["seed", str(config.seed)],
                  ["evaluations", _g(summary.get("evaluations", best.get("evaluations")), 6)],
-                 ["wall time (s)", _g(summary.get("wall_time", _last_wall_time(directory)), 3)],
+                 ["wall time (s)", _g(summary.get("wall_time", _last(run, "wall_time")), 3)],
                  ["completed", str(manifest.get("completed", False)).lower()],
              ])]
     if best.get("total_work") is None:
         message = best.get("message", "no best solution recorded (the run has not finished)")
         lines += ["## Best solution", "", f"{message[:1].upper()}{message[1:]}.", ""]
         return lines
-    robot, task = config.robot_model(), config.task_model()
-    techniques = compute_table1(robot, task, config.table1.blend_duration,
-                                np.radians(config.table1.bilinear_midpoint_deg))
-    linear = techniques["linear"][n_joints]
+    task = config.task_model()
+    techniques = run.techniques
+    linear = techniques["linear"].total_work
     header = (["trajectory"] + [f"W{i + 1} (J)" for i in range(n_joints)] + ["W (J)"]
               + [f"max Γ{i + 1} (Nm)" for i in range(n_joints)] + ["W / W(linear)", "W / bound"])
     fine = best["fine_grid"]
@@ -432,10 +301,9 @@ def _run_sections(directory: Path) -> list[str]:
 
     rows = [row(f"**best, N = {task.steps}**", best["work"], best["peak_torque"]),
             row(f"best, N = {fine['steps']} (finer grid)", fine["work"], fine["peak_torque"])]
-    rows += [row(name, values[:n_joints], values[n_joints + 1:])
-             for name, values in techniques.items()]
+    rows += [row(name, motion.work, motion.peak) for name, motion in techniques.items()]
     own_peak = summary.get("best_work_peak_torque", best.get("max_peak_torque"))
-    lowest_peak = summary.get("lowest_peak_torque", _last_lowest_peak(directory))
+    lowest_peak = summary.get("lowest_peak_torque", _last(run, "lowest_peak_torque"))
     lines += ["## Best solution (lowest total work)", "",
               f"W = {_g(best['total_work'])} J, "
               + (f"{_ratio(best['total_work'], bound)} times the lower bound {_g(bound)} J"
@@ -449,28 +317,25 @@ def _run_sections(directory: Path) -> list[str]:
               f"{fine['relative_difference']:+.2%}. The paper's techniques are computed on the same "
               f"task and grid (linear and bilinear blends of {_g(config.table1.blend_duration)} s).",
               "", *_table(header, rows)]
-    lines += _genes_table(config, best["genes"])
-    lines += _front_table(directory, bound)
+    lines += _genes_table(run)
+    lines += _front_table(run)
     return lines
 
 
-def _last_wall_time(directory: Path) -> float | None:
-    path = directory / "convergence.csv"
-    rows = read_csv(path) if path.exists() else []
-    return float(rows[-1]["wall_time"]) if rows and rows[-1].get("wall_time") else None
+def _last(run: Run, column: str) -> float | None:
+    """The last logged value of a convergence.csv column (NaN: no data), or None."""
+    values = run.convergence.get(column)
+    return float(values[-1]) if values is not None and values.size else None
 
 
-def _last_lowest_peak(directory: Path) -> float | None:
-    path = directory / "convergence.csv"
-    rows = read_csv(path) if path.exists() else []
-    value = rows[-1].get("lowest_peak_torque") if rows else None
-    return float(value) if value not in (None, "") else None
-
-
-def reached_angles(config, genes: dict[str, float]) -> dict[str, np.ndarray]:
+def reached_angles(run: Run, genome: np.ndarray) -> dict[str, np.ndarray]:
     """Where the arm of a genome's trajectory really goes, in degrees.
 
     The blends cut the corners, so the arm passes near, not through, its via points.
+
+    Args:
+        run: the run (its problem decodes the genome).
+        genome: shape (D,).
 
     Returns:
         ``via_times`` (K,) s, the via points' times; ``via_genes`` (K, J) deg, the via angles
@@ -478,9 +343,8 @@ def reached_angles(config, genes: dict[str, float]) -> dict[str, np.ndarray]:
         ``high`` (J,) deg, the extremes of each joint's angle, and ``low_time``, ``high_time``
         (J,) s, when they are reached.
     """
-    from .build import build_problem
-    problem = build_problem(config)
-    genome = np.array([float(genes[name]) for name in problem.gene_names])[None]
+    problem = run.problem
+    genome = np.asarray(genome, dtype=float)[None]
     decoded = problem.decode(genome)
     q = np.degrees(problem.trajectories(genome)[0])               # (N + 1, J)
     t = problem.task.times
@@ -495,17 +359,15 @@ def reached_angles(config, genes: dict[str, float]) -> dict[str, np.ndarray]:
     return reached
 
 
-def _genes_table(config, genes: dict[str, float]) -> list[str]:
+def _genes_table(run: Run) -> list[str]:
+    config, genes = run.config, run.best["genes"]
     task = config.task_model()
     n_joints = task.n_joints
     start, end = np.degrees(task.start), np.degrees(task.end)
     joints = [f"θ{i + 1} (deg)" for i in range(n_joints)]
     lines = []
-    try:
-        reached = reached_angles(config, genes)
-    except (KeyError, AttributeError):   # genes of a family without via points: listed only
-        reached = None
-    if reached is not None and len(reached["via_times"]):
+    reached = reached_angles(run, run.best_genome)
+    if len(reached["via_times"]):
         fractions = [[genes.get(f"via{k + 1}_theta{i + 1}") for i in range(n_joints)]
                      for k in range(len(reached["via_times"]))]
         rows = []
@@ -521,15 +383,14 @@ def _genes_table(config, genes: dict[str, float]) -> list[str]:
                   "blends cut the corners, so the arm passes near, not through, its via points "
                   "(the longer the blends, the farther).", "",
                   *_table(["", "t (s)", *joints], rows)]
-    if reached is not None:
-        rows = [["start", *(f"{a:.2f}" for a in start)],
-                ["end", *(f"{a:.2f}" for a in end)],
-                ["lowest reached", *(f"{a:.2f} (t = {_g(w, 3)} s)"
-                                     for a, w in zip(reached["low"], reached["low_time"]))],
-                ["highest reached", *(f"{a:.2f} (t = {_g(w, 3)} s)"
-                                      for a, w in zip(reached["high"], reached["high_time"]))]]
-        lines += ["The angles the arm reaches along the trajectory (what a drive or a joint "
-                  "limit sees):", "", *_table(["", *joints], rows)]
+    rows = [["start", *(f"{a:.2f}" for a in start)],
+            ["end", *(f"{a:.2f}" for a in end)],
+            ["lowest reached", *(f"{a:.2f} (t = {_g(w, 3)} s)"
+                                 for a, w in zip(reached["low"], reached["low_time"]))],
+            ["highest reached", *(f"{a:.2f} (t = {_g(w, 3)} s)"
+                                  for a, w in zip(reached["high"], reached["high_time"]))]]
+    lines += ["The angles the arm reaches along the trajectory (what a drive or a joint "
+              "limit sees):", "", *_table(["", *joints], rows)]
     extra = [f"{name} = {_g(value)}" for name, value in genes.items()
              if not name.startswith("via")]
     if "blend_duration" not in genes and config.family.name in ("bilinear", "multisegment"):
@@ -541,38 +402,25 @@ def _genes_table(config, genes: dict[str, float]) -> list[str]:
     return lines
 
 
-def _front_table(directory: Path, bound: float | None = None) -> list[str]:
-    path = directory / "pareto.csv"
-    if not path.exists():
+def _front_table(run: Run) -> list[str]:
+    front, bound = run.front, run.bound
+    if not front.shape[0]:
         return []
-    rows = read_csv(path)
-    if not rows:
-        return []
-    front = np.array([[float(r["work"]), float(r["peak_torque"])] for r in rows])
-    chosen = {"best_work": int(np.argmin(front[:, 0])),
-              "lowest_peak": int(np.argmin(front[:, 1]))}
-    knee = knee_index(front)
-    if knee is not None:
-        chosen["knee"] = knee
     table = [[SOLUTION_LABELS[name], _g(front[i, 0]), _g(front[i, 1]), _ratio(front[i, 0], bound)]
-             for name, i in sorted(chosen.items(), key=lambda kv: SOLUTIONS.index(kv[0]))]
+             for name, i in sorted(run.choices.items(), key=lambda kv: SOLUTIONS.index(kv[0]))]
     return ["## Front", "", f"{len(front)} non-dominated feasible evaluations, "
             f"from {_g(front[:, 0].min())} to {_g(front[:, 0].max())} J of work and from "
             f"{_g(front[:, 1].min())} to {_g(front[:, 1].max())} Nm of peak torque.", "",
             *_table(["solution", "W (J)", "peak torque (Nm)", "W / bound"], table)]
 
 
-def _table1_sections(directory: Path) -> list[str]:
-    from .build import work_bound
-    config = _load(directory)
-    lines = [f"# Table 1 run `{config.name}`", ""]
-    markdown = directory / "table1.md"
-    if markdown.exists():
-        lines += _demote(markdown.read_text()) + [""]
-    table = directory / "table1.csv"
-    rows = read_csv(table) if table.exists() else []
+def _table1_sections(table1: Table1Run) -> list[str]:
+    lines = [f"# Table 1 run `{table1.config.name}`", ""]
+    if table1.markdown is not None:
+        lines += _demote(table1.markdown) + [""]
+    rows = table1.rows
     if rows and "W" in rows[0]:
-        bound = work_bound(config)
+        bound = table1.bound
         lines += ["## Against the lower bound on W", "",
                   f"No motion of this task can take less work than d²/T² = {_g(bound)} J "
                   f"(`search bound`: d is the kinetic-energy geodesic distance between the "
@@ -582,31 +430,25 @@ def _table1_sections(directory: Path) -> list[str]:
     return lines
 
 
-def _batch_sections(directory: Path) -> list[str]:
-    lines = [f"# Batch `{directory.resolve().name}`", ""]
-    summary = directory / "summary.md"
-    if summary.exists():
-        lines += _demote(summary.read_text()) + [""]
-    committed_only = curated(directory)
+def _batch_sections(batch: Batch) -> list[str]:
+    directory = batch.path
+    lines = [f"# Batch `{batch.name}`", ""]
+    if batch.summary_markdown is not None:
+        lines += _demote(batch.summary_markdown) + [""]
+    committed_only = batch.curated
     rows = []
     references: dict[tuple, list[str]] = {}
-    for run in batch_runs(directory):
-        manifest = _mapping(run / "manifest.json")
-        figures = manifest.get("summary", {})
-        best = _mapping(run / "best.json")
-        relative = run.relative_to(directory).as_posix()
-        try:
-            references.setdefault(_reference_of(saved_config(run), best), []).append(
-                run.parent.name)
-        except ResultsDirError:
-            pass
+    for run in batch.runs:
+        figures = run.summary
+        relative = run.path.relative_to(directory).as_posix()
+        references.setdefault(run.reference, []).append(run.path.parent.name)
         link = (f"[report]({relative}/report.md)"
-                if (run / "report.md").exists() and not committed_only else "-")
-        rows.append([run.parent.name, run.name.partition("-")[2], _g(figures.get("best_work")),
-                     _g(figures.get("best_work_peak_torque")),
+                if (run.path / "report.md").exists() and not committed_only else "-")
+        rows.append([run.path.parent.name, run.path.name.partition("-")[2],
+                     _g(figures.get("best_work")), _g(figures.get("best_work_peak_torque")),
                      _ratio(figures.get("best_work"), figures.get("work_lower_bound")),
                      _g(figures.get("hypervolume")), _g(figures.get("evaluations"), 6),
-                     "yes" if manifest.get("completed") else "no", f"`{relative}`", link])
+                     "yes" if run.manifest.get("completed") else "no", f"`{relative}`", link])
     if rows:
         lines += ["## Runs", "", *_table(["group", "seed", "best W (J)",
                                           "its own peak torque (Nm)", "W / bound",
@@ -628,19 +470,21 @@ def _batch_sections(directory: Path) -> list[str]:
     return lines
 
 
-def write_report(directory: str | Path) -> Path:
-    """Write ``directory/report.md`` (atomically) and return its path.
+def write_report(folder: str | Path | Folder) -> Path:
+    """Write ``report.md`` of a results folder (atomically) and return its path.
+
+    Args:
+        folder: the folder as ``search.rundir`` loaded it, or its path (then loaded here).
 
     Raises:
-        ResultsDirError: if ``directory`` is not a results directory.
+        ResultsDirError: if ``folder`` is not a results directory.
     """
-    directory = Path(directory)
-    kind = kind_of(directory)
-    sections = {RUN: _run_sections, TABLE1: _table1_sections, BATCH: _batch_sections}[kind]
-    lines = sections(directory)
-    lines += ["## Figures", "", *_figures_markdown(directory, kind),
+    folder = as_folder(folder)
+    sections = {RUN: _run_sections, TABLE1: _table1_sections, BATCH: _batch_sections}[folder.kind]
+    lines = sections(folder)
+    lines += ["## Figures", "", *_figures_markdown(folder),
               "---", "", "Written by `search plot DIR` from the saved files alone (trajectories "
               "are rebuilt from config.yaml and the saved genes); run it again to redraw.", ""]
-    path = directory / "report.md"
+    path = folder.path / "report.md"
     atomic_write_text(path, "\n".join(lines))
     return path

@@ -11,7 +11,7 @@ import yaml
 
 from search import cli, explorer
 from search.dynamics import torque_history
-from search.plots import load_run
+from search.rundir import load_run
 from search.results import read_csv
 from search.runner import build_problem
 from search.table1 import compute_table1

@@ -14,11 +14,12 @@ import numpy as np
 import pytest
 import yaml
 
-from search import plots, report
+from search import plots, report, rundir
 from search.batch import run_batch
 from search.build import build_problem
 from search.config import load_config, load_experiment
 from search.dynamics import evaluate, torque_history
+from search.outputs import draw, plot_solution
 from search.results import FILE_MODE, read_csv
 from search.runner import run as run_config
 
@@ -42,7 +43,7 @@ def batch(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def groups(batch):
-    return plots.load_batch(batch)
+    return rundir.load_batch(batch).groups
 
 
 @pytest.fixture(scope="module")
@@ -50,11 +51,11 @@ def drawn(batch, tmp_path_factory):
     """A copy of the batch with its figures and every run's own, and what plot_any returned."""
     copy = tmp_path_factory.mktemp("drawn") / "batch"
     shutil.copytree(batch, copy)
-    return copy, plots.plot_any(copy, runs=True, animate=False, say=None)
+    return copy, draw(copy, runs=True, animate=False, say=None)
 
 
-def _run(batch: Path, config: str) -> plots.RunData:
-    return plots.load_run(batch / Path(config).stem / "seed-1")
+def _run(batch: Path, config: str) -> rundir.Run:
+    return rundir.load_run(batch / Path(config).stem / "seed-1")
 
 
 def _few_frames(monkeypatch):
@@ -192,7 +193,7 @@ def _assert_both_colours_show(fig, run) -> None:
     from matplotlib.colors import to_rgb
     ax = fig.axes[0]
     image = np.asarray(fig.canvas.buffer_rgba())[:, :, :3].astype(int)
-    works = {n: s.work for n, s in plots.technique_solutions(run.config).items()}
+    works = {n: s.work for n, s in plots.technique_solutions(run).items()}
     x0, x1 = ax.get_window_extent().x0, ax.get_window_extent().x1
     y = np.mean([ax.transData.transform((ax.get_xlim()[0], works[n]))[1]
                  for n in ("linear", "bilinear")])
@@ -241,7 +242,7 @@ def test_gif_is_at_least_480_px_and_every_output_has_one_mode(batch, tmp_path, m
     _few_frames(monkeypatch)
     run = tmp_path / "run"
     shutil.copytree(batch / "paper_nsga2" / "seed-1", run)
-    paths = plots.plot_run(run, say=None)
+    paths = draw(run, say=None)
     gif = run / "plots" / "motion_best_work.gif"
     assert gif in paths
     width, height = _gif_size(gif)
@@ -261,7 +262,7 @@ def test_one_reference_point_for_every_shipped_search_config():
 
 def test_a_batch_of_mixed_references_gets_no_hypervolume_panel(batch, tmp_path):
     """Same points: the panel, titled with the point. Mixed: refused, a note, a warning."""
-    same = plots.load_batch(batch)
+    same = rundir.load_batch(batch).groups
     plots.check_references(same)
     fig = plots.batch_convergence_figure(same, "tiny")
     assert fig.axes[1].get_ylabel() == "hypervolume (J Nm)" and fig.axes[1].get_lines()
@@ -273,7 +274,7 @@ def test_a_batch_of_mixed_references_gets_no_hypervolume_panel(batch, tmp_path):
     best = json.loads(best_file.read_text())
     best["hypervolume_reference"] = [2e-4, 1e-3]
     best_file.write_text(json.dumps(best))
-    groups = plots.load_batch(mixed)
+    groups = rundir.load_batch(mixed).groups
     with pytest.raises(plots.MixedReferencesError, match="2 reference points"):
         plots.check_references(groups)
     heard = []
@@ -298,8 +299,8 @@ def test_report_links_resolve_and_list_every_figure(batch, drawn, tmp_path):
     `plot --solution` ones included."""
     run = tmp_path / "run"
     shutil.copytree(batch / "paper_nsga2" / "seed-1", run)
-    plots.plot_run(run, animate=False, say=None)
-    plots.plot_solution(run, "a+a-", say=None)
+    draw(run, animate=False, say=None)
+    plot_solution(run, "a+a-", say=None)
     text = (run / "report.md").read_text()
     assert "plots/history_accel_decel.png" in text
     for figure in (run / "plots").iterdir():
@@ -332,9 +333,9 @@ def test_a_curated_report_links_only_what_is_committed(batch, tmp_path, monkeypa
         {"tool": "search", "kind": "reproduce", "run_id": "test", "status": "completed"}))
     algorithms = curated / "algorithms"
     shutil.copytree(batch, algorithms)
-    for run in report.batch_runs(algorithms):
+    for run in rundir.batch_runs(algorithms):
         report.write_report(run)
-    plots.plot_batch(algorithms, say=None)
+    draw(algorithms, say=None)
     assert (algorithms / "plots" / "motion_best_work.gif").exists()
     assert (algorithms / "paper_nsga2" / "seed-1" / "report.md").exists()
     text = (algorithms / "report.md").read_text()
@@ -350,8 +351,8 @@ def test_the_run_report_shows_the_angles_the_arm_reaches(batch):
     """The via genes are not where the arm goes: at a via time the parabolic blend sits
     (s2 - s1) b / 8 off the knot; the extremes are those of best_trajectory.csv."""
     run_dir = batch / "paper_random_bilinear" / "seed-1"
-    run = plots.load_run(run_dir)
-    reached = report.reached_angles(run.config, run.best["genes"])
+    run = rundir.load_run(run_dir)
+    reached = report.reached_angles(run, run.best_genome)
     task = run.config.task_model()
     blend = run.config.family.blend_duration
     via = reached["via_genes"][0]
@@ -380,12 +381,13 @@ def test_long_phases_say_what_they_do_and_quiet_means_silent(batch, tmp_path, mo
     run = tmp_path / "run"
     shutil.copytree(batch / "paper_nsga2" / "seed-1", run)
     heard = []
-    plots.plot_any(run, say=heard.append)
-    assert len(heard) == 2 and "figures" in heard[0] and "motion_best_work.gif" in heard[1]
+    draw(run, say=heard.append)
+    assert len(heard) == 3 and "figures" in heard[0] and "motion_best_work.gif" in heard[1]
+    assert "report.html" in heard[2]
     capsys.readouterr()
-    plots.plot_any(run, animate=False, say=None)
+    draw(run, animate=False, say=None)
     assert capsys.readouterr().err == ""
-    plots.plot_any(run, animate=False)
+    draw(run, animate=False)
     assert capsys.readouterr().err.startswith("search: drawing the figures of")
 
 
@@ -409,7 +411,7 @@ def test_the_torque_limit_config_has_a_front_within_its_limits(tmp_path):
                             [("plots", False), ("algorithm.population", 20),
                              ("algorithm.generations", 30)])
     run_config(config, tmp_path / "run", progress=False)
-    run = plots.load_run(tmp_path / "run")
+    run = rundir.load_run(tmp_path / "run")
     assert run.front.shape[0] > 0, "a feasible front (seed 1)"
     problem = build_problem(run.config)
     peaks = evaluate(problem.trajectories(run.front_genes), problem.task.dt,

@@ -6,7 +6,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from search import plots, report
+from search import plots, rundir
+from search.outputs import draw, plot_solution
 from search.batch import run_batch
 from search.config import load_config, load_experiment
 from search.runner import run as run_config
@@ -68,7 +69,7 @@ def _check_report(directory: Path) -> str:
 
 def test_plot_run_writes_every_figure_and_a_report(results):
     """A search run: convergence, front, histories, stick figure, comparison and a small GIF."""
-    paths = plots.plot_run(results["run"])
+    paths = draw(results["run"], say=None)
     stems = _stems(paths)
     assert {"convergence", "pareto", "history_best_work", "stick_best_work",
             "compare_techniques", "motion_best_work"} <= stems
@@ -78,20 +79,20 @@ def test_plot_run_writes_every_figure_and_a_report(results):
             _check_png(path)
     gif = results["run"] / "plots" / "motion_best_work.gif"
     assert gif.read_bytes()[:6] == b"GIF89a" and 1024 < gif.stat().st_size < 1_000_000
-    assert paths[-1] == results["run"] / "report.md"
+    assert paths[-2:] == [results["run"] / "report.md", results["run"] / "report.html"]
     text = _check_report(results["run"])
     assert "Best solution" in text and "W / W(linear)" in text
 
 
 def test_plot_any_detects_table1_and_batch_directories(results):
-    """plot_any draws the Table 1 figures and the batch's figures, each with its report."""
-    assert report.kind_of(results["table1"]) == report.TABLE1
-    assert report.kind_of(results["batch"]) == report.BATCH
-    assert report.kind_of(results["run"]) == report.RUN
-    table1 = _stems(plots.plot_any(results["table1"]))
+    """draw finds the Table 1 figures and the batch's figures, each with its report."""
+    assert rundir.kind_of(results["table1"]) == rundir.TABLE1
+    assert rundir.kind_of(results["batch"]) == rundir.BATCH
+    assert rundir.kind_of(results["run"]) == rundir.RUN
+    table1 = _stems(draw(results["table1"], say=None))
     assert {"table1_bars", "compare_techniques", "stick_linear"} <= table1
-    assert {f"history_{report.slug(t)}" for t in ("a+a-", "cos_var", "linear", "bilinear")} <= table1
-    batch = _stems(plots.plot_any(results["batch"], animate=False))
+    assert {f"history_{plots.slug(t)}" for t in ("a+a-", "cos_var", "linear", "bilinear")} <= table1
+    batch = _stems(draw(results["batch"], animate=False, say=None))
     assert {"batch_convergence", "batch_final", "batch_pareto", "history_best_work",
             "stick_best_work"} <= batch
     for kind in ("table1", "batch"):
@@ -114,7 +115,7 @@ def test_replotting_needs_only_the_saved_files(results, tmp_path, monkeypatch):
     for path in run.iterdir():
         if path.name not in SAVED:
             shutil.rmtree(path) if path.is_dir() else path.unlink()
-    paths = plots.plot_any(run, animate=False)
+    paths = draw(run, animate=False, say=None)
     assert {"convergence", "pareto", "history_best_work"} <= _stems(paths)
     for path in paths:
         if path.suffix == ".png":
@@ -128,44 +129,44 @@ def test_replotting_needs_only_the_saved_files(results, tmp_path, monkeypatch):
             shutil.rmtree(path) if path.is_dir() else path.unlink()
     shutil.rmtree(batch / "plots", ignore_errors=True)
     (batch / "summary.csv").unlink()     # still a batch: its <group>/seed-<s>/ runs say so
-    assert "batch_pareto" in _stems(plots.plot_any(batch, animate=False))
+    assert "batch_pareto" in _stems(draw(batch, animate=False, say=None))
 
 
 def test_other_formats_and_chosen_solutions(results, tmp_path):
     """PDF and SVG on request; any front point or paper technique can be drawn; bad input fails."""
-    paths = plots.plot_solution(results["run"], "linear", formats=("pdf", "svg"), stick=False)
+    paths = plot_solution(results["run"], "linear", formats=("pdf", "svg"), stick=False)
     assert sorted(p.name for p in paths) == ["history_linear.pdf", "history_linear.svg",
                                              "report.md"]
     assert "plots/history_linear.svg" in (results["run"] / "report.md").read_text()
     for path in paths[:-1]:
         head = path.read_bytes()[:200]
         assert head.startswith(b"%PDF") or b"<svg" in head or b"<?xml" in head
-    run = plots.load_run(results["run"])
+    run = rundir.load_run(results["run"])
     lowest = plots.run_solution(run, "lowest_peak")
     assert lowest.peak == pytest.approx(run.front[:, 1].min(), rel=1e-9)
     assert plots.run_solution(run, "best_work").work == pytest.approx(run.best["total_work"],
                                                                        rel=1e-9)
-    with pytest.raises(report.ResultsDirError, match="format"):
-        plots.plot_run(results["run"], formats=("jpg",))
-    with pytest.raises(report.ResultsDirError, match="solution"):
-        plots.plot_solution(results["run"], "fastest")
-    with pytest.raises(report.ResultsDirError, match="not a results directory"):
-        plots.plot_any(tmp_path)
+    with pytest.raises(rundir.ResultsDirError, match="format"):
+        draw(results["run"], formats=("jpg",))
+    with pytest.raises(rundir.ResultsDirError, match="solution"):
+        plot_solution(results["run"], "fastest")
+    with pytest.raises(rundir.ResultsDirError, match="not a results directory"):
+        draw(tmp_path)
 
 
 def test_a_run_without_feasible_solutions_still_plots(tmp_path):
     """Under an unreachable torque limit: convergence and techniques only, and a report saying so."""
     run = _search("paper_ga_multisegment.yaml", tmp_path / "limited",
                   [("algorithm.torque_limit", [1e-9, 1e-9, 1e-9])])
-    stems = _stems(plots.plot_run(run, animate=False))
+    stems = _stems(draw(run, animate=False, say=None))
     assert "pareto" in stems and "history_best_work" not in stems
     assert "no feasible genome" in _check_report(run).lower()
 
 
 def test_knee_is_the_point_farthest_from_the_extremes_line():
     front = [[0.0, 1.0], [0.2, 0.2], [0.5, 0.1], [1.0, 0.0]]
-    assert report.knee_index(front) == 1
-    assert report.knee_index(front[:2]) is None
+    assert rundir.knee_index(front) == 1
+    assert rundir.knee_index(front[:2]) is None
 
 
 def test_plot_command_draws_a_chosen_solution(results, tmp_path, capsys):

@@ -1,0 +1,147 @@
+"""The results-folder model (search.rundir): each file read once, techniques computed once, and
+what the figures, report.md and report.html are drawn from."""
+import builtins
+import io
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from search import rundir
+from search.batch import run_batch
+from search.config import load_config, load_experiment
+from search.outputs import draw
+from search.runner import run as run_config
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = [("plots", False), ("algorithm.population", 12), ("algorithm.generations", 2)]
+
+
+@pytest.fixture(scope="module")
+def folders(tmp_path_factory):
+    """A tiny NSGA-II run, a Table 1 run and a batch of 2 runs, without figures."""
+    root = tmp_path_factory.mktemp("rundir")
+    config, _ = load_config(ROOT / "configs" / "paper_nsga2.yaml", TINY)
+    run_config(config, root / "run", progress=False)
+    config, _ = load_config(ROOT / "configs" / "paper_table1.yaml",
+                            [("task.steps", 400), ("plots", False)])
+    run_config(config, root / "table1", progress=False)
+    experiment = root / "tiny.yaml"
+    experiment.write_text(yaml.safe_dump({
+        "configs": [str(ROOT / "configs" / "paper_nsga2.yaml")], "seeds": [1, 2],
+        "overrides": {"plots": [False], "algorithm.population": [12],
+                      "algorithm.generations": [2]}}))
+    run_batch(load_experiment(experiment), root / "batch", jobs=1, progress=False)
+    return {"run": root / "run", "table1": root / "table1", "batch": root / "batch"}
+
+
+def _reads_during(folder: Path, action) -> Counter:
+    """How many times each file under ``folder`` is opened for reading while ``action`` runs."""
+    reads: Counter = Counter()
+    root = folder.resolve()
+    real_open = io.open
+
+    def counting_open(file, mode="r", *args, **kwargs):
+        if isinstance(file, (str, Path)) and not set(mode) & set("wax+"):
+            path = Path(file).resolve()
+            if root in path.parents:
+                reads[path.relative_to(root).as_posix()] += 1
+        return real_open(file, mode, *args, **kwargs)
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(io, "open", counting_open)        # what pathlib's read_text calls
+        patch.setattr(builtins, "open", counting_open)
+        action()
+    return reads
+
+
+#: config.yaml is read twice: parsed by search.config, and as text for report.html (the config
+#: loader takes a path, not text).
+TWICE = {"config.yaml"}
+
+
+@pytest.mark.parametrize("kind", ["run", "table1", "batch"])
+def test_drawing_a_folder_reads_each_saved_file_once(folders, kind):
+    """outputs.draw loads the folder once and hands the same object to the figures, report.md
+    and report.html: none of them opens a file the model already read."""
+    folder = folders[kind]
+    reads = _reads_during(folder, lambda: draw(folder, animate=False, say=None))
+    assert reads, "the folder's files are read"
+    expected = {"run": {"convergence.csv", "pareto.csv", "best.json", "manifest.json"},
+                "table1": {"table1.csv", "table1.md"},
+                "batch": {"summary.md"} | {f"paper_nsga2/seed-{s}/{name}" for s in (1, 2)
+                                           for name in ("convergence.csv", "pareto.csv",
+                                                        "best.json", "manifest.json")}}[kind]
+    assert expected <= set(reads)
+    for name, count in reads.items():
+        allowed = 2 if Path(name).name in TWICE and kind != "table1" else 1
+        assert count <= allowed, f"{name} read {count} times"
+
+
+def test_the_techniques_are_computed_once_per_folder(folders, monkeypatch):
+    """The paper's four techniques: one computation for a run's figures, report and explorer,
+    and one for a whole batch (its techniques are those of its first run's task)."""
+    import search.rundir
+    import search.table1
+    calls = []
+    real = search.table1.reference_trajectories
+
+    def counting(*args, **kwargs):
+        calls.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(search.table1, "reference_trajectories", counting)
+    monkeypatch.setattr(search.rundir, "reference_trajectories", counting)
+    draw(folders["run"], animate=False, say=None)
+    assert len(calls) == 1
+    calls.clear()
+    draw(folders["batch"], animate=False, say=None)
+    assert len(calls) == 1
+
+
+def test_a_run_reads_back_what_the_run_wrote(folders):
+    """Front sorted by work, genes in the family's order, non-finite convergence cells NaN."""
+    run = rundir.load_run(folders["run"])
+    assert run.kind == rundir.RUN and run.algorithm == "nsga2"
+    assert np.all(np.diff(run.front[:, 0]) >= 0)
+    assert run.front_genes.shape == (run.front.shape[0], len(run.problem.gene_names))
+    assert run.best_genome.tolist() == [run.best["genes"][n] for n in run.problem.gene_names]
+    assert run.convergence["evaluations"].tolist() == [12.0, 24.0, 36.0]   # generation 0, 1, 2
+    assert run.motion("best_work").total_work == pytest.approx(run.best["total_work"],
+                                                              rel=1e-9)
+    assert run.motion("best_work") is run.motion("best_work"), "computed once"
+    rows = [{"best_work": "inf"}, {"best_work": ""}, {"best_work": "nan"}, {"best_work": "2.5"}]
+    assert np.isnan(rundir._floats(rows, "best_work")[:3]).all()
+    assert rundir._floats(rows, "best_work")[3] == 2.5
+
+
+def test_the_techniques_blend_windows_are_the_papers(folders):
+    """Linear: blends of b at both ends; bilinear: a third centred on T/2; none for a+a- and
+    cos_var (decoded from the via-point family each technique is)."""
+    table1 = rundir.load_table1(folders["table1"])
+    b, duration = table1.config.table1.blend_duration, table1.config.task.duration
+    blends = {name: motion.blends for name, motion in table1.techniques.items()}
+    assert blends["a+a-"] == () and blends["cos_var"] == ()
+    assert np.array(blends["linear"]) == pytest.approx(np.array(
+        [(0.0, b), (duration - b, duration)]), abs=1e-12)
+    assert np.array(blends["bilinear"]) == pytest.approx(np.array(
+        [(0.0, b), (duration / 2 - b / 2, duration / 2 + b / 2), (duration - b, duration)]),
+        abs=1e-12)
+
+
+def test_constraints_are_what_the_config_asks_for():
+    """A torque limit (the algorithm's or the robot's) or joint limits: constrained; else not.
+    The tighter of two torque limits applies."""
+    plain, _ = load_config(ROOT / "configs" / "paper_nsga2.yaml")
+    limited, _ = load_config(ROOT / "configs" / "paper_nsga2_torque_limit.yaml")
+    assert not rundir.constrained(plain) and rundir.torque_limits(plain) is None
+    assert rundir.constrained(limited)
+    assert rundir.torque_limits(limited) == (5.0e-5, 2.2e-5, 3.0e-6)
+    both, _ = load_config(ROOT / "configs" / "paper_nsga2_torque_limit.yaml",
+                          [("robot.torque_limits", [1.0e-5, 1.0, 1.0])])
+    assert rundir.torque_limits(both) == (1.0e-5, 2.2e-5, 3.0e-6)
+    joints, _ = load_config(ROOT / "configs" / "paper_nsga2.yaml",
+                            [("robot.joint_limits_deg", [[-180, 180]] * 3)])
+    assert rundir.constrained(joints) and rundir.torque_limits(joints) is None
