@@ -35,9 +35,6 @@ from .task import Task
 #: Samples per chunk of trajectories generated and evaluated at once (64 MiB of angles at J = 3).
 CHUNK_SAMPLES = 1 << 21
 
-#: TRANSITIONAL (removed once search.plots stops importing it): the old infeasible sentinel.
-INFEASIBLE = 1e6
-
 #: The objectives computed by every evaluator (the others need all measures).
 _BASIC = frozenset({"absolute_work", "peak_torque"})
 
