@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from .dynamics import evaluate, torque_history
-from .plots import TECHNIQUE_COLORS, algorithm_color
+from .plots.style import TECHNIQUE_COLORS, algorithm_color
 from .results import atomic_write_text
 from .rundir import TABLE1, Batch, Folder, ResultsDirError, Run, kind_of, load
 

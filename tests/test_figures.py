@@ -15,6 +15,7 @@ import pytest
 import yaml
 
 from search import plots, report, rundir
+from search.plots import trajectory
 from search.batch import run_batch
 from search.build import build_problem
 from search.config import load_config, load_experiment
@@ -60,7 +61,7 @@ def _run(batch: Path, config: str) -> rundir.Run:
 
 def _few_frames(monkeypatch):
     """GIFs of 3 frames: their size and mode do not depend on the count, the test time does."""
-    monkeypatch.setattr(plots, "GIF_FRAMES", 3)
+    monkeypatch.setattr(trajectory, "GIF_FRAMES", 3)
 
 
 def _close(fig):
@@ -139,8 +140,8 @@ def test_blend_coverage_and_tiling_blends_are_not_shaded():
     assert plots.blend_coverage([(0.0, 6.0), (4.0, 10.0)], 20.0) == pytest.approx(0.5)
     import matplotlib.pyplot as plt
     fig, (tiled, sparse) = plt.subplots(2)
-    plots._shade_blends(tiled, tiling, 20.0, label=True)
-    plots._shade_blends(sparse, [(0.0, 0.64), (19.36, 20.0)], 20.0, label=True)
+    trajectory._shade_blends(tiled, tiling, 20.0, label=True)
+    trajectory._shade_blends(sparse, [(0.0, 0.64), (19.36, 20.0)], 20.0, label=True)
     assert not tiled.patches and len(tiled.get_lines()) == 5
     assert "cover 100%" in tiled.get_lines()[0].get_label()
     assert len(sparse.patches) == 2 and not sparse.get_lines()
