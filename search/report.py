@@ -11,9 +11,9 @@
 * a batch: ``summary.md``, one row per run (best W, its own peak, W / bound), and whether all
   runs share one hypervolume reference point.
 
-Figures are the files ``search.plots`` wrote into ``DIR/plots/``, every one of them (``search
-plot --solution`` figures included), embedded by relative path (PNG, else SVG or GIF; a PDF is
-linked). A folder inside a ``search reproduce`` folder (``results/paper/*``) is committed, with
+Figures are the files of ``DIR/plots/`` that the figure registry (``search.plots.registry``)
+knows, every one of them (``search plot --solution`` figures included), in its order and with
+its captions, embedded by relative path (PNG, else SVG or GIF; a PDF is linked). A folder inside a ``search reproduce`` folder (``results/paper/*``) is committed, with
 only its tables, reports and PNG/SVG/PDF figures (see ``.gitignore``), so its report links
 nothing else: no GIF and no run folder.
 
@@ -28,128 +28,18 @@ from pathlib import Path
 
 import numpy as np
 
+from .plots.registry import caption, figure_files, known_figure
 from .results import atomic_write_text
 from .rundir import (BATCH, RUN, SOLUTION_LABELS, SOLUTIONS, TABLE1, Batch, Folder,
                      ResultsDirError, Run, Table1Run, as_folder, batch_runs, kind_of, knee_index,
                      saved_config)
 
-__all__ = ["write_report", "caption", "known_figure", "figure_files", "reached_angles", "slug",
-           # where they were before search.rundir: the command line and the runner import them
+__all__ = ["write_report", "reached_angles",
+           # where they were before search.rundir and search.plots.registry: the command line,
+           # the runner and results.py's documentation name them here
            "ResultsDirError", "kind_of", "knee_index", "batch_runs", "saved_config", "RUN",
-           "TABLE1", "BATCH", "SOLUTIONS", "SOLUTION_LABELS"]
-
-#: File-name slugs of the paper's techniques ("a+a-" makes awkward file names and URLs).
-TECHNIQUE_SLUGS = {"a+a-": "accel_decel", "cos_var": "cos_var", "linear": "linear",
-                   "bilinear": "bilinear"}
-
-
-def slug(name: str) -> str:
-    """File-name form of a solution or technique name."""
-    return TECHNIQUE_SLUGS.get(name, name)
-
-
-# ------------------------------------------------------------------------------ captions
-
-_CAPTIONS = {
-    "convergence": "Convergence: best and median total work of each generation (or batch of "
-                   "draws) against evaluations, with the paper's four techniques on the same "
-                   "task (dashed) and the lower bound on W (dotted), each labelled; below, the "
-                   "hypervolume of the front found so far and its reference point.",
-    "pareto": "Front of every feasible evaluation: total work against peak torque, both on log "
-              "scales. The paper's techniques, the lowest-work point and the knee (with their "
-              "W / bound), the lower bound on W (dotted) and the hypervolume reference are "
-              "marked.",
-    "compare_techniques": "Joint angles, speeds and cumulative work per joint, against time, "
-                          "beside the paper's techniques on the same task.",
-    "table1_bars": "Table 1: our values (solid) beside the paper's (hatched), per technique; "
-                   "labels give our relative deviation.",
-    "batch_convergence": "Median across seeds of the best total work (top; the paper's "
-                         "techniques dashed, the lower bound on W dotted) and of the "
-                         "hypervolume (bottom, drawn only when every run has the same "
-                         "reference point) against evaluations, with interquartile bands, one "
-                         "line per group.",
-    "batch_final": "Final best total work of every run (dots, log scale), per group, with the "
-                   "median (bar), the paper's techniques (dashed) and the lower bound on W "
-                   "(dotted).",
-    "batch_pareto": "Fronts of every group (the non-dominated set of its seeds' fronts, lines; "
-                    "each seed's front, faint dots) on log scales, with the paper's techniques "
-                    "and the lower bound on W (dotted).",
-}
-
-_ORDER = ["table1_bars", "batch_convergence", "batch_final", "convergence", "batch_pareto",
-          "pareto", "compare_techniques", "history", "stick", "motion"]
-
-
-_SOLUTION_TEXT = {"best_work": "the lowest-work solution", "knee": "the knee of the front",
-                  "lowest_peak": "the lowest-peak-torque solution"}
-
-
-def _solution_text(name: str) -> str:
-    if name in _SOLUTION_TEXT:
-        return _SOLUTION_TEXT[name]
-    technique = {v: k for k, v in TECHNIQUE_SLUGS.items()}.get(name, name)
-    return f"the paper's {technique} technique"
-
-
-def _known_name(name: str) -> bool:
-    return name in SOLUTIONS or name in TECHNIQUE_SLUGS.values()
-
-
-def known_figure(stem: str) -> bool:
-    """True for the stems ``search.plots`` writes (other files in plots/ are not reported)."""
-    kind, _, name = stem.partition("_")
-    return stem in _CAPTIONS or (kind in ("history", "stick", "motion") and _known_name(name))
-
-
-def caption(stem: str, kind: str = RUN) -> str:
-    """The caption of a figure file, from its stem (file name without extension).
-
-    Args:
-        kind: the kind of directory the figure belongs to (``run``, ``table1``, ``batch``).
-    """
-    if stem == "compare_techniques" and kind == TABLE1:
-        return ("Joint angles, speeds and cumulative work per joint against time, for the "
-                "paper's four techniques.")
-    if stem in _CAPTIONS:
-        return _CAPTIONS[stem]
-    figure, _, name = stem.partition("_")
-    if figure == "history":
-        return (f"Time histories of {_solution_text(name)}: joint angles, joint speeds, and the "
-                f"torque of each joint in a panel of its own scale (as the paper's Figs. 2-16; "
-                f"below it, zoomed, when the blends' spikes dwarf the rest). Shaded: the "
-                f"parabolic blends (when they overlap or cover most of the motion, dotted lines "
-                f"mark their centres instead).")
-    if figure == "stick":
-        return (f"Arm motion of {_solution_text(name)} (as the paper's Fig. 12): the links at "
-                f"evenly spaced instants, darker later, and the path of the tip.")
-    if figure == "motion":
-        return f"Animation of the arm's motion for {_solution_text(name)}."
-    return stem.replace("_", " ")
-
-
-def _rank(stem: str) -> tuple[int, int, str]:
-    kind = stem if stem in _CAPTIONS else stem.partition("_")[0]
-    position = _ORDER.index(kind) if kind in _ORDER else len(_ORDER)
-    name = stem.partition("_")[2]
-    order = list(SOLUTIONS) + list(TECHNIQUE_SLUGS.values())
-    return position, order.index(name) if name in order else len(order), stem
-
-
-def figure_files(directory: Path) -> list[tuple[str, Path, list[Path]]]:
-    """(stem, file to embed or link, every format) of each figure in ``directory/plots``."""
-    plots = Path(directory) / "plots"
-    if not plots.is_dir():
-        return []
-    by_stem: dict[str, list[Path]] = {}
-    for path in plots.iterdir():
-        if path.is_file() and not path.name.startswith(".") and path.suffix in (
-                ".png", ".svg", ".pdf", ".gif") and known_figure(path.stem):
-            by_stem.setdefault(path.stem, []).append(path)
-    out = []
-    for stem in sorted(by_stem, key=_rank):
-        files = sorted(by_stem[stem], key=lambda p: [".png", ".svg", ".gif", ".pdf"].index(p.suffix))
-        out.append((stem, files[0], files))
-    return out
+           "TABLE1", "BATCH", "SOLUTIONS", "SOLUTION_LABELS", "caption", "known_figure",
+           "figure_files"]
 
 
 #: What a curated folder's report may link: the files .gitignore keeps in results/paper/ (its
@@ -163,7 +53,7 @@ def _figures_markdown(folder: Folder) -> list[str]:
     committed_only = folder.curated
     for stem, main, files in figure_files(directory):
         relative = main.relative_to(directory).as_posix()
-        text = caption(stem, kind)
+        text = caption(stem, kind, folder.constrained)
         if committed_only:
             files = [p for p in files if p.suffix in COMMITTED_FIGURE_SUFFIXES]
             if not files:
@@ -213,8 +103,15 @@ def _table(header: list[str], rows: list[list[str]]) -> list[str]:
     return lines + [""]
 
 
-def _family_text(config) -> str:
-    family = config.family
+def _family_text(run: Run) -> str:
+    """The family of a run's config in words, with the settings it was built with."""
+    family = run.config.family
+    if family.name == "spline":
+        return (f"spline, {run.family.via_points} via point(s) on a cubic-spline path, each "
+                f"joint on its own ramp-cruise-ramp time law")
+    if family.name == "dense":
+        return (f"dense, cubic splines of the accelerations at {run.family.knots} interior "
+                f"knots, {_g(run.family.end_density)} times denser at the ends")
     if family.name == "bilinear":
         text = "bilinear (1 via point at T/2)"
     else:
@@ -272,7 +169,7 @@ def _run_sections(run: Run) -> list[str]:
                  ["arm", _arm_text(config)],
                  ["objectives", " against ".join(config.objectives)],
                  ["algorithm", f"{algorithm.name} ({budget})"],
-                 ["family", _family_text(config)],
+                 ["family", _family_text(run)],
                  ["task", f"{list(config.task.start_deg)} deg to {list(config.task.end_deg)} deg "
                           f"in {_g(config.task.duration)} s, N = {config.task.steps} steps"],
                  ["torque limit (Nm)", str(list(limits)) if limits else "none"],
@@ -393,8 +290,9 @@ def _genes_table(run: Run) -> list[str]:
               "limit sees):", "", *_table(["", *joints], rows)]
     extra = [f"{name} = {_g(value)}" for name, value in genes.items()
              if not name.startswith("via")]
-    if "blend_duration" not in genes and config.family.name in ("bilinear", "multisegment"):
-        extra.insert(0, f"blend duration = {_g(config.family.blend_duration)} s (fixed)")
+    blend = run.problem.decode(run.best_genome).get("blend_duration")
+    if blend is not None and "blend_duration" not in genes:   # a blended family's fixed blend
+        extra.insert(0, f"blend duration = {_g(float(blend[0]))} s (fixed)")
     else:
         extra = [e + (" s" if e.startswith("blend_duration") else "") for e in extra]
     if extra:

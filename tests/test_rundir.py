@@ -145,3 +145,125 @@ def test_constraints_are_what_the_config_asks_for():
     joints, _ = load_config(ROOT / "configs" / "paper_nsga2.yaml",
                             [("robot.joint_limits_deg", [[-180, 180]] * 3)])
     assert rundir.constrained(joints) and rundir.torque_limits(joints) is None
+
+
+# ------------------------------------------------------------------------------ the figure registry
+
+
+def test_every_file_the_registry_can_produce_is_ours_for_results():
+    """results.FIGURE_NAME decides which files of a plots/ folder are ours (--force clears
+    them, anything else is the user's): every figure file the registry can write matches it."""
+    from search.plots import registry
+    from search.results import FIGURE_NAME, FIGURE_SUFFIXES
+    names = registry.file_names(formats=[s.lstrip(".") for s in FIGURE_SUFFIXES])
+    assert "history_accel_decel.svg" in names and "motion_knee.gif" in names
+    assert "motion_knee.png" not in names and "convergence.gif" not in names
+    for name in names:
+        assert FIGURE_NAME.fullmatch(name), name
+
+
+def _candidate_names():
+    """Names a plots/ folder might hold: the registry's, and near misses of them."""
+    from search.plots import registry
+    from search.results import FIGURE_SUFFIXES
+    words = [figure.kind for figure in registry.FIGURES]
+    names = list(registry.NAMES) + ["solution", "a+a-", "best", "trajectory"]
+    return [f"{word}{tail}{suffix}" for word in words for suffix in sorted(FIGURE_SUFFIXES)
+            for tail in ["", *(f"_{name}" for name in names)]]
+
+
+@pytest.mark.xfail(strict=True, reason="results.FIGURE_NAME is broader than the registry: it "
+                   "takes history_/stick_/motion_ with any name and any suffix (motion_*.png, "
+                   "convergence.gif); it needs the registry's exact names (see the report)")
+def test_results_figure_name_matches_nothing_the_registry_cannot_produce():
+    from search.plots import registry
+    from search.results import FIGURE_NAME
+    wrong = [name for name in _candidate_names()
+             if bool(FIGURE_NAME.fullmatch(name)) != registry.known_file(name)]
+    assert not wrong, wrong[:8]
+
+
+def test_the_registry_names_the_functions_that_draw_and_the_folders_that_hold():
+    from search.plots import registry
+    for figure in registry.FIGURES:
+        assert callable(figure.function()) and figure.function().__name__ == figure.draw
+        assert set(figure.folders) <= {rundir.RUN, rundir.TABLE1, rundir.BATCH}
+    assert registry.stem("history", "a+a-") == "history_accel_decel"
+    with pytest.raises(ValueError, match="registry"):
+        registry.stem("history", "fastest")
+    with pytest.raises(ValueError, match="registry"):
+        registry.stem("scatter")
+
+
+@pytest.mark.parametrize("kind", ["run", "table1", "batch"])
+def test_every_file_drawn_into_plots_is_a_registered_figure_of_its_folder(folders, kind,
+                                                                          tmp_path):
+    """What draw writes into plots/ is what the registry lists for that kind of folder, and
+    report.md captions each one with the registry's caption."""
+    import shutil
+    from search.plots import registry
+    folder = tmp_path / kind
+    shutil.copytree(folders[kind], folder)
+    draw(folder, formats=("png", "svg"), say=None)
+    files = sorted(p.name for p in (folder / "plots").iterdir())
+    assert files
+    text = (folder / "report.md").read_text()
+    for name in files:
+        assert registry.known_file(name), name
+        figure, _ = registry.parse(Path(name).stem)
+        assert kind in figure.folders, name
+        assert registry.caption(Path(name).stem, kind) in text, name
+
+
+# ------------------------------------------------------------------------------ infeasible genomes
+
+
+@pytest.fixture(scope="module")
+def limited(tmp_path_factory):
+    """configs/paper_nsga2_torque_limit.yaml, cut short: most early genomes are infeasible."""
+    out = tmp_path_factory.mktemp("limited") / "run"
+    config, _ = load_config(ROOT / "configs" / "paper_nsga2_torque_limit.yaml", TINY)
+    run_config(config, out, progress=False)
+    return out
+
+
+def _infeasible_axes(fig):
+    return [ax for ax in fig.axes if ax.get_ylabel().startswith("infeasible")]
+
+
+def test_the_convergence_figure_shows_infeasible_genomes_only_with_constraints(folders, limited):
+    """A run with a torque limit: a panel of convergence.csv's infeasible counts, titled with
+    the limits; a run without constraints: none, although its log has the column too."""
+    import matplotlib.pyplot as plt
+    from search.plots import convergence_figure
+    run = rundir.load_run(limited)
+    counts = run.convergence["infeasible"]
+    assert counts.max() > 0, "the tiny run has infeasible genomes"
+    fig = convergence_figure(run)
+    panels = _infeasible_axes(fig)
+    assert len(panels) == 1 and panels[0] is fig.axes[-1]
+    line = panels[0].get_lines()[0]
+    assert line.get_xdata().tolist() == run.convergence["evaluations"].tolist()
+    assert line.get_ydata().tolist() == counts.tolist()
+    assert "torque limits 5e-05, 2.2e-05, 3e-06 Nm" in panels[0].get_title()
+    plt.close(fig)
+    plain = rundir.load_run(folders["run"])
+    assert "infeasible" in plain.convergence and not plain.constrained
+    fig = convergence_figure(plain)
+    assert not _infeasible_axes(fig)
+    plt.close(fig)
+
+
+def test_the_report_caption_says_when_infeasible_genomes_are_shown(folders, limited, tmp_path):
+    import shutil
+    from search.report import write_report
+    from search.plots import draw_run
+    note = "the number of infeasible genomes of each generation"
+    for source, constrained in ((limited, True), (folders["run"], False)):
+        folder = tmp_path / ("limited" if constrained else "plain")
+        shutil.copytree(source, folder)
+        run = rundir.load_run(folder)
+        draw_run(run, animate=False, say=None)
+        caption = next(line for line in write_report(run).read_text().splitlines()
+                       if line.startswith("*Convergence"))
+        assert (note in caption) is constrained

@@ -18,6 +18,7 @@ from ..pareto import non_dominated_2d
 from ..rundir import Batch, Group, ResultsDirError, knee_index
 from .marks import (draw_levels, label_levels, level_handles, mark_bound, mark_choice,
                     mark_techniques, pareto_axes, ratio_text, reference_levels)
+from .registry import stem
 from .run import run_solution
 from .style import (BOUND_COLOR, LINESTYLES, STYLE, TECHNIQUE_DASHES, Say, algorithm_color,
                     check_formats, log_axis, log_if_spans, new_figure, num, plt, save,
@@ -175,7 +176,7 @@ def batch_convergence_figure(groups: list[Group], title: str, say: Say | None = 
 
 def plot_batch_convergence(groups: list[Group], out: Path, formats: Sequence[str],
                            title: str, say: Say | None = None) -> list[Path]:
-    return save(batch_convergence_figure(groups, title, say), out, "batch_convergence",
+    return save(batch_convergence_figure(groups, title, say), out, stem("batch_convergence"),
                 formats)
 
 
@@ -211,7 +212,7 @@ def plot_batch_final(groups: list[Group], out: Path, formats: Sequence[str],
         ax.set_title(f"{title}: final best work per run{note}")
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0,
                   title="paper's techniques")
-        return save(fig, out, "batch_final", formats)
+        return save(fig, out, stem("batch_final"), formats)
 
 
 def batch_pareto_figure(groups: list[Group], title: str):
@@ -261,7 +262,7 @@ def batch_pareto_figure(groups: list[Group], title: str):
 
 def plot_batch_pareto(groups: list[Group], out: Path, formats: Sequence[str],
                       title: str) -> list[Path]:
-    return save(batch_pareto_figure(groups, title), out, "batch_pareto", formats)
+    return save(batch_pareto_figure(groups, title), out, stem("batch_pareto"), formats)
 
 
 def draw_batch(batch: Batch, formats: Sequence[str] = ("png",), animate: bool = True,

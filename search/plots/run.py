@@ -13,10 +13,12 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
+from matplotlib import ticker
 
 from ..rundir import SOLUTION_LABELS, Run
 from .marks import (draw_levels, label_levels, level_handles, mark_bound, mark_choice,
                     mark_techniques, pareto_axes, ratio_text, reference_levels)
+from .registry import stem
 from .style import (STYLE, TECHNIQUE_COLORS, Say, algorithm_color, check_formats, log_if_spans,
                     new_figure, num, plt, save, say_stderr, sci, tell, wrap)
 from .trajectory import (Solution, plot_compare, solution_figures, solution_of,
@@ -35,10 +37,18 @@ def convergence_figure(run: Run):
     levels = reference_levels(techniques, run.bound)
     hv = c.get("hypervolume")
     show_hv = hv is not None and np.isfinite(hv).any() and np.nanmax(hv) > 0
+    # Infeasible genomes are drawn where the config asks for constraints, never otherwise.
+    infeasible = c.get("infeasible") if run.constrained else None
     color = algorithm_color(run.algorithm)
     with plt.rc_context(STYLE):
-        fig = new_figure(figsize=(7.5, 6.4 if show_hv else 4.2))
-        axes = fig.subplots(2 if show_hv else 1, 1, sharex=True, squeeze=False)[:, 0]
+        if infeasible is None:
+            fig = new_figure(figsize=(7.5, 6.4 if show_hv else 4.2))
+            axes = fig.subplots(2 if show_hv else 1, 1, sharex=True, squeeze=False)[:, 0]
+        else:
+            heights = [1.0] + ([1.0] if show_hv else []) + [INFEASIBLE_HEIGHT]
+            fig = new_figure(figsize=(7.5, (6.4 if show_hv else 4.2) + 1.6))
+            axes = fig.subplots(len(heights), 1, sharex=True, squeeze=False,
+                                height_ratios=heights)[:, 0]
         ax = axes[0]
         x = c["evaluations"]
         ax.plot(x, c["best_work"], color=color, lw=2, marker="o", ms=2.5, label="best so far")
@@ -68,15 +78,45 @@ def convergence_figure(run: Run):
             axes[1].set_title(f"hypervolume of the front so far, reference point "
                               f"({num(reference[0])} J, {num(reference[1])} Nm)")
             sci(axes[1])
+        if infeasible is not None:
+            _draw_infeasible(axes[-1], x, infeasible, run)
         axes[-1].set_xlabel("evaluations")
     return fig
 
 
+#: Height of the infeasible-genomes panel, relative to the work panel's.
+INFEASIBLE_HEIGHT = 0.4
+INFEASIBLE_COLOR = "#7b241c"
+
+
+def _constraints_text(run: Run) -> str:
+    """The constraints of a run, in words (torque limits in Nm)."""
+    parts = []
+    if run.torque_limits is not None:
+        parts.append("torque limits " + ", ".join(f"{v:.3g}" for v in run.torque_limits) + " Nm")
+    if run.config.robot.joint_limits_deg is not None:
+        parts.append("joint limits")
+    return " and ".join(parts)
+
+
+def _draw_infeasible(ax, x: np.ndarray, counts: np.ndarray, run: Run) -> None:
+    """The number of infeasible genomes of each generation (``convergence.csv``'s
+    ``infeasible``), against evaluations."""
+    ax.plot(x, counts, color=INFEASIBLE_COLOR, lw=1.5, marker="o", ms=2.5)
+    ax.fill_between(x, counts, color=INFEASIBLE_COLOR, alpha=0.15, lw=0)
+    finite = counts[np.isfinite(counts)]
+    ax.set_ylim(0, 1.1 * max(1.0, float(finite.max()) if finite.size else 0.0))
+    ax.yaxis.set_major_locator(ticker.MaxNLocator(nbins=3, integer=True))
+    ax.set_ylabel("infeasible\ngenomes")
+    ax.set_title(f"infeasible genomes of each generation ({_constraints_text(run)})")
+
+
 def plot_convergence(run: Run, out: Path, formats: Sequence[str]) -> list[Path]:
     """Best and median total work against evaluations, with the paper's techniques and the
-    lower bound on W labelled; the hypervolume below when logged."""
+    lower bound on W labelled; the hypervolume below when logged; at the bottom, for a run
+    with constraints only, the number of infeasible genomes of each generation."""
     fig = convergence_figure(run)
-    return [] if fig is None else save(fig, out, "convergence", formats)
+    return [] if fig is None else save(fig, out, stem("convergence"), formats)
 
 
 def pareto_figure(run: Run):
@@ -113,7 +153,7 @@ def pareto_figure(run: Run):
 
 def plot_pareto(run: Run, out: Path, formats: Sequence[str]) -> list[Path]:
     """The run's front, the paper's techniques, the lowest-work and knee points, the bound."""
-    return save(pareto_figure(run), out, "pareto", formats)
+    return save(pareto_figure(run), out, stem("pareto"), formats)
 
 
 def run_solution(run: Run, which: str) -> Solution:
@@ -179,10 +219,12 @@ def draw_run(run: Run, formats: Sequence[str] = ("png",), animate: bool = True,
         techniques = technique_solutions(run)
         best = replace(best, label="lowest-work solution")
         paths += plot_compare([best, *techniques.values()], run.config.robot_model(),
-                              run.config.task_model().dt, out, "compare_techniques", formats,
+                              run.config.task_model().dt, out, stem("compare_techniques"),
+                              formats,
                               f"{name}: lowest-work solution beside the paper's techniques")
         if animate:
             paths.append(write_animation(best, run.config.robot_model(),
-                                         run.config.task_model().dt, out, "motion_best_work",
+                                         run.config.task_model().dt, out,
+                                         stem("motion", "best_work"),
                                          f"{name}: lowest-work solution", say))
     return paths

@@ -14,7 +14,7 @@ from matplotlib.patches import Patch
 
 from .. import paper
 from ..rundir import Table1Run
-from .registry import slug
+from .registry import stem
 from .style import (BOUND_COLOR, STYLE, Say, check_formats, new_figure, num, plt, save,
                     say_stderr, sci, technique_color, tell)
 from .trajectory import plot_compare, plot_history, plot_stick, technique_solutions
@@ -47,9 +47,9 @@ def plot_table1_bars(table1: Table1Run, out: Path, formats: Sequence[str]) -> li
                 if np.isfinite(published[i, c]) and published[i, c] > 0:
                     deviation = (ours[i, c] - published[i, c]) / published[i, c]
                     text = f"{deviation:+.1%}"
-                    ax.annotate("0.0%" if text in ("+0.0%", "-0.0%") else text, (x[i], max(ours[i, c], published[i, c])),
-                                xytext=(0, 2), textcoords="offset points", ha="center",
-                                fontsize=7)
+                    ax.annotate("0.0%" if text in ("+0.0%", "-0.0%") else text,
+                                (x[i], max(ours[i, c], published[i, c])), xytext=(0, 2),
+                                textcoords="offset points", ha="center", fontsize=7)
             if column == "W" and bound is not None:
                 ax.axhline(bound, color=BOUND_COLOR, ls=":", lw=1.3)
             ax.set_xticks(x, names, rotation=30)
@@ -68,7 +68,7 @@ def plot_table1_bars(table1: Table1Run, out: Path, formats: Sequence[str]) -> li
                          if bound is not None else []),
                       loc="center", frameon=False)
         fig.suptitle("Table 1 of Dumitriu et al. (2018): ours beside the paper's")
-        return save(fig, out, "table1_bars", formats)
+        return save(fig, out, stem("table1_bars"), formats)
 
 
 def draw_table1(table1: Table1Run, formats: Sequence[str] = ("png",),
@@ -83,10 +83,10 @@ def draw_table1(table1: Table1Run, formats: Sequence[str] = ("png",),
     robot, dt = config.robot_model(), config.task_model().dt
     techniques = technique_solutions(table1)
     for name, solution in techniques.items():
-        paths += plot_history(solution, robot, dt, out, f"history_{slug(name)}", formats,
+        paths += plot_history(solution, robot, dt, out, stem("history", name), formats,
                               f"the paper's {name} technique")
-    paths += plot_compare(list(techniques.values()), robot, dt, out, "compare_techniques",
+    paths += plot_compare(list(techniques.values()), robot, dt, out, stem("compare_techniques"),
                           formats, "the paper's four techniques")
-    paths += plot_stick(techniques["linear"], robot, dt, out, "stick_linear", formats,
+    paths += plot_stick(techniques["linear"], robot, dt, out, stem("stick", "linear"), formats,
                         "the paper's linear technique")
     return paths

@@ -24,7 +24,7 @@ from ..dynamics import torque_history
 from ..results import FILE_MODE
 from ..robot import Robot
 from ..rundir import Motion, Run, Table1Run, torque_limits
-from .registry import slug
+from .registry import stem
 from .style import (JOINT_COLORS, SOLUTION_COLORS, STYLE, TECHNIQUE_COLORS, Say, new_figure,
                     num, plt, save, sci, technique_color, tell, wrap)
 
@@ -364,11 +364,12 @@ def solution_figures(solution: Solution, config: RunConfig, out: Path,
     """``history_<name>``, and ``stick_<name>`` and ``motion_<name>.gif`` when asked, of one
     solution of a run of ``config`` (its torque limits drawn), into ``out``."""
     robot, dt = config.robot_model(), config.task_model().dt
-    name = slug(solution.key)
-    paths = plot_history(solution, robot, dt, out, f"history_{name}", formats, title,
+    paths = plot_history(solution, robot, dt, out, stem("history", solution.key), formats, title,
                          torque_limits(config))
     if stick:
-        paths += plot_stick(solution, robot, dt, out, f"stick_{name}", formats, title)
+        paths += plot_stick(solution, robot, dt, out, stem("stick", solution.key), formats,
+                            title)
     if animate:
-        paths.append(write_animation(solution, robot, dt, out, f"motion_{name}", title, say))
+        paths.append(write_animation(solution, robot, dt, out, stem("motion", solution.key),
+                                     title, say))
     return paths
