@@ -49,7 +49,7 @@ def groups(batch):
 
 @pytest.fixture(scope="module")
 def drawn(batch, tmp_path_factory):
-    """A copy of the batch with its figures and every run's own, and what plot_any returned."""
+    """A copy of the batch with its figures and every run's own, and what draw returned."""
     copy = tmp_path_factory.mktemp("drawn") / "batch"
     shutil.copytree(batch, copy)
     return copy, draw(copy, runs=True, animate=False, say=None)

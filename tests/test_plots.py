@@ -67,7 +67,7 @@ def _check_report(directory: Path) -> str:
     return text
 
 
-def test_plot_run_writes_every_figure_and_a_report(results):
+def test_drawing_a_run_writes_every_figure_and_a_report(results):
     """A search run: convergence, front, histories, stick figure, comparison and a small GIF."""
     paths = draw(results["run"], say=None)
     stems = _stems(paths)
@@ -84,7 +84,7 @@ def test_plot_run_writes_every_figure_and_a_report(results):
     assert "Best solution" in text and "W / W(linear)" in text
 
 
-def test_plot_any_detects_table1_and_batch_directories(results):
+def test_draw_detects_table1_and_batch_directories(results):
     """draw finds the Table 1 figures and the batch's figures, each with its report."""
     assert rundir.kind_of(results["table1"]) == rundir.TABLE1
     assert rundir.kind_of(results["batch"]) == rundir.BATCH
