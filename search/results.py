@@ -53,11 +53,14 @@ OWN_FILES = {
     "reproduce": {MANIFEST, LOCK, "README.md"},
 }
 FIGURE_SUFFIXES = {".png", ".svg", ".pdf", ".gif"}
-#: The figure files ``search.plots`` writes into a ``plots/`` folder (stems as in
-#: ``search.report.known_figure``); anything else there is the user's.
-FIGURE_NAME = re.compile(r"(convergence|pareto|compare_techniques|table1_bars|batch_convergence|"
-                         r"batch_final|batch_pareto|(history|stick|motion)_[A-Za-z0-9_+\-]+)"
-                         r"\.(png|svg|pdf|gif)")
+#: The figure files ``search.plots`` writes into a ``plots/`` folder, exactly the names of
+#: ``search.plots.registry`` (``tests/test_rundir.py`` checks that both agree on every candidate
+#: name); anything else there is the user's.
+FIGURE_NAME = re.compile(
+    r"(?:(?:convergence|pareto|compare_techniques|table1_bars|batch_convergence|batch_final|"
+    r"batch_pareto|(?:history|stick)_(?:best_work|knee|lowest_peak|accel_decel|cos_var|linear|"
+    r"bilinear))\.(?:png|svg|pdf)|motion_(?:best_work|knee|lowest_peak|accel_decel|cos_var|"
+    r"linear|bilinear)\.gif)")
 #: Largest results file read back (manifests, configs, checkpoints, CSVs): a symlink to
 #: /dev/zero or a huge foreign file must not be read until memory runs out.
 MAX_READ_BYTES = 1 << 30

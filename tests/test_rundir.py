@@ -172,9 +172,6 @@ def _candidate_names():
             for tail in ["", *(f"_{name}" for name in names)]]
 
 
-@pytest.mark.xfail(strict=True, reason="results.FIGURE_NAME is broader than the registry: it "
-                   "takes history_/stick_/motion_ with any name and any suffix (motion_*.png, "
-                   "convergence.gif); it needs the registry's exact names (see the report)")
 def test_results_figure_name_matches_nothing_the_registry_cannot_produce():
     from search.plots import registry
     from search.results import FIGURE_NAME
