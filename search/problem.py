@@ -18,6 +18,7 @@ apply Deb's rules to the pair (``search.algorithms.constraints``). The constrain
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -61,9 +62,11 @@ class Objectives:
     measures: Measures | None = None
     names: tuple[str, str] = DEFAULT_OBJECTIVES
 
-    @property
+    # cached_property: the runner, the archive and the algorithm each read these once per
+    # generation; a frozen dataclass keeps them in its __dict__ like any attribute.
+    @cached_property
     def feasible(self) -> np.ndarray:
-        return self.violation == 0
+        return _read_only(self.violation == 0)
 
     def total(self, name: str) -> np.ndarray:
         """The total of objective ``name`` as computed (feasible or not), shape (P,): a sum over
@@ -77,14 +80,14 @@ class Objectives:
         raise ValueError(f"objective {name!r} needs every measure; these objectives hold only "
                          f"work and peaks")
 
-    @property
+    @cached_property
     def work(self) -> np.ndarray:
         """The first objective as computed (by default the total absolute work W in J), shape
         (P,): what single-objective searches minimise; meaningful where ``feasible``, +inf where
         the evaluation is not finite."""
         return self._finite(self.total(self.names[0]))
 
-    @property
+    @cached_property
     def peak_torque(self) -> np.ndarray:
         """The second objective as computed (by default max_i max_t |Gamma_i| in Nm), shape
         (P,), +inf where the evaluation is not finite."""
@@ -98,7 +101,13 @@ class Objectives:
     @staticmethod
     def _finite(values: np.ndarray) -> np.ndarray:
         # NaN (a diverged evaluation) would make every comparison false; +inf orders it last.
-        return np.where(np.isnan(values), np.inf, values)
+        return _read_only(np.where(np.isnan(values), np.inf, values))
+
+
+def _read_only(values: np.ndarray) -> np.ndarray:
+    """``values``, no longer writable: a cached array is shared by every reader."""
+    values.flags.writeable = False
+    return values
 
 
 def _limits(*limits: tuple[float, ...] | None) -> np.ndarray | None:

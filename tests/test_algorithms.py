@@ -149,3 +149,42 @@ def test_an_algorithm_holds_exactly_its_own_parameters(name):
     assert {f: getattr(algorithm.parameters, f) for f in fields} == {
         f: getattr(config, f) for f in fields}
     assert not hasattr(algorithm, "config")
+
+
+@pytest.mark.parametrize("name", ["ga", "nsga2"])
+def test_runs_in_threads_draw_only_from_their_own_generators(name):
+    """Two runs in two threads at once, beside a thread drawing from the global ``random`` (as
+    a Dask worker's event loop does), ask exactly what each asks alone."""
+    import random
+    import sys
+    import threading
+
+    def asked(seed):
+        problem, algorithm = make(name, seed=seed)
+        return np.concatenate(advance(problem, algorithm, 12))
+
+    alone = {seed: asked(seed) for seed in (1, 2)}
+    stop, together = threading.Event(), {}
+
+    def noise():
+        while not stop.is_set():
+            random.random()
+            random.choice([1, 2, 3])
+
+    workers = [threading.Thread(target=lambda s=s: together.__setitem__(s, asked(s)))
+               for s in (1, 2)]
+    drawer = threading.Thread(target=noise)
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)       # switch threads every few bytecodes: interleave them
+    try:
+        drawer.start()
+        for worker in workers:
+            worker.start()
+        for worker in workers:
+            worker.join()
+    finally:
+        stop.set()
+        drawer.join()
+        sys.setswitchinterval(interval)
+    for seed in (1, 2):
+        np.testing.assert_array_equal(together[seed], alone[seed])

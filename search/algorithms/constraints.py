@@ -33,34 +33,40 @@ class ConstrainedFitness(base.Fitness):
 
     violation: float = 0.0
 
-    def _rank(self) -> tuple:
-        return (-self.violation, self.wvalues)
-
     def dominates(self, other: "ConstrainedFitness", obj=slice(None)) -> bool:
         if self.violation != other.violation:
             return self.violation < other.violation
         return self.violation == 0 and super().dominates(other, obj)
 
+    # Each comparison is one frame, no tuple built: tournaments make millions of them.
     def __hash__(self) -> int:
-        return hash(self._rank())
+        return hash((self.violation, self.wvalues))
 
     def __gt__(self, other) -> bool:
-        return self._rank() > other._rank()
+        if self.violation != other.violation:
+            return self.violation < other.violation
+        return self.wvalues > other.wvalues
 
     def __ge__(self, other) -> bool:
-        return self._rank() >= other._rank()
-
-    def __le__(self, other) -> bool:
-        return self._rank() <= other._rank()
+        if self.violation != other.violation:
+            return self.violation < other.violation
+        return self.wvalues >= other.wvalues
 
     def __lt__(self, other) -> bool:
-        return self._rank() < other._rank()
+        if self.violation != other.violation:
+            return self.violation > other.violation
+        return self.wvalues < other.wvalues
+
+    def __le__(self, other) -> bool:
+        if self.violation != other.violation:
+            return self.violation > other.violation
+        return self.wvalues <= other.wvalues
 
     def __eq__(self, other) -> bool:
-        return self._rank() == other._rank()
+        return self.violation == other.violation and self.wvalues == other.wvalues
 
     def __ne__(self, other) -> bool:
-        return self._rank() != other._rank()
+        return not self.__eq__(other)
 
     def __deepcopy__(self, memo):
         twin = super().__deepcopy__(memo)

@@ -3,12 +3,13 @@
 * ``creator`` classes are created here, once, at import: ``FitnessWork`` (minimise W),
   ``FitnessWorkPeak`` (minimise W and peak torque), both ``constraints.ConstrainedFitness``
   (Deb's rules on a violation beside the values), and list-based individuals for each.
-* DEAP's operators draw from the ``random`` their modules imported. That name is replaced here,
-  once, by a stand-in that sends each call to the generator of the calling thread: each run owns
-  a private ``random.Random`` state, which :func:`own_random` hands to its thread for one step,
-  so runs never share or leak random state, whatever else runs in the process, and other
-  threads drawing from the global ``random`` (a Dask worker's event loop does) cannot change a
-  run's draws.
+* DEAP's operators draw from the ``random`` their modules imported. Each run owns a private
+  ``random.Random`` state; for one step, :func:`own_random` points that name, in DEAP's
+  operator modules only, at the run's generator, and puts the module back after. A lock lets
+  one thread at a time hold DEAP's operators (they are pure Python, so under the GIL this costs
+  no parallelism), so runs in several threads of one process never share or leak random state;
+  and other threads drawing from the global ``random`` (a Dask worker's event loop does) never
+  touch a run's generator, nor the run theirs.
 """
 from __future__ import annotations
 
@@ -35,34 +36,19 @@ if not hasattr(creator, "FitnessWork"):
     creator.create("WorkPeakIndividual", list, fitness=creator.FitnessWorkPeak)
 
 
-class _ThreadRandom(threading.local):
-    """Stands in for the ``random`` module inside DEAP's operator modules: a call goes to the
-    generator its thread holds through :func:`own_random`, else to the global ``random``."""
-
-    generator: random.Random | None = None
-
-    # The calls DEAP's operators make most, spelled out: __getattr__ costs twice as much.
-    def random(self) -> float:
-        return (self.generator or random).random()
-
-    def choice(self, sequence):
-        return (self.generator or random).choice(sequence)
-
-    def __getattr__(self, name: str):
-        return getattr(self.generator or random, name)
-
-
-_THREAD_RANDOM = _ThreadRandom()
-# The global ``random`` is shared by every thread of the process (a Dask worker's event loop
-# draws from it about twice a second), so a run's draws may never pass through it.
-for _module in (crossover, emo, mutation, selection, algorithms):
-    _module.random = _THREAD_RANDOM
+#: The DEAP modules whose ``random`` the operators draw from.
+_OPERATOR_MODULES = (crossover, emo, mutation, selection, algorithms)
+#: Held while a run's generator is in DEAP's modules (re-entrant: a step may nest one).
+_HOLD = threading.RLock()
 
 
 @contextlib.contextmanager
 def own_random(state: list) -> Iterator[random.Random]:
-    """Run a block with DEAP's operators drawing from ``state[0]`` in this thread only; store
-    the new state back. Other threads, and the global ``random``, are not touched.
+    """Run a block with DEAP's operators drawing from ``state[0]``; store the new state back.
+
+    The global ``random`` is not touched, and no other thread's DEAP block runs meanwhile.
+    (A thread-local stand-in for ``random`` did the same without the lock, but its attribute
+    lookup made every draw 3x dearer: a 1000-individual GA generation 8% slower.)
 
     Args:
         state: a one-element list holding a ``random.getstate()`` tuple; updated in place.
@@ -70,14 +56,18 @@ def own_random(state: list) -> Iterator[random.Random]:
     Yields:
         The generator in that state, for the block's own draws.
     """
-    generator = random.Random()
+    generator = random.Random(0)   # a seed of its own costs an os.urandom call; replaced next
     generator.setstate(state[0])
-    outside, _THREAD_RANDOM.generator = _THREAD_RANDOM.generator, generator
-    try:
-        yield generator
-    finally:
-        state[0] = generator.getstate()
-        _THREAD_RANDOM.generator = outside
+    with _HOLD:
+        outside = [module.random for module in _OPERATOR_MODULES]
+        for module in _OPERATOR_MODULES:
+            module.random = generator
+        try:
+            yield generator
+        finally:
+            state[0] = generator.getstate()
+            for module, previous in zip(_OPERATOR_MODULES, outside):
+                module.random = previous
 
 
 def python_random_state(seed_sequence: np.random.SeedSequence) -> tuple:
