@@ -91,7 +91,7 @@ def kind_of(path: str | Path) -> str:
         f"Table 1 run, or summary.csv and <group>/seed-<s>/ runs of a batch)")
 
 
-def saved_config(directory: str | Path) -> RunConfig:
+def saved_config(directory: str | Path, text: str | None = None) -> RunConfig:
     """The config of a results directory, from its ``config.yaml``.
 
     The file is the resolved config the run was made with. When today's ``load_config`` refuses
@@ -99,15 +99,17 @@ def saved_config(directory: str | Path) -> RunConfig:
     their types and per-key checks, only the cross-key checks skipped: the files it made are to be
     drawn, not a new run started.
 
+    ``text``: the file's content, when the caller has read it already.
+
     Raises:
         ResultsDirError: if there is no config.yaml, or it cannot be read even so.
     """
     from .config import ConfigError, load_saved_config
     path = Path(directory) / "config.yaml"
-    if not path.exists():
+    if text is None and not path.exists():
         raise ResultsDirError(f"{directory}: config.yaml is missing")
     try:
-        return load_saved_config(path)
+        return load_saved_config(path, text)
     except ConfigError as error:
         raise ResultsDirError(str(error)) from None
 
@@ -324,6 +326,7 @@ class Run:
         best: best.json ({} when missing).
         problem: robot, task and family of the config; ``problem.decode`` and
             ``problem.trajectories`` turn genomes into named parameters and joint angles.
+        config_text: config.yaml as saved (the explorer shows it).
         curated: inside a ``search reproduce`` folder (its report links committed files only).
     """
 
@@ -335,6 +338,7 @@ class Run:
     front_genes: np.ndarray
     best: dict
     problem: Problem
+    config_text: str = ""
     curated: bool = False
     _motions: dict[str, Motion] = field(default_factory=dict, repr=False)
 
@@ -356,11 +360,6 @@ class Run:
     @property
     def has_best(self) -> bool:
         return self.best.get("total_work") is not None and bool(self.best.get("genes"))
-
-    @cached_property
-    def config_text(self) -> str:
-        """config.yaml as saved (the explorer shows it)."""
-        return read_text(self.path / "config.yaml")
 
     @cached_property
     def techniques(self) -> dict[str, Motion]:
@@ -444,7 +443,10 @@ def load_run(path: str | Path) -> Run:
         DamagedFileError: a saved file that does not hold what this version writes.
     """
     path = Path(path)
-    config = saved_config(path)
+    if not (path / "config.yaml").exists():
+        raise ResultsDirError(f"{path}: config.yaml is missing")
+    config_text = read_text(path / "config.yaml")     # parsed and shown, read once
+    config = saved_config(path, config_text)
     problem = build_problem(config)
     gene_names = problem.gene_names
     convergence = {}
@@ -473,7 +475,7 @@ def load_run(path: str | Path) -> Run:
             [float(v) for v in best["genes"].values()]
     manifest = _mapping(path / "manifest.json")
     return Run(path, config, manifest, convergence, front, genes, best, problem,
-               curated=curated(path))
+               config_text=config_text, curated=curated(path))
 
 
 # ------------------------------------------------------------------------------ Table 1

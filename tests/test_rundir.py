@@ -57,11 +57,6 @@ def _reads_during(folder: Path, action) -> Counter:
     return reads
 
 
-#: config.yaml is read twice: parsed by search.config, and as text for report.html (the config
-#: loader takes a path, not text).
-TWICE = {"config.yaml"}
-
-
 @pytest.mark.parametrize("kind", ["run", "table1", "batch"])
 def test_drawing_a_folder_reads_each_saved_file_once(folders, kind):
     """outputs.draw loads the folder once and hands the same object to the figures, report.md
@@ -76,8 +71,7 @@ def test_drawing_a_folder_reads_each_saved_file_once(folders, kind):
                                                         "best.json", "manifest.json")}}[kind]
     assert expected <= set(reads)
     for name, count in reads.items():
-        allowed = 2 if Path(name).name in TWICE and kind != "table1" else 1
-        assert count <= allowed, f"{name} read {count} times"
+        assert count == 1, f"{name} read {count} times"
 
 
 def test_the_techniques_are_computed_once_per_folder(folders, monkeypatch):

@@ -36,7 +36,8 @@ def _under(key: str, ancestor: str) -> bool:
 
 def load_config(path: str | Path, overrides: typing.Sequence[tuple[str, Any]] = (),
                 seed: int | None = None,
-                shared: typing.Sequence[tuple[str, Any]] = ()) -> tuple[RunConfig, dict]:
+                shared: typing.Sequence[tuple[str, Any]] = (),
+                text: str | None = None) -> tuple[RunConfig, dict]:
     """Load and validate a run config.
 
     A key given a value of its own (not its default) that the config's algorithm, or its job,
@@ -48,6 +49,8 @@ def load_config(path: str | Path, overrides: typing.Sequence[tuple[str, Any]] = 
         seed: replaces the config's seed when given.
         shared: overrides an experiment gives every config: applied like ``overrides`` where
             they apply to the config's algorithm and job, left out where they do not.
+        text: the file's content when the caller has read it already; ``path`` still names it
+            in errors.
 
     Returns:
         (config, resolved): the validated config and the plain dict it was built from, with the
@@ -94,7 +97,7 @@ def load_config(path: str | Path, overrides: typing.Sequence[tuple[str, Any]] = 
         data["robot"] = robot_data
         robot_file[:] = [(robot_path, _key_lines(robot_node))]
 
-    data, node = _read_yaml(path, fail)
+    data, node = _read_yaml(path, fail, text)
     lines.update(_key_lines(node))
     if data is None:
         data = {}
@@ -361,23 +364,25 @@ def load_robot(path: str | Path) -> Robot:
     return robot_model(robot)
 
 
-def load_saved_config(path: str | Path) -> RunConfig:
+def load_saved_config(path: str | Path, text: str | None = None) -> RunConfig:
     """A run directory's ``config.yaml``, for drawing its results rather than running it.
 
     The file is a resolved config. Each key is still read with its type and per-key checks; if
     today's cross-key rules (added after the run was made) refuse it, it is accepted anyway.
+
+    ``text``: the file's content when the caller has read it already.
 
     Raises:
         ConfigError: if the file is missing, not YAML, or a key fails its own checks.
     """
     path = Path(path)
     try:
-        return load_config(path)[0]
+        return load_config(path, text=text)[0]
     except ConfigError:
         def fail(key: str, message: str, line: int | None = None) -> ConfigError:
             return ConfigError(path, key, message, line)
 
-        data, _ = _read_yaml(path, fail)
+        data, _ = _read_yaml(path, fail, text)
         if not isinstance(data, dict):
             raise fail("", "expected a mapping of keys at the top level") from None
         return _build(RunConfig, data, "", fail)

@@ -79,8 +79,18 @@ def _line_of(lines: dict[str, int], key: str) -> int | None:
     return None
 
 
-def _read_yaml(path: Path, fail_file: typing.Callable[..., ConfigError]) -> tuple[Any, yaml.Node]:
-    """Read one YAML file; ``fail_file(key, message, line=None)`` makes the errors."""
+def _read_yaml(path: Path, fail_file: typing.Callable[..., ConfigError],
+               text: str | None = None) -> tuple[Any, yaml.Node]:
+    """Read one YAML file; ``fail_file(key, message, line=None)`` makes the errors.
+
+    ``text``: the file's content, already read by the caller (a results folder is read once);
+    parsed as if read from ``path``.
+    """
+    return _parse_yaml(_read_text(path, fail_file) if text is None else text, fail_file)
+
+
+def _read_text(path: Path, fail_file: typing.Callable[..., ConfigError]) -> str:
+    """The text of a YAML file, refusing what is no config: not a regular file, too large."""
     try:
         regular, size = path.is_file(), path.stat().st_size if path.is_file() else 0
     except (OSError, ValueError):
@@ -90,7 +100,7 @@ def _read_yaml(path: Path, fail_file: typing.Callable[..., ConfigError]) -> tupl
     if size > MAX_YAML_BYTES:
         raise fail_file("", f"over {MAX_YAML_BYTES // 2**20} MiB: not a config")
     try:
-        text = path.read_text(encoding="utf-8")
+        return path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise fail_file("", "file not found") from None
     except IsADirectoryError:
@@ -101,6 +111,10 @@ def _read_yaml(path: Path, fail_file: typing.Callable[..., ConfigError]) -> tupl
         raise fail_file("", f"cannot read: {error.strerror or error}") from None
     except ValueError as error:  # e.g. a NUL in the path
         raise fail_file("", f"cannot read: {error}") from None
+
+
+def _parse_yaml(text: str, fail_file: typing.Callable[..., ConfigError]) -> tuple[Any, yaml.Node]:
+    """YAML text to (data, node), refusing syntax errors and duplicate keys with their line."""
     try:
         node = yaml.compose(text, Loader=yaml.SafeLoader)
         data = yaml.safe_load(text)
