@@ -6,7 +6,7 @@ embedded as JSON, its code is vanilla JavaScript drawing inline SVG, and it refe
 script, style sheet or font, so it works when opened from ``file://``. It shows:
 
 * the front, total work W (J) against peak torque (Nm) on log axes, with the paper's four
-  techniques and, where ``search.bound`` is available, the lower bound on W as a vertical line;
+  techniques and, where a bound holds, the lower bound on W (the run's, as the figures) as a line;
   hovering a point shows its W, W / bound and its peak torque per joint;
 * for the clicked point (or technique): its numbers (W, W per joint, peaks per joint, genes) in a
   detail panel, its joint angles, torques and power against time (one panel per joint and
@@ -34,7 +34,7 @@ from .results import atomic_write_text
 from .rundir import TABLE1, Batch, Folder, ResultsDirError, Run, kind_of, load
 
 __all__ = ["write_explorer", "explorer_data", "explorer_html", "decimate", "round_significant",
-           "script_json", "work_bound", "HISTORY_SAMPLES", "DIGITS"]
+           "script_json", "HISTORY_SAMPLES", "DIGITS"]
 
 #: Target number of samples of each embedded time history (the result has 1 to 2 times as many).
 HISTORY_SAMPLES = 160
@@ -130,22 +130,6 @@ def _series_arrays(q: np.ndarray, dt: float, robot, work: np.ndarray | None = No
             "t": round_significant(thin["t"]).tolist(), **curves}
 
 
-def work_bound(config) -> float | None:
-    """The lower bound on total work W (J) of a config's robot and task; None where none holds
-    (an arm with gravity: see ``search.bound``)."""
-    try:
-        from .bound import work_lower_bound
-    except ImportError:
-        return None
-    robot = config.robot_model()
-    if robot.gravity:   # the bound holds in the horizontal plane only (search.bound)
-        return None
-    return float(work_lower_bound(robot, config.task_model()).bound)
-
-
-# ------------------------------------------------------------------------------ data
-
-
 def _run_series(run: Run, group: str, seed: int | None, color: str,
                 bound: float | None) -> dict:
     """Everything the page shows of one run."""
@@ -193,24 +177,6 @@ def _technique_series(run: Run, bound: float | None) -> dict:
     }
 
 
-def _bounds(runs: list[Run]) -> list[float | None]:
-    """The work bound of each run, computed once per robot, postures and duration (the bound
-    does not depend on the time grid)."""
-    known: list[tuple[tuple, float | None]] = []
-    out = []
-    for run in runs:
-        task = run.config.task
-        key = (run.config.robot, task.start_deg, task.end_deg, task.duration)
-        for other, value in known:
-            if other == key:
-                break
-        else:
-            value = work_bound(run.config)
-            known.append((key, value))
-        out.append(value)
-    return out
-
-
 def _explorable(folder: str | Path | Folder) -> Run | Batch:
     """The run or batch to explore (loaded when given as a path).
 
@@ -250,7 +216,7 @@ def explorer_data(folder: str | Path | Folder) -> dict:
                 entries.append((run, group.name, int(seed) if seed.isdigit() else seed, color))
         title = f"Batch {folder.name}"
     runs = [entry[0] for entry in entries]
-    bounds = _bounds(runs)
+    bounds = [run.bound for run in runs]   # the figures' bound: best.json's, else computed
     series = [_run_series(run, group, seed, color, bound)
               for (run, group, seed, color), bound in zip(entries, bounds)]
     first = runs[0].config

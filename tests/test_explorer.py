@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import yaml
 
-from search import cli, explorer
+from search import cli, explorer, rundir
 from search.dynamics import torque_history
 from search.rundir import load_run
 from search.results import read_csv
@@ -65,7 +65,7 @@ def pages(tmp_path_factory):
     assert cli.main(["batch", str(experiment), "--out", str(root / "batch"), "--quiet",
                      "--no-plots"]) == 0
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(explorer, "work_bound", lambda config: BOUND)
+        patch.setattr(rundir.Run, "bound", property(lambda run: BOUND))
         for directory in (run, hostile, root / "batch"):
             explorer.write_explorer(directory)
     return {"run": run, "hostile": hostile, "batch": root / "batch"}
@@ -117,24 +117,11 @@ def test_script_json_cannot_end_its_script_element():
     assert json.loads(text) == data
 
 
-def test_work_bound_uses_search_bound_when_importable(monkeypatch):
-    config = load_run_config()
-
-    class Fake:
-        @staticmethod
-        def work_lower_bound(robot, task):
-            assert robot == config.robot_model() and task == config.task_model()
-            return type("WorkBound", (), {"bound": 1.25e-5})()
-
-    monkeypatch.setitem(__import__("sys").modules, "search.bound", Fake)
-    assert explorer.work_bound(config) == 1.25e-5
-    monkeypatch.setitem(__import__("sys").modules, "search.bound", None)   # import fails
-    assert explorer.work_bound(config) is None
-
-
-def load_run_config():
-    from search.config import load_config
-    return load_config(ROOT / "configs/paper_nsga2.yaml")[0]
+def test_the_page_bound_is_the_runs_own(pages):
+    """The page's bound is the one the figures and best.json give (one source)."""
+    saved = json.loads((pages["run"] / "best.json").read_text())["work_lower_bound"]
+    data = explorer.explorer_data(pages["run"])
+    assert saved > 0 and [s["bound"] for s in data["series"] if s["kind"] == "run"] == [saved]
 
 
 # ------------------------------------------------------------------------------ page data
@@ -237,7 +224,7 @@ def test_batch_page_holds_every_run_coloured_by_config(pages):
 
 
 def test_without_a_bound_the_page_has_none(pages, monkeypatch):
-    monkeypatch.setattr(explorer, "work_bound", lambda config: None)
+    monkeypatch.setattr(rundir.Run, "bound", property(lambda run: None))
     data = explorer.explorer_data(pages["run"])
     assert [s["bound"] for s in data["series"]] == [None, None]
     assert "null" in explorer.script_json(data)         # and the page's JSON is valid
