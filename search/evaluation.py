@@ -60,3 +60,15 @@ def finite_differences(q: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray
     qd = np.diff(q, axis=1) / dt
     qdd = np.diff(qd, axis=1) / dt
     return q[:, :-2], qd[:, :-1], qdd
+
+
+def trajectory_batch(q: np.ndarray, n_joints: int) -> np.ndarray:
+    """Joint angles as float64 (P, N + 1, J), (N + 1, J) being P = 1; a ValueError for any
+    other shape, or fewer than the 3 samples the forward differences need."""
+    q = np.asarray(q, dtype=np.float64)
+    if q.ndim == 2:
+        q = q[None]
+    if q.ndim != 3 or q.shape[1] < 3 or q.shape[2] != n_joints:
+        raise ValueError(f"q must have shape (P, N + 1, {n_joints}) with N + 1 >= 3 samples, "
+                         f"got {q.shape}")
+    return q

@@ -29,7 +29,7 @@ import dataclasses
 import numpy as np
 
 from .arm import Arm
-from .evaluation import Evaluation, finite_differences
+from .evaluation import Evaluation, finite_differences, trajectory_batch
 from .measures import Measures, energy_measures
 
 #: Samples evaluated per numpy chunk: bounds the memory of the temporaries (about 20 arrays of
@@ -181,16 +181,6 @@ def potential_energy(q: np.ndarray, arm: Arm) -> np.ndarray:
     return arm.gravity * sum(m * y for m, (y, _, _, _) in zip(mass, bodies))
 
 
-def _trajectories(q: np.ndarray, arm: Arm) -> np.ndarray:
-    q = np.asarray(q, dtype=float)
-    if q.ndim == 2:
-        q = q[None]
-    if q.ndim != 3 or q.shape[1] < 3 or q.shape[2] != arm.n_joints:
-        raise ValueError(f"q must have shape (P, N + 1, {arm.n_joints}) with N + 1 >= 3 samples, "
-                         f"got {q.shape}")
-    return q
-
-
 def measures_rne(q: np.ndarray, dt: float, arm: Arm) -> Measures:
     """Every energy measure (:mod:`search.measures`) of a batch of trajectories, numpy, chunked.
 
@@ -206,7 +196,7 @@ def measures_rne(q: np.ndarray, dt: float, arm: Arm) -> Measures:
     Returns:
         :class:`search.measures.Measures`, each array (P, J).
     """
-    q = _trajectories(q, arm)
+    q = trajectory_batch(q, arm.n_joints)
     n_traj, n_samples, n_joints = q.shape
     parts = []
     step = max(1, CHUNK_SAMPLES // n_samples)

@@ -38,7 +38,7 @@ import numpy as np
 
 from . import fused
 from .arm import Arm
-from .evaluation import Evaluation
+from .evaluation import Evaluation, trajectory_batch
 from .measures import Measures
 
 if fused.numba_available():
@@ -301,17 +301,6 @@ def _arm_arguments(arm: Arm) -> tuple:
             float(arm.gravity))
 
 
-def _checked(q: np.ndarray, arm: Arm) -> np.ndarray:
-    """q as float64 (P, N + 1, J), (N + 1, J) being P = 1, or a ValueError."""
-    q = np.asarray(q, dtype=np.float64)
-    if q.ndim == 2:
-        q = q[None]
-    if q.ndim != 3 or q.shape[1] < 3 or q.shape[2] != arm.n_joints:
-        raise ValueError(f"q must have shape (P, N + 1, {arm.n_joints}) with N + 1 >= 3 samples, "
-                         f"got {q.shape}")
-    return q
-
-
 def _require_numba() -> None:
     if not fused.numba_available():
         raise ImportError("search.rne_fused needs numba (pip install numba); "
@@ -321,7 +310,7 @@ def _require_numba() -> None:
 def _run(q: np.ndarray, dt: float, arm: Arm, threads: int | None, full: bool) -> tuple:
     """The kernel's four arrays (work, positive, squared, peak) for q, serial or parallel."""
     _require_numba()
-    q = _checked(q, arm)
+    q = trajectory_batch(q, arm.n_joints)
     if threads is not None and not 1 <= threads <= numba.config.NUMBA_NUM_THREADS:
         raise ValueError(f"threads must be in 1..{numba.config.NUMBA_NUM_THREADS}, got {threads}")
     arguments = (_read_only(q), float(dt), *_arm_arguments(arm), bool(full))
