@@ -37,9 +37,15 @@ def compute_table1(robot: Robot, task: Task, blend_duration: float,
     return rows
 
 
+def _heading(column: str) -> str:
+    """A Table 1 column as the paper prints it: ``max_G1`` is max Γ1."""
+    return column.replace("max_G", "max Γ")
+
+
 def table1_markdown(rows: dict[str, tuple[float, ...]], blend_duration: float,
                     steps: int) -> str:
-    """Ours, the paper's and the relative deviation, cell by cell."""
+    """Ours, the paper's and the relative deviation, cell by cell, each figure to three
+    significant digits in one notation (the paper's), so columns compare at a glance."""
     columns = paper.TABLE1_COLUMNS
     lines = [
         "# Table 1 of Dumitriu et al. (2018), reproduced",
@@ -48,7 +54,7 @@ def table1_markdown(rows: dict[str, tuple[float, ...]], blend_duration: float,
         f"and bilinear blends of {blend_duration} s. Works in J, torques in Nm. Each cell: ours / "
         "paper's (relative deviation).",
         "",
-        "| technique | " + " | ".join(columns) + " |",
+        "| technique | " + " | ".join(_heading(column) for column in columns) + " |",
         "|---|" + "---|" * len(columns),
     ]
     notes = []
@@ -57,10 +63,10 @@ def table1_markdown(rows: dict[str, tuple[float, ...]], blend_duration: float,
         published = paper.TABLE1.get(technique)
         for column, value in zip(columns, ours):
             if published is None:
-                cells.append(f"{value:.3g}")
+                cells.append(f"{value:.2e}")
                 continue
             reference = published[columns.index(column)]
-            cell = f"{value:.3g} / {reference:.3g} ({(value - reference) / reference:+.1%})"
+            cell = f"{value:.2e} / {reference:.2e} ({(value - reference) / reference:+.1%})"
             note = paper.TABLE1_NOTES.get((technique, column))
             if note:
                 notes.append(note)
