@@ -66,8 +66,8 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         print(f"search: warning: {args.trajectory}: angles up to {np.abs(q).max():.4g}: the "
               f"columns are read in rad; were they written in degrees?", file=sys.stderr)
     if args.history or args.plot:
-        from .dynamics import torque_history
-        history = torque_history(q[None], dt, robot)
+        from .dynamics import sampled_history
+        history = sampled_history(q[None], dt, robot)
     if args.history:
         from .results import atomic_write_text
         from .trajectory_io import history_csv_text
@@ -76,7 +76,8 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         from .plots import Solution, plot_history
         target = Path(args.plot)
         solution = Solution("trajectory", Path(args.trajectory).name, q, report["W"],
-                            max(float(p) for p in result.peak_torque[0]), "#000000")
+                            max(float(p) for p in result.peak_torque[0]), "#000000",
+                            history=history, peaks=result.peak_torque[0])
         plot_history(solution, robot, dt, target.parent, target.stem,
                      (target.suffix.lstrip(".") or "png",), Path(args.trajectory).name)
     print(json.dumps(report, indent=2, allow_nan=False))

@@ -132,7 +132,9 @@ def torques(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, robot: Arm) -> np.nd
 
 
 def torque_history(q: np.ndarray, dt: float, robot: Arm) -> dict[str, np.ndarray]:
-    """Time histories of a few trajectories, for plots and reports; any arm (see :func:`torques`).
+    """Time histories of a few trajectories at the samples the objectives sum, k = 0..N-2 (the
+    paper's forward differences); :func:`sampled_history` completes them to T for the history
+    CSVs and figures. Any arm (see :func:`torques`).
 
     Args:
         q: joint angles in rad, shape (P, N + 1, J).
@@ -148,6 +150,36 @@ def torque_history(q: np.ndarray, dt: float, robot: Arm) -> dict[str, np.ndarray
     torque = torques(qk, qd, qdd, robot)
     t = np.arange(qk.shape[1]) * dt
     return {"t": t, "q": qk, "qd": qd, "qdd": qdd, "torque": torque, "power": torque * qd}
+
+
+def sampled_history(q: np.ndarray, dt: float, robot: Arm) -> dict[str, np.ndarray]:
+    """Time histories of sampled trajectories over the whole motion, t_k = k dt, k = 0..N:
+    what the history CSVs, the figures and the explorer show of a via-point family's solution,
+    a paper technique and a trajectory CSV.
+
+    Samples k = 0..N-2 are the paper's forward differences, the samples the objectives sum
+    (:func:`torque_history`, bit for bit). The differences leave the velocity at k = N and the
+    accelerations at k = N-1, N undefined; they are completed with the arm at rest after T,
+    holding the last posture (q_{N+1} = q_{N+2} = q_N), which is how the via-point families and
+    the techniques end by construction: qd_{N-1} = (q_N - q_{N-1}) / dt, qd_N = 0,
+    qdd_{N-1} = -qd_{N-1} / dt and qdd_N = 0, so Gamma_N is the torque holding the arm at rest
+    (zero without gravity). The two completed samples are outside the objectives' sums:
+    W_i = sum_{k=0}^{N-2} |power_ik| dt and the peak is max_{k<=N-2} |Gamma_ik|, as before.
+
+    Args:
+        q: joint angles in rad, shape (P, N + 1, J), N >= 2.
+        dt: time step in s.
+        robot: the arm.
+
+    Returns:
+        ``t`` (s, shape (N + 1,)), and ``q`` (rad), ``qd`` (rad/s), ``qdd`` (rad/s^2),
+        ``torque`` (Nm), ``power`` (W), each (P, N + 1, J).
+    """
+    q = np.asarray(q, dtype=float)
+    held = np.concatenate([q, q[:, -1:], q[:, -1:]], axis=1)
+    history = torque_history(held, dt, robot)
+    history["t"] = np.arange(q.shape[1]) * dt
+    return history
 
 
 def evaluate_numpy(q: np.ndarray, dt: float, robot: Robot) -> Evaluation:

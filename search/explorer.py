@@ -9,16 +9,18 @@ script, style sheet or font, so it works when opened from ``file://``. It shows:
   techniques and, where a bound holds, the lower bound on W (the run's, as the figures) as a line;
   hovering a point shows its W, W / bound and its peak torque per joint;
 * for the clicked point (or technique): its numbers (W, W per joint, peaks per joint, genes) in a
-  detail panel, its joint angles, torques and power against time (one panel per joint and
+  detail panel, its joint angles, speeds, torques and power against time (one panel per joint and
   quantity, each with its own scale: joint 3's torque is ten times smaller than the others), and
   an animated stick figure of the arm;
 * the convergence of every run (best W against evaluations), and each run's config.yaml.
 
-Time histories are computed here, in one vectorised call per run for all its front points
-(trajectories from the genes through the run's family, then
-:func:`search.dynamics.torque_history`), decimated to about ``HISTORY_SAMPLES`` samples and
-rounded to ``DIGITS`` significant digits to keep the file small. The numbers of the detail panel
-(W, per-joint work and peaks) are computed on the run's full grid, not from the decimated curves.
+Time histories are those of the history CSVs and figures, computed here in one vectorised call
+per run for all its front points (:meth:`search.problem.Problem.histories`: exact states for the
+spline and dense families, forward differences completed by the rest at T for the others; the
+techniques' from ``search.rundir``), over the whole motion, decimated to about
+``HISTORY_SAMPLES`` samples and rounded to ``DIGITS`` significant digits to keep the file small.
+The numbers of the detail panel (W, per-joint work and peaks) are the objectives' values, those
+of ``pareto.csv``, not the decimated curves'.
 """
 from __future__ import annotations
 
@@ -28,7 +30,6 @@ from pathlib import Path
 
 import numpy as np
 
-from .dynamics import evaluate, torque_history
 from .plots.style import TECHNIQUE_COLORS, algorithm_color
 from .results import atomic_write_text
 from .rundir import TABLE1, Batch, Folder, ResultsDirError, Run, kind_of, load
@@ -75,23 +76,30 @@ def decimate(t: np.ndarray, history: dict[str, np.ndarray],
     """Time histories thinned to about ``target`` samples, keeping the torque and power peaks.
 
     The n samples are cut into S = ceil(n / k) bins of k = max(1, n // target) samples (the last
-    bin padded with its final sample). Each bin is drawn at its middle sample's time, with the
-    angle of that sample, but with the largest-magnitude torque and power of the bin, so the
-    short spikes of brief blends survive and every series keeps its exact peak.
+    bin padded with its final sample). Each bin is drawn at one sample's time, with the angle
+    and speed of that sample: its middle sample, but the motion's first sample for the first
+    bin and its last (t = T) for the last, so the curves span the whole motion. Torque and power
+    are the bin's largest-magnitude values, so the short spikes of brief blends survive and
+    every series keeps its exact peak.
 
     Args:
         t: sample times in s, shape (n,).
-        history: ``q`` (rad), ``torque`` (Nm), ``power`` (W), each (P, n, J).
+        history: ``q`` (rad), ``torque`` (Nm), ``power`` (W), and optionally ``qd`` (rad/s),
+            each (P, n, J).
         target: wanted number of samples.
 
     Returns:
-        ``t`` (S,) and ``q``, ``torque``, ``power`` of shape (P, S, J).
+        ``t`` (S,) and ``q``, ``torque``, ``power`` (and ``qd``) of shape (P, S, J).
     """
     n = t.shape[0]
     k = max(1, n // target)
     bins = -(-n // k)
-    middle = np.minimum(np.arange(bins) * k + k // 2, n - 1)
-    out = {"t": t[middle], "q": history["q"][:, middle]}
+    drawn = np.minimum(np.arange(bins) * k + k // 2, n - 1)
+    drawn[0], drawn[-1] = 0, n - 1
+    out = {"t": t[drawn]}
+    for name in ("q", "qd"):
+        if name in history:
+            out[name] = history[name][:, drawn]
     for name in ("torque", "power"):
         values = history[name]
         padded = np.pad(values, ((0, 0), (0, bins * k - n), (0, 0)), mode="edge")
@@ -106,27 +114,27 @@ def _finite_list(values: np.ndarray) -> list:
     return [float(v) if np.isfinite(v) else None for v in np.asarray(values, dtype=float)]
 
 
-def _series_arrays(q: np.ndarray, dt: float, robot, work: np.ndarray | None = None,
-                   peak: np.ndarray | None = None) -> dict:
-    """Per-joint work and peaks on the full grid, and decimated histories, of trajectories.
+#: The embedded time histories, as (P, J, S) lists.
+CURVES = ("q", "qd", "torque", "power")
+
+
+def _series_arrays(history: dict[str, np.ndarray], work: np.ndarray,
+                   peak: np.ndarray) -> dict:
+    """Per-joint objectives and decimated histories of trajectories, ready for JSON.
 
     Args:
-        q: joint angles in rad, shape (P, N + 1, J), P >= 1.
-        work, peak: per-joint work (J) and peaks (Nm) of ``q``, (P, J) each, when they are
-            known already; else evaluated here.
+        history: their time histories (``search.problem.Problem.histories`` or
+            ``search.dynamics.sampled_history``), ``t`` (n,) and each quantity (P, n, J).
+        work, peak: their per-joint work (J) and peaks (Nm), (P, J) each: the objectives'
+            values, not the decimated curves'.
 
     Returns:
         JSON-ready lists: ``work_joint`` and ``peak_joint`` (P, J), ``t`` (S,), and ``q``,
-        ``torque``, ``power`` as (P, J, S): joint-major, so each curve is one flat list.
+        ``qd``, ``torque``, ``power`` as (P, J, S): joint-major, so each curve is one flat list.
     """
-    if work is None or peak is None:
-        evaluation = evaluate(q, dt, robot)
-        work, peak = evaluation.work, evaluation.peak_torque
-    history = torque_history(q, dt, robot)
-    thin = decimate(history["t"], history)
-    curves = {name: round_significant(np.swapaxes(thin[name], 1, 2)).tolist()
-              for name in ("q", "torque", "power")}
-    return {"work_joint": work.tolist(), "peak_joint": peak.tolist(),
+    thin = decimate(np.asarray(history["t"]), history)
+    curves = {name: round_significant(np.swapaxes(thin[name], 1, 2)).tolist() for name in CURVES}
+    return {"work_joint": np.asarray(work).tolist(), "peak_joint": np.asarray(peak).tolist(),
             "t": round_significant(thin["t"]).tolist(), **curves}
 
 
@@ -146,12 +154,14 @@ def _run_series(run: Run, group: str, seed: int | None, color: str,
         "genes": run.front_genes.tolist(), "choices": run.choices,
         "convergence": {name: _finite_list(run.convergence[name])
                         for name in ("evaluations", "best_work") if name in run.convergence},
-        "work_joint": [], "peak_joint": [], "t": [], "q": [], "torque": [], "power": [],
+        "work_joint": [], "peak_joint": [], "t": [], **{name: [] for name in CURVES},
     }
     if run.front.shape[0]:
-        # All front points at once: (F, N + 1, J) angles, then one dynamics call.
-        q = problem.trajectories(run.front_genes)
-        series.update(_series_arrays(q, task.dt, robot))
+        # All front points at once: the problem's objectives and time histories, those of
+        # pareto.csv and the history CSVs.
+        evaluation = problem.evaluate(run.front_genes).evaluation
+        series.update(_series_arrays(problem.histories(run.front_genes), evaluation.work,
+                                     evaluation.peak_torque))
     return series
 
 
@@ -161,8 +171,9 @@ def _technique_series(run: Run, bound: float | None) -> dict:
     task, robot = config.task_model(), config.robot_model()
     motions = run.techniques
     names = list(motions)
-    q = np.stack([motions[name].q for name in names])
-    arrays = _series_arrays(q, task.dt, robot, np.stack([motions[n].work for n in names]),
+    history = {name: np.stack([motions[n].history[name] for n in names]) for name in CURVES}
+    history["t"] = motions[names[0]].history["t"]
+    arrays = _series_arrays(history, np.stack([motions[n].work for n in names]),
                             np.stack([motions[n].peak for n in names]))
     return {
         "kind": "techniques", "name": "the paper's techniques", "group": "techniques",
@@ -349,9 +360,10 @@ _BODY = """<h1 id="title"></h1>
 </div>
 <div class="card">
   <h2>Time histories of the selected solution</h2>
-  <svg id="histories" width="1020" height="520" role="img" aria-label="time histories"></svg>
-  <div class="note">Torque and power: the largest-magnitude value of each of the plotted
-    intervals, so spikes are kept; numbers in the panel above are on the full grid.</div>
+  <svg id="histories" width="1020" height="660" role="img" aria-label="time histories"></svg>
+  <div class="note">From t = 0 to T, as the run's history_*.csv files hold them. Torque and
+    power: the largest-magnitude value of each of the plotted intervals, so spikes are kept; the
+    numbers in the panel above are the objectives' (pareto.csv's).</div>
 </div>
 <div class="row">
   <div class="card">
@@ -403,12 +415,22 @@ function fmt(x) {
   if (a === 0 || (a >= 1e-2 && a < 1e4)) return x.toPrecision(4);
   return x.toExponential(3).replace("e+", "e");
 }
-function tick(x) {  // a short tick label
-  var a = Math.abs(x);
-  if (a === 0) return "0";
-  if (a >= 1e-2 && a < 1e4) return String(Number(x.toPrecision(3)));
-  var s = x.toExponential(1).replace("e+", "e").replace(".0e", "e");
-  return s;
+// The labels of an axis's ticks, all in one format: plain decimals, all with the same number
+// of decimals; or, when a tick is below 1e-2 or from 1e4 up (or a log axis spans more than a
+// factor 100), exponent notation, all with the same mantissa digits (8.0e3, 1.0e4, 1.2e4).
+// The fewest digits that show every tick exactly; zero is "0" in exponent notation.
+function tickLabels(values, log) {
+  var sizes = values.filter(function (v) { return v !== 0; }).map(Math.abs);
+  var big = sizes.length && (Math.min.apply(null, sizes) < 1e-2 || Math.max.apply(null, sizes) >= 1e4
+    || (log && Math.max.apply(null, sizes) / Math.min.apply(null, sizes) > 100));
+  var format = big ? function (v, d) { return v === 0 ? "0" : v.toExponential(d).replace("e+", "e"); }
+                   : function (v, d) { return v.toFixed(d); };
+  var most = big ? 3 : 8, labels = [];
+  for (var d = 0; d <= most; d++) {
+    labels = values.map(function (v) { return format(v, d); });
+    if (values.every(function (v, i) { return Math.abs(Number(labels[i]) - v) <= 1e-9 * Math.abs(v); })) break;
+  }
+  return labels;
 }
 function scale(d0, d1, r0, r1, log) {
   var f = log ? Math.log10 : function (v) { return v; };
@@ -460,15 +482,17 @@ function axes(g, box, xs, ys, xlabel, ylabel, opts) {
   xt.minor.forEach(function (v) { var x = xs(v); el("line", {x1: x, x2: x, y1: box.y, y2: box.y + box.h, "class": "grid"}, g); });
   yt.minor.forEach(function (v) { var y = ys(v); el("line", {x1: box.x, x2: box.x + box.w, y1: y, y2: y, "class": "grid"}, g); });
   el("rect", {x: box.x, y: box.y, width: box.w, height: box.h, "class": "frame"}, g);
-  xt.major.forEach(function (v) {
+  var gx = el("g", {"class": "ticks-x"}, g), gy = el("g", {"class": "ticks-y"}, g);
+  var xl = tickLabels(xt.major, xs.log), yl = tickLabels(yt.major, ys.log);
+  xt.major.forEach(function (v, k) {
     var x = xs(v);
     el("line", {x1: x, x2: x, y1: box.y + box.h, y2: box.y + box.h + 4, stroke: "#888"}, g);
-    if (!opts.noXLabels) text(g, x, box.y + box.h + 15, tick(v), {"text-anchor": "middle"});
+    if (!opts.noXLabels) text(gx, x, box.y + box.h + 15, xl[k], {"text-anchor": "middle"});
   });
-  yt.major.forEach(function (v) {
+  yt.major.forEach(function (v, k) {
     var y = ys(v);
     el("line", {x1: box.x - 4, x2: box.x, y1: y, y2: y, stroke: "#888"}, g);
-    text(g, box.x - 6, y + 4, tick(v), {"text-anchor": "end"});
+    text(gy, box.x - 6, y + 4, yl[k], {"text-anchor": "end"});
   });
   if (xlabel) text(g, box.x + box.w / 2, box.y + box.h + 32, xlabel, {"text-anchor": "middle", "class": "axis-label"});
   if (ylabel) {
@@ -564,7 +588,8 @@ function drawFront() {
       }
       node.addEventListener("mouseenter", function () { showTooltip(si, i, x, y); });
       node.addEventListener("mouseleave", hideTooltip);
-      node.addEventListener("click", function () { select(si, i); });
+      // The tooltip goes with the click: it would stay over the panels the click changes.
+      node.addEventListener("click", function () { hideTooltip(); select(si, i); });
     });
   });
   front.ring = el("circle", {r: 8, fill: "none", stroke: "#000", "stroke-width": 2, visibility: "hidden", "pointer-events": "none", "data-testid": "selection-ring"}, svg);
@@ -666,6 +691,7 @@ function fillDetail(s, i) {
 var hist = {};
 var ROWS = [
   {key: "q", label: "angle (deg)", factor: 180 / Math.PI},
+  {key: "qd", label: "speed (deg/s)", factor: 180 / Math.PI},
   {key: "torque", label: "torque (Nm)", factor: 1},
   {key: "power", label: "power \u0393\u03c9 (W)", factor: 1}
 ];
@@ -673,7 +699,7 @@ function drawHistories(s, i) {
   var svg = document.getElementById("histories");
   clear(svg);
   var series = SERIES[s], t = series.t;
-  var left = 70, top = 22, gapX = 78, gapY = 34, width = 1020 - left - 20, height = 520 - top - 48;
+  var left = 70, top = 22, gapX = 78, gapY = 34, width = 1020 - left - 20, height = 660 - top - 48;
   var pw = (width - gapX * (J - 1)) / J, ph = (height - gapY * (ROWS.length - 1)) / ROWS.length;
   var xs0 = t[0], xs1 = series.duration;
   hist = {cursors: [], t: t};
@@ -848,6 +874,7 @@ function init() {
   var bound = boundsKnown() ? "" : "; no lower bound on W available";
   document.getElementById("subtitle").textContent = runs.length + " run" + (runs.length > 1 ? "s" : "") + ", " + points + " front points; robot " + DATA.robot + bound + ".";
   buildDetail();
+  document.getElementById("front").addEventListener("mouseleave", hideTooltip);
   drawFront();
   drawConvergence();
   drawConfigs();

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from .dynamics import (Evaluation, closed_form_applies, evaluate, measures, torque_history,
+from .dynamics import (Evaluation, closed_form_applies, evaluate, measures, sampled_history,
                        torques)
 from .families import MultiSegment
 from .fused import evaluate_knots, numba_available
@@ -190,13 +190,25 @@ class Problem:
         return self.family.trajectories(genomes, task)
 
     def history(self, genome: np.ndarray) -> dict[str, np.ndarray]:
-        """Time histories of one genome on the task's grid, as
-        ``search.dynamics.torque_history`` gives them: the analytic families' exact states at
-        the samples, the via-point families' forward differences (the objective's own)."""
-        genome = np.asarray(genome, dtype=float)[None]
+        """:meth:`histories` of one genome (D,): arrays of shape (1, N + 1, J)."""
+        return self.histories(np.asarray(genome, dtype=float)[None])
+
+    def histories(self, genomes: np.ndarray) -> dict[str, np.ndarray]:
+        """Time histories of genomes (P, D) on the task's whole grid, t_k = k dt, k = 0..N: the
+        one source of the history CSVs, the figures and the explorer.
+
+        Analytic families (spline, dense): their exact states at the samples. Via-point
+        families: the paper's forward differences, the objective's own, completed at k = N-1, N
+        by the rest the families end in at T (``search.dynamics.sampled_history``).
+
+        Returns:
+            ``t`` (s, (N + 1,)), and ``q`` (rad), ``qd`` (rad/s), ``qdd`` (rad/s^2),
+            ``torque`` (Nm), ``power`` (W), each (P, N + 1, J).
+        """
+        genomes = np.atleast_2d(np.asarray(genomes, dtype=float))
         if not self.analytic:
-            return torque_history(self.trajectories(genome), self.task.dt, self.robot)
-        q, qd, qdd = self.family.states(genome, self.task.times, self.task)
+            return sampled_history(self.trajectories(genomes), self.task.dt, self.robot)
+        q, qd, qdd = self.family.states(genomes, self.task.times, self.task)
         torque = torques(q, qd, qdd, self.robot)
         return {"t": self.task.times, "q": q, "qd": qd, "qdd": qdd, "torque": torque,
                 "power": torque * qd}

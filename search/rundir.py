@@ -35,7 +35,7 @@ import numpy as np
 from .archive import LOG_COLUMNS
 from .build import build_problem, hypervolume_reference, work_bound
 from .config import RunConfig
-from .dynamics import evaluate
+from .dynamics import evaluate, sampled_history
 from .families import MultiSegment
 from .problem import Problem
 from .results import DamagedFileError, read_json, read_manifest, read_text
@@ -177,6 +177,14 @@ class Motion:
         max_peak: max_i max_t |Gamma_i| in Nm.
         blends: the (start, end) times in s of its parabolic blends (none for a family without
             blended knots).
+        history: its time histories on the task's whole grid, what the history CSVs hold
+            (``search.problem.Problem.histories``; ``search.dynamics.sampled_history`` for a
+            technique): ``t`` (N + 1,) in s, and ``q``, ``qd``, ``qdd``, ``torque``, ``power``,
+            each (N + 1, J) in SI units.
+
+    ``work``, ``peak``, ``total_work`` and ``max_peak`` are the objectives' values (those of
+    ``pareto.csv`` and ``best.json``): for the spline and dense families on their own quadrature,
+    not from the history's samples.
     """
 
     key: str
@@ -187,13 +195,21 @@ class Motion:
     total_work: float
     max_peak: float
     blends: tuple[tuple[float, float], ...] = ()
+    history: dict = field(default_factory=dict, repr=False)
+
+
+def _one(history: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The first trajectory's arrays of a batch of histories ((P, S, J) -> (S, J))."""
+    return {name: values if name == "t" else values[0] for name, values in history.items()}
 
 
 def _motion(key: str, label: str, q: np.ndarray, dt: float, robot,
             blends: tuple[tuple[float, float], ...]) -> Motion:
+    """A sampled trajectory (a technique) with its forward-difference objectives."""
     result = evaluate(q[None], dt, robot)
     return Motion(key, label, q, result.work[0], result.peak_torque[0],
-                  float(result.total_work[0]), float(result.max_peak_torque[0]), blends)
+                  float(result.total_work[0]), float(result.max_peak_torque[0]), blends,
+                  _one(sampled_history(q[None], dt, robot)))
 
 
 def _windows(decoded: dict[str, np.ndarray]) -> tuple[tuple[float, float], ...]:
@@ -404,11 +420,14 @@ class Run:
         return np.array([genes[name] for name in self.problem.gene_names], dtype=float)
 
     def genome_motion(self, genome: np.ndarray, key: str, label: str) -> Motion:
-        """The trajectory of one genome (D,), with its objectives and blend windows."""
+        """The trajectory of one genome (D,), with its objectives (the problem's own, as the run
+        saved them), blend windows and time histories."""
         genome = np.asarray(genome, dtype=float)
-        q = self.problem.trajectories(genome[None])[0]
-        return _motion(key, label, q, self.problem.task.dt, self.problem.robot,
-                       _windows(self.problem.decode(genome)))
+        result = self.problem.evaluate(genome[None]).evaluation
+        return Motion(key, label, self.problem.trajectories(genome[None])[0], result.work[0],
+                      result.peak_torque[0], float(result.total_work[0]),
+                      float(result.max_peak_torque[0]), _windows(self.problem.decode(genome)),
+                      _one(self.problem.history(genome)))
 
     def motion(self, which: str) -> Motion:
         """A solution of the run (computed once): ``best_work``, ``knee``, ``lowest_peak``, or a

@@ -411,7 +411,8 @@ def _write_results(config: RunConfig, problem: Problem, archive: Archive, rows: 
 
 def _write_histories(problem: Problem, archive: Archive, run_dir: RunDirectory) -> None:
     """history_<which>.csv of the lowest-work, knee and lowest-peak solutions: t, angles,
-    speeds, accelerations, torques and power per joint, on the task's grid."""
+    speeds, accelerations, torques and power per joint at every sample of the task's grid, t = 0
+    to T (``Problem.history``, what the figures and the explorer draw)."""
     from .report import knee_index
     genomes, objectives = archive.front()
     chosen = {"best_work": archive.best_genome}

@@ -98,9 +98,9 @@ def history_csv_text(history: dict) -> str:
     joint the angle, speed, acceleration, torque and power.
 
     Args:
-        history: as ``search.dynamics.torque_history`` gives it, for one trajectory: ``t`` of
-            shape (S,), and ``q``, ``qd``, ``qdd``, ``torque``, ``power`` of shape (S, J) (or
-            (1, S, J)).
+        history: as ``search.problem.Problem.history`` (or ``search.dynamics.sampled_history``
+            for a trajectory CSV) gives it, for one trajectory: ``t`` of shape (S,), and ``q``,
+            ``qd``, ``qdd``, ``torque``, ``power`` of shape (S, J) (or (1, S, J)).
     """
     arrays = [np.asarray(history["t"], dtype=float)[:, None]]
     header = ["t [s]"]

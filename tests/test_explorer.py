@@ -10,7 +10,6 @@ import pytest
 import yaml
 
 from search import cli, explorer, rundir
-from search.dynamics import torque_history
 from search.rundir import load_run
 from search.results import read_csv
 from search.runner import build_problem
@@ -99,13 +98,16 @@ def test_round_significant_has_at_most_four_digits_and_is_close():
 
 
 def test_decimate_keeps_the_largest_magnitude_of_each_bin():
-    """10 samples, target 3: bins of 3 (the last padded with its final sample)."""
+    """10 samples, target 3: bins of 3 (the last padded with its final sample), drawn at their
+    middle samples but the first and the last, drawn at the motion's ends."""
     t = np.arange(10) * 0.5
     torque = np.array([1, -5, 2, 3, 0, 0, 0, 0, -7, 4], dtype=float)[None, :, None]
     q = np.arange(10, dtype=float)[None, :, None]
-    thin = explorer.decimate(t, {"q": q, "torque": torque, "power": -torque}, target=3)
-    assert thin["t"].tolist() == [0.5, 2.0, 3.5, 4.5]          # middle samples 1, 4, 7, 9
-    assert thin["q"][0, :, 0].tolist() == [1.0, 4.0, 7.0, 9.0]
+    thin = explorer.decimate(t, {"q": q, "qd": -q, "torque": torque, "power": -torque},
+                             target=3)
+    assert thin["t"].tolist() == [0.0, 2.0, 3.5, 4.5]          # samples 0, 4, 7, 9
+    assert thin["q"][0, :, 0].tolist() == [0.0, 4.0, 7.0, 9.0]
+    assert thin["qd"][0, :, 0].tolist() == [-0.0, -4.0, -7.0, -9.0]
     assert thin["torque"][0, :, 0].tolist() == [-5.0, 3.0, -7.0, 4.0]
     assert thin["power"][0, :, 0].tolist() == [5.0, -3.0, 7.0, -4.0]
 
@@ -179,13 +181,14 @@ def test_histories_are_the_front_points_motions(pages):
     assert np.array(series["power"]).shape == q.shape and len(series["t"]) == samples
     # Each series' largest |torque| is its joint's peak on the full grid, to 4 digits.
     np.testing.assert_allclose(np.abs(torque).max(axis=2), series["peak_joint"], rtol=5e-4)
-    # The last point, on its own: angles of its trajectory at the plotted instants.
+    # The last point, on its own: angles of its trajectory at the plotted instants, to T.
     problem = build_problem(run.config)
-    alone = torque_history(problem.trajectories(run.front_genes[-1:]), problem.task.dt,
-                           problem.robot)
+    alone = problem.history(run.front_genes[-1])
     index = np.round(np.array(series["t"]) / problem.task.dt).astype(int)
+    assert index[0] == 0 and index[-1] == problem.task.steps
     np.testing.assert_allclose(q[-1].T, alone["q"][0, index], rtol=5e-4, atol=1e-12)
     np.testing.assert_allclose(q[-1][:, 0], problem.task.start, rtol=5e-4)
+    np.testing.assert_allclose(q[-1][:, -1], problem.task.end, rtol=5e-4)
 
 
 def test_page_references_nothing_external(pages):

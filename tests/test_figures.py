@@ -19,7 +19,7 @@ from search.plots import trajectory
 from search.batch import run_batch
 from search.build import build_problem
 from search.config import load_config, load_experiment
-from search.dynamics import evaluate, torque_history
+from search.dynamics import evaluate
 from search.outputs import draw, plot_solution
 from search.results import FILE_MODE, read_csv
 from search.runner import run as run_config
@@ -119,8 +119,8 @@ def test_spiky_torques_get_a_zoomed_twin_per_joint(batch):
     run = _run(batch, "paper_nsga2.yaml")
     linear = plots.run_solution(run, "linear")
     config = run.config
-    torque = torque_history(linear.q[None], config.task_model().dt,
-                            config.robot_model())["torque"][0]
+    torque = plots.solution_history(linear, config.robot_model(),
+                                    config.task_model().dt)["torque"]
     fig = plots.history_figure(linear, config.robot_model(), config.task_model().dt, "t")
     zoomed = [ax for ax in fig.axes if any("zoomed" in t.get_text() for t in ax.texts)]
     expected = [j for j in range(3) if plots.zoom_limit(torque[:, j]) is not None]

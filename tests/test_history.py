@@ -24,8 +24,9 @@ def run(tmp_path_factory):
 
 
 def work_and_peak(history, dt):
-    """W = sum_i sum_k |Gamma_ik thetadot_ik| dt and max |Gamma|, from the CSV's columns."""
-    return np.abs(history["power"]).sum() * dt, np.abs(history["torque"]).max()
+    """W = sum_i sum_k |Gamma_ik thetadot_ik| dt and max |Gamma|, from the CSV's columns, over
+    the rows k = 0..N-2 the objectives sum (the last two complete the motion at rest at T)."""
+    return (np.abs(history["power"][:-2]).sum() * dt, np.abs(history["torque"][:-2]).max())
 
 
 def test_header_names_every_quantity_with_its_unit(run):
@@ -67,7 +68,7 @@ def test_evaluate_history_matches_the_run_and_evaluate_itself(run, tmp_path, cap
     work, peak = work_and_peak(mine, printed["dt"])
     assert work == pytest.approx(printed["W"], rel=1e-9)
     assert peak == pytest.approx(max(printed[f"max_G{j}"] for j in (1, 2, 3)), rel=1e-12)
-    assert np.abs(mine["power"]).sum(axis=0) * printed["dt"] == pytest.approx(
+    assert np.abs(mine["power"][:-2]).sum(axis=0) * printed["dt"] == pytest.approx(
         [printed[f"W{j}"] for j in (1, 2, 3)], rel=1e-9)
 
 

@@ -3,10 +3,12 @@ import re
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
 from search import plots, rundir
+from search.problem import Problem
 from search.outputs import draw, plot_solution
 from search.batch import run_batch
 from search.config import load_config, load_experiment
@@ -104,24 +106,16 @@ def test_draw_detects_table1_and_batch_directories(results):
 
 
 def test_replotting_needs_only_the_saved_files(results, tmp_path, monkeypatch):
-    """With only config, manifest, convergence, front and best left, no search is re-run."""
+    """With only config, manifest, convergence, front and best left, no search is re-run: the
+    only genomes evaluated are the saved ones (for their per-joint objectives)."""
     def refuse(*args, **kwargs):
         raise AssertionError("a figure must not re-run the search")
 
-    monkeypatch.setattr("search.runner.run_search", refuse)
-    monkeypatch.setattr("search.problem.Problem.evaluate", refuse)
     run = tmp_path / "run"
     shutil.copytree(results["run"], run)
     for path in run.iterdir():
         if path.name not in SAVED:
             shutil.rmtree(path) if path.is_dir() else path.unlink()
-    paths = draw(run, animate=False, say=None)
-    assert {"convergence", "pareto", "history_best_work"} <= _stems(paths)
-    for path in paths:
-        if path.suffix == ".png":
-            _check_png(path)
-    _check_report(run)
-
     batch = tmp_path / "batch"
     shutil.copytree(results["batch"], batch)
     for path in batch.glob("*/seed-*/*"):
@@ -129,6 +123,25 @@ def test_replotting_needs_only_the_saved_files(results, tmp_path, monkeypatch):
             shutil.rmtree(path) if path.is_dir() else path.unlink()
     shutil.rmtree(batch / "plots", ignore_errors=True)
     (batch / "summary.csv").unlink()     # still a batch: its <group>/seed-<s>/ runs say so
+    saved = set()
+    for saved_run in [rundir.load_run(run), *rundir.load_batch(batch).runs]:
+        saved |= {tuple(genome) for genome in saved_run.front_genes}
+        saved.add(tuple(saved_run.best_genome))
+    evaluate = Problem.evaluate
+
+    def saved_only(self, genomes, refine=1):
+        if not {tuple(genome) for genome in np.atleast_2d(genomes)} <= saved:
+            raise AssertionError("a figure must not evaluate other genomes than the saved ones")
+        return evaluate(self, genomes, refine)
+
+    monkeypatch.setattr("search.runner.run_search", refuse)
+    monkeypatch.setattr(Problem, "evaluate", saved_only)
+    paths = draw(run, animate=False, say=None)
+    assert {"convergence", "pareto", "history_best_work"} <= _stems(paths)
+    for path in paths:
+        if path.suffix == ".png":
+            _check_png(path)
+    _check_report(run)
     assert "batch_pareto" in _stems(draw(batch, animate=False, say=None))
 
 

@@ -1,10 +1,13 @@
 """Figures of motions: time histories, the stick figure, the animation, and motions compared.
 
-A motion is a :class:`Solution` (joint angles, objectives, blend windows, colour), made from a
-``search.rundir.Motion`` (a front point, the best genome or a paper technique) by
-:func:`solution_of`, or by hand (``search evaluate --plot``). Torques are drawn one panel per
-joint, each on its own scale (joint 3's torque is ten times smaller than the others'), with a
-zoomed twin panel when the blends' spikes dwarf the rest.
+A motion is a :class:`Solution` (joint angles, objectives, blend windows, colour, time
+histories), made from a ``search.rundir.Motion`` (a front point, the best genome or a paper
+technique) by :func:`solution_of`, or by hand (``search evaluate --plot``). The curves drawn are
+the solution's time histories, those its ``history_*.csv`` holds (``Problem.histories``: exact
+states for the spline and dense families, forward differences for the others), and the numbers
+printed are its objectives, those of ``best.json`` and ``pareto.csv``. Torques are drawn one
+panel per joint, each on its own scale (joint 3's torque is ten times smaller than the
+others'), with a zoomed twin panel when the blends' spikes dwarf the rest.
 """
 from __future__ import annotations
 
@@ -20,7 +23,7 @@ from matplotlib.colors import Normalize
 from matplotlib.lines import Line2D
 
 from ..config import RunConfig
-from ..dynamics import torque_history
+from ..dynamics import sampled_history
 from ..results import FILE_MODE
 from ..robot import Robot
 from ..rundir import Motion, Run, Table1Run, torque_limits
@@ -28,31 +31,60 @@ from .registry import stem
 from .style import (JOINT_COLORS, SOLUTION_COLORS, STYLE, TECHNIQUE_COLORS, Say, new_figure,
                     num, plt, save, sci, technique_color, tell, wrap)
 
-__all__ = ["Solution", "solution_of", "technique_solutions", "history_figure", "plot_history",
-           "stick_figure", "plot_stick", "animation_figure", "plot_animation", "plot_compare",
-           "write_animation", "blend_coverage", "zoom_limit", "solution_figures", "GIF_FRAMES"]
+__all__ = ["Solution", "solution_of", "solution_history", "history_title", "technique_solutions",
+           "history_figure", "plot_history", "stick_figure", "plot_stick", "animation_figure",
+           "plot_animation", "plot_compare", "write_animation", "blend_coverage", "zoom_limit",
+           "solution_figures", "GIF_FRAMES"]
 
 
 @dataclass
 class Solution:
-    """One trajectory to draw: its joint angles, objectives and blend windows."""
+    """One trajectory to draw: its joint angles, objectives, blend windows and time histories.
+
+    Attributes:
+        q: joint angles in rad, (N + 1, J).
+        work, peak: the objectives W (J) and max_i max_t |Gamma_i| (Nm) the figures print.
+        history: the time histories drawn (``t`` (S,) in s; ``q``, ``qd``, ``qdd``, ``torque``,
+            ``power`` (S, J) in SI units), the history CSV's; empty: those of
+            ``search.dynamics.sampled_history`` of ``q``.
+        peaks: per-joint peaks max_t |Gamma_i| (Nm, (J,)) printed in the torque panels; None:
+            the drawn torques' maxima.
+    """
 
     key: str
     label: str
-    q: np.ndarray                      # (N + 1, J) rad
+    q: np.ndarray
     work: float
     peak: float
     color: str
     blends: list[tuple[float, float]] = field(default_factory=list)
+    history: dict = field(default_factory=dict, repr=False)
+    peaks: np.ndarray | None = None
 
 
 def solution_of(motion: Motion, color: str | None = None) -> Solution:
-    """A motion of a results folder as a solution to draw, in its fixed colour."""
+    """A motion of a results folder as a solution to draw, in its fixed colour, with its
+    objectives and time histories."""
     if color is None:
         color = (technique_color(motion.key) if motion.key in TECHNIQUE_COLORS
                  else SOLUTION_COLORS.get(motion.key, "#000000"))
     return Solution(motion.key, motion.label, motion.q, motion.total_work, motion.max_peak,
-                    color, list(motion.blends))
+                    color, list(motion.blends), dict(motion.history), np.asarray(motion.peak))
+
+
+def solution_history(solution: Solution, robot: Robot, dt: float) -> dict[str, np.ndarray]:
+    """The time histories drawn of a solution: its own (``Solution.history``), else
+    ``search.dynamics.sampled_history`` of its angles; ``t`` (S,), the others (S, J)."""
+    history = solution.history or sampled_history(solution.q[None], dt, robot)
+    return {name: np.asarray(values) if name == "t" or np.ndim(values) == 2
+            else np.asarray(values)[0] for name, values in history.items()}
+
+
+def history_title(solution: Solution, title: str) -> str:
+    """The history figure's title: ``title`` and the solution's objectives (W in J, peak
+    torque in Nm), as ``best.json`` and ``pareto.csv`` give them."""
+    return (f"{wrap(title)}\nW = {num(solution.work, 4)} J, peak torque = "
+            f"{num(solution.peak, 4)} Nm")
 
 
 def technique_solutions(folder: Run | Table1Run) -> dict[str, Solution]:
@@ -122,13 +154,14 @@ def history_figure(solution: Solution, robot: Robot, dt: float, title: str,
                    torque_limit: Sequence[float] | None = None):
     """The figure of :func:`plot_history` (not saved): angles and speeds of all joints, then
     one torque panel per joint on its own scale, and below it a zoomed twin for a joint whose
-    blend spikes dwarf its regular torque (as the paper's Figs. 11 and 16).
+    blend spikes dwarf its regular torque (as the paper's Figs. 11 and 16). The curves are
+    :func:`solution_history`, over [0, T]; the title is :func:`history_title`.
 
     Args:
         torque_limit: per-joint limits on abs(Gamma_i) in Nm, drawn as dashed lines, or None.
     """
-    h = torque_history(solution.q[None], dt, robot)
-    t, q, qd, torque = h["t"], np.degrees(h["q"][0]), np.degrees(h["qd"][0]), h["torque"][0]
+    h = solution_history(solution, robot, dt)
+    t, q, qd, torque = h["t"], np.degrees(h["q"]), np.degrees(h["qd"]), h["torque"]
     n_joints = torque.shape[1]
     duration = dt * (solution.q.shape[0] - 1)
     zooms = [zoom_limit(torque[:, j]) for j in range(n_joints)]
@@ -157,7 +190,8 @@ def history_figure(solution: Solution, robot: Robot, dt: float, title: str,
                       borderaxespad=0)
         for j in range(n_joints):
             color = JOINT_COLORS[j % len(JOINT_COLORS)]
-            peak = float(np.abs(torque[:, j]).max())
+            peak = float(np.abs(torque[:, j]).max() if solution.peaks is None
+                         else solution.peaks[j])
             keys = [f"torque{j}"] + ([f"zoom{j}"] if zooms[j] is not None else [])
             for key in keys:
                 ax = axes[key]
@@ -185,8 +219,7 @@ def history_figure(solution: Solution, robot: Robot, dt: float, title: str,
                           bbox={"fc": "white", "ec": "none", "alpha": 0.8, "pad": 1})
         axes[mosaic[-1][0]].set_xlabel("time (s)")
         axes["angle"].set_xlim(0, duration)
-        fig.suptitle(f"{wrap(title)}\nW = {num(solution.work, 4)} J, peak torque = "
-                     f"{num(solution.peak, 4)} Nm")
+        fig.suptitle(history_title(solution, title))
     return fig
 
 
@@ -323,17 +356,17 @@ def write_animation(solution: Solution, robot: Robot, dt: float, out: Path, stem
 def plot_compare(solutions: Sequence[Solution], robot: Robot, dt: float, out: Path, stem: str,
                  formats: Sequence[str], title: str) -> list[Path]:
     """Angles, speeds and cumulative work per joint (columns), one line per solution."""
-    histories = [torque_history(s.q[None], dt, robot) for s in solutions]
+    histories = [solution_history(s, robot, dt) for s in solutions]
     n_joints = solutions[0].q.shape[1]
     with plt.rc_context(STYLE):
         fig = new_figure(figsize=(10.5, 7.2))
         axes = fig.subplots(3, n_joints, sharex=True)
         for s, h, style in zip(solutions, histories, _styles(solutions)):
             t = h["t"]
-            cumulative = np.cumsum(np.abs(h["power"][0]), axis=0) * dt
+            cumulative = np.cumsum(np.abs(h["power"]), axis=0) * dt
             for j in range(n_joints):
-                for row, values in enumerate((np.degrees(h["q"][0, :, j]),
-                                              np.degrees(h["qd"][0, :, j]), cumulative[:, j])):
+                for row, values in enumerate((np.degrees(h["q"][:, j]),
+                                              np.degrees(h["qd"][:, j]), cumulative[:, j])):
                     axes[row, j].plot(t, values, color=s.color, lw=style[1], ls=style[0])
         for j in range(n_joints):
             axes[0, j].set_title(f"joint {j + 1}")
