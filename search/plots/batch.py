@@ -5,6 +5,10 @@ its lowest-work run.
 ``history_best_work``, ``stick_best_work``, ``motion_best_work.gif`` of the batch's lowest-work
 run. A batch's hypervolumes are drawn only when all its runs measure them from the same
 reference point (else the panel is replaced by a note naming the references).
+
+Each group has a colour of its own (``style.GROUP_COLORS``) in every batch figure; evaluations
+are on a log axis; a group's front is its median front across seeds, drawn over its seeds'
+points.
 """
 from __future__ import annotations
 
@@ -13,6 +17,7 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
+from matplotlib.lines import Line2D
 
 from ..pareto import non_dominated_2d
 from ..rundir import Batch, Group, ResultsDirError, knee_index
@@ -20,13 +25,14 @@ from .marks import (draw_levels, label_levels, level_handles, mark_bound, mark_c
                     mark_techniques, pareto_axes, ratio_text, reference_levels)
 from .registry import stem
 from .run import run_solution
-from .style import (BOUND_COLOR, LINESTYLES, STYLE, TECHNIQUE_DASHES, Say, algorithm_color,
-                    check_formats, log_axis, log_if_spans, new_figure, num, plt, save,
-                    say_stderr, sci, technique_color, tell, wrap)
+from .style import (BOUND_COLOR, GROUP_COLORS, STYLE, TECHNIQUE_DASHES, Say, check_formats,
+                    group_style, log_axis, log_if_spans, new_figure, num, plt, save, say_stderr,
+                    sci, technique_color, tell, wrap)
 from .trajectory import solution_figures, technique_objectives
 
-__all__ = ["MixedReferencesError", "batch_references", "check_references",
-           "batch_convergence_figure", "plot_batch_convergence", "plot_batch_final",
+__all__ = ["MixedReferencesError", "batch_references", "check_references", "median_front",
+           "batch_convergence_figure", "plot_batch_convergence", "batch_final_figure",
+           "plot_batch_final",
            "batch_pareto_figure", "plot_batch_pareto", "draw_batch"]
 
 
@@ -35,14 +41,9 @@ class MixedReferencesError(ResultsDirError):
 
 
 def _group_styles(groups: list[Group]) -> dict[str, tuple[str, str]]:
-    """(colour of the algorithm, line style) per group, styles cycling within an algorithm."""
-    seen: dict[str, int] = {}
-    styles = {}
-    for group in groups:
-        n = seen.get(group.algorithm, 0)
-        seen[group.algorithm] = n + 1
-        styles[group.name] = (algorithm_color(group.algorithm), LINESTYLES[n % len(LINESTYLES)])
-    return styles
+    """(colour, line style) per group: its own colour (``GROUP_COLORS`` in turn), the line
+    style changing only once the colours repeat."""
+    return {group.name: group_style(i) for i, group in enumerate(groups)}
 
 
 def _step_values(x: np.ndarray, y: np.ndarray, grid: np.ndarray) -> np.ndarray:
@@ -150,6 +151,9 @@ def batch_convergence_figure(groups: list[Group], title: str, say: Say | None = 
                     all_work += list(q1) + list(q3)
         draw_levels(axes[0], levels)
         log_if_spans(axes[0], all_work)
+        # Budgets differ by orders of magnitude (GA 1.5e4, a CMA-ES sweep 4e5 evaluations):
+        # on a linear axis the short runs would sit in the leftmost few percent.
+        log_axis(axes[0], "x")
         label_levels(axes[0], levels)
         axes[0].set_ylabel("best total work W (J)")
         axes[0].set_title(wrap(f"{title}: median across seeds, interquartile band{note}",
@@ -159,7 +163,7 @@ def batch_convergence_figure(groups: list[Group], title: str, say: Say | None = 
             axes[1].text(0.5, 0.5, wrap("Hypervolume not shown: " + mixed, 90),
                          transform=axes[1].transAxes, ha="center", va="center", fontsize=9,
                          color="#7b241c")
-            axes[0].set_xlabel("evaluations")
+            axes[0].set_xlabel("evaluations, log scale")
             axes[0].xaxis.set_tick_params(labelbottom=True)
         else:
             reference = next(iter(batch_references(groups)))
@@ -167,7 +171,7 @@ def batch_convergence_figure(groups: list[Group], title: str, say: Say | None = 
             axes[1].set_title(f"hypervolume, reference point ({num(reference[0])} J, "
                               f"{num(reference[1])} Nm) for every run")
             sci(axes[1])
-        axes[1].set_xlabel("evaluations")
+        axes[1].set_xlabel("evaluations, log scale")
         axes[0].legend(handles=axes[0].get_legend_handles_labels()[0] + level_handles(levels),
                        loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False,
                        borderaxespad=0)
@@ -182,6 +186,11 @@ def plot_batch_convergence(groups: list[Group], out: Path, formats: Sequence[str
 
 def plot_batch_final(groups: list[Group], out: Path, formats: Sequence[str],
                      title: str) -> list[Path]:
+    return save(batch_final_figure(groups, title), out, stem("batch_final"), formats)
+
+
+def batch_final_figure(groups: list[Group], title: str):
+    """The figure of :func:`plot_batch_final` (not saved): each run's final best W, per group."""
     styles = _group_styles(groups)
     techniques, note = _techniques_of(groups)
     bound = _batch_bound(groups)
@@ -212,7 +221,39 @@ def plot_batch_final(groups: list[Group], out: Path, formats: Sequence[str],
         ax.set_title(f"{title}: final best work per run{note}")
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0,
                   title="paper's techniques")
-        return save(fig, out, stem("batch_final"), formats)
+    return fig
+
+
+#: Markers of the seeds' points, changing (as the line style) only once the colours repeat.
+SEED_MARKERS = ("o", "s", "^", "D")
+
+
+def median_front(fronts: Sequence[np.ndarray]) -> np.ndarray:
+    """The median attainment front of several fronts (each (F, 2), both objectives minimised):
+    the corners of the staircase of points that at least half of the fronts reach or dominate,
+    (M, 2) by increasing first objective. One front: its non-dominated points.
+
+    At a first objective x, a front reaches the least second objective of its points with a
+    first objective at most x; the median front gives, at each x, the k-th smallest of those
+    over the fronts, k = ceil(n / 2).
+    """
+    fronts = [np.asarray(f, dtype=float).reshape(-1, 2) for f in fronts]
+    fronts = [f[np.all(np.isfinite(f), axis=1)] for f in fronts]
+    fronts = [f for f in fronts if f.shape[0]]
+    if not fronts:
+        return np.empty((0, 2))
+    grid = np.unique(np.concatenate([f[:, 0] for f in fronts]))
+    reached = np.full((len(fronts), grid.size), np.inf)
+    for row, f in enumerate(fronts):
+        order = np.argsort(f[:, 0], kind="stable")
+        x, best = f[order, 0], np.minimum.accumulate(f[order, 1])
+        index = np.searchsorted(x, grid, side="right") - 1
+        reached[row] = np.where(index >= 0, best[np.clip(index, 0, None)], np.inf)
+    k = -(-len(fronts) // 2)
+    level = np.sort(reached, axis=0)[k - 1]
+    keep = np.isfinite(level)
+    keep[1:] &= level[1:] < level[:-1]               # corners only: where the level drops
+    return np.column_stack([grid[keep], level[keep]])
 
 
 def batch_pareto_figure(groups: list[Group], title: str):
@@ -228,18 +269,26 @@ def batch_pareto_figure(groups: list[Group], title: str):
             everything.append(np.array([[bound, techniques["a+a-"][1]
                                          if "a+a-" in techniques else 1.0]]))
         fronts = []
-        for group in groups:
+        for i, group in enumerate(groups):
             color, ls = styles[group.name]
-            points = np.vstack([r.front.reshape(-1, 2) for r in group.runs])
+            seeds = [r.front.reshape(-1, 2) for r in group.runs]
+            points = np.vstack(seeds)
             if points.shape[0] == 0:
                 continue
-            ax.plot(points[:, 0], points[:, 1], "o", color=color, ms=2.5, alpha=0.3, zorder=2)
+            # Each seed's points, small and faint: dense fronts of thousands of points must
+            # read as clouds, not as lines beside the groups' own.
+            ax.plot(points[:, 0], points[:, 1], ls="none", marker=SEED_MARKERS[
+                        (i // len(GROUP_COLORS)) % len(SEED_MARKERS)], ms=2.5, mew=0,
+                    color=color, alpha=0.4, zorder=2, gid="seed-points")
             front = points[non_dominated_2d(points)]
-            front = front[np.argsort(front[:, 0], kind="stable")]
-            fronts.append(front)
+            fronts.append(front[np.argsort(front[:, 0], kind="stable")])
             everything.append(points)
-            ax.plot(front[:, 0], front[:, 1], color=color, ls=ls, lw=1.6, marker="o", ms=3.5,
-                    drawstyle="steps-post", zorder=3, label=f"{group.name} ({front.shape[0]})")
+            median = median_front(seeds)
+            n = len(seeds)
+            ax.plot(median[:, 0], median[:, 1], color=color, ls=ls, lw=2.0,
+                    drawstyle="steps-post", zorder=4, gid="group-front",
+                    label=f"{group.name} ({n} seeds, median front)" if n > 1 else
+                    f"{group.name} (1 seed, its front)")
         if fronts:
             union = np.vstack(fronts)
             union = union[non_dominated_2d(union)]
@@ -256,7 +305,10 @@ def batch_pareto_figure(groups: list[Group], title: str):
         mark_bound(ax, bound)
         pareto_axes(ax, np.vstack(everything))
         ax.set_title(f"{title}: fronts per group{note}")
-        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0)
+        seeds = Line2D([], [], ls="none", marker="o", ms=3.0, mew=0, color="#777777",
+                       label="each seed's front (dots, in its group's colour)")
+        ax.legend(handles=ax.get_legend_handles_labels()[0] + [seeds], loc="upper left",
+                  bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0)
     return fig
 
 

@@ -3,8 +3,9 @@ techniques and the lower bound on W), the markers of techniques and chosen solut
 log-log axes of a front.
 
 The reference lines are each labelled beside their line, the labels pushed apart where lines
-nearly coincide (linear and bilinear differ by 0.5%). Every Pareto axis is logarithmic in both
-objectives, whatever the algorithm, and shows the lower bound on W as a vertical line.
+nearly coincide (linear and bilinear differ by 0.5%); the techniques' points are named in the
+legend. Every Pareto axis is logarithmic in both objectives, whatever the algorithm, with at
+least three labelled ticks on each, and shows the lower bound on W as a vertical line.
 """
 from __future__ import annotations
 
@@ -68,17 +69,21 @@ def label_levels(ax, levels) -> None:
                 color=color, zorder=8, gid="level-label",
                 bbox={"fc": "white", "ec": "none", "alpha": 0.75, "pad": 0.6})
 
-LABEL_OFFSETS = {"a+a-": (7, 3), "cos_var": (7, 3), "linear": (7, 3), "bilinear": (-7, -11)}
+#: Marker sizes (points) of the techniques, drawn largest first: where techniques nearly
+#: coincide (the paper's four do on a vertical arm) each still shows, as a ring around the next.
+TECHNIQUE_SIZES = {"a+a-": 10.0, "cos_var": 8.5, "linear": 7.0, "bilinear": 5.5}
 
 
 def mark_techniques(ax, techniques: dict[str, tuple[float, float]]) -> None:
-    for name, (work, peak) in techniques.items():
-        ax.plot(work, peak, ls="none", marker=TECHNIQUE_MARKERS.get(name, "o"), ms=8,
-                mfc=technique_color(name), mec="k", mew=0.6, zorder=5, label=name)
-        dx, dy = LABEL_OFFSETS.get(name, (7, 3))
-        ax.annotate(name, (work, peak), xytext=(dx, dy), textcoords="offset points",
-                    fontsize=8, color=technique_color(name), ha="left" if dx > 0 else "right",
-                    zorder=6)
+    """The techniques' (W, peak) points, named in the legend with their values (never as text
+    beside the points, which would print over each other where the points nearly coincide)."""
+    order = sorted(techniques, key=lambda name: -TECHNIQUE_SIZES.get(name, 8.0))
+    for rank, name in enumerate(order):
+        work, peak = techniques[name]
+        ax.plot(work, peak, ls="none", marker=TECHNIQUE_MARKERS.get(name, "o"),
+                ms=TECHNIQUE_SIZES.get(name, 8.0), mfc=technique_color(name), mec="k", mew=0.6,
+                zorder=5 + 0.01 * rank, gid="technique",
+                label=f"{name} ({num(work)} J, {num(peak)} Nm)")
 
 
 def mark_choice(ax, key: str, point, label: str) -> None:

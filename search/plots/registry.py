@@ -93,8 +93,8 @@ FIGURES = (
     Figure("batch_convergence", (BATCH,), "plot_batch_convergence",
            "Median across seeds of the best total work (top; the paper's techniques dashed, the "
            "lower bound on W dotted) and of the hypervolume (bottom, drawn only when every run "
-           "has the same reference point) against evaluations, with interquartile bands, one "
-           "line per group."),
+           "has the same reference point) against evaluations (log scale: budgets differ by "
+           "orders of magnitude), with interquartile bands, one line and colour per group."),
     Figure("batch_final", (BATCH,), "plot_batch_final",
            "Final best total work of every run (dots, log scale), per group, with the median "
            "(bar), the paper's techniques (dashed) and the lower bound on W (dotted)."),
@@ -108,13 +108,16 @@ FIGURES = (
                             "or joint limits); the works above are those of feasible genomes "
                             "only."),
     Figure("batch_pareto", (BATCH,), "plot_batch_pareto",
-           "Fronts of every group (the non-dominated set of its seeds' fronts, lines; each "
-           "seed's front, faint dots) on log scales, with the paper's techniques and the lower "
-           "bound on W (dotted)."),
+           "Fronts of every group, one colour each, on log scales: each seed's front (small "
+           "dots) and the group's median front (line: the staircase that at least half of its "
+           "seeds reach or dominate), with the lowest-work point and the knee of all fronts, "
+           "the paper's techniques (named in the legend with their values) and the lower bound "
+           "on W (dotted)."),
     Figure("pareto", (RUN,), "plot_pareto",
            "Front of every feasible evaluation: total work against peak torque, both on log "
-           "scales. The paper's techniques, the lowest-work point and the knee (with their W / "
-           "bound), the lower bound on W (dotted) and the hypervolume reference are marked."),
+           "scales. The paper's techniques (named in the legend with their values), the "
+           "lowest-work point and the knee (with their W / bound), the lower bound on W "
+           "(dotted) and the hypervolume reference are marked."),
     Figure("compare_techniques", (RUN, TABLE1), "plot_compare",
            "Joint angles, speeds and cumulative work per joint, against time, beside the "
            "paper's techniques on the same task.",

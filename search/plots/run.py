@@ -105,7 +105,8 @@ def _draw_infeasible(ax, x: np.ndarray, counts: np.ndarray, run: Run) -> None:
     ax.plot(x, counts, color=INFEASIBLE_COLOR, lw=1.5, marker="o", ms=2.5)
     ax.fill_between(x, counts, color=INFEASIBLE_COLOR, alpha=0.15, lw=0)
     finite = counts[np.isfinite(counts)]
-    ax.set_ylim(0, 1.1 * max(1.0, float(finite.max()) if finite.size else 0.0))
+    # A top of at least 2: ticks 0, 1, 2 even when (nearly) no genome was infeasible.
+    ax.set_ylim(0, 1.1 * max(2.0, float(finite.max()) if finite.size else 0.0))
     ax.yaxis.set_major_locator(ticker.MaxNLocator(nbins=3, integer=True))
     ax.set_ylabel("infeasible\ngenomes")
     ax.set_title(f"infeasible genomes of each generation ({_constraints_text(run)})")
