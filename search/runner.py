@@ -147,6 +147,11 @@ def run(config: RunConfig | str | Path, out: str | Path | None = None, *, force:
     kind = "table1" if config.job == "table1" else "run"
     with RunDirectory(path, kind=kind, force=force, resume=resume) as run_dir:
         extended = run_dir.ensure_same_config(resolved, BUDGETS) if run_dir.resumed else []
+        if extended and config.job != "table1":
+            refused = ALGORITHMS[config.algorithm.name].extension_refused(config.algorithm,
+                                                                          extended)
+            if refused:
+                raise ConfigError(source, *refused)
         try:
             return _run_job(config, resolved, run_dir, progress, threads, draw, bool(extended))
         except Interrupted:

@@ -19,7 +19,7 @@ random draws) and a private Python ``random`` state that DEAP's operators use (s
 from __future__ import annotations
 
 import dataclasses
-from typing import TYPE_CHECKING, ClassVar
+from typing import TYPE_CHECKING, ClassVar, Sequence
 
 import numpy as np
 
@@ -88,6 +88,13 @@ class Algorithm:
     @property
     def n_genes(self) -> int:
         return self.low.size
+
+    @classmethod
+    def extension_refused(cls, config: "AlgorithmConfig",
+                          grown: Sequence[str]) -> tuple[str, str] | None:
+        """(key, why) when a finished run cannot continue to the larger budgets of ``config``
+        (``grown``: their dotted keys) as a run given them from the start would; else None."""
+        return None
 
     # -- to implement
     def ask(self) -> np.ndarray:

@@ -9,11 +9,17 @@ genome found so far with twice the population (IPOP with warm restarts: random r
 are hopeless in the dense family's space of knot accelerations), at most ``restarts`` times per
 stage.
 
-Fitness is the total work W (J), with Deb's rules for constraints folded into the one number a
-rank-based strategy needs (``cma`` uses the ranks of a generation, and the values only for its
-stop tests): feasible genomes by W; then those above the stage's peak limit, by relative excess;
-then those violating the problem's constraints, by ``Objectives.violation``; diverged ones last.
-With ``peak_limits`` [P_1, ...] the budget is split into one
+Fitness is the first objective (by default the total work W, J) in Deb's order, folded into
+the one number per genome a rank-based strategy needs: feasible genomes by W; then those above
+the stage's peak limit, by relative excess; then those violating the problem's constraints, by
+``Objectives.violation``; diverged ones last (``constraints.deb_ranks``). ``cma`` updates from
+the ranks of a generation and uses the values only in its stop tests (all relative here:
+``tolfunrel``, ``tolfunhist`` as a fraction of the first median, ``tolflatfitness``,
+``tolstagnation``), so feasible genomes keep their W and the
+others get values above the generation's worst feasible W, in steps of its largest |W| per
+tier (see :func:`deb_fitness`): the order never depends on the objective's scale, and
+multiplying the objective by any c > 0 multiplies every value by c, so the search asks the same
+genomes in any units. With ``peak_limits`` [P_1, ...] the budget is split into one
 stage per limit, loosest first, each minimising W subject to peak torque <= P_k and
 warm-started from the
 previous stage's best genome: the runner's archive of every evaluation then holds a front of work
@@ -38,11 +44,53 @@ import numpy as np
 
 from ..problem import Objectives
 from .base import Algorithm, parameter_keys
+from .constraints import deb_tiers, dense_ranks
 
-#: The fitness tiers of infeasible genomes (see the module docstring): above any work in J of
-#: an arm here, so that ``cma`` ranks them behind every feasible genome; finite, as ``cma``
-#: needs; each tier's excess is capped so that the tiers never overlap.
-PENALTY = 1e6
+#: ``cma``'s ``tolfunhist`` (its default, 1e-12, for values of order 1) as a fraction of each
+#: restart's first median value: the best values of the last generations spanning less stop it.
+TOLFUNHIST = 1e-12
+
+
+def deb_fitness(values: np.ndarray, tier: np.ndarray, key: np.ndarray,
+                ranks: np.ndarray) -> np.ndarray:
+    """Finite numbers in Deb's order for ``cma``, in the objective's unit, shape (P,).
+
+    Genomes of tier 0 (feasible) keep their value. One of tier t >= 1 with key v gets
+    base + s (t + v / (2 (v + V_t))): base is the generation's largest feasible value and s its
+    largest feasible |value| (none feasible: base 0, s the median finite |value|; s = 1 when
+    that is 0 or none is finite), and V_t the median key of tier t in the generation (the last
+    tier's keys are all 0). So every infeasible value lies above every feasible one, the tiers
+    never overlap, multiplying the objective by c > 0 multiplies the values by c, and violations
+    that converge give values that converge (as ``cma``'s stop tests need).
+
+    Args:
+        values: the objective, shape (P,).
+        tier, key, ranks: ``constraints.deb_tiers`` of the generation and their
+            ``dense_ranks``.
+    """
+    values = np.asarray(values, dtype=float)
+    feasible = tier == 0
+    if feasible.all():
+        return values.copy()
+    if feasible.any():
+        base = float(values[feasible].max())
+        scale = float(np.abs(values[feasible]).max())
+    else:
+        finite = np.abs(values[np.isfinite(values)])
+        base, scale = 0.0, float(np.median(finite)) if finite.size else 0.0
+    if not (scale > 0 and math.isfinite(scale)):
+        scale = 1.0
+    within = np.zeros(values.shape)
+    for t in np.unique(tier[~feasible]):
+        members = tier == t
+        reference = float(np.median(key[members]))
+        if reference > 0:
+            within[members] = key[members] / (2.0 * (key[members] + reference))
+    fitness = np.where(feasible, values, base + scale * (tier + within))
+    # Rounding may not invert Deb's order: make the values non-decreasing along the ranks.
+    order = np.argsort(ranks, kind="stable")
+    fitness[order] = np.maximum.accumulate(fitness[order])
+    return fitness
 
 
 @dataclass(frozen=True)
@@ -72,12 +120,22 @@ class CMAES(Algorithm):
         self.limits = sorted(limits, reverse=True) if limits else [None]
         self.stage = 0
         self.stage_told = 0            # evaluations told in the current stage
-        self.stage_best: tuple[np.ndarray, float] | None = None   # (x, fitness) of this stage
+        self.stage_best: tuple[np.ndarray, float] | None = None   # (x, Deb key) of this stage
+        self.stage_best_tier = 0       # its Deb tier (0: feasible, the key is its W)
         self.restart = 0
         self._record: dict = {}
         self._start_restart(self._initial, self._first_popsize())
 
     # -- budget
+    @classmethod
+    def extension_refused(cls, config, grown):
+        key, stages = "algorithm.evaluations", len(config.peak_limits or ())
+        if key in grown and stages > 1:
+            return key, (f"a peak_limits sweep of {stages} stages cannot be extended: each "
+                         f"stage's budget, evaluations / {stages}, was fixed when the run "
+                         f"began; run the larger budget afresh (another --out, or --force)")
+        return None
+
     @property
     def stage_budget(self) -> int:
         return math.ceil(self.parameters.evaluations / len(self.limits))
@@ -119,27 +177,27 @@ class CMAES(Algorithm):
         x = np.array(self._asked, dtype=float)
         return self.low + np.clip(x, 0.0, 1.0) * self._span
 
-    def _fitness(self, objectives: Objectives) -> np.ndarray:
-        """One number per genome, in Deb's order (module docstring), shape (P,)."""
-        feasible = objectives.feasible
-        fitness = np.where(feasible, objectives.work,
-                           PENALTY + np.minimum(objectives.violation, PENALTY))
+    def _deb(self, objectives: Objectives) -> tuple[np.ndarray, np.ndarray]:
+        """Deb's (tier, key) of each genome in the current stage (module docstring)."""
+        levels = [objectives.violation]
         limit = self.limits[self.stage]
         if limit is not None:
             with np.errstate(invalid="ignore"):
-                excess = np.maximum(objectives.peak_torque / limit - 1.0, 0.0)
-            fitness = np.where((excess > 0) & feasible,
-                               PENALTY / 2 + np.minimum(excess, PENALTY / 4), fitness)
-        return np.where(np.isfinite(fitness), fitness, PENALTY * 2)
+                levels.append(np.maximum(objectives.peak_torque / limit - 1.0, 0.0))
+        return deb_tiers(objectives.work, *levels)
 
     def tell(self, genomes: np.ndarray, objectives: Objectives | None) -> None:
-        fitness = self._fitness(objectives)
+        tier, key = self._deb(objectives)
+        ranks = dense_ranks(tier, key)
+        fitness = deb_fitness(objectives.work, tier, key, ranks)
         self._tell_strategy(fitness)
         self._record["fitness"].append(fitness)
         x = np.array(self._asked, dtype=float)
-        best = int(np.argmin(fitness))
-        if self.stage_best is None or fitness[best] < self.stage_best[1]:
-            self.stage_best = (x[best].copy(), float(fitness[best]))
+        best = int(np.argmin(ranks))
+        if self.stage_best is None or \
+                (tier[best], key[best]) < (self.stage_best_tier, self.stage_best[1]):
+            self.stage_best = (x[best].copy(), float(key[best]))
+            self.stage_best_tier = int(tier[best])
         self.stage_told += genomes.shape[0]
         self._told(genomes)
         self._next_restart_or_stage()
@@ -148,10 +206,14 @@ class CMAES(Algorithm):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             self._es.tell(self._asked, fitness.tolist())
+        if self._es.countiter == 1:
+            # cma's one absolute tolerance, made relative to the first generation's median:
+            # a run in other units of the objective stops where this one does.
+            self._es.opts["tolfunhist"] = TOLFUNHIST * abs(self._es.fit.median0)
 
     def _next_restart_or_stage(self) -> None:
-        if self.done:
-            return
+        # Also after the last generation: a run extended to a larger budget then goes on as
+        # one given that budget from the start would (the stop test has side effects in cma).
         if self.stage_told >= self.stage_budget and self.stage + 1 < len(self.limits):
             self.stage += 1
             self.stage_told, self.restart = 0, 0
@@ -171,6 +233,7 @@ class CMAES(Algorithm):
             "stage": self.stage, "stage_told": self.stage_told, "restart": self.restart,
             "stage_best_x": None if self.stage_best is None else self.stage_best[0],
             "stage_best_fitness": None if self.stage_best is None else self.stage_best[1],
+            "stage_best_tier": self.stage_best_tier,
             "restart_x0": record["x0"], "restart_popsize": record["popsize"],
             "restart_rng": record["rng"],
             "restart_fitness": np.array(record["fitness"]).reshape(-1, record["popsize"]),
@@ -184,8 +247,11 @@ class CMAES(Algorithm):
         if not 0 <= self.stage < len(self.limits):
             raise ValueError("stage outside the config's peak limits")
         best_x = state["stage_best_x"]
+        if "stage_best_tier" not in state:
+            raise ValueError("a checkpoint of the earlier CMA-ES fitness (constant penalties)")
         self.stage_best = None if best_x is None else (
             np.asarray(best_x, dtype=float), float(state["stage_best_fitness"]))
+        self.stage_best_tier = int(state["stage_best_tier"])
         now = self.rng.bit_generator.state
         x0 = np.asarray(state["restart_x0"], dtype=float)
         popsize = int(state["restart_popsize"])
@@ -201,5 +267,8 @@ class CMAES(Algorithm):
                 self._asked = self._es.ask()
             self._tell_strategy(row)
             self._record["fitness"].append(row)
+            with warnings.catch_warnings():   # as tell did: the stop test counts flat fitness
+                warnings.simplefilter("ignore")
+                self._es.stop()
         if self.rng.bit_generator.state != now:
             raise ValueError("replaying the strategy did not reach the saved generator state")

@@ -56,7 +56,10 @@ def _interval(value: Any) -> str | None:
     if value is None:
         return None
     low, high = value
-    return None if low < high else f"low ({low}) must be below high ({high})"
+    if not low < high:
+        return f"low ({low}) must be below high ({high})"
+    # Draws and steps within the bounds need their width as a double.
+    return None if math.isfinite(high - low) else "its width, high - low, overflows a double"
 
 
 def _one_of(*names: str) -> typing.Callable[[Any], str | None]:
