@@ -851,29 +851,32 @@ def test_c3_kill_9_of_a_parallel_batch_leaves_no_writer(tmp_path, cfg):
 
 # Uniform draws in [-1e308, 1e308] overflow numpy (high - low is inf): the override passes
 # validation, and the run fails on its own at its first draw.
-BAD_VIA_BOUNDS = [-1.0e308, 1.0e308]
+#: The override of the run that fails: valid config, so the failure is injected at run time.
+FAILING_VIA_BOUNDS = [0.0, 2.0]
 
 
-def test_c4_a_failing_run_is_recorded_and_the_batch_goes_on(tmp_path, capsys, cfg):
+def test_c4_a_failing_run_is_recorded_and_the_batch_goes_on(tmp_path, capsys, cfg, monkeypatch):
     """C4: in a batch, a run that fails at run time is recorded (manifest "status": "failed"
     with a "message", a summary.csv row with status failed); the other run finishes, summary
-    and figures are written, exit 1, stderr names the failed run; --resume retries it."""
-    from search.config import ConfigError, load_config
-    try:
-        load_config(cfg.random, [("family.via_bounds", BAD_VIA_BOUNDS)])
-    except ConfigError:
-        pytest.skip("family.via_bounds [-1e308, 1e308] is refused at load now; no other "
-                    "override known that passes validation and fails at run time")
-    alone = subprocess.run(search_command(
-        "run", cfg.random, "--out", tmp_path / "alone", "--quiet", "--set",
-        "family.via_bounds=[-1.0e+308, 1.0e+308]"), cwd=tmp_path, capture_output=True,
-        text=True, timeout=120)
-    if alone.returncode == 0:
-        pytest.skip("the run with via_bounds [-1e308, 1e308] succeeds now; no failing run known")
-    shutil.rmtree(tmp_path / "alone", ignore_errors=True)
+    and figures are written, exit 1, stderr names the failed run; --resume retries it.
+
+    Every config that loads is now one that runs, so the failure is injected: the evaluator
+    of the run with ``FAILING_VIA_BOUNDS`` raises (``--jobs 1`` runs in this process)."""
+    from search import runner
+    real_build = runner.build_problem
+
+    def failing_build(config, *args, **kwargs):
+        problem = real_build(config, *args, **kwargs)
+        if list(config.family.via_bounds) == FAILING_VIA_BOUNDS:
+            def evaluate(*_, **__):
+                raise RuntimeError("injected failure of the evaluator")
+            object.__setattr__(problem, "evaluate", evaluate)
+        return problem
+
+    monkeypatch.setattr(runner, "build_problem", failing_build)
 
     experiment = write_experiment(tmp_path / "exp.yaml", ["cfg/random.yaml"], [1],
-                                  {"family.via_bounds": [[0.0, 1.0], BAD_VIA_BOUNDS]})
+                                  {"family.via_bounds": [[0.0, 1.0], FAILING_VIA_BOUNDS]})
     out = tmp_path / "batch"
     status, _, err = cli(capsys, "batch", experiment, "--out", out, "--quiet")
     assert status == 1, err
@@ -882,7 +885,7 @@ def test_c4_a_failing_run_is_recorded_and_the_batch_goes_on(tmp_path, capsys, cf
     failed = [r for r in runs if manifest(r).get("status") == "failed"]
     assert len(failed) == 1, [manifest(r).get("status") for r in runs]
     failed_run, = failed
-    assert manifest(failed_run).get("message")
+    assert "injected failure" in manifest(failed_run).get("message", "")
     good_run, = [r for r in runs if r != failed_run]
     assert manifest(good_run).get("status") != "failed"
     assert strict_json((good_run / "best.json").read_text())["total_work"] > 0
@@ -894,7 +897,7 @@ def test_c4_a_failing_run_is_recorded_and_the_batch_goes_on(tmp_path, capsys, cf
     shows_failure = [row.get("status") == "failed" or int(row.get("failed") or 0) > 0
                      for row in rows]
     assert sorted(shows_failure) == [False, True], rows
-    assert "308" in " ".join(rows[shows_failure.index(True)].values())
+    assert "2.0" in " ".join(rows[shows_failure.index(True)].values())
     assert (out / "summary.md").exists()
     assert any((out / "plots").glob("*.png")), "batch figures"
 
