@@ -19,6 +19,27 @@ LOG_COLUMNS = ("generation", "evaluations", "best_work", "median_work", "lowest_
                "front_size", "hypervolume", "infeasible", "wall_time")
 
 
+def reference_note(front: np.ndarray, reference: tuple[float, float],
+                   units: tuple[str, str] = ("J", "Nm"), given: bool = True) -> str | None:
+    """Why every hypervolume of a run is 0, or None: the front (F, 2) reaches the reference
+    point when one of its points is below it in both objectives (strictly).
+
+    ``given``: the reference came from the config (else it is the default); ``units`` of the
+    two objectives, for the message. An empty front (no feasible genome) gives None: the run
+    says that itself.
+    """
+    front = np.asarray(front, dtype=float).reshape(-1, 2)
+    if not front.size or bool(((front[:, 0] < reference[0]) & (front[:, 1] < reference[1])).any()):
+        return None
+    low, high = front.min(axis=0), front.max(axis=0)
+    which = "algorithm.hypervolume_reference" if given else \
+        "the default algorithm.hypervolume_reference"
+    return (f"the front does not reach {which} ({reference[0]:.4g} {units[0]}, {reference[1]:.4g} "
+            f"{units[1]}): it spans {low[0]:.4g} to {high[0]:.4g} {units[0]} and {low[1]:.4g} to "
+            f"{high[1]:.4g} {units[1]}, so every hypervolume of the run is 0; give "
+            f"algorithm.hypervolume_reference beyond the front to measure it")
+
+
 class Archive:
     """The non-dominated (work, peak torque) set of every feasible genome evaluated, and the best.
 

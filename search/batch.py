@@ -27,9 +27,10 @@ from typing import Any
 
 import numpy as np
 
-from .config import ConfigError, ExperimentConfig, load_config, override_grid
+from .config import ConfigError, ExperimentConfig, load_config, override_grid, unread_by_config
 from .results import (TOOL, ResultsExistError, RunDirectory, atomic_write_text, read_manifest,
                       resolve, write_csv)
+from .sizing import check_size
 
 SUMMARY_COLUMNS = ("config", "overrides", "runs", "failed", "best_work_median", "best_work_q1",
                    "best_work_q3", "best_work_min", "best_work_max",
@@ -84,6 +85,12 @@ def plan(experiment: ExperimentConfig, out: Path) -> list[BatchRun]:
     for config_path in experiment.configs:
         for combination in override_grid(experiment.overrides):
             config, _ = load_config(config_path, shared=combination)
+            try:                # before any run starts: a batch refuses what cannot run
+                check_size(config)
+            except ConfigError as error:
+                context = ", ".join(f"{k}={v!r}" for k, v in combination)
+                raise ConfigError(config_path, error.key, error.message
+                                  + (f" (with {context})" if context else "")) from None
             label = _label(combination, varied)
             group = folder_name(config.name + (f"__{label}" if label else ""))
             if folders.setdefault(group, label) != label:
@@ -136,7 +143,9 @@ def run_one(run: BatchRun, threads: int | None, parent: int | None = None) -> di
     except Exception as error:  # noqa: BLE001 - contained: recorded, the batch goes on
         message = " ".join(f"{type(error).__name__}: {error}".split())
         return {**identity, "status": "failed", "message": message}
-    return {**identity, "status": "completed", "message": "", **result.summary}
+    # A completed run's message: why its hypervolume is 0, if it is (search.archive).
+    return {**identity, "status": "completed",
+            "message": result.summary.get("hypervolume_note", ""), **result.summary}
 
 
 def _refuse_foreign_runs(runs: list[BatchRun]) -> None:
@@ -172,18 +181,38 @@ def run_batch(experiment: ExperimentConfig, out: Path, jobs: int = 1, resume: bo
 
     # Absolute folders: a Dask worker's current folder is not ours.
     runs = plan(experiment, resolve(out))
+    unread = unread_by_config(experiment)
     with executor(backend, jobs, scheduler) as run_all, \
             RunDirectory(out, kind="batch", force=force, resume=resume) as batch_dir:
         _refuse_foreign_runs(runs)
+        for config, keys in unread.items():   # once the batch runs: said before its runs
+            for key, reader in keys.items():
+                print(f"search: warning: {Path(config).name}: overrides.{key} does not apply "
+                      f"to {reader}; its runs keep the config's own value", file=sys.stderr)
         batch_dir.start(None, None)
         order = {run.out: index for index, run in enumerate(runs)}
         summaries = sorted(run_all(runs, run_one, lost_run, progress, experiment.name),
                            key=lambda r: order[r["out"]])
-        write_summary(batch_dir.path, summaries)
+        write_summary(batch_dir.path, summaries, unread)
         failed = [s for s in summaries if s["status"] != "completed"]
         batch_dir.finish(status="failed" if failed else "completed",
-                         failed=[str(Path(s["out"]).relative_to(batch_dir.path)) for s in failed])
+                         failed=[str(Path(s["out"]).relative_to(batch_dir.path)) for s in failed],
+                         overrides=applied_overrides(runs, unread))
     return summaries
+
+
+def applied_overrides(runs: list[BatchRun], unread: dict[str, dict[str, str]]
+                      ) -> dict[str, dict]:
+    """Per group folder: the overrides its runs were given (``applied``)
+    and those its config does not read (``not_read``: key -> who does not read it)."""
+    groups: dict[str, dict] = {}
+    for run in runs:
+        group = Path(run.out).parent.name
+        skipped = unread.get(run.config, {})
+        groups.setdefault(group, {
+            "applied": {key: value for key, value in run.overrides if key not in skipped},
+            "not_read": {key: skipped[key] for key, _ in run.overrides if key in skipped}})
+    return groups
 
 
 def _quantiles(values: list[float]) -> tuple[float, float, float]:
@@ -216,8 +245,11 @@ def summarize(summaries: list[dict]) -> list[list]:
     return rows
 
 
-def write_summary(out: Path, summaries: list[dict]) -> None:
-    """summary.csv and summary.md (per group, across seeds) and runs.csv (per run)."""
+def write_summary(out: Path, summaries: list[dict],
+                  unread: dict[str, dict[str, str]] | None = None) -> None:
+    """summary.csv and summary.md (per group, across seeds) and runs.csv (per run);
+    ``unread`` (config path -> {override key: who does not read it}) adds a list of the
+    overrides some configs do not read to summary.md."""
     rows = summarize(summaries)
     write_csv(out / "summary.csv", SUMMARY_COLUMNS, rows)
     write_csv(out / "runs.csv", RUN_COLUMNS,
@@ -233,6 +265,11 @@ def write_summary(out: Path, summaries: list[dict]) -> None:
         lines.append(f"| {row[0]} | {row[1] or '-'} | {row[2]} | {row[3]} | {row[4]:.4g} "
                      f"[{row[5]:.4g}, {row[6]:.4g}] | {row[7]:.4g} | {row[9]:.3g} | "
                      f"{row[10]:.4g} | {row[11]:.4g} [{row[12]:.4g}, {row[13]:.4g}] |")
+    if unread:
+        lines += ["", "Overrides some configs do not read (their runs keep the config's own "
+                      "value, so their groups may differ in more than the overrides):", ""]
+        lines += [f"* `{key}`: {Path(config).name} ({reader})"
+                  for config, keys in unread.items() for key, reader in keys.items()]
     failed = [s for s in summaries if s["status"] != "completed"]
     if failed:
         lines += ["", "Runs that did not complete (`search batch --resume` retries them):", ""]

@@ -36,12 +36,53 @@ def technique_objectives(config: RunConfig) -> dict[str, tuple[float, float]]:
     return {name: (row[n_joints], max(row[n_joints + 1:])) for name, row in rows.items()}
 
 
+#: How far beyond its anchors (the paper's four techniques and the sharpest straight-line motion,
+#: see :func:`hypervolume_reference`) the default reference point lies, on both axes.
+REFERENCE_MARGIN = 2.0
+#: How far above the largest torque limit the default reference's peak lies when every joint
+#: has one (a front holds feasible genomes only, none of whose peaks exceeds its joint's limit).
+LIMIT_MARGIN = 1.1
+
+
+def sharpest_line_objectives(config: RunConfig) -> tuple[float, float]:
+    """(total work J, peak torque Nm) of the sharpest straight-line motion a search may make on
+    the config's task: the linear technique with blends of ``MIN_BLEND_STEPS`` time steps (at
+    most T/2), the shortest feature the grid resolves."""
+    from .config import MIN_BLEND_STEPS
+    from .dynamics import evaluate
+    from .families import linear
+    task = config.task_model()
+    blend = min(MIN_BLEND_STEPS * task.dt, task.duration / 2)
+    result = evaluate(linear(task, blend), task.dt, config.robot_model())
+    return float(result.total_work[0]), float(result.max_peak_torque[0])
+
+
 def hypervolume_reference(config: RunConfig) -> tuple[float, float]:
-    """The config's reference point, or 1.1 x the worst work and peak of the four techniques."""
+    """The config's reference point (first objective, second objective), or the default: in J
+    and Nm, ``REFERENCE_MARGIN`` x the largest work and the largest peak torque of the paper's
+    four techniques and of the sharpest straight-line motion (:func:`sharpest_line_objectives`)
+    on the run's task and arm.
+
+    The default depends on the task, the arm and the grid only (not on the family, the
+    algorithm or the seed), so runs of one task compare on one scale. The techniques bound the
+    work of the smooth, low-peak end of a front; the sharpest motion the peak of its impulsive,
+    low-work end (a push over the shortest phase the grid resolves), which on the 2-link and
+    the paper's tasks is 2.7 and 6.2 times the techniques' largest peak; the margin covers the
+    fronts of every family and algorithm measured there (their largest peak: 1.35 x the sharpest
+    motion's). Where every joint has a torque limit (the robot's or ``algorithm.torque_limit``,
+    the tighter of the two), no front point's peak exceeds the largest of them, and the peak
+    coordinate is at most ``LIMIT_MARGIN`` x that limit.
+    """
     if config.algorithm.hypervolume_reference is not None:
         return config.algorithm.hypervolume_reference
-    points = np.array(list(technique_objectives(config).values()))
-    return tuple(float(v) for v in 1.1 * points.max(axis=0))
+    points = np.array(list(technique_objectives(config).values())
+                      + [sharpest_line_objectives(config)])
+    work, peak = REFERENCE_MARGIN * points.max(axis=0)
+    limits = [v for v in (config.robot.torque_limits, config.algorithm.torque_limit) if v]
+    if limits:   # every joint limited: no feasible genome, so no front point, peaks above them
+        peak = min(peak, LIMIT_MARGIN * float(np.minimum.reduce(
+            [np.asarray(v, dtype=float) for v in limits]).max()))
+    return float(work), float(peak)
 
 
 @functools.lru_cache(maxsize=32)

@@ -42,10 +42,11 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from .algorithms import ALGORITHMS, Algorithm
-from .archive import LOG_COLUMNS, Archive
+from .archive import LOG_COLUMNS, Archive, reference_note
 from .build import build_problem, hypervolume_reference, work_bound
 from .checkpoint import NAME as CHECKPOINT, CheckpointError, read_checkpoint, write_checkpoint
 from .config import ConfigError, RunConfig, load_config
+from .measures import MEASURE_UNITS, OBJECTIVES
 from .problem import Problem
 from .results import (RunDirectory, append_csv_rows, atomic_write_text, read_csv, write_csv,
                       write_json)
@@ -382,6 +383,11 @@ def _write_results(config: RunConfig, problem: Problem, archive: Archive, rows: 
         run_dir.finish(summary=summary)
         return summary
     best = solution_report(problem, archive.best_genome, config.refine_factor)
+    hypervolume_note = reference_note(
+        objectives, reference, tuple(MEASURE_UNITS[OBJECTIVES[n]] for n in config.objectives),
+        given=config.algorithm.hypervolume_reference is not None)
+    if hypervolume_note:
+        print(f"search: warning: {hypervolume_note}", file=sys.stderr)
     bound = work_bound(config)
     note = None
     if not np.isfinite(bound):     # no bound holds (gravity): say why instead of a number
@@ -389,7 +395,9 @@ def _write_results(config: RunConfig, problem: Problem, archive: Archive, rows: 
         bound, note = None, not_applicable_reason(problem.robot)
     best = {"algorithm": config.algorithm.name, "family": config.family.name,
             "seed": config.seed, "evaluations": archive.evaluations, **best,
-            "hypervolume_reference": list(reference), "work_lower_bound": bound,
+            "hypervolume_reference": list(reference),
+            **({"hypervolume_note": hypervolume_note} if hypervolume_note else {}),
+            "work_lower_bound": bound,
             **({"work_lower_bound_note": note} if note else {}),
             "work_over_bound": best["total_work"] / bound if bound else None,
             "fine_grid_work_over_bound": (best["fine_grid"]["total_work"] / bound
@@ -404,7 +412,8 @@ def _write_results(config: RunConfig, problem: Problem, archive: Archive, rows: 
                "lowest_peak_torque": last["lowest_peak_torque"], "evaluations": archive.evaluations,
                "front_size": last["front_size"], "hypervolume": last["hypervolume"],
                "work_lower_bound": bound, "best_work_over_bound": best["work_over_bound"],
-               "wall_time": elapsed}
+               "wall_time": elapsed,
+               **({"hypervolume_note": hypervolume_note} if hypervolume_note else {})}
     run_dir.finish(summary=summary)
     return summary
 

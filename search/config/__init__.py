@@ -20,7 +20,8 @@ The package, one job per module (each imports only those above it):
 ``loading``               :func:`load_config`: overrides, then the checks across keys and of keys
                           the job or algorithm never reads; :func:`load_robot`,
                           :func:`load_saved_config`
-``experiments``           :func:`load_experiment` and :func:`override_grid` (``search batch``)
+``experiments``           :func:`load_experiment`, :func:`override_grid` and
+                          :func:`unread_by_config` (``search batch``)
 ``docs``                  :func:`describe_keys`, the generated key reference (``search keys``)
 ========================  =================================================================
 
@@ -29,7 +30,7 @@ Import from ``search.config``: the names below are its interface.
 from .convert import parse_override, set_key
 from .docs import describe_keys
 from .errors import ConfigError
-from .experiments import load_experiment, override_grid
+from .experiments import load_experiment, override_grid, unread_by_config
 from .loading import load_config, load_robot, load_saved_config
 from .schema import (DT_RANGE, MIN_BLEND_STEPS, OPERATORS, AlgorithmConfig, ExperimentConfig,
                      FamilyConfig, OperatorConfig, RobotConfig, RunConfig, Table1Config,
@@ -42,5 +43,6 @@ __all__ = [
     "OperatorConfig", "Table1Config", "ExperimentConfig", "robot_model",
     "MAX_YAML_BYTES", "DT_RANGE", "MIN_BLEND_STEPS", "OPERATORS",
     "load_config", "load_robot", "load_saved_config", "load_experiment", "override_grid",
+    "unread_by_config",
     "parse_override", "set_key", "describe_keys",
 ]

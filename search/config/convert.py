@@ -73,9 +73,7 @@ def _coerce(value: Any, hint: Any, key: str, fail: typing.Callable[[str, str], C
             raise fail(key, f"expected true or false, got {_describe(value)}")
         return value
     if hint is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise fail(key, f"expected an integer, got {_describe(value)}")
-        return value
+        return _integer(value, key, fail)
     if hint is float:
         if isinstance(value, str) and _LOOKS_NUMERIC.match(value):
             raise fail(key, f"expected a number, got the string {_describe(value)} (YAML reads "
@@ -94,6 +92,28 @@ def _coerce(value: Any, hint: Any, key: str, fail: typing.Callable[[str, str], C
             raise fail(key, f"expected a string, got {_describe(value)}")
         return value
     raise TypeError(f"unsupported config type {_type_name(hint)}")  # a bug here, not in the YAML
+
+
+def _integer(value: Any, key: str, fail: typing.Callable[[str, str], ConfigError]) -> int:
+    """An integer from an int, an integral float (100.0, 1.0e9) or the text YAML 1.1 makes of
+    a number with an exponent and no dot (``1e9``); 2.5, true and other text are refused."""
+    if isinstance(value, bool):
+        raise fail(key, f"expected an integer, got {_describe(value)}")
+    if isinstance(value, int):
+        return value
+    number = value
+    if isinstance(value, str) and _LOOKS_NUMERIC.match(value):
+        try:
+            number = float(value)
+        except OverflowError:   # pragma: no cover - float() of text gives inf, not this
+            number = math.inf
+    if not isinstance(number, float):
+        raise fail(key, f"expected an integer, got {_describe(value)}")
+    if not math.isfinite(number):
+        raise fail(key, f"expected a finite integer, got {_describe(value)}")
+    if not number.is_integer():
+        raise fail(key, f"expected an integer, got {_describe(value)}")
+    return int(number)
 
 
 def _build(cls: type, data: dict, prefix: str, fail: typing.Callable[[str, str], ConfigError]):

@@ -12,7 +12,7 @@ from typing import Any
 
 from .convert import _build, _dotted_problem
 from .errors import ConfigError, _describe
-from .loading import _read_mapping, load_config
+from .loading import _read_mapping, load_config, unread_overrides
 from .schema import ExperimentConfig
 
 
@@ -70,7 +70,38 @@ def load_experiment(path: str | Path) -> ExperimentConfig:
             raise fail(f"configs[{index}]", f"{written[index]} is named '{name}' like "
                        f"{written[names[name]]}: their runs would share one directory; give one "
                        f"a `name:`")
+    unread, everywhere = _unread(experiment)
+    for key in everywhere:
+        which = "; ".join(f"{written[experiment.configs.index(config)]}: {keys[key]}"
+                          for config, keys in unread.items())
+        raise fail(f"overrides.{key}", f"no config of the experiment reads it ({which}); "
+                                       f"remove it")
     return experiment
+
+
+def unread_by_config(experiment: ExperimentConfig) -> dict[str, dict[str, str]]:
+    """The overrides each config of a loaded experiment does not read, under some combination
+    of the grid: config path -> {dotted key: who does not read it, e.g. ``algorithm cmaes``}.
+    The batch leaves them out of that config's runs (see ``load_config``'s ``shared``)."""
+    return _unread(experiment)[0]
+
+
+def _unread(experiment: ExperimentConfig) -> tuple[dict[str, dict[str, str]], list[str]]:
+    """:func:`unread_by_config`, and the override keys that no config reads in any
+    combination."""
+    found: dict[str, dict[str, list[str]]] = {}
+    grid = override_grid(experiment.overrides)
+    count = dict.fromkeys(experiment.overrides, 0)
+    for config in experiment.configs:
+        for combination in grid:
+            for key, reader in unread_overrides(config, combination).items():
+                count[key] += 1
+                readers = found.setdefault(config, {}).setdefault(key, [])
+                if reader not in readers:
+                    readers.append(reader)
+    everywhere = [key for key, n in count.items() if n == len(experiment.configs) * len(grid)]
+    return ({config: {key: " or ".join(readers) for key, readers in keys.items()}
+             for config, keys in found.items()}, everywhere)
 
 
 def override_grid(overrides: dict[str, tuple[Any, ...]]) -> list[list[tuple[str, Any]]]:

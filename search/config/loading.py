@@ -23,10 +23,11 @@ from ..arm import MAX_JOINTS
 from ..families import FAMILIES
 from ..measures import DEFAULT_OBJECTIVES, MEASURE_UNITS, OBJECTIVES
 from ..robot import Robot
+from ..spline import DenseSpline, ViaSpline, dense_knot_times
 from .convert import _build, _dotted_problem, set_key
 from .errors import ConfigError, _describe, _unknown
-from .schema import (DT_RANGE, MIN_BLEND_STEPS, OPERATORS, RobotConfig, RunConfig,
-                     robot_model)
+from .schema import (DT_RANGE, MAX_POSTURE_DEG, MIN_BLEND_STEPS, OPERATORS, RobotConfig,
+                     RunConfig, robot_model)
 from .source import _key_lines, _line_of, _read_yaml
 
 
@@ -146,21 +147,46 @@ def _section_value(data: dict, section: str, key: str, overrides) -> Any:
     return written.get(key) if isinstance(written, dict) else None
 
 
-def _applicable(shared, data: dict, overrides) -> list[tuple[str, Any]]:
-    """The experiment-wide overrides that mean something for this config."""
+def _shared_readers(shared, data: dict, overrides) -> list[tuple[str, Any, str | None]]:
+    """Each experiment-wide override (key, value) with None where this config reads it, else
+    who does not: ``algorithm cmaes``, ``family dense``, ``job table1``."""
     everything = list(shared) + list(overrides)
     job = next((v for k, v in reversed(everything) if k == "job"), data.get("job", "search"))
     algorithm = _section_value(data, "algorithm", "name", everything) or "ga"
     family = _section_value(data, "family", "name", everything) or "multisegment"
     reads = _reads(job, algorithm, family)
-    kept = []
+    out = []
     for key, value in shared:
         section, _, rest = key.partition(".")
         wanted = reads.get(section)
+        reader = None
         if wanted is not None and rest.split(".")[0] not in wanted:
-            continue
-        kept.append((key, value))
-    return kept
+            reader = ("job table1" if job == "table1" else
+                      f"algorithm {algorithm}" if section == "algorithm" else f"family {family}")
+        out.append((key, value, reader))
+    return out
+
+
+def _applicable(shared, data: dict, overrides) -> list[tuple[str, Any]]:
+    """The experiment-wide overrides that mean something for this config."""
+    return [(key, value) for key, value, reader in _shared_readers(shared, data, overrides)
+            if reader is None]
+
+
+def unread_overrides(path: str | Path, shared: typing.Sequence[tuple[str, Any]]
+                     ) -> dict[str, str]:
+    """The experiment-wide overrides the config at ``path`` does not read, as key -> who does
+    not read it (``algorithm cmaes``): :func:`load_config` leaves them out for this config.
+
+    Raises:
+        ConfigError: if the file cannot be read.
+    """
+    path = Path(path)
+    data, _ = _read_yaml(path, lambda key, message, line=None: ConfigError(path, key, message,
+                                                                          line))
+    data = data if isinstance(data, dict) else {}
+    return {key: reader for key, _, reader in _shared_readers(shared, data, ())
+            if reader is not None}
 
 
 def _check_applicable(config: RunConfig, data: dict,
@@ -265,8 +291,21 @@ def _check_consistency(config: RunConfig, data: dict,
                                  f"is measured in J and Nm, on the paper's techniques)")
 
     task, family = config.task, config.family
-    if not all(map(math.isfinite, task.start_deg + task.end_deg)):
-        raise fail("task.start_deg", "angles must be finite numbers")
+    limits = config.robot.joint_limits_deg
+    for key in ("start_deg", "end_deg"):
+        for index, angle in enumerate(getattr(task, key)):
+            if not math.isfinite(angle):
+                raise fail(f"task.{key}[{index}]", f"angles must be finite numbers, got {angle}")
+            if abs(angle) > MAX_POSTURE_DEG:
+                raise fail(f"task.{key}[{index}]", f"{angle:g} deg is beyond +-{MAX_POSTURE_DEG:g} "
+                                                   f"deg: no manipulator's posture; give the "
+                                                   f"angle in degrees")
+            if limits is not None and not limits[index][0] <= angle <= limits[index][1]:
+                low, high = limits[index]
+                raise fail(f"task.{key}[{index}]", f"{angle:g} deg is outside "
+                                                   f"robot.joint_limits_deg[{index}] = [{low:g}, "
+                                                   f"{high:g}]: no trajectory of this task is "
+                                                   f"feasible")
     if tuple(task.start_deg) == tuple(task.end_deg):
         raise fail("task.end_deg", "equals task.start_deg: the arm would not move")
     dt = task.duration / task.steps
@@ -287,7 +326,7 @@ def _check_consistency(config: RunConfig, data: dict,
     if family.via_points is None and entry.via_points is not None and search:
         family = dataclasses.replace(family, via_points=entry.via_points)
         config = dataclasses.replace(config, family=family)
-    blended = family.name in ("bilinear", "multisegment")
+    blended = family.name in ("bilinear", "multisegment") and search   # table1 reads no family
     bounds = family.blend_bounds
     if blended and bounds is not None:
         if bounds[0] <= 0:
@@ -298,10 +337,18 @@ def _check_consistency(config: RunConfig, data: dict,
             raise fail("family.blend_bounds[0]", too_short(bounds[0]))
     elif blended:
         if family.blend_duration > half:
-            raise fail("family.blend_duration",
-                       f"{family.blend_duration} s is over T/2 = {half} s")
+            raise fail(*_blame(data, "family.blend_duration", "task.duration",
+                               f"{family.blend_duration} s", f"T/2 = {half} s"))
         if search and family.blend_duration < shortest * (1 - 1e-9):
-            raise fail("family.blend_duration", too_short(family.blend_duration))
+            key = "family.blend_duration"
+            if not _written(data, key) and _written(data, "task.steps"):
+                fewest = math.ceil(MIN_BLEND_STEPS * task.duration / family.blend_duration)
+                raise fail("task.steps", f"{task.steps} steps of {dt:.6g} s leave "
+                                         f"family.blend_duration (the default, "
+                                         f"{family.blend_duration} s) under {MIN_BLEND_STEPS} "
+                                         f"time steps: raise task.steps to at least {fewest}, "
+                                         f"or give family.blend_duration")
+            raise fail(key, too_short(family.blend_duration))
     if family.name == "spline" and family.max_phase_fraction is not None \
             and not family.max_phase_fraction < 0.5:
         raise fail("family.max_phase_fraction", f"must be below 1/2, got "
@@ -310,8 +357,14 @@ def _check_consistency(config: RunConfig, data: dict,
         raise fail("family.via_points", f"the spline path needs at least 2 via points, got "
                                         f"{family.via_points}")
     if config.table1.blend_duration > half:
-        raise fail("table1.blend_duration", f"{config.table1.blend_duration} s is over "
-                                            f"T/2 = {half} s")
+        if search and not _written(data, "table1.blend_duration"):
+            # The techniques drawn beside a search's front (and its default hypervolume
+            # reference) use the paper's blend; on a task this short, the longest there is.
+            config = dataclasses.replace(config, table1=dataclasses.replace(
+                config.table1, blend_duration=half))
+        else:
+            raise fail(*_blame(data, "table1.blend_duration", "task.duration",
+                               f"{config.table1.blend_duration} s", f"T/2 = {half} s"))
     weights = family.segment_weight_bounds
     if weights is not None and weights[0] <= 0:
         raise fail("family.segment_weight_bounds[0]", f"must be positive, got {weights[0]}")
@@ -322,6 +375,9 @@ def _check_consistency(config: RunConfig, data: dict,
                                             "1 via point (K = 1): drop the key, or use "
                                             "family.name: multisegment")
         config = dataclasses.replace(config, family=dataclasses.replace(family, via_points=1))
+
+    if search:
+        _check_family(config, data, fail)
 
     algorithm = config.algorithm
     for key, names in OPERATORS.items():
@@ -335,6 +391,144 @@ def _check_consistency(config: RunConfig, data: dict,
         raise fail("algorithm.population", f"must be a multiple of 4 for nsga2, "
                                            f"got {algorithm.population}")
     return config
+
+
+def _written(data: dict, dotted: str) -> bool:
+    """Whether the config (or an override) gives ``dotted`` a value: a key it names, not a
+    default."""
+    node: Any = data
+    for part in dotted.split("."):
+        if not isinstance(node, dict) or part not in node:
+            return False
+        node = node[part]
+    return True
+
+
+def _blame(data: dict, key: str, other: str, value: str, limit: str) -> tuple[str, str]:
+    """(key, message) of a value over its limit: ``key`` when the config writes it, else the
+    written ``other`` whose value makes the default too large (a default is no one's fault)."""
+    if _written(data, key) or not _written(data, other):
+        return key, f"{value} is over {limit}"
+    return other, (f"makes {limit}, shorter than {key} (its default, {value}): give {key} at "
+                   f"most that, or make the task longer")
+
+
+#: The largest ramp-shape gene (its slope at the ramp's ends, 1 for a linear ramp) a spline
+#: family may be given.
+MAX_SHAPE = 100.0
+
+
+def _or(value: Any, default: Any) -> Any:
+    """A family key's value, or the family's own default where the config leaves it null."""
+    return default if value is None else value
+
+
+def _check_family(config: RunConfig, data: dict,
+                  fail: typing.Callable[..., ConfigError]) -> None:
+    """The family's own keys against the task: a genome to search, gene bounds that are finite
+    and ordered, phases the grid can sample (the checks of the families' constructors and
+    ``bounds``, as one-line errors naming the key)."""
+    family, task = config.family, config.task
+    dt = task.duration / task.steps
+    if family.name in ("multisegment", "bilinear") and family.via_points == 0 \
+            and family.blend_bounds is None and family.segment_weight_bounds is None:
+        raise fail("family.via_points", "0 via points and a fixed blend leave no gene to "
+                                        "search: give family.via_points or "
+                                        "family.blend_bounds")
+    largest = max(abs(b - a) for a, b in zip(task.start_deg, task.end_deg))   # deg
+    reach = {}   # key -> the largest angle (deg) its genes may give, for the posture limit
+    if family.name in ("multisegment", "bilinear"):
+        reach["family.via_bounds"] = max(abs(a + g * (b - a)) for a, b in
+                                         zip(task.start_deg, task.end_deg)
+                                         for g in family.via_bounds)
+        weights = family.segment_weight_bounds
+        if weights is not None and not math.isfinite((family.via_points + 1) * weights[1]):
+            raise fail("family.segment_weight_bounds[1]", f"{weights[1]!r} x "
+                                                           f"{family.via_points + 1} segments "
+                                                           f"overflows double precision")
+    elif family.name == "spline":
+        reach["family.swing"] = (max(map(abs, task.start_deg + task.end_deg))
+                                 + _or(family.swing, ViaSpline.swing) * largest)
+    else:
+        reach["family.accel_swing"] = _or(family.accel_swing, DenseSpline.accel_swing) * largest
+    for key, angle in reach.items():
+        if not angle <= MAX_POSTURE_DEG:
+            raise fail(key, f"lets the joints reach {angle:.3g} deg, beyond +-{MAX_POSTURE_DEG:g} "
+                            f"deg (about 280 turns): no manipulator's motion")
+    if family.name == "spline":
+        low, high = _or(family.shape_bounds, ViaSpline.shape_bounds)
+        if max(abs(low), abs(high)) > MAX_SHAPE:
+            raise fail("family.shape_bounds", f"[{low!r}, {high!r}] goes beyond +-{MAX_SHAPE:g}: a "
+                                              f"ramp that steep overshoots the path by hundreds "
+                                              f"of times its length")
+        if high - low > 6:
+            raise fail("family.shape_bounds", f"[{low!r}, {high!r}] spans {high - low!r}, over "
+                                              f"6: a ramp's area 1/2 + (alpha - beta)/12 must "
+                                              f"stay within [0, 1] for its cruise speed to be "
+                                              f"finite")
+        steps = _or(family.min_phase_steps, ViaSpline.min_phase_steps)
+        fraction = _or(family.max_phase_fraction, ViaSpline.max_phase_fraction)
+        if steps * dt >= fraction * task.duration:
+            # the written key without which it would fit
+            key = ("family.max_phase_fraction" if _written(data, "family.max_phase_fraction")
+                   and steps * dt < ViaSpline.max_phase_fraction * task.duration else
+                   "family.min_phase_steps" if _written(data, "family.min_phase_steps")
+                   else "task.steps")
+            raise fail(key, f"the shortest ramp ({steps} steps of {dt:.6g} s = {steps * dt:.6g} "
+                            f"s) is not shorter than the longest ({fraction!r} T = "
+                            f"{fraction * task.duration:.6g} s)")
+    if family.name == "dense":
+        density = _or(family.end_density, DenseSpline.end_density)
+        if density < 1:
+            raise fail("family.end_density", f"must be at least 1 (knots equally spaced), got "
+                                              f"{density!r}")
+        knots = _or(family.knots, DenseSpline.knots)
+        steps = _or(family.min_phase_steps, DenseSpline.min_interval_steps)
+        if knots <= max(1, task.steps // MIN_BLEND_STEPS):   # else search.sizing refuses it
+            def shortest(k: int, r: float) -> float:
+                return float(np.diff(dense_knot_times(task.duration, k, r)).min())
+
+            least, need = shortest(knots, density), steps * dt * (1 - 1e-9)
+            if least < need:
+                # the written key without which it would fit, else the first written one
+                fits = {"family.end_density": shortest(knots, DenseSpline.end_density) >= need,
+                        "family.knots": shortest(DenseSpline.knots, density) >= need,
+                        "family.min_phase_steps":
+                            least >= DenseSpline.min_interval_steps * dt * (1 - 1e-9)}
+                written = [k for k in fits if _written(data, k)] or ["task.steps"]
+                key = next((k for k in written if fits.get(k)), written[0])
+                raise fail(key, f"the shortest knot interval, {least:.3g} s, is under "
+                                f"{steps} time steps of {dt:.6g} s, which the grid cannot "
+                                f"sample: lower family.end_density or family.knots, or raise "
+                                f"task.steps")
+    if family.name in ("spline", "dense") and (family.via_points or family.knots or 0) \
+            > max(1, task.steps // MIN_BLEND_STEPS):
+        return                       # too many pieces for the grid: search.sizing refuses it
+    try:
+        problem_family = FAMILIES[family.name].build(family)
+        task_model = config.task_model()
+        if family.name in ("spline", "dense"):
+            low, high = problem_family.bounds(task_model)
+        else:
+            low, high = problem_family.bounds(task_model.n_joints)
+    except ValueError as error:      # what the checks above do not catch
+        raise fail("family", str(error)) from None
+    with np.errstate(all="ignore"):
+        span = high - low
+        bad = ~(np.isfinite(low) & np.isfinite(high) & np.isfinite(span)
+                & (span > 1e-12 * np.maximum(abs(low), abs(high))))
+    if bad.any():
+        index = int(np.argmax(bad))
+        name = problem_family.gene_names(task_model.n_joints)[index]
+        key = {"spline": "family.swing" if name.startswith("via") else
+               "family.shape_bounds" if "alpha" in name or "beta" in name else
+               "family.max_phase_fraction",
+               "dense": "family.accel_swing"}.get(
+            family.name, "family.via_bounds" if name.startswith("via") else
+            "family.blend_bounds" if name.startswith("blend") else
+            "family.segment_weight_bounds")
+        raise fail(key, f"gives gene {name} the bounds [{low[index]:.6g}, {high[index]:.6g}]: "
+                        f"a search needs finite bounds, low below high by more than rounding")
 
 
 def _read_mapping(path: Path, expected: str

@@ -94,6 +94,10 @@ DT_RANGE = (1e-9, 1e6)
 #: The shortest blend, in time steps, whose work forward differences resolve.
 MIN_BLEND_STEPS = 10
 
+#: The largest posture angle in degrees (about 280 turns): beyond it no joint of a
+#: manipulator goes, and the angle's rounding (1e-13 rad there) nears the motion of a step.
+MAX_POSTURE_DEG = 1e5
+
 
 @dataclass(frozen=True)
 class RobotConfig:
@@ -165,18 +169,19 @@ class FamilyConfig:
                                default=None)
     min_phase_steps: int | None = _doc("spline, dense: the shortest ramp (spline) or knot "
                                        "interval (dense), in time steps of the task's grid; "
-                                       "null: 10", _at_least(1), default=None)
+                                       "null: 10 (spline), 2 (dense)", _at_least(1),
+                                       default=None)
     max_phase_fraction: float | None = _doc("spline: the longest ramp up or down, as a fraction "
                                             "of T, below 1/2; null: 0.45", _positive,
                                             default=None)
     shape_bounds: tuple[float, float] | None = _doc(
-        "spline: bounds of the ramp-shape genes (1, 1 is a linear ramp); null: [-3, 3]",
-        _interval, default=None)
+        "spline: bounds of the ramp-shape genes (1, 1 is a linear ramp), at most 6 apart and "
+        "within [-100, 100]; null: [-3, 3]", _interval, default=None)
     knots: int | None = _doc("dense: interior knots per joint; null: 24", _at_least(1),
                              default=None)
     end_density: float | None = _doc("dense: how much closer knots lie at the ends of the "
-                                     "motion than in the middle; null: 8", _positive,
-                                     default=None)
+                                     "motion than in the middle, at least 1; null: 8",
+                                     _positive, default=None)
     accel_swing: float | None = _doc("dense: half-width of the knot-acceleration bounds, in "
                                      "velocity changes of the mean speed of the joint that "
                                      "moves most; null: 8", _positive, default=None)
@@ -230,8 +235,11 @@ class AlgorithmConfig:
         "smaller violation); null for none", _positive,
         default=None)
     hypervolume_reference: tuple[float, float] | None = _doc(
-        "hypervolume reference point (W in J, peak torque in Nm); null: 1.1 x the worst of the "
-        "paper's four techniques on this task", _positive, default=None)
+        "hypervolume reference point (W in J, peak torque in Nm); null: 2 x the largest work "
+        "and the largest peak torque of the paper's four techniques and of the sharpest "
+        "straight-line motion (blends of 10 time steps) on this task and arm, the peak at most "
+        "1.1 x the largest torque limit when every joint has one; a run whose front does not "
+        "reach it says so (best.json's hypervolume_note)", _positive, default=None)
     checkpoint_every: int = _doc("generations between checkpoints", _at_least(1), default=5)
     sigma0: float = _doc("cmaes: initial step size, as a fraction of every gene's range",
                          _positive, default=0.2)
@@ -247,8 +255,10 @@ class AlgorithmConfig:
 class Table1Config:
     """Choices of the Table 1 reproduction."""
 
-    blend_duration: float = _doc("blend duration in s of the linear and bilinear rows",
-                                 _positive, default=paper.BLEND_DURATION)
+    blend_duration: float = _doc("blend duration in s of the linear and bilinear rows, at "
+                                 "most T/2 (a search's techniques, left at the default on a "
+                                 "task shorter than twice it: T/2)", _positive,
+                                 default=paper.BLEND_DURATION)
     bilinear_midpoint_deg: tuple[float, ...] = _doc(
         "joint angles at T/2 of the bilinear row, in degrees",
         default=paper.BEST_BILINEAR_MIDPOINT_DEG)
@@ -312,6 +322,9 @@ class ExperimentConfig:
     seeds: tuple[int, ...] = _doc("seeds, distinct and >= 0; every config runs once per seed",
                                   default=(0,))
     overrides: dict[str, tuple[Any, ...]] = _doc(
-        "dotted config key -> list of values; the batch runs every combination", default=None)
+        "dotted config key -> list of values; the batch runs every combination. A key that "
+        "some configs' algorithm, family or job does not read is left out of their runs, with "
+        "a warning (and in summary.md and the batch's manifest.json); one that no config reads "
+        "is refused", default=None)
     name: str = _doc("experiment name (a directory name); default: the file's stem",
                      _file_name, default="")
