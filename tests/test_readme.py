@@ -120,3 +120,19 @@ def test_the_quoted_bound_of_the_paper_task():
     bound = work_lower_bound(config.robot_model(), config.task_model())
     quote = f"For the paper's task the floor is {bound.bound:.3e} J".replace("e-0", "e-")
     assert_quoted([quote])
+
+
+def test_the_readmes_experiment_file_loads_and_makes_the_runs_it_says(tmp_path):
+    """The experiment file shown under Batches is a valid one, of as many runs as the README
+    counts."""
+    from search.batch import plan
+    from search.config import load_experiment
+    text = (ROOT / "README.md").read_text()
+    block = text[text.index("name: budgets"):]
+    block = block[:block.index("```")]
+    (tmp_path / "experiments").mkdir()
+    (tmp_path / "configs").symlink_to(CONFIGS)
+    path = tmp_path / "experiments" / "budgets.yaml"
+    path.write_text(block)
+    runs = plan(load_experiment(path), tmp_path / "out")
+    assert_quoted([f"= {len(runs)} runs"])
