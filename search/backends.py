@@ -60,14 +60,14 @@ def executor(backend: str = "loky", jobs: int = 1,
         scheduler: the address of a running Dask scheduler, ``tcp://HOST:PORT``.
 
     Raises:
-        ConfigError: an unknown backend, a scheduler without ``dask``, or dask not installed.
-        OSError: the scheduler could not be reached.
+        ConfigError: an unknown backend, a scheduler without ``dask``, dask not installed, or
+            a scheduler address that is malformed or where no scheduler answers.
     """
     if backend not in BACKENDS:
         raise ConfigError(None, "--backend", f"unknown backend {backend!r}; one of "
                           f"{', '.join(BACKENDS)}")
     if backend == "loky":
-        if scheduler:
+        if scheduler is not None:
             raise ConfigError(None, "--scheduler", "needs --backend dask")
         yield lambda runs, work, lost, progress, desc: _run_loky(runs, work, jobs, progress,
                                                                  desc)
@@ -98,15 +98,69 @@ def _distributed():
     return distributed
 
 
+#: Schemes of a scheduler address a client of another process can use.
+SCHEMES = ("tcp", "tls", "ws", "wss")
+#: Seconds to wait for the scheduler to answer: an address where nothing listens fails at
+#: once, one where something else listens within this time.
+CONNECT_TIMEOUT = 10
+
+
+def check_scheduler(address: str) -> str:
+    """A Dask scheduler's address, checked: ``SCHEME://HOST:PORT`` (``HOST:PORT`` is tcp) with
+    a scheme of :data:`SCHEMES`, and something listening there.
+
+    Raises:
+        ConfigError: naming ``--scheduler``, the address and what is wrong with it.
+    """
+    import socket
+
+    def refuse(why: str) -> ConfigError:
+        return ConfigError(None, "--scheduler", f"{address!r}: {why}; expected an address "
+                           f"like tcp://HOST:8786")
+
+    text = address.strip()
+    if not text:
+        raise refuse("an empty address")
+    scheme, _, location = text.rpartition("://") if "://" in text else ("tcp", "", text)
+    if scheme not in SCHEMES:
+        raise refuse(f"unknown scheme {scheme!r}, not one of {', '.join(SCHEMES)}")
+    host, _, port = location.rpartition(":")
+    host = host[1:-1] if host.startswith("[") and host.endswith("]") else host   # [::1]
+    if not host or any(c in host for c in "/[]@") or not port.isdigit() \
+            or not 0 < int(port) < 65536:
+        raise refuse("not HOST:PORT with a port from 1 to 65535")
+    try:
+        with socket.create_connection((host, int(port)), timeout=CONNECT_TIMEOUT) as probe:
+            # A scheduler speaks first over tcp (its handshake); Dask's own client would wait
+            # for it without a time limit. Over tls and websockets the client speaks first.
+            answer = probe.recv(1) if scheme == "tcp" else b"-"
+    except socket.timeout:
+        answer = b""
+    except (OSError, UnicodeError) as error:
+        raise ConfigError(None, "--scheduler", f"cannot reach {text}: "
+                          f"{getattr(error, 'strerror', None) or error}; is the scheduler "
+                          f"running (dask scheduler) and the port open?") from None
+    if not answer:
+        raise ConfigError(None, "--scheduler", f"{text}: something listens there but does not "
+                          f"answer as a Dask scheduler within {CONNECT_TIMEOUT} s")
+    return text
+
+
 @contextlib.contextmanager
 def _dask_client(jobs: int, scheduler: str | None):
     """A client of the cluster at ``scheduler``, or of a LocalCluster of ``jobs`` single-thread
     worker processes on the loopback interface; with the evaluator threads a task may use."""
     distributed = _distributed()
-    if scheduler:
+    if scheduler is not None:
+        address = check_scheduler(scheduler)
+        try:
+            client = distributed.Client(address, timeout=CONNECT_TIMEOUT)
+        except Exception as error:  # noqa: BLE001 - whatever answered is not a scheduler
+            raise ConfigError(None, "--scheduler", f"cannot connect to a Dask scheduler at "
+                              f"{address}: {type(error).__name__}: {error}") from None
         # A remote worker's cores are its own business: one evaluator thread a task, and the
         # cluster's parallelism is its worker threads (`dask worker --nthreads`).
-        with distributed.Client(scheduler) as client:
+        with client:
             yield client, 1
         return
     with distributed.LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,

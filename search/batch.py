@@ -217,7 +217,9 @@ def summarize(summaries: list[dict]) -> list[list]:
 
 
 def write_summary(out: Path, summaries: list[dict]) -> None:
-    """summary.csv and summary.md (per group, across seeds) and runs.csv (per run)."""
+    """summary.csv and summary.md (per group, across seeds) and runs.csv (per run); the names
+    in summary.md are Markdown text, never HTML or links (``search.report.markdown_text``)."""
+    from .report import markdown_code, markdown_text
     rows = summarize(summaries)
     write_csv(out / "summary.csv", SUMMARY_COLUMNS, rows)
     write_csv(out / "runs.csv", RUN_COLUMNS,
@@ -230,12 +232,13 @@ def write_summary(out: Path, summaries: list[dict]) -> None:
              "| config | overrides | runs | failed | best W | min W | best W / bound | "
              "its peak | hypervolume |", "|---|---|---|---|---|---|---|---|---|"]
     for row in rows:
-        lines.append(f"| {row[0]} | {row[1] or '-'} | {row[2]} | {row[3]} | {row[4]:.4g} "
+        lines.append(f"| {markdown_text(row[0])} | {markdown_text(row[1] or '-')} | {row[2]} | "
+                     f"{row[3]} | {row[4]:.4g} "
                      f"[{row[5]:.4g}, {row[6]:.4g}] | {row[7]:.4g} | {row[9]:.3g} | "
                      f"{row[10]:.4g} | {row[11]:.4g} [{row[12]:.4g}, {row[13]:.4g}] |")
     failed = [s for s in summaries if s["status"] != "completed"]
     if failed:
         lines += ["", "Runs that did not complete (`search batch --resume` retries them):", ""]
-        lines += [f"* `{Path(s['out']).relative_to(out)}`: {s['status']}: {s.get('message', '')}"
-                  for s in failed]
+        lines += [f"* {markdown_code(Path(s['out']).relative_to(out))}: {s['status']}: "
+                  f"{markdown_text(s.get('message', ''))}" for s in failed]
     atomic_write_text(out / "summary.md", "\n".join(lines) + "\n")

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from .results import atomic_write_text, read_text
+from .results import READ_LIMITS, DamagedFileError, atomic_write_text, read_text
 
 #: Version of the checkpoint layout; a file of another version is refused, not guessed at.
 #: 2: populations carry each individual's constraint violation beside its objectives.
@@ -66,10 +66,13 @@ def read_checkpoint(path: Path) -> dict:
     """Read a checkpoint written by :func:`write_checkpoint`.
 
     Raises:
-        CheckpointError: unreadable, not JSON, another format, or malformed arrays.
+        CheckpointError: unreadable, over its read limit (``search.results.READ_LIMITS``), not
+            JSON, another format, or malformed arrays.
     """
     try:
-        data = json.loads(read_text(Path(path)))
+        data = json.loads(read_text(Path(path), READ_LIMITS[NAME]))
+    except DamagedFileError as error:   # not a regular file, over the limit, not UTF-8
+        raise CheckpointError(f"{error}; start afresh with --force") from None
     except (OSError, ValueError, RecursionError) as error:
         raise CheckpointError(f"{path}: damaged checkpoint ({type(error).__name__}); start "
                               f"afresh with --force") from None

@@ -17,7 +17,8 @@ import numpy as np
 from .config import ConfigError, load_config, parse_override
 from .report import ResultsDirError
 from .checkpoint import CheckpointError
-from .results import DamagedFileError, ResultsExistError, finite_json, tool_version
+from .results import (DamagedFileError, ResultsExistError, finite_json, read_text,
+                      tool_version)
 from .trajectory_io import InputError
 
 USAGE_ERRORS = (ConfigError, InputError, ResultsExistError, ResultsDirError, CheckpointError,
@@ -35,11 +36,81 @@ def _cmd_run(args: argparse.Namespace) -> int:
     result = run(config, out, force=args.force, resume=args.resume, progress=not args.quiet,
                  plots=False if args.no_plots else None, source=args.config)
     if result.job == "table1":
-        print(result.path.joinpath("table1.md").read_text())
+        print(read_text(result.path / "table1.md"))
     else:
         print(json.dumps(finite_json(result.summary), indent=2))
     print(f"results in {result.path}")
     return 0
+
+
+#: Figure formats ``search evaluate --plot`` writes, by the name's suffix (none: png).
+PLOT_FORMATS = ("png", "svg", "pdf")
+
+
+def _new_file(text: str, option: str) -> Path:
+    """The file an output option names, refused unless it can be made new: never an existing
+    file (a symlink, dangling or not, counts), a folder, or a name in a missing folder.
+
+    Raises:
+        InputError: naming the option, the file and why.
+    """
+    if not text.strip():
+        raise InputError(f"{option}: an empty file name")
+    path = Path(text)
+    if text.endswith(("/", os.sep)) or path.is_dir():
+        raise InputError(f"{option} {text}: is a folder; give a file name")
+    if os.path.lexists(path):
+        what = "a symlink" if path.is_symlink() else "a file"
+        raise InputError(f"{option} {path}: exists already ({what}); remove it or choose "
+                         f"another name")
+    if not path.parent.is_dir():
+        raise InputError(f"{option} {path}: the folder {path.parent} does not exist")
+    return path
+
+
+def _plot_file(text: str) -> tuple[Path, str]:
+    """The file ``--plot`` writes, and its format: the name's suffix (png, svg, pdf, any case),
+    or ``.png`` added when it has none."""
+    if not text.strip() or text.endswith(("/", os.sep)) or Path(text).is_dir():
+        return _new_file(text, "--plot"), "png"      # which refuses it
+    suffix = Path(text).suffix.lower().lstrip(".")
+    if not suffix:
+        return _new_file(text + ".png", "--plot"), "png"
+    if suffix not in PLOT_FORMATS:
+        raise InputError(f"--plot {text}: unknown figure format '.{suffix}'; the name must end "
+                         f"in {', '.join('.' + f for f in PLOT_FORMATS)} (none: .png is added)")
+    return _new_file(text, "--plot"), suffix
+
+
+def _create(target: Path, write) -> None:
+    """Make the new file ``target``: ``write(folder)`` writes it into a private folder beside
+    it and returns its path; it is then linked into place, which never replaces a file that
+    appeared meanwhile.
+
+    Raises:
+        InputError: when ``target`` exists by then.
+    """
+    import errno
+    import shutil
+    import tempfile
+    scratch = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{target.name[:64]}.",
+                                    suffix=".tmp"))
+    try:
+        made = write(scratch)
+        try:
+            try:
+                os.link(made, target)
+            except OSError as error:  # a file system without hard links: an exclusive create
+                if isinstance(error, FileExistsError) or error.errno not in (
+                        errno.EPERM, errno.ENOTSUP, errno.EOPNOTSUPP, errno.EMLINK, errno.ENOSYS):
+                    raise
+                with open(target, "xb") as stream:
+                    stream.write(made.read_bytes())
+        except FileExistsError:
+            raise InputError(f"{target}: exists already; remove it or choose another "
+                             f"name") from None
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
@@ -48,6 +119,12 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     from .robot import Robot
     from .trajectory_io import read_trajectory_csv
 
+    # Every output as the file it will be: checked before anything is computed.
+    history = _new_file(args.history, "--history") if args.history is not None else None
+    plot, plot_format = _plot_file(args.plot) if args.plot is not None else (None, None)
+    if history is not None and plot is not None and (
+            os.path.realpath(history) == os.path.realpath(plot)):
+        raise InputError(f"--history and --plot name the same file {plot}; give two names")
     robot = load_robot(args.robot) if args.robot else Robot.paper()
     q, dt = read_trajectory_csv(args.trajectory, robot.n_joints)
     result = evaluate(q[None], dt, robot)
@@ -59,26 +136,26 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         bad = ", ".join(k for k, v in report.items() if not math.isfinite(v))
         raise InputError(f"{args.trajectory}: {bad} not finite (time step {dt:.3g} s): the "
                          f"trajectory is outside what double precision can evaluate")
-    for target in (args.history, args.plot):
-        if target and Path(target).exists():
-            raise InputError(f"{target}: exists already; remove it or choose another name")
     if np.abs(q).max() > 4 * math.pi:
         print(f"search: warning: {args.trajectory}: angles up to {np.abs(q).max():.4g}: the "
               f"columns are read in rad; were they written in degrees?", file=sys.stderr)
-    if args.history or args.plot:
+    if history is not None or plot is not None:
         from .dynamics import torque_history
-        history = torque_history(q[None], dt, robot)
-    if args.history:
+        histories = torque_history(q[None], dt, robot)
+    if history is not None:
         from .results import atomic_write_text
         from .trajectory_io import history_csv_text
-        atomic_write_text(Path(args.history), history_csv_text(history))
-    if args.plot:
+
+        def write_history(folder: Path) -> Path:
+            atomic_write_text(folder / "history.csv", history_csv_text(histories))
+            return folder / "history.csv"
+        _create(history, write_history)
+    if plot is not None:
         from .plots import Solution, plot_history
-        target = Path(args.plot)
         solution = Solution("trajectory", Path(args.trajectory).name, q, report["W"],
                             max(float(p) for p in result.peak_torque[0]), "#000000")
-        plot_history(solution, robot, dt, target.parent, target.stem,
-                     (target.suffix.lstrip(".") or "png",), Path(args.trajectory).name)
+        _create(plot, lambda folder: plot_history(solution, robot, dt, folder, "figure",
+                                                  (plot_format,), Path(args.trajectory).name)[0])
     print(json.dumps(report, indent=2, allow_nan=False))
     return 0
 
@@ -96,7 +173,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         from .outputs import draw
         from .plots import say_stderr
         draw(out, say=None if args.quiet else say_stderr)
-    print((out / "summary.md").read_text())
+    print(read_text(out / "summary.md"))
     print(f"{len(summaries)} runs; results in {out}")
     failed = [s for s in summaries if s["status"] != "completed"]
     if failed:
@@ -108,13 +185,36 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_writable_folder(folder: Path) -> None:
+    """Refuse to draw into a folder that is not a results folder of ours, or whose ``plots/``
+    is not a folder of its own (a symlink would send the figures elsewhere).
+
+    Raises:
+        ResultsDirError: naming the folder.
+    """
+    from .results import TOOL, read_manifest
+    if folder.is_symlink() or read_manifest(folder) is None:
+        raise ResultsDirError(f"{folder}: not a results folder of {TOOL}'s (no manifest.json "
+                              f"of ours); search plot writes only into its own folders")
+    plots = folder / "plots"
+    if plots.is_symlink() or (os.path.lexists(plots) and not plots.is_dir()):
+        raise ResultsDirError(f"{plots}: not a folder of figures (a symlink or a file); "
+                              f"search plot never writes through it: move it away")
+
+
 def _cmd_plot(args: argparse.Namespace) -> int:
     from .outputs import draw
     from .plots import say_stderr, written_summary
-    from .report import kind_of
+    from .report import batch_runs, kind_of
 
     results = Path(args.results)
     kind = kind_of(results)
+    # Everything drawn is written into the folder (plots/, report.md, report.html), and, with
+    # --runs, into each run's: only into folders of ours.
+    _check_writable_folder(results)
+    if kind == "batch" and args.runs:
+        for run in batch_runs(results):
+            _check_writable_folder(run)
     say = None if args.quiet else say_stderr
     if args.solution:
         from .outputs import plot_solution
@@ -157,8 +257,16 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .reproduce import reproduce
-    index = reproduce(Path(args.out), jobs=args.jobs, force=args.force, progress=not args.quiet)
+    from .results import read_manifest
+    index = reproduce(Path(args.out), jobs=args.jobs, force=args.force, progress=not args.quiet,
+                      resume=args.resume)
     print(f"curated results: {index}")
+    failed = (read_manifest(index.parent) or {}).get("failed") or []
+    if failed:
+        print(f"search: {len(failed)} runs did not complete: {', '.join(failed)}; "
+              f"`search reproduce --out {index.parent} --resume` retries them"[:2000],
+              file=sys.stderr)
+        return 1
     return 0
 
 
@@ -266,6 +374,9 @@ def build_parser() -> argparse.ArgumentParser:
     again.add_argument("--out", default="results/paper", help="where (default: results/paper)")
     again.add_argument("--jobs", type=_positive_int, default=2, help="parallel worker processes")
     again.add_argument("--force", action="store_true", help="replace existing results")
+    again.add_argument("--resume", action="store_true",
+                       help="continue an interrupted reproduce: keep finished runs, resume "
+                            "the others")
     again.add_argument("--quiet", action="store_true", help="no progress bar")
     again.set_defaults(handler=_cmd_reproduce)
 

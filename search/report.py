@@ -24,7 +24,9 @@ plotting library.
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
+from urllib.parse import quote
 
 import numpy as np
 
@@ -47,6 +49,59 @@ __all__ = ["write_report", "reached_angles",
 COMMITTED_FIGURE_SUFFIXES = (".png", ".svg", ".pdf")
 
 
+# ------------------------------------------------------------------------------ user text
+# Names in a report come from the user (config, robot, folder names) or from files a hostile
+# folder may hold: a Markdown viewer must show them as text, never run them as HTML nor turn
+# them into links or images.
+
+#: What Markdown may read as markup in running text, backslash-escaped: emphasis, code,
+#: links and images (a ``(`` or ``!`` only counts beside a ``[``), table cells, headings'
+#: closing ``#``, strikethrough and GitHub's math. A bare URL stays: it links to what it shows.
+_MARKUP = frozenset("#$*[\\]`|~")
+#: Names shown as inline code, as they always were, when made of these characters only.
+_PLAIN_NAME = re.compile(r"[A-Za-z0-9 ._=+,@/:~-]+")
+
+
+def markdown_text(text) -> str:
+    """``text`` as literal Markdown running text on one line: no HTML (``&``, ``<``, ``>`` as
+    entities), no hidden link, image, emphasis, code span or table cell break (:data:`_MARKUP`
+    backslash-escaped; an ``_`` inside a word cannot emphasize and stays); control characters
+    and line breaks become spaces."""
+    text = "".join(c if c.isprintable() else " " for c in str(text))
+    out = []
+    for i, c in enumerate(text):
+        if c in "&<>":
+            out.append({"&": "&amp;", "<": "&lt;", ">": "&gt;"}[c])
+        elif c in _MARKUP or (c == "_" and not (0 < i < len(text) - 1 and text[i - 1].isalnum()
+                                                and text[i + 1].isalnum())):
+            out.append("\\" + c)
+        else:
+            out.append(c)
+    return "".join(out)
+
+
+def markdown_code(text) -> str:
+    """``text`` as inline code when it is a plain name or path (letters, digits, ``._=+,@/:~-``
+    and spaces), else as :func:`markdown_text` (inline code would show entities as typed)."""
+    text = str(text)
+    return f"`{text}`" if _PLAIN_NAME.fullmatch(text) else markdown_text(text)
+
+
+def markdown_link(target: str) -> str:
+    """A relative link target, percent-encoded: no scheme (``javascript:``), space or
+    parenthesis of its own survives."""
+    return quote(target, safe="/")
+
+
+def embedded_markdown(markdown: str) -> str:
+    """A Markdown file of a results folder (table1.md, summary.md) made safe to embed: no raw
+    HTML, no link, image or link definition; what this project writes there is unchanged."""
+    for old, new in (("<", "&lt;"), ("![", "!\\["), ("](", "]\\("), ("][", "]\\["),
+                     ("]:", "]\\:")):
+        markdown = markdown.replace(old, new)
+    return markdown
+
+
 def _figures_markdown(folder: Folder) -> list[str]:
     directory, kind = folder.path, folder.kind
     lines = []
@@ -57,20 +112,20 @@ def _figures_markdown(folder: Folder) -> list[str]:
         if committed_only:
             files = [p for p in files if p.suffix in COMMITTED_FIGURE_SUFFIXES]
             if not files:
-                lines += [f"* `{relative}` (not committed; `search reproduce` writes it): "
+                lines += [f"* {markdown_code(relative)} (not committed; `search reproduce` writes it): "
                           f"{text}", ""]
                 continue
             main = files[0]
             relative = main.relative_to(directory).as_posix()
         if main.suffix == ".pdf":
-            lines.append(f"* [{stem}]({relative}): {text}")
+            lines.append(f"* [{stem}]({markdown_link(relative)}): {text}")
             continue
-        others = [f"[{p.suffix[1:]}]({p.relative_to(directory).as_posix()})"
+        others = [f"[{p.suffix[1:]}]({markdown_link(p.relative_to(directory).as_posix())})"
                   for p in files[1:]]
-        lines += [f"![{stem}]({relative})", "",
+        lines += [f"![{stem}]({markdown_link(relative)})", "",
                   f"*{text}*" + (f" Also as {', '.join(others)}." if others else ""), ""]
     if not lines:
-        return [f"No figures yet: run `search plot {directory}`.", ""]
+        return [f"No figures yet: run {markdown_code(f'search plot {directory}')}.", ""]
     return lines
 
 
@@ -83,7 +138,7 @@ def _g(value, digits: int = 4) -> str:
     try:
         number = float(value)
     except (TypeError, ValueError):
-        return str(value)
+        return markdown_text(value)
     if math.isnan(number):
         return "-"
     if number == 0 or math.isinf(number) or 1e-2 <= abs(number) < 10 ** digits:
@@ -93,8 +148,10 @@ def _g(value, digits: int = 4) -> str:
 
 
 def _demote(markdown: str) -> list[str]:
-    """Markdown with every heading one level lower, to sit under the report's own heading."""
-    return [("#" + line) if line.startswith("#") else line for line in markdown.splitlines()]
+    """Markdown with every heading one level lower, to sit under the report's own heading
+    (and made safe to embed, see :func:`embedded_markdown`)."""
+    return [("#" + line) if line.startswith("#") else line
+            for line in embedded_markdown(markdown).splitlines()]
 
 
 def _table(header: list[str], rows: list[list[str]]) -> list[str]:
@@ -144,7 +201,7 @@ def _bound_text(config, bound) -> str:
 
 def _arm_text(config) -> str:
     robot = config.robot
-    parts = [f"{robot.name}, {len(robot.masses)} links"]
+    parts = [f"{markdown_text(robot.name)}, {len(robot.masses)} links"]
     parts.append(f"gravity {_g(robot.gravity)} m/s² (vertical plane)" if robot.gravity
                  else "horizontal plane")
     if robot.payload_mass:
@@ -164,10 +221,10 @@ def _run_sections(run: Run) -> list[str]:
               f"population {algorithm.population}, {algorithm.generations} generations")
     limits = run.torque_limits
     n_joints = len(config.robot.masses)
-    lines = [f"# Run `{config.name}`", "",
+    lines = [f"# Run {markdown_code(config.name)}", "",
              *_table(["setting", "value"], [
                  ["arm", _arm_text(config)],
-                 ["objectives", " against ".join(config.objectives)],
+                 ["objectives", markdown_text(" against ".join(config.objectives))],
                  ["algorithm", f"{algorithm.name} ({budget})"],
                  ["family", _family_text(run)],
                  ["task", f"{list(config.task.start_deg)} deg to {list(config.task.end_deg)} deg "
@@ -178,11 +235,13 @@ def _run_sections(run: Run) -> list[str]:
                  ["seed", str(config.seed)],
                  ["evaluations", _g(summary.get("evaluations", best.get("evaluations")), 6)],
                  ["wall time (s)", _g(summary.get("wall_time", _last(run, "wall_time")), 3)],
-                 ["completed", str(manifest.get("completed", False)).lower()],
+                 ["completed", markdown_text(str(manifest.get("completed", False)).lower())],
              ])]
     if best.get("total_work") is None:
         message = best.get("message", "no best solution recorded (the run has not finished)")
-        lines += ["## Best solution", "", f"{message[:1].upper()}{message[1:]}.", ""]
+        message = str(message)
+        lines += ["## Best solution", "",
+                  markdown_text(f"{message[:1].upper()}{message[1:]}") + ".", ""]
         return lines
     task = config.task_model()
     techniques = run.techniques
@@ -197,7 +256,8 @@ def _run_sections(run: Run) -> list[str]:
                 _ratio(total, bound)]
 
     rows = [row(f"**best, N = {task.steps}**", best["work"], best["peak_torque"]),
-            row(f"best, N = {fine['steps']} (finer grid)", fine["work"], fine["peak_torque"])]
+            row(f"best, N = {markdown_text(fine['steps'])} (finer grid)", fine["work"],
+                fine["peak_torque"])]
     rows += [row(name, motion.work, motion.peak) for name, motion in techniques.items()]
     own_peak = summary.get("best_work_peak_torque", best.get("max_peak_torque"))
     lowest_peak = summary.get("lowest_peak_torque", _last(run, "lowest_peak_torque"))
@@ -313,7 +373,7 @@ def _front_table(run: Run) -> list[str]:
 
 
 def _table1_sections(table1: Table1Run) -> list[str]:
-    lines = [f"# Table 1 run `{table1.config.name}`", ""]
+    lines = [f"# Table 1 run {markdown_code(table1.config.name)}", ""]
     if table1.markdown is not None:
         lines += _demote(table1.markdown) + [""]
     rows = table1.rows
@@ -324,13 +384,14 @@ def _table1_sections(table1: Table1Run) -> list[str]:
                   f"(`search bound`: d is the kinetic-energy geodesic distance between the "
                   f"postures, T the duration).", "",
                   *_table(["technique", "W (J)", "W / bound"],
-                          [[r["technique"], _g(r["W"]), _ratio(r["W"], bound)] for r in rows])]
+                          [[markdown_text(r["technique"]), _g(r["W"]), _ratio(r["W"], bound)]
+                           for r in rows])]
     return lines
 
 
 def _batch_sections(batch: Batch) -> list[str]:
     directory = batch.path
-    lines = [f"# Batch `{batch.name}`", ""]
+    lines = [f"# Batch {markdown_code(batch.name)}", ""]
     if batch.summary_markdown is not None:
         lines += _demote(batch.summary_markdown) + [""]
     committed_only = batch.curated
@@ -340,13 +401,15 @@ def _batch_sections(batch: Batch) -> list[str]:
         figures = run.summary
         relative = run.path.relative_to(directory).as_posix()
         references.setdefault(run.reference, []).append(run.path.parent.name)
-        link = (f"[report]({relative}/report.md)"
+        link = (f"[report]({markdown_link(relative + '/report.md')})"
                 if (run.path / "report.md").exists() and not committed_only else "-")
-        rows.append([run.path.parent.name, run.path.name.partition("-")[2],
+        rows.append([markdown_text(run.path.parent.name),
+                     markdown_text(run.path.name.partition("-")[2]),
                      _g(figures.get("best_work")), _g(figures.get("best_work_peak_torque")),
                      _ratio(figures.get("best_work"), figures.get("work_lower_bound")),
                      _g(figures.get("hypervolume")), _g(figures.get("evaluations"), 6),
-                     "yes" if run.manifest.get("completed") else "no", f"`{relative}`", link])
+                     "yes" if run.manifest.get("completed") else "no",
+                     markdown_code(relative), link])
     if rows:
         lines += ["## Runs", "", *_table(["group", "seed", "best W (J)",
                                           "its own peak torque (Nm)", "W / bound",
@@ -357,7 +420,8 @@ def _batch_sections(batch: Batch) -> list[str]:
         lines += [f"Every run measures hypervolume from the reference point ({_g(point[0])} J, "
                   f"{_g(point[1])} Nm), so the hypervolumes compare.", ""]
     elif references:
-        parts = [f"({_g(point[0])} J, {_g(point[1])} Nm) for {', '.join(sorted(set(groups)))}"
+        parts = [f"({_g(point[0])} J, {_g(point[1])} Nm) for "
+                 f"{', '.join(markdown_text(g) for g in sorted(set(groups)))}"
                  for point, groups in references.items()]
         lines += [f"**The runs measure hypervolume from {len(references)} different reference "
                   f"points** ({'; '.join(parts)}): hypervolumes of different points do not "

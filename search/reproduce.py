@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 from .batch import run_batch
-from .config import load_config, load_experiment
+from .config import ConfigError, load_config, load_experiment
 from .results import RunDirectory, atomic_write_text
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -20,24 +20,39 @@ NSGA2_CONFIG = ROOT / "configs" / "paper_nsga2.yaml"
 EXPERIMENT = ROOT / "experiments" / "paper_algorithms.yaml"
 
 
-def reproduce(out: Path, jobs: int = 2, force: bool = False, progress: bool = True) -> Path:
+def reproduce(out: Path, jobs: int = 2, force: bool = False, progress: bool = True,
+              resume: bool = False) -> Path:
     """Regenerate the curated paper results into ``out``; returns the index file.
 
     ``out`` is a folder of kind ``reproduce``: ``--force`` replaces it only when everything in
-    it was written by this project (see ``results.RunDirectory``).
+    it was written by this project (see ``results.RunDirectory``); ``resume`` continues an
+    earlier, unfinished one: finished parts are kept, the Table 1 run and the NSGA-II run
+    resumed from their checkpoints, the batch as ``search batch --resume`` does.
+
+    Raises:
+        ConfigError: ``force`` and ``resume`` together.
     """
     from .outputs import draw
     from .plots import say_stderr
-    from .runner import run
+    from .runner import Interrupted, run
 
-    with RunDirectory(out, kind="reproduce", force=force) as folder:
+    if force and resume:
+        raise ConfigError(None, "--resume", "and --force exclude each other: --resume keeps "
+                          "what is there, --force replaces it")
+    with RunDirectory(out, kind="reproduce", force=force, resume=resume) as folder:
         folder.start(None, None)
         config, _ = load_config(TABLE1_CONFIG)
-        run(config, folder.path / "table1", progress=progress)   # it says what it does
-        # One NSGA-II run with its own figures and front explorer (report.html).
-        run(NSGA2_CONFIG, folder.path / "nsga2", progress=progress)
+        try:
+            # it says what it does
+            run(config, folder.path / "table1", progress=progress, resume=folder.resumed)
+            # One NSGA-II run with its own figures and front explorer (report.html).
+            run(NSGA2_CONFIG, folder.path / "nsga2", progress=progress, resume=folder.resumed)
+        except Interrupted as error:
+            folder.finish(status="interrupted")
+            raise Interrupted(f"{str(error).partition('; continue')[0]}; continue with "
+                              f"`search reproduce --out {folder.path} --resume`") from None
         summaries = run_batch(load_experiment(EXPERIMENT), folder.path / "algorithms",
-                              jobs=jobs, progress=progress)
+                              jobs=jobs, progress=progress, resume=folder.resumed)
         if progress:
             print(f"search: the batch of {len(summaries)} runs is done", file=sys.stderr,
                   flush=True)
@@ -58,6 +73,7 @@ def reproduce(out: Path, jobs: int = 2, force: bool = False, progress: bool = Tr
             "figures.",
             "",
         ]))
-        failed = [s for s in summaries if s["status"] != "completed"]
-        folder.finish(status="failed" if failed else "completed")
+        failed = [str(Path(s["out"]).relative_to(folder.path)) for s in summaries
+                  if s["status"] != "completed"]
+        folder.finish(**({"status": "failed", "failed": failed} if failed else {}))
     return index

@@ -12,26 +12,32 @@ Rules every command follows (see :class:`RunDirectory`):
   folder holds anything else; it never applies to the current folder, its ancestors or the home
   folder; paths are resolved (``..``, symlinks) before any check;
 * one process writes a folder at a time: an exclusive ``flock`` on ``.lock`` inside it, which the
-  kernel frees when the holder dies, even by kill -9.
+  kernel frees when the holder dies, even by kill -9;
+* every file read back is read within a limit of its kind (:data:`READ_LIMITS`: bytes, and
+  rows of a CSV), checked before it is read (:func:`open_limited`).
 """
 from __future__ import annotations
 
+import contextlib
 import csv
 import errno
 import fcntl
+import fnmatch
 import io
 import json
 import os
 import platform
 import re
 import shutil
+import stat
 import sys
 import tempfile
 import time
 import uuid
+from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any, Iterable, Iterator, Sequence
 
 import yaml
 
@@ -61,9 +67,6 @@ FIGURE_NAME = re.compile(
     r"batch_pareto|(?:history|stick)_(?:best_work|knee|lowest_peak|accel_decel|cos_var|linear|"
     r"bilinear))\.(?:png|svg|pdf)|motion_(?:best_work|knee|lowest_peak|accel_decel|cos_var|"
     r"linear|bilinear)\.gif)")
-#: Largest results file read back (manifests, configs, checkpoints, CSVs): a symlink to
-#: /dev/zero or a huge foreign file must not be read until memory runs out.
-MAX_READ_BYTES = 1 << 30
 #: Longest file or folder name most file systems take, in bytes.
 NAME_MAX = 255
 
@@ -136,45 +139,205 @@ class DamagedFileError(ValueError):
     """A results file that cannot be read back; the message names it."""
 
 
-def read_text(path: Path, limit: int = MAX_READ_BYTES) -> str:
-    """The text of a file this project wrote: a regular file (not a symlink, FIFO or device) of
-    at most ``limit`` bytes, in UTF-8.
+@dataclass(frozen=True)
+class ReadLimit:
+    """The most of one kind of file that is read back: ``bytes``, and for a CSV its data
+    ``rows`` (None: no row limit)."""
+
+    bytes: int
+    rows: int | None = None
+
+
+#: What is read back of each results file, by name (``fnmatch`` patterns), so that no file,
+#: however large or hostile, is read until memory runs out. Generous for real runs: a front of
+#: a long run has hundreds to thousands of points (the limit is 20 000; the figures and the
+#: explorer rebuild a trajectory for each), a run has up to some 10^4 generations (200 000
+#: rows), a checkpoint of a big population holds some MB (256 MiB), a time history one row a
+#: sample of a grid of up to 2 * 10^6 steps.
+READ_LIMITS = {
+    MANIFEST: ReadLimit(4 << 20),
+    "config.yaml": ReadLimit(1 << 20),         # search.config's own limit of a config file
+    "best.json": ReadLimit(16 << 20),
+    "checkpoint.json": ReadLimit(256 << 20),
+    "pareto.csv": ReadLimit(128 << 20, 20_000),
+    "convergence.csv": ReadLimit(64 << 20, 200_000),
+    "history_*.csv": ReadLimit(1 << 30, 2_000_001),
+    "best_trajectory.csv": ReadLimit(256 << 20, 2_000_001),
+    "table1.csv": ReadLimit(1 << 20, 1_000),
+    "summary.csv": ReadLimit(16 << 20, 100_000),
+    "runs.csv": ReadLimit(16 << 20, 100_000),
+}
+#: Any other file read back (table1.md, summary.md, a CSV of another name).
+DEFAULT_READ_LIMIT = ReadLimit(16 << 20, 100_000)
+#: Longest line of a CSV read back, in characters (a row of a front of 12 000 genes is some
+#: 300 kB): one line of a hostile file must not become 10^8 fields.
+MAX_CSV_LINE = 4 << 20
+#: Most values (rows x columns) of one CSV read back as text (some 100 bytes each held).
+MAX_CSV_CELLS = 1 << 24
+
+
+def read_limit(path: str | Path) -> ReadLimit:
+    """The :data:`READ_LIMITS` entry of a file, by its name."""
+    name = Path(path).name
+    for pattern, limit in READ_LIMITS.items():
+        if fnmatch.fnmatchcase(name, pattern):
+            return limit
+    return DEFAULT_READ_LIMIT
+
+
+def _size_text(count: int) -> str:
+    for unit, shift in (("GiB", 30), ("MiB", 20), ("KiB", 10)):
+        if count >= 1 << shift and count % (1 << shift) == 0:
+            return f"{count >> shift} {unit}"
+    return f"{count} bytes"
+
+
+@contextlib.contextmanager
+def open_limited(path: str | Path, limit: ReadLimit | None = None, *,
+                 error: type[Exception] = DamagedFileError, follow_symlinks: bool = False):
+    """A binary stream of a file to read back, after the checks every reader makes: a regular
+    file (not a FIFO, device or folder; not a symlink unless ``follow_symlinks``) of at most
+    ``limit.bytes`` (default: :func:`read_limit` of its name). Every results file is read
+    through here.
 
     Raises:
         FileNotFoundError: when it is missing.
-        DamagedFileError: when it is anything else than such a file.
+        error: (DamagedFileError unless told) naming the file and the limit it breaks.
     """
     path = Path(path)
-    if path.is_symlink() or (path.exists() and not path.is_file()):
-        raise DamagedFileError(f"{path}: not a regular file (results files never are)")
-    if path.stat().st_size > limit:
-        raise DamagedFileError(f"{path}: over {limit} bytes: not a file of ours")
+    limit = limit or read_limit(path)
+    flags = os.O_RDONLY | os.O_NONBLOCK | (0 if follow_symlinks else os.O_NOFOLLOW)
     try:
-        return path.read_text(encoding="utf-8")
-    except UnicodeDecodeError:
-        raise DamagedFileError(f"{path}: damaged (not UTF-8 text)") from None
+        stream = open(path, "rb", opener=lambda name, _: os.open(name, flags))
+    except OSError as problem:
+        if problem.errno == errno.ELOOP:    # O_NOFOLLOW: a symlink, which results files never are
+            raise error(f"{path}: not a regular file (a symlink)") from None
+        raise
+    with stream:
+        status = os.fstat(stream.fileno())
+        if stat.S_ISDIR(status.st_mode):
+            raise error(f"{path}: is a directory, not a file")
+        if not stat.S_ISREG(status.st_mode):
+            raise error(f"{path}: not a regular file")
+        if status.st_size > limit.bytes:
+            raise error(f"{path}: {status.st_size} bytes, more than the "
+                        f"{_size_text(limit.bytes)} {TOOL} reads of such a file")
+        yield stream
 
 
-def read_csv(path: Path) -> list[dict[str, str]]:
-    """The rows of a CSV the project wrote, as dicts.
+def read_text(path: Path, limit: ReadLimit | int | None = None, *,
+              error: type[Exception] = DamagedFileError, follow_symlinks: bool = False) -> str:
+    """The text of a file this project wrote: a regular file (not a symlink, FIFO or device)
+    of at most ``limit`` bytes (default: :func:`read_limit` of its name), in UTF-8.
 
     Raises:
-        DamagedFileError: not UTF-8 text, not CSV, or a row longer than the header.
+        FileNotFoundError: when it is missing.
+        error: (DamagedFileError unless told) when it is anything else than such a file.
     """
+    limit = ReadLimit(limit) if isinstance(limit, int) else limit or read_limit(path)
+    with open_limited(path, limit, error=error, follow_symlinks=follow_symlinks) as stream:
+        data = stream.read(limit.bytes + 1)      # a file that grows meanwhile stops here too
+    if len(data) > limit.bytes:
+        raise error(f"{path}: more than the {_size_text(limit.bytes)} {TOOL} reads of such a "
+                    f"file")
     try:
-        rows = list(csv.DictReader(io.StringIO(read_text(path), newline="")))
-    except csv.Error as error:
-        raise DamagedFileError(f"{path}: damaged ({type(error).__name__})") from None
-    if any(None in row or None in row.values() for row in rows):
-        raise DamagedFileError(f"{path}: damaged (rows do not match the header)")
-    return rows
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise error(f"{path}: damaged (not UTF-8 text)") from None
+
+
+def csv_rows(path: str | Path, limit: ReadLimit | None = None, *,
+             error: type[Exception] = DamagedFileError,
+             follow_symlinks: bool = False) -> Iterator[list[str]]:
+    """The rows of a CSV, header first, read as they come (never the whole file at once) and
+    within ``limit`` (default: :func:`read_limit` of its name): its bytes, data rows and the
+    length of a line (:data:`MAX_CSV_LINE`). Blank lines are skipped.
+
+    Raises:
+        FileNotFoundError: when it is missing.
+        error: (DamagedFileError unless told) naming the file and the limit it breaks, or
+            saying it is not UTF-8 CSV text.
+    """
+    path = Path(path)
+    limit = limit or read_limit(path)
+    with open_limited(path, limit, error=error, follow_symlinks=follow_symlinks) as binary:
+        if limit.rows is not None:
+            # Lines first, in bytes (fast): a file of too many rows is refused before one of
+            # them is parsed. (The files read here have no blank lines nor quoted line breaks:
+            # lines are rows, and the header.)
+            lines = sum(chunk.count(b"\n") for chunk in iter(lambda: binary.read(1 << 20), b""))
+            if lines > limit.rows + 1:
+                raise error(f"{path}: more than {limit.rows} rows, the most {TOOL} reads of "
+                            f"such a file")
+            binary.seek(0)
+        text = io.TextIOWrapper(binary, encoding="utf-8", newline="")
+        read = [0]
+
+        def lines() -> Iterator[str]:
+            while True:
+                line = text.readline(MAX_CSV_LINE + 1)
+                if not line:
+                    return
+                if len(line) > MAX_CSV_LINE:
+                    raise error(f"{path}: a line over {MAX_CSV_LINE} characters, the longest "
+                                f"{TOOL} reads")
+                read[0] += len(line)
+                if read[0] > limit.bytes:
+                    raise error(f"{path}: more than the {_size_text(limit.bytes)} {TOOL} "
+                                f"reads of such a file")
+                yield line
+
+        rows = 0        # rows yielded so far, the header included: the number of this data row
+        try:
+            for row in csv.reader(lines()):
+                if not row:
+                    continue
+                if limit.rows is not None and rows > limit.rows:
+                    raise error(f"{path}: more than {limit.rows} rows, the most {TOOL} "
+                                f"reads of such a file")
+                rows += 1
+                yield row
+        except UnicodeDecodeError:
+            raise error(f"{path}: damaged (not UTF-8 text)") from None
+        except csv.Error as problem:
+            raise error(f"{path}: damaged ({type(problem).__name__}: {problem})") from None
+
+
+def read_csv(path: Path, columns: Sequence[str] | None = None) -> list[dict[str, str]]:
+    """The rows of a CSV the project wrote, as dicts, within its :func:`read_limit` and
+    :data:`MAX_CSV_CELLS` values.
+
+    Args:
+        columns: the header it must have, when given.
+
+    Raises:
+        DamagedFileError: not UTF-8 text, not CSV, over its limits, a row that does not match
+            the header, or another header than ``columns``.
+    """
+    rows = csv_rows(path)
+    header = next(rows, [])
+    if columns is not None and header != list(columns):
+        raise DamagedFileError(f"{path}: damaged or of another version (columns "
+                               f"{','.join(header)[:80]!r}, expected "
+                               f"{','.join(columns)[:80]!r})")
+    out = []
+    cells = len(header)
+    for row in rows:
+        if len(row) != len(header):
+            raise DamagedFileError(f"{path}: damaged (rows do not match the header)")
+        cells += len(row)
+        if cells > MAX_CSV_CELLS:
+            raise DamagedFileError(f"{path}: more than {MAX_CSV_CELLS} values, the most "
+                                   f"{TOOL} reads of a CSV file")
+        out.append(dict(zip(header, row)))
+    return out
 
 
 def read_json(path: Path) -> Any:
-    """A JSON file the project wrote.
+    """A JSON file the project wrote, within its :func:`read_limit`.
 
     Raises:
-        DamagedFileError: not UTF-8 text or not JSON.
+        DamagedFileError: not UTF-8 text, not JSON, or over its limit.
     """
     text = read_text(path)
     try:
@@ -221,8 +384,10 @@ def tool_version() -> str:
 def read_manifest(path: Path) -> dict | None:
     """The manifest of folder ``path`` if this project wrote it, else None (missing, damaged,
     foreign)."""
+    if not os.path.lexists(Path(path) / MANIFEST):
+        return None
     try:
-        data = json.loads(read_text(Path(path) / MANIFEST, limit=1 << 20))
+        data = json.loads(read_text(Path(path) / MANIFEST))
     except (OSError, ValueError, RecursionError):   # DamagedFileError is a ValueError
         return None
     if (isinstance(data, dict) and data.get("tool") == TOOL
@@ -519,7 +684,7 @@ class RunDirectory:
         if not path.exists():
             return []
         try:
-            saved = yaml.safe_load(read_text(path, limit=1 << 20))
+            saved = yaml.safe_load(read_text(path))
         except (yaml.YAMLError, DamagedFileError, RecursionError) as error:
             raise ConfigError(path, "", f"damaged ({type(error).__name__}); cannot check what "
                               "the run was started with: start afresh with --force") from None

@@ -24,8 +24,6 @@ This module needs no plotting library.
 from __future__ import annotations
 
 import contextlib
-import csv
-import io
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -38,7 +36,7 @@ from .config import RunConfig
 from .dynamics import evaluate
 from .families import MultiSegment
 from .problem import Problem
-from .results import DamagedFileError, read_json, read_manifest, read_text
+from .results import DamagedFileError, read_csv, read_json, read_manifest, read_text
 from .table1 import reference_trajectories
 
 __all__ = ["RUN", "TABLE1", "BATCH", "SOLUTIONS", "SOLUTION_LABELS", "ResultsDirError",
@@ -260,26 +258,14 @@ def _damaged(path: Path):
 
 
 def _table(path: Path, columns) -> list[dict[str, str]]:
-    """The rows of a CSV the project wrote, read once, whose header must be ``columns``.
+    """The rows of a CSV the project wrote, whose header must be ``columns``, within its read
+    limit (``search.results.READ_LIMITS``).
 
     Raises:
-        DamagedFileError: not UTF-8 text, not CSV, rows that do not match the header, or
-            another header.
+        DamagedFileError: not UTF-8 text, not CSV, over its limits, rows that do not match the
+            header, or another header.
     """
-    text = read_text(path)
-    try:
-        reader = csv.DictReader(io.StringIO(text, newline=""))
-        rows = list(reader)
-        header = list(reader.fieldnames or ())
-    except csv.Error as error:
-        raise DamagedFileError(f"{path}: damaged ({type(error).__name__})") from None
-    if any(None in row or None in row.values() for row in rows):
-        raise DamagedFileError(f"{path}: damaged (rows do not match the header)")
-    with _damaged(path):
-        if header != list(columns):
-            raise ValueError(f"columns {','.join(header)[:80]!r}, expected "
-                             f"{','.join(columns)[:80]!r}")
-    return rows
+    return read_csv(path, columns)
 
 
 def _mapping(path: Path) -> dict:

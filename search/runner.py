@@ -47,8 +47,8 @@ from .build import build_problem, hypervolume_reference, work_bound
 from .checkpoint import NAME as CHECKPOINT, CheckpointError, read_checkpoint, write_checkpoint
 from .config import ConfigError, RunConfig, load_config
 from .problem import Problem
-from .results import (RunDirectory, append_csv_rows, atomic_write_text, read_csv, write_csv,
-                      write_json)
+from .results import (RunDirectory, append_csv_rows, atomic_write_text, read_csv, read_json,
+                      write_csv, write_json)
 from .sizing import check_size
 from .trajectory_io import history_csv_text, write_trajectory_csv
 
@@ -190,8 +190,7 @@ def load_result(path: Path) -> RunResult:
     best = None
     best_path = path / "best.json"
     if best_path.exists():
-        import json
-        best = json.loads(best_path.read_text())
+        best = read_json(best_path)
     genome = None
     if best and best.get("genes"):
         genome = np.array(list(best["genes"].values()), dtype=float)

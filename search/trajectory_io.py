@@ -1,22 +1,25 @@
 """Reading a user's trajectory from CSV: columns t, theta1..thetaJ (s, rad), uniform time step."""
 from __future__ import annotations
 
-import csv
+import array
 from pathlib import Path
 
 import numpy as np
-
-
-#: Largest trajectory file read (bytes); its samples are held in memory several times over.
-MAX_CSV_BYTES = 1 << 30
 
 
 class InputError(ValueError):
     """A trajectory file that cannot be evaluated; the message names the file and the problem."""
 
 
+def _limit():
+    """The most of a trajectory CSV read: that of a run's ``best_trajectory.csv`` (bytes, and
+    samples as rows), whose samples are held in memory several times over."""
+    from .results import READ_LIMITS
+    return READ_LIMITS["best_trajectory.csv"]
+
+
 def read_trajectory_csv(path: str | Path, n_joints: int = 3) -> tuple[np.ndarray, float]:
-    """Read a trajectory CSV.
+    """Read a trajectory CSV, one row at a time (within the limits of ``_limit``).
 
     Args:
         path: a CSV with a header holding ``t`` and ``theta1``..``theta{n_joints}``.
@@ -27,38 +30,36 @@ def read_trajectory_csv(path: str | Path, n_joints: int = 3) -> tuple[np.ndarray
 
     Raises:
         InputError: missing file or columns, non-numeric or non-finite values, fewer than 3
-            samples, or a non-uniform time step.
+            samples, a non-uniform time step, or over the limits.
     """
+    from .results import csv_rows
     path = Path(path)
-    if path.exists() and not path.is_dir() and not path.is_file():
-        raise InputError(f"{path}: not a regular file")
-    if path.is_file() and path.stat().st_size > MAX_CSV_BYTES:
-        raise InputError(f"{path}: over {MAX_CSV_BYTES // 2**30} GiB; split the trajectory")
+    wanted = ["t"] + [f"theta{i + 1}" for i in range(n_joints)]
+    values = array.array("d")
     try:
-        with open(path, newline="", encoding="utf-8") as stream:
-            reader = csv.reader(stream)
-            header = [name.strip() for name in next(reader, [])]
-            rows = [row for row in reader if row]
+        rows = csv_rows(path, _limit(), error=InputError, follow_symlinks=True)
+        header = [name.strip() for name in next(rows, [])]
+        missing = [name for name in wanted if name not in header]
+        if missing:
+            raise InputError(f"{path}: missing column(s) {', '.join(missing)}; "
+                             f"expected a header with {','.join(wanted)}")
+        columns = [header.index(name) for name in wanted]
+        for row in rows:
+            try:
+                values.extend([float(row[c]) for c in columns])
+            except (ValueError, IndexError) as error:
+                raise InputError(f"{path}: non-numeric or missing value ({error})") from None
     except FileNotFoundError:
         raise InputError(f"{path}: file not found") from None
     except IsADirectoryError:
         raise InputError(f"{path}: is a directory, not a CSV file") from None
-    except UnicodeDecodeError:
-        raise InputError(f"{path}: not a text (UTF-8) CSV file") from None
     except OSError as error:
         raise InputError(f"{path}: cannot read: {error.strerror or error}") from None
-    except csv.Error as error:
-        raise InputError(f"{path}: not a readable CSV: {error}") from None
-    wanted = ["t"] + [f"theta{i + 1}" for i in range(n_joints)]
-    missing = [name for name in wanted if name not in header]
-    if missing:
-        raise InputError(f"{path}: missing column(s) {', '.join(missing)}; "
-                         f"expected a header with {','.join(wanted)}")
-    columns = [header.index(name) for name in wanted]
-    try:
-        values = np.array([[float(row[c]) for c in columns] for row in rows])
-    except (ValueError, IndexError) as error:
-        raise InputError(f"{path}: non-numeric or missing value ({error})") from None
+    except ValueError as error:   # a NUL in the path
+        if isinstance(error, InputError):
+            raise
+        raise InputError(f"{path}: cannot read: {error}") from None
+    values = np.frombuffer(values, dtype=float).reshape(-1, len(wanted))
     if values.shape[0] < 3:
         raise InputError(f"{path}: needs at least 3 samples, got {values.shape[0]}")
     if not np.isfinite(values).all():
@@ -116,10 +117,23 @@ def history_csv_text(history: dict) -> str:
 
 def read_history_csv(path: str | Path) -> dict[str, np.ndarray]:
     """Read a CSV written by :func:`history_csv_text` back into arrays (``t`` (S,), the rest
-    (S, J))."""
-    with open(path, encoding="utf-8") as stream:
-        header = stream.readline().rstrip("\n").split(",")
-    values = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    (S, J)), one row at a time, within the read limit of a run's ``history_*.csv``.
+
+    Raises:
+        DamagedFileError: not such a CSV, or over the limit.
+    """
+    from .results import READ_LIMITS, DamagedFileError, csv_rows
+    rows = csv_rows(path, READ_LIMITS["history_*.csv"])
+    header = next(rows, [])
+    values = array.array("d")
+    for row in rows:
+        if len(row) != len(header):
+            raise DamagedFileError(f"{path}: damaged (rows do not match the header)")
+        try:
+            values.extend([float(v) for v in row])
+        except ValueError as error:
+            raise DamagedFileError(f"{path}: damaged ({error})") from None
+    values = np.frombuffer(values, dtype=float).reshape(-1, len(header))
     out = {"t": values[:, 0]}
     for key, stem, unit in HISTORY_COLUMNS:
         columns = [i for i, name in enumerate(header) if name.startswith(stem)
