@@ -172,7 +172,9 @@ def run_batch(experiment: ExperimentConfig, out: Path, jobs: int = 1, resume: bo
 
     # Absolute folders: a Dask worker's current folder is not ours.
     runs = plan(experiment, resolve(out))
-    with executor(backend, jobs, scheduler) as run_all, \
+    # No more workers than runs: each worker is a process of its own (--jobs 100000 would
+    # start as many).
+    with executor(backend, max(1, min(jobs, len(runs))), scheduler) as run_all, \
             RunDirectory(out, kind="batch", force=force, resume=resume) as batch_dir:
         _refuse_foreign_runs(runs)
         batch_dir.start(None, None)

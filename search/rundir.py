@@ -551,17 +551,37 @@ class Batch:
         return self.path.resolve().name
 
 
+#: Most runs, and front points of all its runs, read back of one batch: each run's files have
+#: their own limits (``search.results.READ_LIMITS``), and a batch of many runs must not add
+#: them up past memory. A real batch has tens to hundreds of runs of hundreds of points.
+MAX_BATCH_RUNS = 10_000
+MAX_BATCH_FRONT = 200_000
+
+
 def load_batch(path: str | Path) -> Batch:
     """Read a batch folder back: every run once, and summary.md.
 
     Raises:
-        ResultsDirError: if it holds no run directories, or a run's config.yaml is missing.
-        DamagedFileError: a saved file that does not hold what this version writes.
+        ResultsDirError: if it holds no run directories, or more than :data:`MAX_BATCH_RUNS`,
+            or a run's config.yaml is missing.
+        DamagedFileError: a saved file that does not hold what this version writes, or fronts
+            of more than :data:`MAX_BATCH_FRONT` points in all.
     """
     path = Path(path)
     groups: dict[str, list[Run]] = {}
-    for run in batch_runs(path):
-        groups.setdefault(run.parent.name, []).append(load_run(run))
+    folders = batch_runs(path)
+    if len(folders) > MAX_BATCH_RUNS:
+        raise ResultsDirError(f"{path}: {len(folders)} run folders, more than the "
+                              f"{MAX_BATCH_RUNS} search reads of a batch")
+    points = 0
+    for run in folders:
+        loaded = load_run(run)
+        points += loaded.front.shape[0]
+        if points > MAX_BATCH_FRONT:
+            raise DamagedFileError(f"{path}: fronts of more than {MAX_BATCH_FRONT} points in "
+                                   f"all (at {run / 'pareto.csv'}), the most search reads of "
+                                   f"a batch")
+        groups.setdefault(run.parent.name, []).append(loaded)
     if not groups:
         raise ResultsDirError(f"{path}: holds no run directories (<group>/seed-<s>/)")
     return Batch(path, [Group(name, runs) for name, runs in groups.items()],

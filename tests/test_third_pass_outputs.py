@@ -229,6 +229,27 @@ def test_batch_with_a_scheduler_that_never_answers_is_one_line(tmp_path, capsys,
     assert not (tmp_path / "batch").exists()
 
 
+def test_batch_starts_no_more_workers_than_runs(tmp_path, capsys, monkeypatch):
+    """`search batch --jobs 100000` of 2 runs asks joblib for 2 worker processes, not 100000."""
+    import joblib
+    asked = []
+    real = joblib.Parallel
+
+    def recording(n_jobs=None, **kwargs):
+        asked.append(n_jobs)
+        return real(n_jobs=1, **kwargs)
+
+    monkeypatch.setattr(joblib, "Parallel", recording)
+    experiment = tmp_path / "two.yaml"
+    experiment.write_text(yaml.safe_dump({
+        "configs": [str(ROOT / "configs/paper_random_bilinear.yaml")], "seeds": [1, 2],
+        "overrides": {"plots": [False], "algorithm.evaluations": [20], "task.steps": [400]}}))
+    status, _, err = cli_run(capsys, "batch", experiment, "--out", tmp_path / "b", "--quiet",
+                             "--no-plots", "--jobs", "100000")
+    assert status == 0, err
+    assert asked == [2]
+
+
 # ------------------------------------------------------------------ item 7: read limits
 
 def _copy(run: Path, where: Path) -> Path:
@@ -308,6 +329,21 @@ def test_plot_of_a_batch_refuses_a_summary_over_its_limit(tmp_path, tiny_batch, 
     _sparse(batch / "summary.md", BYTE_LIMITS["summary.md"] + 1)
     status, _, err = cli_run(capsys, "plot", batch, "--no-animation", "--quiet")
     assert_refusal(status, err, "summary.md", "16 MiB")
+
+
+def test_a_batch_of_too_many_front_points_in_all_is_refused(tmp_path, tiny_batch, tiny_run):
+    """Each run's pareto.csv within its limit, but the batch's fronts over 200 000 points in
+    all (11 runs of 20 000): refused naming the batch and the limit."""
+    batch = _copy(tiny_batch, tmp_path / "batch")
+    header = (tiny_run / "pareto.csv").read_text().splitlines()[0]
+    row = ",".join(["4.1e-05", "4.4e-05"] + ["0.5"] * (header.count(",") - 1)) + "\n"
+    group = batch / "paper_nsga2"
+    for seed in range(3, 14):
+        shutil.copytree(group / "seed-1", group / f"seed-{seed}")
+    for run in group.iterdir():
+        (run / "pareto.csv").write_text(header + "\n" + row * ROW_LIMITS["pareto.csv"])
+    result = run_limited("plot", batch, "--no-animation", "--quiet", cwd=tmp_path)
+    assert_refusal(result.returncode, result.stderr, "batch", "200000 points")
 
 
 def test_evaluate_refuses_a_trajectory_over_its_limits(tmp_path, capsys):
