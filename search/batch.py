@@ -182,7 +182,9 @@ def run_batch(experiment: ExperimentConfig, out: Path, jobs: int = 1, resume: bo
     # Absolute folders: a Dask worker's current folder is not ours.
     runs = plan(experiment, resolve(out))
     unread = unread_by_config(experiment)
-    with executor(backend, jobs, scheduler) as run_all, \
+    # No more workers than runs: each worker is a process of its own (--jobs 100000 would
+    # start as many).
+    with executor(backend, max(1, min(jobs, len(runs))), scheduler) as run_all, \
             RunDirectory(out, kind="batch", force=force, resume=resume) as batch_dir:
         _refuse_foreign_runs(runs)
         for config, keys in unread.items():   # once the batch runs: said before its runs
@@ -249,7 +251,9 @@ def write_summary(out: Path, summaries: list[dict],
                   unread: dict[str, dict[str, str]] | None = None) -> None:
     """summary.csv and summary.md (per group, across seeds) and runs.csv (per run);
     ``unread`` (config path -> {override key: who does not read it}) adds a list of the
-    overrides some configs do not read to summary.md."""
+    overrides some configs do not read to summary.md. The names in summary.md are Markdown
+    text, never HTML or links (``search.report.markdown_text``)."""
+    from .report import markdown_code, markdown_text
     rows = summarize(summaries)
     write_csv(out / "summary.csv", SUMMARY_COLUMNS, rows)
     write_csv(out / "runs.csv", RUN_COLUMNS,
@@ -262,17 +266,18 @@ def write_summary(out: Path, summaries: list[dict],
              "| config | overrides | runs | failed | best W | min W | best W / bound | "
              "its peak | hypervolume |", "|---|---|---|---|---|---|---|---|---|"]
     for row in rows:
-        lines.append(f"| {row[0]} | {row[1] or '-'} | {row[2]} | {row[3]} | {row[4]:.4g} "
+        lines.append(f"| {markdown_text(row[0])} | {markdown_text(row[1] or '-')} | {row[2]} | "
+                     f"{row[3]} | {row[4]:.4g} "
                      f"[{row[5]:.4g}, {row[6]:.4g}] | {row[7]:.4g} | {row[9]:.3g} | "
                      f"{row[10]:.4g} | {row[11]:.4g} [{row[12]:.4g}, {row[13]:.4g}] |")
     if unread:
         lines += ["", "Overrides some configs do not read (their runs keep the config's own "
                       "value, so their groups may differ in more than the overrides):", ""]
-        lines += [f"* `{key}`: {Path(config).name} ({reader})"
+        lines += [f"* `{key}`: {markdown_text(Path(config).name)} ({reader})"
                   for config, keys in unread.items() for key, reader in keys.items()]
     failed = [s for s in summaries if s["status"] != "completed"]
     if failed:
         lines += ["", "Runs that did not complete (`search batch --resume` retries them):", ""]
-        lines += [f"* `{Path(s['out']).relative_to(out)}`: {s['status']}: {s.get('message', '')}"
-                  for s in failed]
+        lines += [f"* {markdown_code(Path(s['out']).relative_to(out))}: {s['status']}: "
+                  f"{markdown_text(s.get('message', ''))}" for s in failed]
     atomic_write_text(out / "summary.md", "\n".join(lines) + "\n")

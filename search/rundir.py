@@ -24,8 +24,6 @@ This module needs no plotting library.
 from __future__ import annotations
 
 import contextlib
-import csv
-import io
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -38,7 +36,7 @@ from .config import RunConfig
 from .dynamics import evaluate, sampled_history
 from .families import MultiSegment
 from .problem import Problem
-from .results import DamagedFileError, read_json, read_manifest, read_text
+from .results import DamagedFileError, read_csv, read_json, read_manifest, read_text
 from .table1 import reference_trajectories
 
 __all__ = ["RUN", "TABLE1", "BATCH", "SOLUTIONS", "SOLUTION_LABELS", "ResultsDirError",
@@ -276,26 +274,14 @@ def _damaged(path: Path):
 
 
 def _table(path: Path, columns) -> list[dict[str, str]]:
-    """The rows of a CSV the project wrote, read once, whose header must be ``columns``.
+    """The rows of a CSV the project wrote, whose header must be ``columns``, within its read
+    limit (``search.results.READ_LIMITS``).
 
     Raises:
-        DamagedFileError: not UTF-8 text, not CSV, rows that do not match the header, or
-            another header.
+        DamagedFileError: not UTF-8 text, not CSV, over its limits, rows that do not match the
+            header, or another header.
     """
-    text = read_text(path)
-    try:
-        reader = csv.DictReader(io.StringIO(text, newline=""))
-        rows = list(reader)
-        header = list(reader.fieldnames or ())
-    except csv.Error as error:
-        raise DamagedFileError(f"{path}: damaged ({type(error).__name__})") from None
-    if any(None in row or None in row.values() for row in rows):
-        raise DamagedFileError(f"{path}: damaged (rows do not match the header)")
-    with _damaged(path):
-        if header != list(columns):
-            raise ValueError(f"columns {','.join(header)[:80]!r}, expected "
-                             f"{','.join(columns)[:80]!r}")
-    return rows
+    return read_csv(path, columns)
 
 
 def _mapping(path: Path) -> dict:
@@ -584,17 +570,37 @@ class Batch:
         return self.path.resolve().name
 
 
+#: Most runs, and front points of all its runs, read back of one batch: each run's files have
+#: their own limits (``search.results.READ_LIMITS``), and a batch of many runs must not add
+#: them up past memory. A real batch has tens to hundreds of runs of hundreds of points.
+MAX_BATCH_RUNS = 10_000
+MAX_BATCH_FRONT = 200_000
+
+
 def load_batch(path: str | Path) -> Batch:
     """Read a batch folder back: every run once, and summary.md.
 
     Raises:
-        ResultsDirError: if it holds no run directories, or a run's config.yaml is missing.
-        DamagedFileError: a saved file that does not hold what this version writes.
+        ResultsDirError: if it holds no run directories, or more than :data:`MAX_BATCH_RUNS`,
+            or a run's config.yaml is missing.
+        DamagedFileError: a saved file that does not hold what this version writes, or fronts
+            of more than :data:`MAX_BATCH_FRONT` points in all.
     """
     path = Path(path)
     groups: dict[str, list[Run]] = {}
-    for run in batch_runs(path):
-        groups.setdefault(run.parent.name, []).append(load_run(run))
+    folders = batch_runs(path)
+    if len(folders) > MAX_BATCH_RUNS:
+        raise ResultsDirError(f"{path}: {len(folders)} run folders, more than the "
+                              f"{MAX_BATCH_RUNS} search reads of a batch")
+    points = 0
+    for run in folders:
+        loaded = load_run(run)
+        points += loaded.front.shape[0]
+        if points > MAX_BATCH_FRONT:
+            raise DamagedFileError(f"{path}: fronts of more than {MAX_BATCH_FRONT} points in "
+                                   f"all (at {run / 'pareto.csv'}), the most search reads of "
+                                   f"a batch")
+        groups.setdefault(run.parent.name, []).append(loaded)
     if not groups:
         raise ResultsDirError(f"{path}: holds no run directories (<group>/seed-<s>/)")
     return Batch(path, [Group(name, runs) for name, runs in groups.items()],
