@@ -42,6 +42,12 @@ HISTORY_SAMPLES = 160
 #: Significant digits of the embedded time histories.
 DIGITS = 4
 
+#: Front points of a page whose time histories are embedded, over all its runs (each run keeps
+#: at least its chosen solutions): a front of 20 000 points would make a page of gigabytes.
+EMBEDDED_POINTS = 2000
+#: Front points whose histories are computed in one vectorised call (bounds the memory).
+HISTORY_CHUNK = 64
+
 #: Colours of a batch's configs (groups), in order; none is a technique's colour.
 GROUP_COLORS = ("#ff7f0e", "#17becf", "#7f7f7f", "#8c564b", "#e377c2", "#bcbd22", "#1b4f72",
                 "#b9770e", "#000000", "#7b241c")
@@ -119,7 +125,7 @@ CURVES = ("q", "qd", "torque", "power")
 
 
 def _series_arrays(history: dict[str, np.ndarray], work: np.ndarray,
-                   peak: np.ndarray) -> dict:
+                   peak: np.ndarray, decimated: bool = False) -> dict:
     """Per-joint objectives and decimated histories of trajectories, ready for JSON.
 
     Args:
@@ -132,36 +138,65 @@ def _series_arrays(history: dict[str, np.ndarray], work: np.ndarray,
         JSON-ready lists: ``work_joint`` and ``peak_joint`` (P, J), ``t`` (S,), and ``q``,
         ``qd``, ``torque``, ``power`` as (P, J, S): joint-major, so each curve is one flat list.
     """
-    thin = decimate(np.asarray(history["t"]), history)
+    thin = history if decimated else decimate(np.asarray(history["t"]), history)
     curves = {name: round_significant(np.swapaxes(thin[name], 1, 2)).tolist() for name in CURVES}
     return {"work_joint": np.asarray(work).tolist(), "peak_joint": np.asarray(peak).tolist(),
             "t": round_significant(thin["t"]).tolist(), **curves}
 
 
+def shown_points(size: int, choices: dict[str, int], limit: int) -> np.ndarray:
+    """Indices of the front points a page embeds, increasing: all of a front of at most
+    ``limit`` points, else ``limit`` of them evenly spread along the front (ordered by work)
+    with the chosen solutions (``choices``: name -> index) always among them."""
+    if size <= limit:
+        return np.arange(size)
+    spread = np.round(np.linspace(0, size - 1, max(limit, 2))).astype(int)
+    return np.unique(np.concatenate([spread, np.array(list(choices.values()), dtype=int)]))
+
+
+def _histories(problem, genomes: np.ndarray) -> tuple[dict, np.ndarray, np.ndarray]:
+    """Decimated histories and per-joint objectives of genomes (P, D), HISTORY_CHUNK at a time,
+    so that only a chunk's full-grid histories are ever in memory."""
+    parts, works, peaks = [], [], []
+    for start in range(0, genomes.shape[0], HISTORY_CHUNK):
+        chunk = genomes[start:start + HISTORY_CHUNK]
+        evaluation = problem.evaluate(chunk).evaluation
+        history = problem.histories(chunk)
+        parts.append(decimate(np.asarray(history["t"]), history))
+        works.append(evaluation.work)
+        peaks.append(evaluation.peak_torque)
+    thin = {"t": parts[0]["t"]}
+    thin.update({name: np.concatenate([part[name] for part in parts]) for name in parts[0]
+                 if name != "t"})
+    return thin, np.concatenate(works), np.concatenate(peaks)
+
+
 def _run_series(run: Run, group: str, seed: int | None, color: str,
-                bound: float | None) -> dict:
-    """Everything the page shows of one run."""
+                bound: float | None, limit: int = EMBEDDED_POINTS) -> dict:
+    """Everything the page shows of one run, with at most about ``limit`` of its front points
+    (:func:`shown_points`)."""
     config = run.config
     task, robot = config.task_model(), config.robot_model()
     problem = run.problem
+    shown = shown_points(run.front.shape[0], run.choices, limit)
+    position = {int(index): place for place, index in enumerate(shown)}
     series = {
         "kind": "run", "name": config.name if seed is None else f"{group}, seed {seed}",
         "group": group, "seed": seed, "color": color, "algorithm": run.algorithm,
         "bound": bound, "lengths": list(robot.lengths), "duration": task.duration,
         "config_text": run.config_text,
         "gene_names": problem.gene_names,
-        "work": run.front[:, 0].tolist(), "peak": run.front[:, 1].tolist(),
-        "genes": run.front_genes.tolist(), "choices": run.choices,
+        "work": run.front[shown, 0].tolist(), "peak": run.front[shown, 1].tolist(),
+        "genes": run.front_genes[shown].tolist(), "front_size": int(run.front.shape[0]),
+        "choices": {name: position[index] for name, index in run.choices.items()},
         "convergence": {name: _finite_list(run.convergence[name])
                         for name in ("evaluations", "best_work") if name in run.convergence},
         "work_joint": [], "peak_joint": [], "t": [], **{name: [] for name in CURVES},
     }
-    if run.front.shape[0]:
-        # All front points at once: the problem's objectives and time histories, those of
-        # pareto.csv and the history CSVs.
-        evaluation = problem.evaluate(run.front_genes).evaluation
-        series.update(_series_arrays(problem.histories(run.front_genes), evaluation.work,
-                                     evaluation.peak_torque))
+    if shown.size:
+        # The problem's objectives and time histories, those of pareto.csv and the history CSVs.
+        thin, work, peak = _histories(problem, run.front_genes[shown])
+        series.update(_series_arrays(thin, work, peak, decimated=True))
     return series
 
 
@@ -228,7 +263,8 @@ def explorer_data(folder: str | Path | Folder) -> dict:
         title = f"Batch {folder.name}"
     runs = [entry[0] for entry in entries]
     bounds = [run.bound for run in runs]   # the figures' bound: best.json's, else computed
-    series = [_run_series(run, group, seed, color, bound)
+    limit = max(1, EMBEDDED_POINTS // len(entries))
+    series = [_run_series(run, group, seed, color, bound, limit)
               for (run, group, seed, color), bound in zip(entries, bounds)]
     first = runs[0].config
     same_task = all((r.config.robot, r.config.task, r.config.table1)
@@ -528,7 +564,8 @@ function marker(shape, x, y, r, attrs, parent) {
 function pointLabel(s, i) {
   var series = SERIES[s];
   if (series.kind === "techniques") return "the paper's " + series.labels[i] + " technique";
-  var label = series.name + ": front point " + (i + 1) + " of " + series.work.length;
+  var label = series.name + ": front point " + (i + 1) + " of " + series.work.length +
+    (series.front_size > series.work.length ? " shown (of " + series.front_size + ")" : "");
   var names = {best_work: "lowest work", knee: "knee", lowest_peak: "lowest peak torque"};
   var tags = [];
   for (var key in series.choices) { if (series.choices[key] === i) tags.push(names[key] || key); }
@@ -870,9 +907,11 @@ function stepPoint(delta) {
 function init() {
   document.getElementById("title").textContent = DATA.title + ": front explorer";
   var runs = SERIES.filter(function (s) { return s.kind === "run"; });
-  var points = runs.reduce(function (a, s) { return a + s.work.length; }, 0);
+  var points = runs.reduce(function (a, s) { return a + s.front_size; }, 0);
+  var shown = runs.reduce(function (a, s) { return a + s.work.length; }, 0);
   var bound = boundsKnown() ? "" : "; no lower bound on W available";
-  document.getElementById("subtitle").textContent = runs.length + " run" + (runs.length > 1 ? "s" : "") + ", " + points + " front points; robot " + DATA.robot + bound + ".";
+  var thinned = shown < points ? " (" + shown + " shown, evenly along each front)" : "";
+  document.getElementById("subtitle").textContent = runs.length + " run" + (runs.length > 1 ? "s" : "") + ", " + points + " front points" + thinned + "; robot " + DATA.robot + bound + ".";
   buildDetail();
   document.getElementById("front").addEventListener("mouseleave", hideTooltip);
   drawFront();

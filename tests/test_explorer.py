@@ -339,3 +339,33 @@ def test_hostile_names_stay_text_in_the_browser(browser, pages):
     assert HOSTILE_ROBOT in page.inner_text("#subtitle")
     assert errors == [] and all(url.startswith("file://") for url in requests)
     page.close()
+
+
+def test_shown_points_keep_the_chosen_ones_and_spread_evenly():
+    chosen = {"best_work": 0, "knee": 417, "lowest_peak": 999}
+    shown = explorer.shown_points(1000, chosen, 10)
+    assert list(shown) == sorted(set(shown)) and len(shown) <= 10 + len(chosen)
+    assert {0, 417, 999} <= set(shown.tolist())
+    assert np.diff(shown).max() <= 112      # no stretch of the front left out
+    assert list(explorer.shown_points(7, chosen, 10)) == list(range(7))
+
+
+def test_a_large_front_embeds_a_bounded_number_of_points(tmp_path, monkeypatch):
+    """A front of more points than the page embeds: the page carries EMBEDDED_POINTS of them,
+    the chosen solutions among them and labelled as such, each with the histories and numbers
+    of its own genome, and says how many the front has."""
+    out = tmp_path / "run"
+    assert cli.main(["run", str(ROOT / "configs/two_link_front.yaml"), "--out", str(out),
+                     "--quiet", "--no-plots", "--set", "algorithm.generations=25"]) == 0
+    folder = load_run(out)
+    size = folder.front.shape[0]
+    assert size >= 12
+    monkeypatch.setattr(explorer, "EMBEDDED_POINTS", 6)
+    series = explorer.explorer_data(folder)["series"][0]
+    assert series["front_size"] == size
+    assert 6 <= len(series["work"]) <= 6 + len(folder.choices)
+    for name, index in folder.choices.items():
+        place = series["choices"][name]
+        assert series["work"][place] == folder.front[index, 0]
+        assert series["genes"][place] == folder.front_genes[index].tolist()
+    assert len(series["q"]) == len(series["work"]) == len(series["work_joint"])
