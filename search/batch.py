@@ -139,6 +139,11 @@ def run_one(run: BatchRun, threads: int | None, parent: int | None = None) -> di
         result = run_config(config, Path(run.out), resume=True, progress=False,
                             threads=threads, source=run.config)
     except Interrupted as error:
+        if parent == os.getpid():
+            # A signal to the batch's own process (a --jobs 1 batch runs here): it stops the
+            # batch, not just this run.
+            raise Interrupted(f"batch stopped during {run.out} (checkpointed); continue with "
+                              f"the same command plus --resume") from None
         return {**identity, "status": "interrupted", "message": str(error)}
     except Exception as error:  # noqa: BLE001 - contained: recorded, the batch goes on
         message = " ".join(f"{type(error).__name__}: {error}".split())

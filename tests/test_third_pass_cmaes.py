@@ -227,8 +227,8 @@ def test_a_restored_strategy_counts_flat_generations_as_the_original(tmp_path):
 
 def test_gene_bounds_wider_than_a_double_are_refused_without_a_warning(tmp_path, capsys):
     """via_bounds [-1e308, 1e308]: high - low overflows, and uniform draws in it cannot be
-    made. Refused at load in one line naming the key (exit 2), with warnings as errors; bounds
-    as wide as a double holds still run."""
+    made. Refused at load in one line naming the key (exit 2), with warnings as errors; wide
+    bounds that keep the joints within the loader's +-1e5 deg still run."""
     config = ROOT / "configs/paper_random_bilinear.yaml"
     base = ["run", str(config), "--quiet", "--no-plots", "--set", "task.steps=400",
             "--set", "algorithm.evaluations=16", "--set", "algorithm.batch_size=8"]
@@ -241,4 +241,4 @@ def test_gene_bounds_wider_than_a_double_are_refused_without_a_warning(tmp_path,
         assert "family.via_bounds" in err and len(err.strip().splitlines()) == 1, err
         assert not (tmp_path / "wide").exists()
         assert cli.main(base + ["--out", str(tmp_path / "fine"), "--set",
-                                "family.via_bounds=[-1.0e+300, 1.0e+300]"]) == 0
+                                "family.via_bounds=[-100.0, 100.0]"]) == 0

@@ -556,3 +556,40 @@ def test_plot_never_writes_through_a_symlinked_plots_folder(tmp_path, tiny_run, 
         assert_refusal(status, err, "plots")
         assert os.listdir(pictures) == ["pareto.png"]
         assert (pictures / "pareto.png").read_bytes() == b"my picture"
+
+
+def test_a_signal_to_a_one_worker_batch_stops_the_batch(tmp_path):
+    """SIGINT to a --jobs 1 batch (whose runs run in its own process) checkpoints the run under
+    way and stops the batch, exit 130: the next run never starts (it used to: only the run was
+    interrupted and the batch went on to the next)."""
+    import signal
+    import time
+    experiment = tmp_path / "long.yaml"
+    experiment.write_text(yaml.safe_dump({
+        "configs": [str(ROOT / "configs" / "paper_ga_multisegment.yaml")], "seeds": [1, 2],
+        "overrides": {"algorithm.generations": [100000], "plots": [False]}}))
+    out = tmp_path / "batch"
+    process = subprocess.Popen([sys.executable, "-m", "search", "batch", str(experiment),
+                                "--out", str(out), "--quiet", "--no-plots"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        logs = list(out.glob("*/seed-1/convergence.csv"))
+        if logs and len(logs[0].read_text().splitlines()) > 2:
+            break
+        time.sleep(0.2)
+    else:
+        process.kill()
+        pytest.fail("the first run never started")
+    process.send_signal(signal.SIGINT)
+    try:
+        _, err = process.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.communicate()
+        pytest.fail("the batch went on after SIGINT")
+    assert process.returncode == 130, err
+    assert "--resume" in err and "Traceback" not in err
+    assert not list(out.glob("*/seed-2/manifest.json")), "the batch went on to the next run"
+    manifest = json.loads(next(out.glob("*/seed-1/manifest.json")).read_text())
+    assert manifest["status"] == "interrupted"
