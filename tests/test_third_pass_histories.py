@@ -171,9 +171,12 @@ def test_evaluate_plot_and_history_of_a_csv_draw_the_same_history(runs, tmp_path
     its title numbers are those evaluate prints."""
     figures = []
 
-    def keep(fig, out, stem, formats):
+    def keep(fig, out, stem, formats):   # the figure kept, an empty file in its place
         figures.append(fig)
-        return []
+        paths = [Path(out) / f"{stem}.{suffix}" for suffix in formats]
+        for path in paths:
+            path.touch()
+        return paths
     monkeypatch.setattr(trajectory, "save", keep)
     trajectory_csv = runs["via"] / "best_trajectory.csv"
     out = tmp_path / "h.csv"
