@@ -37,8 +37,9 @@ from .rundir import TABLE1, Batch, Folder, ResultsDirError, Run, kind_of, load
 __all__ = ["write_explorer", "explorer_data", "explorer_html", "decimate", "round_significant",
            "script_json", "HISTORY_SAMPLES", "DIGITS"]
 
-#: Target number of samples of each embedded time history (the result has 1 to 2 times as many).
-HISTORY_SAMPLES = 160
+#: Target number of samples of each embedded time history (the result has 1 to 2 times as many):
+#: enough for the panels' width, and four curves a joint of a 130-point front stay under 2 MB.
+HISTORY_SAMPLES = 120
 #: Significant digits of the embedded time histories.
 DIGITS = 4
 
