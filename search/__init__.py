@@ -6,15 +6,15 @@ Public API::
     result = search.run("configs/paper_ga_multisegment.yaml", "results/ga")   # a RunResult
     result.best_genome, result.front_objectives, result.convergence["best_work"]
 
-    from search import Robot, Task, evaluate
-    evaluation = evaluate(q, dt, Robot.paper())   # q: (P, N + 1, 3) rad; dt in s
+    from search import Arm, Task, evaluate
+    evaluation = evaluate(q, dt, Arm.paper())   # q: (P, N + 1, 3) rad; dt in s
     evaluation.work, evaluation.total_work, evaluation.peak_torque   # (P, 3) J, (P,) J, (P, 3) Nm
 """
-from .dynamics import evaluate
-from .evaluation import Evaluation
-from .robot import Robot
-from .runner import RunResult, run
-from .task import Task
+from search.dynamics.inverse import evaluate
+from search.dynamics.evaluation import Evaluation
+from search.dynamics.arm import Arm
+from search.runs.runner import RunResult, run
+from search.dynamics.task import Task
 
-__all__ = ["Evaluation", "Robot", "RunResult", "Task", "evaluate", "run"]
+__all__ = ["Evaluation", "Arm", "RunResult", "Task", "evaluate", "run"]
 __version__ = "0.1.0"

@@ -1,7 +1,7 @@
 """``python -m search``: the same as the ``search`` command."""
 import sys
 
-from .cli import main
+from search.cli import main
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -14,19 +14,20 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import ConfigError, load_config, parse_override
-from .report import ResultsDirError
-from .checkpoint import CheckpointError
-from .results import (DamagedFileError, ResultsExistError, finite_json, read_text,
-                      tool_version)
-from .trajectory_io import InputError
+from search.config import ConfigError, load_config, parse_override
+from search.dynamics.bound import BoundNotApplicable
+from search.results.reader import ResultsDirError
+from search.runs.checkpoint import CheckpointError
+from search.results.files import DamagedFileError, finite_json, read_text, tool_version
+from search.results.folder import ResultsExistError
+from search.results.trajectory_csv import InputError
 
 USAGE_ERRORS = (ConfigError, InputError, ResultsExistError, ResultsDirError, CheckpointError,
-                DamagedFileError)
+                DamagedFileError, BoundNotApplicable)
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from .runner import run
+    from search.runs.runner import run
     try:
         overrides = [parse_override(text) for text in args.set or []]
     except ConfigError as error:
@@ -114,10 +115,10 @@ def _create(target: Path, write) -> None:
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
-    from .config import load_robot
-    from .dynamics import evaluate
-    from .robot import Robot
-    from .trajectory_io import read_trajectory_csv
+    from search.config import load_robot
+    from search.dynamics.inverse import evaluate
+    from search.dynamics.arm import Arm
+    from search.results.trajectory_csv import read_trajectory_csv
 
     # Every output as the file it will be: checked before anything is computed.
     history = _new_file(args.history, "--history") if args.history is not None else None
@@ -125,7 +126,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     if history is not None and plot is not None and (
             os.path.realpath(history) == os.path.realpath(plot)):
         raise InputError(f"--history and --plot name the same file {plot}; give two names")
-    robot = load_robot(args.robot) if args.robot else Robot.paper()
+    robot = load_robot(args.robot) if args.robot else Arm.paper()
     q, dt = read_trajectory_csv(args.trajectory, robot.n_joints)
     result = evaluate(q[None], dt, robot)
     report = {f"W{i + 1}": float(w) for i, w in enumerate(result.work[0])}
@@ -140,18 +141,18 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         print(f"search: warning: {args.trajectory}: angles up to {np.abs(q).max():.4g}: the "
               f"columns are read in rad; were they written in degrees?", file=sys.stderr)
     if history is not None or plot is not None:
-        from .dynamics import sampled_history
+        from search.dynamics.inverse import sampled_history
         histories = sampled_history(q[None], dt, robot)
     if history is not None:
-        from .results import atomic_write_text
-        from .trajectory_io import history_csv_text
+        from search.results.files import atomic_write_text
+        from search.results.trajectory_csv import history_csv_text
 
         def write_history(folder: Path) -> Path:
             atomic_write_text(folder / "history.csv", history_csv_text(histories))
             return folder / "history.csv"
         _create(history, write_history)
     if plot is not None:
-        from .plots import Solution, plot_history
+        from search.figures import Solution, plot_history
         solution = Solution("trajectory", Path(args.trajectory).name, q, report["W"],
                             max(float(p) for p in result.peak_torque[0]), "#000000",
                             history=histories, peaks=result.peak_torque[0])
@@ -162,8 +163,8 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def _cmd_batch(args: argparse.Namespace) -> int:
-    from .batch import run_batch
-    from .config import load_experiment
+    from search.runs.batch import run_batch
+    from search.config import load_experiment
 
     experiment = load_experiment(args.experiment)
     out = Path(args.out) if args.out else (Path("results") / experiment.name)
@@ -171,8 +172,8 @@ def _cmd_batch(args: argparse.Namespace) -> int:
                           progress=not args.quiet, backend=args.backend, scheduler=args.scheduler)
     out = out.resolve()
     if not args.no_plots:
-        from .outputs import draw
-        from .plots import say_stderr
+        from search.figures.draw import draw
+        from search.figures import say_stderr
         draw(out, say=None if args.quiet else say_stderr)
     print(read_text(out / "summary.md"))
     print(f"{len(summaries)} runs; results in {out}")
@@ -193,7 +194,7 @@ def _check_writable_folder(folder: Path) -> None:
     Raises:
         ResultsDirError: naming the folder.
     """
-    from .results import TOOL, read_manifest
+    from search.results.files import TOOL, read_manifest
     if folder.is_symlink() or read_manifest(folder) is None:
         raise ResultsDirError(f"{folder}: not a results folder of {TOOL}'s (no manifest.json "
                               f"of ours); search plot writes only into its own folders")
@@ -204,9 +205,9 @@ def _check_writable_folder(folder: Path) -> None:
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
-    from .outputs import draw
-    from .plots import say_stderr, written_summary
-    from .report import batch_runs, kind_of
+    from search.figures.draw import draw
+    from search.figures import say_stderr, written_summary
+    from search.figures.report import batch_runs, kind_of
 
     results = Path(args.results)
     kind = kind_of(results)
@@ -218,7 +219,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
             _check_writable_folder(run)
     say = None if args.quiet else say_stderr
     if args.solution:
-        from .outputs import plot_solution
+        from search.figures.draw import plot_solution
         if kind != "run":
             raise ResultsDirError(f"{results}: --solution needs a run directory, not a {kind}")
         paths = plot_solution(results, args.solution, args.format,
@@ -239,7 +240,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from .bench import format_table, run_benchmark, run_large
+    from search.runs.bench import format_table, run_benchmark, run_large
     if args.large:
         result = run_large(args.large, args.samples)
         print(json.dumps(result, indent=2) if args.json else
@@ -257,8 +258,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from .reproduce import reproduce
-    from .results import read_manifest
+    from search.runs.reproduce import reproduce
+    from search.results.files import read_manifest
     index = reproduce(Path(args.out), jobs=args.jobs, force=args.force, progress=not args.quiet,
                       resume=args.resume)
     print(f"curated results: {index}")
@@ -272,7 +273,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_bound(args: argparse.Namespace) -> int:
-    from .bound import bound_summary
+    from search.dynamics.bound import bound_summary
     config, _ = load_config(args.config)
     summary = bound_summary(config.robot_model(), config.task_model())
     if not args.path:
@@ -282,7 +283,7 @@ def _cmd_bound(args: argparse.Namespace) -> int:
 
 
 def _cmd_keys(args: argparse.Namespace) -> int:
-    from .config import describe_keys
+    from search.config import describe_keys
     print(describe_keys(), end="")
     return 0
 
@@ -409,7 +410,7 @@ def _one_line(text: str) -> str:
 def main(argv: list[str] | None = None) -> int:
     """The ``search`` command; returns the exit status (0 ok, 1 failed runs, 2 bad input or
     unusable files, 130 interrupted)."""
-    from .runner import Interrupted
+    from search.runs.runner import Interrupted
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from search.algorithms import ALGORITHMS
-from search.build import build_problem
-from search.checkpoint import decode, encode
+from search.config.build import build_problem
+from search.runs.checkpoint import decode, encode
 from search.config import load_config
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -11,16 +11,16 @@ import pytest
 import yaml
 
 import search
-from search import bound, rne, spline
+from search.dynamics import bound, rne
+from search.trajectories import spline
 from search.algorithms import ALGORITHMS
-from search.arm import Arm
-from search.build import build_problem, work_bound
+from search.dynamics.arm import Arm
+from search.config.build import build_problem, work_bound
 from search.cli import main
 from search.config import ConfigError, load_config, load_robot
-from search.outputs import draw
-from search.problem import Problem
-from search.robot import Robot
-from search.task import Task
+from search.figures.draw import draw
+from search.problem.problem import Problem
+from search.dynamics.task import Task
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"
@@ -61,7 +61,7 @@ def test_configs_of_one_to_six_links_load_and_evaluate(tmp_path, n_joints):
     genomes = np.random.default_rng(n_joints).uniform(*problem.bounds(), (3, problem.n_genes))
     got = problem.evaluate(genomes).evaluation
     expected = rne.evaluate_rne(problem.trajectories(genomes), problem.task.dt,
-                                Arm.from_robot(robot))
+                                robot)
     np.testing.assert_allclose(got.work, expected.work, rtol=RTOL)
     np.testing.assert_allclose(got.peak_torque, expected.peak_torque, rtol=RTOL)
 
@@ -114,7 +114,7 @@ def test_robot_file_keys_reach_the_model(tmp_path):
         "inertias": [0.01, 0.002], "payload_mass": 0.2, "payload_inertia": 1e-4,
         "gravity": 9.81, "joint_limits_deg": [[-90, 90], [0, 180]], "torque_limits": [5, 2]})
     robot = load_robot(path)
-    assert robot == Robot(masses=(1.0, 0.5), lengths=(0.3, 0.2), name="full",
+    assert robot == Arm(masses=(1.0, 0.5), lengths=(0.3, 0.2), name="full",
                           com_offsets=(0.1, 0.05), inertias=(0.01, 0.002), payload_mass=0.2,
                           payload_inertia=1e-4, gravity=9.81,
                           joint_limits=((-np.pi / 2, np.pi / 2), (0.0, np.pi)),
@@ -128,18 +128,18 @@ def test_paper_robot_file_takes_the_closed_form_and_equals_rne():
     """configs/robots/paper.yaml is the paper's model: the problem evaluates it by the closed
     form (the knots kernel), and recursive Newton-Euler gives the same objectives to 1e-12."""
     robot = load_robot(CONFIGS / "robots" / "paper.yaml")
-    assert robot.is_paper_model and Arm.from_robot(robot) == Arm.from_robot(Robot.paper())
+    assert robot.is_paper_model and robot == Arm.paper()
     config, _ = load_config(CONFIGS / "paper_nsga2.yaml")
     problem = build_problem(config)
     genomes = np.random.default_rng(4).uniform(*problem.bounds(), (16, problem.n_genes))
     closed = problem.evaluate(genomes).evaluation
     q = problem.trajectories(genomes)
-    general = rne.evaluate_rne(q, problem.task.dt, Arm.from_robot(robot))
+    general = rne.evaluate_rne(q, problem.task.dt, robot)
     np.testing.assert_allclose(general.work, closed.work, rtol=RTOL, atol=0)
     np.testing.assert_allclose(general.peak_torque, closed.peak_torque, rtol=RTOL, atol=0)
     # Inertias 1e-9 larger leave the paper's model: the problem then goes through RNE, and its
     # objectives move by about that much.
-    other = Robot(masses=robot.masses, lengths=robot.lengths,
+    other = Arm(masses=robot.masses, lengths=robot.lengths,
                   inertias=tuple(i * (1 + 1e-9) for i in robot.inertias))
     assert not other.is_paper_model
     near = Problem(robot=other, task=problem.task, family=problem.family).evaluate(genomes)
@@ -156,7 +156,7 @@ def test_objectives_select_the_measures(tmp_path):
     genomes = np.random.default_rng(5).uniform(*problem.bounds(), (6, problem.n_genes))
     got = problem.evaluate(genomes)
     expected = rne.measures_rne(problem.trajectories(genomes), problem.task.dt,
-                                Arm.from_robot(problem.robot))
+                                problem.robot)
     feasible = got.feasible
     assert feasible.all()
     np.testing.assert_allclose(got.work, expected.positive_work.sum(1), rtol=RTOL)
@@ -169,7 +169,7 @@ def test_objectives_on_an_analytic_family_use_its_quadrature():
     """Absolute work through the measures path equals the family's own evaluation."""
     task = Task(start=(0.0, 1.0), end=(1.0, 0.2), duration=1.0, steps=100)
     family = spline.ViaSpline(via_points=2)
-    robot = Robot(masses=(1.0, 0.5), lengths=(0.3, 0.2), gravity=9.81)
+    robot = Arm(masses=(1.0, 0.5), lengths=(0.3, 0.2), gravity=9.81)
     plain = Problem(robot=robot, task=task, family=family)
     measured = Problem(robot=robot, task=task, family=family,
                        objectives=("absolute_work", "positive_work"))
@@ -208,7 +208,7 @@ BUDGET = [("algorithm.population", 16), ("algorithm.generations", 6),
 
 
 def test_robot_and_run_torque_limits_combine_to_the_tighter():
-    problem = Problem(robot=Robot(masses=(1.0, 1.0), lengths=(1.0, 1.0), torque_limits=(4, 10)),
+    problem = Problem(robot=Arm(masses=(1.0, 1.0), lengths=(1.0, 1.0), torque_limits=(4, 10)),
                       task=Task(start=(0, 0), end=(1, 1), duration=1.0, steps=10),
                       family=None, torque_limit=(10.0, 1.0))
     np.testing.assert_array_equal(problem.torque_limits, [4.0, 1.0])
@@ -235,7 +235,7 @@ def test_every_algorithm_reports_only_what_respects_the_limits(tmp_path, name):
     q = problem.trajectories(genomes)
     low, high = np.radians(LIMITED["joint_limits_deg"]).T
     assert ((q >= low) & (q <= high)).all()
-    peaks = rne.evaluate_rne(q, problem.task.dt, Arm.from_robot(problem.robot)).peak_torque
+    peaks = rne.evaluate_rne(q, problem.task.dt, problem.robot).peak_torque
     assert (peaks <= np.array([4.0, 1.0])).all()
     np.testing.assert_allclose(result.front_objectives[:, 1], peaks[1:].max(axis=1), rtol=RTOL)
 
@@ -243,7 +243,7 @@ def test_every_algorithm_reports_only_what_respects_the_limits(tmp_path, name):
 def test_joint_limits_of_an_analytic_family():
     """Violation > 0 exactly where the spline leaves the limits on the task's grid."""
     task = Task(start=(0.0, 1.0), end=(1.0, 0.2), duration=1.0, steps=100)
-    robot = Robot(masses=(1.0, 0.5), lengths=(0.3, 0.2), joint_limits=((-0.1, 1.1), (0.1, 1.2)))
+    robot = Arm(masses=(1.0, 0.5), lengths=(0.3, 0.2), joint_limits=((-0.1, 1.1), (0.1, 1.2)))
     problem = Problem(robot=robot, task=task, family=spline.ViaSpline(via_points=2))
     genomes = np.random.default_rng(8).uniform(*problem.bounds(), (40, problem.n_genes))
     got = problem.evaluate(genomes)
@@ -299,7 +299,7 @@ def test_the_bound_refuses_gravity(capsys):
 
 def test_the_bound_of_one_link_with_a_payload_is_its_inertia_about_the_joint():
     """A constant metric: d = sqrt(I_joint) |dtheta|, I_joint = I_c + m c^2 + m_p l^2 + I_p."""
-    robot = Robot(masses=(1.3,), lengths=(0.4,), com_offsets=(0.1,), inertias=(0.02,),
+    robot = Arm(masses=(1.3,), lengths=(0.4,), com_offsets=(0.1,), inertias=(0.02,),
                   payload_mass=0.5, payload_inertia=1e-3)
     task = Task(start=(0.2,), end=(1.4,), duration=2.0, steps=10)
     inertia = 0.02 + 1.3 * 0.1**2 + 0.5 * 0.4**2 + 1e-3

@@ -1,4 +1,4 @@
-"""Tests of the work lower bound W >= d^2 / T^2 in :mod:`search.bound`.
+"""Tests of the work lower bound W >= d^2 / T^2 in :mod:`search.dynamics.bound`.
 
 Checked against closed forms (one link, a constant metric), against the straight line of a
 2-link arm, against the dynamics module (a geodesic is a torque-free motion; no trajectory of the
@@ -13,18 +13,12 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
 
-from search import dynamics, families, paper
-from search.bound import (
-    bound_summary,
-    discrete_energy,
-    geodesic_distance,
-    path_length,
-    robot_mass_matrix,
-    work_lower_bound,
-)
-from search.robot import Robot
-from search.table1 import reference_trajectories
-from search.task import Task
+from search.dynamics import inverse as dynamics, paper
+from search.trajectories import techniques, via_points
+from search.dynamics.bound import (bound_summary, discrete_energy, geodesic_distance, path_length, robot_mass_matrix, work_lower_bound)
+from search.dynamics.arm import Arm
+from search.trajectories.paper_table import reference_trajectories
+from search.dynamics.task import Task
 
 #: Measured (M = 128 segments, tolerance 1e-4): d = 0.0824017 sqrt(J) s, bound 1.6975e-5 J;
 #: the geodesic swings joint 2 up to 139.85 deg and joint 3 down to -111.68 deg.
@@ -51,7 +45,7 @@ def straight_line(start, end, segments: int) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def paper_bound():
-    return work_lower_bound(Robot.paper(), Task.paper())
+    return work_lower_bound(Arm.paper(), Task.paper())
 
 
 # ----------------------------------------------------------------------------------------------
@@ -60,7 +54,7 @@ def paper_bound():
 
 
 def test_one_link_bound_is_inertia_times_squared_rate():
-    robot = Robot(masses=(0.3,), lengths=(0.4,), name="bar")
+    robot = Arm(masses=(0.3,), lengths=(0.4,), name="bar")
     inertia = 0.3 * 0.4**2 / 3  # a uniform bar about its pivot, kg m^2
     task = Task(start=(0.3,), end=(2.1,), duration=3.0, steps=10)
     result = work_lower_bound(robot, task,
@@ -129,7 +123,7 @@ def test_curved_starts_escape_the_straight_line_saddle():
 def geodesic_trajectory(path: np.ndarray, task: Task, blend: float) -> np.ndarray:
     """The geodesic followed at constant speed between parabolic blends, shape (1, N + 1, J)."""
     unit = Task((0.0,), (1.0,), task.duration, task.steps)
-    s = families.linear(unit, blend)[0, :, 0]
+    s = techniques.linear(unit, blend)[0, :, 0]
     return CubicSpline(np.linspace(0.0, 1.0, path.shape[0]), path)(s)[None]
 
 
@@ -145,10 +139,10 @@ def test_paper_bound_value_and_swings(paper_bound):
 
 def test_no_trajectory_of_the_paper_task_does_less_work(paper_bound):
     task = Task.paper().refined(10)  # 20000 steps
-    robot = Robot.paper()
+    robot = Arm.paper()
     trajectories = list(reference_trajectories(
         task, paper.BLEND_DURATION, np.radians(paper.BEST_BILINEAR_MIDPOINT_DEG)).values())
-    family = families.MultiSegment(via_points=3)
+    family = via_points.MultiSegment(via_points=3)
     low, high = family.bounds(task.n_joints)
     genomes = np.random.default_rng(0).uniform(low, high, size=(48, low.size))
     trajectories.append(family.trajectories(genomes, task))
@@ -166,12 +160,12 @@ def test_no_trajectory_of_the_paper_task_does_less_work(paper_bound):
 
 def test_bound_scales_as_inverse_squared_duration(paper_bound):
     short = Task(Task.paper().start, Task.paper().end, duration=4.0, steps=400)
-    result = work_lower_bound(Robot.paper(), short)
+    result = work_lower_bound(Arm.paper(), short)
     assert result.bound == pytest.approx(25.0 * paper_bound.bound, rel=1e-9)
 
 
 def test_geodesic_is_a_minimiser_of_the_discrete_energy(paper_bound):
-    metric = robot_mass_matrix(Robot.paper())
+    metric = robot_mass_matrix(Arm.paper())
     path = paper_bound.geodesic.path
     base = float(discrete_energy(metric, path))
     rng = np.random.default_rng(1)
@@ -187,8 +181,8 @@ def test_geodesic_is_a_minimiser_of_the_discrete_energy(paper_bound):
 
 def test_geodesic_is_a_torque_free_motion():
     # Followed at constant speed a geodesic needs no torque: integrating A qdd = b (eq. 3-4 with
-    # Gamma = 0, from search.dynamics) from the start with the path's initial velocity traces it.
-    robot = Robot.paper()
+    # Gamma = 0, from search.dynamics.inverse) from the start with the path's initial velocity traces it.
+    robot = Arm.paper()
     task = Task.paper()
     result = geodesic_distance(robot_mass_matrix(robot), task.start, task.end, tolerance=0.0,
                                max_segments=512)
@@ -209,7 +203,7 @@ def test_geodesic_is_a_torque_free_motion():
 
 
 def test_bound_summary_is_plain_json(paper_bound):
-    summary = json.loads(json.dumps(bound_summary(Robot.paper(), Task.paper())))
+    summary = json.loads(json.dumps(bound_summary(Arm.paper(), Task.paper())))
     assert summary["bound_J"] == pytest.approx(paper_bound.bound, rel=1e-9)
     assert summary["segments"] == paper_bound.geodesic.segments
     path = np.array(summary["path_deg"])

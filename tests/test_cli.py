@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from search import families
-from search.task import Task
-from search.trajectory_io import write_trajectory_csv
+from search.trajectories import techniques
+from search.dynamics.task import Task
+from search.results.trajectory_csv import write_trajectory_csv
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -45,7 +45,7 @@ def test_evaluate_matches_table1(tmp_path):
     """`search evaluate` of the cos_var trajectory prints the paper's cos_var row."""
     task = Task.paper()
     path = tmp_path / "cos.csv"
-    write_trajectory_csv(path, task.times, families.cos_var(task)[0])
+    write_trajectory_csv(path, task.times, techniques.cos_var(task)[0])
     result = run_cli("evaluate", path, "--robot", ROOT / "configs/robots/paper.yaml")
     assert result.returncode == 0, result.stderr
     report = json.loads(result.stdout)

@@ -19,8 +19,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from search import cli
-from search.config import (ConfigError, ExperimentConfig, RunConfig, describe_keys,
-                           load_config, load_experiment)
+from search.config import (ConfigError, ExperimentConfig, RunConfig, describe_keys, load_config, load_experiment)
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = sorted((ROOT / "configs").glob("*.yaml"))

@@ -13,9 +13,9 @@ from search.algorithms.constraints import ConstrainedFitness, constrained_domina
 from search.algorithms.deap_setup import clone, make_individuals, own_random, set_fitness
 from search.algorithms.nondominated import select_nsga2
 from search.config import load_config
-from search.archive import Archive
-from search.build import build_problem
-from search.runner import one_generation
+from search.problem.archive import Archive
+from search.config.build import build_problem
+from search.runs.runner import one_generation
 
 ROOT = Path(__file__).resolve().parents[1]
 

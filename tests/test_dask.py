@@ -13,9 +13,10 @@ from pathlib import Path
 import pytest
 
 from search import cli
-from search.batch import run_batch
+from search.runs.batch import run_batch
 from search.config import load_experiment
-from search.results import FolderLock, read_csv
+from search.results.folder import FolderLock
+from search.results.files import read_csv
 
 try:
     import distributed

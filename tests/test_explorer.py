@@ -9,17 +9,19 @@ import numpy as np
 import pytest
 import yaml
 
-from search import cli, explorer, rundir
-from search.rundir import load_run
-from search.results import read_csv
-from search.runner import build_problem
-from search.table1 import compute_table1
+from search import cli
+from search.figures import explorer
+from search.results import reader as rundir
+from search.results.reader import load_run
+from search.results.files import read_csv
+from search.runs.runner import build_problem
+from search.trajectories.paper_table import compute_table1
 
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = Path("/usr/bin/chromium")
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
                  "--disable-component-update", "--disable-sync", "--no-first-run"]
-#: A fixed lower bound on W (J), standing in for search.bound's (seconds to compute), so that the
+#: A fixed lower bound on W (J), standing in for search.dynamics.bound's (seconds to compute), so that the
 #: page's W / bound is known exactly.
 BOUND = 2.0e-5
 #: Names that would break a page that did not escape them (a run name may hold no slash).

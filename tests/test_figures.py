@@ -14,15 +14,17 @@ import numpy as np
 import pytest
 import yaml
 
-from search import plots, report, rundir
-from search.plots import trajectory
-from search.batch import run_batch
-from search.build import build_problem
+from search import figures as plots
+from search.figures import report
+from search.results import reader as rundir
+from search.figures import trajectory
+from search.runs.batch import run_batch
+from search.config.build import build_problem
 from search.config import load_config, load_experiment
-from search.dynamics import evaluate
-from search.outputs import draw, plot_solution
-from search.results import FILE_MODE, read_csv
-from search.runner import run as run_config
+from search.dynamics.inverse import evaluate
+from search.figures.draw import draw, plot_solution
+from search.results.files import FILE_MODE, read_csv
+from search.runs.runner import run as run_config
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ("paper_random_bilinear.yaml", "paper_ga_multisegment.yaml", "paper_nsga2.yaml")

@@ -9,24 +9,26 @@ import sys
 import numpy as np
 import pytest
 
-from search import bench, families, fused
-from search.dynamics import evaluate_numpy
-from search.paper import BEST_BILINEAR_MIDPOINT_DEG, BLEND_DURATION
-from search.pareto import non_dominated_2d
-from search.problem import Problem
-from search.robot import Robot
-from search.task import Task
+from search.runs import bench
+from search.trajectories import techniques, via_points
+from search.dynamics import closed_form_kernels as fused
+from search.dynamics.inverse import evaluate_numpy
+from search.dynamics.paper import BEST_BILINEAR_MIDPOINT_DEG, BLEND_DURATION
+from search.problem.pareto import non_dominated_2d
+from search.problem.problem import Problem
+from search.dynamics.arm import Arm
+from search.dynamics.task import Task
 
 pytestmark = pytest.mark.skipif(not fused.numba_available(), reason="numba is not installed")
 
 RTOL = 1e-12
 TASK = Task.paper(steps=2000)
-ROBOT = Robot.paper()
+ROBOT = Arm.paper()
 
 
 def random_multisegment(n_traj: int, seed: int, task: Task = TASK) -> np.ndarray:
     """Multi-segment trajectories with random via points, blends and segment durations."""
-    family = families.MultiSegment(via_points=3, blend_bounds=(0.1, 3.0),
+    family = via_points.MultiSegment(via_points=3, blend_bounds=(0.1, 3.0),
                                    segment_weight_bounds=(0.2, 2.0))
     low, high = family.bounds(task.n_joints)
     genomes = np.random.default_rng(seed).uniform(low, high, size=(n_traj, low.size))
@@ -36,14 +38,14 @@ def random_multisegment(n_traj: int, seed: int, task: Task = TASK) -> np.ndarray
 def paper_techniques(task: Task = TASK) -> np.ndarray:
     """The paper's four techniques, a+a-, cos_var, linear and bilinear, shape (4, N + 1, 3)."""
     return np.concatenate([
-        families.accel_decel(task),
-        families.cos_var(task),
-        families.linear(task, BLEND_DURATION),
-        families.bilinear(task, np.radians(BEST_BILINEAR_MIDPOINT_DEG), BLEND_DURATION),
+        techniques.accel_decel(task),
+        techniques.cos_var(task),
+        techniques.linear(task, BLEND_DURATION),
+        techniques.bilinear(task, np.radians(BEST_BILINEAR_MIDPOINT_DEG), BLEND_DURATION),
     ])
 
 
-def assert_agrees(q: np.ndarray, dt: float, robot: Robot = ROBOT) -> None:
+def assert_agrees(q: np.ndarray, dt: float, robot: Arm = ROBOT) -> None:
     expected = evaluate_numpy(q, dt, robot)
     got = fused.evaluate_fused(q, dt, robot)
     np.testing.assert_allclose(got.work, expected.work, rtol=RTOL, atol=0)
@@ -62,7 +64,7 @@ def test_agrees_with_numpy_on_paper_techniques():
 
 def test_agrees_with_numpy_on_another_robot_and_grid():
     """Nothing is specific to the paper's arm or its 2000-step grid."""
-    robot = Robot(masses=(1.3, 0.7, 0.2), lengths=(0.5, 0.35, 0.1))
+    robot = Arm(masses=(1.3, 0.7, 0.2), lengths=(0.5, 0.35, 0.1))
     task = Task.paper(steps=157)
     assert_agrees(random_multisegment(5, seed=2, task=task), task.dt, robot)
 
@@ -169,7 +171,7 @@ def test_bad_shapes_and_robots_are_refused():
     with pytest.raises(ValueError, match="3 joints"):
         fused.evaluate_fused(np.zeros((2, 10, 2)), 0.01, ROBOT)
     with pytest.raises(ValueError, match="3 joints"):
-        fused.evaluate_fused(np.zeros((2, 10, 3)), 0.01, Robot((1.0, 1.0), (1.0, 1.0)))
+        fused.evaluate_fused(np.zeros((2, 10, 3)), 0.01, Arm((1.0, 1.0), (1.0, 1.0)))
 
 
 def ulps(got: np.ndarray, expected: np.ndarray) -> np.ndarray:
@@ -208,7 +210,7 @@ BLOCK_NUMBA = (
 
 
 def test_module_imports_without_numba():
-    """With numba unimportable, search.fused imports; evaluate_fused explains what is missing."""
+    """With numba unimportable, search.dynamics.closed_form_kernels imports; evaluate_fused explains what is missing."""
     code = (
         BLOCK_NUMBA +
         "import numpy as np\n"
@@ -251,13 +253,13 @@ def test_benchmark_runs_and_formats():
 
 # -- the knots kernel: blended paths generated inside the kernel
 
-SEARCHED = families.MultiSegment(via_points=3, blend_bounds=(0.1, 10.0),
+SEARCHED = via_points.MultiSegment(via_points=3, blend_bounds=(0.1, 10.0),
                                  segment_weight_bounds=(0.2, 1.0))
-BILINEAR = families.MultiSegment(via_points=1, via_bounds=(0.0, 1.0), blend_duration=0.64,
+BILINEAR = via_points.MultiSegment(via_points=1, via_bounds=(0.0, 1.0), blend_duration=0.64,
                                  name="bilinear")
 
 
-def random_genomes(family: families.MultiSegment, n_traj: int, seed: int) -> np.ndarray:
+def random_genomes(family: via_points.MultiSegment, n_traj: int, seed: int) -> np.ndarray:
     low, high = family.bounds(TASK.n_joints)
     return np.random.default_rng(seed).uniform(low, high, size=(n_traj, low.size))
 
@@ -281,14 +283,14 @@ def random_knots(n_traj: int, n_knots: int, seed: int, duration: float = 20.0):
     return times, values, blend
 
 
-@pytest.mark.parametrize("family", [SEARCHED, BILINEAR, families.MultiSegment(via_points=0)],
+@pytest.mark.parametrize("family", [SEARCHED, BILINEAR, via_points.MultiSegment(via_points=0)],
                          ids=["3-via-searched", "bilinear", "linear"])
 @pytest.mark.parametrize("refine", [1, 10])
 def test_kernel_generates_numpys_blended_paths_bit_for_bit(family, refine):
-    """The kernel's sample generator gives families.blended_path's q, every bit."""
+    """The kernel's sample generator gives techniques.blended_path's q, every bit."""
     task = TASK if refine == 1 else TASK.refined(refine)
     arrays = family.knots(random_genomes(family, 9 if refine == 1 else 3, seed=20), task)
-    expected = families.blended_path(task.times, *arrays)
+    expected = techniques.blended_path(task.times, *arrays)
     assert same_bits(fused.blended_path(task.times, *arrays), expected)
 
 
@@ -297,18 +299,18 @@ def test_kernel_generates_arbitrary_knots_bit_for_bit():
     for n_knots, steps, seed in ((2, 2000, 21), (5, 157, 22), (8, 999, 23)):
         t = np.linspace(0.0, 20.0, steps + 1)
         arrays = random_knots(12, n_knots, seed)
-        assert same_bits(fused.blended_path(t, *arrays), families.blended_path(t, *arrays))
+        assert same_bits(fused.blended_path(t, *arrays), techniques.blended_path(t, *arrays))
 
 
 def test_evaluate_knots_equals_fused_evaluation_of_generated_paths():
     """evaluate_knots == evaluate_fused(blended_path(...)), bit for bit, whatever the threads."""
     arrays = SEARCHED.knots(random_genomes(SEARCHED, 23, seed=24), TASK)
-    stored = fused.evaluate_fused(families.blended_path(TASK.times, *arrays), TASK.dt, ROBOT)
+    stored = fused.evaluate_fused(techniques.blended_path(TASK.times, *arrays), TASK.dt, ROBOT)
     for threads in (None, 1):
         got = fused.evaluate_knots(*arrays, TASK.times, TASK.dt, ROBOT, threads=threads)
         np.testing.assert_array_equal(got.work, stored.work)
         np.testing.assert_array_equal(got.peak_torque, stored.peak_torque)
-    q = families.blended_path(TASK.times, *arrays)
+    q = techniques.blended_path(TASK.times, *arrays)
     expected = evaluate_numpy(q, TASK.dt, ROBOT)
     np.testing.assert_allclose(got.work, expected.work, rtol=RTOL, atol=0)
     np.testing.assert_allclose(got.peak_torque, expected.peak_torque, rtol=RTOL, atol=0)
@@ -347,7 +349,7 @@ def test_non_finite_and_degenerate_knots_match_numpy_in_their_rows_only():
     genomes, clean_rows = bad_genomes()
     with np.errstate(all="ignore"):
         arrays = SEARCHED.knots(genomes, TASK)
-        expected_q = families.blended_path(TASK.times, *arrays)
+        expected_q = techniques.blended_path(TASK.times, *arrays)
         expected = fused.evaluate_fused(expected_q, TASK.dt, ROBOT)
     assert same_bits(fused.blended_path(TASK.times, *arrays), expected_q)
     got = fused.evaluate_knots(*arrays, TASK.times, TASK.dt, ROBOT)
@@ -403,7 +405,7 @@ def test_problem_evaluate_equals_the_numpy_generation_path(family, refine, monke
 
     def no_angles(*args, **kwargs):
         raise AssertionError("Problem.evaluate generated (P, N + 1, J) angles")
-    monkeypatch.setattr(families, "blended_path", no_angles)
+    monkeypatch.setattr(via_points, "blended_path", no_angles)
     got = problem.evaluate(genomes, refine=refine)
     np.testing.assert_array_equal(got.evaluation.work, generated.work)
     np.testing.assert_array_equal(got.evaluation.peak_torque, generated.peak_torque)
@@ -428,7 +430,7 @@ def test_problem_evaluate_bad_genomes_are_infeasible_in_their_rows_only():
                                   generated.work[got.feasible])
 
 
-# -- the archive filter (search.pareto.non_dominated_2d, vectorised for the GA generation)
+# -- the archive filter (search.problem.pareto.non_dominated_2d, vectorised for the GA generation)
 
 def _sweep_non_dominated_2d(f: np.ndarray) -> np.ndarray:
     """The former Python sweep of non_dominated_2d: the semantics the vectorised one keeps."""
@@ -468,14 +470,14 @@ def test_problem_evaluate_without_numba_takes_the_numpy_path():
         BLOCK_NUMBA +
         "import numpy as np\n"
         "from search import fused, families\n"
-        "from search.problem import Problem\n"
-        "from search.robot import Robot\n"
-        "from search.task import Task\n"
+        "from search.problem.problem import Problem\n"
+        "from search.dynamics.arm import Arm\n"
+        "from search.dynamics.task import Task\n"
         "assert not fused.numba_available()\n"
-        "family = families.MultiSegment(via_points=3, blend_bounds=(0.1, 10.0),\n"
+        "family = via_points.MultiSegment(via_points=3, blend_bounds=(0.1, 10.0),\n"
         "                               segment_weight_bounds=(0.2, 1.0))\n"
         f"genomes = np.array({genomes.tolist()!r})\n"
-        "work = Problem(robot=Robot.paper(), task=Task.paper(), family=family)"
+        "work = Problem(robot=Arm.paper(), task=Task.paper(), family=family)"
         ".evaluate(genomes).evaluation.work\n"
         "print(repr(work.tolist()))\n"
     )

@@ -788,9 +788,9 @@ def test_c2_reproduce_force_refuses_foreign_contents(tmp_path, capsys, cfg, monk
     """C2: `search reproduce --out R --force` where R's README.md, table1/ or a group/seed-N
     folder is the user's: refused, untouched. (The curated experiment is swapped for a tiny
     one, so that a wrong answer costs seconds, not minutes.)"""
-    import search.reproduce
+    import search.runs.reproduce
     tiny = write_experiment(tmp_path / "cfg" / "exp.yaml", ["tiny.yaml"], [1])
-    monkeypatch.setattr(search.reproduce, "EXPERIMENT", tiny, raising=False)
+    monkeypatch.setattr(search.runs.reproduce, "EXPERIMENT", tiny, raising=False)
     out = tmp_path / "paper"
     make_tree(out, contents)
     before = snapshot(tmp_path)
@@ -862,7 +862,7 @@ def test_c4_a_failing_run_is_recorded_and_the_batch_goes_on(tmp_path, capsys, cf
 
     Every config that loads is now one that runs, so the failure is injected: the evaluator
     of the run with ``FAILING_VIA_BOUNDS`` raises (``--jobs 1`` runs in this process)."""
-    from search import runner
+    from search.runs import runner
     real_build = runner.build_problem
 
     def failing_build(config, *args, **kwargs):

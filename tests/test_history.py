@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from search.cli import main
-from search.report import knee_index
-from search.results import read_csv
-from search.trajectory_io import read_history_csv
+from search.figures.report import knee_index
+from search.results.files import read_csv
+from search.results.trajectory_csv import read_history_csv
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -1,4 +1,5 @@
-"""The package's modules form a layered graph: no import cycle, each importable on its own."""
+"""The package's modules form a layered graph: each layer imports only the layers below it,
+no import cycle, and each module imports on its own."""
 import ast
 import subprocess
 import sys
@@ -77,6 +78,43 @@ def test_no_import_cycle():
     """Every import counts, function-local ones too: a local import hides a cycle, not ends it."""
     graph = {name: imports_of(name) for name in MODULES}
     assert find_cycle(graph) is None, " -> ".join(find_cycle(graph))
+
+
+#: The layers of the package, lowest first. A module may import its own layer and the layers
+#: below; modules directly in ``search/`` (the CLI, ``python -m search``, the package's API)
+#: sit on top of all of them.
+LAYERS = ("dynamics", "trajectories", "problem", "algorithms", "config", "results", "figures",
+          "runs")
+
+
+def layer_of(name: str) -> int:
+    parts = name.split(".")
+    if len(parts) > 1 and parts[1] in LAYERS:
+        return LAYERS.index(parts[1])
+    return len(LAYERS)
+
+
+def upward_imports(graph: dict[str, set[str]]) -> list[str]:
+    return [f"{name} -> {target}" for name, targets in sorted(graph.items())
+            for target in sorted(targets) if layer_of(target) > layer_of(name)]
+
+
+def test_every_module_sits_in_a_layer():
+    """A new folder in ``search/`` must be given its place in LAYERS."""
+    folders = {path.parent.name for path in PACKAGE.rglob("*.py") if path.parent != PACKAGE}
+    assert folders <= set(LAYERS), sorted(folders - set(LAYERS))
+
+
+def test_no_import_from_a_higher_layer():
+    graph = {name: imports_of(name) for name in MODULES}
+    assert upward_imports(graph) == []
+
+
+def test_the_layer_check_finds_an_upward_import():
+    assert upward_imports({"search.dynamics.arm": {"search.config.schema"},
+                           "search.config.schema": {"search.dynamics.arm"},
+                           "search.cli": {"search.runs.runner"}}) == [
+        "search.dynamics.arm -> search.config.schema"]
 
 
 def test_the_cycle_check_finds_a_cycle():

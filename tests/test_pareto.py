@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from search.pareto import hypervolume_2d, non_dominated, non_dominated_2d
+from search.problem.pareto import hypervolume_2d, non_dominated, non_dominated_2d
 
 
 def test_non_dominated_hand_case():

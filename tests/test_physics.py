@@ -1,4 +1,4 @@
-"""Physics tests of the closed-form dynamics in :mod:`search.dynamics`.
+"""Physics tests of the closed-form dynamics in :mod:`search.dynamics.inverse`.
 
 The closed form of Dumitriu et al. (2018), eq. 1-4 (A qdd = Gamma + b), is checked against
 formulations written here from first principles and sharing no code with it:
@@ -17,17 +17,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from search.dynamics import (
-    bias_vector,
-    evaluate,
-    finite_differences,
-    inverse_dynamics,
-    mass_matrix,
-    torque_history,
-)
-from search.families import accel_decel, cos_var
-from search.robot import Robot
-from search.task import Task
+from search.dynamics.inverse import (bias_vector, evaluate, finite_differences, inverse_dynamics, mass_matrix, torque_history)
+from search.trajectories.techniques import accel_decel, cos_var
+from search.dynamics.arm import Arm
+from search.dynamics.task import Task
 
 # ----------------------------------------------------------------------------------------------
 # Independent reference formulations (general J links, vectorised over samples)
@@ -152,12 +145,12 @@ def kinetic_energy(q: np.ndarray, qd: np.ndarray, masses, lengths) -> np.ndarray
 # Fixtures and helpers
 # ----------------------------------------------------------------------------------------------
 
-PAPER = Robot.paper()
+PAPER = Arm.paper()
 
 
-def _random_robots(n: int, seed: int) -> list[Robot]:
+def _random_robots(n: int, seed: int) -> list[Arm]:
     rng = np.random.default_rng(seed)
-    return [Robot(masses=tuple(rng.uniform(0.01, 2.0, 3)), lengths=tuple(rng.uniform(0.01, 1.0, 3)),
+    return [Arm(masses=tuple(rng.uniform(0.01, 2.0, 3)), lengths=tuple(rng.uniform(0.01, 1.0, 3)),
                   name=f"random{k}") for k in range(n)]
 
 
@@ -173,7 +166,7 @@ def _random_states(n: int, seed: int, vel_scale: float = 2.0, acc_scale: float =
     return q, qd, qdd
 
 
-def _power_integral(q: np.ndarray, dt: float, robot: Robot) -> np.ndarray:
+def _power_integral(q: np.ndarray, dt: float, robot: Arm) -> np.ndarray:
     """Signed integral of sum_i Gamma_i thetadot_i dt on the evaluator's samples, shape (P,)."""
     hist = torque_history(q, dt, robot)
     return (hist["torque"] * hist["qd"]).sum(axis=(1, 2)) * dt

@@ -7,12 +7,13 @@ import numpy as np
 import pytest
 import yaml
 
-from search import plots, rundir
-from search.problem import Problem
-from search.outputs import draw, plot_solution
-from search.batch import run_batch
+from search import figures as plots
+from search.results import reader as rundir
+from search.problem.problem import Problem
+from search.figures.draw import draw, plot_solution
+from search.runs.batch import run_batch
 from search.config import load_config, load_experiment
-from search.runner import run as run_config
+from search.runs.runner import run as run_config
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -134,7 +135,7 @@ def test_replotting_needs_only_the_saved_files(results, tmp_path, monkeypatch):
             raise AssertionError("a figure must not evaluate other genomes than the saved ones")
         return evaluate(self, genomes, refine)
 
-    monkeypatch.setattr("search.runner.run_search", refuse)
+    monkeypatch.setattr("search.runs.runner.run_search", refuse)
     monkeypatch.setattr(Problem, "evaluate", saved_only)
     paths = draw(run, animate=False, say=None)
     assert {"convergence", "pareto", "history_best_work"} <= _stems(paths)

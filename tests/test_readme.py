@@ -10,11 +10,12 @@ from pathlib import Path
 
 import numpy as np
 import search
-from search import paper
-from search.bound import potential_energy_change
+from search.dynamics import paper
+from search.dynamics.bound import potential_energy_change
 from search.config import load_config
-from search.rundir import knee_index, technique_motions
-from search.table1 import compute_table1, table1_markdown
+from search.results.reader import knee_index, technique_motions
+from search.trajectories.paper_table import compute_table1
+from search.runs.table1 import table1_markdown
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"
@@ -115,7 +116,7 @@ def test_vertical_example_numbers(tmp_path):
 
 
 def test_the_quoted_bound_of_the_paper_task():
-    from search.bound import work_lower_bound
+    from search.dynamics.bound import work_lower_bound
     config, _ = load_config(CONFIGS / "paper_table1.yaml")
     bound = work_lower_bound(config.robot_model(), config.task_model())
     quote = f"For the paper's task the floor is {bound.bound:.3e} J".replace("e-0", "e-")
@@ -125,7 +126,7 @@ def test_the_quoted_bound_of_the_paper_task():
 def test_the_readmes_experiment_file_loads_and_makes_the_runs_it_says(tmp_path):
     """The experiment file shown under Batches is a valid one, of as many runs as the README
     counts."""
-    from search.batch import plan
+    from search.runs.batch import plan
     from search.config import load_experiment
     text = (ROOT / "README.md").read_text()
     block = text[text.index("name: budgets"):]

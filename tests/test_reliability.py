@@ -8,13 +8,14 @@ import pytest
 from deap import creator
 from search.algorithms import ALGORITHMS
 from search.algorithms.deap_setup import make_individuals, set_fitness
-from search.batch import run_batch
+from search.runs.batch import run_batch
 from search.config import load_config, load_experiment
-from search.families import MultiSegment
-from search.results import ResultsExistError, RunDirectory, read_csv
-from search.archive import Archive
-from search.build import build_problem
-from search.runner import one_generation
+from search.trajectories.via_points import MultiSegment
+from search.results.folder import ResultsExistError, RunDirectory
+from search.results.files import read_csv
+from search.problem.archive import Archive
+from search.config.build import build_problem
+from search.runs.runner import one_generation
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -123,7 +124,7 @@ def test_resume_with_another_config_is_refused(tmp_path):
 def test_reproduce_force_refuses_a_folder_holding_foreign_files(tmp_path, monkeypatch):
     """`search reproduce --force` replaces only a reproduce folder of ours, and refuses one that
     holds a file it did not write (the file is kept)."""
-    from search import reproduce
+    from search.runs import reproduce
     out = tmp_path / "paper"
     with RunDirectory(out, kind="reproduce") as folder:
         folder.start(None, None)

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from search.results import read_csv
+from search.results.files import read_csv
 
 ROOT = Path(__file__).resolve().parents[1]
 SETTINGS = ["--set", "task.steps=400", "--set", "family.blend_bounds=[0.5, 10.0]",

@@ -6,17 +6,18 @@ import dataclasses
 import numpy as np
 import pytest
 
-from search import bench, dynamics, families, fused, measures, rne, rne_fused
-from search.arm import MAX_JOINTS, Arm
-from search.paper import BEST_BILINEAR_MIDPOINT_DEG, BLEND_DURATION
-from search.robot import Robot
-from search.task import Task
+from search.runs import bench
+from search.dynamics import (inverse as dynamics, closed_form_kernels as fused, measures, rne, rne_kernels as rne_fused)
+from search.trajectories import techniques, via_points
+from search.dynamics.arm import MAX_JOINTS, Arm
+from search.dynamics.paper import BEST_BILINEAR_MIDPOINT_DEG, BLEND_DURATION
+from search.dynamics.task import Task
 
 needs_numba = pytest.mark.skipif(not fused.numba_available(), reason="numba is not installed")
 
 RTOL = 1e-12
 G = 9.81
-PAPER_ARM = Arm.from_robot(Robot.paper())
+PAPER_ARM = Arm.paper()
 
 
 def random_states(n: int, n_joints: int, seed: int) -> tuple[np.ndarray, ...]:
@@ -95,7 +96,7 @@ def test_joint_positions_and_limits():
 def test_rne_equals_the_papers_closed_form():
     """On the paper's arm, RNE torques and A(q) are eq. 2-4's to 1e-12 relative."""
     q, qd, qdd = random_states(2000, 3, seed=1)
-    robot = Robot.paper()
+    robot = Arm.paper()
     assert_torques_close(rne.inverse_dynamics(q, qd, qdd, PAPER_ARM),
                          dynamics.inverse_dynamics(q, qd, qdd, robot))
     np.testing.assert_allclose(rne.mass_matrix(q, PAPER_ARM), dynamics.mass_matrix(q, robot),
@@ -306,20 +307,20 @@ def test_kernel_results_do_not_depend_on_threads_and_nan_stays_in_its_row():
 def paper_trajectories() -> tuple[np.ndarray, float]:
     """The paper's four techniques and 37 random multi-segment motions (two numpy chunks)."""
     task = Task.paper(steps=2000)
-    family = families.MultiSegment(via_points=3, blend_bounds=(0.1, 3.0))
+    family = via_points.MultiSegment(via_points=3, blend_bounds=(0.1, 3.0))
     low, high = family.bounds(3)
     genomes = np.random.default_rng(9).uniform(low, high, size=(37, low.size))
     q = np.concatenate([
-        families.accel_decel(task), families.cos_var(task),
-        families.linear(task, BLEND_DURATION),
-        families.bilinear(task, np.radians(BEST_BILINEAR_MIDPOINT_DEG), BLEND_DURATION),
+        techniques.accel_decel(task), techniques.cos_var(task),
+        techniques.linear(task, BLEND_DURATION),
+        techniques.bilinear(task, np.radians(BEST_BILINEAR_MIDPOINT_DEG), BLEND_DURATION),
         family.trajectories(genomes, task)])
     return q, task.dt
 
 
 def test_numpy_rne_evaluation_equals_the_papers():
     q, dt = paper_trajectories()
-    expected = dynamics.evaluate_numpy(q, dt, Robot.paper())
+    expected = dynamics.evaluate_numpy(q, dt, Arm.paper())
     got = rne.evaluate_rne(q, dt, PAPER_ARM)
     np.testing.assert_allclose(got.work, expected.work, rtol=RTOL, atol=0)
     np.testing.assert_allclose(got.peak_torque, expected.peak_torque, rtol=RTOL, atol=0)
@@ -328,7 +329,7 @@ def test_numpy_rne_evaluation_equals_the_papers():
 @needs_numba
 def test_kernel_evaluation_equals_the_papers_closed_form_kernel():
     q, dt = paper_trajectories()
-    expected = fused.evaluate_fused(q, dt, Robot.paper())
+    expected = fused.evaluate_fused(q, dt, Arm.paper())
     got = rne_fused.evaluate_rne_fused(q, dt, PAPER_ARM)
     np.testing.assert_allclose(got.work, expected.work, rtol=RTOL, atol=0)
     np.testing.assert_allclose(got.peak_torque, expected.peak_torque, rtol=RTOL, atol=0)

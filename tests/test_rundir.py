@@ -1,4 +1,4 @@
-"""The results-folder model (search.rundir): each file read once, techniques computed once, and
+"""The results-folder model (search.results.reader): each file read once, techniques computed once, and
 what the figures, report.md and report.html are drawn from."""
 import builtins
 import io
@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 import yaml
 
-from search import rundir
-from search.batch import run_batch
+from search.results import reader as rundir
+from search.runs.batch import run_batch
 from search.config import load_config, load_experiment
-from search.outputs import draw
-from search.runner import run as run_config
+from search.figures.draw import draw
+from search.runs.runner import run as run_config
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = [("plots", False), ("algorithm.population", 12), ("algorithm.generations", 2)]
@@ -77,17 +77,17 @@ def test_drawing_a_folder_reads_each_saved_file_once(folders, kind):
 def test_the_techniques_are_computed_once_per_folder(folders, monkeypatch):
     """The paper's four techniques: one computation for a run's figures, report and explorer,
     and one for a whole batch (its techniques are those of its first run's task)."""
-    import search.rundir
-    import search.table1
+    import search.results.reader
+    import search.runs.table1
     calls = []
-    real = search.table1.reference_trajectories
+    real = search.trajectories.paper_table.reference_trajectories
 
     def counting(*args, **kwargs):
         calls.append(1)
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(search.table1, "reference_trajectories", counting)
-    monkeypatch.setattr(search.rundir, "reference_trajectories", counting)
+    monkeypatch.setattr(search.runs.table1, "reference_trajectories", counting)
+    monkeypatch.setattr(search.results.reader, "reference_trajectories", counting)
     draw(folders["run"], animate=False, say=None)
     assert len(calls) == 1
     calls.clear()
@@ -147,8 +147,8 @@ def test_constraints_are_what_the_config_asks_for():
 def test_every_file_the_registry_can_produce_is_ours_for_results():
     """results.FIGURE_NAME decides which files of a plots/ folder are ours (--force clears
     them, anything else is the user's): every figure file the registry can write matches it."""
-    from search.plots import registry
-    from search.results import FIGURE_NAME, FIGURE_SUFFIXES
+    from search.figures import registry
+    from search.results.files import FIGURE_NAME, FIGURE_SUFFIXES
     names = registry.file_names(formats=[s.lstrip(".") for s in FIGURE_SUFFIXES])
     assert "history_accel_decel.svg" in names and "motion_knee.gif" in names
     assert "motion_knee.png" not in names and "convergence.gif" not in names
@@ -158,8 +158,8 @@ def test_every_file_the_registry_can_produce_is_ours_for_results():
 
 def _candidate_names():
     """Names a plots/ folder might hold: the registry's, and near misses of them."""
-    from search.plots import registry
-    from search.results import FIGURE_SUFFIXES
+    from search.figures import registry
+    from search.results.files import FIGURE_SUFFIXES
     words = [figure.kind for figure in registry.FIGURES]
     names = list(registry.NAMES) + ["solution", "a+a-", "best", "trajectory"]
     return [f"{word}{tail}{suffix}" for word in words for suffix in sorted(FIGURE_SUFFIXES)
@@ -167,15 +167,15 @@ def _candidate_names():
 
 
 def test_results_figure_name_matches_nothing_the_registry_cannot_produce():
-    from search.plots import registry
-    from search.results import FIGURE_NAME
+    from search.figures import registry
+    from search.results.files import FIGURE_NAME
     wrong = [name for name in _candidate_names()
              if bool(FIGURE_NAME.fullmatch(name)) != registry.known_file(name)]
     assert not wrong, wrong[:8]
 
 
 def test_the_registry_names_the_functions_that_draw_and_the_folders_that_hold():
-    from search.plots import registry
+    from search.figures import registry
     for figure in registry.FIGURES:
         assert callable(figure.function()) and figure.function().__name__ == figure.draw
         assert set(figure.folders) <= {rundir.RUN, rundir.TABLE1, rundir.BATCH}
@@ -192,7 +192,7 @@ def test_every_file_drawn_into_plots_is_a_registered_figure_of_its_folder(folder
     """What draw writes into plots/ is what the registry lists for that kind of folder, and
     report.md captions each one with the registry's caption."""
     import shutil
-    from search.plots import registry
+    from search.figures import registry
     folder = tmp_path / kind
     shutil.copytree(folders[kind], folder)
     draw(folder, formats=("png", "svg"), say=None)
@@ -226,7 +226,7 @@ def test_the_convergence_figure_shows_infeasible_genomes_only_with_constraints(f
     """A run with a torque limit: a panel of convergence.csv's infeasible counts, titled with
     the limits; a run without constraints: none, although its log has the column too."""
     import matplotlib.pyplot as plt
-    from search.plots import convergence_figure
+    from search.figures import convergence_figure
     run = rundir.load_run(limited)
     counts = run.convergence["infeasible"]
     assert counts.max() > 0, "the tiny run has infeasible genomes"
@@ -247,8 +247,8 @@ def test_the_convergence_figure_shows_infeasible_genomes_only_with_constraints(f
 
 def test_the_report_caption_says_when_infeasible_genomes_are_shown(folders, limited, tmp_path):
     import shutil
-    from search.report import write_report
-    from search.plots import draw_run
+    from search.figures.report import write_report
+    from search.figures import draw_run
     note = "the number of infeasible genomes of each generation"
     for source, constrained in ((limited, True), (folders["run"], False)):
         folder = tmp_path / ("limited" if constrained else "plain")

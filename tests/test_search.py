@@ -8,11 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from search.batch import run_batch
+from search.runs.batch import run_batch
 from search.config import load_config, load_experiment
-from search.build import technique_objectives
-from search.results import read_csv
-from search.runner import run as run_config
+from search.config.build import technique_objectives
+from search.results.files import read_csv
+from search.runs.runner import run as run_config
 
 ROOT = Path(__file__).resolve().parents[1]
 

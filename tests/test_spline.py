@@ -1,16 +1,16 @@
-"""Analytic-state families (search.spline) and their quadrature (search.states)."""
+"""Analytic-state families (search.trajectories.spline) and their quadrature (search.dynamics.quadrature)."""
 import numpy as np
 import pytest
 
-from search import families
-from search.dynamics import evaluate, finite_differences, mass_matrix
-from search.robot import Robot
-from search.spline import (DenseSpline, ViaSpline, acceleration_basis, dense_knot_times,
-                           evaluate_on_grid, spline_eval, time_law)
-from search.states import evaluate_states, gauss_legendre, trapezoid_weights
-from search.task import Task
+from search.trajectories import techniques
+from search.dynamics.inverse import evaluate, finite_differences, mass_matrix
+from search.dynamics.arm import Arm
+from search.trajectories.dense import DenseSpline, acceleration_basis, dense_knot_times
+from search.trajectories.spline import ViaSpline, evaluate_on_grid, spline_eval, time_law
+from search.dynamics.quadrature import evaluate_states, gauss_legendre, trapezoid_weights
+from search.dynamics.task import Task
 
-ROBOT = Robot.paper()
+ROBOT = Arm.paper()
 FAMILIES = [ViaSpline(), DenseSpline()]
 
 
@@ -54,8 +54,8 @@ def test_gauss_legendre_integrates_piecewise_polynomials_exactly():
 
 
 def test_evaluate_states_is_the_papers_evaluator_given_its_states(task):
-    """Fed the forward-difference states with rectangle weights, it is search.dynamics.evaluate."""
-    q = np.concatenate([families.cos_var(task), families.linear(task, 2.0)])
+    """Fed the forward-difference states with rectangle weights, it is search.dynamics.inverse.evaluate."""
+    q = np.concatenate([techniques.cos_var(task), techniques.linear(task, 2.0)])
     qk, qd, qdd = finite_differences(q, task.dt)
     ours = evaluate_states(qk, qd, qdd, np.full(qk.shape[1], task.dt), ROBOT)
     theirs = evaluate(q, task.dt, ROBOT)
@@ -81,7 +81,7 @@ def test_exact_states_are_the_limit_of_the_papers_grid(task):
     fine = Task.paper(steps=20000)
     on_grid = evaluate_states(*cos_states(fine.times), fine.dt, ROBOT).total_work[0]
     assert on_grid == pytest.approx(exact, rel=1e-6)
-    gaps = [evaluate(families.cos_var(Task.paper(steps=n)), duration / n, ROBOT).total_work[0]
+    gaps = [evaluate(techniques.cos_var(Task.paper(steps=n)), duration / n, ROBOT).total_work[0]
             - exact for n in (2000, 4000)]
     assert gaps[0] / gaps[1] == pytest.approx(2.0, rel=0.01)
     assert abs(gaps[1]) / exact < 2e-3
@@ -89,7 +89,7 @@ def test_exact_states_are_the_limit_of_the_papers_grid(task):
 
 def test_evaluate_states_chunks_and_weights_shapes(task, monkeypatch):
     """Per-trajectory weights, shared weights, a scalar dt, and chunking all agree."""
-    import search.states as states
+    import search.dynamics.quadrature as states
     family = DenseSpline()
     genomes = random_genomes(family, task, 5, spread=0.05)
     times = task.times

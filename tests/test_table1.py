@@ -2,17 +2,17 @@
 import numpy as np
 import pytest
 
-from search import paper
-from search.robot import Robot
-from search.table1 import compute_table1
-from search.task import Task
+from search.dynamics import paper
+from search.dynamics.arm import Arm
+from search.trajectories.paper_table import compute_table1
+from search.dynamics.task import Task
 
 TOLERANCE = {"a+a-": 0.01, "cos_var": 0.01, "linear": 0.03, "bilinear": 0.03}
 
 
 @pytest.fixture(scope="module")
 def table():
-    return compute_table1(Robot.paper(), Task.paper(), paper.BLEND_DURATION,
+    return compute_table1(Arm.paper(), Task.paper(), paper.BLEND_DURATION,
                           np.radians(paper.BEST_BILINEAR_MIDPOINT_DEG))
 
 
@@ -47,8 +47,8 @@ def test_a_five_times_shorter_manoeuvre_costs_25_times_the_work_and_the_torques(
     slow = Task.paper()
     fast = Task(start=slow.start, end=slow.end, duration=4.0, steps=slow.steps)
     midpoint = np.radians(paper.BEST_BILINEAR_MIDPOINT_DEG)
-    reference = compute_table1(Robot.paper(), slow, paper.BLEND_DURATION, midpoint)
-    scaled = compute_table1(Robot.paper(), fast, paper.BLEND_DURATION * 4.0 / 20.0, midpoint)
+    reference = compute_table1(Arm.paper(), slow, paper.BLEND_DURATION, midpoint)
+    scaled = compute_table1(Arm.paper(), fast, paper.BLEND_DURATION * 4.0 / 20.0, midpoint)
     for technique, row in reference.items():
         np.testing.assert_allclose(np.array(scaled[technique]) / np.array(row), 25.0,
                                    rtol=0.02, err_msg=technique)

@@ -23,8 +23,8 @@ import yaml
 from search import cli
 from search.algorithms import ALGORITHMS
 from search.algorithms.constraints import deb_ranks, deb_tiers
-from search.build import build_problem
-from search.checkpoint import decode, encode
+from search.config.build import build_problem
+from search.runs.checkpoint import decode, encode
 from search.config import load_config
 
 ROOT = Path(__file__).resolve().parents[1]

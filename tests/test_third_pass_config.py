@@ -9,13 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from search import sizing
-from search.batch import run_batch
-from search.build import hypervolume_reference, technique_objectives
+from search.runs import sizing
+from search.runs.batch import run_batch
+from search.config.build import hypervolume_reference, technique_objectives
 from search.cli import main
 from search.config import ConfigError, load_config, load_experiment
-from search.results import read_csv
-from search.runner import run as run_config
+from search.results.files import read_csv
+from search.runs.runner import run as run_config
 
 ROOT = Path(__file__).resolve().parents[1]
 ROBOTS = ROOT / "configs" / "robots"

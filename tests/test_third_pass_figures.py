@@ -1,6 +1,6 @@
 """Issue 18, items 13 and 14: batch and run figures people read.
 
-Built from small synthetic folders (the objects ``search.rundir`` loads, with made-up values of
+Built from small synthetic folders (the objects ``search.results.reader`` loads, with made-up values of
 the shapes the paper's runs give), so each test draws a figure in well under a second.
 """
 from __future__ import annotations
@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 from matplotlib.colors import to_hex
 
-from search import plots
-from search.rundir import Group, front_choices
+from search import figures as plots
+from search.results.reader import Group, front_choices
 
 #: The paper's techniques on the vertical arm (configs/paper_vertical_front.yaml): three at the
 #: same point, bilinear close by.
@@ -31,7 +31,7 @@ PAPER = {"a+a-": (1.11e-4, 5.67e-5), "cos_var": (7.40e-5, 5.98e-5), "linear": (4
 
 @dataclass(eq=False)
 class FakeRun:
-    """What the figures read of a ``search.rundir.Run``."""
+    """What the figures read of a ``search.results.reader.Run``."""
 
     name: str
     algorithm: str
@@ -211,14 +211,14 @@ def test_each_seeds_points_are_small_faint_dots_and_the_groups_median_front_a_li
         front = lines[group.name]
         assert front.get_marker() in ("None", "", None)
         assert front.get_linestyle() not in ("None", "")
-        from search.plots.batch import median_front
+        from search.figures.batch import median_front
         expected = median_front([r.front for r in group.runs])
         assert np.column_stack([front.get_xdata(), front.get_ydata()]) == pytest.approx(expected)
     _close(fig)
 
 
 def test_the_median_front_is_what_at_least_half_of_the_fronts_reach():
-    from search.plots.batch import median_front
+    from search.figures.batch import median_front
     a = np.array([[1.0, 5.0], [3.0, 2.0]])
     b = np.array([[2.0, 4.0], [4.0, 1.0]])
     c = np.array([[1.5, 6.0], [5.0, 0.5]])

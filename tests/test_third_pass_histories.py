@@ -11,13 +11,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from search import cli, dynamics, explorer, plots
-from search.dynamics import torque_history, torques
-from search.plots import trajectory
-from search.plots.style import num
-from search.robot import Robot
-from search.rundir import load_run
-from search.trajectory_io import read_history_csv, read_trajectory_csv
+from search import cli, figures as plots
+from search.dynamics import inverse as dynamics
+from search.figures import explorer
+from search.dynamics.inverse import torque_history, torques
+from search.figures import trajectory
+from search.figures.style import num
+from search.dynamics.arm import Arm
+from search.results.reader import load_run
+from search.results.trajectory_csv import read_history_csv, read_trajectory_csv
 
 from test_explorer import browser  # noqa: F401 - the fixture: Debian's chromium, headless
 
@@ -155,7 +157,7 @@ def test_via_point_history_is_the_objectives_differences_then_rest(runs):
 
 def test_sampled_history_holds_the_arm_against_gravity_at_the_end():
     """With gravity, the torque at T is the one holding the end posture at rest."""
-    arm = Robot(masses=(1.0, 0.5), lengths=(0.3, 0.2), gravity=9.81, name="vertical")
+    arm = Arm(masses=(1.0, 0.5), lengths=(0.3, 0.2), gravity=9.81, name="vertical")
     t = np.linspace(0.0, 1.0, 51)
     s = 3 * t**2 - 2 * t**3                      # at rest at both ends
     q = (np.array([0.2, -0.4]) + s[:, None] * np.array([1.0, 0.5]))[None]

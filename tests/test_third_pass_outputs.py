@@ -21,15 +21,16 @@ import numpy as np
 import pytest
 import yaml
 
-from search import cli, results
-from search.batch import write_summary
-from search.report import write_report
+from search import cli
+from search.results import files as results
+from search.runs.batch import write_summary
+from search.figures.report import write_report
 
 ROOT = Path(__file__).resolve().parents[1]
 PREFIX = "search: error: "
 MEMORY_LIMIT = 2 << 30      # bytes of address space for subprocesses fed absurd inputs
 HANG_GUARD = 120            # s: a subprocess still running by then is stuck, not slow
-#: The read limits of search.results.READ_LIMITS these tests hold the code to: bytes and rows.
+#: The read limits of search.results.files.READ_LIMITS these tests hold the code to: bytes and rows.
 BYTE_LIMITS = {"pareto.csv": 128 << 20, "convergence.csv": 64 << 20, "best.json": 16 << 20,
                "manifest.json": 4 << 20, "config.yaml": 1 << 20, "checkpoint.json": 256 << 20,
                "summary.md": 16 << 20, "best_trajectory.csv": 256 << 20}
@@ -216,8 +217,8 @@ def test_batch_with_a_scheduler_that_never_answers_is_one_line(tmp_path, capsys,
     """Something listens at the address but never speaks Dask: refused once the (here
     shortened) connect time is up, instead of Dask's client waiting for ever."""
     pytest.importorskip("distributed")
-    import search.backends
-    monkeypatch.setattr(search.backends, "CONNECT_TIMEOUT", 0.5)
+    import search.runs.backends
+    monkeypatch.setattr(search.runs.backends, "CONNECT_TIMEOUT", 0.5)
     with socket.socket() as silent:
         silent.bind(("127.0.0.1", 0))
         silent.listen(1)
@@ -364,7 +365,7 @@ def test_evaluate_refuses_a_trajectory_over_its_limits(tmp_path, capsys):
 def test_history_csv_reader_has_a_limit(tmp_path):
     """read_history_csv reads within the row limit of a history_*.csv, whatever the file's
     name (a well-formed file of one row more: about 32 MB)."""
-    from search.trajectory_io import read_history_csv
+    from search.results.trajectory_csv import read_history_csv
     path = tmp_path / "mine.csv"
     header = "t [s]," + ",".join(f"{stem}{j} [{unit}]" for stem, unit in (
         ("theta", "rad"), ("omega", "rad/s"), ("alpha", "rad/s^2"), ("torque", "Nm"),
@@ -473,8 +474,8 @@ def test_reports_of_plain_names_are_unchanged(tiny_run, tmp_path):
 def tiny_reproduce(tmp_path, monkeypatch):
     """`search reproduce` on tiny configs (Table 1 and NSGA-II on 400 steps, a batch of one
     config and 2 seeds), without the batch figures."""
-    import search.outputs
-    import search.reproduce
+    import search.figures.draw
+    import search.runs.reproduce
     configs = tmp_path / "cfg"
     configs.mkdir()
     robot = str(ROOT / "configs/robots/paper.yaml")
@@ -490,10 +491,10 @@ def tiny_reproduce(tmp_path, monkeypatch):
         (configs / f"{name}.yaml").write_text(yaml.safe_dump(data, sort_keys=False))
     (configs / "exp.yaml").write_text(yaml.safe_dump(
         {"configs": [str(configs / "nsga2.yaml")], "seeds": [1, 2]}))
-    monkeypatch.setattr(search.reproduce, "TABLE1_CONFIG", configs / "table1.yaml")
-    monkeypatch.setattr(search.reproduce, "NSGA2_CONFIG", configs / "nsga2.yaml")
-    monkeypatch.setattr(search.reproduce, "EXPERIMENT", configs / "exp.yaml")
-    monkeypatch.setattr(search.outputs, "draw", lambda *args, **kwargs: [])
+    monkeypatch.setattr(search.runs.reproduce, "TABLE1_CONFIG", configs / "table1.yaml")
+    monkeypatch.setattr(search.runs.reproduce, "NSGA2_CONFIG", configs / "nsga2.yaml")
+    monkeypatch.setattr(search.runs.reproduce, "EXPERIMENT", configs / "exp.yaml")
+    monkeypatch.setattr(search.figures.draw, "draw", lambda *args, **kwargs: [])
     return tmp_path / "paper"
 
 

@@ -2,11 +2,11 @@
 
 Each is an ask/tell object (see ``base.Algorithm``); a new one is a module here and a line below.
 """
-from .base import Algorithm
-from .cmaes import CMAES
-from .ga import GeneticAlgorithm
-from .nsga2 import NSGA2
-from .random_search import RandomSearch
+from search.algorithms.base import Algorithm
+from search.algorithms.cmaes import CMAES
+from search.algorithms.ga import GeneticAlgorithm
+from search.algorithms.nsga2 import NSGA2
+from search.algorithms.random_search import RandomSearch
 
 ALGORITHMS: dict[str, type[Algorithm]] = {
     cls.name: cls for cls in (RandomSearch, GeneticAlgorithm, NSGA2, CMAES)

@@ -6,7 +6,7 @@ An algorithm proposes genomes and learns their objectives; it never evaluates an
         genomes = algorithm.ask()                   # (P, D)
         algorithm.tell(genomes, problem.evaluate(genomes))
 
-The runner (``search.runner``) owns that loop, the archive of what was found, the log, the
+The runner (``search.runs.runner``) owns that loop, the archive of what was found, the log, the
 checkpoints and the stop flag, so evaluation can happen anywhere (one vectorized call here, a
 cluster elsewhere). ``state()`` is plain data (numbers, lists, numpy arrays) taken between
 generations; ``restore(state)`` continues bit for bit where it stopped.
@@ -23,11 +23,11 @@ from typing import TYPE_CHECKING, ClassVar, Sequence
 
 import numpy as np
 
-from ..problem import Objectives
-from .deap_setup import python_random_state
+from search.problem.problem import Objectives
+from search.algorithms.deap_setup import python_random_state
 
 if TYPE_CHECKING:
-    from ..config import AlgorithmConfig
+    from search.config import AlgorithmConfig
 
 #: ``algorithm`` keys every algorithm's run reads (the runner and the problem read them).
 COMMON_KEYS = frozenset({"name", "torque_limit", "hypervolume_reference", "checkpoint_every"})
@@ -154,13 +154,13 @@ class PopulationAlgorithm(Algorithm):
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
-        from .deap_setup import build_toolbox
+        from search.algorithms.deap_setup import build_toolbox
         self.toolbox = build_toolbox(self.parameters, self.low, self.high)
         self.population: list = []
         self._pending: list = []    # asked individuals awaiting their objectives
 
     def state(self) -> dict:
-        from .deap_setup import genome_array
+        from search.algorithms.deap_setup import genome_array
         state = super().state()
         population = self.population
         state["genomes"] = genome_array(population, self.n_genes)
@@ -173,7 +173,7 @@ class PopulationAlgorithm(Algorithm):
 
     def restore(self, state: dict) -> None:
         from deap import creator
-        from .deap_setup import make_individuals, set_fitness
+        from search.algorithms.deap_setup import make_individuals, set_fitness
         super().restore(state)
         genomes = self._check_genomes(state["genomes"])
         fitness = np.asarray(state["fitness"], dtype=float)

@@ -42,9 +42,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..problem import Objectives
-from .base import Algorithm, parameter_keys
-from .constraints import deb_tiers, dense_ranks
+from search.problem.problem import Objectives
+from search.algorithms.base import Algorithm, parameter_keys
+from search.algorithms.constraints import deb_tiers, dense_ranks
 
 #: ``cma``'s ``tolfunhist`` (its default, 1e-12, for values of order 1) as a fraction of each
 #: restart's first median value: the best values of the last generations spanning less stop it.

@@ -23,10 +23,10 @@ import numpy as np
 from deap import algorithms, base, creator, tools
 from deap.tools import crossover, emo, mutation, selection
 
-from .constraints import ConstrainedFitness
+from search.algorithms.constraints import ConstrainedFitness
 
 if TYPE_CHECKING:
-    from ..config import AlgorithmConfig  # noqa: F401
+    pass
 
 
 if not hasattr(creator, "FitnessWork"):

@@ -19,12 +19,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 from deap import algorithms, creator
 
-from ..problem import Objectives
-from .base import PopulationAlgorithm, parameter_keys
-from .deap_setup import genome_array, make_individuals, own_random, rates, set_fitness
+from search.problem.problem import Objectives
+from search.algorithms.base import PopulationAlgorithm, parameter_keys
+from search.algorithms.deap_setup import (genome_array, make_individuals, own_random, rates, set_fitness)
 
 if TYPE_CHECKING:   # the config names the algorithms: importing it here would be a cycle
-    from ..config import OperatorConfig
+    from search.config import OperatorConfig
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .constraints import constrained_dominance
+from search.algorithms.constraints import constrained_dominance
 
 
 def fronts_of(values: np.ndarray, k: int, violation: np.ndarray | None = None

@@ -10,8 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..problem import Objectives
-from .base import Algorithm, parameter_keys
+from search.problem.problem import Objectives
+from search.algorithms.base import Algorithm, parameter_keys
 
 
 @dataclass(frozen=True)

@@ -27,15 +27,13 @@ The package, one job per module (each imports only those above it):
 
 Import from ``search.config``: the names below are its interface.
 """
-from .convert import parse_override, set_key
-from .docs import describe_keys
-from .errors import ConfigError
-from .experiments import load_experiment, override_grid, unread_by_config
-from .loading import load_config, load_robot, load_saved_config
-from .schema import (DT_RANGE, MIN_BLEND_STEPS, OPERATORS, AlgorithmConfig, ExperimentConfig,
-                     FamilyConfig, OperatorConfig, RobotConfig, RunConfig, Table1Config,
-                     TaskConfig, robot_model)
-from .source import MAX_YAML_BYTES
+from search.config.convert import parse_override, set_key
+from search.config.docs import describe_keys
+from search.config.errors import ConfigError
+from search.config.experiments import load_experiment, override_grid, unread_by_config
+from search.config.loading import load_config, load_robot, load_saved_config
+from search.config.schema import (DT_RANGE, MIN_BLEND_STEPS, OPERATORS, AlgorithmConfig, ExperimentConfig, FamilyConfig, OperatorConfig, RobotConfig, RunConfig, Table1Config, TaskConfig, robot_model)
+from search.config.source import MAX_YAML_BYTES
 
 __all__ = [
     "ConfigError",

@@ -16,7 +16,7 @@ from typing import Any
 
 import yaml
 
-from .errors import ConfigError, _describe
+from search.config.errors import ConfigError, _describe
 
 
 def _type_name(hint: Any) -> str:

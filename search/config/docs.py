@@ -12,11 +12,11 @@ from typing import Any
 
 import yaml
 
-from ..algorithms import ALGORITHMS
-from ..algorithms.base import COMMON_KEYS
-from ..families import FAMILIES
-from .convert import _type_name
-from .schema import ExperimentConfig, OperatorConfig, RunConfig
+from search.algorithms import ALGORITHMS
+from search.algorithms.base import COMMON_KEYS
+from search.trajectories.registry import FAMILIES
+from search.config.convert import _type_name
+from search.config.schema import ExperimentConfig, OperatorConfig, RunConfig
 
 
 def _yaml_value(value: Any) -> str:

@@ -10,10 +10,10 @@ import itertools
 from pathlib import Path
 from typing import Any
 
-from .convert import _build, _dotted_problem
-from .errors import ConfigError, _describe
-from .loading import _read_mapping, load_config, unread_overrides
-from .schema import ExperimentConfig
+from search.config.convert import _build, _dotted_problem
+from search.config.errors import ConfigError, _describe
+from search.config.loading import _read_mapping, load_config, unread_overrides
+from search.config.schema import ExperimentConfig
 
 
 def load_experiment(path: str | Path) -> ExperimentConfig:

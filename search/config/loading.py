@@ -17,18 +17,18 @@ from typing import Any
 
 import numpy as np
 
-from ..algorithms import ALGORITHMS
-from ..algorithms.base import COMMON_KEYS
-from ..arm import MAX_JOINTS
-from ..families import FAMILIES
-from ..measures import DEFAULT_OBJECTIVES, MEASURE_UNITS, OBJECTIVES
-from ..robot import Robot
-from ..spline import DenseSpline, ViaSpline, dense_knot_times
-from .convert import _build, _dotted_problem, set_key
-from .errors import ConfigError, _describe, _unknown
-from .schema import (DT_RANGE, MAX_POSTURE_DEG, MIN_BLEND_STEPS, OPERATORS, RobotConfig,
-                     RunConfig, robot_model)
-from .source import _key_lines, _line_of, _read_yaml
+from search.algorithms import ALGORITHMS
+from search.algorithms.base import COMMON_KEYS
+from search.dynamics.arm import MAX_JOINTS
+from search.trajectories.registry import FAMILIES
+from search.dynamics.measures import DEFAULT_OBJECTIVES, MEASURE_UNITS, OBJECTIVES
+from search.dynamics.arm import Arm
+from search.trajectories.dense import DenseSpline, dense_knot_times
+from search.trajectories.spline import ViaSpline
+from search.config.convert import _build, _dotted_problem, set_key
+from search.config.errors import ConfigError, _describe, _unknown
+from search.config.schema import (DT_RANGE, MAX_POSTURE_DEG, MIN_BLEND_STEPS, OPERATORS, RobotConfig, RunConfig, robot_model)
+from search.config.source import _key_lines, _line_of, _read_yaml
 
 
 def _under(key: str, ancestor: str) -> bool:
@@ -484,7 +484,7 @@ def _check_family(config: RunConfig, data: dict,
                                               f"{density!r}")
         knots = _or(family.knots, DenseSpline.knots)
         steps = _or(family.min_phase_steps, DenseSpline.min_interval_steps)
-        if knots <= max(1, task.steps // MIN_BLEND_STEPS):   # else search.sizing refuses it
+        if knots <= max(1, task.steps // MIN_BLEND_STEPS):   # else search.runs.sizing refuses it
             def shortest(k: int, r: float) -> float:
                 return float(np.diff(dense_knot_times(task.duration, k, r)).min())
 
@@ -503,7 +503,7 @@ def _check_family(config: RunConfig, data: dict,
                                 f"task.steps")
     if family.name in ("spline", "dense") and (family.via_points or family.knots or 0) \
             > max(1, task.steps // MIN_BLEND_STEPS):
-        return                       # too many pieces for the grid: search.sizing refuses it
+        return                       # too many pieces for the grid: search.runs.sizing refuses it
     try:
         problem_family = FAMILIES[family.name].build(family)
         task_model = config.task_model()
@@ -546,7 +546,7 @@ def _read_mapping(path: Path, expected: str
     return data, fail
 
 
-def load_robot(path: str | Path) -> Robot:
+def load_robot(path: str | Path) -> Arm:
     """A robot YAML (the ``robot`` keys), validated as a run config's robot is.
 
     Raises:

@@ -14,15 +14,15 @@ from typing import Any
 
 import numpy as np
 
-from .. import paper
-from ..algorithms import ALGORITHMS
-from ..algorithms.deap_setup import OPERATORS as _OPERATOR_REGISTRY
-from ..arm import MAX_JOINTS
-from ..families import FAMILIES
-from ..measures import DEFAULT_OBJECTIVES, OBJECTIVES, WORK_MEASURES
-from ..robot import Robot
-from ..task import Task
-from .errors import _describe, _unknown
+from search.dynamics import paper
+from search.algorithms import ALGORITHMS
+from search.algorithms.deap_setup import OPERATORS as _OPERATOR_REGISTRY
+from search.dynamics.arm import MAX_JOINTS
+from search.trajectories.registry import FAMILIES
+from search.dynamics.measures import DEFAULT_OBJECTIVES, OBJECTIVES, WORK_MEASURES
+from search.dynamics.arm import Arm
+from search.dynamics.task import Task
+from search.config.errors import _describe, _unknown
 
 
 def _doc(text: str, check: typing.Callable[[Any], str | None] | None = None, **kwargs: Any) -> Any:
@@ -104,7 +104,7 @@ MAX_POSTURE_DEG = 1e5
 
 @dataclass(frozen=True)
 class RobotConfig:
-    """The arm: a planar serial chain of 1 to 6 revolute links (see search.arm)."""
+    """The arm: a planar serial chain of 1 to 6 revolute links (see search.dynamics.arm)."""
 
     masses: tuple[float, ...] = _doc(f"link masses in kg, one per link (1 to {MAX_JOINTS} links)",
                                      _positive)
@@ -146,8 +146,8 @@ class TaskConfig:
 
 @dataclass(frozen=True)
 class FamilyConfig:
-    """The trajectory family searched over (see search.families and search.spline for the gene
-    layouts). Keys a family does not read are refused when given a value of their own."""
+    """The trajectory family searched over (see search.trajectories for the gene layouts).
+    Keys a family does not read are refused when given a value of their own."""
 
     name: str = _doc(", ".join(FAMILIES) + ": blended via-point lines (bilinear, multisegment), a "
                      "spline path with per-joint timing (spline), or a dense spline of knot "
@@ -296,7 +296,7 @@ class RunConfig:
     plots: bool = _doc("draw figures at the end of the run", default=True)
 
     # Derived views for the core, in SI units.
-    def robot_model(self) -> Robot:
+    def robot_model(self) -> Arm:
         return robot_model(self.robot)
 
     def task_model(self) -> Task:
@@ -305,13 +305,13 @@ class RunConfig:
                     duration=self.task.duration, steps=self.task.steps)
 
 
-def robot_model(robot: RobotConfig) -> Robot:
-    """The :class:`Robot` a validated robot config describes, in SI units (limits in rad)."""
+def robot_model(robot: RobotConfig) -> Arm:
+    """The :class:`Arm` a validated robot config describes, in SI units (limits in rad)."""
     limits = None
     if robot.joint_limits_deg is not None:
         limits = tuple((math.radians(low), math.radians(high))
                        for low, high in robot.joint_limits_deg)
-    return Robot(masses=robot.masses, lengths=robot.lengths, name=robot.name,
+    return Arm(masses=robot.masses, lengths=robot.lengths, name=robot.name,
                  com_offsets=robot.com_offsets, inertias=robot.inertias,
                  payload_mass=robot.payload_mass, payload_inertia=robot.payload_inertia,
                  gravity=robot.gravity, joint_limits=limits, torque_limits=robot.torque_limits)

@@ -13,7 +13,7 @@ from typing import Any
 
 import yaml
 
-from .errors import ConfigError
+from search.config.errors import ConfigError
 
 
 #: Largest config or robot file read (bytes): anything bigger is not one.

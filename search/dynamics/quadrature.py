@@ -1,0 +1,126 @@
+"""Work and peak torques from analytic states, with a quadrature that resolves every phase.
+
+The paper's evaluator (:mod:`search.dynamics.inverse`) differentiates sampled angles by forward
+differences on a uniform grid and sums |Gamma qd| dt. That is exact only in the limit dt -> 0:
+a push a few samples long is under-resolved, and a search over families with short phases can
+then score below what physics allows (below the floor 2 max K).
+
+Families that know their derivatives (:mod:`search.trajectories.spline`) give q, qd and qdd exactly at any
+time, so the only approximation left is the quadrature of the work integral
+
+    W_i = integral_0^T |Gamma_i(t) qd_i(t)| dt.
+
+This module evaluates that integral with explicit weights. :func:`gauss_legendre` builds the
+rule the families use: the time axis is cut at every breakpoint of the trajectory (knots, phase
+boundaries, where derivatives of the torque may jump), and each piece gets the same number of
+Gauss-Legendre nodes. The rule's accuracy on a piece does not depend on the piece's length, so
+a 0.05 s push gets as many nodes as a 5 s coast and shortening a phase cannot hide work, while
+the whole motion needs only a few hundred nodes (a uniform grid fine enough for the shortest
+push would need tens of thousands). Each piece also has a node of weight zero just inside each
+end, so the peak torque sees the ends of every piece, from both sides where it jumps.
+
+Inside a piece the integrand is smooth except where a joint's power changes sign, a kink of
+|.|; there any rule is only second order in the piece length (a uniform trapezoid rule as much as
+a Gauss rule), which is why the families also cut long phases into several pieces. On every
+solution of the CMA-ES runs of the families the rule and a 10x finer uniform grid agreed
+within 0.2 % (see search.trajectories.spline).
+
+Shapes are batch first: (P, S, J) for P trajectories sampled at S times, J joints. SI units.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from search.dynamics.inverse import torques
+from search.dynamics.evaluation import Evaluation
+from search.dynamics.arm import Arm
+
+#: Samples (trajectories x nodes) evaluated per numpy chunk; bounds the temporaries' memory.
+CHUNK_SAMPLES = 1 << 16
+
+
+#: Where a piece's end nodes sit, as a fraction of the piece's length inside it: close enough to
+#: give the one-sided limit of a torque that jumps at the breakpoint, far enough to fall inside.
+END_NODE_INSET = 1e-9
+
+
+def gauss_legendre(breakpoints: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray]:
+    """A composite Gauss-Legendre rule on the pieces between breakpoints, with end nodes.
+
+    Each piece [b_k, b_{k+1}] gets ``order`` Gauss-Legendre nodes (exact for polynomials of
+    degree 2 order - 1 on the piece) and, of weight zero, a node just inside each of its ends
+    (``END_NODE_INSET``), so the peak torque sees both one-sided limits where the torque jumps
+    at a breakpoint. Pieces of zero length get zero weights.
+
+    Args:
+        breakpoints: non-decreasing times in s, shape (B,) or (P, B), B >= 2.
+        order: Gauss-Legendre nodes per piece, >= 1.
+
+    Returns:
+        (times, weights), each of shape (..., (B - 1) (order + 2)), times non-decreasing within
+        [b_first, b_last], weights in s summing to b_last - b_first.
+    """
+    breakpoints = np.asarray(breakpoints, dtype=float)
+    x, w = np.polynomial.legendre.leggauss(order)
+    x = np.concatenate([[-1 + 2 * END_NODE_INSET], x, [1 - 2 * END_NODE_INSET]])
+    w = np.concatenate([[0.0], w, [0.0]])
+    left, right = breakpoints[..., :-1, None], breakpoints[..., 1:, None]
+    half = 0.5 * (right - left)
+    lead = breakpoints.shape[:-1]
+    times = (left + half * (x + 1.0)).reshape(lead + (-1,))      # piece by piece
+    weights = (half * w).reshape(lead + (-1,))
+    return times, weights
+
+
+def trapezoid_weights(n_samples: int, dt: float) -> np.ndarray:
+    """Trapezoid-rule weights on a uniform grid of ``n_samples`` samples ``dt`` s apart, (S,)."""
+    weights = np.full(n_samples, float(dt))
+    weights[[0, -1]] = 0.5 * dt
+    return weights
+
+
+def evaluate_states(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+                    dt_or_weights: float | np.ndarray, robot: Arm) -> Evaluation:
+    """Work and peak torques of trajectories given by their exact states at quadrature nodes.
+
+    Gamma = A(q) qdd - b(q, qd) (eq. 4) at every node (recursive Newton-Euler for an arm other
+    than the paper's model: :func:`search.dynamics.inverse.torques`), then W_i = sum_s w_s |Gamma_i qd_i|
+    and peak_i = max_s |Gamma_i| over all nodes (zero-weight ones included).
+
+    Args:
+        q, qd, qdd: angles (rad), velocities (rad/s), accelerations (rad/s^2) at S nodes,
+            each of shape (P, S, J).
+        dt_or_weights: a time step in s, for S uniform samples spanning the motion end to end
+            (trapezoid rule: weights dt, and dt / 2 at both ends); or quadrature weights in s of
+            shape (S,) or (P, S), such as those of :func:`gauss_legendre`.
+        robot: the arm (1 to 6 links).
+
+    Returns:
+        An :class:`Evaluation`: work (P, J) in J and peak_torque (P, J) in Nm.
+    """
+    q, qd, qdd = (np.asarray(a, dtype=float) for a in (q, qd, qdd))
+    if q.ndim != 3 or qd.shape != q.shape or qdd.shape != q.shape:
+        raise ValueError(f"q, qd, qdd must share a shape (P, S, J); got {q.shape}, {qd.shape}, "
+                         f"{qdd.shape}")
+    if q.shape[2] != robot.n_joints:
+        raise ValueError(f"states of {q.shape[2]} joints for a {robot.n_joints}-link arm")
+    n_traj, n_nodes, n_joints = q.shape
+    if np.ndim(dt_or_weights) == 0:
+        weights = trapezoid_weights(n_nodes, float(dt_or_weights))[None]
+    else:
+        weights = np.asarray(dt_or_weights, dtype=float)
+        weights = weights[None] if weights.ndim == 1 else weights
+    if weights.shape[-1] != n_nodes or weights.shape[0] not in (1, n_traj):
+        raise ValueError(f"weights of shape {weights.shape} do not fit {n_traj} trajectories of "
+                         f"{n_nodes} nodes")
+    work = np.empty((n_traj, n_joints))
+    peak = np.empty((n_traj, n_joints))
+    step = max(1, CHUNK_SAMPLES // n_nodes)
+    with np.errstate(invalid="ignore", over="ignore"):
+        for start in range(0, n_traj, step):  # chunks of trajectories, to bound memory
+            block = slice(start, start + step)
+            torque = torques(q[block], qd[block], qdd[block], robot)
+            w = weights if weights.shape[0] == 1 else weights[block]
+            work[block] = (np.abs(torque * qd[block]) * w[:, :, None]).sum(axis=1)
+            peak[block] = np.abs(torque).max(axis=1)
+    return Evaluation(work=work, peak_torque=peak)

@@ -1,0 +1,366 @@
+"""Recursive Newton-Euler evaluation of any planar arm in one compiled pass per trajectory (numba).
+
+Computes what :func:`search.dynamics.rne.measures_rne` computes, for any :class:`search.dynamics.arm.Arm` of
+J <= 6 links: the paper's forward differences (numpy's operations, so the same bits), the RNE
+recursion of :mod:`search.dynamics.rne` sample by sample, and every measure of :mod:`search.dynamics.measures`
+(absolute work, positive work, squared torque integral, peak torque) as running sums and maxima.
+No (P, N, J) temporaries: the kernel's memory is its four (P, J) outputs. Trajectories are
+spread over threads with ``numba.prange``, each computed by one thread in sample order, so the
+results do not depend on the thread count; ``threads=1`` (or a process forked from one that
+started numba's pool) runs a serial kernel, as :func:`search.dynamics.closed_form_kernels.evaluate_fused` does.
+
+Per sample and link: one sincos of the relative angle (from link 2 on; link 1's only with
+gravity, which enters as an upward acceleration of the base), a 2-D rotation forward and one
+backward, a dozen multiply-adds; the sincos is :func:`search.dynamics.closed_form_kernels._sincos` (fdlibm's, inlined).
+On the paper's arm that is as many sincos as the closed-form kernel (2 per sample) and somewhat
+more arithmetic (:func:`search.runs.bench.benchmark_rne` compares the two).
+
+How it is written, and why:
+
+* not a loop over the links with per-link scratch arrays handed to a helper: numba
+  reference-counts arrays passed to a helper, atomic operations on every call, so per sample;
+* nor that loop written out inside the walker: the loads and stores of the scratch arrays sit
+  in the dependency chains of the recursion;
+* but the recursion unrolled for 6 links, each step guarded by the number of links n (branches
+  taken the same way at every sample) and every per-link quantity a scalar. This is
+  :func:`_walk`; the guarded steps are small scalar helpers (:func:`_outward`, :func:`_inward`,
+  :func:`_rotate`, :func:`_accumulate`), and the work and peak sums are the closed-form
+  kernel's own (:func:`search.dynamics.closed_form_kernels._work_peak`).
+
+The arm's parameters are handed over as one (5, J) array (lengths, masses, centre-of-mass
+offsets, inertias, offsets times masses) and three floats (payload mass, payload inertia,
+gravity), so one compiled kernel serves every arm. The first call compiles it (about 10-20 s
+on 2 cores, with its serial and parallel drivers); numba's on-disk cache serves later processes.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from search.dynamics import closed_form_kernels
+from search.dynamics.arm import Arm
+from search.dynamics.evaluation import Evaluation, trajectory_batch
+from search.dynamics.measures import Measures
+
+if closed_form_kernels.numba_available():
+    import numba
+    from numba import njit, prange
+
+    from search.dynamics.closed_form_kernels import _sincos, _work_peak
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _outward(ax, ay, w, al, length, angle, d, dd, com):  # pragma: no cover - compiled
+        """One step of the forward recursion, from link i - 1 to link i.
+
+        Args: (ax, ay), the acceleration of joint i - 1 in link i - 1's frame (m/s^2); w, al,
+        link i - 1's absolute angular speed (rad/s) and acceleration (rad/s^2); length, link
+        i - 1's (m); angle, d, dd, joint i's relative angle (rad), speed and acceleration; com,
+        link i's centre-of-mass offset (m).
+
+        Returns: (ax, ay) of joint i in link i's frame, link i's w and al, sin and cos of the
+        angle, and (cx, cy), the acceleration of link i's centre of mass in its frame.
+        """
+        s, c = _sincos(angle)
+        w_sq = w * w
+        ux = ax - w_sq * length
+        uy = ay + al * length
+        ax = c * ux + s * uy
+        ay = c * uy - s * ux
+        w = w + d
+        al = al + dd
+        return ax, ay, w, al, s, c, ax - w * w * com, ay + al * com
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _inward(fx, fy, moment, length, mass, inertia, com_mass, al, cx, cy):  # pragma: no cover
+        """One step of the backward recursion: link i's (f_i, n_i) from (f_{i+1}, n_{i+1}).
+
+        f_{i+1} = (fx, fy) in link i's frame (N), n_{i+1} = moment (Nm); link i's length (m),
+        mass (kg), inertia (kg m^2), offset times mass (kg m), angular acceleration al (rad/s^2)
+        and centre-of-mass acceleration (cx, cy) (m/s^2). Returns (fx, fy, moment) of link i.
+        """
+        moment = moment + inertia * al + com_mass * cy + length * fy
+        return fx + mass * cx, fy + mass * cy, moment
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _rotate(fx, fy, s, c):  # pragma: no cover - compiled
+        """(fx, fy) from link i + 1's frame into link i's, s and c of joint i + 1's angle."""
+        return c * fx - s * fy, s * fx + c * fy
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _accumulate(w_abs, w_pos, g_sq, g_max, g, d, full):  # pragma: no cover - compiled
+        """The running sums and maximum of one joint, after its torque g (Nm) at speed d.
+
+        Work and peak by :func:`search.dynamics.closed_form_kernels._work_peak`, as the closed-form kernel's.
+        """
+        if full:
+            power = g * d
+            if not power <= 0.0:  # max(0, power), NaN kept as np.maximum keeps it
+                w_pos += power
+            g_sq += g * g
+        w_abs, g_max = _work_peak(w_abs, g_max, g, d)
+        return w_abs, w_pos, g_sq, g_max
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _store(out, p, n, scale, v1, v2, v3, v4, v5, v6):  # pragma: no cover - compiled
+        """out[p, :n] = (v1, ..., vn) * scale."""
+        out[p, 0] = v1 * scale
+        if n > 1:
+            out[p, 1] = v2 * scale
+        if n > 2:
+            out[p, 2] = v3 * scale
+        if n > 3:
+            out[p, 3] = v4 * scale
+        if n > 4:
+            out[p, 4] = v5 * scale
+        if n > 5:
+            out[p, 5] = v6 * scale
+
+    @njit(fastmath=False, error_model="numpy", cache=True)
+    def _walk(q, p, dt, links, payload_mass, payload_inertia, gravity, full,
+              work, positive, squared, peak):  # pragma: no cover - compiled
+        """The measures of trajectory p of q (P, N + 1, J) into row p of the outputs.
+
+        links: (5, J) lengths (m), masses (kg), centre-of-mass offsets (m), inertias (kg m^2)
+        and offsets times masses (kg m). full: False computes work and peak only (positive and
+        squared are left as they are).
+
+        The recursion is unrolled for 6 links, each step guarded by the number of links n (see
+        the module docstring for why). Joint i's quantities: d (qd_k), e (qd_{k+1}), dd (qdd_k),
+        s and c (sin, cos of its angle), cx, cy (its link's centre-of-mass acceleration), al
+        (its link's absolute angular acceleration), g (its torque), and its sums wa, wp, sq and
+        maximum pk.
+        """
+        n = links.shape[1]
+        ln, ms, cm, it, mc = links[0], links[1], links[2], links[3], links[4]
+        x = q[p]
+        last = n - 1
+        d1 = d2 = d3 = d4 = d5 = d6 = 0.0
+        e1 = e2 = e3 = e4 = e5 = e6 = 0.0
+        dd1 = dd2 = dd3 = dd4 = dd5 = dd6 = 0.0
+        s2 = s3 = s4 = s5 = s6 = 0.0
+        c2 = c3 = c4 = c5 = c6 = 1.0
+        cx1 = cx2 = cx3 = cx4 = cx5 = cx6 = 0.0
+        cy1 = cy2 = cy3 = cy4 = cy5 = cy6 = 0.0
+        al1 = al2 = al3 = al4 = al5 = al6 = 0.0
+        g2 = g3 = g4 = g5 = g6 = 0.0
+        wa1 = wa2 = wa3 = wa4 = wa5 = wa6 = 0.0
+        wp1 = wp2 = wp3 = wp4 = wp5 = wp6 = 0.0
+        sq1 = sq2 = sq3 = sq4 = sq5 = sq6 = 0.0
+        pk1 = pk2 = pk3 = pk4 = pk5 = pk6 = 0.0
+        d1 = (x[1, 0] - x[0, 0]) / dt
+        if n > 1:
+            d2 = (x[1, 1] - x[0, 1]) / dt
+        if n > 2:
+            d3 = (x[1, 2] - x[0, 2]) / dt
+        if n > 3:
+            d4 = (x[1, 3] - x[0, 3]) / dt
+        if n > 4:
+            d5 = (x[1, 4] - x[0, 4]) / dt
+        if n > 5:
+            d6 = (x[1, 5] - x[0, 5]) / dt
+        for k in range(x.shape[0] - 2):
+            # qd at k + 1 and qdd at k, exactly as numpy's diff / dt
+            e1 = (x[k + 2, 0] - x[k + 1, 0]) / dt
+            dd1 = (e1 - d1) / dt
+            if n > 1:
+                e2 = (x[k + 2, 1] - x[k + 1, 1]) / dt
+                dd2 = (e2 - d2) / dt
+            if n > 2:
+                e3 = (x[k + 2, 2] - x[k + 1, 2]) / dt
+                dd3 = (e3 - d3) / dt
+            if n > 3:
+                e4 = (x[k + 2, 3] - x[k + 1, 3]) / dt
+                dd4 = (e4 - d4) / dt
+            if n > 4:
+                e5 = (x[k + 2, 4] - x[k + 1, 4]) / dt
+                dd5 = (e5 - d5) / dt
+            if n > 5:
+                e6 = (x[k + 2, 5] - x[k + 1, 5]) / dt
+                dd6 = (e6 - d6) / dt
+            # forward, base to tip; gravity as an upward acceleration of the base
+            ax = 0.0
+            ay = 0.0
+            if gravity != 0.0:
+                s, c = _sincos(x[k, 0])
+                ax = gravity * s
+                ay = gravity * c
+            w = d1
+            al = dd1
+            cx1 = ax - w * w * cm[0]
+            cy1 = ay + al * cm[0]
+            al1 = al
+            if n > 1:
+                ax, ay, w, al, s2, c2, cx2, cy2 = _outward(ax, ay, w, al, ln[0], x[k, 1], d2, dd2,
+                                                           cm[1])
+                al2 = al
+            if n > 2:
+                ax, ay, w, al, s3, c3, cx3, cy3 = _outward(ax, ay, w, al, ln[1], x[k, 2], d3, dd3,
+                                                           cm[2])
+                al3 = al
+            if n > 3:
+                ax, ay, w, al, s4, c4, cx4, cy4 = _outward(ax, ay, w, al, ln[2], x[k, 3], d4, dd4,
+                                                           cm[3])
+                al4 = al
+            if n > 4:
+                ax, ay, w, al, s5, c5, cx5, cy5 = _outward(ax, ay, w, al, ln[3], x[k, 4], d5, dd5,
+                                                           cm[4])
+                al5 = al
+            if n > 5:
+                ax, ay, w, al, s6, c6, cx6, cy6 = _outward(ax, ay, w, al, ln[4], x[k, 5], d6, dd6,
+                                                           cm[5])
+                al6 = al
+            # backward, from the payload at the tip (in the last link's frame) to the base
+            fx = payload_mass * (ax - w * w * ln[last])
+            fy = payload_mass * (ay + al * ln[last])
+            moment = payload_inertia * al
+            if n > 5:
+                fx, fy, g6 = _inward(fx, fy, moment, ln[5], ms[5], it[5], mc[5], al6, cx6, cy6)
+                fx, fy = _rotate(fx, fy, s6, c6)
+                moment = g6
+            if n > 4:
+                fx, fy, g5 = _inward(fx, fy, moment, ln[4], ms[4], it[4], mc[4], al5, cx5, cy5)
+                fx, fy = _rotate(fx, fy, s5, c5)
+                moment = g5
+            if n > 3:
+                fx, fy, g4 = _inward(fx, fy, moment, ln[3], ms[3], it[3], mc[3], al4, cx4, cy4)
+                fx, fy = _rotate(fx, fy, s4, c4)
+                moment = g4
+            if n > 2:
+                fx, fy, g3 = _inward(fx, fy, moment, ln[2], ms[2], it[2], mc[2], al3, cx3, cy3)
+                fx, fy = _rotate(fx, fy, s3, c3)
+                moment = g3
+            if n > 1:
+                fx, fy, g2 = _inward(fx, fy, moment, ln[1], ms[1], it[1], mc[1], al2, cx2, cy2)
+                fx, fy = _rotate(fx, fy, s2, c2)
+                moment = g2
+            _, _, g1 = _inward(fx, fy, moment, ln[0], ms[0], it[0], mc[0], al1, cx1, cy1)
+            # the measures at sample k
+            wa1, wp1, sq1, pk1 = _accumulate(wa1, wp1, sq1, pk1, g1, d1, full)
+            if n > 1:
+                wa2, wp2, sq2, pk2 = _accumulate(wa2, wp2, sq2, pk2, g2, d2, full)
+            if n > 2:
+                wa3, wp3, sq3, pk3 = _accumulate(wa3, wp3, sq3, pk3, g3, d3, full)
+            if n > 3:
+                wa4, wp4, sq4, pk4 = _accumulate(wa4, wp4, sq4, pk4, g4, d4, full)
+            if n > 4:
+                wa5, wp5, sq5, pk5 = _accumulate(wa5, wp5, sq5, pk5, g5, d5, full)
+            if n > 5:
+                wa6, wp6, sq6, pk6 = _accumulate(wa6, wp6, sq6, pk6, g6, d6, full)
+            d1, d2, d3, d4, d5, d6 = e1, e2, e3, e4, e5, e6
+        _store(work, p, n, dt, wa1, wa2, wa3, wa4, wa5, wa6)
+        _store(peak, p, n, 1.0, pk1, pk2, pk3, pk4, pk5, pk6)
+        if full:
+            _store(positive, p, n, dt, wp1, wp2, wp3, wp4, wp5, wp6)
+            _store(squared, p, n, dt, sq1, sq2, sq3, sq4, sq5, sq6)
+
+    @njit(parallel=True, fastmath=False, error_model="numpy", cache=True)
+    def _measures_parallel(q, dt, links, payload_mass, payload_inertia, gravity,
+                           full):  # pragma: no cover - compiled
+        """The measures, each (P, J), of q (P, N + 1, J): one trajectory per prange task.
+
+        Without ``full``, positive and squared are (0, J).
+        """
+        n_traj, n_joints = q.shape[0], q.shape[2]
+        work = np.empty((n_traj, n_joints))
+        peak = np.empty((n_traj, n_joints))
+        rows = n_traj if full else 0
+        positive = np.empty((rows, n_joints))
+        squared = np.empty((rows, n_joints))
+        for p in prange(n_traj):
+            _walk(q, p, dt, links, payload_mass, payload_inertia, gravity, full,
+                  work, positive, squared, peak)
+        return work, positive, squared, peak
+
+    @njit(fastmath=False, error_model="numpy", cache=True)
+    def _measures_serial(q, dt, links, payload_mass, payload_inertia, gravity,
+                         full):  # pragma: no cover - compiled
+        """:func:`_measures_parallel` on the calling thread only: no thread pool, fork safe."""
+        n_traj, n_joints = q.shape[0], q.shape[2]
+        work = np.empty((n_traj, n_joints))
+        peak = np.empty((n_traj, n_joints))
+        rows = n_traj if full else 0
+        positive = np.empty((rows, n_joints))
+        squared = np.empty((rows, n_joints))
+        for p in range(n_traj):
+            _walk(q, p, dt, links, payload_mass, payload_inertia, gravity, full,
+                  work, positive, squared, peak)
+        return work, positive, squared, peak
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    """A contiguous float64 read-only view: one compiled signature for every caller."""
+    view = np.ascontiguousarray(array, dtype=np.float64).view()
+    view.flags.writeable = False
+    return view
+
+
+def _arm_arguments(arm: Arm) -> tuple:
+    """The kernel's view of an arm: links (5, J) (Arm.link_parameters and c_i m_i), 3 floats."""
+    links = arm.link_parameters()
+    links = np.vstack([links, links[2] * links[1]])
+    return (_read_only(links), float(arm.payload_mass), float(arm.payload_inertia),
+            float(arm.gravity))
+
+
+def _require_numba() -> None:
+    if not closed_form_kernels.numba_available():
+        raise ImportError("search.dynamics.rne_kernels needs numba (pip install numba); "
+                          "search.dynamics.rne.measures_rne computes the same without it")
+
+
+def _run(q: np.ndarray, dt: float, arm: Arm, threads: int | None, full: bool) -> tuple:
+    """The kernel's four arrays (work, positive, squared, peak) for q, serial or parallel."""
+    _require_numba()
+    q = trajectory_batch(q, arm.n_joints)
+    if threads is not None and not 1 <= threads <= numba.config.NUMBA_NUM_THREADS:
+        raise ValueError(f"threads must be in 1..{numba.config.NUMBA_NUM_THREADS}, got {threads}")
+    arguments = (_read_only(q), float(dt), *_arm_arguments(arm), bool(full))
+    if not closed_form_kernels._parallel_allowed(threads):
+        return _measures_serial(*arguments)
+    if threads is None:
+        return _measures_parallel(*arguments)
+    previous = numba.get_num_threads()
+    numba.set_num_threads(int(threads))
+    try:
+        return _measures_parallel(*arguments)
+    finally:
+        numba.set_num_threads(previous)
+
+
+def measures_fused(q: np.ndarray, dt: float, arm: Arm, threads: int | None = None) -> Measures:
+    """Every energy measure of a batch of trajectories, by RNE, in one fused pass (numba).
+
+    Same contract and results as :func:`search.dynamics.rne.measures_rne` (the same forward differences
+    and operations in the same order; sin/cos and the sums rounded differently: agreement to
+    ~1e-15 relative). Non-finite angles give NaN or inf measures in their own rows only. The
+    results do not depend on ``threads``.
+
+    Args:
+        q: joint angles in rad, shape (P, N + 1, J), N >= 2, uniform step, J = the arm's; a
+            single (N + 1, J) trajectory is P = 1. Never written to; read-only arrays are fine.
+        dt: time step in s.
+        arm: the arm (any J <= 6).
+        threads: numba threads for this call, restored afterwards, as in
+            :func:`search.dynamics.closed_form_kernels.evaluate_fused`: None keeps numba's current setting; 1 runs on
+            the calling thread without numba's pool (for worker processes; also what a process
+            forked from one that used the pool does).
+
+    Returns:
+        :class:`search.dynamics.measures.Measures`, each array (P, J).
+
+    Raises:
+        ImportError: numba is not installed.
+        ValueError: bad shapes or threads out of range.
+    """
+    return Measures(*_run(q, dt, arm, threads, full=True))
+
+
+def evaluate_rne_fused(q: np.ndarray, dt: float, arm: Arm, threads: int | None = None
+                       ) -> Evaluation:
+    """Work (J) and peak torques (Nm), each (P, J), fused: :func:`measures_fused`'s two.
+
+    The same arguments as :func:`measures_fused`; the kernel skips the other measures (about
+    10 % faster). On the paper's arm (``Arm.paper()``) the same as
+    :func:`search.dynamics.closed_form_kernels.evaluate_fused` and :func:`search.dynamics.inverse.evaluate_numpy` to rounding.
+    """
+    work, _, _, peak = _run(q, dt, arm, threads, full=False)
+    return Evaluation(work=work, peak_torque=peak)

@@ -1,0 +1,91 @@
+"""Figures of a Table 1 run: ours beside the paper's Table 1, and the four techniques' motions.
+
+``draw_table1`` writes ``table1_bars``, ``history_<technique>`` for the four techniques,
+``compare_techniques`` and ``stick_linear`` (the paper's Fig. 12).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
+
+from search.dynamics import paper
+from search.results.reader import Table1Run
+from search.figures.registry import stem
+from search.figures.style import (BOUND_COLOR, STYLE, Say, check_formats, new_figure, num, plt, save, say_stderr, sci, technique_color, tell)
+from search.figures.trajectory import plot_compare, plot_history, plot_stick, technique_solutions
+
+__all__ = ["plot_table1_bars", "draw_table1"]
+
+
+def plot_table1_bars(table1: Table1Run, out: Path, formats: Sequence[str]) -> list[Path]:
+    """Ours against the paper's Table 1, one panel per column; the lower bound on W of the
+    task, where one holds, as a line on the total-work panel."""
+    rows, bound = table1.rows, table1.bound
+    columns = paper.TABLE1_COLUMNS
+    names = [r["technique"] for r in rows]
+    ours = np.array([[float(r[c]) for c in columns] for r in rows])
+    published = np.array([paper.TABLE1.get(n, (np.nan,) * len(columns)) for n in names])
+    titles = {"W1": "$W_1$ (J)", "W2": "$W_2$ (J)", "W3": "$W_3$ (J)", "W": "$W$ total (J)",
+              "max_G1": r"max $|\Gamma_1|$ (Nm)", "max_G2": r"max $|\Gamma_2|$ (Nm)",
+              "max_G3": r"max $|\Gamma_3|$ (Nm)"}
+    with plt.rc_context(STYLE):
+        fig = new_figure(figsize=(11, 5.8))
+        axes = fig.subplots(2, 4).ravel()
+        x = np.arange(len(names))
+        for c, column in enumerate(columns):
+            ax = axes[c]
+            colors = [technique_color(n) for n in names]
+            ax.bar(x - 0.2, ours[:, c], 0.4, color=colors, edgecolor="k", lw=0.5)
+            ax.bar(x + 0.2, published[:, c], 0.4, color=colors, alpha=0.35, hatch="///",
+                   edgecolor="k", lw=0.5)
+            for i in range(len(names)):
+                if np.isfinite(published[i, c]) and published[i, c] > 0:
+                    deviation = (ours[i, c] - published[i, c]) / published[i, c]
+                    text = f"{deviation:+.1%}"
+                    ax.annotate("0.0%" if text in ("+0.0%", "-0.0%") else text,
+                                (x[i], max(ours[i, c], published[i, c])), xytext=(0, 2),
+                                textcoords="offset points", ha="center", fontsize=7)
+            if column == "W" and bound is not None:
+                ax.axhline(bound, color=BOUND_COLOR, ls=":", lw=1.3)
+            ax.set_xticks(x, names, rotation=30)
+            ax.set_title(titles.get(column, column))
+            ax.margins(y=0.15)
+            ax.grid(axis="x", visible=False)
+            sci(ax)
+        legend = axes[-1]
+        legend.axis("off")
+        legend.legend(handles=[Patch(facecolor="#cccccc", edgecolor="k", label="ours"),
+                               Patch(facecolor="#cccccc", alpha=0.35, hatch="///", edgecolor="k",
+                                     label="paper (Table 1)")]
+                      + [Patch(color=technique_color(n), label=n) for n in names]
+                      + ([Line2D([], [], color=BOUND_COLOR, ls=":", lw=1.3,
+                                 label=f"lower bound on W\n({num(bound)} J, d²/T²)")]
+                         if bound is not None else []),
+                      loc="center", frameon=False)
+        fig.suptitle("Table 1 of Dumitriu et al. (2018): ours beside the paper's")
+        return save(fig, out, stem("table1_bars"), formats)
+
+
+def draw_table1(table1: Table1Run, formats: Sequence[str] = ("png",),
+                say: Say | None = say_stderr) -> list[Path]:
+    """Figures of a Table 1 run: the comparison bars, the four techniques, the linear motion."""
+    formats = check_formats(formats)
+    config = table1.config
+    out = table1.path / "plots"
+    paths = plot_table1_bars(table1, out, formats)
+    tell(say, f"drawing the Table 1 figures of {table1.path} (the four techniques' time "
+              f"histories, the linear motion)...")
+    robot, dt = config.robot_model(), config.task_model().dt
+    techniques = technique_solutions(table1)
+    for name, solution in techniques.items():
+        paths += plot_history(solution, robot, dt, out, stem("history", name), formats,
+                              f"the paper's {name} technique")
+    paths += plot_compare(list(techniques.values()), robot, dt, out, stem("compare_techniques"),
+                          formats, "the paper's four techniques")
+    paths += plot_stick(techniques["linear"], robot, dt, out, stem("stick", "linear"), formats,
+                        "the paper's linear technique")
+    return paths

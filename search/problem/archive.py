@@ -1,0 +1,132 @@
+"""What a run has found so far: the front of every feasible genome, the best one, the log row.
+
+The runner owns one :class:`Archive` per run and adds every evaluated generation to it; the
+algorithms never see it. Its state is plain data (arrays and floats) for checkpoints.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from search.problem.pareto import hypervolume_2d, non_dominated_2d
+from search.problem.problem import Objectives
+
+#: Columns of convergence.csv, in order. ``best_work`` is the lowest total work so far and
+#: ``lowest_peak_torque`` the lowest peak torque so far (of another genome, as a rule); ``median_work`` and ``infeasible`` describe the genomes evaluated in that generation;
+#: ``front_size`` and ``hypervolume`` the non-dominated set of every feasible genome so far;
+#: ``wall_time`` (s since the run began) is the only one that differs between two runs of the
+#: same config and seed.
+LOG_COLUMNS = ("generation", "evaluations", "best_work", "median_work", "lowest_peak_torque",
+               "front_size", "hypervolume", "infeasible", "wall_time")
+
+
+def reference_note(front: np.ndarray, reference: tuple[float, float],
+                   units: tuple[str, str] = ("J", "Nm"), given: bool = True) -> str | None:
+    """Why every hypervolume of a run is 0, or None: the front (F, 2) reaches the reference
+    point when one of its points is below it in both objectives (strictly).
+
+    ``given``: the reference came from the config (else it is the default); ``units`` of the
+    two objectives, for the message. An empty front (no feasible genome) gives None: the run
+    says that itself.
+    """
+    front = np.asarray(front, dtype=float).reshape(-1, 2)
+    if not front.size or bool(((front[:, 0] < reference[0]) & (front[:, 1] < reference[1])).any()):
+        return None
+    low, high = front.min(axis=0), front.max(axis=0)
+    which = "algorithm.hypervolume_reference" if given else \
+        "the default algorithm.hypervolume_reference"
+    return (f"the front does not reach {which} ({reference[0]:.4g} {units[0]}, {reference[1]:.4g} "
+            f"{units[1]}): it spans {low[0]:.4g} to {high[0]:.4g} {units[0]} and {low[1]:.4g} to "
+            f"{high[1]:.4g} {units[1]}, so every hypervolume of the run is 0; give "
+            f"algorithm.hypervolume_reference beyond the front to measure it")
+
+
+class Archive:
+    """The non-dominated (work, peak torque) set of every feasible genome evaluated, and the best.
+
+    Args:
+        n_genes: genome length D.
+        reference: hypervolume reference point (W in J, peak torque in Nm).
+    """
+
+    def __init__(self, n_genes: int, reference: tuple[float, float]):
+        self.reference = tuple(reference)
+        self.genomes = np.empty((0, n_genes))
+        self.objectives = np.empty((0, 2))
+        self.best_genome: np.ndarray | None = None
+        self.best_work = np.inf
+        self.evaluations = 0
+        self.last_median_work = float("nan")   # of the latest generation's feasible genomes
+        self.last_infeasible = 0
+
+    def add(self, genomes: np.ndarray, objectives: Objectives) -> None:
+        """Take in one evaluated generation: genomes (P, D) and their objectives."""
+        self.evaluations += genomes.shape[0]
+        feasible = objectives.feasible
+        works = objectives.total(objectives.names[0])[feasible]   # the first objective
+        self.last_median_work = float(np.median(works)) if works.size else float("nan")
+        self.last_infeasible = int((~feasible).sum())
+        if not feasible.any():
+            return
+        work = objectives.work
+        index = int(np.argmin(np.where(feasible, work, np.inf)))
+        if work[index] < self.best_work:
+            self.best_work = float(work[index])
+            self.best_genome = np.array(genomes[index], dtype=float)
+        pool_genomes = np.concatenate([self.genomes, genomes[feasible]])
+        pool = np.concatenate([self.objectives, objectives.matrix()[feasible]])
+        front = np.flatnonzero(non_dominated_2d(pool))
+        # A genome evaluated again (an elite, an unchanged child) is one point, not two.
+        first: dict[bytes, int] = {}
+        for index in front:
+            first.setdefault(pool_genomes[index].tobytes(), index)
+        keep = np.fromiter(first.values(), dtype=np.intp, count=len(first))
+        self.genomes, self.objectives = pool_genomes[keep], pool[keep]
+
+    def log_row(self, generation: int, wall_time: float) -> dict:
+        """The convergence.csv row after the latest generation."""
+        return {
+            "generation": generation,
+            "evaluations": self.evaluations,
+            "best_work": self.best_work,
+            "median_work": self.last_median_work,
+            "lowest_peak_torque": float(self.objectives[:, 1].min())
+            if self.objectives.size else float("nan"),
+            "front_size": int(self.objectives.shape[0]),
+            "hypervolume": hypervolume_2d(self.objectives, self.reference),
+            "infeasible": self.last_infeasible,
+            "wall_time": wall_time,
+        }
+
+    def front(self) -> tuple[np.ndarray, np.ndarray]:
+        """Non-dominated (work, peak torque) of every feasible genome evaluated so far.
+
+        Returns:
+            (genomes (F, D), objectives (F, 2)), sorted by increasing work.
+        """
+        order = np.argsort(self.objectives[:, 0], kind="stable")
+        return self.genomes[order], self.objectives[order]
+
+    def state(self) -> dict:
+        """Plain data: arrays and numbers."""
+        return {"genomes": self.genomes, "objectives": self.objectives,
+                "best_genome": self.best_genome, "best_work": self.best_work,
+                "evaluations": self.evaluations, "last_median_work": self.last_median_work,
+                "last_infeasible": self.last_infeasible}
+
+    def restore(self, state: dict) -> None:
+        """Continue from :meth:`state`; raises ValueError when it does not fit this archive."""
+        genomes = np.asarray(state["genomes"], dtype=float)
+        objectives = np.asarray(state["objectives"], dtype=float)
+        if genomes.ndim != 2 or genomes.shape[1] != self.genomes.shape[1] \
+                or objectives.shape != (genomes.shape[0], 2):
+            raise ValueError("archive arrays of the wrong shape")
+        best = state["best_genome"]
+        if best is not None:
+            best = np.asarray(best, dtype=float)
+            if best.shape != (self.genomes.shape[1],):
+                raise ValueError("best genome of the wrong length")
+        self.genomes, self.objectives, self.best_genome = genomes, objectives, best
+        self.best_work = float(state["best_work"])
+        self.evaluations = int(state["evaluations"])
+        self.last_median_work = float(state["last_median_work"])
+        self.last_infeasible = int(state["last_infeasible"])

@@ -1,0 +1,349 @@
+"""A search problem: robot + task + trajectory family, with objectives for whole generations.
+
+Objectives: two totals of the measures of :mod:`search.dynamics.measures`, named by ``objectives``
+(``search.dynamics.measures.OBJECTIVES``): by default the paper's pair, absolute work W against peak
+torque. The first is the energy measure a run minimises (absolute work, positive work or the
+squared-torque integral), the second the other axis of a front.
+
+Constraints are kept beside the objectives, never folded into them: :class:`Objectives` holds
+the objectives as computed and a violation per genome (0 where feasible), and the algorithms
+apply Deb's rules to the pair (``search.algorithms.constraints``). The constraints:
+
+* torque limits: per joint, max_t |Gamma_i| <= tau_max_i, the tighter of the robot's
+  ``torque_limits`` and the run's ``torque_limit`` where both are given;
+* joint limits (the robot's ``joint_limits``): low_i <= theta_i <= high_i at every sample of the
+  task's grid (of the finer grid, for a re-evaluation with ``refine``);
+* non-finite torques.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+
+from search.dynamics.inverse import (Evaluation, closed_form_applies, evaluate, measures, sampled_history, torques)
+from search.trajectories.via_points import MultiSegment
+from search.dynamics.closed_form_kernels import evaluate_knots, numba_available
+from search.dynamics.measures import DEFAULT_OBJECTIVES, OBJECTIVES, Measures, weighted_measures
+from search.dynamics.arm import Arm
+from search.trajectories.spline import evaluate_on_grid
+from search.dynamics.quadrature import CHUNK_SAMPLES as STATE_CHUNK_SAMPLES, trapezoid_weights
+from search.dynamics.task import Task
+
+#: Samples per chunk of trajectories generated and evaluated at once (64 MiB of angles at J = 3).
+CHUNK_SAMPLES = 1 << 21
+
+#: The objectives computed by every evaluator (the others need all measures).
+_BASIC = frozenset({"absolute_work", "peak_torque"})
+
+
+@dataclass(frozen=True)
+class Objectives:
+    """Objectives of a generation of P genomes.
+
+    Attributes:
+        evaluation: per-joint absolute work W_i (J) and peak torques max_t |Gamma_i| (Nm), (P, J)
+            each, as computed (whatever the objectives).
+        violation: how far each genome is from feasible, shape (P,): the torque-limit excess
+            sum_i max(0, peak_i - limit_i) in Nm plus the joint-limit excess
+            sum_i max(0, max_t theta_i - high_i) + max(0, low_i - min_t theta_i) in rad; 0 where
+            feasible, infinite where the evaluation is not finite.
+        measures: every measure (absolute and positive work, squared torque, peak torque), (P, J)
+            each, when the objectives need more than W and the peaks; else None.
+        names: the two objectives (keys of ``search.dynamics.measures.OBJECTIVES``): ``work`` below is the
+            first, ``peak_torque`` the second.
+    """
+
+    evaluation: Evaluation
+    violation: np.ndarray
+    measures: Measures | None = None
+    names: tuple[str, str] = DEFAULT_OBJECTIVES
+
+    # cached_property: the runner, the archive and the algorithm each read these once per
+    # generation; a frozen dataclass keeps them in its __dict__ like any attribute.
+    @cached_property
+    def feasible(self) -> np.ndarray:
+        return _read_only(self.violation == 0)
+
+    def total(self, name: str) -> np.ndarray:
+        """The total of objective ``name`` as computed (feasible or not), shape (P,): a sum over
+        joints, a maximum for ``peak_torque``."""
+        if self.measures is not None:
+            return self.measures.objective(name)
+        if name == "absolute_work":
+            return self.evaluation.total_work
+        if name == "peak_torque":
+            return self.evaluation.max_peak_torque
+        raise ValueError(f"objective {name!r} needs every measure; these objectives hold only "
+                         f"work and peaks")
+
+    @cached_property
+    def work(self) -> np.ndarray:
+        """The first objective as computed (by default the total absolute work W in J), shape
+        (P,): what single-objective searches minimise; meaningful where ``feasible``, +inf where
+        the evaluation is not finite."""
+        return self._finite(self.total(self.names[0]))
+
+    @cached_property
+    def peak_torque(self) -> np.ndarray:
+        """The second objective as computed (by default max_i max_t |Gamma_i| in Nm), shape
+        (P,), +inf where the evaluation is not finite."""
+        return self._finite(self.total(self.names[1]))
+
+    def matrix(self) -> np.ndarray:
+        """(first, second objective) as shape (P, 2), for multi-objective selection; the
+        violation decides between infeasible genomes, not these values."""
+        return np.stack([self.work, self.peak_torque], axis=1)
+
+    @staticmethod
+    def _finite(values: np.ndarray) -> np.ndarray:
+        # NaN (a diverged evaluation) would make every comparison false; +inf orders it last.
+        return _read_only(np.where(np.isnan(values), np.inf, values))
+
+
+def _read_only(values: np.ndarray) -> np.ndarray:
+    """``values``, no longer writable: a cached array is shared by every reader."""
+    values.flags.writeable = False
+    return values
+
+
+def _limits(*limits: tuple[float, ...] | None) -> np.ndarray | None:
+    """The tightest of several per-joint limits (None: no limit), or None if none is given."""
+    given = [np.asarray(limit, dtype=float) for limit in limits if limit is not None]
+    return np.minimum.reduce(given) if given else None
+
+
+@dataclass(frozen=True)
+class Problem:
+    """What a search optimises.
+
+    Attributes:
+        robot: the arm (1 to 6 links; its joint and torque limits are constraints).
+        task: the manoeuvre and its grid.
+        family: maps genomes (P, D) to trajectories (P, N + 1, J).
+        torque_limit: per-joint limits on |Gamma_i| in Nm, or None; combined with the robot's
+            ``torque_limits`` (the tighter applies).
+        threads: evaluator threads (None: all cores); results do not depend on it.
+        objectives: the two objectives, keys of ``search.dynamics.measures.OBJECTIVES``.
+    """
+
+    robot: Arm
+    task: Task
+    family: Any
+    torque_limit: tuple[float, ...] | None = None
+    threads: int | None = None
+    objectives: tuple[str, str] = field(default=DEFAULT_OBJECTIVES)
+
+    def __post_init__(self) -> None:
+        names = tuple(self.objectives)
+        if len(names) != 2 or any(name not in OBJECTIVES for name in names):
+            raise ValueError(f"objectives must be two of {', '.join(OBJECTIVES)}, got {names}")
+        object.__setattr__(self, "objectives", names)
+
+    @property
+    def analytic(self) -> bool:
+        """True for families with exact states and a quadrature of their own (spline, dense);
+        False for the via-point families, evaluated by the paper's forward differences."""
+        return not isinstance(self.family, MultiSegment)
+
+    @property
+    def n_genes(self) -> int:
+        return self.family.n_genes(self.task.n_joints)
+
+    @property
+    def gene_names(self) -> list[str]:
+        return self.family.gene_names(self.task.n_joints)
+
+    @property
+    def torque_limits(self) -> np.ndarray | None:
+        """Per-joint limits on max_t |Gamma_i| in Nm, shape (J,): the tighter of the robot's and
+        ``torque_limit`` (inf for a joint neither limits); None when neither gives any."""
+        return _limits(self.torque_limit, getattr(self.robot, "torque_limits", None))
+
+    @property
+    def needs_measures(self) -> bool:
+        """Whether an objective needs more than absolute work and peak torques."""
+        return not set(self.objectives) <= _BASIC
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper gene bounds, each (D,); the analytic families' scale with the task."""
+        if self.analytic:
+            return self.family.bounds(self.task)
+        return self.family.bounds(self.task.n_joints)
+
+    def initial_genome(self) -> np.ndarray:
+        """A sensible genome to start a local search from: the straight line."""
+        if self.analytic:
+            return self.family.initial_genome(self.task)
+        return self.family.straight_line_genome(self.task.n_joints)
+
+    def decode(self, genomes: np.ndarray) -> dict[str, np.ndarray]:
+        """The named parameters of genomes (P, D): the family's own ``decode``."""
+        return self.family.decode(np.atleast_2d(np.asarray(genomes, dtype=float)), self.task)
+
+    def trajectories(self, genomes: np.ndarray, refine: int = 1) -> np.ndarray:
+        """Joint angles (P, N * refine + 1, J) in rad for genomes (P, D)."""
+        task = self.task if refine == 1 else self.task.refined(refine)
+        return self.family.trajectories(genomes, task)
+
+    def history(self, genome: np.ndarray) -> dict[str, np.ndarray]:
+        """:meth:`histories` of one genome (D,): arrays of shape (1, N + 1, J)."""
+        return self.histories(np.asarray(genome, dtype=float)[None])
+
+    def histories(self, genomes: np.ndarray) -> dict[str, np.ndarray]:
+        """Time histories of genomes (P, D) on the task's whole grid, t_k = k dt, k = 0..N: the
+        one source of the history CSVs, the figures and the explorer.
+
+        Analytic families (spline, dense): their exact states at the samples. Via-point
+        families: the paper's forward differences, the objective's own, completed at k = N-1, N
+        by the rest the families end in at T (``search.dynamics.inverse.sampled_history``).
+
+        Returns:
+            ``t`` (s, (N + 1,)), and ``q`` (rad), ``qd`` (rad/s), ``qdd`` (rad/s^2),
+            ``torque`` (Nm), ``power`` (W), each (P, N + 1, J).
+        """
+        genomes = np.atleast_2d(np.asarray(genomes, dtype=float))
+        if not self.analytic:
+            return sampled_history(self.trajectories(genomes), self.task.dt, self.robot)
+        q, qd, qdd = self.family.states(genomes, self.task.times, self.task)
+        torque = torques(q, qd, qdd, self.robot)
+        return {"t": self.task.times, "q": q, "qd": qd, "qdd": qdd, "torque": torque,
+                "power": torque * qd}
+
+    def evaluate(self, genomes: np.ndarray, refine: int = 1) -> Objectives:
+        """Objectives of a whole generation in one vectorized call.
+
+        Via-point families: on the paper's model (closed form), without joint limits and for
+        W and peak torque, with numba, the family's knots go to
+        :func:`search.dynamics.closed_form_kernels.evaluate_knots`, which generates the angles inside the kernel: the
+        same bits as generating them with the family's numpy code and evaluating those, but in
+        O(P) memory, whatever P and the grid. Otherwise the family's trajectories are generated
+        in chunks of ``CHUNK_SAMPLES`` samples and evaluated by :func:`search.dynamics.inverse.evaluate`
+        (closed form or recursive Newton-Euler, as the arm needs) or, for other measures,
+        :func:`search.dynamics.measures`; the chunk's angles give the joint-limit check.
+
+        Analytic families (spline, dense): the integrals on the family's own quadrature, which
+        resolves every phase of the motion however short (``search.dynamics.quadrature``); with ``refine``,
+        the independent check: exact states on a uniform grid ``refine`` times finer than the
+        task's (``search.trajectories.spline.evaluate_on_grid``). Joint limits are checked on the family's
+        angles at the grid's samples.
+
+        Args:
+            genomes: shape (P, D). Never written to.
+            refine: evaluate on a grid this many times finer than the task's.
+        """
+        genomes = np.atleast_2d(np.asarray(genomes, dtype=float))
+        task = self.task if refine == 1 else self.task.refined(refine)
+        joint_excess = None
+        every = None
+        with np.errstate(all="ignore"):
+            if self.analytic:
+                if self.needs_measures:
+                    every = self._analytic_measures(genomes, refine)
+                    result = every.evaluation()
+                elif refine == 1:
+                    result = self.family.evaluate(genomes, self.task, self.robot)
+                else:
+                    result = evaluate_on_grid(self.family, genomes, self.task, self.robot,
+                                              factor=refine)
+                if self.robot.joint_limits is not None:
+                    joint_excess = self._joint_excess_of(genomes, task)
+            elif (numba_available() and closed_form_applies(self.robot)
+                    and not self.needs_measures and self.robot.joint_limits is None):
+                # The angles are generated inside the kernel from the knots, sample by sample
+                # (the same bits as the family's numpy generator): nothing (P, N) sized exists.
+                knot_times, knot_values, blend = self.family.knots(genomes, task)
+                result = evaluate_knots(knot_times, knot_values, blend, task.times, task.dt,
+                                        self.robot, threads=self.threads)
+            else:
+                result, every, joint_excess = self._generated(genomes, task)
+        violation = np.where(result.feasible, 0.0, np.inf)
+        limits = self.torque_limits
+        if limits is not None:
+            excess = np.maximum(result.peak_torque - limits, 0.0).sum(1)
+            violation = np.where(result.feasible, excess, violation)
+        if joint_excess is not None:
+            violation = violation + joint_excess
+        return Objectives(evaluation=result, violation=violation, measures=every,
+                          names=self.objectives)
+
+    def _joint_excess(self, q: np.ndarray) -> np.ndarray:
+        """sum_i max(0, max_t theta_i - high_i) + max(0, low_i - min_t theta_i) in rad, shape
+        (P,), of angles q (P, S, J); inf where an angle is NaN."""
+        low, high = np.array(self.robot.joint_limits, dtype=float).T
+        with np.errstate(invalid="ignore"):
+            excess = (np.maximum(q.max(axis=1) - high, 0.0)
+                      + np.maximum(low - q.min(axis=1), 0.0)).sum(axis=1)
+        return np.where(np.isnan(excess), np.inf, excess)
+
+    def _joint_excess_of(self, genomes: np.ndarray, task: Task) -> np.ndarray:
+        """:meth:`_joint_excess` of the family's angles on ``task``'s grid, in chunks."""
+        step = max(1, CHUNK_SAMPLES // (task.steps + 1))
+        return np.concatenate([self._joint_excess(self.family.trajectories(
+            genomes[start:start + step], task)) for start in range(0, genomes.shape[0], step)]
+            or [np.empty(0)])
+
+    def _evaluate_generated(self, genomes: np.ndarray, task: Task) -> Evaluation:
+        """Work and peaks by the general path (:meth:`_generated`), whatever the arm."""
+        return self._generated(genomes, task)[0]
+
+    def _generated(self, genomes: np.ndarray, task: Task
+                   ) -> tuple[Evaluation, Measures | None, np.ndarray | None]:
+        """The general path: trajectories generated by the family, in chunks, then evaluated.
+
+        Returns:
+            (work and peaks, every measure or None, the joint-limit excess or None).
+        """
+        # Chunks bound the memory of the trajectories: about CHUNK_SAMPLES x J doubles each.
+        step = max(1, CHUNK_SAMPLES // (task.steps + 1))
+        parts, excess = [], []
+        for start in range(0, genomes.shape[0], step):
+            q = self.family.trajectories(genomes[start:start + step], task)
+            if self.needs_measures:
+                parts.append(measures(q, task.dt, self.robot, threads=self.threads))
+            else:
+                parts.append(evaluate(q, task.dt, self.robot, threads=self.threads))
+            if self.robot.joint_limits is not None:
+                excess.append(self._joint_excess(q))
+        joint_excess = np.concatenate(excess) if excess else None
+        if self.needs_measures:
+            every = _concatenate_measures(parts, task.n_joints)
+            return every.evaluation(), every, joint_excess
+        if not parts:
+            empty = np.empty((0, task.n_joints))
+            return Evaluation(work=empty, peak_torque=empty.copy()), None, joint_excess
+        return (Evaluation(work=np.concatenate([p.work for p in parts]),
+                           peak_torque=np.concatenate([p.peak_torque for p in parts])),
+                None, joint_excess)
+
+    def _analytic_measures(self, genomes: np.ndarray, refine: int) -> Measures:
+        """Every measure of an analytic family: on its own quadrature (``refine`` 1) or with the
+        trapezoid rule on a grid ``refine`` times finer than the task's, in chunks."""
+        task, family = self.task, self.family
+        if refine == 1:
+            n_nodes = family.quadrature(genomes[:1], task)[0].shape[-1]
+        else:
+            fine = task.refined(refine)
+            n_nodes = fine.steps + 1
+            fine_weights = trapezoid_weights(n_nodes, fine.dt)
+        step = max(1, STATE_CHUNK_SAMPLES // n_nodes)
+        parts = []
+        for start in range(0, genomes.shape[0], step):
+            block = genomes[start:start + step]
+            if refine == 1:
+                times, weights = family.quadrature(block, task)
+            else:
+                times, weights = fine.times, fine_weights
+            q, qd, qdd = family.states(block, times, task)
+            parts.append(weighted_measures(torques(q, qd, qdd, self.robot), qd, weights))
+        return _concatenate_measures(parts, task.n_joints)
+
+
+def _concatenate_measures(parts: list[Measures], n_joints: int) -> Measures:
+    """One :class:`Measures` of several chunks' (each (P_k, J)), in order."""
+    names = ("work", "positive_work", "squared_torque", "peak_torque")
+    if not parts:
+        return Measures(*(np.empty((0, n_joints)) for _ in names))
+    return Measures(**{name: np.concatenate([getattr(p, name) for p in parts]) for name in names})

@@ -1,0 +1,661 @@
+"""Timings of the evaluators and of a whole GA generation.
+
+Evaluators: a naive per-sample loop, the numpy path, the fused numba path on stored angles, and
+the knots kernel (:func:`search.dynamics.closed_form_kernels.evaluate_knots`), which generates the angles inside the
+kernel; the latter is compared with what it replaces, numpy's generation
+(:func:`search.trajectories.techniques.blended_path`) followed by the fused evaluation.
+
+GA generation: ``GeneticAlgorithm.step()`` of ``configs/paper_ga_multisegment.yaml`` (3 via
+points and a searched blend; its population set to P, its grid to the benchmark's samples), on
+one core (``threads=1``) and on all of numba's threads, with the share of the generation spent in
+``Problem.evaluate`` (trajectory generation + evaluation) and, in a separate instrumented pass on
+one core, where the rest goes (DEAP's clone, selection, crossover and mutation, and the archive
+and bookkeeping of ``Algorithm.evaluate``).
+
+Throughput is in samples per second, where the samples of a batch are P * (N + 1): every
+trajectory sample counted once (P trajectories of N + 1 samples each); for a GA generation, the
+individuals it evaluates (P minus the unchanged elites, usually) times N + 1. Every timing is the
+median of ``repeats`` calls with ``time.perf_counter``, after one warm-up call (which also pays
+numba's compilation, or loads it from numba's cache). The trajectories are realistic ones: the
+3-via-point multi-segment family with random genomes within its bounds, on the paper's task.
+
+    search bench                      # the default sizes, tables on stdout
+    search bench --sizes 1000 --json  # the raw result
+    search bench --large 100000       # time and peak memory of 100,000 genomes at once
+
+Recursive Newton-Euler (:func:`benchmark_rne`): the fused RNE kernel of any arm
+(:mod:`search.dynamics.rne_kernels`) for J = 2, 3 and 6 links on one and two threads, and on the paper's arm
+against the closed-form kernel it replaces there.
+
+A hook for timings measured elsewhere: ``extra_timings`` in the result, a dict of name -> seconds
+that :func:`format_table` prints as it finds it.
+
+Each phase (the naive loop, each batch size, each GA population, the large evaluation) announces
+itself in one line through ``say`` (stderr by default, so ``--json`` output stays clean; None for
+silence).
+"""
+from __future__ import annotations
+
+import dataclasses
+import gc
+import os
+import platform
+import statistics
+import subprocess
+import time
+from pathlib import Path
+import sys
+from typing import Callable
+
+import numpy as np
+
+from search.dynamics import closed_form_kernels, rne, rne_kernels
+from search.dynamics.arm import Arm
+from search.dynamics.inverse import bias_vector, evaluate_numpy, mass_matrix
+from search.trajectories.via_points import MultiSegment
+from search.trajectories.techniques import blended_path
+from search.dynamics.task import Task
+
+
+def say_stderr(text: str) -> None:
+    """One progress line on stderr."""
+    print(f"search: {text}", file=sys.stderr, flush=True)
+
+
+def _tell(say: Callable[[str], None] | None, text: str) -> None:
+    if say is not None:
+        say(text)
+
+
+def naive_evaluate(q: np.ndarray, dt: float, robot: Arm) -> tuple[np.ndarray, np.ndarray]:
+    """The textbook loop: for every trajectory and sample, build the 3x3 A and the 3-vector b.
+
+    Args:
+        q: joint angles in rad, shape (P, N + 1, 3).
+        dt: time step in s.
+        robot: a 3-link arm.
+
+    Returns:
+        (work in J, peak |Gamma| in Nm), each (P, 3).
+    """
+    n_traj, n_samples, n_joints = q.shape
+    work = np.zeros((n_traj, n_joints))
+    peak = np.zeros((n_traj, n_joints))
+    for p in range(n_traj):
+        for k in range(n_samples - 2):
+            qd = (q[p, k + 1] - q[p, k]) / dt
+            qdd = ((q[p, k + 2] - q[p, k + 1]) / dt - qd) / dt
+            torque = mass_matrix(q[p, k], robot) @ qdd - bias_vector(q[p, k], qd, robot)
+            work[p] += np.abs(torque * qd) * dt
+            peak[p] = np.maximum(peak[p], np.abs(torque))
+    return work, peak
+
+
+def _median_time(call: Callable[[], object], repeats: int) -> float:
+    call()  # warm-up: JIT or cache load, first-touch of memory
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        call()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def machine_info() -> dict:
+    """CPU model, core count, load, library versions and numba's threads for the table header."""
+    model = platform.processor() or platform.machine()
+    try:
+        lscpu = subprocess.run(["lscpu"], capture_output=True, text=True, timeout=5).stdout
+        for line in lscpu.splitlines():
+            if line.startswith("Model name:"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except (OSError, subprocess.SubprocessError):
+        pass
+    info = {
+        "cpu": model,
+        "cores": os.cpu_count(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "load_average_1min": round(os.getloadavg()[0], 2) if hasattr(os, "getloadavg") else None,
+        "numba": None,
+        "numba_threads": None,
+    }
+    if closed_form_kernels.numba_available():
+        import numba
+        info["numba"] = numba.__version__
+        info["numba_threads"] = numba.get_num_threads()
+    return info
+
+
+#: The GA a generation is timed on (its population and grid are set by the benchmark).
+GA_CONFIG = Path(__file__).resolve().parent.parent / "configs" / "paper_ga_multisegment.yaml"
+
+
+def knots(n_traj: int, samples: int, seed: int = 0
+          ) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], Task]:
+    """Knots of random 3-via-point multi-segment trajectories on the paper's task.
+
+    Args:
+        n_traj: P.
+        samples: N + 1 samples per trajectory.
+        seed: seed of the genome draw.
+
+    Returns:
+        ((knot_times, knot_values, blend), the task): the arguments of
+        :func:`search.trajectories.techniques.blended_path` after the sample times.
+    """
+    task = Task.paper(steps=samples - 1)
+    family = MultiSegment(via_points=3)
+    low, high = family.bounds(task.n_joints)
+    genomes = np.random.default_rng(seed).uniform(low, high, size=(n_traj, low.size))
+    return family.knots(genomes, task), task
+
+
+def trajectories(n_traj: int, samples: int, seed: int = 0) -> tuple[np.ndarray, Task]:
+    """The trajectories of :func:`knots` (same arguments).
+
+    Returns:
+        (q in rad of shape (P, N + 1, 3), the task).
+    """
+    arrays, task = knots(n_traj, samples, seed)
+    return blended_path(task.times, *arrays), task
+
+
+def _max_rel_diff(got, reference) -> float:
+    return float(max(
+        np.max(np.abs(got.work - reference.work) / np.abs(reference.work)),
+        np.max(np.abs(got.peak_torque - reference.peak_torque) / np.abs(reference.peak_torque))))
+
+
+def run_benchmark(sizes: tuple[int, ...] = (20, 200, 1000), samples: int = 2001,
+                  repeats: int = 5, naive_trajectories: int = 2, seed: int = 0,
+                  ga: bool = True, rne_joints: tuple[int, ...] = (2, 3, 6),
+                  say: Callable[[str], None] | None = say_stderr) -> dict:
+    """Time the evaluators on batches of ``sizes`` trajectories of ``samples`` samples.
+
+    Args:
+        sizes: batch sizes P to time the numpy and fused paths on.
+        samples: N + 1, samples per trajectory.
+        repeats: timed calls per measurement (the median is kept), after one warm-up.
+        naive_trajectories: P for the naive per-sample loop (slow: keep it small).
+        seed: seed of the random genomes (and of the GA).
+        ga: also time GA generations (:func:`run_ga_benchmark`) for the same sizes.
+        rne_joints: the J to time the recursive Newton-Euler kernel on (:func:`benchmark_rne`,
+            with P the largest of ``sizes``, on 1 and 2 threads); empty to skip it.
+        say: where each phase announces itself (None: nowhere).
+
+    Returns:
+        A JSON-serialisable dict: ``machine`` (see :func:`machine_info`), ``samples``,
+        ``repeats``, ``naive`` (P, seconds, samples_per_s), ``rows`` (one per size: P, seconds and
+        samples/s of ``numpy``, ``fused_1`` (one thread), ``fused_all`` (all numba threads), the
+        ratios ``fused_1_over_numpy``, ``fused_all_over_numpy``, ``all_over_1``, and
+        ``max_rel_diff`` of the fused objectives from numpy's; and for the generation:
+        ``generate`` (numpy's blended_path alone), ``generate_fused_1`` (it plus ``fused_1``),
+        ``knots_1`` and ``knots_all`` (the knots kernel), the ratios
+        ``knots_1_over_generate_fused_1`` and ``knots_all_over_1``, ``knots_max_rel_diff`` from
+        numpy's objectives and ``knots_equal_fused``), ``ga`` (see :func:`run_ga_benchmark`;
+        empty when ``ga`` is False), ``rne`` (see :func:`benchmark_rne`; None without numba or
+        ``rne_joints``), and ``extra_timings``, an empty dict of name -> seconds for timings
+        measured elsewhere.
+    """
+    if samples < 4 or repeats < 1 or naive_trajectories < 1 or min(sizes, default=0) < 1:
+        raise ValueError(f"need samples >= 4, repeats >= 1 and batch sizes >= 1; got "
+                         f"samples={samples}, repeats={repeats}, sizes={tuple(sizes)}, "
+                         f"naive_trajectories={naive_trajectories}")
+    robot = Arm.paper()
+    result: dict = {"machine": machine_info(), "samples": samples, "repeats": repeats,
+                    "samples_definition": "P * (N + 1): every trajectory sample counted once",
+                    "rows": [], "extra_timings": {}}
+
+    q, task = trajectories(naive_trajectories, samples, seed)
+    _tell(say, f"bench: the naive per-sample loop, P = {naive_trajectories} trajectories of "
+               f"{samples} samples...")
+    seconds = _median_time(lambda: naive_evaluate(q, task.dt, robot), max(1, min(repeats, 3)))
+    result["naive"] = {"P": naive_trajectories, "seconds": seconds,
+                       "samples_per_s": q.shape[0] * q.shape[1] / seconds}
+
+    have_numba = closed_form_kernels.numba_available()
+    threads = result["machine"]["numba_threads"]
+    for n_traj in sizes:
+        _tell(say, f"bench: numpy, fused and knots evaluators, P = {n_traj} trajectories "
+                   f"(median of {repeats} calls each)...")
+        arrays, task = knots(n_traj, samples, seed)
+        q = blended_path(task.times, *arrays)
+        count = q.shape[0] * q.shape[1]
+        row: dict = {"P": n_traj, "samples": count}
+        row["numpy_s"] = _median_time(lambda: evaluate_numpy(q, task.dt, robot), repeats)
+        row["generate_s"] = _median_time(lambda: blended_path(task.times, *arrays), repeats)
+        if have_numba:
+            row["fused_1_s"] = _median_time(
+                lambda: closed_form_kernels.evaluate_fused(q, task.dt, robot, threads=1), repeats)
+            row["fused_all_s"] = _median_time(
+                lambda: closed_form_kernels.evaluate_fused(q, task.dt, robot, threads=threads), repeats)
+            row["knots_1_s"] = _median_time(
+                lambda: closed_form_kernels.evaluate_knots(*arrays, task.times, task.dt, robot, threads=1),
+                repeats)
+            row["knots_all_s"] = _median_time(
+                lambda: closed_form_kernels.evaluate_knots(*arrays, task.times, task.dt, robot,
+                                             threads=threads), repeats)
+            row["generate_fused_1_s"] = row["generate_s"] + row["fused_1_s"]
+            reference = evaluate_numpy(q, task.dt, robot)
+            got = closed_form_kernels.evaluate_fused(q, task.dt, robot)
+            from_knots = closed_form_kernels.evaluate_knots(*arrays, task.times, task.dt, robot)
+            row["max_rel_diff"] = _max_rel_diff(got, reference)
+            row["knots_max_rel_diff"] = _max_rel_diff(from_knots, reference)
+            row["knots_equal_fused"] = bool(
+                np.array_equal(from_knots.work, got.work)
+                and np.array_equal(from_knots.peak_torque, got.peak_torque))
+        for name in ("numpy", "fused_1", "fused_all", "generate_fused_1", "knots_1",
+                     "knots_all"):
+            if f"{name}_s" in row:
+                row[f"{name}_samples_per_s"] = count / row[f"{name}_s"]
+        if have_numba:
+            row["fused_1_over_numpy"] = row["numpy_s"] / row["fused_1_s"]
+            row["fused_all_over_numpy"] = row["numpy_s"] / row["fused_all_s"]
+            row["all_over_1"] = row["fused_1_s"] / row["fused_all_s"]
+            row["knots_1_over_generate_fused_1"] = row["generate_fused_1_s"] / row["knots_1_s"]
+            row["knots_all_over_1"] = row["knots_1_s"] / row["knots_all_s"]
+        result["rows"].append(row)
+    result["ga"] = run_ga_benchmark(sizes, samples, repeats, seed, say) if ga else []
+    result["rne"] = None
+    if have_numba and rne_joints:
+        n_traj = max(sizes)
+        _tell(say, f"bench: recursive Newton-Euler kernel, J = {', '.join(map(str, rne_joints))}, "
+                   f"P = {n_traj} trajectories, 1 and 2 threads, and the paper's arm against "
+                   f"the closed form...")
+        result["rne"] = benchmark_rne(n_traj, samples, repeats, joints=tuple(rne_joints),
+                                      seed=seed)
+    return result
+
+
+class _Clock:
+    """Wraps callables to add their wall time to named totals (for the GA breakdown)."""
+
+    def __init__(self) -> None:
+        self.totals: dict[str, float] = {}
+
+    def wrap(self, name: str, call: Callable) -> Callable:
+        self.totals.setdefault(name, 0.0)
+
+        def timed(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return call(*args, **kwargs)
+            finally:
+                self.totals[name] += time.perf_counter() - start
+        return timed
+
+
+def _time_generations(problem, config, repeats: int, seed: int,
+                      breakdown: bool = False) -> dict:
+    """Median wall time of ``step()`` and of the ``Problem.evaluate`` inside it.
+
+    With ``breakdown``, DEAP's operators and ``Algorithm.evaluate`` are wrapped too and the
+    median per-generation seconds of each part are returned instead (the wrappers add a little).
+    """
+    from search.problem import archive as archive_module
+    from search.algorithms.ga import GeneticAlgorithm
+    from search.runs.runner import one_generation
+    clock = _Clock()
+    problem = dataclasses.replace(problem)  # a private copy whose evaluate is timed
+    object.__setattr__(problem, "evaluate", clock.wrap("evaluate", problem.evaluate))
+    algorithm = GeneticAlgorithm(*problem.bounds(), config.algorithm, seed)
+    archive = archive_module.Archive(problem.n_genes, (1.0, 1.0))
+    if breakdown:
+        for name in ("clone", "select", "mate", "mutate"):
+            algorithm.toolbox.register(name, clock.wrap(name, getattr(algorithm.toolbox, name)))
+        archive.add = clock.wrap("archive", archive.add)
+    one_generation(algorithm, problem, archive)
+    one_generation(algorithm, problem, archive)  # warm-up
+    gc.freeze()       # as search.runs.runner does before a run's loop
+    steps, parts, evaluated = [], [], []
+    for _ in range(repeats):
+        for name in clock.totals:
+            clock.totals[name] = 0.0
+        before = archive.evaluations
+        start = time.perf_counter()
+        one_generation(algorithm, problem, archive)
+        steps.append(time.perf_counter() - start)
+        parts.append(dict(clock.totals))
+        evaluated.append(archive.evaluations - before)
+    out = {"step_s": statistics.median(steps),
+           "evaluate_s": statistics.median(part["evaluate"] for part in parts),
+           "evaluate_share": sum(part["evaluate"] for part in parts) / sum(steps),
+           "evaluated": statistics.median(evaluated)}
+    if breakdown:
+        seconds = {name: statistics.median(part[name] for part in parts) for name in clock.totals}
+        seconds["archive_and_bookkeeping"] = seconds.pop("archive")
+        seconds["other"] = out["step_s"] - sum(seconds.values())
+        out["breakdown_s"] = seconds
+    return out
+
+
+def run_ga_benchmark(sizes: tuple[int, ...] = (20, 200, 1000), samples: int = 2001,
+                     repeats: int = 5, seed: int = 0,
+                     say: Callable[[str], None] | None = say_stderr) -> list[dict]:
+    """Time GA generations (see the module docstring) for populations ``sizes``; ``say``
+    hears of each population.
+
+    Returns:
+        One dict per P: ``P``, ``samples`` (N + 1), ``evaluated`` (individuals evaluated per
+        generation), ``one_core`` and ``all_cores`` (``step_s``, ``evaluate_s``,
+        ``evaluate_share``, ``samples_per_s``), ``all_over_1``, and ``breakdown_s`` (one core:
+        seconds per generation in evaluate, clone, select, mate, mutate, archive_and_bookkeeping
+        and other). Empty without numba (the numpy path would take minutes) or when the GA config
+        is not found beside the package.
+    """
+    if not closed_form_kernels.numba_available() or not GA_CONFIG.exists():
+        return []
+    from search.config import MIN_BLEND_STEPS, ConfigError, load_config
+    from search.config.build import build_problem
+    rows = []
+    for n_traj in sizes:
+        overrides = [("algorithm.population", n_traj), ("task.steps", samples - 1)]
+        try:
+            config, _ = load_config(GA_CONFIG, overrides)
+        except ConfigError:  # a coarse grid: raise the shortest blend to 10 of its steps
+            config, _ = load_config(GA_CONFIG)
+            low, high = config.family.blend_bounds
+            shortest = MIN_BLEND_STEPS * config.task.duration / (samples - 1)
+            overrides.append(("family.blend_bounds", [max(low, shortest), high]))
+            try:
+                config, _ = load_config(GA_CONFIG, overrides)
+            except ConfigError as error:
+                rows.append({"P": n_traj, "samples": samples, "skipped": error.message})
+                continue
+        problem = build_problem(config)
+        _tell(say, f"bench: GA generations of {n_traj} individuals, one core and all cores, "
+                   f"then where one core's time goes...")
+        row: dict = {"P": n_traj, "samples": samples}
+        for label, threads in (("one_core", 1), ("all_cores", None)):
+            timing = _time_generations(dataclasses.replace(problem, threads=threads), config,
+                                       repeats, seed)
+            timing["samples_per_s"] = timing["evaluated"] * samples / timing["step_s"]
+            row["evaluated"] = timing.pop("evaluated")
+            row[label] = timing
+        row["all_over_1"] = row["one_core"]["step_s"] / row["all_cores"]["step_s"]
+        row["breakdown_s"] = _time_generations(dataclasses.replace(problem, threads=1), config,
+                                               repeats, seed, breakdown=True)["breakdown_s"]
+        rows.append(row)
+    return rows
+
+
+def format_table(result: dict) -> str:
+    """The benchmark result as a plain-text (Markdown) table, machine first."""
+    machine = result["machine"]
+    numba_text = (f"numba {machine['numba']}, {machine['numba_threads']} threads"
+                  if machine["numba"] else "numba not installed")
+    lines = [
+        f"machine: {machine['cpu']}, {machine['cores']} cores; python {machine['python']}, "
+        f"numpy {machine['numpy']}, {numba_text}; 1-min load average at start "
+        f"{machine['load_average_1min']}",
+        f"samples = P * (N + 1) with N + 1 = {result['samples']} samples per trajectory; "
+        f"times are medians of {result['repeats']} calls after a warm-up",
+        "",
+        "| path | P | time (ms) | samples/s |",
+        "|---|---:|---:|---:|",
+    ]
+    naive = result["naive"]
+    lines.append(f"| naive loop (3x3 A, b per sample) | {naive['P']} | "
+                 f"{naive['seconds'] * 1e3:.1f} | {naive['samples_per_s']:.3g} |")
+    threads = machine["numba_threads"]
+    labels = {"numpy": "numpy (evaluate_numpy)", "fused_1": "fused, 1 thread",
+              "fused_all": f"fused, {threads} threads",
+              "generate_fused_1": "numpy generation + fused, 1 thread",
+              "knots_1": "knots kernel (generation inside), 1 thread",
+              "knots_all": f"knots kernel (generation inside), {threads} threads"}
+    for row in result["rows"]:
+        for name, label in labels.items():
+            if f"{name}_s" in row:
+                lines.append(f"| {label} | {row['P']} | {row[f'{name}_s'] * 1e3:.1f} | "
+                             f"{row[f'{name}_samples_per_s']:.3g} |")
+    ratio_rows = [row for row in result["rows"] if "fused_1_over_numpy" in row]
+    if ratio_rows:
+        lines += ["", "| P | fused 1 thread / numpy | fused all / numpy | all threads / 1 thread "
+                      "| max rel. diff. from numpy |", "|---:|---:|---:|---:|---:|"]
+        for row in ratio_rows:
+            lines.append(f"| {row['P']} | {row['fused_1_over_numpy']:.2f}x | "
+                         f"{row['fused_all_over_numpy']:.2f}x | {row['all_over_1']:.2f}x | "
+                         f"{row['max_rel_diff']:.1e} |")
+        lines += ["", "| P | numpy generation (ms) | knots kernel 1 thread / (numpy generation "
+                      "+ fused 1 thread) | knots all threads / 1 thread | knots max rel. diff. "
+                      "from numpy | knots == fused, bit for bit |",
+                  "|---:|---:|---:|---:|---:|---|"]
+        for row in ratio_rows:
+            lines.append(f"| {row['P']} | {row['generate_s'] * 1e3:.1f} | "
+                         f"{row['knots_1_over_generate_fused_1']:.2f}x | "
+                         f"{row['knots_all_over_1']:.2f}x | {row['knots_max_rel_diff']:.1e} | "
+                         f"{'yes' if row['knots_equal_fused'] else 'NO'} |")
+    ga_rows = result.get("ga") or []
+    timed = [row for row in ga_rows if "skipped" not in row]
+    if ga_rows:
+        lines += ["", f"GA generation (GeneticAlgorithm.step() of {GA_CONFIG.name}, population P, "
+                      f"N + 1 = {result['samples']}; share = time in Problem.evaluate, i.e. "
+                      "trajectory generation + evaluation; samples/s = individuals evaluated x "
+                      "(N + 1) / generation time)", "",
+                  "| P | evaluated | ms, 1 core | share, 1 core | samples/s, 1 core "
+                  f"| ms, {threads} threads | share, {threads} threads | samples/s, {threads} "
+                  "threads | all / 1 |", "|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+        for row in ga_rows:
+            if "skipped" in row:
+                lines.append(f"| {row['P']} | skipped: {row['skipped']} | | | | | | | |")
+                continue
+            one, every = row["one_core"], row["all_cores"]
+            lines.append(f"| {row['P']} | {row['evaluated']:g} | {one['step_s'] * 1e3:.1f} | "
+                         f"{one['evaluate_share']:.0%} | {one['samples_per_s']:.3g} | "
+                         f"{every['step_s'] * 1e3:.1f} | {every['evaluate_share']:.0%} | "
+                         f"{every['samples_per_s']:.3g} | {row['all_over_1']:.2f}x |")
+    if timed:
+        parts = list(timed[0]["breakdown_s"])
+        lines += ["", "Where a 1-core GA generation goes (ms; instrumented pass, so the total "
+                      "is a little above the table's)", "",
+                  "| P | " + " | ".join(parts) + " |", "|---:|" + "---:|" * len(parts)]
+        for row in timed:
+            lines.append(f"| {row['P']} | " + " | ".join(
+                f"{row['breakdown_s'][part] * 1e3:.2f}" for part in parts) + " |")
+    if result.get("rne"):
+        lines += ["", format_rne_benchmark(result["rne"])]
+    if result.get("extra_timings"):
+        lines += ["", "| extra timing | time (s) |", "|---|---:|"]
+        lines += [f"| {name} | {seconds:.4g} |"
+                  for name, seconds in result["extra_timings"].items()]
+    return "\n".join(lines) + "\n"
+
+
+# ------------------------------------------------------------------- recursive Newton-Euler
+
+def rne_arm(n_joints: int) -> Arm:
+    """The arm the benchmark times for J links: the general case, vertical plane and payload.
+
+    J homogeneous bars of 0.1 m and 0.2 kg each, a 0.05 kg payload with 1e-5 kg m^2 of inertia,
+    g = 9.81 m/s^2 (so the sincos of theta_1 that gravity needs is timed too).
+    """
+    return Arm(lengths=(0.1,) * n_joints, masses=(0.2,) * n_joints, payload_mass=0.05,
+               payload_inertia=1e-5, gravity=9.81, name=f"benchmark-{n_joints}")
+
+
+def rne_trajectories(n_joints: int, n_traj: int, samples: int, seed: int = 0,
+                     start: tuple[float, ...] | None = None,
+                     end: tuple[float, ...] | None = None) -> tuple[np.ndarray, Task]:
+    """Realistic trajectories: the 3-via-point multi-segment family, random genomes in bounds.
+
+    Args:
+        n_joints: J.
+        n_traj: P.
+        samples: N + 1 per trajectory, over 20 s.
+        seed: seed of the postures (when not given) and of the genomes.
+        start, end: the postures in rad (default: uniform in [-pi/2, pi/2] per joint).
+
+    Returns:
+        (q in rad of shape (P, N + 1, J), the task).
+    """
+    rng = np.random.default_rng(seed)
+    if start is None:
+        start = tuple(rng.uniform(-np.pi / 2, np.pi / 2, n_joints))
+    if end is None:
+        end = tuple(rng.uniform(-np.pi / 2, np.pi / 2, n_joints))
+    task = Task(start=start, end=end, duration=20.0, steps=samples - 1)
+    family = MultiSegment(via_points=3)
+    low, high = family.bounds(n_joints)
+    genomes = rng.uniform(low, high, size=(n_traj, low.size))
+    return family.trajectories(genomes, task), task
+
+
+def _median_times_alternating(calls: dict, repeats: int) -> dict:
+    """Median wall time in s of each call, after a warm-up of each (compilation, first touch).
+
+    The calls take turns, so that a change of the machine's load in the meantime (other
+    processes) affects them alike and their ratios stay fair.
+    """
+    for call in calls.values():
+        call()
+    times: dict = {name: [] for name in calls}
+    for _ in range(repeats):
+        for name, call in calls.items():
+            start = time.perf_counter()
+            call()
+            times[name].append(time.perf_counter() - start)
+    return {name: statistics.median(values) for name, values in times.items()}
+
+
+def _max_rel_diff_fields(got, reference, fields) -> float:
+    return float(max(np.max(np.abs(getattr(got, f) - getattr(reference, f))
+                            / np.abs(getattr(reference, f))) for f in fields))
+
+
+def benchmark_rne(n_traj: int = 1000, samples: int = 2001, repeats: int = 5,
+                  joints: tuple[int, ...] = (2, 3, 6), threads: tuple[int, ...] = (1, 2),
+                  check_trajectories: int = 8, seed: int = 0) -> dict:
+    """Time the RNE kernel for several J, and against the closed-form kernel on the paper's arm.
+
+    Every timing is the median of ``repeats`` calls after one warm-up call, the calls compared
+    in a row (work + peak and all measures; closed form and RNE) taking turns; throughput is in
+    samples per second, samples = P * (N + 1) (every trajectory sample counted once, as
+    ``search bench`` does).
+
+    Args:
+        n_traj: P, trajectories per call.
+        samples: N + 1, samples per trajectory.
+        repeats: timed calls per figure.
+        joints: the J to time, each on :func:`rne_arm` (gravity and a payload).
+        threads: numba thread counts to time (those above numba's maximum are skipped).
+        check_trajectories: trajectories on which the kernel is compared with the numpy RNE.
+        seed: seed of the trajectories.
+
+    Returns:
+        A JSON-serialisable dict: ``P``, ``samples``, ``repeats``, ``samples_definition``,
+        ``rows`` (one per J and thread count: ``J``, ``threads``, ``evaluate_s`` and
+        ``evaluate_samples_per_s`` (work and peak, :func:`search.dynamics.rne_kernels.evaluate_rne_fused`),
+        ``measures_s`` and ``measures_samples_per_s`` (all four measures,
+        :func:`search.dynamics.rne_kernels.measures_fused`), ``max_rel_diff`` of the measures from
+        :func:`search.dynamics.rne.measures_rne`), and ``paper`` (one per thread count, on the paper's
+        arm and trajectories like ``search bench``'s: ``closed_s`` and ``closed_samples_per_s``
+        of :func:`search.dynamics.closed_form_kernels.evaluate_fused`, ``rne_s`` and ``rne_samples_per_s`` of
+        :func:`search.dynamics.rne_kernels.evaluate_rne_fused`, ``rne_over_closed`` (time ratio),
+        ``max_rel_diff``).
+
+    Raises:
+        ImportError: numba is not installed.
+    """
+    rne_kernels._require_numba()
+    import numba
+    if n_traj < 1 or samples < 4 or repeats < 1:
+        raise ValueError(f"need n_traj >= 1, samples >= 4, repeats >= 1; got {n_traj}, "
+                         f"{samples}, {repeats}")
+    threads = tuple(t for t in threads if 1 <= t <= numba.config.NUMBA_NUM_THREADS)
+    count = n_traj * samples
+    result: dict = {"P": n_traj, "samples": samples, "repeats": repeats,
+                    "samples_definition": "P * (N + 1): every trajectory sample counted once",
+                    "rows": [], "paper": []}
+    for n_joints in joints:
+        arm = rne_arm(n_joints)
+        q, task = rne_trajectories(n_joints, n_traj, samples, seed)
+        check = q[:check_trajectories]
+        fields = ("work", "positive_work", "squared_torque", "peak_torque")
+        max_rel_diff = _max_rel_diff_fields(rne_kernels.measures_fused(check, task.dt, arm),
+                                            rne.measures_rne(check, task.dt, arm), fields)
+        for count_threads in threads:
+            row = {"J": n_joints, "threads": count_threads, "max_rel_diff": max_rel_diff}
+            row.update(_median_times_alternating({
+                "evaluate_s": lambda: rne_kernels.evaluate_rne_fused(q, task.dt, arm,
+                                                                   threads=count_threads),
+                "measures_s": lambda: rne_kernels.measures_fused(q, task.dt, arm,
+                                                               threads=count_threads)},
+                repeats))
+            row["evaluate_samples_per_s"] = count / row["evaluate_s"]
+            row["measures_samples_per_s"] = count / row["measures_s"]
+            result["rows"].append(row)
+    robot = Arm.paper()
+    arm = robot
+    q, task = rne_trajectories(3, n_traj, samples, seed,
+                               start=tuple(np.radians([-60.0, 100.0, -20.0])),
+                               end=tuple(np.radians([75.0, 60.0, 20.0])))
+    check = q[:check_trajectories]
+    max_rel_diff = _max_rel_diff_fields(rne_kernels.evaluate_rne_fused(check, task.dt, arm),
+                                        closed_form_kernels.evaluate_fused(check, task.dt, robot),
+                                        ("work", "peak_torque"))
+    for count_threads in threads:
+        row = {"threads": count_threads, "max_rel_diff": max_rel_diff}
+        row.update(_median_times_alternating({
+            "closed_s": lambda: closed_form_kernels.evaluate_fused(q, task.dt, robot, threads=count_threads),
+            "rne_s": lambda: rne_kernels.evaluate_rne_fused(q, task.dt, arm,
+                                                          threads=count_threads)},
+            repeats))
+        row["closed_samples_per_s"] = count / row["closed_s"]
+        row["rne_samples_per_s"] = count / row["rne_s"]
+        row["rne_over_closed"] = row["rne_s"] / row["closed_s"]
+        result["paper"].append(row)
+    return result
+
+
+def format_rne_benchmark(result: dict) -> str:
+    """The result of :func:`benchmark_rne` as Markdown tables."""
+    lines = [f"RNE kernel: P = {result['P']} trajectories x {result['samples']} samples, "
+             f"medians of {result['repeats']} calls after a warm-up; samples/s = P (N + 1) / time",
+             "", "| J | threads | work + peak: ms | samples/s | all four measures: ms | samples/s "
+                 "| max rel. diff. from numpy RNE |",
+             "|---:|---:|---:|---:|---:|---:|---:|"]
+    for row in result["rows"]:
+        lines.append(f"| {row['J']} | {row['threads']} | {row['evaluate_s'] * 1e3:.1f} | "
+                     f"{row['evaluate_samples_per_s']:.3g} | {row['measures_s'] * 1e3:.1f} | "
+                     f"{row['measures_samples_per_s']:.3g} | {row['max_rel_diff']:.1e} |")
+    lines += ["", "Paper's arm (J = 3, horizontal plane): closed form (search.dynamics.closed_form_kernels) against RNE",
+              "", "| threads | closed form: ms | samples/s | RNE: ms | samples/s | RNE / closed "
+                  "| max rel. diff. |", "|---:|---:|---:|---:|---:|---:|---:|"]
+    for row in result["paper"]:
+        lines.append(f"| {row['threads']} | {row['closed_s'] * 1e3:.1f} | "
+                     f"{row['closed_samples_per_s']:.3g} | {row['rne_s'] * 1e3:.1f} | "
+                     f"{row['rne_samples_per_s']:.3g} | {row['rne_over_closed']:.2f}x | "
+                     f"{row['max_rel_diff']:.1e} |")
+    return "\n".join(lines)
+
+
+def run_large(count: int = 100_000, samples: int = 2001, seed: int = 0,
+              say: Callable[[str], None] | None = say_stderr) -> dict:
+    """Evaluate ``count`` random genomes of the GA config in one ``Problem.evaluate`` call
+    (announced through ``say``).
+
+    Returns:
+        ``count``, ``samples``, ``seconds`` and ``peak_rss_mb``: this process's peak resident
+        memory (``getrusage``) afterwards, which bounds the call's own.
+    """
+    import resource
+
+    from search.config import load_config
+    from search.config.build import build_problem
+    shortest = max(0.1, 10 * 20.0 / (samples - 1))  # the 10-step blend minimum on this grid
+    config, _ = load_config(Path(__file__).resolve().parents[1] / "configs" /
+                            "paper_ga_multisegment.yaml",
+                            [("task.steps", samples - 1), ("family.blend_bounds", [shortest, 10.0])])
+    problem = build_problem(config)
+    low, high = problem.bounds()
+    genomes = np.random.default_rng(seed).uniform(low, high, size=(count, low.size))
+    problem.evaluate(genomes[:2])  # compile or load the kernels first
+    _tell(say, f"bench: {count} trajectories x {samples} samples in one Problem.evaluate...")
+    began = time.perf_counter()
+    problem.evaluate(genomes)
+    seconds = time.perf_counter() - began
+    peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return {"count": count, "samples": samples, "seconds": seconds,
+            "peak_rss_mb": peak_kb / 1024}

@@ -1,0 +1,451 @@
+"""One run, from a config to its results folder: the project's single run path.
+
+``run(config, out)`` is what the CLI, batches and ``search reproduce`` call. It checks the size
+of what the config asks for, takes the results folder (see ``results.RunDirectory``), runs the
+job the config names (a search, or the paper's Table 1), writes the results, draws the figures
+and returns a :class:`RunResult` with numpy arrays.
+
+A search's loop belongs to this module, not to the algorithms (they are ask/tell objects)::
+
+    genomes = algorithm.ask(); objectives = problem.evaluate(genomes)
+    algorithm.tell(genomes, objectives); archive.add(genomes, objectives); log; checkpoint
+
+SIGINT, SIGTERM and SIGHUP only set a flag, which the loop reads between generations: no signal
+ever lands inside a compiled kernel. The run then writes its checkpoint and stops with
+:class:`Interrupted`, whose message says how to resume.
+
+Files of a search run (each written atomically, ``convergence.csv`` appended a row at a time):
+
+* ``convergence.csv``: one row per generation (columns in ``archive.LOG_COLUMNS``);
+* ``pareto.csv``: ``work,peak_torque,`` then the genes, for the non-dominated set of every
+  feasible genome the run evaluated, by increasing work;
+* ``best.json``: the lowest-work genome, its objectives, per-joint work and peaks, and the same
+  trajectory re-evaluated on a ``refine_factor`` times finer grid;
+* ``best_trajectory.csv``: that trajectory (``t,theta1..``), readable by ``search evaluate``;
+* ``checkpoint.json``: plain-data state every ``checkpoint_every`` generations (never a pickle);
+* ``config.yaml`` and ``manifest.json`` (see ``results.RunDirectory``).
+"""
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import gc
+import signal
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator, Sequence
+
+import numpy as np
+from threadpoolctl import threadpool_limits
+
+from search.algorithms import ALGORITHMS, Algorithm
+from search.problem.archive import LOG_COLUMNS, Archive, reference_note
+from search.config.build import build_problem, hypervolume_reference, work_bound
+from search.runs.checkpoint import (NAME as CHECKPOINT, CheckpointError, read_checkpoint, write_checkpoint)
+from search.config import ConfigError, RunConfig, load_config
+from search.dynamics.measures import MEASURE_UNITS, OBJECTIVES
+from search.problem.problem import Problem
+from search.results.folder import RunDirectory
+from search.results.files import (append_csv_rows, atomic_write_text, read_csv, read_json, write_csv, write_json)
+from search.runs.sizing import check_size
+from search.results.trajectory_csv import history_csv_text, write_trajectory_csv
+
+
+#: Least time in s between two periodic checkpoints: a run of many millisecond generations
+#: (CMA-ES) would otherwise spend its time writing them. The first one, the last one and the
+#: one an interrupt writes are always written; results never depend on when they were.
+CHECKPOINT_SECONDS = 5.0
+
+#: Budget keys a finished run may be resumed with larger values of, to continue it:
+#: ``search run C --resume --set algorithm.generations=300``.
+BUDGETS = ("algorithm.generations", "algorithm.evaluations")
+
+
+class Interrupted(Exception):
+    """The run was stopped by a signal after writing a checkpoint; the message says how to
+    resume."""
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """What a run produced, as arrays (the same as its files hold).
+
+    Attributes:
+        path: the results folder.
+        job: ``search`` or ``table1``.
+        summary: the headline figures (best work J, evaluations, hypervolume J Nm, wall time s).
+        front_genomes: genomes of the non-dominated set, shape (F, D), by increasing work.
+        front_objectives: their (work J, peak torque Nm), shape (F, 2).
+        best_genome: the lowest-work genome, shape (D,), or None (none feasible, or Table 1).
+        best: ``best.json`` as a dict (per-joint work and peaks, fine-grid figures), or None.
+        convergence: ``convergence.csv`` by column, each an array of one value per generation.
+        table1: for ``job: table1``, technique -> (W1, W2, W3, W, max_G1, max_G2, max_G3).
+    """
+
+    path: Path
+    job: str
+    summary: dict
+    front_genomes: np.ndarray
+    front_objectives: np.ndarray
+    best_genome: np.ndarray | None
+    best: dict | None
+    convergence: dict[str, np.ndarray]
+    table1: dict[str, tuple[float, ...]] | None = None
+
+
+def default_out_dir(name: str, root: Path = Path("results")) -> Path:
+    """results/NAME, or results/NAME-2, -3, ... when taken: a default never overwrites."""
+    candidate, number = root / name, 1
+    while candidate.exists() and (not candidate.is_dir() or any(candidate.iterdir())):
+        number += 1
+        candidate = root / f"{name}-{number}"
+    return candidate
+
+
+def run(config: RunConfig | str | Path, out: str | Path | None = None, *, force: bool = False,
+        resume: bool = False, progress: bool = True, threads: int | None = None,
+        plots: bool | None = None, seed: int | None = None,
+        overrides: dict | Sequence[tuple[str, object]] = (),
+        source: str | Path | None = None) -> RunResult:
+    """Run a config (a path to its YAML, or a loaded :class:`RunConfig`) into ``out``.
+
+    Args:
+        config: the run's config.
+        out: its results folder (default: ``results/NAME``, or ``NAME-2``... when taken).
+        force: replace an existing results folder of ours (only the files we made).
+        resume: continue an interrupted run from its checkpoint; a finished one is returned.
+        progress: show a progress bar.
+        threads: evaluator threads (None: all cores); the results do not depend on it.
+        plots: draw the figures (None: as the config's ``plots`` says).
+        seed: replaces the config's seed (when ``config`` is a path).
+        overrides: dotted keys and values, as ``--set`` gives them (when ``config`` is a path):
+            ``{"algorithm.generations": 20}``.
+        source: the config's file, for error messages when ``config`` is already loaded.
+
+    Raises:
+        ConfigError: the config is invalid or asks for more than the machine holds.
+        ResultsExistError: the folder cannot be used as asked.
+        CheckpointError: the checkpoint to resume from is damaged.
+        Interrupted: a signal stopped the run (after its checkpoint).
+    """
+    if not isinstance(config, RunConfig):
+        source = config
+        pairs = list(overrides.items()) if isinstance(overrides, dict) else list(overrides)
+        config = load_config(config, pairs, seed=seed)[0]
+    elif seed is not None or overrides:
+        raise TypeError("seed and overrides apply to a config file; for a loaded RunConfig "
+                        "use dataclasses.replace")
+    resolved = dataclasses.asdict(config)
+    try:
+        check_size(config)
+    except ConfigError as error:
+        raise ConfigError(source, error.key, error.message) from None
+    path = Path(out) if out is not None else default_out_dir(config.name)
+    draw = config.plots if plots is None else plots
+    kind = "table1" if config.job == "table1" else "run"
+    with RunDirectory(path, kind=kind, force=force, resume=resume) as run_dir:
+        extended = run_dir.ensure_same_config(resolved, BUDGETS) if run_dir.resumed else []
+        if extended and config.job != "table1":
+            refused = ALGORITHMS[config.algorithm.name].extension_refused(config.algorithm,
+                                                                          extended)
+            if refused:
+                raise ConfigError(source, *refused)
+        try:
+            return _run_job(config, resolved, run_dir, progress, threads, draw, bool(extended))
+        except Interrupted:
+            raise
+        except Exception as error:
+            if run_dir.manifest():   # started: say so in the manifest, for batches and users
+                run_dir.finish(status="failed",
+                               message=" ".join(f"{type(error).__name__}: {error}".split()))
+            raise
+
+
+def _run_job(config: RunConfig, resolved: dict, run_dir: RunDirectory, progress: bool,
+             threads: int | None, draw: bool, extended: bool = False) -> RunResult:
+    """The job a config names, in an open results folder (``extended``: a finished run given
+    a larger budget, continued from its last checkpoint)."""
+    if config.job == "table1":
+        from search.runs.table1 import run_table1
+        if progress:
+            print(f"search: Table 1: the paper's four techniques on {config.name}'s task...",
+                  file=sys.stderr, flush=True)
+        rows = run_table1(config, resolved, run_dir)
+        if draw:
+            _draw(run_dir.path, progress)
+        return RunResult(run_dir.path, "table1", {}, np.empty((0, 0)), np.empty((0, 2)),
+                         None, None, {}, table1=rows)
+    if run_dir.resumed and run_dir.completed and not extended:
+        return load_result(run_dir.path)
+    run_search(config, resolved, run_dir, progress=progress, threads=threads)
+    if draw:
+        _draw(run_dir.path, progress)
+    return load_result(run_dir.path)
+
+
+def load_result(path: Path) -> RunResult:
+    """The :class:`RunResult` of a finished search run, read from its files."""
+    from search.results.files import read_manifest
+    manifest = read_manifest(path) or {}
+    rows = read_csv(path / "pareto.csv")
+    values = np.array([[float(v) for v in row.values()] for row in rows], dtype=float)
+    values = values.reshape(len(rows), -1) if rows else np.empty((0, 2))
+    best = None
+    best_path = path / "best.json"
+    if best_path.exists():
+        best = read_json(best_path)
+    genome = None
+    if best and best.get("genes"):
+        genome = np.array(list(best["genes"].values()), dtype=float)
+    log = read_csv(path / "convergence.csv")
+    convergence = {c: np.array([float(row[c]) for row in log]) for c in LOG_COLUMNS}
+    return RunResult(path, "search", manifest.get("summary", {}), values[:, 2:], values[:, :2],
+                     genome, best, convergence)
+
+
+def solution_report(problem: Problem, genome: np.ndarray, refine: int) -> dict:
+    """Objectives of one genome on the task's grid and on a ``refine`` times finer one."""
+    objectives = problem.evaluate(genome[None])
+    coarse = objectives.evaluation
+    fine = problem.evaluate(genome[None], refine=refine).evaluation
+    total, fine_total = float(coarse.total_work[0]), float(fine.total_work[0])
+    return {
+        "genes": dict(zip(problem.gene_names, map(float, genome))),
+        "total_work": total,
+        "work": coarse.work[0].tolist(),
+        "peak_torque": coarse.peak_torque[0].tolist(),
+        "max_peak_torque": float(coarse.max_peak_torque[0]),
+        # other objectives than the paper's: their values (the default keeps best.json as it was)
+        **({"objectives": {name: float(objectives.total(name)[0]) for name in objectives.names}}
+           if objectives.names != ("absolute_work", "peak_torque") else {}),
+        "fine_grid": {
+            "steps": problem.task.steps * refine,
+            "total_work": fine_total,
+            "work": fine.work[0].tolist(),
+            "peak_torque": fine.peak_torque[0].tolist(),
+            "relative_difference": (fine_total - total) / total if total else None,
+        },
+    }
+
+
+def one_generation(algorithm: Algorithm, problem: Problem, archive: Archive) -> None:
+    """Ask for a generation, evaluate it in one vectorized call, tell it, archive it."""
+    genomes = algorithm.ask()
+    objectives = problem.evaluate(genomes) if genomes.shape[0] else None
+    algorithm.tell(genomes, objectives)
+    if objectives is not None:
+        archive.add(genomes, objectives)
+
+
+class StopFlag:
+    """Set by SIGINT, SIGTERM or SIGHUP; read by the loop between generations."""
+
+    def __init__(self) -> None:
+        self.signal: int | None = None
+
+    def __bool__(self) -> bool:
+        return self.signal is not None
+
+
+@contextlib.contextmanager
+def stop_on_signals() -> Iterator[StopFlag]:
+    """Within the block, the usual stop signals set the returned flag instead of raising.
+
+    Only the main thread can install handlers; elsewhere (a Dask worker's thread) the flag
+    simply stays unset.
+    """
+    flag = StopFlag()
+    if threading.current_thread() is not threading.main_thread():
+        yield flag
+        return
+    names = ("SIGINT", "SIGTERM", "SIGHUP")
+    numbers = [getattr(signal, name) for name in names if hasattr(signal, name)]
+
+    def handler(number, frame):
+        flag.signal = number
+
+    previous = {number: signal.signal(number, handler) for number in numbers}
+    try:
+        yield flag
+    finally:
+        for number, old in previous.items():
+            signal.signal(number, old)
+
+
+def _progress(total: int, enabled: bool, label: str):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+    return tqdm(total=total, desc=label, unit="gen", leave=False)
+
+
+def _restore(path: Path, algorithm: Algorithm, archive: Archive) -> tuple[list[dict], float]:
+    """Continue ``algorithm`` and ``archive`` from the checkpoint at ``path``."""
+    saved = read_checkpoint(path)
+    try:
+        algorithm.restore(saved["algorithm"])
+        archive.restore(saved["archive"])
+        rows = [{c: row[c] for c in LOG_COLUMNS} for row in saved["rows"]]
+        elapsed = float(saved["elapsed"])
+        if len(rows) != algorithm.generation + 1:
+            raise ValueError("log rows and generations disagree")
+    except (KeyError, TypeError, ValueError, IndexError) as error:
+        raise CheckpointError(f"{path}: does not fit this run's config ({error}); start afresh "
+                              f"with --force") from None
+    return rows, elapsed
+
+
+def run_search(config: RunConfig, resolved: dict, run_dir: RunDirectory, progress: bool = True,
+               threads: int | None = None) -> dict:
+    """Run the search a config describes in ``run_dir`` (resumed when ``run_dir.resumed`` and a
+    checkpoint exists); write its files.
+
+    Args:
+        config: the validated config.
+        resolved: the resolved config as plain data (saved as config.yaml).
+        run_dir: the open results folder.
+        progress: show a progress bar.
+        threads: evaluator threads (None: all cores); the results do not depend on it.
+
+    Returns:
+        A summary: best total work, evaluations, hypervolume, front size, wall time.
+    """
+    problem = build_problem(config, threads)
+    reference = hypervolume_reference(config)
+    low, high = problem.bounds()
+    algorithm: Algorithm = ALGORITHMS[config.algorithm.name](low, high, config.algorithm,
+                                                             config.seed, problem.initial_genome())
+    archive = Archive(problem.n_genes, reference)
+    checkpoint = run_dir.file(CHECKPOINT)
+    rows: list[dict] = []
+    elapsed = 0.0
+    if run_dir.resumed and checkpoint.exists():
+        rows, elapsed = _restore(checkpoint, algorithm, archive)
+    run_dir.start(resolved, config.seed)
+    log = run_dir.file("convergence.csv")
+    write_csv(log, LOG_COLUMNS, [[row[c] for c in LOG_COLUMNS] for row in rows])
+
+    saved_at = [-np.inf]   # monotonic time of the last checkpoint
+
+    def save() -> None:
+        write_checkpoint(checkpoint, {"algorithm": algorithm.state(), "archive": archive.state(),
+                                      "rows": rows, "elapsed": elapsed})
+        saved_at[0] = time.monotonic()
+
+    bar = _progress(algorithm.total_generations, progress, config.name)
+    if bar is not None:
+        bar.update(len(rows))
+    # Move everything allocated so far (numpy, numba, DEAP, the config) out of the cyclic
+    # collector's sight: its full passes over them paused a 30 ms generation for another 30 ms
+    # every few generations. Objects created from here on are collected as usual.
+    gc.freeze()
+    try:
+        # One BLAS thread: the linear algebra here is small (CMA-ES's eigendecompositions, the
+        # spline bases), where OpenBLAS's threads cost more than they give (10x on a loaded
+        # machine), and a fixed thread count keeps BLAS results the same on every machine.
+        with stop_on_signals() as stop, threadpool_limits(limits=1, user_api="blas"):
+            while not algorithm.done and not stop:
+                began = time.perf_counter()
+                one_generation(algorithm, problem, archive)
+                elapsed += time.perf_counter() - began
+                row = archive.log_row(algorithm.generation, elapsed)
+                rows.append(row)
+                append_csv_rows(log, LOG_COLUMNS, [[row[c] for c in LOG_COLUMNS]])
+                if (algorithm.generation % config.algorithm.checkpoint_every == 0
+                        and time.monotonic() - saved_at[0] >= CHECKPOINT_SECONDS):
+                    save()
+                if bar is not None:
+                    bar.update(1)
+                    bar.set_postfix(best_work=f"{archive.best_work:.4g}")
+            save()
+            if stop:
+                run_dir.finish(status="interrupted")
+                raise Interrupted(
+                    f"stopped by {signal.Signals(stop.signal).name}; checkpoint of generation "
+                    f"{algorithm.generation} in {checkpoint}; continue with the same command "
+                    f"plus --resume (same --out {run_dir.path}, --seed and --set)")
+            return _write_results(config, problem, archive, rows, run_dir, reference,
+                                  elapsed)
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+def _write_results(config: RunConfig, problem: Problem, archive: Archive, rows: list[dict],
+                   run_dir: RunDirectory, reference: tuple[float, float],
+                   elapsed: float) -> dict:
+    genomes, objectives = archive.front()
+    write_csv(run_dir.file("pareto.csv"), ["work", "peak_torque"] + problem.gene_names,
+              [list(map(float, f)) + list(map(float, g)) for f, g in zip(objectives, genomes)])
+    if archive.best_genome is None:
+        summary = {"best_work": None, "evaluations": archive.evaluations,
+                   "message": "no feasible genome was found"}
+        write_json(run_dir.file("best.json"), summary)
+        run_dir.finish(summary=summary)
+        return summary
+    best = solution_report(problem, archive.best_genome, config.refine_factor)
+    hypervolume_note = reference_note(
+        objectives, reference, tuple(MEASURE_UNITS[OBJECTIVES[n]] for n in config.objectives),
+        given=config.algorithm.hypervolume_reference is not None)
+    if hypervolume_note:
+        print(f"search: warning: {hypervolume_note}", file=sys.stderr)
+    bound = work_bound(config)
+    note = None
+    if not np.isfinite(bound):     # no bound holds (gravity): say why instead of a number
+        from search.dynamics.bound import not_applicable_reason
+        bound, note = None, not_applicable_reason(problem.robot)
+    best = {"algorithm": config.algorithm.name, "family": config.family.name,
+            "seed": config.seed, "evaluations": archive.evaluations, **best,
+            "hypervolume_reference": list(reference),
+            **({"hypervolume_note": hypervolume_note} if hypervolume_note else {}),
+            "work_lower_bound": bound,
+            **({"work_lower_bound_note": note} if note else {}),
+            "work_over_bound": best["total_work"] / bound if bound else None,
+            "fine_grid_work_over_bound": (best["fine_grid"]["total_work"] / bound
+                                          if bound else None)}
+    write_json(run_dir.file("best.json"), best)
+    write_trajectory_csv(run_dir.file("best_trajectory.csv"), problem.task.times,
+                         problem.trajectories(archive.best_genome[None])[0])
+    _write_histories(problem, archive, run_dir)
+    last = rows[-1]
+    summary = {"best_work": best["total_work"], "fine_grid_work": best["fine_grid"]["total_work"],
+               "best_work_peak_torque": best["max_peak_torque"],
+               "lowest_peak_torque": last["lowest_peak_torque"], "evaluations": archive.evaluations,
+               "front_size": last["front_size"], "hypervolume": last["hypervolume"],
+               "work_lower_bound": bound, "best_work_over_bound": best["work_over_bound"],
+               "wall_time": elapsed,
+               **({"hypervolume_note": hypervolume_note} if hypervolume_note else {})}
+    run_dir.finish(summary=summary)
+    return summary
+
+
+def _write_histories(problem: Problem, archive: Archive, run_dir: RunDirectory) -> None:
+    """history_<which>.csv of the lowest-work, knee and lowest-peak solutions: t, angles,
+    speeds, accelerations, torques and power per joint at every sample of the task's grid, t = 0
+    to T (``Problem.history``, what the figures and the explorer draw)."""
+    from search.figures.report import knee_index
+    genomes, objectives = archive.front()
+    chosen = {"best_work": archive.best_genome}
+    knee = knee_index(objectives)
+    if knee is not None:
+        chosen["knee"] = genomes[knee]
+    if len(genomes):
+        chosen["lowest_peak"] = genomes[int(np.argmin(objectives[:, 1]))]
+    for which, genome in chosen.items():
+        history = problem.history(genome)
+        atomic_write_text(run_dir.file(f"history_{which}.csv"), history_csv_text(history))
+
+
+def _draw(path: Path, progress: bool = True) -> None:
+    """The figures and reports of a finished run, each long phase announced on stderr when
+    ``progress``; a figure never fails a run."""
+    try:
+        from search.figures.draw import draw
+        from search.figures import say_stderr
+        draw(path, say=say_stderr if progress else None)
+    except Exception as error:  # noqa: BLE001 - the results are saved
+        print(f"search: warning: figures not drawn: {' '.join(str(error).split())}",
+              file=sys.stderr)

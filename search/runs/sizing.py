@@ -1,0 +1,241 @@
+"""What a config will cost, checked before anything is allocated or any folder is made.
+
+A config that asks for more memory than this machine has (``population: 1e9``, a dense family
+of 4000 knots on a fine grid), for a family too fine for its grid to resolve
+(``via_points: 1e6``), or for generations that would each take many minutes (a spline through
+4000 via points) is refused with the key named, rather than ending in a MemoryError, a swap
+storm or a run that shows no sign of life for hours after its results folder was created.
+
+The estimates are arithmetic on the config's sizes (nothing here allocates the arrays it
+counts): per family, the arrays of one generation and the matrices that do not depend on the
+genomes (the dense family's (nodes x knots) bases, the spline's path matrix, CMA-ES's
+covariance), and the time of one generation on one core from the costs measured of each stage.
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+
+from search.config.build import build_family
+from search.config import MIN_BLEND_STEPS, ConfigError, RunConfig, TaskConfig
+from search.trajectories.dense import DenseSpline
+from search.trajectories.spline import ViaSpline
+from search.dynamics.quadrature import CHUNK_SAMPLES as STATE_CHUNK_SAMPLES
+
+#: Bytes per gene of a generation: the numpy genome arrays plus DEAP's individuals (a list of
+#: Python floats each) and the clones and offspring a generation makes of them.
+BYTES_PER_GENE = 160
+#: Bytes per sample of the task grid: the angles, derivatives and temporaries of the numpy
+#: paths (Table 1, the fine-grid re-evaluation, figures), about 64 doubles a sample.
+BYTES_PER_SAMPLE = 512
+#: (samples x knots) double matrices alive at once while the dense family builds its bases
+#: (search.trajectories.dense.acceleration_basis: the three bases and their temporaries; 8 measured).
+DENSE_BASIS_ARRAYS = 9
+#: (D x D) double matrices CMA-ES keeps (covariance, eigenvectors, their updates).
+CMAES_MATRICES = 4
+
+DEFAULT_REFINE = RunConfig.refine_factor
+DEFAULT_STEPS = TaskConfig.steps
+
+#: The longest a generation may take, in s on one core (estimated): beyond it a run shows no
+#: sign of progress for minutes at a time and a usual budget of generations takes days.
+GENERATION_SECONDS = 60.0
+
+# Measured costs (s on one core of a 2-core AMD EPYC VM, numpy with one BLAS thread).
+#: per sample and trajectory of a via-point family: generation and evaluation (the compiled
+#: knots kernel; the numpy path of a general arm is slower, so this is rounded up) ...
+SAMPLE_SECONDS = 3e-7
+#: ... and per segment of each sample (the kernel walks every segment at every sample).
+SEGMENT_SECONDS = 1e-8
+#: per quadrature node and trajectory of the analytic families (states, torques, measures).
+NODE_SECONDS = 6e-6
+#: per (knots + 2)^3 of the spline's path solve, done once per chunk of genomes.
+SOLVE_SECONDS = 4e-10
+#: per multiply of an einsum of a (M x M) matrix with (P, M, J) knot values.
+EINSUM_SECONDS = 2e-8
+#: per element of a dense-family basis matrix built (once per chunk), and per multiply-add of
+#: applying the three bases to the genomes' knot accelerations (BLAS).
+BASIS_SECONDS = 4e-9
+MATMUL_SECONDS = 4e-10
+#: per gene and individual of DEAP's operators, and per D^2 of a CMA-ES generation.
+GENE_SECONDS = 1e-6
+CMAES_SECONDS = 8e-8
+
+
+def available_memory() -> int:
+    """Bytes this process may still allocate: MemAvailable where Linux reports it, else the
+    physical memory."""
+    try:
+        with open("/proc/meminfo") as stream:
+            for line in stream:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+
+
+@dataclass(frozen=True)
+class _Sizes:
+    """The sizes of a search the estimates need."""
+
+    size: int            # genomes in a generation (see _sizes)
+    size_key: str        # the key that sets it
+    genes: int           # D
+    joints: int          # J
+    samples: int         # N + 1, the task's grid
+    finest: int          # N refine + 1, the finest grid the run evaluates
+    family: object       # the family (a small dataclass)
+
+
+def _sizes(config: RunConfig, largest: bool = True) -> _Sizes:
+    """The sizes of a search; ``largest``: CMA-ES's generations as large as IPOP's restarts
+    make them within the budget (for memory), else its first (for time: what a run shows
+    progress after)."""
+    n_joints = len(config.robot.masses)
+    family = build_family(config)          # a small dataclass, whatever its size
+    algorithm = config.algorithm
+    if algorithm.name == "random":
+        size, key = min(algorithm.batch_size, algorithm.evaluations), "algorithm.batch_size"
+    else:
+        size, key = algorithm.population, "algorithm.population"
+    if algorithm.name == "cmaes" and largest:   # IPOP doubles lambda at each restart
+        size = max(size, min(size * 2 ** min(algorithm.restarts, 64), algorithm.evaluations))
+    return _Sizes(size, key, family.n_genes(n_joints), n_joints, config.task.steps + 1,
+                  config.task.steps * config.refine_factor + 1, family)
+
+
+def _family_key(family: object) -> str:
+    return "family.knots" if isinstance(family, DenseSpline) else "family.via_points"
+
+
+def _spline_nodes(family: ViaSpline, n_joints: int) -> int:
+    """Quadrature nodes of one spline genome (search.trajectories.spline.ViaSpline.quadrature)."""
+    cuts = (family.quadrature_pieces + 1 + 2 * family.ramp_pieces * n_joints
+            + family.via_points * n_joints)
+    return (cuts - 1) * (family.quadrature_order + 2)
+
+
+def _dense_nodes(family: DenseSpline) -> int:
+    """Quadrature nodes of the dense family (shared by every genome)."""
+    return (family.knots + 1) * (family.quadrature_order + 2)
+
+
+def _chunks(size: int, nodes: int) -> int:
+    """Chunks of genomes the analytic families evaluate a generation in."""
+    return math.ceil(size / max(1, STATE_CHUNK_SAMPLES // nodes))
+
+
+def estimate_memory(config: RunConfig) -> dict[str, int]:
+    """Peak bytes by cause: ``generation`` (the genomes of one generation and their copies),
+    ``grid`` (samples of the task grid, on the finest grid the run evaluates), ``family``
+    (matrices that do not depend on the genomes: the dense family's (samples x knots) bases on
+    the finest grid it is sampled on, the spline's path matrix) and ``cmaes`` (CMA-ES's
+    (D x D) covariance and eigenvectors)."""
+    samples = config.task.steps * config.refine_factor + 1
+    if config.job != "search":          # no generations, and the family section is unused
+        return {"generation": 0, "grid": samples * BYTES_PER_SAMPLE, "family": 0, "cmaes": 0}
+    s = _sizes(config)
+    knots = (config.family.via_points or config.family.knots or 0) + 2
+    generation = s.size * (s.genes * BYTES_PER_GENE + knots * (s.joints + 1) * 24)
+    family = 0
+    if isinstance(s.family, DenseSpline):
+        most = max(_dense_nodes(s.family), s.finest)
+        family = DENSE_BASIS_ARRAYS * most * (s.family.knots + 2) * 8
+    elif isinstance(s.family, ViaSpline):
+        family = 4 * (s.family.via_points + 2) ** 2 * 8
+    cmaes = CMAES_MATRICES * s.genes ** 2 * 8 if config.algorithm.name == "cmaes" else 0
+    return {"generation": generation, "grid": samples * BYTES_PER_SAMPLE, "family": family,
+            "cmaes": cmaes}
+
+
+def estimate_generation_seconds(config: RunConfig) -> dict[str, float]:
+    """Seconds one generation of a search takes on one core (CMA-ES: its first generation,
+    before any restart doubles it), by the key that drives each part (``algorithm.population``,
+    ``family.via_points``, ``family.knots``, ...); {} for Table 1."""
+    if config.job != "search":
+        return {}
+    s = _sizes(config, largest=False)
+    family, size, joints = s.family, s.size, s.joints
+    family_key = _family_key(family)
+    parts: dict[str, float] = {}
+
+    def add(key: str, seconds: float) -> None:
+        parts[key] = parts.get(key, 0.0) + seconds
+
+    if isinstance(family, ViaSpline):
+        nodes = _spline_nodes(family, joints)
+        chunks = _chunks(size, nodes)
+        n = family.via_points + 2
+        add(family_key, chunks * n ** 3 * SOLVE_SECONDS + 2 * size * n * n * joints
+            * EINSUM_SECONDS)
+        via_nodes = family.via_points * joints * (family.quadrature_order + 2)
+        add(family_key, size * via_nodes * NODE_SECONDS)
+        add(s.size_key, size * (nodes - via_nodes) * NODE_SECONDS)
+    elif isinstance(family, DenseSpline):
+        nodes = _dense_nodes(family)
+        m = family.knots + 2
+        chunks = _chunks(size, nodes)
+        add(family_key, chunks * DENSE_BASIS_ARRAYS * nodes * m * BASIS_SECONDS
+            + 3 * size * nodes * m * joints * MATMUL_SECONDS
+            + 2 * size * m * m * joints * EINSUM_SECONDS)
+        add(s.size_key, size * nodes * NODE_SECONDS)
+    else:                                   # the via-point families, on the task's grid
+        segments = family.via_points + 1
+        add(family_key, size * s.samples * segments * SEGMENT_SECONDS)
+        add(s.size_key, size * s.samples * SAMPLE_SECONDS * joints / 3)
+    if config.algorithm.name == "cmaes":
+        add(family_key, s.genes ** 2 * CMAES_SECONDS)
+    elif config.algorithm.name in ("ga", "nsga2"):
+        add(s.size_key, size * s.genes * GENE_SECONDS)
+    return parts
+
+
+def check_size(config: RunConfig, available: int | None = None) -> None:
+    """Refuse a config whose run would not fit in memory, whose family the grid cannot
+    resolve, or whose generations would each take over ``GENERATION_SECONDS``.
+
+    Raises:
+        ConfigError: naming the key to lower and the figures behind the refusal.
+    """
+    if config.job == "search":
+        most = max(1, config.task.steps // MIN_BLEND_STEPS)
+        for key in ("via_points", "knots"):
+            value = getattr(config.family, key)
+            if value is not None and value > most:
+                raise ConfigError(None, f"family.{key}",
+                                  f"{value} {key.replace('_', ' ')} on {config.task.steps} steps "
+                                  f"leave pieces under {MIN_BLEND_STEPS} steps, which the grid "
+                                  f"cannot resolve; at most {most}")
+    available = available_memory() if available is None else available
+    need = estimate_memory(config)
+    if sum(need.values()) > 0.8 * available:
+        cause = max(need, key=need.get)
+        detail = ""
+        if cause in ("family", "cmaes"):
+            family = build_family(config)
+            key = _family_key(family)
+            if isinstance(family, DenseSpline) and config.family.knots is None \
+                    and cause == "family":
+                key = "task.steps"       # the default knots, on a grid of many samples
+            what = ("CMA-ES's (genes x genes) covariance" if cause == "cmaes" else
+                    "the dense family's (samples x knots) bases"
+                    if isinstance(family, DenseSpline) else "the spline's path matrix")
+            detail = f", {need[cause] / 2**30:.3g} GiB of it for {what}"
+        elif cause == "grid":   # steps x refine_factor samples: the one further above its default
+            key = ("refine_factor" if config.refine_factor / DEFAULT_REFINE
+                   > config.task.steps / DEFAULT_STEPS else "task.steps")
+        else:   # genomes x genes: blame the larger factor
+            sizes = _sizes(config)
+            key = sizes.size_key if sizes.size >= sizes.genes else _family_key(sizes.family)
+        raise ConfigError(None, key, f"the run would need about {sum(need.values()) / 2**30:.3g} "
+                          f"GiB{detail}, more than the {available / 2**30:.3g} GiB this "
+                          f"machine has free; lower it")
+    parts = estimate_generation_seconds(config)
+    total = sum(parts.values())
+    if total > GENERATION_SECONDS:
+        key = max(parts, key=parts.get)
+        raise ConfigError(None, key, f"a generation would take about {total:.3g} s on one core "
+                          f"({parts[key]:.3g} s of it from this key), over the "
+                          f"{GENERATION_SECONDS:g} s a generation may take; lower it")

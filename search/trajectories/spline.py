@@ -1,0 +1,484 @@
+"""Smooth trajectory families with analytic derivatives: a via-point spline and a dense spline.
+
+Both families give exact angles, velocities and accelerations at any time (``states``), start and
+end at rest at the task's postures exactly, and come with their own quadrature rule
+(``quadrature``): a composite Gauss-Legendre rule cut at every breakpoint of the trajectory
+(:func:`search.dynamics.quadrature.gauss_legendre`). Their objective (``evaluate``) is therefore the work
+integral itself, resolved inside every phase however short, not a sum over a time grid that a
+sharp push could slip between.
+
+Why two families. A low-work motion on a long manoeuvre is a short push, a torque-free coast
+along a geodesic of the inertia metric, and a short stop. The coast needs a smooth path; the
+push and the stop need each joint to have its own timing (a shared time law pushes every joint
+along the path tangent at once, and some joint then brakes while the others push).
+
+* :class:`ViaSpline` (``spline``): a cubic spline path through K via points, followed by each
+  joint with its own time law: a speed profile that ramps up over a searched duration with a
+  searched shape, cruises, and ramps down (a trapezoid when the shape genes are 1).
+* :class:`DenseSpline` (``dense``): every joint a cubic spline in time through many knots
+  whose times crowd towards t = 0 and t = T, where the pushes happen; its genes are the
+  joints' accelerations at the knots, which CMA-ES can drive (knot angles 0.2 s apart cannot).
+
+Gene bounds scale with the task, never with a joint's own displacement (which starves joints
+that move little): via angles may swing ``swing`` times the largest joint displacement D away
+from the straight line, knot accelerations may change a joint's velocity by a multiple of D / T,
+and durations are fractions of T with a floor of a few time steps of the task's grid (the
+shortest feature a family can make, so that grid-based cross-checks resolve it too). Genomes
+are (P, D) arrays in the gene order of ``gene_names``; angles in rad, durations in s.
+
+Each family has: ``n_genes(J)``, ``gene_names(J)``, ``bounds(task)``, ``initial_genome(task,
+path=None)``, ``decode(genomes, task)`` (named parameters), ``states(genomes, times, task)``
+(exact q, qd, qdd), ``quadrature(genomes, task)`` (nodes and weights of its work integral),
+``evaluate(genomes, task, robot)`` (work and peaks on that quadrature) and
+``trajectories(genomes, task)`` (angles on the task's grid, for the grid evaluators).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from search.dynamics.evaluation import Evaluation
+from search.dynamics.arm import Arm
+from search.dynamics.quadrature import CHUNK_SAMPLES, evaluate_states, gauss_legendre
+from search.dynamics.task import Task
+
+# --------------------------------------------------------------------------------------------
+# Cubic splines, batched
+# --------------------------------------------------------------------------------------------
+
+
+def curvature_map(knots: np.ndarray, ends: str) -> np.ndarray:
+    """The matrix M with m = M y: second derivatives of the cubic spline through values y.
+
+    Args:
+        knots: increasing knot abscissae, shape (K + 1,), K >= 1.
+        ends: "clamped" (first derivative zero at both ends), "natural" (second derivative
+            zero at both ends) or "not-a-knot" (third derivative continuous at the second and
+            the last-but-one knot, so a cubic is its own spline; needs K >= 3).
+
+    Returns:
+        M, shape (K + 1, K + 1), in 1/unit(knots)^2.
+    """
+    h = np.diff(knots)
+    n = knots.size
+    lhs = np.zeros((n, n))
+    rhs = np.zeros((n, n))  # rhs @ y is the right-hand side
+    for k in range(1, n - 1):  # continuity of the first derivative at interior knots
+        lhs[k, k - 1:k + 2] = h[k - 1] / 6, (h[k - 1] + h[k]) / 3, h[k] / 6
+        rhs[k, k - 1:k + 2] = 1 / h[k - 1], -1 / h[k - 1] - 1 / h[k], 1 / h[k]
+    if ends == "clamped":  # f'(x_0) = 0 and f'(x_K) = 0
+        lhs[0, :2] = h[0] / 3, h[0] / 6
+        rhs[0, :2] = -1 / h[0], 1 / h[0]
+        lhs[-1, -2:] = h[-1] / 6, h[-1] / 3
+        rhs[-1, -2:] = 1 / h[-1], -1 / h[-1]
+    elif ends == "natural":
+        lhs[0, 0] = lhs[-1, -1] = 1.0
+    elif ends == "not-a-knot":  # third derivative continuous at the second and last-but-one knot
+        if n < 4:
+            raise ValueError("a not-a-knot spline needs at least 4 knots")
+        lhs[0, :3] = h[1], -(h[0] + h[1]), h[0]
+        lhs[-1, -3:] = h[-1], -(h[-2] + h[-1]), h[-2]
+    else:
+        raise ValueError(f"unknown spline end condition {ends!r}")
+    return np.linalg.solve(lhs, rhs)
+
+
+def _piece_weights(knots: np.ndarray, x: np.ndarray):
+    """Where each x falls among the knots, and the weights of the cubic-spline formula there.
+
+    f(x) = cA y_k + cB y_k+1 + cmA m_k + cmB m_k+1 on piece k = ``index`` (x outside the knots
+    uses the end pieces' cubics), and likewise for f' and f''.
+
+    Returns:
+        (index, value, slope, curvature): index of shape x.shape; each of the last three a
+        4-tuple (for y_k, y_k+1, m_k, m_k+1) of arrays of shape x.shape.
+    """
+    index = np.clip(np.searchsorted(knots, x, side="right") - 1, 0, knots.size - 2)
+    h = knots[index + 1] - knots[index]
+    a = (knots[index + 1] - x) / h
+    b = 1.0 - a
+    value = (a, b, (a**3 - a) * h**2 / 6, (b**3 - b) * h**2 / 6)
+    slope = (-1 / h, 1 / h, -(3 * a**2 - 1) * h / 6, (3 * b**2 - 1) * h / 6)
+    zero = np.zeros_like(a)
+    curvature = (zero, zero, a, b)
+    return index, value, slope, curvature
+
+
+def spline_eval(knots: np.ndarray, values: np.ndarray, x: np.ndarray, ends: str
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Cubic splines through (knots, values), each evaluated at its own points.
+
+    Args:
+        knots: increasing knot abscissae, shape (K + 1,), shared by all splines.
+        values: knot values, shape (P, K + 1, J): P x J splines.
+        x: evaluation points, shape (P, S, J) (spline (p, j) at x[p, :, j]).
+        ends: end condition, see :func:`curvature_map`.
+
+    Returns:
+        (f, f', f''), each of shape (P, S, J), derivatives with respect to x.
+    """
+    curvature = np.einsum("kl,plj->pkj", curvature_map(knots, ends), values)
+    index, *terms = _piece_weights(knots, x)
+    gathered = (np.take_along_axis(values, index, axis=1),
+                np.take_along_axis(values, index + 1, axis=1),
+                np.take_along_axis(curvature, index, axis=1),
+                np.take_along_axis(curvature, index + 1, axis=1))
+    return tuple(sum(c * g for c, g in zip(term, gathered)) for term in terms)
+
+
+# --------------------------------------------------------------------------------------------
+# Per-joint time laws
+# --------------------------------------------------------------------------------------------
+
+
+def _ramp(x: np.ndarray, start_slope: np.ndarray, end_slope: np.ndarray):
+    """The normalised speed ramp phi (cubic Hermite, phi(0) = 0, phi(1) = 1), its integral, slope.
+
+    phi(x) = (3x^2 - 2x^3) + alpha (x^3 - 2x^2 + x) + beta (x^3 - x^2), alpha = phi'(0) and
+    beta = phi'(1): alpha = beta = 1 is the linear ramp of a trapezoidal speed profile, alpha =
+    2, beta = 0 a push that is strongest at once and fades smoothly, alpha < 0 a start that first
+    moves backwards.
+
+    Returns:
+        (integral_0^x phi, phi(x), phi'(x)), each of the broadcast shape.
+    """
+    # phi = c1 x + c2 x^2 + c3 x^3 in Horner form (the Hermite basis expanded)
+    c1, c2, c3 = start_slope, 3 - 2 * start_slope - end_slope, start_slope + end_slope - 2
+    phi = x * (c1 + x * (c2 + x * c3))
+    integral = x * x * (c1 / 2 + x * (c2 / 3 + x * (c3 / 4)))
+    dphi = c1 + x * (2 * c2 + x * (3 * c3))
+    return integral, phi, dphi
+
+
+def _ramp_area(start_slope: np.ndarray, end_slope: np.ndarray) -> np.ndarray:
+    """integral_0^1 phi = 1/2 + (alpha - beta) / 12 (see :func:`_ramp`)."""
+    return 0.5 + (start_slope - end_slope) / 12
+
+
+def time_law(t: np.ndarray, duration: float, accel: np.ndarray, decel: np.ndarray,
+             accel_shape: np.ndarray, decel_shape: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-joint progress s_i(t) from 0 at rest to 1 at rest: ramp up, cruise, ramp down.
+
+    s_i' = v_i phi(t / a_i) on [0, a_i], v_i on [a_i, T - d_i], v_i phi((T - t) / d_i) on
+    [T - d_i, T], with the ramp phi of :func:`_ramp`; the cruise speed v_i makes s_i(T) = 1.
+
+    Args:
+        t: times in s, shape (S,) or (P, S).
+        duration: T in s.
+        accel, decel: ramp durations a_i, d_i in s, shape (P, J), a_i + d_i < T.
+        accel_shape, decel_shape: (alpha, beta) of each ramp, shape (P, J, 2); the decel ramp is
+            the mirror image in time of a ramp with these shape genes.
+
+    Returns:
+        (s, s', s''), each of shape (P, S, J), in 1, 1/s, 1/s^2.
+    """
+    t = np.asarray(t, dtype=float)
+    t = (t[None] if t.ndim == 1 else t)[:, :, None]
+    a, d = accel[:, None, :], decel[:, None, :]
+    sa = [accel_shape[:, None, :, k] for k in (0, 1)]
+    sd = [decel_shape[:, None, :, k] for k in (0, 1)]
+    area_a, area_d = _ramp_area(*sa), _ramp_area(*sd)
+    speed = 1.0 / (duration - a * (1 - area_a) - d * (1 - area_d))
+    ia, pa, dpa = _ramp(np.clip(t / a, 0.0, 1.0), *sa)
+    idd, pd, dpd = _ramp(np.clip((duration - t) / d, 0.0, 1.0), *sd)
+    in_accel, in_decel = t < a, t > duration - d
+    s = np.where(in_accel, speed * a * ia,
+                 np.where(in_decel, 1.0 - speed * d * idd, speed * (a * area_a + t - a)))
+    ds = speed * np.where(in_accel, pa, np.where(in_decel, pd, 1.0))
+    dds = speed * np.where(in_accel, dpa / a, np.where(in_decel, -dpd / d, 0.0))
+    return s, ds, dds
+
+
+# --------------------------------------------------------------------------------------------
+# Shared helpers
+# --------------------------------------------------------------------------------------------
+
+
+def swing_scale(task: Task) -> float:
+    """The angle scale of the bounds: the largest joint displacement in rad."""
+    scale = float(np.abs(task.displacement).max())
+    if scale == 0.0:
+        raise ValueError("the task does not move any joint; there is nothing to search")
+    return scale
+
+
+def _line(task: Task, fractions: np.ndarray) -> np.ndarray:
+    """Postures on the straight line at the given fractions of the way, shape (..., J)."""
+    return np.asarray(task.start) + np.asarray(fractions)[..., None] * task.displacement
+
+
+def path_points(path: np.ndarray | None, task: Task, fractions: np.ndarray) -> np.ndarray:
+    """Postures at the given fractions along a sampled path (or the straight line), (K, J).
+
+    Args:
+        path: postures in rad, shape (M, J), at equally spaced values of the path's parameter
+            from the start to the end posture, traversed at constant parameter speed (such as a
+            geodesic sampled at equal times); None for the straight line.
+    """
+    if path is None:
+        return _line(task, fractions)
+    path = np.asarray(path, dtype=float)
+    grid = np.linspace(0.0, 1.0, path.shape[0])
+    return np.stack([np.interp(fractions, grid, path[:, i]) for i in range(path.shape[1])], axis=-1)
+
+
+def evaluate_chunked(family, genomes: np.ndarray, task: Task, robot: Arm) -> Evaluation:
+    """Work and peaks of genomes on the family's own quadrature, chunked over genomes."""
+    genomes = np.atleast_2d(np.asarray(genomes, dtype=float))
+    n_nodes = family.quadrature(genomes[:1], task)[0].shape[-1]  # the same for every genome
+    step = max(1, CHUNK_SAMPLES // n_nodes)
+    works, peaks = [], []
+    for start in range(0, genomes.shape[0], step):
+        block = genomes[start:start + step]
+        times, weights = family.quadrature(block, task)
+        evaluation = evaluate_states(*family.states(block, times, task), weights, robot)
+        works.append(evaluation.work)
+        peaks.append(evaluation.peak_torque)
+    return Evaluation(work=np.concatenate(works), peak_torque=np.concatenate(peaks))
+
+
+def evaluate_on_grid(family, genomes: np.ndarray, task: Task, robot: Arm,
+                     factor: int = 10) -> Evaluation:
+    """Work and peaks on a uniform grid ``factor`` times finer than the task's (trapezoid rule).
+
+    The independent check of a family's own quadrature: exact states, a plain grid.
+
+    Args:
+        family: a family of this module.
+        genomes: shape (P, D).
+        task: the task; its grid is refined ``factor`` times.
+        robot: the arm.
+        factor: refinement of the task's grid.
+
+    Returns:
+        An :class:`~search.dynamics.inverse.Evaluation`, arrays of shape (P, J).
+    """
+    fine = task.refined(factor)
+    genomes = np.atleast_2d(np.asarray(genomes, dtype=float))
+    step = max(1, CHUNK_SAMPLES // (fine.steps + 1))
+    works, peaks = [], []
+    for start in range(0, genomes.shape[0], step):
+        states = family.states(genomes[start:start + step], fine.times, task)
+        evaluation = evaluate_states(*states, fine.dt, robot)
+        works.append(evaluation.work)
+        peaks.append(evaluation.peak_torque)
+    return Evaluation(work=np.concatenate(works), peak_torque=np.concatenate(peaks))
+
+
+# --------------------------------------------------------------------------------------------
+# The families
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ViaSpline:
+    """A cubic spline path through K via points, each joint on its own ramp-cruise-ramp time law.
+
+    Joint i follows q_i(t) = c_i(s_i(t)): c_i is the cubic spline (``path_ends``: not-a-knot by
+    default, so a smooth path's curvature at the ends is kept) through the start angle, the K via
+    angles at equally spaced values u_k of the path parameter u in (0, 1), and the end angle;
+    s_i is the time law of :func:`time_law`: ramp up over a_i, cruise, ramp down over d_i. With
+    equal time genes for all joints the motion follows the spline path; different ramps let the
+    joints start and stop in sequence, and a ramp shape alpha < 0 lets a joint first move
+    against its path (a kick that sets up the others' push).
+
+    Gene layout (length (K + 6) J, as ``gene_names``):
+
+    * K x J via angles in rad, via-major (via 1: joints 1..J, via 2: ...); bounds: the straight
+      line at u_k, plus or minus ``swing`` times the largest joint displacement;
+    * J ramp-up durations a_i, then J ramp-down durations d_i, in s; bounds
+      [``min_phase_steps`` dt, ``max_phase_fraction`` T];
+    * J ramp-up alphas, J ramp-up betas, J ramp-down alphas, J ramp-down betas (the ramp shape
+      of :func:`_ramp`; alpha = beta = 1 is a trapezoidal speed profile); bounds
+      ``shape_bounds``.
+
+    The shortest ramp, ``min_phase_steps`` steps of the task's grid, is the shortest feature of
+    a motion: the family's own quadrature resolves any ramp, and this floor keeps the motions
+    also resolvable by grid-based cross-checks (forward differences on the task's grid).
+
+    Attributes:
+        via_points: K (at least 2 for a not-a-knot path).
+        swing: half-width of the via bounds, in units of the largest joint displacement.
+        min_phase_steps: the shortest ramp, in time steps of the task's grid.
+        max_phase_fraction: the longest ramp, as a fraction of T (below 1/2).
+        shape_bounds: (low, high) of the ramp shape genes; high - low <= 6 keeps every ramp's
+            area in [0, 1], so the cruise speed stays finite.
+        quadrature_pieces: equal pieces of [0, T] for the quadrature, ...
+        ramp_pieces: ... and equal pieces of every ramp (both cut at every ramp end).
+        quadrature_order: Gauss-Legendre nodes per piece.
+        path_ends: end condition of the path splines, "not-a-knot" or "natural".
+    """
+
+    via_points: int = 6
+    swing: float = 1.0
+    min_phase_steps: int = 10
+    max_phase_fraction: float = 0.45
+    shape_bounds: tuple[float, float] = (-3.0, 3.0)
+    quadrature_pieces: int = 16
+    ramp_pieces: int = 4
+    quadrature_order: int = 6
+    path_ends: str = "not-a-knot"
+    name: str = field(default="spline", compare=False)
+
+    def __post_init__(self) -> None:
+        if self.path_ends not in ("not-a-knot", "natural"):
+            raise ValueError("path_ends must be 'not-a-knot' or 'natural'")
+        if self.via_points < (2 if self.path_ends == "not-a-knot" else 1):
+            raise ValueError("via_points must be at least 2 (1 for a natural spline)")
+        if not 0 < self.max_phase_fraction < 0.5:
+            raise ValueError("max_phase_fraction must lie in (0, 1/2)")
+        low, high = self.shape_bounds
+        # The ramp's area 1/2 + (alpha - beta)/12 must stay in [0, 1] so the cruise speed is
+        # finite for every pair of ramps shorter than T/2.
+        if not low <= high or high - low > 6:
+            raise ValueError("shape_bounds must satisfy low <= high <= low + 6")
+
+    def n_genes(self, n_joints: int) -> int:
+        """Genome length D for an arm of ``n_joints`` joints."""
+        return (self.via_points + 6) * n_joints
+
+    def gene_names(self, n_joints: int) -> list[str]:
+        names = [f"via{k + 1}_theta{i + 1}" for k in range(self.via_points)
+                 for i in range(n_joints)]
+        for what in ("accel_duration", "decel_duration"):
+            names += [f"{what}_theta{i + 1}" for i in range(n_joints)]
+        for what in ("accel_alpha", "accel_beta", "decel_alpha", "decel_beta"):
+            names += [f"{what}_theta{i + 1}" for i in range(n_joints)]
+        return names
+
+    def via_parameters(self) -> np.ndarray:
+        """Path parameters u_k of the via points, shape (K,)."""
+        return np.arange(1, self.via_points + 1) / (self.via_points + 1)
+
+    def bounds(self, task: Task) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper gene bounds, each of shape (D,), from the task's postures and T."""
+        n_joints = task.n_joints
+        centre = _line(task, self.via_parameters()).ravel()
+        half = self.swing * swing_scale(task)
+        shortest = self.min_phase_steps * task.dt
+        longest = self.max_phase_fraction * task.duration
+        if shortest >= longest:
+            raise ValueError(f"the task's grid is too coarse: {self.min_phase_steps} steps of "
+                             f"{task.dt} s exceed {self.max_phase_fraction} T")
+        low = np.concatenate([centre - half, np.full(2 * n_joints, shortest),
+                              np.full(4 * n_joints, self.shape_bounds[0])])
+        high = np.concatenate([centre + half, np.full(2 * n_joints, longest),
+                               np.full(4 * n_joints, self.shape_bounds[1])])
+        return low, high
+
+    def initial_genome(self, task: Task, path: np.ndarray | None = None) -> np.ndarray:
+        """Via points on the straight line (or on ``path``), linear ramps of T/20, shape (D,).
+
+        Args:
+            task: the task.
+            path: optional postures (M, J) in rad along a path from start to end, at equally
+                spaced values of its parameter and traversed at constant parameter speed (e.g.
+                a geodesic sampled at equal times); via k is taken at parameter u_k.
+        """
+        low, high = self.bounds(task)
+        n_joints = task.n_joints
+        via = path_points(path, task, self.via_parameters()).ravel()
+        ramps = np.full(2 * n_joints, task.duration / 20)
+        shapes = np.ones(4 * n_joints)
+        return np.clip(np.concatenate([via, ramps, shapes]), low, high)
+
+    def decode(self, genomes: np.ndarray, task: Task) -> dict[str, np.ndarray]:
+        """Named parameters of a batch of genomes (P, D).
+
+        Returns:
+            ``via_parameters`` (K,) path parameters u_k; ``via_angles`` (P, K, J) rad;
+            ``accel_duration`` and ``decel_duration`` (P, J) s; ``accel_shape`` and
+            ``decel_shape`` (P, J, 2) as (alpha, beta); ``cruise_speed`` (P, J) in 1/s, the
+            rate of the path parameter while cruising.
+        """
+        genomes = np.atleast_2d(np.asarray(genomes, dtype=float))
+        n_traj, n_joints = genomes.shape[0], task.n_joints
+        n_via = self.via_points * n_joints
+        timing = genomes[:, n_via:n_via + 2 * n_joints].reshape(n_traj, 2, n_joints)
+        shapes = genomes[:, n_via + 2 * n_joints:].reshape(n_traj, 4, n_joints)
+        accel_shape = np.stack([shapes[:, 0], shapes[:, 1]], axis=-1)
+        decel_shape = np.stack([shapes[:, 2], shapes[:, 3]], axis=-1)
+        accel, decel = timing[:, 0], timing[:, 1]
+        cruise = 1.0 / (task.duration - accel * (1 - _ramp_area(shapes[:, 0], shapes[:, 1]))
+                        - decel * (1 - _ramp_area(shapes[:, 2], shapes[:, 3])))
+        return {
+            "via_parameters": self.via_parameters(),
+            "via_angles": genomes[:, :n_via].reshape(n_traj, self.via_points, n_joints),
+            "accel_duration": accel, "decel_duration": decel,
+            "accel_shape": accel_shape, "decel_shape": decel_shape,
+            "cruise_speed": cruise,
+        }
+
+    def states(self, genomes: np.ndarray, times: np.ndarray, task: Task
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Exact angles, velocities and accelerations of a batch of genomes.
+
+        Args:
+            genomes: shape (P, D).
+            times: sample times in s within [0, T], shape (S,) or (P, S).
+            task: the task.
+
+        Returns:
+            (q, qd, qdd), each of shape (P, S, J), in rad, rad/s, rad/s^2.
+        """
+        p = self.decode(genomes, task)
+        n_traj = p["via_angles"].shape[0]
+        ends = np.broadcast_to(np.asarray(task.start), (n_traj, 1, task.n_joints))
+        finals = np.broadcast_to(np.asarray(task.end), (n_traj, 1, task.n_joints))
+        values = np.concatenate([ends, p["via_angles"], finals], axis=1)
+        knots = np.concatenate([[0.0], self.via_parameters(), [1.0]])
+        s, ds, dds = time_law(times, task.duration, p["accel_duration"], p["decel_duration"],
+                              p["accel_shape"], p["decel_shape"])
+        c, dc, ddc = spline_eval(knots, values, s, self.path_ends)
+        return c, dc * ds, ddc * ds**2 + dc * dds
+
+    def knot_crossings(self, genomes: np.ndarray, task: Task) -> np.ndarray:
+        """When each joint passes each via point: the first t with s_i(t) = u_k, shape (P, K J).
+
+        There the path's third derivative jumps, so the torque has a corner; a peak on a corner
+        between two nodes would go unseen. Found on a grid of 8 ``quadrature_pieces`` cells by
+        linear interpolation of s_i in the first cell that brackets u_k (s_i is smooth, so the
+        time is off by about s''/s' dt^2/8, a few 1e-4 s); 0 where s_i never reaches u_k.
+        """
+        p = self.decode(genomes, task)
+        grid = np.linspace(0.0, task.duration, 8 * self.quadrature_pieces + 1)
+        s = time_law(grid, task.duration, p["accel_duration"], p["decel_duration"],
+                     p["accel_shape"], p["decel_shape"])[0]                   # (P, G + 1, J)
+        gap = s[:, :, None, :] - self.via_parameters()[None, None, :, None]   # (P, G + 1, K, J)
+        brackets = (gap[:, :-1] <= 0) & (gap[:, 1:] > 0)
+        first = np.argmax(brackets, axis=1)                                    # (P, K, J)
+        before = np.take_along_axis(gap, first[:, None], axis=1)[:, 0]
+        after = np.take_along_axis(gap, first[:, None] + 1, axis=1)[:, 0]
+        step = grid[1] - grid[0]
+        crossing = grid[first] + step * before / (before - after)
+        return np.where(brackets.any(axis=1), crossing, 0.0).reshape(crossing.shape[0], -1)
+
+    def quadrature(self, genomes: np.ndarray, task: Task) -> tuple[np.ndarray, np.ndarray]:
+        """Nodes and weights of each genome's work integral, each of shape (P, S).
+
+        The time axis is cut into ``quadrature_pieces`` equal pieces, every joint's ramps into
+        ``ramp_pieces`` equal pieces (ramp ends are where accelerations may jump; inside a
+        short ramp a joint's power may change sign, a kink the subdivision keeps local), and at
+        every via crossing (:meth:`knot_crossings`); each piece gets ``quadrature_order``
+        Gauss-Legendre nodes and end nodes (:func:`search.dynamics.quadrature.gauss_legendre`).
+        """
+        p = self.decode(genomes, task)
+        n_traj = p["accel_duration"].shape[0]
+        grid = np.broadcast_to(np.linspace(0.0, task.duration, self.quadrature_pieces + 1),
+                               (n_traj, self.quadrature_pieces + 1))
+        fractions = np.arange(1, self.ramp_pieces + 1) / self.ramp_pieces
+        ups = (p["accel_duration"][:, :, None] * fractions).reshape(n_traj, -1)
+        downs = task.duration - (p["decel_duration"][:, :, None] * fractions).reshape(n_traj, -1)
+        cuts = np.concatenate([grid, ups, downs, self.knot_crossings(genomes, task)], axis=1)
+        return gauss_legendre(np.sort(np.clip(cuts, 0.0, task.duration), axis=1),
+                              self.quadrature_order)
+
+    def evaluate(self, genomes: np.ndarray, task: Task, robot: Arm) -> Evaluation:
+        """Work (P, J) in J and peak torques (P, J) in Nm on the family's own quadrature."""
+        return evaluate_chunked(self, genomes, task, robot)
+
+    def trajectories(self, genomes: np.ndarray, task: Task) -> np.ndarray:
+        """Joint angles on the task's grid, shape (P, N + 1, J), for the grid evaluators."""
+        return self.states(genomes, task.times, task)[0]
