@@ -14,7 +14,8 @@ from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
 
 from search.dynamics import inverse as dynamics, paper
-from search.trajectories import techniques, via_points
+from search.trajectories import techniques
+from search.trajectories.via_points import MultiSegment
 from search.dynamics.bound import (bound_summary, discrete_energy, geodesic_distance, path_length, robot_mass_matrix, work_lower_bound)
 from search.dynamics.arm import Arm
 from search.trajectories.paper_table import reference_trajectories
@@ -142,7 +143,7 @@ def test_no_trajectory_of_the_paper_task_does_less_work(paper_bound):
     robot = Arm.paper()
     trajectories = list(reference_trajectories(
         task, paper.BLEND_DURATION, np.radians(paper.BEST_BILINEAR_MIDPOINT_DEG)).values())
-    family = via_points.MultiSegment(via_points=3)
+    family = MultiSegment(via_points=3)
     low, high = family.bounds(task.n_joints)
     genomes = np.random.default_rng(0).uniform(low, high, size=(48, low.size))
     trajectories.append(family.trajectories(genomes, task))

@@ -2,7 +2,8 @@
 import numpy as np
 import pytest
 
-from search.trajectories import techniques, via_points
+from search.trajectories import techniques
+from search.trajectories.via_points import MultiSegment
 from search.dynamics.task import Task
 
 
@@ -47,7 +48,7 @@ def test_rest_to_rest_at_the_exact_postures(task, generator):
     elif generator == "bilinear":
         q = techniques.bilinear(task, np.radians([5.19, 94.35, -19.36]), 0.64)
     elif generator == "multi":
-        family = via_points.MultiSegment(via_points=3)
+        family = MultiSegment(via_points=3)
         low, high = family.bounds(3)
         genomes = np.random.default_rng(0).uniform(low, high, size=(5, low.size))
         q = family.trajectories(genomes, task)
@@ -71,7 +72,7 @@ def test_bilinear_midpoint_is_reached_when_there_is_no_corner(task):
 @pytest.mark.parametrize("via_points", [0, 1, 3, 5])
 def test_straight_line_genome_gives_the_linear_technique(task, via_points):
     """Via points on the straight line, equally spaced, give the paper's linear technique."""
-    family = via_points.MultiSegment(via_points=via_points, blend_bounds=(0.1, 10.0),
+    family = MultiSegment(via_points=via_points, blend_bounds=(0.1, 10.0),
                                    segment_weight_bounds=(0.5, 2.0))
     genome = family.straight_line_genome(3)
     assert genome.size == family.n_genes(3) == len(family.gene_names(3))
@@ -81,14 +82,14 @@ def test_straight_line_genome_gives_the_linear_technique(task, via_points):
 
 def test_no_via_point_and_blend_half_duration_is_accel_decel(task):
     """Multi-segment with K = 0 and a blend gene of T/2 is the paper's a+a-."""
-    family = via_points.MultiSegment(via_points=0, blend_bounds=(0.1, task.duration / 2))
+    family = MultiSegment(via_points=0, blend_bounds=(0.1, task.duration / 2))
     q = family.trajectories(np.array([[task.duration / 2]]), task)
     np.testing.assert_allclose(q, techniques.accel_decel(task), atol=1e-14)
 
 
 def test_bilinear_family_is_one_via_point(task):
     """Gene g places the via point at theta0 + g (thetaF - theta0), as the paper's eq. 9."""
-    family = via_points.MultiSegment(via_points=1, via_bounds=(0.0, 1.0))
+    family = MultiSegment(via_points=1, via_bounds=(0.0, 1.0))
     g = np.array([[0.3, 0.7, 0.1]])
     mid = np.asarray(task.start) + g[0] * task.displacement
     np.testing.assert_allclose(family.trajectories(g, task), techniques.bilinear(task, mid, 0.64),
@@ -97,7 +98,7 @@ def test_bilinear_family_is_one_via_point(task):
 
 def test_gene_layout_and_bounds():
     """Via genes first (via-major), then the blend gene, then the segment weights."""
-    family = via_points.MultiSegment(via_points=2, via_bounds=(-1, 2), blend_bounds=(0.1, 5),
+    family = MultiSegment(via_points=2, via_bounds=(-1, 2), blend_bounds=(0.1, 5),
                                    segment_weight_bounds=(0.2, 1))
     assert family.gene_names(3)[:4] == ["via1_theta1", "via1_theta2", "via1_theta3", "via2_theta1"]
     assert family.gene_names(3)[6] == "blend_duration"
@@ -108,7 +109,7 @@ def test_gene_layout_and_bounds():
 
 def test_generation_never_writes_its_input(task):
     """Genomes may be read-only (joblib memory maps)."""
-    family = via_points.MultiSegment(via_points=2, blend_bounds=(0.1, 5))
+    family = MultiSegment(via_points=2, blend_bounds=(0.1, 5))
     genomes = np.tile(family.straight_line_genome(3), (4, 1))
     genomes.setflags(write=False)
     family.trajectories(genomes, task)

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from search.runs import bench
-from search.trajectories import techniques, via_points
+from search.trajectories import techniques
+from search.trajectories.via_points import MultiSegment
 from search.dynamics import closed_form_kernels as fused
 from search.dynamics.inverse import evaluate_numpy
 from search.dynamics.paper import BEST_BILINEAR_MIDPOINT_DEG, BLEND_DURATION
@@ -28,7 +29,7 @@ ROBOT = Arm.paper()
 
 def random_multisegment(n_traj: int, seed: int, task: Task = TASK) -> np.ndarray:
     """Multi-segment trajectories with random via points, blends and segment durations."""
-    family = via_points.MultiSegment(via_points=3, blend_bounds=(0.1, 3.0),
+    family = MultiSegment(via_points=3, blend_bounds=(0.1, 3.0),
                                    segment_weight_bounds=(0.2, 2.0))
     low, high = family.bounds(task.n_joints)
     genomes = np.random.default_rng(seed).uniform(low, high, size=(n_traj, low.size))
@@ -214,7 +215,7 @@ def test_module_imports_without_numba():
     code = (
         BLOCK_NUMBA +
         "import numpy as np\n"
-        "from search import fused\n"
+        "from search.dynamics import closed_form_kernels as fused\n"
         "assert not fused.numba_available()\n"
         "try:\n"
         "    fused.evaluate_fused(np.zeros((1, 5, 3)), 0.1, None)\n"
@@ -253,13 +254,13 @@ def test_benchmark_runs_and_formats():
 
 # -- the knots kernel: blended paths generated inside the kernel
 
-SEARCHED = via_points.MultiSegment(via_points=3, blend_bounds=(0.1, 10.0),
+SEARCHED = MultiSegment(via_points=3, blend_bounds=(0.1, 10.0),
                                  segment_weight_bounds=(0.2, 1.0))
-BILINEAR = via_points.MultiSegment(via_points=1, via_bounds=(0.0, 1.0), blend_duration=0.64,
+BILINEAR = MultiSegment(via_points=1, via_bounds=(0.0, 1.0), blend_duration=0.64,
                                  name="bilinear")
 
 
-def random_genomes(family: via_points.MultiSegment, n_traj: int, seed: int) -> np.ndarray:
+def random_genomes(family: MultiSegment, n_traj: int, seed: int) -> np.ndarray:
     low, high = family.bounds(TASK.n_joints)
     return np.random.default_rng(seed).uniform(low, high, size=(n_traj, low.size))
 
@@ -283,7 +284,7 @@ def random_knots(n_traj: int, n_knots: int, seed: int, duration: float = 20.0):
     return times, values, blend
 
 
-@pytest.mark.parametrize("family", [SEARCHED, BILINEAR, via_points.MultiSegment(via_points=0)],
+@pytest.mark.parametrize("family", [SEARCHED, BILINEAR, MultiSegment(via_points=0)],
                          ids=["3-via-searched", "bilinear", "linear"])
 @pytest.mark.parametrize("refine", [1, 10])
 def test_kernel_generates_numpys_blended_paths_bit_for_bit(family, refine):
@@ -405,7 +406,7 @@ def test_problem_evaluate_equals_the_numpy_generation_path(family, refine, monke
 
     def no_angles(*args, **kwargs):
         raise AssertionError("Problem.evaluate generated (P, N + 1, J) angles")
-    monkeypatch.setattr(via_points, "blended_path", no_angles)
+    monkeypatch.setattr("search.trajectories.via_points.blended_path", no_angles)
     got = problem.evaluate(genomes, refine=refine)
     np.testing.assert_array_equal(got.evaluation.work, generated.work)
     np.testing.assert_array_equal(got.evaluation.peak_torque, generated.peak_torque)
@@ -469,12 +470,13 @@ def test_problem_evaluate_without_numba_takes_the_numpy_path():
     code = (
         BLOCK_NUMBA +
         "import numpy as np\n"
-        "from search import fused, families\n"
+        "from search.dynamics import closed_form_kernels as fused\n"
+        "from search.trajectories.via_points import MultiSegment\n"
         "from search.problem.problem import Problem\n"
         "from search.dynamics.arm import Arm\n"
         "from search.dynamics.task import Task\n"
         "assert not fused.numba_available()\n"
-        "family = via_points.MultiSegment(via_points=3, blend_bounds=(0.1, 10.0),\n"
+        "family = MultiSegment(via_points=3, blend_bounds=(0.1, 10.0),\n"
         "                               segment_weight_bounds=(0.2, 1.0))\n"
         f"genomes = np.array({genomes.tolist()!r})\n"
         "work = Problem(robot=Arm.paper(), task=Task.paper(), family=family)"

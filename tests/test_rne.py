@@ -8,7 +8,8 @@ import pytest
 
 from search.runs import bench
 from search.dynamics import (inverse as dynamics, closed_form_kernels as fused, measures, rne, rne_kernels as rne_fused)
-from search.trajectories import techniques, via_points
+from search.trajectories import techniques
+from search.trajectories.via_points import MultiSegment
 from search.dynamics.arm import MAX_JOINTS, Arm
 from search.dynamics.paper import BEST_BILINEAR_MIDPOINT_DEG, BLEND_DURATION
 from search.dynamics.task import Task
@@ -307,7 +308,7 @@ def test_kernel_results_do_not_depend_on_threads_and_nan_stays_in_its_row():
 def paper_trajectories() -> tuple[np.ndarray, float]:
     """The paper's four techniques and 37 random multi-segment motions (two numpy chunks)."""
     task = Task.paper(steps=2000)
-    family = via_points.MultiSegment(via_points=3, blend_bounds=(0.1, 3.0))
+    family = MultiSegment(via_points=3, blend_bounds=(0.1, 3.0))
     low, high = family.bounds(3)
     genomes = np.random.default_rng(9).uniform(low, high, size=(37, low.size))
     q = np.concatenate([
