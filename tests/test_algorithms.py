@@ -141,8 +141,9 @@ def test_an_algorithm_holds_exactly_its_own_parameters(name):
     cls = ALGORITHMS[name]
     fields = {f.name for f in dataclasses.fields(cls.Parameters)}
     assert fields == cls.keys
-    assert fields <= {f.name for f in dataclasses.fields(AlgorithmConfig)}
-    config = dataclasses.replace(AlgorithmConfig(), name=name, population=8, evaluations=16,
+    section = AlgorithmConfig.layout({"name": name})
+    assert fields <= {f.name for f in dataclasses.fields(section)}
+    config = dataclasses.replace(section(), name=name, population=8, evaluations=16,
                                  batch_size=4, generations=1)
     algorithm = cls(np.zeros(3), np.ones(3), config, 0)
     assert type(algorithm.parameters) is cls.Parameters

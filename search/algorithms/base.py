@@ -19,7 +19,7 @@ random draws) and a private Python ``random`` state that DEAP's operators use (s
 from __future__ import annotations
 
 import dataclasses
-from typing import TYPE_CHECKING, ClassVar, Sequence
+from typing import TYPE_CHECKING, Callable, ClassVar, Sequence
 
 import numpy as np
 
@@ -28,6 +28,10 @@ from search.algorithms.deap_setup import python_random_state
 
 if TYPE_CHECKING:
     from search.config import AlgorithmConfig
+
+#: Seconds per gene and individual of DEAP's operators, on one core (measured on a 2-core AMD
+#: EPYC VM).
+GENE_SECONDS = 1e-6
 
 #: ``algorithm`` keys every algorithm's run reads (the runner and the problem read them).
 COMMON_KEYS = frozenset({"name", "torque_limit", "hypervolume_reference", "checkpoint_every"})
@@ -69,11 +73,18 @@ class Algorithm:
     """
 
     name: ClassVar[str] = "base"
-    #: The algorithm's parameter dataclass (its fields: the ``algorithm`` keys it reads).
+    #: What it is, one line (``search keys``).
+    description: ClassVar[str] = ""
+    #: The algorithm's parameter dataclass (its fields: the ``algorithm`` keys it reads). A
+    #: field the config's shared ``algorithm`` keys lack is a key of this algorithm's own: it
+    #: needs a default and a doc (``search.dynamics.keys.key``), and only its runs' configs
+    #: list it.
     Parameters: ClassVar[type]
     #: ``parameter_keys(Parameters)``: the keys of the config this algorithm reads, beside
     #: ``COMMON_KEYS``; the config loader refuses any other one given a value of its own.
     keys: ClassVar[frozenset[str]] = frozenset()
+    #: What :meth:`memory_bytes` counts, for the message refusing a run too large.
+    memory_what: ClassVar[str] = ""
 
     def __init__(self, low: np.ndarray, high: np.ndarray, config: "AlgorithmConfig", seed: int,
                  initial: np.ndarray | None = None):
@@ -88,6 +99,35 @@ class Algorithm:
     @property
     def n_genes(self) -> int:
         return self.low.size
+
+    # -- what the config loader, sizing and reports ask of an algorithm
+    @classmethod
+    def validate(cls, config: "AlgorithmConfig", fail: Callable[[str, str], Exception]) -> None:
+        """Raise ``fail(dotted key, message)`` if the ``algorithm`` section's values do not fit
+        together (each key's own check has passed)."""
+
+    @classmethod
+    def budget_text(cls, config: "AlgorithmConfig") -> str:
+        """The budget in words, for reports."""
+        return f"population {config.population}, {config.generations} generations"
+
+    @classmethod
+    def generation_size(cls, config: "AlgorithmConfig", largest: bool = True) -> tuple[int, str]:
+        """(genomes evaluated at once, the key that sets it); ``largest``: the largest a
+        generation of the run gets, else its first."""
+        return config.population, "algorithm.population"
+
+    @classmethod
+    def memory_bytes(cls, genes: int) -> int:
+        """Bytes of the algorithm's own state that grow with the genes D (beside the
+        generation's genomes, which sizing counts)."""
+        return 0
+
+    @classmethod
+    def generation_seconds(cls, size: int, genes: int) -> dict[str, float]:
+        """Seconds on one core the algorithm's own work on a generation of ``size`` genomes of
+        ``genes`` genes takes, by what drives it (``"size"`` or ``"genes"``)."""
+        return {}
 
     @classmethod
     def extension_refused(cls, config: "AlgorithmConfig",
@@ -151,6 +191,10 @@ class PopulationAlgorithm(Algorithm):
 
     #: The DEAP individual class (from deap_setup's creator classes).
     individual_class: ClassVar[str] = ""
+
+    @classmethod
+    def generation_seconds(cls, size: int, genes: int) -> dict[str, float]:
+        return {"size": size * genes * GENE_SECONDS}
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)

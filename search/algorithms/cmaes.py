@@ -46,6 +46,11 @@ from search.problem.problem import Objectives
 from search.algorithms.base import Algorithm, parameter_keys
 from search.algorithms.constraints import deb_tiers, dense_ranks
 
+#: (D x D) double matrices CMA-ES keeps (covariance, eigenvectors, their updates).
+CMAES_MATRICES = 4
+#: Seconds per D^2 of a CMA-ES generation on one core (a 2-core AMD EPYC VM).
+CMAES_SECONDS = 8e-8
+
 #: ``cma``'s ``tolfunhist`` (its default, 1e-12, for values of order 1) as a fraction of each
 #: restart's first median value: the best values of the last generations spanning less stop it.
 TOLFUNHIST = 1e-12
@@ -106,8 +111,30 @@ class CMAESParameters:
 
 class CMAES(Algorithm):
     name = "cmaes"
+    description = ("CMA-ES with IPOP restarts on the first objective, optionally a sweep of "
+                   "peak-torque limits")
     Parameters = CMAESParameters
     keys = parameter_keys(CMAESParameters)
+    memory_what = "CMA-ES's (genes x genes) covariance"
+
+    @classmethod
+    def budget_text(cls, config) -> str:
+        return f"population {config.population}, {config.evaluations} evaluations"
+
+    @classmethod
+    def generation_size(cls, config, largest: bool = True) -> tuple[int, str]:
+        size = config.population
+        if largest:   # IPOP doubles lambda at each restart
+            size = max(size, min(size * 2 ** min(config.restarts, 64), config.evaluations))
+        return size, "algorithm.population"
+
+    @classmethod
+    def memory_bytes(cls, genes: int) -> int:
+        return CMAES_MATRICES * genes ** 2 * 8
+
+    @classmethod
+    def generation_seconds(cls, size: int, genes: int) -> dict[str, float]:
+        return {"genes": genes ** 2 * CMAES_SECONDS}
 
     def __init__(self, low, high, config, seed, initial: np.ndarray | None = None):
         super().__init__(low, high, config, seed, initial)

@@ -16,7 +16,8 @@ Three forms of the same rules, one for each way the algorithms compare:
   for the vectorized non-dominated sort (``nondominated``);
 * :func:`deb_tiers` and :func:`deb_ranks`, the total order of one objective under one or more
   levels of constraints, as plain arrays, for strategies that rank one number per genome
-  (CMA-ES): it never depends on the objective's scale.
+  (CMA-ES): it never depends on the objective's scale; :func:`deb_not_worse`, the same order
+  between two genomes of each pair (differential evolution's trial against its target).
 
 Where every genome is feasible both reduce exactly to the unconstrained comparisons, so
 unconstrained runs are what they were before constraints were handled this way.
@@ -150,3 +151,17 @@ def dense_ranks(tier: np.ndarray, key: np.ndarray) -> np.ndarray:
     ranks = np.empty(order.size, dtype=np.int64)
     ranks[order] = np.cumsum(new) - 1
     return ranks
+
+
+def deb_not_worse(values: np.ndarray, violation: np.ndarray, other_values: np.ndarray,
+                  other_violation: np.ndarray) -> np.ndarray:
+    """Whether each genome is at least as good as its counterpart by Deb's rules, one minimised
+    objective and one level of constraints (:func:`deb_tiers`), shape (P,).
+
+    Args:
+        values, violation: the genomes' objective and violation (>= 0), shape (P,) each.
+        other_values, other_violation: their counterparts', shape (P,) each.
+    """
+    tier, key = deb_tiers(values, violation)
+    other_tier, other_key = deb_tiers(other_values, other_violation)
+    return (tier < other_tier) | ((tier == other_tier) & (key <= other_key))

@@ -41,9 +41,16 @@ class GAParameters:
 
 class GeneticAlgorithm(PopulationAlgorithm):
     name = "ga"
+    description = "single-objective genetic algorithm on the first objective, with elitism"
     Parameters = GAParameters
     keys = parameter_keys(GAParameters)
     individual_class = "WorkIndividual"
+
+    @classmethod
+    def validate(cls, config, fail) -> None:
+        if config.elites >= config.population:
+            raise fail("algorithm.elites", f"must be below algorithm.population "
+                                           f"({config.population}), got {config.elites}")
 
     def ask(self) -> np.ndarray:
         if self.generation < 0:

@@ -38,9 +38,16 @@ class NSGA2Parameters:
 
 class NSGA2(PopulationAlgorithm):
     name = "nsga2"
+    description = "NSGA-II, a front of the two objectives"
     Parameters = NSGA2Parameters
     keys = parameter_keys(NSGA2Parameters)
     individual_class = "WorkPeakIndividual"
+
+    @classmethod
+    def validate(cls, config, fail) -> None:
+        if config.population % 4:
+            raise fail("algorithm.population", f"must be a multiple of 4 for nsga2, "
+                                               f"got {config.population}")
 
     def ask(self) -> np.ndarray:
         if self.generation < 0:

@@ -24,8 +24,17 @@ class RandomParameters:
 
 class RandomSearch(Algorithm):
     name = "random"
+    description = "uniform random draws in the gene bounds"
     Parameters = RandomParameters
     keys = parameter_keys(RandomParameters)
+
+    @classmethod
+    def budget_text(cls, config) -> str:
+        return f"{config.evaluations} draws in batches of {config.batch_size}"
+
+    @classmethod
+    def generation_size(cls, config, largest: bool = True) -> tuple[int, str]:
+        return min(config.batch_size, config.evaluations), "algorithm.batch_size"
 
     @property
     def done(self) -> bool:

@@ -2,7 +2,8 @@
 
 :func:`_build` reads a mapping into a config dataclass: unknown keys are refused (with the
 closest valid one), each value is converted to its field's type by :func:`_coerce` and passed
-through the field's ``check``. Nothing here knows which dataclasses exist.
+through the field's ``check``. Nothing here knows which dataclasses exist; a dataclass with a
+``layout(mapping)`` class method is built as the class it returns for that mapping.
 """
 from __future__ import annotations
 
@@ -56,7 +57,9 @@ def _coerce(value: Any, hint: Any, key: str, fail: typing.Callable[[str, str], C
     if dataclasses.is_dataclass(hint):
         if not isinstance(value, dict):
             raise fail(key, f"expected a mapping of {hint.__name__} keys, got {_describe(value)}")
-        return _build(hint, value, key, fail)
+        # A section whose keys depend on a value in it (the algorithm's or family's name).
+        layout = getattr(hint, "layout", None)
+        return _build(hint if layout is None else layout(value), value, key, fail)
     if origin is tuple:
         if not isinstance(value, (list, tuple)):
             raise fail(key, f"expected a list, got {_describe(value)}")

@@ -16,7 +16,10 @@ from search.algorithms import ALGORITHMS
 from search.algorithms.base import COMMON_KEYS
 from search.trajectories.registry import FAMILIES
 from search.config.convert import _type_name
-from search.config.schema import ExperimentConfig, OperatorConfig, RunConfig
+from search.config.schema import (AlgorithmConfig, ExperimentConfig, FamilyConfig, OperatorConfig, RunConfig, own_keys)
+
+#: The registry of each section whose entries ``search keys`` lists, and the section's class.
+_REGISTRIES = {"algorithm": (ALGORITHMS, AlgorithmConfig), "family": (FAMILIES, FamilyConfig)}
 
 
 def _yaml_value(value: Any) -> str:
@@ -36,6 +39,20 @@ def _readers(section: str, key: str) -> str:
     if key == "name":
         return "all"
     return ", ".join(n for n, f in FAMILIES.items() if key in f.keys)
+
+
+def _entries(section: str) -> list[str]:
+    """The registered entries of ``section``, one bullet each with its description."""
+    registry, _ = _REGISTRIES[section]
+    return [f"* `{name}`: {entry.description}" for name, entry in registry.items()]
+
+
+def _own_rows(section: str) -> list[tuple[str, Any]]:
+    """(reader, field) of every key an entry of ``section`` holds of its own, in registry
+    order."""
+    registry, base = _REGISTRIES[section]
+    return [(name, f) for name, entry in registry.items()
+            for f in own_keys(base, entry.Parameters)]
 
 
 def describe_keys() -> str:
@@ -71,6 +88,14 @@ def describe_keys() -> str:
             out.append(row)
             if dataclasses.is_dataclass(hint):
                 nested.append((hint, path))
+        if readers:
+            registry, _ = _REGISTRIES[prefix]
+            for name, f in _own_rows(prefix):
+                hint = typing.get_type_hints(registry[name].Parameters)[f.name]
+                out.append(f"| `{prefix}.{f.name}` | {_type_name(hint)} | "
+                           f"`{_yaml_value(f.default)}` | {f.metadata.get('doc', '')} | {name} |")
+            out.extend(["", f"The {prefix} names a config may give (`{prefix}.name`):", "",
+                        *_entries(prefix)])
         out.append("")
         seen = set()
         for hint, path in nested:

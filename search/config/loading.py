@@ -9,6 +9,7 @@ the job, algorithm or family never reads are refused. Also: a robot file on its 
 """
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import typing
@@ -27,7 +28,7 @@ from search.trajectories.dense import DenseSpline, dense_knot_times
 from search.trajectories.spline import ViaSpline
 from search.config.convert import _build, _dotted_problem, set_key
 from search.config.errors import ConfigError, _describe, _unknown
-from search.config.schema import (DT_RANGE, MAX_POSTURE_DEG, MIN_BLEND_STEPS, OPERATORS, RobotConfig, RunConfig, robot_model)
+from search.config.schema import (DT_RANGE, MAX_POSTURE_DEG, MIN_BLEND_STEPS, OPERATORS, AlgorithmConfig, FamilyConfig, RobotConfig, RunConfig, own_keys, robot_model)
 from search.config.source import _key_lines, _line_of, _read_yaml
 
 
@@ -115,13 +116,14 @@ def load_config(path: str | Path, overrides: typing.Sequence[tuple[str, Any]] = 
             inline_robot()  # so that robot.* overrides edit the robot file's values
         elif key == "robot":
             robot_file.clear()
-        set_key(data, key, value)
+        set_key(data, key, copy.deepcopy(value))   # later overrides edit data, not the caller's
         overridden.append((key, f"override {key}"))
     if seed is not None:
         data["seed"] = seed
         overridden.append(("seed", "--seed"))
     inline_robot()
     data.setdefault("name", path.stem)
+    _refuse_foreign_keys(data, fail)
     config = _build(RunConfig, data, "", fail)
     config = _check_consistency(config, data, fail)
     _check_applicable(config, data, fail)
@@ -187,6 +189,36 @@ def unread_overrides(path: str | Path, shared: typing.Sequence[tuple[str, Any]]
     data = data if isinstance(data, dict) else {}
     return {key: reader for key, _, reader in _shared_readers(shared, data, ())
             if reader is not None}
+
+
+#: The registry of each section whose keys depend on its ``name``, and that name's default.
+_REGISTRIES = {"algorithm": (ALGORITHMS, "ga"), "family": (FAMILIES, "multisegment")}
+
+
+_BASES = {"algorithm": AlgorithmConfig, "family": FamilyConfig}
+
+
+def _refuse_foreign_keys(data: dict, fail: typing.Callable[..., ConfigError]) -> None:
+    """Refuse a key of another entry's own (``algorithm.F`` of de in a ga config): the chosen
+    entry's section has no such key. An unregistered name is refused first."""
+    for section, (registry, default) in _REGISTRIES.items():
+        written = data.get(section)
+        if not isinstance(written, dict):
+            continue
+        name = written.get("name", default)
+        if not isinstance(name, str):
+            continue                  # its type check names it
+        if name not in registry:
+            raise fail(f"{section}.name", _unknown(name, list(registry)))
+        entry = registry[name]
+        for key in written:
+            users = [n for n, other in registry.items() if other is not entry
+                     and any(f.name == key for f in own_keys(_BASES[section], other.Parameters))]
+            if users and key not in entry.keys:
+                user = ("job table1" if data.get("job") == "table1" else
+                        f"{section} {name}")
+                raise fail(f"{section}.{key}", f"does not apply to {user} (read by "
+                                               f"{', '.join(users)}); remove it")
 
 
 def _check_applicable(config: RunConfig, data: dict,
@@ -384,12 +416,7 @@ def _check_consistency(config: RunConfig, data: dict,
         operator = getattr(algorithm, key)
         if operator.name not in names:
             raise fail(f"algorithm.{key}.name", _unknown(operator.name, names, key))
-    if algorithm.name == "ga" and algorithm.elites >= algorithm.population:
-        raise fail("algorithm.elites", f"must be below algorithm.population "
-                                       f"({algorithm.population}), got {algorithm.elites}")
-    if algorithm.name == "nsga2" and algorithm.population % 4:
-        raise fail("algorithm.population", f"must be a multiple of 4 for nsga2, "
-                                           f"got {algorithm.population}")
+    ALGORITHMS[algorithm.name].validate(algorithm, fail)
     return config
 
 

@@ -7,9 +7,11 @@ Angles are given in degrees in YAML (``*_deg`` keys) and held in radians by the 
 """
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
 import typing
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -23,49 +25,61 @@ from search.dynamics.measures import DEFAULT_OBJECTIVES, OBJECTIVES, WORK_MEASUR
 from search.dynamics.arm import Arm
 from search.dynamics.task import Task
 from search.config.errors import _describe, _unknown
+from search.dynamics.keys import at_least, interval, key, non_negative, positive, probability
 
 
-def _doc(text: str, check: typing.Callable[[Any], str | None] | None = None, **kwargs: Any) -> Any:
-    metadata = {"doc": text}
-    if check is not None:
-        metadata["check"] = check
-    return field(metadata=metadata, **kwargs)
-
-
-def _positive(value: Any) -> str | None:
-    values = value if isinstance(value, (list, tuple)) else [value]
-    bad = [v for v in values if not v > 0]
-    return None if not bad else f"must be positive, got {bad[0]}"
-
-
-def _non_negative(value: Any) -> str | None:
-    values = value if isinstance(value, (list, tuple)) else [value]
-    bad = [v for v in values if not v >= 0]
-    return None if not bad else f"must be >= 0, got {bad[0]}"
-
-
-def _at_least(limit: int) -> typing.Callable[[Any], str | None]:
-    return lambda value: None if value >= limit else f"must be at least {limit}, got {value}"
-
-
-def _probability(value: Any) -> str | None:
-    return None if value is None or 0.0 <= value <= 1.0 else f"must be in [0, 1], got {value}"
-
-
-def _interval(value: Any) -> str | None:
-    if value is None:
-        return None
-    low, high = value
-    if not low < high:
-        return f"low ({low}) must be below high ({high})"
-    # Draws and steps within the bounds need their width as a double.
-    return None if math.isfinite(high - low) else "its width, high - low, overflows a double"
+_doc, _positive, _non_negative, _at_least = key, positive, non_negative, at_least
+_probability, _interval = probability, interval
 
 
 def _one_of(*names: str) -> typing.Callable[[Any], str | None]:
     def check(value: Any) -> str | None:
         return None if value in names else _unknown(value, names)
     return check
+
+
+def _registered(registry: dict) -> typing.Callable[[Any], str | None]:
+    """A check that the value names an entry of ``registry`` as it is when the check runs (an
+    entry registered after import counts)."""
+    def check(value: Any) -> str | None:
+        return None if value in registry else _unknown(value, list(registry))
+    return check
+
+
+def own_keys(base: type, parameters: type | None) -> list[dataclasses.Field]:
+    """The fields of an entry's parameter dataclass that the section ``base`` lacks: the keys of
+    that entry's own."""
+    if parameters is None:
+        return []
+    shared = {f.name for f in dataclasses.fields(base)}
+    return [f for f in dataclasses.fields(parameters) if f.name not in shared]
+
+
+@functools.lru_cache(maxsize=None)
+def section_class(base: type, name: str, parameters: type | None) -> type:
+    """The section dataclass of the entry ``name`` of a registry: ``base`` itself, or, when the
+    entry's ``parameters`` hold keys of their own (:func:`own_keys`), a subclass with those
+    fields after ``base``'s. A config's saved copy then lists the shared keys, as every
+    config does, and that entry's own keys after them."""
+    fields = own_keys(base, parameters)
+    if not fields:
+        return base
+    hints = typing.get_type_hints(parameters)
+    spec = []
+    for f in fields:
+        if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+            raise TypeError(f"{parameters.__name__}.{f.name}, a key of {name}'s own, needs a "
+                            f"default")
+        spec.append((f.name, hints[f.name], dataclasses.field(
+            default=f.default, default_factory=f.default_factory, metadata=f.metadata)))
+    return dataclasses.make_dataclass(f"{base.__name__}_{name}", spec, bases=(base,),
+                                      frozen=True, namespace={"__module__": __name__,
+                                                              "__doc__": base.__doc__})
+
+
+def _name(data: dict, default: str) -> str | None:
+    name = data.get("name", default)
+    return name if isinstance(name, str) else None
 
 
 def _objectives_problem(value: tuple[str, str]) -> str | None:
@@ -149,9 +163,8 @@ class FamilyConfig:
     """The trajectory family searched over (see search.trajectories for the gene layouts).
     Keys a family does not read are refused when given a value of their own."""
 
-    name: str = _doc(", ".join(FAMILIES) + ": blended via-point lines (bilinear, multisegment), a "
-                     "spline path with per-joint timing (spline), or a dense spline of knot "
-                     "accelerations (dense)", _one_of(*FAMILIES), default="multisegment")
+    name: str = _doc("the family, one of those registered (listed below)",
+                     _registered(FAMILIES), default="multisegment")
     via_points: int | None = _doc("K, interior via points (multisegment, spline); null: 3 for "
                                   "multisegment, 6 for spline; bilinear is K = 1, and only 1 "
                                   "may be written with it", _at_least(0), default=None)
@@ -189,6 +202,12 @@ class FamilyConfig:
                                      "velocity changes of the mean speed of the joint that "
                                      "moves most; null: 8", _positive, default=None)
 
+    @classmethod
+    def layout(cls, data: dict) -> type:
+        """The section class for the family ``data`` names: with its own keys, if any."""
+        entry = FAMILIES.get(_name(data, cls.name))
+        return cls if entry is None else section_class(cls, entry.name, entry.Parameters)
+
 
 @dataclass(frozen=True)
 class OperatorConfig:
@@ -214,12 +233,12 @@ class OperatorConfig:
 class AlgorithmConfig:
     """The search algorithm and its budget."""
 
-    name: str = _doc(", ".join(ALGORITHMS), _one_of(*ALGORITHMS), default="ga")
-    population: int = _doc("individuals per generation (ga, nsga2); cmaes: the first "
-                           "restart's population (lambda, doubled at each restart)",
+    name: str = _doc("the algorithm, one of those registered (listed below)",
+                     _registered(ALGORITHMS), default="ga")
+    population: int = _doc("individuals per generation; cmaes: the first restart's "
+                           "population (lambda, doubled at each restart)",
                            _at_least(2), default=100)
-    generations: int = _doc("generations after the initial one (ga, nsga2)", _at_least(0),
-                            default=50)
+    generations: int = _doc("generations after the initial one", _at_least(0), default=50)
     evaluations: int = _doc("number of random draws (random); evaluation budget (cmaes: a "
                             "generation under way is finished)", _at_least(1), default=2000)
     batch_size: int = _doc("draws evaluated per vectorized call and log row (random)",
@@ -252,6 +271,12 @@ class AlgorithmConfig:
         "cmaes: peak-torque limits in Nm for a constraint sweep (one stage per limit, loosest "
         "first, each minimising W with max |Gamma| <= the limit); null: minimise W alone",
         _positive, default=None)
+
+    @classmethod
+    def layout(cls, data: dict) -> type:
+        """The section class for the algorithm ``data`` names: with its own keys, if any."""
+        entry = ALGORITHMS.get(_name(data, cls.name))
+        return cls if entry is None else section_class(cls, entry.name, entry.Parameters)
 
 
 @dataclass(frozen=True)

@@ -30,6 +30,7 @@ from urllib.parse import quote
 
 import numpy as np
 
+from search.algorithms import ALGORITHMS
 from search.figures.registry import caption, figure_files, known_figure
 from search.results.files import atomic_write_text
 from search.results.reader import (BATCH, RUN, SOLUTION_LABELS, SOLUTIONS, TABLE1, Batch, Folder, ResultsDirError, Run, Table1Run, as_folder, batch_runs, kind_of, knee_index, saved_config)
@@ -214,9 +215,7 @@ def _run_sections(run: Run) -> list[str]:
     config, manifest, best, summary = run.config, run.manifest, run.best, run.summary
     algorithm = config.algorithm
     bound, reference = run.bound, run.reference
-    budget = (f"{algorithm.evaluations} draws in batches of {algorithm.batch_size}"
-              if algorithm.name == "random" else
-              f"population {algorithm.population}, {algorithm.generations} generations")
+    budget = ALGORITHMS[algorithm.name].budget_text(algorithm)
     limits = run.torque_limits
     n_joints = len(config.robot.masses)
     lines = [f"# Run {markdown_code(config.name)}", "",

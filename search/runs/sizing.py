@@ -17,6 +17,7 @@ import math
 import os
 from dataclasses import dataclass
 
+from search.algorithms import ALGORITHMS
 from search.config.build import build_family
 from search.config import MIN_BLEND_STEPS, ConfigError, RunConfig, TaskConfig
 from search.trajectories.dense import DenseSpline
@@ -32,8 +33,6 @@ BYTES_PER_SAMPLE = 512
 #: (samples x knots) double matrices alive at once while the dense family builds its bases
 #: (search.trajectories.dense.acceleration_basis: the three bases and their temporaries; 8 measured).
 DENSE_BASIS_ARRAYS = 9
-#: (D x D) double matrices CMA-ES keeps (covariance, eigenvectors, their updates).
-CMAES_MATRICES = 4
 
 DEFAULT_REFINE = RunConfig.refine_factor
 DEFAULT_STEPS = TaskConfig.steps
@@ -58,9 +57,6 @@ EINSUM_SECONDS = 2e-8
 #: applying the three bases to the genomes' knot accelerations (BLAS).
 BASIS_SECONDS = 4e-9
 MATMUL_SECONDS = 4e-10
-#: per gene and individual of DEAP's operators, and per D^2 of a CMA-ES generation.
-GENE_SECONDS = 1e-6
-CMAES_SECONDS = 8e-8
 
 
 def available_memory() -> int:
@@ -95,13 +91,7 @@ def _sizes(config: RunConfig, largest: bool = True) -> _Sizes:
     progress after)."""
     n_joints = len(config.robot.masses)
     family = build_family(config)          # a small dataclass, whatever its size
-    algorithm = config.algorithm
-    if algorithm.name == "random":
-        size, key = min(algorithm.batch_size, algorithm.evaluations), "algorithm.batch_size"
-    else:
-        size, key = algorithm.population, "algorithm.population"
-    if algorithm.name == "cmaes" and largest:   # IPOP doubles lambda at each restart
-        size = max(size, min(size * 2 ** min(algorithm.restarts, 64), algorithm.evaluations))
+    size, key = ALGORITHMS[config.algorithm.name].generation_size(config.algorithm, largest)
     return _Sizes(size, key, family.n_genes(n_joints), n_joints, config.task.steps + 1,
                   config.task.steps * config.refine_factor + 1, family)
 
@@ -131,11 +121,11 @@ def estimate_memory(config: RunConfig) -> dict[str, int]:
     """Peak bytes by cause: ``generation`` (the genomes of one generation and their copies),
     ``grid`` (samples of the task grid, on the finest grid the run evaluates), ``family``
     (matrices that do not depend on the genomes: the dense family's (samples x knots) bases on
-    the finest grid it is sampled on, the spline's path matrix) and ``cmaes`` (CMA-ES's
-    (D x D) covariance and eigenvectors)."""
+    the finest grid it is sampled on, the spline's path matrix) and ``algorithm`` (the
+    algorithm's own state that grows with the genes, e.g. CMA-ES's (D x D) covariance)."""
     samples = config.task.steps * config.refine_factor + 1
     if config.job != "search":          # no generations, and the family section is unused
-        return {"generation": 0, "grid": samples * BYTES_PER_SAMPLE, "family": 0, "cmaes": 0}
+        return {"generation": 0, "grid": samples * BYTES_PER_SAMPLE, "family": 0, "algorithm": 0}
     s = _sizes(config)
     knots = (config.family.via_points or config.family.knots or 0) + 2
     generation = s.size * (s.genes * BYTES_PER_GENE + knots * (s.joints + 1) * 24)
@@ -145,9 +135,8 @@ def estimate_memory(config: RunConfig) -> dict[str, int]:
         family = DENSE_BASIS_ARRAYS * most * (s.family.knots + 2) * 8
     elif isinstance(s.family, ViaSpline):
         family = 4 * (s.family.via_points + 2) ** 2 * 8
-    cmaes = CMAES_MATRICES * s.genes ** 2 * 8 if config.algorithm.name == "cmaes" else 0
     return {"generation": generation, "grid": samples * BYTES_PER_SAMPLE, "family": family,
-            "cmaes": cmaes}
+            "algorithm": ALGORITHMS[config.algorithm.name].memory_bytes(s.genes)}
 
 
 def estimate_generation_seconds(config: RunConfig) -> dict[str, float]:
@@ -185,10 +174,10 @@ def estimate_generation_seconds(config: RunConfig) -> dict[str, float]:
         segments = family.via_points + 1
         add(family_key, size * s.samples * segments * SEGMENT_SECONDS)
         add(s.size_key, size * s.samples * SAMPLE_SECONDS * joints / 3)
-    if config.algorithm.name == "cmaes":
-        add(family_key, s.genes ** 2 * CMAES_SECONDS)
-    elif config.algorithm.name in ("ga", "nsga2"):
-        add(s.size_key, size * s.genes * GENE_SECONDS)
+    driven = {"size": s.size_key, "genes": family_key}
+    for driver, seconds in ALGORITHMS[config.algorithm.name].generation_seconds(
+            size, s.genes).items():
+        add(driven[driver], seconds)
     return parts
 
 
@@ -213,13 +202,13 @@ def check_size(config: RunConfig, available: int | None = None) -> None:
     if sum(need.values()) > 0.8 * available:
         cause = max(need, key=need.get)
         detail = ""
-        if cause in ("family", "cmaes"):
+        if cause in ("family", "algorithm"):
             family = build_family(config)
             key = _family_key(family)
             if isinstance(family, DenseSpline) and config.family.knots is None \
                     and cause == "family":
                 key = "task.steps"       # the default knots, on a grid of many samples
-            what = ("CMA-ES's (genes x genes) covariance" if cause == "cmaes" else
+            what = (ALGORITHMS[config.algorithm.name].memory_what if cause == "algorithm" else
                     "the dense family's (samples x knots) bases"
                     if isinstance(family, DenseSpline) else "the spline's path matrix")
             detail = f", {need[cause] / 2**30:.3g} GiB of it for {what}"

@@ -41,9 +41,12 @@ class FamilyEntry:
         via_points: its number of via points when the config leaves ``via_points`` null.
     """
 
+    name: str
     keys: frozenset[str]
     build: Callable[[Any], Any]
     via_points: int | None = None
+    Parameters: type | None = None
+    description: str = ""
 
 
 def _given(**values: Any) -> dict[str, Any]:
@@ -72,16 +75,22 @@ def _dense_family(config: Any) -> DenseSpline:
 
 #: The families a config may name (``family.name``): exactly these.
 FAMILIES: dict[str, FamilyEntry] = {
-    "bilinear": FamilyEntry(frozenset({"via_points", "via_bounds", "blend_duration",
+    "bilinear": FamilyEntry("bilinear", frozenset({"via_points", "via_bounds", "blend_duration",
                                        "blend_bounds", "segment_weight_bounds"}),
-                            _via_point_family, via_points=1),
-    "multisegment": FamilyEntry(frozenset({"via_points", "via_bounds", "blend_duration",
+                            _via_point_family, via_points=1,
+                            description="straight lines through 1 via point at T/2, blended"),
+    "multisegment": FamilyEntry("multisegment", frozenset({"via_points", "via_bounds", "blend_duration",
                                            "blend_bounds", "segment_weight_bounds"}),
-                                _via_point_family, via_points=3),
-    "spline": FamilyEntry(frozenset({"via_points", "swing", "min_phase_steps",
+                                _via_point_family, via_points=3,
+                                description="straight lines through K via points, blended"),
+    "spline": FamilyEntry("spline", frozenset({"via_points", "swing", "min_phase_steps",
                                      "max_phase_fraction", "shape_bounds"}),
-                          _spline_family, via_points=ViaSpline.via_points),
-    "dense": FamilyEntry(frozenset({"knots", "end_density", "accel_swing", "min_phase_steps"}),
-                         _dense_family),
+                          _spline_family, via_points=ViaSpline.via_points,
+                          description="a cubic-spline path through K via points, each joint on "
+                                      "its own ramp-cruise-ramp time law"),
+    "dense": FamilyEntry("dense", frozenset({"knots", "end_density", "accel_swing", "min_phase_steps"}),
+                         _dense_family,
+                         description="cubic splines of the joint accelerations at knots, "
+                                     "denser at the ends"),
 }
 
