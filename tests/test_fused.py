@@ -400,7 +400,7 @@ def test_problem_evaluate_equals_the_numpy_generation_path(family, refine, monke
     problem = Problem(robot=ROBOT, task=TASK, family=family, torque_limit=(200.0, 100.0, 20.0))
     genomes = random_genomes(family, 24 if refine == 1 else 4, seed=29)
     task = TASK if refine == 1 else TASK.refined(refine)
-    generated = problem._evaluate_generated(genomes, task)
+    generated = problem._generated(genomes, task)[0]
     reference = evaluate_numpy(family.trajectories(genomes, task), task.dt, ROBOT)
 
     def no_angles(*args, **kwargs):
@@ -422,7 +422,7 @@ def test_problem_evaluate_bad_genomes_are_infeasible_in_their_rows_only():
     genomes, clean_rows = bad_genomes()
     got = problem.evaluate(genomes)
     with np.errstate(all="ignore"):
-        generated = problem._evaluate_generated(genomes, TASK)
+        generated = problem._generated(genomes, TASK)[0]
     np.testing.assert_array_equal(got.feasible, generated.feasible)
     assert got.feasible[clean_rows].all() and not got.feasible[1:8].any()
     assert np.isinf(got.violation[~got.feasible]).all()

@@ -210,13 +210,13 @@ class CMAES(Algorithm):
         limit = self.limits[self.stage]
         if limit is not None:
             with np.errstate(invalid="ignore"):
-                levels.append(np.maximum(objectives.peak_torque / limit - 1.0, 0.0))
-        return deb_tiers(objectives.work, *levels)
+                levels.append(np.maximum(objectives.second / limit - 1.0, 0.0))
+        return deb_tiers(objectives.first, *levels)
 
     def tell(self, genomes: np.ndarray, objectives: Objectives | None) -> None:
         tier, key = self._deb(objectives)
         ranks = dense_ranks(tier, key)
-        fitness = deb_fitness(objectives.work, tier, key, ranks)
+        fitness = deb_fitness(objectives.first, tier, key, ranks)
         self._tell_strategy(fitness)
         self._record["fitness"].append(fitness)
         x = np.array(self._asked, dtype=float)

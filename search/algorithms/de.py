@@ -100,7 +100,7 @@ class DifferentialEvolution(Algorithm):
 
     def tell(self, genomes: np.ndarray, objectives: Objectives | None) -> None:
         if objectives is not None:
-            values, violation = np.asarray(objectives.work), np.asarray(objectives.violation)
+            values, violation = np.asarray(objectives.first), np.asarray(objectives.violation)
             if self.generation < 0:
                 self.genomes, self.values, self.violation = (
                     genomes.copy(), values.copy(), violation.copy())

@@ -72,7 +72,7 @@ class GeneticAlgorithm(PopulationAlgorithm):
 
     def tell(self, genomes: np.ndarray, objectives: Objectives | None) -> None:
         if objectives is not None:
-            set_fitness(self._pending, objectives.work[:, None], objectives.violation)
+            set_fitness(self._pending, objectives.first[:, None], objectives.violation)
         self.population = self._kept + self._offspring
         self._pending = self._kept = self._offspring = []
         self._told(genomes)

@@ -14,6 +14,7 @@ import yaml
 
 from search.algorithms import ALGORITHMS
 from search.algorithms.base import COMMON_KEYS
+from search.dynamics.measures import OBJECTIVES
 from search.trajectories.registry import FAMILIES
 from search.config.convert import _type_name
 from search.config.schema import (AlgorithmConfig, ExperimentConfig, FamilyConfig, OperatorConfig, RunConfig, own_keys)
@@ -88,6 +89,10 @@ def describe_keys() -> str:
             out.append(row)
             if dataclasses.is_dataclass(hint):
                 nested.append((hint, path))
+        if not prefix:
+            out.extend(["", "The objectives a config may name (`objectives`; * may come first):",
+                        "", *(f"* `{name}`{'*' if o.energy else ''}: {o.description}, in "
+                              f"{o.unit}" for name, o in OBJECTIVES.items())])
         if readers:
             registry, _ = _REGISTRIES[prefix]
             for name, f in _own_rows(prefix):

@@ -22,10 +22,10 @@ from search.algorithms import ALGORITHMS
 from search.algorithms.base import COMMON_KEYS
 from search.dynamics.arm import MAX_JOINTS
 from search.trajectories.registry import FAMILIES
-from search.dynamics.measures import DEFAULT_OBJECTIVES, MEASURE_UNITS, OBJECTIVES
+from search.dynamics.measures import DEFAULT_OBJECTIVES, OBJECTIVES
 from search.dynamics.arm import Arm
-from search.trajectories.dense import DenseSpline, dense_knot_times
-from search.trajectories.spline import ViaSpline
+from search.trajectories.checks import FamilyCheck
+from search.trajectories.registry import family_bounds
 from search.config.convert import _build, _dotted_problem, set_key
 from search.config.errors import ConfigError, _describe, _unknown
 from search.config.schema import (DT_RANGE, MAX_POSTURE_DEG, MIN_BLEND_STEPS, OPERATORS, AlgorithmConfig, FamilyConfig, RobotConfig, RunConfig, own_keys, robot_model)
@@ -281,21 +281,49 @@ def _check_robot(robot: RobotConfig, fail: typing.Callable[..., ConfigError],
 
 def _check_consistency(config: RunConfig, data: dict,
                        fail: typing.Callable[..., ConfigError]) -> RunConfig:
-    """Checks across keys; returns the config with bilinear's via_points set to its K = 1."""
+    """Checks across keys; returns the config completed where a key follows from others
+    (another arm's bilinear midpoint, a family's default via points, a short task's blend)."""
     _check_robot(config.robot, fail)
+    config = _check_postures(config, data, fail)
+    _check_objectives(config, fail)
+    _check_task(config, fail)
+    config = _check_family_section(config, data, fail)
+    half = config.task.duration / 2
+    if config.table1.blend_duration > half:
+        if config.job == "search" and not _written(data, "table1.blend_duration"):
+            # The techniques drawn beside a search's front (and its default hypervolume
+            # reference) use the paper's blend; on a task this short, the longest there is.
+            config = dataclasses.replace(config, table1=dataclasses.replace(
+                config.table1, blend_duration=half))
+        else:
+            raise _blame(data, "table1.blend_duration", "task.duration",
+                         f"{config.table1.blend_duration} s", f"T/2 = {half} s", fail)
+    if config.job == "search":
+        _check_gene_bounds(config, fail)
+    algorithm = config.algorithm
+    for key, names in OPERATORS.items():
+        operator = getattr(algorithm, key)
+        if operator.name not in names:
+            raise fail(f"algorithm.{key}.name", _unknown(operator.name, names, key))
+    ALGORITHMS[algorithm.name].validate(algorithm, fail)
+    return config
+
+
+def _check_postures(config: RunConfig, data: dict,
+                    fail: typing.Callable[..., ConfigError]) -> RunConfig:
+    """One angle per joint in the task, the Table 1 midpoint (another arm's: the middle of the
+    straight line) and the torque limit."""
     n_joints = len(config.robot.masses)
-    written_task = data.get("task") if isinstance(data.get("task"), dict) else {}
     for key in ("start_deg", "end_deg"):
         got = len(getattr(config.task, key))
-        if got != n_joints and key not in written_task:
+        if got != n_joints and not _written(data, f"task.{key}"):
             raise fail("robot.masses", f"a {n_joints}-link arm, but task.{key} is the paper's "
                                        f"default, {got} angles: give task.start_deg and "
                                        f"task.end_deg {n_joints} angles each")
         if got != n_joints:
             raise fail(f"task.{key}", f"needs {n_joints} angles, one per joint, got {got}")
-    written_table1 = data.get("table1") if isinstance(data.get("table1"), dict) else {}
     got = len(config.table1.bilinear_midpoint_deg)
-    if got != n_joints and "bilinear_midpoint_deg" not in written_table1:
+    if got != n_joints and not _written(data, "table1.bilinear_midpoint_deg"):
         # The paper's midpoint is for its 3 links: another arm's bilinear technique (a reference
         # on its fronts) goes through the middle of the straight line instead.
         midpoint = tuple(0.5 * (a + b) for a, b in zip(config.task.start_deg,
@@ -308,6 +336,10 @@ def _check_consistency(config: RunConfig, data: dict,
     if limit is not None and len(limit) != n_joints:
         raise fail("algorithm.torque_limit", f"needs {n_joints} values, one per joint, "
                                              f"got {len(limit)}")
+    return config
+
+
+def _check_objectives(config: RunConfig, fail: typing.Callable[..., ConfigError]) -> None:
     objectives = tuple(config.objectives)
     if objectives != DEFAULT_OBJECTIVES and config.job == "table1":
         raise fail("objectives", "does not apply to job table1 (the paper's W and peaks); "
@@ -315,15 +347,17 @@ def _check_consistency(config: RunConfig, data: dict,
     if config.algorithm.peak_limits is not None and objectives[1] != "peak_torque":
         raise fail("algorithm.peak_limits", f"limit the peak torque, but the second objective is "
                                             f"{objectives[1]}: use objectives [..., peak_torque]")
-    units = tuple(MEASURE_UNITS[OBJECTIVES[name]] for name in objectives)
+    units = tuple(OBJECTIVES[name].unit for name in objectives)
     if units != ("J", "Nm") and config.algorithm.hypervolume_reference is None \
             and config.job == "search":
         raise fail("objectives", f"are in {units[0]} and {units[1]}: give "
                                  f"algorithm.hypervolume_reference in those units (the default "
                                  f"is measured in J and Nm, on the paper's techniques)")
 
-    task, family = config.task, config.family
-    limits = config.robot.joint_limits_deg
+
+def _check_task(config: RunConfig, fail: typing.Callable[..., ConfigError]) -> None:
+    """Finite postures within the joint limits, a motion, a time step doubles keep."""
+    task, limits = config.task, config.robot.joint_limits_deg
     for key in ("start_deg", "end_deg"):
         for index, angle in enumerate(getattr(task, key)):
             if not math.isfinite(angle):
@@ -344,80 +378,19 @@ def _check_consistency(config: RunConfig, data: dict,
     if not DT_RANGE[0] <= dt <= DT_RANGE[1]:
         raise fail("task.duration", f"{task.duration} s over {task.steps} steps gives a time "
                    f"step of {dt:.3g} s, outside [{DT_RANGE[0]:g}, {DT_RANGE[1]:g}] s")
-    half = task.duration / 2
-    shortest = MIN_BLEND_STEPS * task.duration / task.steps
-    search = config.job == "search"
 
-    def too_short(value: float) -> str:
-        return (f"{value} s is under {MIN_BLEND_STEPS} time steps ({MIN_BLEND_STEPS} x "
-                f"{task.duration} s / {task.steps} steps = {shortest:.6g} s): forward "
-                f"differences under-report the work of blends only a few samples long; raise it "
-                f"or make task.steps larger")
 
+def _check_family_section(config: RunConfig, data: dict,
+                          fail: typing.Callable[..., ConfigError]) -> RunConfig:
+    """The family's default via points, then its own checks against the task."""
+    family, search = config.family, config.job == "search"
     entry = FAMILIES[family.name]
     if family.via_points is None and entry.via_points is not None and search:
         family = dataclasses.replace(family, via_points=entry.via_points)
-        config = dataclasses.replace(config, family=family)
-    blended = family.name in ("bilinear", "multisegment") and search   # table1 reads no family
-    bounds = family.blend_bounds
-    if blended and bounds is not None:
-        if bounds[0] <= 0:
-            raise fail("family.blend_bounds[0]", f"must be positive, got {bounds[0]}")
-        if bounds[1] > half:
-            raise fail("family.blend_bounds[1]", f"{bounds[1]} s is over T/2 = {half} s")
-        if search and bounds[0] < shortest * (1 - 1e-9):
-            raise fail("family.blend_bounds[0]", too_short(bounds[0]))
-    elif blended:
-        if family.blend_duration > half:
-            raise fail(*_blame(data, "family.blend_duration", "task.duration",
-                               f"{family.blend_duration} s", f"T/2 = {half} s"))
-        if search and family.blend_duration < shortest * (1 - 1e-9):
-            key = "family.blend_duration"
-            if not _written(data, key) and _written(data, "task.steps"):
-                fewest = math.ceil(MIN_BLEND_STEPS * task.duration / family.blend_duration)
-                raise fail("task.steps", f"{task.steps} steps of {dt:.6g} s leave "
-                                         f"family.blend_duration (the default, "
-                                         f"{family.blend_duration} s) under {MIN_BLEND_STEPS} "
-                                         f"time steps: raise task.steps to at least {fewest}, "
-                                         f"or give family.blend_duration")
-            raise fail(key, too_short(family.blend_duration))
-    if family.name == "spline" and family.max_phase_fraction is not None \
-            and not family.max_phase_fraction < 0.5:
-        raise fail("family.max_phase_fraction", f"must be below 1/2, got "
-                                                f"{family.max_phase_fraction}")
-    if family.name == "spline" and family.via_points is not None and family.via_points < 2:
-        raise fail("family.via_points", f"the spline path needs at least 2 via points, got "
-                                        f"{family.via_points}")
-    if config.table1.blend_duration > half:
-        if search and not _written(data, "table1.blend_duration"):
-            # The techniques drawn beside a search's front (and its default hypervolume
-            # reference) use the paper's blend; on a task this short, the longest there is.
-            config = dataclasses.replace(config, table1=dataclasses.replace(
-                config.table1, blend_duration=half))
-        else:
-            raise fail(*_blame(data, "table1.blend_duration", "task.duration",
-                               f"{config.table1.blend_duration} s", f"T/2 = {half} s"))
-    weights = family.segment_weight_bounds
-    if weights is not None and weights[0] <= 0:
-        raise fail("family.segment_weight_bounds[0]", f"must be positive, got {weights[0]}")
-    if family.name == "bilinear":
-        written = data.get("family")
-        if isinstance(written, dict) and "via_points" in written and family.via_points != 1:
-            raise fail("family.via_points", f"is {family.via_points}, but bilinear has exactly "
-                                            "1 via point (K = 1): drop the key, or use "
-                                            "family.name: multisegment")
-        config = dataclasses.replace(config, family=dataclasses.replace(family, via_points=1))
-
-    if search:
-        _check_family(config, data, fail)
-
-    algorithm = config.algorithm
-    for key, names in OPERATORS.items():
-        operator = getattr(algorithm, key)
-        if operator.name not in names:
-            raise fail(f"algorithm.{key}.name", _unknown(operator.name, names, key))
-    ALGORITHMS[algorithm.name].validate(algorithm, fail)
-    return config
+    if entry.validate is not None:
+        family = entry.validate(FamilyCheck(family, config.task, search,
+                                            lambda key: _written(data, key), fail)) or family
+    return dataclasses.replace(config, family=family) if family is not config.family else config
 
 
 def _written(data: dict, dotted: str) -> bool:
@@ -431,113 +404,26 @@ def _written(data: dict, dotted: str) -> bool:
     return True
 
 
-def _blame(data: dict, key: str, other: str, value: str, limit: str) -> tuple[str, str]:
-    """(key, message) of a value over its limit: ``key`` when the config writes it, else the
+def _blame(data: dict, key: str, other: str, value: str, limit: str,
+           fail: typing.Callable[..., ConfigError]) -> ConfigError:
+    """The error of a value over its limit: on ``key`` when the config writes it, else on the
     written ``other`` whose value makes the default too large (a default is no one's fault)."""
-    if _written(data, key) or not _written(data, other):
-        return key, f"{value} is over {limit}"
-    return other, (f"makes {limit}, shorter than {key} (its default, {value}): give {key} at "
-                   f"most that, or make the task longer")
+    return FamilyCheck(None, None, True, lambda k: _written(data, k), fail).blame(
+        key, other, value, limit)
 
 
-#: The largest ramp-shape gene (its slope at the ramp's ends, 1 for a linear ramp) a spline
-#: family may be given.
-MAX_SHAPE = 100.0
-
-
-def _or(value: Any, default: Any) -> Any:
-    """A family key's value, or the family's own default where the config leaves it null."""
-    return default if value is None else value
-
-
-def _check_family(config: RunConfig, data: dict,
-                  fail: typing.Callable[..., ConfigError]) -> None:
-    """The family's own keys against the task: a genome to search, gene bounds that are finite
-    and ordered, phases the grid can sample (the checks of the families' constructors and
-    ``bounds``, as one-line errors naming the key)."""
+def _check_gene_bounds(config: RunConfig, fail: typing.Callable[..., ConfigError]) -> None:
+    """A search's genes have finite, ordered bounds (what the family's constructor and
+    ``bounds`` refuse, as a one-line error naming the key)."""
     family, task = config.family, config.task
-    dt = task.duration / task.steps
-    if family.name in ("multisegment", "bilinear") and family.via_points == 0 \
-            and family.blend_bounds is None and family.segment_weight_bounds is None:
-        raise fail("family.via_points", "0 via points and a fixed blend leave no gene to "
-                                        "search: give family.via_points or "
-                                        "family.blend_bounds")
-    largest = max(abs(b - a) for a, b in zip(task.start_deg, task.end_deg))   # deg
-    reach = {}   # key -> the largest angle (deg) its genes may give, for the posture limit
-    if family.name in ("multisegment", "bilinear"):
-        reach["family.via_bounds"] = max(abs(a + g * (b - a)) for a, b in
-                                         zip(task.start_deg, task.end_deg)
-                                         for g in family.via_bounds)
-        weights = family.segment_weight_bounds
-        if weights is not None and not math.isfinite((family.via_points + 1) * weights[1]):
-            raise fail("family.segment_weight_bounds[1]", f"{weights[1]!r} x "
-                                                           f"{family.via_points + 1} segments "
-                                                           f"overflows double precision")
-    elif family.name == "spline":
-        reach["family.swing"] = (max(map(abs, task.start_deg + task.end_deg))
-                                 + _or(family.swing, ViaSpline.swing) * largest)
-    else:
-        reach["family.accel_swing"] = _or(family.accel_swing, DenseSpline.accel_swing) * largest
-    for key, angle in reach.items():
-        if not angle <= MAX_POSTURE_DEG:
-            raise fail(key, f"lets the joints reach {angle:.3g} deg, beyond +-{MAX_POSTURE_DEG:g} "
-                            f"deg (about 280 turns): no manipulator's motion")
-    if family.name == "spline":
-        low, high = _or(family.shape_bounds, ViaSpline.shape_bounds)
-        if max(abs(low), abs(high)) > MAX_SHAPE:
-            raise fail("family.shape_bounds", f"[{low!r}, {high!r}] goes beyond +-{MAX_SHAPE:g}: a "
-                                              f"ramp that steep overshoots the path by hundreds "
-                                              f"of times its length")
-        if high - low > 6:
-            raise fail("family.shape_bounds", f"[{low!r}, {high!r}] spans {high - low!r}, over "
-                                              f"6: a ramp's area 1/2 + (alpha - beta)/12 must "
-                                              f"stay within [0, 1] for its cruise speed to be "
-                                              f"finite")
-        steps = _or(family.min_phase_steps, ViaSpline.min_phase_steps)
-        fraction = _or(family.max_phase_fraction, ViaSpline.max_phase_fraction)
-        if steps * dt >= fraction * task.duration:
-            # the written key without which it would fit
-            key = ("family.max_phase_fraction" if _written(data, "family.max_phase_fraction")
-                   and steps * dt < ViaSpline.max_phase_fraction * task.duration else
-                   "family.min_phase_steps" if _written(data, "family.min_phase_steps")
-                   else "task.steps")
-            raise fail(key, f"the shortest ramp ({steps} steps of {dt:.6g} s = {steps * dt:.6g} "
-                            f"s) is not shorter than the longest ({fraction!r} T = "
-                            f"{fraction * task.duration:.6g} s)")
-    if family.name == "dense":
-        density = _or(family.end_density, DenseSpline.end_density)
-        if density < 1:
-            raise fail("family.end_density", f"must be at least 1 (knots equally spaced), got "
-                                              f"{density!r}")
-        knots = _or(family.knots, DenseSpline.knots)
-        steps = _or(family.min_phase_steps, DenseSpline.min_interval_steps)
-        if knots <= max(1, task.steps // MIN_BLEND_STEPS):   # else search.runs.sizing refuses it
-            def shortest(k: int, r: float) -> float:
-                return float(np.diff(dense_knot_times(task.duration, k, r)).min())
-
-            least, need = shortest(knots, density), steps * dt * (1 - 1e-9)
-            if least < need:
-                # the written key without which it would fit, else the first written one
-                fits = {"family.end_density": shortest(knots, DenseSpline.end_density) >= need,
-                        "family.knots": shortest(DenseSpline.knots, density) >= need,
-                        "family.min_phase_steps":
-                            least >= DenseSpline.min_interval_steps * dt * (1 - 1e-9)}
-                written = [k for k in fits if _written(data, k)] or ["task.steps"]
-                key = next((k for k in written if fits.get(k)), written[0])
-                raise fail(key, f"the shortest knot interval, {least:.3g} s, is under "
-                                f"{steps} time steps of {dt:.6g} s, which the grid cannot "
-                                f"sample: lower family.end_density or family.knots, or raise "
-                                f"task.steps")
-    if family.name in ("spline", "dense") and (family.via_points or family.knots or 0) \
-            > max(1, task.steps // MIN_BLEND_STEPS):
+    most = max(1, task.steps // MIN_BLEND_STEPS)
+    if (family.via_points or 0) > most or (family.knots or 0) > most:
         return                       # too many pieces for the grid: search.runs.sizing refuses it
+    entry = FAMILIES[family.name]
+    task_model = config.task_model()
     try:
-        problem_family = FAMILIES[family.name].build(family)
-        task_model = config.task_model()
-        if family.name in ("spline", "dense"):
-            low, high = problem_family.bounds(task_model)
-        else:
-            low, high = problem_family.bounds(task_model.n_joints)
+        problem_family = entry.build(family)
+        low, high = family_bounds(problem_family, task_model)
     except ValueError as error:      # what the checks above do not catch
         raise fail("family", str(error)) from None
     with np.errstate(all="ignore"):
@@ -547,13 +433,7 @@ def _check_family(config: RunConfig, data: dict,
     if bad.any():
         index = int(np.argmax(bad))
         name = problem_family.gene_names(task_model.n_joints)[index]
-        key = {"spline": "family.swing" if name.startswith("via") else
-               "family.shape_bounds" if "alpha" in name or "beta" in name else
-               "family.max_phase_fraction",
-               "dense": "family.accel_swing"}.get(
-            family.name, "family.via_bounds" if name.startswith("via") else
-            "family.blend_bounds" if name.startswith("blend") else
-            "family.segment_weight_bounds")
+        key = entry.gene_key(name) if entry.gene_key is not None else "family"
         raise fail(key, f"gives gene {name} the bounds [{low[index]:.6g}, {high[index]:.6g}]: "
                         f"a search needs finite bounds, low below high by more than rounding")
 

@@ -21,9 +21,9 @@ from search.algorithms import ALGORITHMS
 from search.algorithms.deap_setup import OPERATORS as _OPERATOR_REGISTRY
 from search.dynamics.arm import MAX_JOINTS
 from search.trajectories.registry import FAMILIES
-from search.dynamics.measures import DEFAULT_OBJECTIVES, OBJECTIVES, WORK_MEASURES
+from search.dynamics.measures import DEFAULT_OBJECTIVES, OBJECTIVES
 from search.dynamics.arm import Arm
-from search.dynamics.task import Task
+from search.dynamics.task import MAX_POSTURE_DEG, MIN_BLEND_STEPS, Task  # noqa: F401 (the config's limits)
 from search.config.errors import _describe, _unknown
 from search.dynamics.keys import at_least, interval, key, non_negative, positive, probability
 
@@ -86,9 +86,10 @@ def _objectives_problem(value: tuple[str, str]) -> str | None:
     for index, name in enumerate(value):
         if name not in OBJECTIVES:
             return f"[{index}]: " + _unknown(name, list(OBJECTIVES), "objective")
-    if value[0] not in WORK_MEASURES:
+    if not OBJECTIVES[value[0]].energy:
+        energy = [name for name, objective in OBJECTIVES.items() if objective.energy]
         return (f"the first objective is the energy measure minimised: one of "
-                f"{', '.join(WORK_MEASURES)}, got {value[0]!r} (put it second)")
+                f"{', '.join(energy)}, got {value[0]!r} (put it second)")
     if value[0] == value[1]:
         return f"names {value[0]!r} twice; a front needs two different objectives"
     return None
@@ -108,12 +109,6 @@ OPERATORS = {key: tuple(names) for key, names in _OPERATOR_REGISTRY.items()}
 #: range where double precision keeps its digits, and no manipulator moves on such scales.
 DT_RANGE = (1e-9, 1e6)
 
-#: The shortest blend, in time steps, whose work forward differences resolve.
-MIN_BLEND_STEPS = 10
-
-#: The largest posture angle in degrees (about 280 turns): beyond it no joint of a
-#: manipulator goes, and the angle's rounding (1e-13 rad there) nears the motion of a step.
-MAX_POSTURE_DEG = 1e5
 
 
 @dataclass(frozen=True)
@@ -302,12 +297,9 @@ class RunConfig:
                     _one_of("search", "table1"), default="search")
     seed: int = _doc("seed of every random draw of the run", _at_least(0), default=0)
     objectives: tuple[str, str] = _doc(
-        "the two objectives of a search: first the energy measure minimised (absolute_work, the "
-        "paper's W = sum_i sum_k abs(Gamma_i thetadot_i) dt in J; positive_work, sum_i sum_k "
-        "max(0, Gamma_i thetadot_i) dt in J, only what the drives deliver; squared_torque, "
-        "sum_i sum_k Gamma_i^2 dt in N^2 m^2 s, a proxy for copper losses), then the other axis "
-        "of a front (peak_torque, max_i max_t abs(Gamma_i) in Nm, or another of those "
-        "measures); ga, cmaes and random minimise the first", _objectives_problem,
+        "the two objectives of a search (listed below): first an energy measure, the one "
+        "minimised, then the other axis of a front (any other objective); the single-objective "
+        "algorithms minimise the first", _objectives_problem,
         default=DEFAULT_OBJECTIVES)
     robot: RobotConfig = _doc("the arm, inline or as a path to a robot YAML",
                               default=RobotConfig(masses=(0.1, 0.1, 0.05),

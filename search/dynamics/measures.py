@@ -28,6 +28,7 @@ axis, (P, J). NaN propagates: a NaN torque or speed gives NaN measures in its ow
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -36,15 +37,6 @@ from search.dynamics.evaluation import Evaluation
 #: The measures, by field of :class:`Measures`, and their units.
 MEASURE_UNITS = {"work": "J", "positive_work": "J", "squared_torque": "N^2 m^2 s",
                  "peak_torque": "Nm"}
-
-#: The objectives a config may select (``objectives: [FIRST, SECOND]``), each the total of one
-#: measure: the :class:`Measures` field it is. ``absolute_work`` is the paper's W.
-OBJECTIVES = {"absolute_work": "work", "positive_work": "positive_work",
-              "squared_torque": "squared_torque", "peak_torque": "peak_torque"}
-
-#: The objectives that may come first: the energy measure a run minimises (GA, CMA-ES and random
-#: search minimise it alone; NSGA-II's front puts it against the second objective).
-WORK_MEASURES = ("absolute_work", "positive_work", "squared_torque")
 
 #: The paper's pair, the default: absolute work against peak torque.
 DEFAULT_OBJECTIVES = ("absolute_work", "peak_torque")
@@ -78,14 +70,97 @@ class Measures:
         return values.max(axis=-1) if name == "peak_torque" else values.sum(axis=-1)
 
     def objective(self, name: str) -> np.ndarray:
-        """The total of an objective of :data:`OBJECTIVES` (``absolute_work``...), shape (P,)."""
+        """The value of an objective of :data:`OBJECTIVES` (``absolute_work``...), shape (P,)."""
         if name not in OBJECTIVES:
             raise ValueError(f"unknown objective {name!r}; known: {', '.join(OBJECTIVES)}")
-        return self.total(OBJECTIVES[name])
+        return OBJECTIVES[name].compute(self)
 
     def evaluation(self) -> Evaluation:
         """The paper's two objectives, absolute work and peak torque, as an :class:`Evaluation`."""
         return Evaluation(work=self.work, peak_torque=self.peak_torque)
+
+
+@dataclass(frozen=True)
+class Objective:
+    """An objective a config may select (``objectives: [FIRST, SECOND]``).
+
+    Attributes:
+        name: its name in configs.
+        column: its column in ``pareto.csv`` (``work`` for the paper's W).
+        label: its name in table headers (``W``, ``peak torque``).
+        unit: its unit (``J``, ``Nm``).
+        noun: what a sentence calls it (``work``).
+        title: what an axis calls it (``total work W``).
+        compute: its value per trajectory from the :class:`Measures` of a batch, shape (P,).
+        energy: whether it may come first: an energy measure a run minimises (GA, CMA-ES, DE
+            and random search minimise it alone; NSGA-II's front puts it against the second).
+        description: what it is, for ``search keys``.
+    """
+
+    name: str
+    column: str
+    label: str
+    unit: str
+    compute: Callable[[Measures], np.ndarray]
+    energy: bool = False
+    description: str = ""
+    noun: str = ""
+    title: str = ""
+
+    def header(self) -> str:
+        """A table header: ``W (J)``."""
+        return f"{self.label} ({self.unit})"
+
+    def axis(self) -> str:
+        """An axis label: ``total work W (J)``."""
+        return f"{self.title or self.label} ({self.unit})"
+
+
+#: The objectives a config may select, name -> entry. ``absolute_work`` is the paper's W.
+OBJECTIVES: dict[str, Objective] = {}
+
+
+def register(objective: Objective) -> Objective:
+    """Make ``objective`` selectable by its name; returns it.
+
+    Raises:
+        ValueError: if another objective has its name or its column.
+    """
+    if OBJECTIVES.get(objective.name, objective) is not objective:
+        raise ValueError(f"objective {objective.name!r} is registered already")
+    if any(o.column == objective.column and o is not objective for o in OBJECTIVES.values()):
+        raise ValueError(f"another objective writes the column {objective.column!r}")
+    OBJECTIVES[objective.name] = objective
+    return objective
+
+
+def unregister(name: str) -> None:
+    """Forget the objective registered as ``name`` (a test's or a plugin's)."""
+    del OBJECTIVES[name]
+
+
+def objective_columns(names) -> list[str]:
+    """The ``pareto.csv`` columns of a pair of objectives: ``work, peak_torque`` for the
+    paper's."""
+    return [OBJECTIVES[name].column for name in names]
+
+
+for _objective in (
+        Objective("absolute_work", "work", "W", "J", lambda m: m.total("work"), energy=True,
+                  description="the paper's W = sum_i sum_k abs(Gamma_i thetadot_i) dt",
+                  noun="work", title="total work W"),
+        Objective("positive_work", "positive_work", "W+", "J",
+                  lambda m: m.total("positive_work"), energy=True,
+                  description="sum_i sum_k max(0, Gamma_i thetadot_i) dt, only what the drives "
+                              "deliver", noun="positive work", title="total positive work W+"),
+        Objective("squared_torque", "squared_torque", "Q", "N^2 m^2 s",
+                  lambda m: m.total("squared_torque"), energy=True,
+                  description="sum_i sum_k Gamma_i^2 dt, a proxy for copper losses",
+                  noun="squared torque", title="squared-torque integral Q"),
+        Objective("peak_torque", "peak_torque", "peak torque", "Nm",
+                  lambda m: m.total("peak_torque"), description="max_i max_t abs(Gamma_i)",
+                  noun="peak torque", title="peak torque max$_i$ max$_t$ |Γ$_i$|")):
+    register(_objective)
 
 
 def absolute_work(torque: np.ndarray, qd: np.ndarray, dt: float) -> np.ndarray:

@@ -5,6 +5,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+#: The shortest blend, in time steps, whose work forward differences resolve (and the shortest
+#: piece of any family a grid is asked to resolve).
+MIN_BLEND_STEPS = 10
+
+#: The largest posture angle in degrees (about 280 turns): beyond it no joint of a
+#: manipulator goes, and the angle's rounding (1e-13 rad there) nears the motion of a step.
+MAX_POSTURE_DEG = 1e5
+
 
 @dataclass(frozen=True)
 class Task:

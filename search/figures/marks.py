@@ -13,6 +13,7 @@ import numpy as np
 from matplotlib.lines import Line2D
 
 from search.figures.style import (BOUND_COLOR, SOLUTION_COLORS, SOLUTION_MARKERS, TECHNIQUE_DASHES, TECHNIQUE_MARKERS, log_axis, num, technique_color)
+from search.dynamics.measures import DEFAULT_OBJECTIVES, OBJECTIVES
 
 
 def reference_levels(techniques: dict[str, tuple[float, float]], bound: float | None
@@ -91,8 +92,9 @@ def mark_choice(ax, key: str, point, label: str) -> None:
             else "k", mew=0.8, zorder=7, label=label)
 
 
-def pareto_axes(ax, values: np.ndarray) -> None:
-    """Log scales on both objectives, for every algorithm alike (as the explorer's)."""
+def pareto_axes(ax, values: np.ndarray, objectives=DEFAULT_OBJECTIVES) -> None:
+    """Log scales on both objectives (names of ``OBJECTIVES``, their axis labels), for every
+    algorithm alike (as the explorer's)."""
     log_axis(ax, "x")
     log_axis(ax, "y")
     finite = values[np.all(np.isfinite(values) & (values > 0), axis=1)]
@@ -100,8 +102,8 @@ def pareto_axes(ax, values: np.ndarray) -> None:
         low, high = finite.min(axis=0), finite.max(axis=0)
         ax.set_xlim(low[0] / 1.15, high[0] * 1.15)
         ax.set_ylim(low[1] / 1.2, high[1] * 1.2)
-    ax.set_xlabel("total work W (J), log scale")
-    ax.set_ylabel("peak torque max$_i$ max$_t$ |Γ$_i$| (Nm), log scale")
+    ax.set_xlabel(f"{OBJECTIVES[objectives[0]].axis()}, log scale")
+    ax.set_ylabel(f"{OBJECTIVES[objectives[1]].axis()}, log scale")
 
 
 def mark_bound(ax, bound: float | None, note: str = "") -> None:

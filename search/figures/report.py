@@ -31,6 +31,8 @@ from urllib.parse import quote
 import numpy as np
 
 from search.algorithms import ALGORITHMS
+from search.dynamics.measures import OBJECTIVES
+from search.trajectories.registry import FAMILIES
 from search.figures.registry import caption, figure_files, known_figure
 from search.results.files import atomic_write_text
 from search.results.reader import (BATCH, RUN, SOLUTION_LABELS, SOLUTIONS, TABLE1, Batch, Folder, ResultsDirError, Run, Table1Run, as_folder, batch_runs, kind_of, knee_index, saved_config)
@@ -160,25 +162,12 @@ def _table(header: list[str], rows: list[list[str]]) -> list[str]:
 
 
 def _family_text(run: Run) -> str:
-    """The family of a run's config in words, with the settings it was built with."""
-    family = run.config.family
-    if family.name == "spline":
-        return (f"spline, {run.family.via_points} via point(s) on a cubic-spline path, each "
-                f"joint on its own ramp-cruise-ramp time law")
-    if family.name == "dense":
-        return (f"dense, cubic splines of the accelerations at {run.family.knots} interior "
-                f"knots, {_g(run.family.end_density)} times denser at the ends")
-    if family.name == "bilinear":
-        text = "bilinear (1 via point at T/2)"
-    else:
-        text = f"multisegment, {family.via_points} via point(s)"
-    if family.blend_bounds is not None:
-        text += f", blend searched in [{_g(family.blend_bounds[0])}, {_g(family.blend_bounds[1])}] s"
-    else:
-        text += f", blend {_g(family.blend_duration)} s"
-    if family.segment_weight_bounds is not None:
-        text += ", segment durations searched"
-    return text
+    """The family of a run's config in words, with the settings it was built with (the
+    family's registry entry says them)."""
+    entry = FAMILIES[run.config.family.name]
+    if entry.text is None:
+        return markdown_text(entry.name)
+    return entry.text(run.config.family, run.family, _g)
 
 
 def _ratio(value, bound) -> str:
@@ -363,10 +352,13 @@ def _front_table(run: Run) -> list[str]:
         return []
     table = [[SOLUTION_LABELS[name], _g(front[i, 0]), _g(front[i, 1]), _ratio(front[i, 0], bound)]
              for name, i in sorted(run.choices.items(), key=lambda kv: SOLUTIONS.index(kv[0]))]
+    first, second = (OBJECTIVES[name] for name in run.config.objectives)
     return ["## Front", "", f"{len(front)} non-dominated feasible evaluations, "
-            f"from {_g(front[:, 0].min())} to {_g(front[:, 0].max())} J of work and from "
-            f"{_g(front[:, 1].min())} to {_g(front[:, 1].max())} Nm of peak torque.", "",
-            *_table(["solution", "W (J)", "peak torque (Nm)", "W / bound"], table)]
+            f"from {_g(front[:, 0].min())} to {_g(front[:, 0].max())} {first.unit} of "
+            f"{first.noun or first.label} and from {_g(front[:, 1].min())} to "
+            f"{_g(front[:, 1].max())} {second.unit} of {second.noun or second.label}.", "",
+            *_table(["solution", first.header(), second.header(), f"{first.label} / bound"],
+                    table)]
 
 
 def _table1_sections(table1: Table1Run) -> list[str]:

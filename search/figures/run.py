@@ -143,7 +143,7 @@ def pareto_figure(run: Run):
                 label="hypervolume reference")
         values = np.vstack([front.reshape(-1, 2), np.array(list(techniques.values())),
                             [reference]] + ([[[bound, reference[1]]]] if bound else []))
-        pareto_axes(ax, values)
+        pareto_axes(ax, values, run.config.objectives)
         ax.set_title(f"{run.config.name}: work against peak torque")
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0)
     return fig

@@ -67,7 +67,7 @@ class Archive:
         self.last_infeasible = int((~feasible).sum())
         if not feasible.any():
             return
-        work = objectives.work
+        work = objectives.first
         index = int(np.argmin(np.where(feasible, work, np.inf)))
         if work[index] < self.best_work:
             self.best_work = float(work[index])

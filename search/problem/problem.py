@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from search.dynamics.inverse import (Evaluation, closed_form_applies, evaluate, measures, sampled_history, torques)
-from search.trajectories.via_points import MultiSegment
+from search.trajectories.registry import family_bounds, is_analytic
 from search.dynamics.closed_form_kernels import evaluate_knots, numba_available
 from search.dynamics.measures import DEFAULT_OBJECTIVES, OBJECTIVES, Measures, weighted_measures
 from search.dynamics.arm import Arm
@@ -52,8 +52,8 @@ class Objectives:
             feasible, infinite where the evaluation is not finite.
         measures: every measure (absolute and positive work, squared torque, peak torque), (P, J)
             each, when the objectives need more than W and the peaks; else None.
-        names: the two objectives (keys of ``search.dynamics.measures.OBJECTIVES``): ``work`` below is the
-            first, ``peak_torque`` the second.
+        names: the two objectives (keys of ``search.dynamics.measures.OBJECTIVES``): ``first``
+            and ``second`` below are their values.
     """
 
     evaluation: Evaluation
@@ -80,22 +80,31 @@ class Objectives:
                          f"work and peaks")
 
     @cached_property
-    def work(self) -> np.ndarray:
+    def first(self) -> np.ndarray:
         """The first objective as computed (by default the total absolute work W in J), shape
         (P,): what single-objective searches minimise; meaningful where ``feasible``, +inf where
         the evaluation is not finite."""
         return self._finite(self.total(self.names[0]))
 
     @cached_property
-    def peak_torque(self) -> np.ndarray:
+    def second(self) -> np.ndarray:
         """The second objective as computed (by default max_i max_t |Gamma_i| in Nm), shape
         (P,), +inf where the evaluation is not finite."""
         return self._finite(self.total(self.names[1]))
 
+    # The tests' names of the two, from when the pair was always W and the peak torque.
+    @property
+    def work(self) -> np.ndarray:
+        return self.first
+
+    @property
+    def peak_torque(self) -> np.ndarray:
+        return self.second
+
     def matrix(self) -> np.ndarray:
         """(first, second objective) as shape (P, 2), for multi-objective selection; the
         violation decides between infeasible genomes, not these values."""
-        return np.stack([self.work, self.peak_torque], axis=1)
+        return np.stack([self.first, self.second], axis=1)
 
     @staticmethod
     def _finite(values: np.ndarray) -> np.ndarray:
@@ -145,8 +154,9 @@ class Problem:
     @property
     def analytic(self) -> bool:
         """True for families with exact states and a quadrature of their own (spline, dense);
-        False for the via-point families, evaluated by the paper's forward differences."""
-        return not isinstance(self.family, MultiSegment)
+        False for the others (the via-point families), evaluated on the task's grid by the
+        paper's forward differences."""
+        return is_analytic(self.family)
 
     @property
     def n_genes(self) -> int:
@@ -169,9 +179,7 @@ class Problem:
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Lower and upper gene bounds, each (D,); the analytic families' scale with the task."""
-        if self.analytic:
-            return self.family.bounds(self.task)
-        return self.family.bounds(self.task.n_joints)
+        return family_bounds(self.family, self.task)
 
     def initial_genome(self) -> np.ndarray:
         """A sensible genome to start a local search from: the straight line."""
@@ -250,7 +258,8 @@ class Problem:
                                               factor=refine)
                 if self.robot.joint_limits is not None:
                     joint_excess = self._joint_excess_of(genomes, task)
-            elif (numba_available() and closed_form_applies(self.robot)
+            elif (hasattr(self.family, "knots") and numba_available()
+                    and closed_form_applies(self.robot)
                     and not self.needs_measures and self.robot.joint_limits is None):
                 # The angles are generated inside the kernel from the knots, sample by sample
                 # (the same bits as the family's numpy generator): nothing (P, N) sized exists.
@@ -284,10 +293,6 @@ class Problem:
         return np.concatenate([self._joint_excess(self.family.trajectories(
             genomes[start:start + step], task)) for start in range(0, genomes.shape[0], step)]
             or [np.empty(0)])
-
-    def _evaluate_generated(self, genomes: np.ndarray, task: Task) -> Evaluation:
-        """Work and peaks by the general path (:meth:`_generated`), whatever the arm."""
-        return self._generated(genomes, task)[0]
 
     def _generated(self, genomes: np.ndarray, task: Task
                    ) -> tuple[Evaluation, Measures | None, np.ndarray | None]:

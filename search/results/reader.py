@@ -34,6 +34,7 @@ from search.problem.archive import LOG_COLUMNS
 from search.config.build import build_problem, hypervolume_reference, work_bound
 from search.config import RunConfig
 from search.dynamics.inverse import evaluate, sampled_history
+from search.dynamics.measures import objective_columns
 from search.trajectories.via_points import MultiSegment
 from search.problem.problem import Problem
 from search.results.files import DamagedFileError, read_csv, read_json, read_manifest, read_text
@@ -463,10 +464,11 @@ def load_run(path: str | Path) -> Run:
     front = np.zeros((0, 2))
     genes = np.zeros((0, len(gene_names)))
     if (path / "pareto.csv").exists():
-        rows = _table(path / "pareto.csv", ["work", "peak_torque"] + gene_names)
+        columns = objective_columns(config.objectives)
+        rows = _table(path / "pareto.csv", columns + gene_names)
         with _damaged(path / "pareto.csv"):
             if rows:
-                front = np.array([[float(r["work"]), float(r["peak_torque"])] for r in rows])
+                front = np.array([[float(r[c]) for c in columns] for r in rows])
                 genes = np.array([[float(r[name]) for name in gene_names] for r in rows])
                 order = np.argsort(front[:, 0], kind="stable")
                 front, genes = front[order], genes[order]

@@ -46,7 +46,7 @@ from search.problem.archive import LOG_COLUMNS, Archive, reference_note
 from search.config.build import build_problem, hypervolume_reference, work_bound
 from search.runs.checkpoint import (NAME as CHECKPOINT, CheckpointError, read_checkpoint, write_checkpoint)
 from search.config import ConfigError, RunConfig, load_config
-from search.dynamics.measures import MEASURE_UNITS, OBJECTIVES
+from search.dynamics.measures import OBJECTIVES, objective_columns
 from search.problem.problem import Problem
 from search.results.folder import RunDirectory
 from search.results.files import (append_csv_rows, atomic_write_text, read_csv, read_json, write_csv, write_json)
@@ -378,7 +378,7 @@ def _write_results(config: RunConfig, problem: Problem, archive: Archive, rows: 
                    run_dir: RunDirectory, reference: tuple[float, float],
                    elapsed: float) -> dict:
     genomes, objectives = archive.front()
-    write_csv(run_dir.file("pareto.csv"), ["work", "peak_torque"] + problem.gene_names,
+    write_csv(run_dir.file("pareto.csv"), objective_columns(config.objectives) + problem.gene_names,
               [list(map(float, f)) + list(map(float, g)) for f, g in zip(objectives, genomes)])
     if archive.best_genome is None:
         summary = {"best_work": None, "evaluations": archive.evaluations,
@@ -388,7 +388,7 @@ def _write_results(config: RunConfig, problem: Problem, archive: Archive, rows: 
         return summary
     best = solution_report(problem, archive.best_genome, config.refine_factor)
     hypervolume_note = reference_note(
-        objectives, reference, tuple(MEASURE_UNITS[OBJECTIVES[n]] for n in config.objectives),
+        objectives, reference, tuple(OBJECTIVES[n].unit for n in config.objectives),
         given=config.algorithm.hypervolume_reference is not None)
     if hypervolume_note:
         print(f"search: warning: {hypervolume_note}", file=sys.stderr)

@@ -13,16 +13,13 @@ covariance), and the time of one generation on one core from the costs measured 
 """
 from __future__ import annotations
 
-import math
 import os
 from dataclasses import dataclass
 
 from search.algorithms import ALGORITHMS
 from search.config.build import build_family
 from search.config import MIN_BLEND_STEPS, ConfigError, RunConfig, TaskConfig
-from search.trajectories.dense import DenseSpline
-from search.trajectories.spline import ViaSpline
-from search.dynamics.quadrature import CHUNK_SAMPLES as STATE_CHUNK_SAMPLES
+from search.trajectories.registry import FAMILIES, FamilyEntry
 
 #: Bytes per gene of a generation: the numpy genome arrays plus DEAP's individuals (a list of
 #: Python floats each) and the clones and offspring a generation makes of them.
@@ -30,34 +27,12 @@ BYTES_PER_GENE = 160
 #: Bytes per sample of the task grid: the angles, derivatives and temporaries of the numpy
 #: paths (Table 1, the fine-grid re-evaluation, figures), about 64 doubles a sample.
 BYTES_PER_SAMPLE = 512
-#: (samples x knots) double matrices alive at once while the dense family builds its bases
-#: (search.trajectories.dense.acceleration_basis: the three bases and their temporaries; 8 measured).
-DENSE_BASIS_ARRAYS = 9
-
 DEFAULT_REFINE = RunConfig.refine_factor
 DEFAULT_STEPS = TaskConfig.steps
 
 #: The longest a generation may take, in s on one core (estimated): beyond it a run shows no
 #: sign of progress for minutes at a time and a usual budget of generations takes days.
 GENERATION_SECONDS = 60.0
-
-# Measured costs (s on one core of a 2-core AMD EPYC VM, numpy with one BLAS thread).
-#: per sample and trajectory of a via-point family: generation and evaluation (the compiled
-#: knots kernel; the numpy path of a general arm is slower, so this is rounded up) ...
-SAMPLE_SECONDS = 3e-7
-#: ... and per segment of each sample (the kernel walks every segment at every sample).
-SEGMENT_SECONDS = 1e-8
-#: per quadrature node and trajectory of the analytic families (states, torques, measures).
-NODE_SECONDS = 6e-6
-#: per (knots + 2)^3 of the spline's path solve, done once per chunk of genomes.
-SOLVE_SECONDS = 4e-10
-#: per multiply of an einsum of a (M x M) matrix with (P, M, J) knot values.
-EINSUM_SECONDS = 2e-8
-#: per element of a dense-family basis matrix built (once per chunk), and per multiply-add of
-#: applying the three bases to the genomes' knot accelerations (BLAS).
-BASIS_SECONDS = 4e-9
-MATMUL_SECONDS = 4e-10
-
 
 def available_memory() -> int:
     """Bytes this process may still allocate: MemAvailable where Linux reports it, else the
@@ -83,6 +58,7 @@ class _Sizes:
     samples: int         # N + 1, the task's grid
     finest: int          # N refine + 1, the finest grid the run evaluates
     family: object       # the family (a small dataclass)
+    entry: FamilyEntry   # its registry entry
 
 
 def _sizes(config: RunConfig, largest: bool = True) -> _Sizes:
@@ -93,28 +69,8 @@ def _sizes(config: RunConfig, largest: bool = True) -> _Sizes:
     family = build_family(config)          # a small dataclass, whatever its size
     size, key = ALGORITHMS[config.algorithm.name].generation_size(config.algorithm, largest)
     return _Sizes(size, key, family.n_genes(n_joints), n_joints, config.task.steps + 1,
-                  config.task.steps * config.refine_factor + 1, family)
-
-
-def _family_key(family: object) -> str:
-    return "family.knots" if isinstance(family, DenseSpline) else "family.via_points"
-
-
-def _spline_nodes(family: ViaSpline, n_joints: int) -> int:
-    """Quadrature nodes of one spline genome (search.trajectories.spline.ViaSpline.quadrature)."""
-    cuts = (family.quadrature_pieces + 1 + 2 * family.ramp_pieces * n_joints
-            + family.via_points * n_joints)
-    return (cuts - 1) * (family.quadrature_order + 2)
-
-
-def _dense_nodes(family: DenseSpline) -> int:
-    """Quadrature nodes of the dense family (shared by every genome)."""
-    return (family.knots + 1) * (family.quadrature_order + 2)
-
-
-def _chunks(size: int, nodes: int) -> int:
-    """Chunks of genomes the analytic families evaluate a generation in."""
-    return math.ceil(size / max(1, STATE_CHUNK_SAMPLES // nodes))
+                  config.task.steps * config.refine_factor + 1, family,
+                  FAMILIES[config.family.name])
 
 
 def estimate_memory(config: RunConfig) -> dict[str, int]:
@@ -129,12 +85,7 @@ def estimate_memory(config: RunConfig) -> dict[str, int]:
     s = _sizes(config)
     knots = (config.family.via_points or config.family.knots or 0) + 2
     generation = s.size * (s.genes * BYTES_PER_GENE + knots * (s.joints + 1) * 24)
-    family = 0
-    if isinstance(s.family, DenseSpline):
-        most = max(_dense_nodes(s.family), s.finest)
-        family = DENSE_BASIS_ARRAYS * most * (s.family.knots + 2) * 8
-    elif isinstance(s.family, ViaSpline):
-        family = 4 * (s.family.via_points + 2) ** 2 * 8
+    family = s.entry.memory(s.family, s.finest) if s.entry.memory is not None else 0
     return {"generation": generation, "grid": samples * BYTES_PER_SAMPLE, "family": family,
             "algorithm": ALGORITHMS[config.algorithm.name].memory_bytes(s.genes)}
 
@@ -146,37 +97,18 @@ def estimate_generation_seconds(config: RunConfig) -> dict[str, float]:
     if config.job != "search":
         return {}
     s = _sizes(config, largest=False)
-    family, size, joints = s.family, s.size, s.joints
-    family_key = _family_key(family)
+    family_key = s.entry.pieces_key
     parts: dict[str, float] = {}
 
     def add(key: str, seconds: float) -> None:
         parts[key] = parts.get(key, 0.0) + seconds
 
-    if isinstance(family, ViaSpline):
-        nodes = _spline_nodes(family, joints)
-        chunks = _chunks(size, nodes)
-        n = family.via_points + 2
-        add(family_key, chunks * n ** 3 * SOLVE_SECONDS + 2 * size * n * n * joints
-            * EINSUM_SECONDS)
-        via_nodes = family.via_points * joints * (family.quadrature_order + 2)
-        add(family_key, size * via_nodes * NODE_SECONDS)
-        add(s.size_key, size * (nodes - via_nodes) * NODE_SECONDS)
-    elif isinstance(family, DenseSpline):
-        nodes = _dense_nodes(family)
-        m = family.knots + 2
-        chunks = _chunks(size, nodes)
-        add(family_key, chunks * DENSE_BASIS_ARRAYS * nodes * m * BASIS_SECONDS
-            + 3 * size * nodes * m * joints * MATMUL_SECONDS
-            + 2 * size * m * m * joints * EINSUM_SECONDS)
-        add(s.size_key, size * nodes * NODE_SECONDS)
-    else:                                   # the via-point families, on the task's grid
-        segments = family.via_points + 1
-        add(family_key, size * s.samples * segments * SEGMENT_SECONDS)
-        add(s.size_key, size * s.samples * SAMPLE_SECONDS * joints / 3)
+    if s.entry.seconds is not None:
+        for driver, seconds in s.entry.seconds(s.family, s.size, s.joints, s.samples).items():
+            add({"pieces": family_key, "size": s.size_key}[driver], seconds)
     driven = {"size": s.size_key, "genes": family_key}
     for driver, seconds in ALGORITHMS[config.algorithm.name].generation_seconds(
-            size, s.genes).items():
+            s.size, s.genes).items():
         add(driven[driver], seconds)
     return parts
 
@@ -203,21 +135,19 @@ def check_size(config: RunConfig, available: int | None = None) -> None:
         cause = max(need, key=need.get)
         detail = ""
         if cause in ("family", "algorithm"):
-            family = build_family(config)
-            key = _family_key(family)
-            if isinstance(family, DenseSpline) and config.family.knots is None \
-                    and cause == "family":
-                key = "task.steps"       # the default knots, on a grid of many samples
+            entry = FAMILIES[config.family.name]
+            key = entry.pieces_key
+            if cause == "family" and getattr(config.family, key.partition(".")[2], 0) is None:
+                key = "task.steps"       # the default pieces, on a grid of many samples
             what = (ALGORITHMS[config.algorithm.name].memory_what if cause == "algorithm" else
-                    "the dense family's (samples x knots) bases"
-                    if isinstance(family, DenseSpline) else "the spline's path matrix")
+                    entry.memory_what)
             detail = f", {need[cause] / 2**30:.3g} GiB of it for {what}"
         elif cause == "grid":   # steps x refine_factor samples: the one further above its default
             key = ("refine_factor" if config.refine_factor / DEFAULT_REFINE
                    > config.task.steps / DEFAULT_STEPS else "task.steps")
         else:   # genomes x genes: blame the larger factor
             sizes = _sizes(config)
-            key = sizes.size_key if sizes.size >= sizes.genes else _family_key(sizes.family)
+            key = sizes.size_key if sizes.size >= sizes.genes else sizes.entry.pieces_key
         raise ConfigError(None, key, f"the run would need about {sum(need.values()) / 2**30:.3g} "
                           f"GiB{detail}, more than the {available / 2**30:.3g} GiB this "
                           f"machine has free; lower it")

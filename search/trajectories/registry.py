@@ -1,33 +1,32 @@
-"""Trajectory families: the paper's four fixed techniques and the genome-driven families.
+"""The trajectory families a config may name (``family.name``), each an entry that owns what
+is its own: how it is built from the ``family`` section, the keys it reads, its checks against
+the task, its cost estimates and its description. The loader, ``search keys``, sizing and the
+reports ask the entry; a new family is a module and one :func:`register` call::
 
-Every generator is batch first: it returns joint angles of shape (P, N + 1, J) in rad on the
-task's time grid, with no Python loop over trajectories or samples.
+    register(FamilyEntry("mine", build=lambda section: Mine(section.amplitude),
+                         keys=frozenset({"amplitude"}), Parameters=MineKeys,
+                         description="..."))
 
-Blended via-point paths
------------------------
-The linear, bilinear and multi-segment trajectories share one construction. Take the piecewise
-linear path through knots (tau_0, theta_0), ..., (tau_M, theta_M), held constant before tau_0 and
-after tau_M, with tau_0 = b/2 and tau_M = T - b/2, and average it over a sliding window of width b
-(the blend duration). Each corner becomes a parabolic blend of duration b centred on its knot, so:
-
-* the motion starts at rest at t = 0 and arrives at rest at t = T, at the exact end postures;
-* the accelerations are bounded (piecewise constant), the velocities continuous;
-* with no interior knot it is the classic linear segment with parabolic blends, and with
-  b = T/2 it is exactly the paper's a+a- technique (eq. 7 with p = 1/2);
-* an interior corner is cut (the path passes near, not through, an interior knot), as in
-  Craig's via-point scheme.
-
-The window average of the path is computed in closed form from its antiderivative.
+A family object (what ``build`` returns) generates joint angles (P, N + 1, J) in rad for genomes
+(P, D): ``trajectories(genomes, task)``, ``decode(genomes, task)``, ``n_genes(J)``,
+``gene_names(J)``; with exact states (``states``, ``quadrature``, ``evaluate``) it is
+*analytic*, with ``bounds(task)`` and ``initial_genome(task)``; else ``bounds(J)`` and
+``straight_line_genome(J)``, and it is evaluated on the task's grid.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Callable
 
-
+from search.dynamics.quadrature import CHUNK_SAMPLES as STATE_CHUNK_SAMPLES
+from search.trajectories.checks import FamilyCheck, check_dense, check_spline, check_via_points
 from search.trajectories.dense import DenseSpline
 from search.trajectories.spline import ViaSpline
 from search.trajectories.via_points import MultiSegment
+
+#: A number formatter for descriptions (the report's: 4 significant digits).
+Number = Callable[[float], str]
 
 
 @dataclass(frozen=True)
@@ -35,20 +34,127 @@ class FamilyEntry:
     """A trajectory family as the config names it.
 
     Attributes:
-        keys: the ``family`` keys of a config it reads (besides ``name``); the loader refuses
-            any other one given a value of its own.
-        build: the family from the config's ``family`` section (a ``FamilyConfig``).
+        name: its ``family.name``.
+        build: the family from the config's ``family`` section.
+        keys: the ``family`` keys it reads (besides ``name``); the loader refuses any other one
+            given a value of its own.
+        description: what it is, one line (``search keys``).
         via_points: its number of via points when the config leaves ``via_points`` null.
+        Parameters: a dataclass of keys of its own, which the shared ``family`` keys lack, each
+            with a default and a doc (``search.dynamics.keys.key``); only its configs list them.
+        validate: its checks against the task; returns the section, completed where a key
+            follows from the others.
+        text: its description with the settings it was built with, for reports:
+            ``text(section, family, number)``.
+        pieces_key: the key whose growth makes a generation dearer (sizing names it).
+        memory: bytes of its matrices that do not depend on the genomes, on a grid of
+            ``finest`` samples: ``memory(family, finest)``.
+        memory_what: what ``memory`` counts, for the message refusing a run too large.
+        seconds: seconds on one core of a generation of ``size`` genomes, by what drives them
+            (``"pieces"``: ``pieces_key``; ``"size"``: the population):
+            ``seconds(family, size, joints, samples)``.
+        gene_key: the key whose value sets a gene's bounds, by gene name (a bound that is not
+            finite names it).
     """
 
     name: str
-    keys: frozenset[str]
     build: Callable[[Any], Any]
+    keys: frozenset[str]
+    description: str = ""
     via_points: int | None = None
     Parameters: type | None = None
-    description: str = ""
+    validate: Callable[[FamilyCheck], Any] | None = None
+    text: Callable[[Any, Any, Number], str] | None = None
+    pieces_key: str = "family.via_points"
+    memory: Callable[[Any, int], int] | None = None
+    memory_what: str = ""
+    seconds: Callable[[Any, int, int, int], dict[str, float]] | None = None
+    gene_key: Callable[[str], str] | None = None
 
 
+def is_analytic(family: Any) -> bool:
+    """Whether a family has exact states and a quadrature of its own (its ``bounds`` and
+    initial genome then take the task)."""
+    return hasattr(family, "states")
+
+
+def family_bounds(family: Any, task: Any):
+    """(low, high) gene bounds of a family on a task, shape (D,) each."""
+    return family.bounds(task) if is_analytic(family) else family.bounds(task.n_joints)
+
+
+# -- the shipped families' costs, measured on one core of a 2-core AMD EPYC VM (numpy with one
+# BLAS thread)
+#: per sample and trajectory of a via-point family: generation and evaluation (the compiled
+#: knots kernel; the numpy path of a general arm is slower, so this is rounded up) ...
+SAMPLE_SECONDS = 3e-7
+#: ... and per segment of each sample (the kernel walks every segment at every sample).
+SEGMENT_SECONDS = 1e-8
+#: per quadrature node and trajectory of the analytic families (states, torques, measures).
+NODE_SECONDS = 6e-6
+#: per (knots + 2)^3 of the spline's path solve, done once per chunk of genomes.
+SOLVE_SECONDS = 4e-10
+#: per multiply of an einsum of a (M x M) matrix with (P, M, J) knot values.
+EINSUM_SECONDS = 2e-8
+#: per element of a dense-family basis matrix built (once per chunk), and per multiply-add of
+#: applying the three bases to the genomes' knot accelerations (BLAS).
+BASIS_SECONDS = 4e-9
+MATMUL_SECONDS = 4e-10
+#: (samples x knots) double matrices alive at once while the dense family builds its bases
+#: (search.trajectories.dense.acceleration_basis: the three bases and their temporaries; 8
+#: measured).
+DENSE_BASIS_ARRAYS = 9
+
+
+def _chunks(size: int, nodes: int) -> int:
+    """Chunks of genomes the analytic families evaluate a generation in."""
+    return math.ceil(size / max(1, STATE_CHUNK_SAMPLES // nodes))
+
+
+def spline_nodes(family: ViaSpline, n_joints: int) -> int:
+    """Quadrature nodes of one spline genome (``ViaSpline.quadrature``)."""
+    cuts = (family.quadrature_pieces + 1 + 2 * family.ramp_pieces * n_joints
+            + family.via_points * n_joints)
+    return (cuts - 1) * (family.quadrature_order + 2)
+
+
+def dense_nodes(family: DenseSpline) -> int:
+    """Quadrature nodes of the dense family (shared by every genome)."""
+    return (family.knots + 1) * (family.quadrature_order + 2)
+
+
+def _via_point_seconds(family: MultiSegment, size: int, joints: int,
+                       samples: int) -> dict[str, float]:
+    return {"pieces": size * samples * (family.via_points + 1) * SEGMENT_SECONDS,
+            "size": size * samples * SAMPLE_SECONDS * joints / 3}
+
+
+def _spline_seconds(family: ViaSpline, size: int, joints: int, samples: int) -> dict[str, float]:
+    nodes = spline_nodes(family, joints)
+    n = family.via_points + 2
+    via_nodes = family.via_points * joints * (family.quadrature_order + 2)
+    return {"pieces": _chunks(size, nodes) * n ** 3 * SOLVE_SECONDS
+            + 2 * size * n * n * joints * EINSUM_SECONDS + size * via_nodes * NODE_SECONDS,
+            "size": size * (nodes - via_nodes) * NODE_SECONDS}
+
+
+def _dense_seconds(family: DenseSpline, size: int, joints: int, samples: int) -> dict[str, float]:
+    nodes, m = dense_nodes(family), family.knots + 2
+    return {"pieces": _chunks(size, nodes) * DENSE_BASIS_ARRAYS * nodes * m * BASIS_SECONDS
+            + 3 * size * nodes * m * joints * MATMUL_SECONDS
+            + 2 * size * m * m * joints * EINSUM_SECONDS,
+            "size": size * nodes * NODE_SECONDS}
+
+
+def _spline_memory(family: ViaSpline, finest: int) -> int:
+    return 4 * (family.via_points + 2) ** 2 * 8
+
+
+def _dense_memory(family: DenseSpline, finest: int) -> int:
+    return DENSE_BASIS_ARRAYS * max(dense_nodes(family), finest) * (family.knots + 2) * 8
+
+
+# -- building and describing them
 def _given(**values: Any) -> dict[str, Any]:
     """The keyword arguments the config sets (null keeps the family's own default)."""
     return {k: v for k, v in values.items() if v is not None}
@@ -73,24 +179,86 @@ def _dense_family(config: Any) -> DenseSpline:
                                 min_interval_steps=config.min_phase_steps))
 
 
-#: The families a config may name (``family.name``): exactly these.
-FAMILIES: dict[str, FamilyEntry] = {
-    "bilinear": FamilyEntry("bilinear", frozenset({"via_points", "via_bounds", "blend_duration",
-                                       "blend_bounds", "segment_weight_bounds"}),
-                            _via_point_family, via_points=1,
-                            description="straight lines through 1 via point at T/2, blended"),
-    "multisegment": FamilyEntry("multisegment", frozenset({"via_points", "via_bounds", "blend_duration",
-                                           "blend_bounds", "segment_weight_bounds"}),
-                                _via_point_family, via_points=3,
-                                description="straight lines through K via points, blended"),
-    "spline": FamilyEntry("spline", frozenset({"via_points", "swing", "min_phase_steps",
-                                     "max_phase_fraction", "shape_bounds"}),
-                          _spline_family, via_points=ViaSpline.via_points,
-                          description="a cubic-spline path through K via points, each joint on "
-                                      "its own ramp-cruise-ramp time law"),
-    "dense": FamilyEntry("dense", frozenset({"knots", "end_density", "accel_swing", "min_phase_steps"}),
-                         _dense_family,
-                         description="cubic splines of the joint accelerations at knots, "
-                                     "denser at the ends"),
-}
+def _via_point_text(section: Any, family: Any, g: Number) -> str:
+    text = ("bilinear (1 via point at T/2)" if section.name == "bilinear" else
+            f"{section.name}, {section.via_points} via point(s)")
+    if section.blend_bounds is not None:
+        text += f", blend searched in [{g(section.blend_bounds[0])}, {g(section.blend_bounds[1])}] s"
+    else:
+        text += f", blend {g(section.blend_duration)} s"
+    if section.segment_weight_bounds is not None:
+        text += ", segment durations searched"
+    return text
 
+
+def _via_point_gene_key(gene: str) -> str:
+    return ("family.via_bounds" if gene.startswith("via") else
+            "family.blend_bounds" if gene.startswith("blend") else
+            "family.segment_weight_bounds")
+
+
+def _spline_gene_key(gene: str) -> str:
+    return ("family.swing" if gene.startswith("via") else
+            "family.shape_bounds" if "alpha" in gene or "beta" in gene else
+            "family.max_phase_fraction")
+
+
+_VIA_POINT_KEYS = frozenset({"via_points", "via_bounds", "blend_duration", "blend_bounds",
+                             "segment_weight_bounds"})
+_VIA_POINTS = dict(build=_via_point_family, keys=_VIA_POINT_KEYS, text=_via_point_text,
+                   seconds=_via_point_seconds, gene_key=_via_point_gene_key)
+
+#: The families a config may name (``family.name``), name -> entry, in the order ``search
+#: keys`` lists them.
+FAMILIES: dict[str, FamilyEntry] = {}
+
+
+def register(entry: FamilyEntry) -> FamilyEntry:
+    """Make ``entry`` the family a config names ``entry.name``; returns it.
+
+    Raises:
+        ValueError: if another entry has the name.
+    """
+    if not isinstance(entry.name, str) or not entry.name:
+        raise ValueError("a family needs a name")
+    if FAMILIES.get(entry.name, entry) is not entry:
+        raise ValueError(f"family {entry.name!r} is registered already")
+    FAMILIES[entry.name] = entry
+    return entry
+
+
+def unregister(name: str) -> None:
+    """Forget the family registered as ``name`` (a test's or a plugin's)."""
+    del FAMILIES[name]
+
+
+for _entry in (
+        FamilyEntry("bilinear", via_points=1, **_VIA_POINTS,
+                    description="straight lines through 1 via point at T/2, blended",
+                    validate=lambda check: check_via_points(check, bilinear=True)),
+        FamilyEntry("multisegment", via_points=3, **_VIA_POINTS,
+                    description="straight lines through K via points, blended",
+                    validate=check_via_points),
+        FamilyEntry("spline", _spline_family,
+                    frozenset({"via_points", "swing", "min_phase_steps", "max_phase_fraction",
+                               "shape_bounds"}),
+                    description="a cubic-spline path through K via points, each joint on its "
+                                "own ramp-cruise-ramp time law",
+                    via_points=ViaSpline.via_points, validate=check_spline,
+                    text=lambda section, family, g: (
+                        f"spline, {family.via_points} via point(s) on a cubic-spline path, "
+                        f"each joint on its own ramp-cruise-ramp time law"),
+                    memory=_spline_memory, memory_what="the spline's path matrix",
+                    seconds=_spline_seconds, gene_key=_spline_gene_key),
+        FamilyEntry("dense", _dense_family,
+                    frozenset({"knots", "end_density", "accel_swing", "min_phase_steps"}),
+                    description="cubic splines of the joint accelerations at knots, denser at "
+                                "the ends",
+                    validate=check_dense,
+                    text=lambda section, family, g: (
+                        f"dense, cubic splines of the accelerations at {family.knots} interior "
+                        f"knots, {g(family.end_density)} times denser at the ends"),
+                    pieces_key="family.knots", memory=_dense_memory,
+                    memory_what="the dense family's (samples x knots) bases",
+                    seconds=_dense_seconds, gene_key=lambda gene: "family.accel_swing")):
+    register(_entry)

@@ -1,0 +1,200 @@
+"""The shipped families' checks of their ``family`` keys against the task, as one-line errors
+naming the key (the checks of the families' constructors and ``bounds``, made before any is
+built). Each registry entry (``registry.FamilyEntry.validate``) calls its own.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+from search.dynamics.task import MAX_POSTURE_DEG, MIN_BLEND_STEPS
+from search.trajectories.dense import DenseSpline, dense_knot_times
+from search.trajectories.spline import ViaSpline
+
+#: The largest ramp-shape gene (its slope at the ramp's ends, 1 for a linear ramp) a spline
+#: family may be given.
+MAX_SHAPE = 100.0
+
+
+@dataclass(frozen=True)
+class FamilyCheck:
+    """What a family's validation gets from the config loader.
+
+    Attributes:
+        section: the ``family`` section, each key through its own check.
+        task: the ``task`` section (angles in degrees, duration in s, steps), checked.
+        search: whether the job searches (Table 1 reads no family; some checks are a search's).
+        written: whether the config (or an override) writes a dotted key.
+        fail: ``fail(dotted key, message)``, the error to raise.
+    """
+
+    section: Any
+    task: Any
+    search: bool
+    written: Callable[[str], bool]
+    fail: Callable[[str, str], Exception]
+
+    @property
+    def dt(self) -> float:
+        return self.task.duration / self.task.steps
+
+    def largest_displacement(self) -> float:
+        """The largest joint displacement of the task, deg."""
+        return max(abs(b - a) for a, b in zip(self.task.start_deg, self.task.end_deg))
+
+    def blame(self, key: str, other: str, value: str, limit: str) -> Exception:
+        """The error of a value over its limit: on ``key`` when the config writes it, else on
+        the written ``other`` whose value makes the default too large."""
+        if self.written(key) or not self.written(other):
+            return self.fail(key, f"{value} is over {limit}")
+        return self.fail(other, f"makes {limit}, shorter than {key} (its default, {value}): "
+                                f"give {key} at most that, or make the task longer")
+
+    def reach(self, key: str, angle: float) -> None:
+        """Refuse genes of ``key`` that let a joint reach ``angle`` deg beyond any posture."""
+        if not angle <= MAX_POSTURE_DEG:
+            raise self.fail(key, f"lets the joints reach {angle:.3g} deg, beyond "
+                                 f"+-{MAX_POSTURE_DEG:g} deg (about 280 turns): no "
+                                 f"manipulator's motion")
+
+
+def _or(value: Any, default: Any) -> Any:
+    """A family key's value, or the family's own default where the config leaves it null."""
+    return default if value is None else value
+
+
+def check_via_points(check: FamilyCheck, bilinear: bool = False) -> Any:
+    """Blend windows against T and the grid, segment weights, bilinear's single via point;
+    returns the section (bilinear's with its via_points set to 1)."""
+    family, task, fail = check.section, check.task, check.fail
+    half = task.duration / 2
+    shortest = MIN_BLEND_STEPS * check.dt
+
+    def too_short(value: float) -> str:
+        return (f"{value} s is under {MIN_BLEND_STEPS} time steps ({MIN_BLEND_STEPS} x "
+                f"{task.duration} s / {task.steps} steps = {shortest:.6g} s): forward "
+                f"differences under-report the work of blends only a few samples long; raise it "
+                f"or make task.steps larger")
+
+    bounds = family.blend_bounds
+    if check.search and bounds is not None:
+        if bounds[0] <= 0:
+            raise fail("family.blend_bounds[0]", f"must be positive, got {bounds[0]}")
+        if bounds[1] > half:
+            raise fail("family.blend_bounds[1]", f"{bounds[1]} s is over T/2 = {half} s")
+        if bounds[0] < shortest * (1 - 1e-9):
+            raise fail("family.blend_bounds[0]", too_short(bounds[0]))
+    elif check.search:
+        if family.blend_duration > half:
+            raise check.blame("family.blend_duration", "task.duration",
+                              f"{family.blend_duration} s", f"T/2 = {half} s")
+        if family.blend_duration < shortest * (1 - 1e-9):
+            key = "family.blend_duration"
+            if not check.written(key) and check.written("task.steps"):
+                fewest = math.ceil(MIN_BLEND_STEPS * task.duration / family.blend_duration)
+                raise fail("task.steps", f"{task.steps} steps of {check.dt:.6g} s leave "
+                                         f"family.blend_duration (the default, "
+                                         f"{family.blend_duration} s) under {MIN_BLEND_STEPS} "
+                                         f"time steps: raise task.steps to at least {fewest}, "
+                                         f"or give family.blend_duration")
+            raise fail(key, too_short(family.blend_duration))
+    weights = family.segment_weight_bounds
+    if weights is not None and weights[0] <= 0:
+        raise fail("family.segment_weight_bounds[0]", f"must be positive, got {weights[0]}")
+    if bilinear:
+        if check.written("family.via_points") and family.via_points != 1:
+            raise fail("family.via_points", f"is {family.via_points}, but bilinear has exactly "
+                                             "1 via point (K = 1): drop the key, or use "
+                                             "family.name: multisegment")
+        family = dataclasses.replace(family, via_points=1)
+    if not check.search:
+        return family
+    if family.via_points == 0 and family.blend_bounds is None and weights is None:
+        raise fail("family.via_points", "0 via points and a fixed blend leave no gene to "
+                                        "search: give family.via_points or "
+                                        "family.blend_bounds")
+    if weights is not None and not math.isfinite((family.via_points + 1) * weights[1]):
+        raise fail("family.segment_weight_bounds[1]", f"{weights[1]!r} x "
+                                                       f"{family.via_points + 1} segments "
+                                                       f"overflows double precision")
+    check.reach("family.via_bounds", max(abs(a + g * (b - a)) for a, b in
+                                         zip(task.start_deg, task.end_deg)
+                                         for g in family.via_bounds))
+    return family
+
+
+def check_spline(check: FamilyCheck) -> Any:
+    """The spline's phases against T and the grid, its swing and ramp shapes."""
+    family, task, fail = check.section, check.task, check.fail
+    if family.max_phase_fraction is not None and not family.max_phase_fraction < 0.5:
+        raise fail("family.max_phase_fraction", f"must be below 1/2, got "
+                                                f"{family.max_phase_fraction}")
+    if family.via_points is not None and family.via_points < 2:
+        raise fail("family.via_points", f"the spline path needs at least 2 via points, got "
+                                        f"{family.via_points}")
+    if not check.search:
+        return family
+    check.reach("family.swing", max(map(abs, task.start_deg + task.end_deg))
+                + _or(family.swing, ViaSpline.swing) * check.largest_displacement())
+    low, high = _or(family.shape_bounds, ViaSpline.shape_bounds)
+    if max(abs(low), abs(high)) > MAX_SHAPE:
+        raise fail("family.shape_bounds", f"[{low!r}, {high!r}] goes beyond +-{MAX_SHAPE:g}: a "
+                                          f"ramp that steep overshoots the path by hundreds "
+                                          f"of times its length")
+    if high - low > 6:
+        raise fail("family.shape_bounds", f"[{low!r}, {high!r}] spans {high - low!r}, over "
+                                          f"6: a ramp's area 1/2 + (alpha - beta)/12 must "
+                                          f"stay within [0, 1] for its cruise speed to be "
+                                          f"finite")
+    steps = _or(family.min_phase_steps, ViaSpline.min_phase_steps)
+    fraction = _or(family.max_phase_fraction, ViaSpline.max_phase_fraction)
+    dt = check.dt
+    if steps * dt >= fraction * task.duration:
+        # the written key without which it would fit
+        key = ("family.max_phase_fraction" if check.written("family.max_phase_fraction")
+               and steps * dt < ViaSpline.max_phase_fraction * task.duration else
+               "family.min_phase_steps" if check.written("family.min_phase_steps")
+               else "task.steps")
+        raise fail(key, f"the shortest ramp ({steps} steps of {dt:.6g} s = {steps * dt:.6g} "
+                        f"s) is not shorter than the longest ({fraction!r} T = "
+                        f"{fraction * task.duration:.6g} s)")
+    return family
+
+
+def check_dense(check: FamilyCheck) -> Any:
+    """The dense family's swing and knot intervals against the grid."""
+    family, task, fail = check.section, check.task, check.fail
+    if not check.search:
+        return family
+    check.reach("family.accel_swing", _or(family.accel_swing, DenseSpline.accel_swing)
+                * check.largest_displacement())
+    density = _or(family.end_density, DenseSpline.end_density)
+    if density < 1:
+        raise fail("family.end_density", f"must be at least 1 (knots equally spaced), got "
+                                          f"{density!r}")
+    knots = _or(family.knots, DenseSpline.knots)
+    steps = _or(family.min_phase_steps, DenseSpline.min_interval_steps)
+    if knots > max(1, task.steps // MIN_BLEND_STEPS):   # search.runs.sizing refuses it
+        return family
+
+    def shortest(k: int, r: float) -> float:
+        return float(np.diff(dense_knot_times(task.duration, k, r)).min())
+
+    least, need = shortest(knots, density), steps * check.dt * (1 - 1e-9)
+    if least < need:
+        # the written key without which it would fit, else the first written one
+        fits = {"family.end_density": shortest(knots, DenseSpline.end_density) >= need,
+                "family.knots": shortest(DenseSpline.knots, density) >= need,
+                "family.min_phase_steps":
+                    least >= DenseSpline.min_interval_steps * check.dt * (1 - 1e-9)}
+        written = [k for k in fits if check.written(k)] or ["task.steps"]
+        key = next((k for k in written if fits.get(k)), written[0])
+        raise fail(key, f"the shortest knot interval, {least:.3g} s, is under "
+                        f"{steps} time steps of {check.dt:.6g} s, which the grid cannot "
+                        f"sample: lower family.end_density or family.knots, or raise "
+                        f"task.steps")
+    return family
