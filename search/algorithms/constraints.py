@@ -19,8 +19,7 @@ Three forms of the same rules, one for each way the algorithms compare:
   (CMA-ES): it never depends on the objective's scale; :func:`deb_not_worse`, the same order
   between two genomes of each pair (differential evolution's trial against its target).
 
-Where every genome is feasible both reduce exactly to the unconstrained comparisons, so
-unconstrained runs are what they were before constraints were handled this way.
+Where every genome is feasible they reduce exactly to the unconstrained comparisons.
 """
 from __future__ import annotations
 

@@ -17,17 +17,13 @@ import contextlib
 import itertools
 import random
 import threading
-from typing import TYPE_CHECKING, Iterator
+from typing import Iterator
 
 import numpy as np
 from deap import algorithms, base, creator, tools
 from deap.tools import crossover, emo, mutation, selection
 
 from search.algorithms.constraints import ConstrainedFitness
-
-if TYPE_CHECKING:
-    pass
-
 
 if not hasattr(creator, "FitnessWork"):
     creator.create("FitnessWork", ConstrainedFitness, weights=(-1.0,))
@@ -46,9 +42,9 @@ _HOLD = threading.RLock()
 def own_random(state: list) -> Iterator[random.Random]:
     """Run a block with DEAP's operators drawing from ``state[0]``; store the new state back.
 
-    The global ``random`` is not touched, and no other thread's DEAP block runs meanwhile.
-    (A thread-local stand-in for ``random`` did the same without the lock, but its attribute
-    lookup made every draw 3x dearer: a 1000-individual GA generation 8% slower.)
+    The global ``random`` is not touched, and no other thread's DEAP block runs meanwhile. A
+    lock rather than a thread-local stand-in for ``random``: the stand-in's attribute lookup
+    would be paid on every draw.
 
     Args:
         state: a one-element list holding a ``random.getstate()`` tuple; updated in place.
@@ -80,9 +76,8 @@ def clone(individual: list) -> list:
     """A copy of an individual and its fitness, for the toolbox's ``clone``.
 
     What DEAP's default (a deepcopy) and the creator's constructor produce, a new list of the
-    same genes with a new fitness of the same weighted values and violation, built directly: a
-    deepcopy was
-    an eighth of a 200-individual generation, the constructor still a thirtieth.
+    same genes with a new fitness of the same weighted values and violation, built directly:
+    both of those cost a noticeable share of a generation.
     """
     twin = list.__new__(type(individual))
     twin[:] = individual
