@@ -41,9 +41,16 @@ class GAParameters:
 
 class GeneticAlgorithm(PopulationAlgorithm):
     name = "ga"
+    description = "single-objective genetic algorithm on the first objective, with elitism"
     Parameters = GAParameters
     keys = parameter_keys(GAParameters)
     individual_class = "WorkIndividual"
+
+    @classmethod
+    def validate(cls, config, fail) -> None:
+        if config.elites >= config.population:
+            raise fail("algorithm.elites", f"must be below algorithm.population "
+                                           f"({config.population}), got {config.elites}")
 
     def ask(self) -> np.ndarray:
         if self.generation < 0:
@@ -65,7 +72,7 @@ class GeneticAlgorithm(PopulationAlgorithm):
 
     def tell(self, genomes: np.ndarray, objectives: Objectives | None) -> None:
         if objectives is not None:
-            set_fitness(self._pending, objectives.work[:, None], objectives.violation)
+            set_fitness(self._pending, objectives.first[:, None], objectives.violation)
         self.population = self._kept + self._offspring
         self._pending = self._kept = self._offspring = []
         self._told(genomes)
