@@ -1,9 +1,10 @@
 """Timings of the evaluators and of a whole GA generation.
 
 Evaluators: a naive per-sample loop, the numpy path, the fused numba path on stored angles, and
-the knots kernel (:func:`search.dynamics.closed_form_kernels.evaluate_knots`), which generates the angles inside the
-kernel; the latter is compared with what it replaces, numpy's generation
-(:func:`search.trajectories.techniques.blended_path`) followed by the fused evaluation.
+the knots kernel (:func:`search.dynamics.closed_form_kernels.evaluate_knots`), which generates
+the angles inside the kernel; the latter is compared with the two steps it fuses, numpy's
+generation (:func:`search.trajectories.techniques.blended_path`) followed by the fused
+evaluation.
 
 GA generation: ``GeneticAlgorithm.step()`` of ``configs/paper_ga_multisegment.yaml`` (3 via
 points and a searched blend; its population set to P, its grid to the benchmark's samples), on
@@ -23,9 +24,9 @@ numba's compilation, or loads it from numba's cache). The trajectories are reali
     search bench --sizes 1000 --json  # the raw result
     search bench --large 100000       # time and peak memory of 100,000 genomes at once
 
-Recursive Newton-Euler (:func:`benchmark_rne`): the fused RNE kernel of any arm
-(:mod:`search.dynamics.rne_kernels`) for J = 2, 3 and 6 links on one and two threads, and on the paper's arm
-against the closed-form kernel it replaces there.
+Recursive Newton-Euler (:func:`search.runs.bench_rne.benchmark_rne`): the fused RNE kernel of any
+arm for J = 2, 3 and 6 links on one and two threads, and on the paper's arm against the
+closed-form kernel.
 
 A hook for timings measured elsewhere: ``extra_timings`` in the result, a dict of name -> seconds
 that :func:`format_table` prints as it finds it.
@@ -42,19 +43,20 @@ import os
 import platform
 import statistics
 import subprocess
+import sys
 import time
 from pathlib import Path
-import sys
 from typing import Callable
 
 import numpy as np
 
-from search.dynamics import closed_form_kernels, rne, rne_kernels
+from search.dynamics import closed_form_kernels
 from search.dynamics.arm import Arm
 from search.dynamics.inverse import bias_vector, evaluate_numpy, mass_matrix
-from search.trajectories.via_points import MultiSegment
-from search.trajectories.techniques import blended_path
 from search.dynamics.task import Task
+from search.runs.bench_rne import benchmark_rne, format_rne_benchmark
+from search.trajectories.techniques import blended_path
+from search.trajectories.via_points import MultiSegment
 
 
 def say_stderr(text: str) -> None:
@@ -67,13 +69,13 @@ def _tell(say: Callable[[str], None] | None, text: str) -> None:
         say(text)
 
 
-def naive_evaluate(q: np.ndarray, dt: float, robot: Arm) -> tuple[np.ndarray, np.ndarray]:
+def naive_evaluate(q: np.ndarray, dt: float, arm: Arm) -> tuple[np.ndarray, np.ndarray]:
     """The textbook loop: for every trajectory and sample, build the 3x3 A and the 3-vector b.
 
     Args:
         q: joint angles in rad, shape (P, N + 1, 3).
         dt: time step in s.
-        robot: a 3-link arm.
+        arm: a 3-link arm.
 
     Returns:
         (work in J, peak |Gamma| in Nm), each (P, 3).
@@ -85,7 +87,7 @@ def naive_evaluate(q: np.ndarray, dt: float, robot: Arm) -> tuple[np.ndarray, np
         for k in range(n_samples - 2):
             qd = (q[p, k + 1] - q[p, k]) / dt
             qdd = ((q[p, k + 2] - q[p, k + 1]) / dt - qd) / dt
-            torque = mass_matrix(q[p, k], robot) @ qdd - bias_vector(q[p, k], qd, robot)
+            torque = mass_matrix(q[p, k], arm) @ qdd - bias_vector(q[p, k], qd, arm)
             work[p] += np.abs(torque * qd) * dt
             peak[p] = np.maximum(peak[p], np.abs(torque))
     return work, peak
@@ -128,8 +130,9 @@ def machine_info() -> dict:
     return info
 
 
-#: The GA a generation is timed on (its population and grid are set by the benchmark).
-GA_CONFIG = Path(__file__).resolve().parent.parent / "configs" / "paper_ga_multisegment.yaml"
+#: The GA a generation is timed on (its population and grid are set by the benchmark), in the
+#: checkout's configs/ beside the package.
+GA_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "paper_ga_multisegment.yaml"
 
 
 def knots(n_traj: int, samples: int, seed: int = 0
@@ -203,63 +206,24 @@ def run_benchmark(sizes: tuple[int, ...] = (20, 200, 1000), samples: int = 2001,
         raise ValueError(f"need samples >= 4, repeats >= 1 and batch sizes >= 1; got "
                          f"samples={samples}, repeats={repeats}, sizes={tuple(sizes)}, "
                          f"naive_trajectories={naive_trajectories}")
-    robot = Arm.paper()
+    arm = Arm.paper()
     result: dict = {"machine": machine_info(), "samples": samples, "repeats": repeats,
                     "samples_definition": "P * (N + 1): every trajectory sample counted once",
                     "rows": [], "extra_timings": {}}
-
     q, task = trajectories(naive_trajectories, samples, seed)
     _tell(say, f"bench: the naive per-sample loop, P = {naive_trajectories} trajectories of "
                f"{samples} samples...")
-    seconds = _median_time(lambda: naive_evaluate(q, task.dt, robot), max(1, min(repeats, 3)))
+    seconds = _median_time(lambda: naive_evaluate(q, task.dt, arm), max(1, min(repeats, 3)))
     result["naive"] = {"P": naive_trajectories, "seconds": seconds,
                        "samples_per_s": q.shape[0] * q.shape[1] / seconds}
-
-    have_numba = closed_form_kernels.numba_available()
-    threads = result["machine"]["numba_threads"]
     for n_traj in sizes:
         _tell(say, f"bench: numpy, fused and knots evaluators, P = {n_traj} trajectories "
                    f"(median of {repeats} calls each)...")
-        arrays, task = knots(n_traj, samples, seed)
-        q = blended_path(task.times, *arrays)
-        count = q.shape[0] * q.shape[1]
-        row: dict = {"P": n_traj, "samples": count}
-        row["numpy_s"] = _median_time(lambda: evaluate_numpy(q, task.dt, robot), repeats)
-        row["generate_s"] = _median_time(lambda: blended_path(task.times, *arrays), repeats)
-        if have_numba:
-            row["fused_1_s"] = _median_time(
-                lambda: closed_form_kernels.evaluate_fused(q, task.dt, robot, threads=1), repeats)
-            row["fused_all_s"] = _median_time(
-                lambda: closed_form_kernels.evaluate_fused(q, task.dt, robot, threads=threads), repeats)
-            row["knots_1_s"] = _median_time(
-                lambda: closed_form_kernels.evaluate_knots(*arrays, task.times, task.dt, robot, threads=1),
-                repeats)
-            row["knots_all_s"] = _median_time(
-                lambda: closed_form_kernels.evaluate_knots(*arrays, task.times, task.dt, robot,
-                                             threads=threads), repeats)
-            row["generate_fused_1_s"] = row["generate_s"] + row["fused_1_s"]
-            reference = evaluate_numpy(q, task.dt, robot)
-            got = closed_form_kernels.evaluate_fused(q, task.dt, robot)
-            from_knots = closed_form_kernels.evaluate_knots(*arrays, task.times, task.dt, robot)
-            row["max_rel_diff"] = _max_rel_diff(got, reference)
-            row["knots_max_rel_diff"] = _max_rel_diff(from_knots, reference)
-            row["knots_equal_fused"] = bool(
-                np.array_equal(from_knots.work, got.work)
-                and np.array_equal(from_knots.peak_torque, got.peak_torque))
-        for name in ("numpy", "fused_1", "fused_all", "generate_fused_1", "knots_1",
-                     "knots_all"):
-            if f"{name}_s" in row:
-                row[f"{name}_samples_per_s"] = count / row[f"{name}_s"]
-        if have_numba:
-            row["fused_1_over_numpy"] = row["numpy_s"] / row["fused_1_s"]
-            row["fused_all_over_numpy"] = row["numpy_s"] / row["fused_all_s"]
-            row["all_over_1"] = row["fused_1_s"] / row["fused_all_s"]
-            row["knots_1_over_generate_fused_1"] = row["generate_fused_1_s"] / row["knots_1_s"]
-            row["knots_all_over_1"] = row["knots_1_s"] / row["knots_all_s"]
-        result["rows"].append(row)
+        result["rows"].append(_time_evaluators(n_traj, samples, repeats, seed, arm,
+                                               result["machine"]["numba_threads"]))
     result["ga"] = run_ga_benchmark(sizes, samples, repeats, seed, say) if ga else []
     result["rne"] = None
-    if have_numba and rne_joints:
+    if closed_form_kernels.numba_available() and rne_joints:
         n_traj = max(sizes)
         _tell(say, f"bench: recursive Newton-Euler kernel, J = {', '.join(map(str, rne_joints))}, "
                    f"P = {n_traj} trajectories, 1 and 2 threads, and the paper's arm against "
@@ -267,6 +231,47 @@ def run_benchmark(sizes: tuple[int, ...] = (20, 200, 1000), samples: int = 2001,
         result["rne"] = benchmark_rne(n_traj, samples, repeats, joints=tuple(rne_joints),
                                       seed=seed)
     return result
+
+
+def _time_evaluators(n_traj: int, samples: int, repeats: int, seed: int, arm: Arm,
+                     threads: int | None) -> dict:
+    """One row of :func:`run_benchmark`: every evaluator on P = ``n_traj`` trajectories (the
+    fused and knots kernels on 1 and ``threads`` threads, when numba is there)."""
+    arrays, task = knots(n_traj, samples, seed)
+    q = blended_path(task.times, *arrays)
+    count = q.shape[0] * q.shape[1]
+    row: dict = {"P": n_traj, "samples": count}
+    row["numpy_s"] = _median_time(lambda: evaluate_numpy(q, task.dt, arm), repeats)
+    row["generate_s"] = _median_time(lambda: blended_path(task.times, *arrays), repeats)
+    have_numba = closed_form_kernels.numba_available()
+    if have_numba:
+        fused, from_knots = closed_form_kernels.evaluate_fused, closed_form_kernels.evaluate_knots
+        row["fused_1_s"] = _median_time(lambda: fused(q, task.dt, arm, threads=1), repeats)
+        row["fused_all_s"] = _median_time(lambda: fused(q, task.dt, arm, threads=threads),
+                                          repeats)
+        row["knots_1_s"] = _median_time(
+            lambda: from_knots(*arrays, task.times, task.dt, arm, threads=1), repeats)
+        row["knots_all_s"] = _median_time(
+            lambda: from_knots(*arrays, task.times, task.dt, arm, threads=threads), repeats)
+        row["generate_fused_1_s"] = row["generate_s"] + row["fused_1_s"]
+        reference = evaluate_numpy(q, task.dt, arm)
+        got = fused(q, task.dt, arm)
+        generated = from_knots(*arrays, task.times, task.dt, arm)
+        row["max_rel_diff"] = _max_rel_diff(got, reference)
+        row["knots_max_rel_diff"] = _max_rel_diff(generated, reference)
+        row["knots_equal_fused"] = bool(
+            np.array_equal(generated.work, got.work)
+            and np.array_equal(generated.peak_torque, got.peak_torque))
+    for name in ("numpy", "fused_1", "fused_all", "generate_fused_1", "knots_1", "knots_all"):
+        if f"{name}_s" in row:
+            row[f"{name}_samples_per_s"] = count / row[f"{name}_s"]
+    if have_numba:
+        row["fused_1_over_numpy"] = row["numpy_s"] / row["fused_1_s"]
+        row["fused_all_over_numpy"] = row["numpy_s"] / row["fused_all_s"]
+        row["all_over_1"] = row["fused_1_s"] / row["fused_all_s"]
+        row["knots_1_over_generate_fused_1"] = row["generate_fused_1_s"] / row["knots_1_s"]
+        row["knots_all_over_1"] = row["knots_1_s"] / row["knots_all_s"]
+    return row
 
 
 class _Clock:
@@ -463,174 +468,6 @@ def format_table(result: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-# ------------------------------------------------------------------- recursive Newton-Euler
-
-def rne_arm(n_joints: int) -> Arm:
-    """The arm the benchmark times for J links: the general case, vertical plane and payload.
-
-    J homogeneous bars of 0.1 m and 0.2 kg each, a 0.05 kg payload with 1e-5 kg m^2 of inertia,
-    g = 9.81 m/s^2 (so the sincos of theta_1 that gravity needs is timed too).
-    """
-    return Arm(lengths=(0.1,) * n_joints, masses=(0.2,) * n_joints, payload_mass=0.05,
-               payload_inertia=1e-5, gravity=9.81, name=f"benchmark-{n_joints}")
-
-
-def rne_trajectories(n_joints: int, n_traj: int, samples: int, seed: int = 0,
-                     start: tuple[float, ...] | None = None,
-                     end: tuple[float, ...] | None = None) -> tuple[np.ndarray, Task]:
-    """Realistic trajectories: the 3-via-point multi-segment family, random genomes in bounds.
-
-    Args:
-        n_joints: J.
-        n_traj: P.
-        samples: N + 1 per trajectory, over 20 s.
-        seed: seed of the postures (when not given) and of the genomes.
-        start, end: the postures in rad (default: uniform in [-pi/2, pi/2] per joint).
-
-    Returns:
-        (q in rad of shape (P, N + 1, J), the task).
-    """
-    rng = np.random.default_rng(seed)
-    if start is None:
-        start = tuple(rng.uniform(-np.pi / 2, np.pi / 2, n_joints))
-    if end is None:
-        end = tuple(rng.uniform(-np.pi / 2, np.pi / 2, n_joints))
-    task = Task(start=start, end=end, duration=20.0, steps=samples - 1)
-    family = MultiSegment(via_points=3)
-    low, high = family.bounds(n_joints)
-    genomes = rng.uniform(low, high, size=(n_traj, low.size))
-    return family.trajectories(genomes, task), task
-
-
-def _median_times_alternating(calls: dict, repeats: int) -> dict:
-    """Median wall time in s of each call, after a warm-up of each (compilation, first touch).
-
-    The calls take turns, so that a change of the machine's load in the meantime (other
-    processes) affects them alike and their ratios stay fair.
-    """
-    for call in calls.values():
-        call()
-    times: dict = {name: [] for name in calls}
-    for _ in range(repeats):
-        for name, call in calls.items():
-            start = time.perf_counter()
-            call()
-            times[name].append(time.perf_counter() - start)
-    return {name: statistics.median(values) for name, values in times.items()}
-
-
-def _max_rel_diff_fields(got, reference, fields) -> float:
-    return float(max(np.max(np.abs(getattr(got, f) - getattr(reference, f))
-                            / np.abs(getattr(reference, f))) for f in fields))
-
-
-def benchmark_rne(n_traj: int = 1000, samples: int = 2001, repeats: int = 5,
-                  joints: tuple[int, ...] = (2, 3, 6), threads: tuple[int, ...] = (1, 2),
-                  check_trajectories: int = 8, seed: int = 0) -> dict:
-    """Time the RNE kernel for several J, and against the closed-form kernel on the paper's arm.
-
-    Every timing is the median of ``repeats`` calls after one warm-up call, the calls compared
-    in a row (work + peak and all measures; closed form and RNE) taking turns; throughput is in
-    samples per second, samples = P * (N + 1) (every trajectory sample counted once, as
-    ``search bench`` does).
-
-    Args:
-        n_traj: P, trajectories per call.
-        samples: N + 1, samples per trajectory.
-        repeats: timed calls per figure.
-        joints: the J to time, each on :func:`rne_arm` (gravity and a payload).
-        threads: numba thread counts to time (those above numba's maximum are skipped).
-        check_trajectories: trajectories on which the kernel is compared with the numpy RNE.
-        seed: seed of the trajectories.
-
-    Returns:
-        A JSON-serialisable dict: ``P``, ``samples``, ``repeats``, ``samples_definition``,
-        ``rows`` (one per J and thread count: ``J``, ``threads``, ``evaluate_s`` and
-        ``evaluate_samples_per_s`` (work and peak, :func:`search.dynamics.rne_kernels.evaluate_rne_fused`),
-        ``measures_s`` and ``measures_samples_per_s`` (all four measures,
-        :func:`search.dynamics.rne_kernels.measures_fused`), ``max_rel_diff`` of the measures from
-        :func:`search.dynamics.rne.measures_rne`), and ``paper`` (one per thread count, on the paper's
-        arm and trajectories like ``search bench``'s: ``closed_s`` and ``closed_samples_per_s``
-        of :func:`search.dynamics.closed_form_kernels.evaluate_fused`, ``rne_s`` and ``rne_samples_per_s`` of
-        :func:`search.dynamics.rne_kernels.evaluate_rne_fused`, ``rne_over_closed`` (time ratio),
-        ``max_rel_diff``).
-
-    Raises:
-        ImportError: numba is not installed.
-    """
-    rne_kernels._require_numba()
-    import numba
-    if n_traj < 1 or samples < 4 or repeats < 1:
-        raise ValueError(f"need n_traj >= 1, samples >= 4, repeats >= 1; got {n_traj}, "
-                         f"{samples}, {repeats}")
-    threads = tuple(t for t in threads if 1 <= t <= numba.config.NUMBA_NUM_THREADS)
-    count = n_traj * samples
-    result: dict = {"P": n_traj, "samples": samples, "repeats": repeats,
-                    "samples_definition": "P * (N + 1): every trajectory sample counted once",
-                    "rows": [], "paper": []}
-    for n_joints in joints:
-        arm = rne_arm(n_joints)
-        q, task = rne_trajectories(n_joints, n_traj, samples, seed)
-        check = q[:check_trajectories]
-        fields = ("work", "positive_work", "squared_torque", "peak_torque")
-        max_rel_diff = _max_rel_diff_fields(rne_kernels.measures_fused(check, task.dt, arm),
-                                            rne.measures_rne(check, task.dt, arm), fields)
-        for count_threads in threads:
-            row = {"J": n_joints, "threads": count_threads, "max_rel_diff": max_rel_diff}
-            row.update(_median_times_alternating({
-                "evaluate_s": lambda: rne_kernels.evaluate_rne_fused(q, task.dt, arm,
-                                                                   threads=count_threads),
-                "measures_s": lambda: rne_kernels.measures_fused(q, task.dt, arm,
-                                                               threads=count_threads)},
-                repeats))
-            row["evaluate_samples_per_s"] = count / row["evaluate_s"]
-            row["measures_samples_per_s"] = count / row["measures_s"]
-            result["rows"].append(row)
-    robot = Arm.paper()
-    arm = robot
-    q, task = rne_trajectories(3, n_traj, samples, seed,
-                               start=tuple(np.radians([-60.0, 100.0, -20.0])),
-                               end=tuple(np.radians([75.0, 60.0, 20.0])))
-    check = q[:check_trajectories]
-    max_rel_diff = _max_rel_diff_fields(rne_kernels.evaluate_rne_fused(check, task.dt, arm),
-                                        closed_form_kernels.evaluate_fused(check, task.dt, robot),
-                                        ("work", "peak_torque"))
-    for count_threads in threads:
-        row = {"threads": count_threads, "max_rel_diff": max_rel_diff}
-        row.update(_median_times_alternating({
-            "closed_s": lambda: closed_form_kernels.evaluate_fused(q, task.dt, robot, threads=count_threads),
-            "rne_s": lambda: rne_kernels.evaluate_rne_fused(q, task.dt, arm,
-                                                          threads=count_threads)},
-            repeats))
-        row["closed_samples_per_s"] = count / row["closed_s"]
-        row["rne_samples_per_s"] = count / row["rne_s"]
-        row["rne_over_closed"] = row["rne_s"] / row["closed_s"]
-        result["paper"].append(row)
-    return result
-
-
-def format_rne_benchmark(result: dict) -> str:
-    """The result of :func:`benchmark_rne` as Markdown tables."""
-    lines = [f"RNE kernel: P = {result['P']} trajectories x {result['samples']} samples, "
-             f"medians of {result['repeats']} calls after a warm-up; samples/s = P (N + 1) / time",
-             "", "| J | threads | work + peak: ms | samples/s | all four measures: ms | samples/s "
-                 "| max rel. diff. from numpy RNE |",
-             "|---:|---:|---:|---:|---:|---:|---:|"]
-    for row in result["rows"]:
-        lines.append(f"| {row['J']} | {row['threads']} | {row['evaluate_s'] * 1e3:.1f} | "
-                     f"{row['evaluate_samples_per_s']:.3g} | {row['measures_s'] * 1e3:.1f} | "
-                     f"{row['measures_samples_per_s']:.3g} | {row['max_rel_diff']:.1e} |")
-    lines += ["", "Paper's arm (J = 3, horizontal plane): closed form (search.dynamics.closed_form_kernels) against RNE",
-              "", "| threads | closed form: ms | samples/s | RNE: ms | samples/s | RNE / closed "
-                  "| max rel. diff. |", "|---:|---:|---:|---:|---:|---:|---:|"]
-    for row in result["paper"]:
-        lines.append(f"| {row['threads']} | {row['closed_s'] * 1e3:.1f} | "
-                     f"{row['closed_samples_per_s']:.3g} | {row['rne_s'] * 1e3:.1f} | "
-                     f"{row['rne_samples_per_s']:.3g} | {row['rne_over_closed']:.2f}x | "
-                     f"{row['max_rel_diff']:.1e} |")
-    return "\n".join(lines)
-
-
 def run_large(count: int = 100_000, samples: int = 2001, seed: int = 0,
               say: Callable[[str], None] | None = say_stderr) -> dict:
     """Evaluate ``count`` random genomes of the GA config in one ``Problem.evaluate`` call
@@ -645,9 +482,8 @@ def run_large(count: int = 100_000, samples: int = 2001, seed: int = 0,
     from search.config import load_config
     from search.config.build import build_problem
     shortest = max(0.1, 10 * 20.0 / (samples - 1))  # the 10-step blend minimum on this grid
-    config, _ = load_config(Path(__file__).resolve().parents[1] / "configs" /
-                            "paper_ga_multisegment.yaml",
-                            [("task.steps", samples - 1), ("family.blend_bounds", [shortest, 10.0])])
+    config, _ = load_config(GA_CONFIG, [("task.steps", samples - 1),
+                                        ("family.blend_bounds", [shortest, 10.0])])
     problem = build_problem(config)
     low, high = problem.bounds()
     genomes = np.random.default_rng(seed).uniform(low, high, size=(count, low.size))
