@@ -299,16 +299,30 @@ def _positive_int(text: str) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``search`` command line: its options and one sub-command per ``_add_*``."""
     parser = argparse.ArgumentParser(
         prog="search", description="Low-work trajectories for planar arms by evolutionary search.")
     parser.add_argument("--version", action="version", version=f"%(prog)s {tool_version()}")
     commands = parser.add_subparsers(dest="command", required=True)
+    _add_run(commands)
+    _add_batch(commands)
+    _add_evaluate(commands)
+    _add_plot(commands)
+    _add_bench(commands)
+    _add_reproduce(commands)
+    _add_bound(commands)
+    _add_keys(commands)
+    return parser
 
+
+def _add_run(commands) -> None:
+    """``search run``: its sub-parser, arguments and handler."""
     run = commands.add_parser("run", help="run one config")
     run.add_argument("config", help="a run YAML (see configs/)")
     run.add_argument("--seed", type=int, help="replace the config's seed")
     run.add_argument("--set", action="append", metavar="KEY=VALUE",
-                     help="override a config key, dotted (repeatable): --set algorithm.generations=5")
+                     help="override a config key, dotted (repeatable): "
+                          "--set algorithm.generations=5")
     run.add_argument("--out", help="results directory (default: results/NAME, never overwritten)")
     run.add_argument("--force", action="store_true", help="replace an existing results directory")
     run.add_argument("--resume", action="store_true", help="continue from the last checkpoint")
@@ -316,6 +330,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.set_defaults(handler=_cmd_run)
 
+
+def _add_batch(commands) -> None:
+    """``search batch``: its sub-parser, arguments and handler."""
     batch = commands.add_parser("batch", help="run an experiment: configs x seeds x overrides")
     batch.add_argument("experiment", help="an experiment YAML (see experiments/)")
     batch.add_argument("--jobs", type=_positive_int, default=1, help="parallel worker processes")
@@ -329,11 +346,14 @@ def build_parser() -> argparse.ArgumentParser:
                        help="where the runs execute: local worker processes (loky, the default) "
                             "or a Dask cluster (needs pip install -e '.[distributed]')")
     batch.add_argument("--scheduler", metavar="tcp://HOST:PORT",
-                       help="with --backend dask: a running scheduler (the batch folder must be on "
-                            "a file system its workers share); without it, a LocalCluster of "
+                       help="with --backend dask: a running scheduler (the batch folder must be "
+                            "on a file system its workers share); without it, a LocalCluster of "
                             "--jobs workers on this machine")
     batch.set_defaults(handler=_cmd_batch)
 
+
+def _add_evaluate(commands) -> None:
+    """``search evaluate``: its sub-parser, arguments and handler."""
     evaluate = commands.add_parser("evaluate", help="work and peak torques of a trajectory CSV")
     evaluate.add_argument("trajectory", help="CSV with columns t,theta1,theta2,theta3 (s, rad)")
     evaluate.add_argument("--robot", help="robot YAML (default: the paper's arm)")
@@ -344,6 +364,9 @@ def build_parser() -> argparse.ArgumentParser:
                           help="also draw those histories (png, svg or pdf)")
     evaluate.set_defaults(handler=_cmd_evaluate)
 
+
+def _add_plot(commands) -> None:
+    """``search plot``: its sub-parser, arguments and handler."""
     plot = commands.add_parser(
         "plot", help="draw the figures and report.md of a run, Table 1 or batch directory")
     plot.add_argument("results", help="a results directory (run, Table 1 run or batch)")
@@ -359,6 +382,9 @@ def build_parser() -> argparse.ArgumentParser:
                            "run: best_work, knee, lowest_peak, a+a-, cos_var, linear, bilinear")
     plot.set_defaults(handler=_cmd_plot)
 
+
+def _add_bench(commands) -> None:
+    """``search bench``: its sub-parser, arguments and handler."""
     bench = commands.add_parser("bench", help="time the evaluators: naive loop, numpy, fused")
     bench.add_argument("--sizes", type=int, nargs="+", default=[20, 200, 1000],
                        help="batch sizes P (default: 20 200 1000)")
@@ -371,6 +397,9 @@ def build_parser() -> argparse.ArgumentParser:
                             "Problem.evaluate (e.g. 100000)")
     bench.set_defaults(handler=_cmd_bench)
 
+
+def _add_reproduce(commands) -> None:
+    """``search reproduce``: its sub-parser, arguments and handler."""
     again = commands.add_parser("reproduce",
                                 help="regenerate results/paper/: Table 1 and the algorithm batch")
     again.add_argument("--out", default="results/paper", help="where (default: results/paper)")
@@ -382,6 +411,9 @@ def build_parser() -> argparse.ArgumentParser:
     again.add_argument("--quiet", action="store_true", help="no progress bar")
     again.set_defaults(handler=_cmd_reproduce)
 
+
+def _add_bound(commands) -> None:
+    """``search bound``: its sub-parser, arguments and handler."""
     bound = commands.add_parser(
         "bound", help="the physical lower bound on the work of a config's task (d^2 / T^2)")
     bound.add_argument("config", help="a run YAML (its robot and task are used)")
@@ -389,9 +421,11 @@ def build_parser() -> argparse.ArgumentParser:
                        help="also print the geodesic's vertices (deg)")
     bound.set_defaults(handler=_cmd_bound)
 
+
+def _add_keys(commands) -> None:
+    """``search keys``: its sub-parser, arguments and handler."""
     keys = commands.add_parser("keys", help="print the reference of every config key")
     keys.set_defaults(handler=_cmd_keys)
-    return parser
 
 
 def _os_error_text(error: OSError) -> str:

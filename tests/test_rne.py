@@ -6,7 +6,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from search.runs import bench
+from search.runs import bench_rne
 from search.dynamics import (inverse as dynamics, closed_form_kernels as fused, measures, rne, rne_kernels as rne_fused)
 from search.trajectories import techniques, via_points
 from search.dynamics.arm import MAX_JOINTS, Arm
@@ -267,7 +267,7 @@ def test_kernel_measures_on_exact_one_link_motions():
 
 
 def trajectories(arm: Arm, n_traj: int, seed: int, samples: int = 401) -> tuple[np.ndarray, float]:
-    q, task = bench.rne_trajectories(arm.n_joints, n_traj, samples, seed)
+    q, task = bench_rne.rne_trajectories(arm.n_joints, n_traj, samples, seed)
     return q, task.dt
 
 
@@ -337,10 +337,10 @@ def test_kernel_evaluation_equals_the_papers_closed_form_kernel():
 
 @needs_numba
 def test_benchmark_reports_every_case():
-    result = bench.benchmark_rne(n_traj=4, samples=21, repeats=1, joints=(1, 2),
+    result = bench_rne.benchmark_rne(n_traj=4, samples=21, repeats=1, joints=(1, 2),
                                      threads=(1,), check_trajectories=2)
     assert [(row["J"], row["threads"]) for row in result["rows"]] == [(1, 1), (2, 1)]
     assert all(row["max_rel_diff"] < RTOL and row["evaluate_samples_per_s"] > 0
                for row in result["rows"])
     assert result["paper"][0]["max_rel_diff"] < RTOL and result["paper"][0]["rne_over_closed"] > 0
-    assert "RNE / closed" in bench.format_rne_benchmark(result)
+    assert "RNE / closed" in bench_rne.format_rne_benchmark(result)

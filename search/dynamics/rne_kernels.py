@@ -13,7 +13,7 @@ Per sample and link: one sincos of the relative angle (from link 2 on; link 1's 
 gravity, which enters as an upward acceleration of the base), a 2-D rotation forward and one
 backward, a dozen multiply-adds; the sincos is :func:`search.dynamics.closed_form_kernels._sincos` (fdlibm's, inlined).
 On the paper's arm that is as many sincos as the closed-form kernel (2 per sample) and somewhat
-more arithmetic (:func:`search.runs.bench.benchmark_rne` compares the two).
+more arithmetic (:func:`search.runs.bench_rne.benchmark_rne` compares the two).
 
 How it is written, and why:
 
