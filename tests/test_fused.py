@@ -187,11 +187,11 @@ def test_kernel_sincos_is_within_one_ulp_of_libm():
         half_pi_multiples, np.nextafter(half_pi_multiples, np.inf),
         np.nextafter(half_pi_multiples, -np.inf), [np.pi / 4, np.nextafter(np.pi / 4, 1.0)],
     ])
-    s, c = fused.sincos(x)
+    s, c = fused._sincos_array(x)
     assert ulps(s, np.sin(x)).max() <= 1.0
     assert ulps(c, np.cos(x)).max() <= 1.0
     special = np.array([0.0, -0.0, 5e-324, 1e-300, 4e5, 1e6, 1e300, np.inf, -np.inf, np.nan])
-    s, c = fused.sincos(special)
+    s, c = fused._sincos_array(special)
     with np.errstate(invalid="ignore"):
         np.testing.assert_array_equal(s, np.sin(special))
         np.testing.assert_array_equal(c, np.cos(special))

@@ -69,23 +69,22 @@ class BoundNotApplicable(ValueError):
         self.reason = reason
 
 
-def not_applicable_reason(robot: Arm) -> str | None:
-    """Why the bound d^2 / T^2 does not hold for ``robot`` (an arm with gravity), or None."""
-    gravity = float(getattr(robot, "gravity", 0.0))
+def not_applicable_reason(arm: Arm) -> str | None:
+    """Why the bound d^2 / T^2 does not hold for ``arm`` (an arm with gravity), or None."""
+    gravity = float(getattr(arm, "gravity", 0.0))
     if gravity == 0.0:
         return None
     return (f"no lower bound on W in the vertical plane: the bound d^2/T^2 holds for an arm in "
-            f"the horizontal plane (gravity 0) only, and {getattr(robot, 'name', 'this arm')!r} "
+            f"the horizontal plane (gravity 0) only, and {getattr(arm, 'name', 'this arm')!r} "
             f"has gravity {gravity:g} m/s^2, whose potential energy can pay for part of a motion")
 
 
-def potential_energy_change(robot: Arm, task: Task) -> float:
+def potential_energy_change(arm: Arm, task: Task) -> float:
     """|V(end) - V(start)| in J: with gravity, a weaker bound on W that does hold.
 
     sum_i |Gamma_i qd_i| >= |sum_i Gamma_i qd_i| = |d(K + V)/dt|, and K = 0 at both ends of a
     rest-to-rest motion, so W >= |Delta V| (0 in the horizontal plane).
     """
-    arm = robot
     postures = np.stack([np.asarray(task.start, dtype=float), np.asarray(task.end, dtype=float)])
     start, end = rne.potential_energy(postures, arm)
     return float(abs(end - start))
@@ -322,24 +321,23 @@ def geodesic_distance(mass_matrix: MassMatrix, start, end, segments: int = 16,
     return Geodesic(d, path, path.shape[0] - 1, start_distances, converged)
 
 
-def robot_mass_matrix(robot: Arm) -> MassMatrix:
-    """A(q) of ``robot``: the closed form (:func:`search.dynamics.inverse.mass_matrix`) for the paper's
+def robot_mass_matrix(arm: Arm) -> MassMatrix:
+    """A(q) of ``arm``: the closed form (:func:`search.dynamics.inverse.mass_matrix`) for the paper's
     model, recursive Newton-Euler (:func:`search.dynamics.rne.mass_matrix`) for any other arm."""
-    if inverse.closed_form_applies(robot):
-        return lambda q: inverse.mass_matrix(q, robot)
-    arm = robot
+    if inverse.closed_form_applies(arm):
+        return lambda q: inverse.mass_matrix(q, arm)
     return lambda q: rne.mass_matrix(q, arm)
 
 
-def work_lower_bound(robot: Arm, task: Task, mass_matrix: MassMatrix | None = None,
+def work_lower_bound(arm: Arm, task: Task, mass_matrix: MassMatrix | None = None,
                      **options) -> WorkBound:
     """The lower bound d^2 / T^2 on the total mechanical work of any motion that does ``task``.
 
     Args:
-        robot: the arm, in the horizontal plane; its mass matrix (:func:`robot_mass_matrix`) is
+        arm: the arm, in the horizontal plane; its mass matrix (:func:`robot_mass_matrix`) is
             used unless ``mass_matrix`` is given.
         task: start and end postures (rad) and duration T (s); its time grid is not used.
-        mass_matrix: A(q) of another arm (see :data:`MassMatrix`), overriding the robot's.
+        mass_matrix: A(q) of another arm (see :data:`MassMatrix`), overriding the arm's.
         **options: passed to :func:`geodesic_distance` (segments, tolerance, ...).
 
     Returns:
@@ -348,18 +346,18 @@ def work_lower_bound(robot: Arm, task: Task, mass_matrix: MassMatrix | None = No
     Raises:
         BoundNotApplicable: the arm has gravity (see the module docstring).
     """
-    reason = not_applicable_reason(robot)
+    reason = not_applicable_reason(arm)
     if reason is not None:
         raise BoundNotApplicable(f"{reason}; what holds is W >= |V(end) - V(start)| = "
-                                 f"{potential_energy_change(robot, task):.4g} J (the net work of "
+                                 f"{potential_energy_change(arm, task):.4g} J (the net work of "
                                  f"a rest-to-rest motion)")
-    metric = mass_matrix if mass_matrix is not None else robot_mass_matrix(robot)
+    metric = mass_matrix if mass_matrix is not None else robot_mass_matrix(arm)
     geodesic = geodesic_distance(metric, task.start, task.end, **options)
     return WorkBound(bound=geodesic.distance**2 / task.duration**2, distance=geodesic.distance,
                      duration=task.duration, geodesic=geodesic)
 
 
-def bound_summary(robot: Arm, task: Task, mass_matrix: MassMatrix | None = None) -> dict:
+def bound_summary(arm: Arm, task: Task, mass_matrix: MassMatrix | None = None) -> dict:
     """The work bound of ``task`` as plain JSON-able values, for ``search bound CONFIG``.
 
     Raises:
@@ -372,14 +370,14 @@ def bound_summary(robot: Arm, task: Task, mass_matrix: MassMatrix | None = None)
         end, min and max angle along the geodesic, deg), ``starts`` (label -> d of every starting
         path) and ``path_deg`` (the geodesic's vertices, deg).
     """
-    metric = mass_matrix if mass_matrix is not None else robot_mass_matrix(robot)
-    result = work_lower_bound(robot, task, mass_matrix=metric)
+    metric = mass_matrix if mass_matrix is not None else robot_mass_matrix(arm)
+    result = work_lower_bound(arm, task, mass_matrix=metric)
     path = result.geodesic.path
     straight = _resample(np.stack([task.start, task.end]), result.geodesic.segments)
     straight_length = float(path_length(metric, straight))
     degrees = np.degrees(path)
     return {
-        "robot": robot.name,
+        "robot": arm.name,
         "bound_J": result.bound,
         "distance": result.distance,
         "duration_s": task.duration,

@@ -1,14 +1,14 @@
 """Fused, parallel evaluator: work and peak torques in one pass per trajectory (numba).
 
-Computes what :func:`search.dynamics.inverse.evaluate_numpy` computes (the same forward differences,
-bit for bit, the same closed-form A(theta) and b(theta, thetadot) of the paper's eq. 2-4, the
-same sums in the same sample order), but walks each trajectory once, keeping only running sums
-and maxima: no (P, N, 3) temporaries, so the kernel's memory is its (P, J) outputs. Pairs of
-trajectories are spread over threads with ``numba.prange``; each trajectory is computed by one
-thread in sample order, so the results do not depend on the thread count. One thread
-(``threads=1``, or NUMBA_NUM_THREADS=1) runs a serial kernel that never starts numba's thread
-pool; so does a process forked from one that started it, since numba's OpenMP layer does not
-survive fork (see :func:`_parallel_allowed`).
+Computes what :func:`search.dynamics.inverse.evaluate_numpy` computes (the same forward
+differences, bit for bit, the same closed-form A(theta) and b(theta, thetadot) of the paper's
+eq. 2-4, the same sums in the same sample order), but walks each trajectory once, keeping only
+running sums and maxima: no (P, N, 3) temporaries, so the kernel's memory is its (P, J) outputs.
+Pairs of trajectories are spread over threads with ``numba.prange``; each trajectory is computed by
+one thread in sample order, so the results do not depend on the thread count. One thread
+(``threads=1``, or NUMBA_NUM_THREADS=1) runs a serial kernel that never starts numba's thread pool;
+so does a process forked from one that started it, since numba's OpenMP layer does not survive fork
+(see :func:`_parallel_allowed`).
 
 How it is written, and why (``search bench`` measures it):
 
@@ -20,32 +20,32 @@ How it is written, and why (``search bench`` measures it):
   lockstep (:func:`_walk_pair`, :func:`_walk_knots_pair`): two independent chains the CPU
   overlaps. Per sample, both walkers compute the two trajectories' torques (:func:`_torques`),
   then add them to each one's sums through the same body, :func:`_accumulate` (work and peak
-  by :func:`_work_peak`, which :mod:`search.dynamics.rne_kernels` shares). Torques first, then sums,
-  keeps the two chains side by side: one body doing a trajectory's torques and sums together
-  compiled to slightly slower code;
+  by :func:`_work_peak`, which :mod:`search.dynamics.rne_kernels` shares). Torques first, then
+  sums, keeps the two chains side by side: one body doing a trajectory's torques and sums
+  together compiles to slightly slower code;
 * the finite differences keep numpy's divisions by dt: multiplying by 1/dt would be faster,
   but the velocities and accelerations would then differ from the numpy path's in the last bit,
   amplified by 1/dt in the accelerations; as it is they are equal, whatever dt.
 
-Generating the trajectories inside the kernel (:func:`evaluate_knots`): once the evaluation was
-fused, numpy's generation of the blended paths (:func:`search.trajectories.techniques.blended_path`) was most
-of ``Problem.evaluate``. :func:`evaluate_knots` takes the knots instead and generates each
-sample's angles on the fly, by numpy's operations in numpy's order, so q, hence every objective,
-is the same bits as ``evaluate_fused(blended_path(...))`` (required: the accelerations divide
+Generating the trajectories inside the kernel (:func:`evaluate_knots`): with the evaluation fused,
+numpy's generation of the blended paths (:func:`search.trajectories.techniques.blended_path`) would
+be most of ``Problem.evaluate``. :func:`evaluate_knots` takes the knots instead and generates each
+sample's angles on the fly, by numpy's operations in numpy's order, so q, hence every objective, is
+the same bits as ``evaluate_fused(blended_path(...))`` (required: the accelerations divide
 last-bit differences of q by dt^2), with no (P, N + 1, 3) array. In the generator:
 
 * segments the averaging window has not reached yet are skipped (their term, exactly
-  0.0 * slope, is added); breaking out of the segment loop instead (knots are increasing) was
-  slower (branchier), and so was a cheaper formula for the segments already passed;
+  0.0 * slope, is added); breaking out of the segment loop instead (knots are increasing) is
+  slower (branchier), and so is a cheaper formula for the segments already passed;
 * the divisions by 2 * half stay divisions: a multiplication by the reciprocal would change
   bits for little gain.
 
-The robot's constant coefficients are folded once, outside the kernel (:func:`robot_coefficients`).
+The arm's constant coefficients are folded once, outside the kernel (:func:`robot_coefficients`).
 
 numba is optional at import time: without it this module still imports, :func:`numba_available`
 returns False and :func:`evaluate_fused` and :func:`evaluate_knots` raise an ImportError that says
-so; the numpy path, :func:`search.dynamics.inverse.evaluate_numpy` (with numpy's generation), is the
-fallback.
+so; the numpy path, :func:`search.dynamics.inverse.evaluate_numpy` (with numpy's generation), is
+the fallback.
 """
 from __future__ import annotations
 
@@ -68,7 +68,7 @@ def numba_available() -> bool:
     return numba is not None
 
 
-def robot_coefficients(robot: Arm) -> np.ndarray:
+def robot_coefficients(arm: Arm) -> np.ndarray:
     """The constant coefficients of A(theta) and b(theta, thetadot) used by the fused kernel.
 
     With c2 = cos theta2, c3 = cos theta3, c23 = cos(theta2 + theta3), s the sines:
@@ -80,19 +80,21 @@ def robot_coefficients(robot: Arm) -> np.ndarray:
     * b: k12 s2, h1 s23 and h2 s3 times velocity products, h1 = k1 / 2, h2 = k2 / 2.
 
     Args:
-        robot: the paper's model: 3 homogeneous bars, no payload, no gravity (any other arm is
-            refused: the closed form would silently be wrong for it; see search.dynamics.rne_kernels).
+        arm: the paper's model: 3 homogeneous bars, no payload, no gravity (any other arm is
+            refused: the closed form would silently be wrong for it; see
+            search.dynamics.rne_kernels).
 
     Returns:
         float64 array (a11_1, a22_0, a33, k12, k1, k2, h1, h2), all in kg m^2.
     """
-    _check_closed_form(robot, robot.n_joints)
-    if not getattr(robot, "is_paper_model", True):
+    _check_closed_form(arm, arm.n_joints)
+    if not getattr(arm, "is_paper_model", True):
         raise ValueError(f"the closed-form kernel is for 3 homogeneous bars in the horizontal "
-                         f"plane without payload; {robot.name!r} is not one: use "
-                         f"search.dynamics.rne_kernels (or search.dynamics.inverse.evaluate, which dispatches)")
-    m1, m2, m3 = robot.masses
-    l1, l2, l3 = robot.lengths
+                         f"plane without payload; {arm.name!r} is not one: use "
+                         f"search.dynamics.rne_kernels (or search.dynamics.inverse.evaluate, "
+                         f"which dispatches)")
+    m1, m2, m3 = arm.masses
+    l1, l2, l3 = arm.lengths
     a33 = m3 * l3**2 / 3
     a22_0 = (m2 / 3 + m3) * l2**2 + a33
     a11_1 = (m1 / 3 + m2 + m3) * l1**2
@@ -312,8 +314,9 @@ if numba is not None:
         return work, peak
 
     @njit(cache=True)
-    def _sincos_array(x):  # pragma: no cover - compiled; for tests
-        """(sin, cos) of a 1-d float64 array through :func:`_sincos`."""
+    def _sincos_array(x):  # pragma: no cover - compiled
+        """(sin, cos) of a 1-d float64 array through :func:`_sincos`: the tests' way to check
+        the inlined routine against libm."""
         s = np.empty_like(x)
         c = np.empty_like(x)
         for i in range(x.size):
@@ -497,22 +500,7 @@ def _require_numba() -> None:
                           "search.dynamics.inverse.evaluate_numpy computes the same without it")
 
 
-def sincos(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """sin and cos of an array, by the kernel's own routine (for tests and checks).
-
-    Args:
-        x: angles in rad, any shape.
-
-    Returns:
-        (sin x, cos x), float64 arrays of the shape of x.
-    """
-    _require_numba()
-    x = np.asarray(x, dtype=np.float64)
-    s, c = _sincos_array(np.ascontiguousarray(x).ravel())
-    return s.reshape(x.shape), c.reshape(x.shape)
-
-
-def evaluate_fused(q: np.ndarray, dt: float, robot: Arm, threads: int | None = None
+def evaluate_fused(q: np.ndarray, dt: float, arm: Arm, threads: int | None = None
                    ) -> Evaluation:
     """Work and peak torques of a batch of trajectories, fused and parallel (numba).
 
@@ -526,7 +514,7 @@ def evaluate_fused(q: np.ndarray, dt: float, robot: Arm, threads: int | None = N
             (N + 1, 3) trajectory is treated as P = 1. Never written to; read-only arrays are
             fine.
         dt: time step in s.
-        robot: a 3-link arm.
+        arm: a 3-link arm.
         threads: numba threads for this call, restored afterwards; None keeps numba's current
             setting (all cores unless NUMBA_NUM_THREADS or numba.set_num_threads say otherwise).
             1 runs on the calling thread without numba's thread pool: use it inside worker
@@ -538,7 +526,7 @@ def evaluate_fused(q: np.ndarray, dt: float, robot: Arm, threads: int | None = N
 
     Raises:
         ImportError: numba is not installed.
-        ValueError: bad shapes, a robot that is not 3-link, or threads out of range.
+        ValueError: bad shapes, an arm that is not 3-link, or threads out of range.
     """
     _require_numba()
     q = np.ascontiguousarray(q, dtype=np.float64)
@@ -546,12 +534,12 @@ def evaluate_fused(q: np.ndarray, dt: float, robot: Arm, threads: int | None = N
         q = q[None]
     if q.ndim != 3 or q.shape[1] < 3:
         raise ValueError(f"q must have shape (P, N + 1, J) with N + 1 >= 3 samples, got {q.shape}")
-    _check_closed_form(robot, q.shape[2])
+    _check_closed_form(arm, q.shape[2])
     # One compiled signature for every caller: hand the kernel a read-only view (a new view
     # object; the caller's array and its flags are untouched).
     view = q.view()
     view.flags.writeable = False
-    coefficients = robot_coefficients(robot)
+    coefficients = robot_coefficients(arm)
     if threads is not None and not 1 <= threads <= numba.config.NUMBA_NUM_THREADS:
         raise ValueError(f"threads must be in 1..{numba.config.NUMBA_NUM_THREADS}, got {threads}")
     if not _parallel_allowed(threads):
@@ -613,7 +601,8 @@ def _knot_arrays(knot_times: np.ndarray, knot_values: np.ndarray, blend: np.ndar
 
 def blended_path(t: np.ndarray, knot_times: np.ndarray, knot_values: np.ndarray,
                  blend: np.ndarray) -> np.ndarray:
-    """:func:`search.trajectories.techniques.blended_path` by the kernel's sample generator (for tests).
+    """:func:`search.trajectories.techniques.blended_path` by the kernel's sample generator (for
+    tests).
 
     The same arguments and, bit for bit, the same q (J = 3 only): what :func:`evaluate_knots`
     differentiates without storing it.
@@ -626,16 +615,16 @@ def blended_path(t: np.ndarray, knot_times: np.ndarray, knot_values: np.ndarray,
 
 
 def evaluate_knots(knot_times: np.ndarray, knot_values: np.ndarray, blend: np.ndarray,
-                   times: np.ndarray, dt: float, robot: Arm, threads: int | None = None
+                   times: np.ndarray, dt: float, arm: Arm, threads: int | None = None
                    ) -> Evaluation:
     """Work and peak torques of blended via-point paths given by their knots, fused (numba).
 
-    The same objectives as ``evaluate_fused(families.blended_path(times, knot_times,
-    knot_values, blend), dt, robot)``, bit for bit, without the (P, N + 1, 3) angles: each
-    trajectory's angles are generated sample by sample inside the kernel, by the operations of
-    :func:`search.trajectories.techniques.blended_path` and ``_ramp_integral`` in their order (so q is the
-    same bits, which matters: the accelerations divide differences of q by dt^2), and only the
-    angles at k, k + 1, k + 2 are kept. Memory: the (P, 3) outputs and the inputs.
+    The same objectives as ``evaluate_fused(techniques.blended_path(times, knot_times, knot_values,
+    blend), dt, arm)``, bit for bit, without the (P, N + 1, 3) angles: each trajectory's angles are
+    generated sample by sample inside the kernel, by the operations of
+    :func:`search.trajectories.techniques.blended_path` and ``_ramp_integral`` in their order (so q
+    is the same bits, which matters: the accelerations divide differences of q by dt^2), and only
+    the angles at k, k + 1, k + 2 are kept. Memory: the (P, 3) outputs and the inputs.
 
     Per sample, a segment the averaging window has not reached yet (t + b/2 <= its start) has a
     fraction of exactly +0.0; its term, exactly 0.0 * slope, is added without computing the two
@@ -645,13 +634,14 @@ def evaluate_knots(knot_times: np.ndarray, knot_values: np.ndarray, blend: np.nd
     their own rows only, as the numpy path.
 
     Args:
-        knot_times: knot times in s, shape (P, M + 1) (see :func:`search.trajectories.techniques.blended_path`).
+        knot_times: knot times in s, shape (P, M + 1) (see
+            :func:`search.trajectories.techniques.blended_path`).
         knot_values: joint angles at the knots in rad, shape (P, M + 1, 3).
         blend: blend durations in s, shape (P,).
         times: the sample times in s, shape (N + 1,), N >= 2; pass ``task.times`` (the exact
             grid the numpy path uses). The grid must be uniform with step ``dt``.
         dt: time step in s.
-        robot: a 3-link arm.
+        arm: a 3-link arm.
         threads: as for :func:`evaluate_fused`.
 
     Returns:
@@ -659,12 +649,12 @@ def evaluate_knots(knot_times: np.ndarray, knot_values: np.ndarray, blend: np.nd
 
     Raises:
         ImportError: numba is not installed.
-        ValueError: bad shapes, a robot that is not 3-link, or threads out of range.
+        ValueError: bad shapes, an arm that is not 3-link, or threads out of range.
     """
     _require_numba()
     knot_times, knot_values, blend, times = _knot_arrays(knot_times, knot_values, blend, times)
-    _check_closed_form(robot, knot_values.shape[2])
-    coefficients = robot_coefficients(robot)
+    _check_closed_form(arm, knot_values.shape[2])
+    coefficients = robot_coefficients(arm)
     if threads is not None and not 1 <= threads <= numba.config.NUMBA_NUM_THREADS:
         raise ValueError(f"threads must be in 1..{numba.config.NUMBA_NUM_THREADS}, got {threads}")
     arguments = (knot_times, knot_values, blend, times, float(dt), coefficients)

@@ -37,11 +37,11 @@ class Evaluation:
         return np.isfinite(self.work).all(axis=1) & np.isfinite(self.peak_torque).all(axis=1)
 
 
-def check_closed_form(robot: Arm, n_joints: int) -> None:
+def check_closed_form(arm: Arm, n_joints: int) -> None:
     """Refuse what the paper's closed-form 3-link dynamics cannot evaluate."""
-    if robot.n_joints != 3 or n_joints != 3:
+    if arm.n_joints != 3 or n_joints != 3:
         raise ValueError(
-            f"the paper's closed-form dynamics is for 3 joints; got a {robot.n_joints}-link robot "
+            f"the paper's closed-form dynamics is for 3 joints; got a {arm.n_joints}-link robot "
             f"and trajectories with {n_joints} joints"
         )
 

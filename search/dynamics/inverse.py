@@ -14,7 +14,7 @@ W_i = sum_{k=0}^{N-2} |Gamma_ik qd_ik| dt, and its peak torque is max_{k<=N-2} |
 Shapes are batch first: (P, N + 1, J) for P trajectories of N + 1 samples and J joints.
 Units are SI: rad, rad/s, rad/s^2, Nm, J.
 
-The closed form holds for the paper's model only (``robot.is_paper_model``: 3 homogeneous bars,
+The closed form holds for the paper's model only (``arm.is_paper_model``: 3 homogeneous bars,
 no payload, no gravity); its functions refuse other arms. The dispatching entry points,
 :func:`evaluate`, :func:`torques`, :func:`torque_history` and :func:`measures`, take any arm
 (:class:`search.dynamics.arm.Arm`, 1 to 6 links): the closed form for the paper's model, bit for bit
@@ -35,34 +35,34 @@ from search.dynamics.measures import Measures
 CHUNK_SAMPLES = 1 << 17
 
 
-def closed_form_applies(robot: Arm) -> bool:
-    """Whether the paper's closed form (eq. 2-4) describes ``robot``: its model of 3 homogeneous
+def closed_form_applies(arm: Arm) -> bool:
+    """Whether the paper's closed form (eq. 2-4) describes ``arm``: its model of 3 homogeneous
     bars in the horizontal plane without payload (limits do not matter)."""
-    return bool(getattr(robot, "is_paper_model", robot.n_joints == 3))
+    return bool(getattr(arm, "is_paper_model", arm.n_joints == 3))
 
 
-def _check_closed_form(robot: Arm, n_joints: int) -> None:
+def _check_closed_form(arm: Arm, n_joints: int) -> None:
     """Refuse what the closed form cannot evaluate: not 3 joints, or not the paper's model."""
-    check_closed_form(robot, n_joints)
-    if not closed_form_applies(robot):
+    check_closed_form(arm, n_joints)
+    if not closed_form_applies(arm):
         raise ValueError(f"the paper's closed-form dynamics is for 3 homogeneous bars in the "
-                         f"horizontal plane without payload; {robot.name!r} is not one: use "
+                         f"horizontal plane without payload; {arm.name!r} is not one: use "
                          f"search.dynamics.inverse.torques or evaluate (recursive Newton-Euler)")
 
 
-def mass_matrix(q: np.ndarray, robot: Arm) -> np.ndarray:
+def mass_matrix(q: np.ndarray, arm: Arm) -> np.ndarray:
     """The symmetric inertia matrix A(theta) of eq. 2.
 
     Args:
         q: joint angles in rad, shape (..., 3).
-        robot: a 3-link robot.
+        arm: a 3-link arm.
 
     Returns:
         A in kg m^2, shape (..., 3, 3).
     """
-    _check_closed_form(robot, q.shape[-1])
-    m1, m2, m3 = robot.masses
-    l1, l2, l3 = robot.lengths
+    _check_closed_form(arm, q.shape[-1])
+    m1, m2, m3 = arm.masses
+    l1, l2, l3 = arm.lengths
     c2, c3, c23 = np.cos(q[..., 1]), np.cos(q[..., 2]), np.cos(q[..., 1] + q[..., 2])
     k12 = (m2 / 2 + m3) * l1 * l2
     a11 = ((m1 / 3 + m2 + m3) * l1**2 + (m2 / 3 + m3) * l2**2 + 2 * k12 * c2
@@ -76,20 +76,20 @@ def mass_matrix(q: np.ndarray, robot: Arm) -> np.ndarray:
     return np.stack([np.stack(row, axis=-1) for row in rows], axis=-2)
 
 
-def bias_vector(q: np.ndarray, qd: np.ndarray, robot: Arm) -> np.ndarray:
+def bias_vector(q: np.ndarray, qd: np.ndarray, arm: Arm) -> np.ndarray:
     """The velocity-product vector b(theta, thetadot) of eq. 3 (A qdd = Gamma + b).
 
     Args:
         q: joint angles in rad, shape (..., 3).
         qd: joint velocities in rad/s, shape (..., 3).
-        robot: a 3-link robot.
+        arm: a 3-link arm.
 
     Returns:
         b in Nm, shape (..., 3).
     """
-    _check_closed_form(robot, q.shape[-1])
-    _, m2, m3 = robot.masses
-    l1, l2, l3 = robot.lengths
+    _check_closed_form(arm, q.shape[-1])
+    _, m2, m3 = arm.masses
+    l1, l2, l3 = arm.lengths
     s2, s3, s23 = np.sin(q[..., 1]), np.sin(q[..., 2]), np.sin(q[..., 1] + q[..., 2])
     d1, d2, d3 = qd[..., 0], qd[..., 1], qd[..., 2]
     k12 = (m2 / 2 + m3) * l1 * l2
@@ -101,36 +101,36 @@ def bias_vector(q: np.ndarray, qd: np.ndarray, robot: Arm) -> np.ndarray:
     return np.stack([b1, b2, b3], axis=-1)
 
 
-def inverse_dynamics(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, robot: Arm) -> np.ndarray:
+def inverse_dynamics(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, arm: Arm) -> np.ndarray:
     """Joint torques Gamma = A(q) qdd - b(q, qd) (eq. 4), for any leading shape.
 
     Args:
         q, qd, qdd: angles (rad), velocities (rad/s), accelerations (rad/s^2), shape (..., 3).
-        robot: a 3-link robot.
+        arm: a 3-link arm.
 
     Returns:
         Gamma in Nm, shape (..., 3).
     """
-    return np.einsum("...ij,...j->...i", mass_matrix(q, robot), qdd) - bias_vector(q, qd, robot)
+    return np.einsum("...ij,...j->...i", mass_matrix(q, arm), qdd) - bias_vector(q, qd, arm)
 
 
-def torques(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, robot: Arm) -> np.ndarray:
+def torques(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, arm: Arm) -> np.ndarray:
     """Joint torques of any arm: :func:`inverse_dynamics` (the closed form) for the paper's
     model, recursive Newton-Euler (:func:`search.dynamics.rne.inverse_dynamics`) for every other one.
 
     Args:
         q, qd, qdd: angles (rad), velocities (rad/s), accelerations (rad/s^2), shape (..., J).
-        robot: the arm (1 to 6 links).
+        arm: the arm (1 to 6 links).
 
     Returns:
         Gamma in Nm, shape (..., J).
     """
-    if closed_form_applies(robot):
-        return inverse_dynamics(q, qd, qdd, robot)
-    return rne.inverse_dynamics(q, qd, qdd, robot)
+    if closed_form_applies(arm):
+        return inverse_dynamics(q, qd, qdd, arm)
+    return rne.inverse_dynamics(q, qd, qdd, arm)
 
 
-def torque_history(q: np.ndarray, dt: float, robot: Arm) -> dict[str, np.ndarray]:
+def torque_history(q: np.ndarray, dt: float, arm: Arm) -> dict[str, np.ndarray]:
     """Time histories of a few trajectories at the samples the objectives sum, k = 0..N-2 (the
     paper's forward differences); :func:`sampled_history` completes them to T for the history
     CSVs and figures. Any arm (see :func:`torques`).
@@ -138,7 +138,7 @@ def torque_history(q: np.ndarray, dt: float, robot: Arm) -> dict[str, np.ndarray
     Args:
         q: joint angles in rad, shape (P, N + 1, J).
         dt: time step in s.
-        robot: the arm.
+        arm: the arm.
 
     Returns:
         A dict of arrays at samples k = 0..N-2: ``t`` (s, shape (N - 1,)), and ``q`` (rad),
@@ -146,12 +146,12 @@ def torque_history(q: np.ndarray, dt: float, robot: Arm) -> dict[str, np.ndarray
     """
     q = np.asarray(q, dtype=float)
     qk, qd, qdd = finite_differences(q, dt)
-    torque = torques(qk, qd, qdd, robot)
+    torque = torques(qk, qd, qdd, arm)
     t = np.arange(qk.shape[1]) * dt
     return {"t": t, "q": qk, "qd": qd, "qdd": qdd, "torque": torque, "power": torque * qd}
 
 
-def sampled_history(q: np.ndarray, dt: float, robot: Arm) -> dict[str, np.ndarray]:
+def sampled_history(q: np.ndarray, dt: float, arm: Arm) -> dict[str, np.ndarray]:
     """Time histories of sampled trajectories over the whole motion, t_k = k dt, k = 0..N:
     what the history CSVs, the figures and the explorer show of a via-point family's solution,
     a paper technique and a trajectory CSV.
@@ -168,7 +168,7 @@ def sampled_history(q: np.ndarray, dt: float, robot: Arm) -> dict[str, np.ndarra
     Args:
         q: joint angles in rad, shape (P, N + 1, J), N >= 2.
         dt: time step in s.
-        robot: the arm.
+        arm: the arm.
 
     Returns:
         ``t`` (s, shape (N + 1,)), and ``q`` (rad), ``qd`` (rad/s), ``qdd`` (rad/s^2),
@@ -176,18 +176,18 @@ def sampled_history(q: np.ndarray, dt: float, robot: Arm) -> dict[str, np.ndarra
     """
     q = np.asarray(q, dtype=float)
     held = np.concatenate([q, q[:, -1:], q[:, -1:]], axis=1)
-    history = torque_history(held, dt, robot)
+    history = torque_history(held, dt, arm)
     history["t"] = np.arange(q.shape[1]) * dt
     return history
 
 
-def evaluate_numpy(q: np.ndarray, dt: float, robot: Arm) -> Evaluation:
+def evaluate_numpy(q: np.ndarray, dt: float, arm: Arm) -> Evaluation:
     """Work and peak torques of a batch of trajectories, in numpy, chunked over trajectories.
 
     Args:
         q: joint angles in rad, shape (P, N + 1, J), N >= 2, uniform time step. Never written to.
         dt: time step in s.
-        robot: the arm.
+        arm: the arm.
 
     Returns:
         An :class:`Evaluation` with arrays of shape (P, J).
@@ -195,7 +195,7 @@ def evaluate_numpy(q: np.ndarray, dt: float, robot: Arm) -> Evaluation:
     q = np.asarray(q, dtype=float)
     if q.ndim != 3 or q.shape[1] < 3:
         raise ValueError(f"q must have shape (P, N + 1, J) with N + 1 >= 3 samples, got {q.shape}")
-    _check_closed_form(robot, q.shape[2])
+    _check_closed_form(arm, q.shape[2])
     n_traj, n_samples, n_joints = q.shape
     work = np.empty((n_traj, n_joints))
     peak = np.empty((n_traj, n_joints))
@@ -204,13 +204,13 @@ def evaluate_numpy(q: np.ndarray, dt: float, robot: Arm) -> Evaluation:
         for start in range(0, n_traj, step):
             block = slice(start, start + step)
             qk, qd, qdd = finite_differences(q[block], dt)
-            torque = inverse_dynamics(qk, qd, qdd, robot)
+            torque = inverse_dynamics(qk, qd, qdd, arm)
             work[block] = np.abs(torque * qd).sum(axis=1) * dt
             peak[block] = np.abs(torque).max(axis=1)
     return Evaluation(work=work, peak_torque=peak)
 
 
-def evaluate(q: np.ndarray, dt: float, robot: Arm, threads: int | None = None) -> Evaluation:
+def evaluate(q: np.ndarray, dt: float, arm: Arm, threads: int | None = None) -> Evaluation:
     """Work and peak torques of a batch of trajectories: the project's default evaluator.
 
     The paper's model (:func:`closed_form_applies`) goes to the fused closed-form kernel
@@ -222,7 +222,7 @@ def evaluate(q: np.ndarray, dt: float, robot: Arm, threads: int | None = None) -
         q: joint angles in rad, shape (P, N + 1, J) (a single (N + 1, J) trajectory is accepted
             and treated as P = 1). Never written to.
         dt: time step in s.
-        robot: the arm (1 to 6 links).
+        arm: the arm (1 to 6 links).
         threads: numba threads for the fused path (None: numba's default); ignored by numpy.
 
     Returns:
@@ -232,17 +232,16 @@ def evaluate(q: np.ndarray, dt: float, robot: Arm, threads: int | None = None) -
     q = np.asarray(q, dtype=float)
     if q.ndim == 2:
         q = q[None]
-    if not closed_form_applies(robot):
-        arm = robot
+    if not closed_form_applies(arm):
         if numba_available():
             return rne_kernels.evaluate_rne_fused(q, dt, arm, threads=threads)
         return rne.evaluate_rne(q, dt, arm)
     if numba_available():
-        return evaluate_fused(q, dt, robot, threads=threads)
-    return evaluate_numpy(q, dt, robot)
+        return evaluate_fused(q, dt, arm, threads=threads)
+    return evaluate_numpy(q, dt, arm)
 
 
-def measures(q: np.ndarray, dt: float, robot: Arm, threads: int | None = None) -> Measures:
+def measures(q: np.ndarray, dt: float, arm: Arm, threads: int | None = None) -> Measures:
     """Every energy measure (:mod:`search.dynamics.measures`) of a batch of trajectories, any arm.
 
     By recursive Newton-Euler (fused with numba, numpy without), also for the paper's model:
@@ -252,13 +251,12 @@ def measures(q: np.ndarray, dt: float, robot: Arm, threads: int | None = None) -
     Args:
         q: joint angles in rad, shape (P, N + 1, J), or (N + 1, J) for P = 1. Never written to.
         dt: time step in s.
-        robot: the arm.
+        arm: the arm.
         threads: numba threads (None: numba's default).
 
     Returns:
         :class:`search.dynamics.measures.Measures`, each array (P, J).
     """
-    arm = robot
     if numba_available():
         return rne_kernels.measures_fused(q, dt, arm, threads=threads)
     return rne.measures_rne(q, dt, arm)

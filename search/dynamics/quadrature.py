@@ -80,7 +80,7 @@ def trapezoid_weights(n_samples: int, dt: float) -> np.ndarray:
 
 
 def evaluate_states(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
-                    dt_or_weights: float | np.ndarray, robot: Arm) -> Evaluation:
+                    dt_or_weights: float | np.ndarray, arm: Arm) -> Evaluation:
     """Work and peak torques of trajectories given by their exact states at quadrature nodes.
 
     Gamma = A(q) qdd - b(q, qd) (eq. 4) at every node (recursive Newton-Euler for an arm other
@@ -93,7 +93,7 @@ def evaluate_states(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
         dt_or_weights: a time step in s, for S uniform samples spanning the motion end to end
             (trapezoid rule: weights dt, and dt / 2 at both ends); or quadrature weights in s of
             shape (S,) or (P, S), such as those of :func:`gauss_legendre`.
-        robot: the arm (1 to 6 links).
+        arm: the arm (1 to 6 links).
 
     Returns:
         An :class:`Evaluation`: work (P, J) in J and peak_torque (P, J) in Nm.
@@ -102,8 +102,8 @@ def evaluate_states(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
     if q.ndim != 3 or qd.shape != q.shape or qdd.shape != q.shape:
         raise ValueError(f"q, qd, qdd must share a shape (P, S, J); got {q.shape}, {qd.shape}, "
                          f"{qdd.shape}")
-    if q.shape[2] != robot.n_joints:
-        raise ValueError(f"states of {q.shape[2]} joints for a {robot.n_joints}-link arm")
+    if q.shape[2] != arm.n_joints:
+        raise ValueError(f"states of {q.shape[2]} joints for a {arm.n_joints}-link arm")
     n_traj, n_nodes, n_joints = q.shape
     if np.ndim(dt_or_weights) == 0:
         weights = trapezoid_weights(n_nodes, float(dt_or_weights))[None]
@@ -119,7 +119,7 @@ def evaluate_states(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
     with np.errstate(invalid="ignore", over="ignore"):
         for start in range(0, n_traj, step):  # chunks of trajectories, to bound memory
             block = slice(start, start + step)
-            torque = torques(q[block], qd[block], qdd[block], robot)
+            torque = torques(q[block], qd[block], qdd[block], arm)
             w = weights if weights.shape[0] == 1 else weights[block]
             work[block] = (np.abs(torque * qd[block]) * w[:, :, None]).sum(axis=1)
             peak[block] = np.abs(torque).max(axis=1)
