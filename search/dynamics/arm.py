@@ -8,8 +8,8 @@ Conventions (the paper's, extended):
   phi_i = theta_1 + ... + theta_i.
 * Link i is a rigid body of mass m_i (kg) with its centre of mass on the line from joint i to
   joint i + 1, at distance c_i (m) from joint i, and inertia I_i (kg m^2) about an axis through
-  that centre, normal to the plane. Defaults: a homogeneous bar, c_i = l_i / 2, I_i = m_i l_i^2 /
-  12 (today's :class:`search.dynamics.arm.Arm`).
+  that centre, normal to the plane. Defaults: a homogeneous bar, c_i = l_i / 2,
+  I_i = m_i l_i^2 / 12 (the paper's model).
 * An optional payload at the tip (the far end of the last link): a point mass m_p (kg) with an
   inertia I_p (kg m^2) about the tip, rigidly attached to the last link.
 * Gravity g (m/s^2) acts along -y: g = 0 is an arm in the horizontal plane (the paper's case),
@@ -117,7 +117,8 @@ class Arm:
                 raise ValueError(f"joint_limits must be {n_joints} pairs (low, high) in rad, "
                                  f"got {self.joint_limits!r}") from None
             if len(joint_limits) != n_joints:
-                raise ValueError(f"joint_limits has {len(joint_limits)} pairs for {n_joints} links")
+                raise ValueError(f"joint_limits has {len(joint_limits)} pairs for "
+                                 f"{n_joints} links")
             for i, (low, high) in enumerate(joint_limits):
                 if not low < high:  # also refuses NaN
                     raise ValueError(f"joint_limits of joint {i + 1} must have low < high, "
@@ -153,7 +154,7 @@ class Arm:
 
     @functools.cached_property
     def is_paper_model(self) -> bool:
-        """True where the paper's closed form (search.dynamics.inverse, eq. 2-4) describes this arm.
+        """True where the paper's closed form (:mod:`search.dynamics.inverse`, eq. 2-4) holds.
 
         That is: 3 links, homogeneous bars (c_i = l_i / 2 and I_i = m_i l_i^2 / 12, as computed
         by the defaults), no payload and no gravity. Limits do not matter. (Computed once per

@@ -322,8 +322,9 @@ def geodesic_distance(mass_matrix: MassMatrix, start, end, segments: int = 16,
 
 
 def robot_mass_matrix(arm: Arm) -> MassMatrix:
-    """A(q) of ``arm``: the closed form (:func:`search.dynamics.inverse.mass_matrix`) for the paper's
-    model, recursive Newton-Euler (:func:`search.dynamics.rne.mass_matrix`) for any other arm."""
+    """A(q) of ``arm``: the closed form (:func:`search.dynamics.inverse.mass_matrix`) for the
+    paper's model, recursive Newton-Euler (:func:`search.dynamics.rne.mass_matrix`) for any other
+    arm."""
     if inverse.closed_form_applies(arm):
         return lambda q: inverse.mass_matrix(q, arm)
     return lambda q: rne.mass_matrix(q, arm)

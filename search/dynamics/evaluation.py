@@ -1,5 +1,9 @@
-"""What an evaluator returns, and the paper's forward differences, shared by the numpy reference (``search.dynamics.inverse``), the fused
-numba kernels (``search.dynamics.closed_form_kernels``) and the analytic-state evaluator (``search.dynamics.quadrature``)."""
+"""What an evaluator returns, and the paper's forward differences.
+
+Shared by the numpy reference (:mod:`search.dynamics.inverse`), the fused numba kernels
+(:mod:`search.dynamics.closed_form_kernels`) and the analytic-state evaluator
+(:mod:`search.dynamics.quadrature`).
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass

@@ -17,8 +17,9 @@ Units are SI: rad, rad/s, rad/s^2, Nm, J.
 The closed form holds for the paper's model only (``arm.is_paper_model``: 3 homogeneous bars,
 no payload, no gravity); its functions refuse other arms. The dispatching entry points,
 :func:`evaluate`, :func:`torques`, :func:`torque_history` and :func:`measures`, take any arm
-(:class:`search.dynamics.arm.Arm`, 1 to 6 links): the closed form for the paper's model, bit for bit
-as before, and recursive Newton-Euler (:mod:`search.dynamics.rne`, :mod:`search.dynamics.rne_kernels`) otherwise.
+(:class:`search.dynamics.arm.Arm`, 1 to 6 links): the closed form for the paper's model and
+recursive Newton-Euler (:mod:`search.dynamics.rne`, :mod:`search.dynamics.rne_kernels`)
+otherwise.
 """
 from __future__ import annotations
 
@@ -116,7 +117,8 @@ def inverse_dynamics(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, arm: Arm) -
 
 def torques(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, arm: Arm) -> np.ndarray:
     """Joint torques of any arm: :func:`inverse_dynamics` (the closed form) for the paper's
-    model, recursive Newton-Euler (:func:`search.dynamics.rne.inverse_dynamics`) for every other one.
+    model, recursive Newton-Euler (:func:`search.dynamics.rne.inverse_dynamics`) for every other
+    one.
 
     Args:
         q, qd, qdd: angles (rad), velocities (rad/s), accelerations (rad/s^2), shape (..., J).
@@ -163,7 +165,8 @@ def sampled_history(q: np.ndarray, dt: float, arm: Arm) -> dict[str, np.ndarray]
     the techniques end by construction: qd_{N-1} = (q_N - q_{N-1}) / dt, qd_N = 0,
     qdd_{N-1} = -qd_{N-1} / dt and qdd_N = 0, so Gamma_N is the torque holding the arm at rest
     (zero without gravity). The two completed samples are outside the objectives' sums:
-    W_i = sum_{k=0}^{N-2} |power_ik| dt and the peak is max_{k<=N-2} |Gamma_ik|, as before.
+    W_i = sum_{k=0}^{N-2} |power_ik| dt and the peak is max_{k<=N-2} |Gamma_ik|, as in
+    :func:`evaluate_numpy`.
 
     Args:
         q: joint angles in rad, shape (P, N + 1, J), N >= 2.
@@ -214,9 +217,10 @@ def evaluate(q: np.ndarray, dt: float, arm: Arm, threads: int | None = None) -> 
     """Work and peak torques of a batch of trajectories: the project's default evaluator.
 
     The paper's model (:func:`closed_form_applies`) goes to the fused closed-form kernel
-    (:func:`search.dynamics.closed_form_kernels.evaluate_fused`, which agrees with :func:`evaluate_numpy` to rounding),
-    every other arm to the fused recursive Newton-Euler kernel
-    (:func:`search.dynamics.rne_kernels.evaluate_rne_fused`); without numba, to their numpy references.
+    (:func:`search.dynamics.closed_form_kernels.evaluate_fused`, which agrees with
+    :func:`evaluate_numpy` to rounding), every other arm to the fused recursive Newton-Euler
+    kernel (:func:`search.dynamics.rne_kernels.evaluate_rne_fused`); without numba, to their
+    numpy references.
 
     Args:
         q: joint angles in rad, shape (P, N + 1, J) (a single (N + 1, J) trajectory is accepted

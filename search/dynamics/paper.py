@@ -1,4 +1,4 @@
-"""Published figures of Dumitriu et al. (2018), Table 1, and the paper's choices used to reproduce it.
+"""Published figures of Dumitriu et al. (2018), Table 1, and the choices that reproduce it.
 
 Works are in J (the paper writes Nm), torques in Nm.
 """
@@ -17,7 +17,8 @@ TABLE1 = {
 }
 
 TABLE1_NOTES = {
-    ("cos_var", "W"): "W(sum) of cos_var is printed as 7.41e-4 in the paper, a misprint: its W1 + W2 + W3 = 7.41e-5",
+    ("cos_var", "W"): ("W(sum) of cos_var is printed as 7.41e-4 in the paper, a misprint: its "
+                       "W1 + W2 + W3 = 7.41e-5"),
 }
 
 #: The best bilinear midpoint of the paper's ~20 manual draws (Fig. 13), in degrees.

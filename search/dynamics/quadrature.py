@@ -5,8 +5,8 @@ differences on a uniform grid and sums |Gamma qd| dt. That is exact only in the 
 a push a few samples long is under-resolved, and a search over families with short phases can
 then score below what physics allows (below the floor 2 max K).
 
-Families that know their derivatives (:mod:`search.trajectories.spline`) give q, qd and qdd exactly at any
-time, so the only approximation left is the quadrature of the work integral
+Families that know their derivatives (:mod:`search.trajectories.spline`) give q, qd and qdd
+exactly at any time, so the only approximation left is the quadrature of the work integral
 
     W_i = integral_0^T |Gamma_i(t) qd_i(t)| dt.
 
@@ -84,8 +84,9 @@ def evaluate_states(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
     """Work and peak torques of trajectories given by their exact states at quadrature nodes.
 
     Gamma = A(q) qdd - b(q, qd) (eq. 4) at every node (recursive Newton-Euler for an arm other
-    than the paper's model: :func:`search.dynamics.inverse.torques`), then W_i = sum_s w_s |Gamma_i qd_i|
-    and peak_i = max_s |Gamma_i| over all nodes (zero-weight ones included).
+    than the paper's model: :func:`search.dynamics.inverse.torques`), then
+    W_i = sum_s w_s |Gamma_i qd_i| and peak_i = max_s |Gamma_i| over all nodes (zero-weight ones
+    included).
 
     Args:
         q, qd, qdd: angles (rad), velocities (rad/s), accelerations (rad/s^2) at S nodes,

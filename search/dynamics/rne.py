@@ -1,8 +1,8 @@
 """Recursive Newton-Euler inverse dynamics of a planar serial arm, vectorised in numpy.
 
-The reference for any :class:`search.dynamics.arm.Arm` (1 to 6 links, any mass distribution, payload,
-gravity); :func:`search.dynamics.inverse.inverse_dynamics`, the paper's closed form, is the special
-case of 3 homogeneous bars without gravity, and the two agree to rounding.
+The reference for any :class:`search.dynamics.arm.Arm` (1 to 6 links, any mass distribution,
+payload, gravity); :func:`search.dynamics.inverse.inverse_dynamics`, the paper's closed form, is
+the special case of 3 homogeneous bars without gravity, and the two agree to rounding.
 
 The recursion, in the frame of each link (x along the link from joint i to joint i + 1, y
 normal to it, counter-clockwise), with absolute angular speed w_i = qd_1 + ... + qd_i and
@@ -141,7 +141,8 @@ def _centres_and_speeds(q: np.ndarray, qd: np.ndarray, arm: Arm) -> list[tuple]:
 
 
 def kinetic_energy(q: np.ndarray, qd: np.ndarray, arm: Arm) -> np.ndarray:
-    """K = sum_i (m_i |v_ci|^2 + I_i w_i^2) / 2, plus the payload's (m_p |v_tip|^2 + I_p w_J^2) / 2.
+    """Kinetic energy in J: K = sum_i (m_i |v_ci|^2 + I_i w_i^2) / 2, plus the payload's
+    (m_p |v_tip|^2 + I_p w_J^2) / 2.
 
     Computed from the Cartesian velocities of the centres of mass (not from RNE), so it is an
     independent check of :func:`mass_matrix`: K = qd^T A(q) qd / 2.
@@ -182,7 +183,7 @@ def potential_energy(q: np.ndarray, arm: Arm) -> np.ndarray:
 
 
 def measures_rne(q: np.ndarray, dt: float, arm: Arm) -> Measures:
-    """Every energy measure (:mod:`search.dynamics.measures`) of a batch of trajectories, numpy, chunked.
+    """Every energy measure (:mod:`search.dynamics.measures`) of trajectories, numpy, chunked.
 
     The paper's sample convention: torques at k = 0..N-2 from (q_k, qd_k, qdd_k) by forward
     differences; every measure sums or maximises over those samples.
@@ -212,7 +213,7 @@ def measures_rne(q: np.ndarray, dt: float, arm: Arm) -> Measures:
 
 
 def evaluate_rne(q: np.ndarray, dt: float, arm: Arm) -> Evaluation:
-    """Work and peak torques as :func:`search.dynamics.inverse.evaluate_numpy`, for any arm, by RNE.
+    """Work and peak torques as :func:`search.dynamics.inverse.evaluate_numpy`, any arm, by RNE.
 
     Args:
         q: joint angles in rad, shape (P, N + 1, J), N >= 2, uniform time step. Never written to.

@@ -1,19 +1,20 @@
-"""Recursive Newton-Euler evaluation of any planar arm in one compiled pass per trajectory (numba).
+"""Recursive Newton-Euler evaluation of any planar arm, one compiled pass per trajectory (numba).
 
-Computes what :func:`search.dynamics.rne.measures_rne` computes, for any :class:`search.dynamics.arm.Arm` of
-J <= 6 links: the paper's forward differences (numpy's operations, so the same bits), the RNE
-recursion of :mod:`search.dynamics.rne` sample by sample, and every measure of :mod:`search.dynamics.measures`
-(absolute work, positive work, squared torque integral, peak torque) as running sums and maxima.
-No (P, N, J) temporaries: the kernel's memory is its four (P, J) outputs. Trajectories are
-spread over threads with ``numba.prange``, each computed by one thread in sample order, so the
-results do not depend on the thread count; ``threads=1`` (or a process forked from one that
-started numba's pool) runs a serial kernel, as :func:`search.dynamics.closed_form_kernels.evaluate_fused` does.
+Computes what :func:`search.dynamics.rne.measures_rne` computes, for any
+:class:`search.dynamics.arm.Arm` of J <= 6 links: the paper's forward differences (numpy's
+operations, so the same bits), the RNE recursion of :mod:`search.dynamics.rne` sample by sample,
+and every measure of :mod:`search.dynamics.measures` (absolute work, positive work, squared torque
+integral, peak torque) as running sums and maxima. No (P, N, J) temporaries: the kernel's memory is
+its four (P, J) outputs. Trajectories are spread over threads with ``numba.prange``, each computed
+by one thread in sample order, so the results do not depend on the thread count; ``threads=1`` (or
+a process forked from one that started numba's pool) runs a serial kernel, as
+:func:`search.dynamics.closed_form_kernels.evaluate_fused` does.
 
-Per sample and link: one sincos of the relative angle (from link 2 on; link 1's only with
-gravity, which enters as an upward acceleration of the base), a 2-D rotation forward and one
-backward, a dozen multiply-adds; the sincos is :func:`search.dynamics.closed_form_kernels._sincos` (fdlibm's, inlined).
-On the paper's arm that is as many sincos as the closed-form kernel (2 per sample) and somewhat
-more arithmetic (:func:`search.runs.bench_rne.benchmark_rne` compares the two).
+Per sample and link: one sincos of the relative angle (from link 2 on; link 1's only with gravity,
+which enters as an upward acceleration of the base), a 2-D rotation forward and one backward, a
+dozen multiply-adds; the sincos is :func:`search.dynamics.closed_form_kernels._sincos` (fdlibm's,
+inlined). On the paper's arm that is as many sincos as the closed-form kernel (2 per sample) and
+somewhat more arithmetic (:func:`search.runs.bench_rne.benchmark_rne` compares the two).
 
 How it is written, and why:
 
@@ -89,7 +90,8 @@ if closed_form_kernels.numba_available():
     def _accumulate(w_abs, w_pos, g_sq, g_max, g, d, full):  # pragma: no cover - compiled
         """The running sums and maximum of one joint, after its torque g (Nm) at speed d.
 
-        Work and peak by :func:`search.dynamics.closed_form_kernels._work_peak`, as the closed-form kernel's.
+        Work and peak by :func:`search.dynamics.closed_form_kernels._work_peak`, as the
+        closed-form kernel's.
         """
         if full:
             power = g * d
@@ -329,10 +331,10 @@ def _run(q: np.ndarray, dt: float, arm: Arm, threads: int | None, full: bool) ->
 def measures_fused(q: np.ndarray, dt: float, arm: Arm, threads: int | None = None) -> Measures:
     """Every energy measure of a batch of trajectories, by RNE, in one fused pass (numba).
 
-    Same contract and results as :func:`search.dynamics.rne.measures_rne` (the same forward differences
-    and operations in the same order; sin/cos and the sums rounded differently: agreement to
-    ~1e-15 relative). Non-finite angles give NaN or inf measures in their own rows only. The
-    results do not depend on ``threads``.
+    Same contract and results as :func:`search.dynamics.rne.measures_rne` (the same forward
+    differences and operations in the same order; sin/cos and the sums rounded differently:
+    agreement to ~1e-15 relative). Non-finite angles give NaN or inf measures in their own rows
+    only. The results do not depend on ``threads``.
 
     Args:
         q: joint angles in rad, shape (P, N + 1, J), N >= 2, uniform step, J = the arm's; a
@@ -340,9 +342,9 @@ def measures_fused(q: np.ndarray, dt: float, arm: Arm, threads: int | None = Non
         dt: time step in s.
         arm: the arm (any J <= 6).
         threads: numba threads for this call, restored afterwards, as in
-            :func:`search.dynamics.closed_form_kernels.evaluate_fused`: None keeps numba's current setting; 1 runs on
-            the calling thread without numba's pool (for worker processes; also what a process
-            forked from one that used the pool does).
+            :func:`search.dynamics.closed_form_kernels.evaluate_fused`: None keeps numba's
+            current setting; 1 runs on the calling thread without numba's pool (for worker
+            processes; also what a process forked from one that used the pool does).
 
     Returns:
         :class:`search.dynamics.measures.Measures`, each array (P, J).
@@ -358,9 +360,10 @@ def evaluate_rne_fused(q: np.ndarray, dt: float, arm: Arm, threads: int | None =
                        ) -> Evaluation:
     """Work (J) and peak torques (Nm), each (P, J), fused: :func:`measures_fused`'s two.
 
-    The same arguments as :func:`measures_fused`; the kernel skips the other measures (about
-    10 % faster). On the paper's arm (``Arm.paper()``) the same as
-    :func:`search.dynamics.closed_form_kernels.evaluate_fused` and :func:`search.dynamics.inverse.evaluate_numpy` to rounding.
+    The same arguments as :func:`measures_fused`; the kernel skips the other measures (about 10 %
+    faster). On the paper's arm (``Arm.paper()``) the same as
+    :func:`search.dynamics.closed_form_kernels.evaluate_fused` and
+    :func:`search.dynamics.inverse.evaluate_numpy` to rounding.
     """
     work, _, _, peak = _run(q, dt, arm, threads, full=False)
     return Evaluation(work=work, peak_torque=peak)

@@ -1,4 +1,4 @@
-"""The manipulation task: move from one posture to another in a fixed time, at rest at both ends."""
+"""The manipulation task: from one posture to another in a fixed time, at rest at both ends."""
 from __future__ import annotations
 
 from dataclasses import dataclass

@@ -15,9 +15,9 @@ script, style sheet or font, so it works when opened from ``file://``. It shows:
 * the convergence of every run (best W against evaluations), and each run's config.yaml.
 
 Time histories are those of the history CSVs and figures, computed here in one vectorised call
-per run for all its front points (:meth:`search.problem.problem.Problem.histories`: exact states for the
-spline and dense families, forward differences completed by the rest at T for the others; the
-techniques' from ``search.results.reader``), over the whole motion, decimated to about
+per run for all its front points (:meth:`search.problem.problem.Problem.histories`: exact states
+for the spline and dense families, forward differences completed by the rest at T for the
+others; the techniques' from ``search.results.reader``), over the whole motion, decimated to about
 ``HISTORY_SAMPLES`` samples and rounded to ``DIGITS`` significant digits to keep the file small.
 The numbers of the detail panel (W, per-joint work and peaks) are the objectives' values, those
 of ``pareto.csv``, not the decimated curves'.

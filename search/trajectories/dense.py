@@ -1,36 +1,11 @@
-"""Smooth trajectory families with analytic derivatives: a via-point spline and a dense spline.
+"""The dense-spline family (:class:`DenseSpline`, ``dense``): each joint a cubic spline in time.
 
-Both families give exact angles, velocities and accelerations at any time (``states``), start and
-end at rest at the task's postures exactly, and come with their own quadrature rule
-(``quadrature``): a composite Gauss-Legendre rule cut at every breakpoint of the trajectory
-(:func:`search.dynamics.quadrature.gauss_legendre`). Their objective (``evaluate``) is therefore the work
-integral itself, resolved inside every phase however short, not a sum over a time grid that a
-sharp push could slip between.
-
-Why two families. A low-work motion on a long manoeuvre is a short push, a torque-free coast
-along a geodesic of the inertia metric, and a short stop. The coast needs a smooth path; the
-push and the stop need each joint to have its own timing (a shared time law pushes every joint
-along the path tangent at once, and some joint then brakes while the others push).
-
-* :class:`ViaSpline` (``spline``): a cubic spline path through K via points, followed by each
-  joint with its own time law: a speed profile that ramps up over a searched duration with a
-  searched shape, cruises, and ramps down (a trapezoid when the shape genes are 1).
-* :class:`DenseSpline` (``dense``): every joint a cubic spline in time through many knots
-  whose times crowd towards t = 0 and t = T, where the pushes happen; its genes are the
-  joints' accelerations at the knots, which CMA-ES can drive (knot angles 0.2 s apart cannot).
-
-Gene bounds scale with the task, never with a joint's own displacement (which starves joints
-that move little): via angles may swing ``swing`` times the largest joint displacement D away
-from the straight line, knot accelerations may change a joint's velocity by a multiple of D / T,
-and durations are fractions of T with a floor of a few time steps of the task's grid (the
-shortest feature a family can make, so that grid-based cross-checks resolve it too). Genomes
-are (P, D) arrays in the gene order of ``gene_names``; angles in rad, durations in s.
-
-Each family has: ``n_genes(J)``, ``gene_names(J)``, ``bounds(task)``, ``initial_genome(task,
-path=None)``, ``decode(genomes, task)`` (named parameters), ``states(genomes, times, task)``
-(exact q, qd, qdd), ``quadrature(genomes, task)`` (nodes and weights of its work integral),
-``evaluate(genomes, task, robot)`` (work and peaks on that quadrature) and
-``trajectories(genomes, task)`` (angles on the task's grid, for the grid evaluators).
+Its knots' times crowd towards t = 0 and t = T, where a low-work motion's pushes happen; its genes
+are the joints' accelerations at the knots, which CMA-ES can drive (knot angles 0.2 s apart
+cannot). Like :class:`search.trajectories.spline.ViaSpline` it gives exact states at any time and
+integrates its work on its own Gauss-Legendre quadrature; :mod:`search.trajectories.spline` says
+why there are two such families, how their gene bounds scale with the task, and the methods
+each family has.
 """
 from __future__ import annotations
 
@@ -42,7 +17,8 @@ from search.dynamics.evaluation import Evaluation
 from search.dynamics.arm import Arm
 from search.dynamics.quadrature import gauss_legendre
 from search.dynamics.task import Task
-from search.trajectories.spline import curvature_map, evaluate_chunked, path_points, swing_scale, time_law
+from search.trajectories.spline import (curvature_map, evaluate_chunked, path_points, swing_scale,
+                                        time_law)
 
 
 def dense_knot_times(duration: float, knots: int, end_density: float) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""The paper's Table 1: the four fixed techniques on the paper's task, beside the published values."""
+"""The paper's Table 1: the four fixed techniques on its task, beside the published values."""
 from __future__ import annotations
 
 import numpy as np

@@ -1,11 +1,12 @@
-"""Smooth trajectory families with analytic derivatives: a via-point spline and a dense spline.
+"""Smooth trajectory families with analytic derivatives: the via-point spline, and the splines,
+time laws and quadrature it shares with the dense spline (:mod:`search.trajectories.dense`).
 
 Both families give exact angles, velocities and accelerations at any time (``states``), start and
 end at rest at the task's postures exactly, and come with their own quadrature rule
 (``quadrature``): a composite Gauss-Legendre rule cut at every breakpoint of the trajectory
-(:func:`search.dynamics.quadrature.gauss_legendre`). Their objective (``evaluate``) is therefore the work
-integral itself, resolved inside every phase however short, not a sum over a time grid that a
-sharp push could slip between.
+(:func:`search.dynamics.quadrature.gauss_legendre`). Their objective (``evaluate``) is therefore
+the work integral itself, resolved inside every phase however short, not a sum over a time grid
+that a sharp push could slip between.
 
 Why two families. A low-work motion on a long manoeuvre is a short push, a torque-free coast
 along a geodesic of the inertia metric, and a short stop. The coast needs a smooth path; the
@@ -15,9 +16,10 @@ along the path tangent at once, and some joint then brakes while the others push
 * :class:`ViaSpline` (``spline``): a cubic spline path through K via points, followed by each
   joint with its own time law: a speed profile that ramps up over a searched duration with a
   searched shape, cruises, and ramps down (a trapezoid when the shape genes are 1).
-* :class:`DenseSpline` (``dense``): every joint a cubic spline in time through many knots
-  whose times crowd towards t = 0 and t = T, where the pushes happen; its genes are the
-  joints' accelerations at the knots, which CMA-ES can drive (knot angles 0.2 s apart cannot).
+* :class:`search.trajectories.dense.DenseSpline` (``dense``): every joint a cubic spline in time
+  through many knots whose times crowd towards t = 0 and t = T, where the pushes happen; its genes
+  are the joints' accelerations at the knots, which CMA-ES can drive (knot angles 0.2 s apart
+  cannot).
 
 Gene bounds scale with the task, never with a joint's own displacement (which starves joints
 that move little): via angles may swing ``swing`` times the largest joint displacement D away
@@ -221,7 +223,8 @@ def path_points(path: np.ndarray | None, task: Task, fractions: np.ndarray) -> n
         return _line(task, fractions)
     path = np.asarray(path, dtype=float)
     grid = np.linspace(0.0, 1.0, path.shape[0])
-    return np.stack([np.interp(fractions, grid, path[:, i]) for i in range(path.shape[1])], axis=-1)
+    return np.stack([np.interp(fractions, grid, path[:, i]) for i in range(path.shape[1])],
+                    axis=-1)
 
 
 def evaluate_chunked(family, genomes: np.ndarray, task: Task, robot: Arm) -> Evaluation:
