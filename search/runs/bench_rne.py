@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import statistics
 import time
+from typing import Callable
 
 import numpy as np
 
@@ -139,20 +140,10 @@ def _rows_of_arm(n_joints: int, n_traj: int, samples: int, repeats: int,
     fields = ("work", "positive_work", "squared_torque", "peak_torque")
     max_rel_diff = _max_rel_diff_fields(rne_kernels.measures_fused(check, task.dt, arm),
                                         rne.measures_rne(check, task.dt, arm), fields)
-    count = n_traj * samples
-    rows = []
-    for count_threads in threads:
-        row = {"J": n_joints, "threads": count_threads, "max_rel_diff": max_rel_diff}
-        row.update(_median_times_alternating({
-            "evaluate_s": lambda: rne_kernels.evaluate_rne_fused(q, task.dt, arm,
-                                                                 threads=count_threads),
-            "measures_s": lambda: rne_kernels.measures_fused(q, task.dt, arm,
-                                                             threads=count_threads)},
-            repeats))
-        row["evaluate_samples_per_s"] = count / row["evaluate_s"]
-        row["measures_samples_per_s"] = count / row["measures_s"]
-        rows.append(row)
-    return rows
+    return _rows_per_thread_count(threads, repeats, n_traj * samples, max_rel_diff, lambda t: {
+        "evaluate_s": lambda: rne_kernels.evaluate_rne_fused(q, task.dt, arm, threads=t),
+        "measures_s": lambda: rne_kernels.measures_fused(q, task.dt, arm, threads=t)},
+        head={"J": n_joints})
 
 
 def _rows_of_paper_arm(n_traj: int, samples: int, repeats: int, threads: tuple[int, ...],
@@ -166,19 +157,26 @@ def _rows_of_paper_arm(n_traj: int, samples: int, repeats: int, threads: tuple[i
     max_rel_diff = _max_rel_diff_fields(rne_kernels.evaluate_rne_fused(check, task.dt, arm),
                                         closed_form_kernels.evaluate_fused(check, task.dt, arm),
                                         ("work", "peak_torque"))
-    count = n_traj * samples
+    rows = _rows_per_thread_count(threads, repeats, n_traj * samples, max_rel_diff, lambda t: {
+        "closed_s": lambda: closed_form_kernels.evaluate_fused(q, task.dt, arm, threads=t),
+        "rne_s": lambda: rne_kernels.evaluate_rne_fused(q, task.dt, arm, threads=t)})
+    for row in rows:
+        row["rne_over_closed"] = row["rne_s"] / row["closed_s"]
+    return rows
+
+
+def _rows_per_thread_count(threads: tuple[int, ...], repeats: int, count: int,
+                           max_rel_diff: float, calls: Callable[[int], dict],
+                           head: dict | None = None) -> list[dict]:
+    """One row per thread count t: ``head``, t, ``max_rel_diff``, then for each NAME_s -> call of
+    ``calls(t)`` its median time NAME_s in s (:func:`_median_times_alternating`) and
+    NAME_samples_per_s (``count`` samples a call)."""
     rows = []
     for count_threads in threads:
-        row = {"threads": count_threads, "max_rel_diff": max_rel_diff}
-        row.update(_median_times_alternating({
-            "closed_s": lambda: closed_form_kernels.evaluate_fused(q, task.dt, arm,
-                                                                   threads=count_threads),
-            "rne_s": lambda: rne_kernels.evaluate_rne_fused(q, task.dt, arm,
-                                                            threads=count_threads)},
-            repeats))
-        row["closed_samples_per_s"] = count / row["closed_s"]
-        row["rne_samples_per_s"] = count / row["rne_s"]
-        row["rne_over_closed"] = row["rne_s"] / row["closed_s"]
+        seconds = _median_times_alternating(calls(count_threads), repeats)
+        row = {**(head or {}), "threads": count_threads, "max_rel_diff": max_rel_diff, **seconds}
+        row.update({f"{name[:-2]}_samples_per_s": count / time_s
+                    for name, time_s in seconds.items()})
         rows.append(row)
     return rows
 
