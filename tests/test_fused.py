@@ -214,7 +214,7 @@ def test_module_imports_without_numba():
     code = (
         BLOCK_NUMBA +
         "import numpy as np\n"
-        "from search import fused\n"
+        "from search.dynamics import closed_form_kernels as fused\n"
         "assert not fused.numba_available()\n"
         "try:\n"
         "    fused.evaluate_fused(np.zeros((1, 5, 3)), 0.1, None)\n"
@@ -469,7 +469,8 @@ def test_problem_evaluate_without_numba_takes_the_numpy_path():
     code = (
         BLOCK_NUMBA +
         "import numpy as np\n"
-        "from search import fused, families\n"
+        "from search.dynamics import closed_form_kernels as fused\n"
+        "from search.trajectories import via_points\n"
         "from search.problem.problem import Problem\n"
         "from search.dynamics.arm import Arm\n"
         "from search.dynamics.task import Task\n"
