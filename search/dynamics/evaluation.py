@@ -1,5 +1,9 @@
-"""What an evaluator returns, and the paper's forward differences, shared by the numpy reference (``search.dynamics.inverse``), the fused
-numba kernels (``search.dynamics.closed_form_kernels``) and the analytic-state evaluator (``search.dynamics.quadrature``)."""
+"""What an evaluator returns, and the paper's forward differences.
+
+Shared by the numpy reference (:mod:`search.dynamics.inverse`), the fused numba kernels
+(:mod:`search.dynamics.closed_form_kernels`) and the analytic-state evaluator
+(:mod:`search.dynamics.quadrature`).
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -37,11 +41,11 @@ class Evaluation:
         return np.isfinite(self.work).all(axis=1) & np.isfinite(self.peak_torque).all(axis=1)
 
 
-def check_closed_form(robot: Arm, n_joints: int) -> None:
+def check_closed_form(arm: Arm, n_joints: int) -> None:
     """Refuse what the paper's closed-form 3-link dynamics cannot evaluate."""
-    if robot.n_joints != 3 or n_joints != 3:
+    if arm.n_joints != 3 or n_joints != 3:
         raise ValueError(
-            f"the paper's closed-form dynamics is for 3 joints; got a {robot.n_joints}-link robot "
+            f"the paper's closed-form dynamics is for 3 joints; got a {arm.n_joints}-link robot "
             f"and trajectories with {n_joints} joints"
         )
 

@@ -15,7 +15,7 @@ from search.config import ConfigError, load_config, load_experiment
 from search.results.folder import RunDirectory
 from search.results.files import atomic_write_text
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 TABLE1_CONFIG = ROOT / "configs" / "paper_table1.yaml"
 NSGA2_CONFIG = ROOT / "configs" / "paper_nsga2.yaml"
 EXPERIMENT = ROOT / "experiments" / "paper_algorithms.yaml"
