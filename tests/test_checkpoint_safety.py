@@ -135,8 +135,7 @@ def test_c5_checkpoint_of_another_run_is_one_line(tmp_path, capsys, cfg, unfinis
     this run has 3 and 100) is wrong-shaped for this one: --resume exits 2 naming it."""
     run = copy_of(unfinished_run, tmp_path / "run")
     other = finished_run / "checkpoint.json"
-    if not other.exists():
-        pytest.skip("a finished run keeps no checkpoint.json to borrow")
+    assert other.exists(), "a finished run keeps its checkpoint.json (to be extended)"
     shutil.copyfile(other, run / "checkpoint.json")
     status, _, err = cli(capsys, "run", cfg.long, "--out", run, "--quiet", "--resume")
     assert_refusal(status, err, "checkpoint.json")
