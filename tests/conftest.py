@@ -9,6 +9,7 @@ guards against a hang rather than a speed requirement).
 """
 from __future__ import annotations
 
+import array
 import csv
 import json
 import os
@@ -22,16 +23,23 @@ import time
 from pathlib import Path
 from types import SimpleNamespace
 
+import numpy as np
 import pytest
 import yaml
 
 from search.cli import main
+from search.results.files import READ_LIMITS, DamagedFileError, csv_rows as csv_reader
+from search.results.trajectory_csv import HISTORY_COLUMNS
 
 ROOT = Path(__file__).resolve().parents[1]
 TABLE1 = ROOT / "configs" / "paper_table1.yaml"
 PREFIX = "search: error: "
 MEMORY_LIMIT = 2 << 30      # bytes of address space for subprocesses fed absurd inputs
-HANG_GUARD = 60             # s: a subprocess still running by then is stuck, not slow
+HANG_GUARD = 120            # s: a subprocess still running by then is stuck, not slow
+
+CHROMIUM = Path("/usr/bin/chromium")
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                 "--disable-component-update", "--disable-sync", "--no-first-run"]
 
 INLINE_ROBOT = "robot: {masses: [0.1, 0.1, 0.05], lengths: [0.08, 0.07, 0.03], name: paper}\n"
 HV_REFERENCE = "hypervolume_reference: [1.25e-4, 4.5e-4]"
@@ -215,6 +223,12 @@ def search_command(*args) -> list[str]:
     return [sys.executable, "-m", "search", *map(str, args)]
 
 
+def run_cli(*args, cwd: Path = ROOT) -> subprocess.CompletedProcess:
+    """``search ARGS`` as a subprocess run from ``cwd``, its output captured as text."""
+    return subprocess.run(search_command(*args), cwd=cwd, capture_output=True, text=True,
+                          timeout=300)
+
+
 def _limit_memory() -> None:
     resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT, MEMORY_LIMIT))
 
@@ -272,6 +286,32 @@ def rows_without_time(path: Path) -> list[dict[str, str]]:
     return [{k: v for k, v in row.items() if k != "wall_time"} for row in csv_rows(path)]
 
 
+def read_history_csv(path: str | Path) -> dict[str, np.ndarray]:
+    """A CSV written by ``search.results.trajectory_csv.history_csv_text`` read back into arrays
+    (``t`` (S,), the rest (S, J)), within the read limit of a run's ``history_*.csv``.
+
+    Raises:
+        DamagedFileError: not such a CSV, or over the limit.
+    """
+    rows = csv_reader(path, READ_LIMITS["history_*.csv"])
+    header = next(rows, [])
+    values = array.array("d")   # (S + 1) x (1 + 5 J) doubles, not as many float objects
+    for row in rows:
+        if len(row) != len(header):
+            raise DamagedFileError(f"{path}: damaged (rows do not match the header)")
+        try:
+            values.extend([float(v) for v in row])
+        except ValueError as error:
+            raise DamagedFileError(f"{path}: damaged ({error})") from None
+    values = np.frombuffer(values, dtype=float).reshape(-1, len(header))
+    out = {"t": values[:, 0]}
+    for key, stem, unit in HISTORY_COLUMNS:
+        columns = [i for i, name in enumerate(header) if name.startswith(stem)
+                   and name.endswith(f"[{unit}]")]
+        out[key] = values[:, columns]
+    return out
+
+
 # ----------------------------------------------------------------------------------- fixtures
 
 @pytest.fixture
@@ -324,3 +364,16 @@ def our_batch(tmp_path_factory) -> Path:
     out = base / "batch"
     assert main(["batch", str(experiment), "--out", str(out), "--quiet", "--no-plots"]) == 0
     return out
+
+
+@pytest.fixture(scope="module")
+def browser():
+    """Debian's chromium, headless, driven by playwright (skips without either)."""
+    if not CHROMIUM.exists():
+        pytest.skip(f"Debian's chromium is not at {CHROMIUM} (apt-get install -y chromium)")
+    sync_api = pytest.importorskip("playwright.sync_api",
+                                   reason="playwright is not installed (pip install -e '.[test]')")
+    with sync_api.sync_playwright() as playwright:
+        browser = playwright.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+        yield browser
+        browser.close()

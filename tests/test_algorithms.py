@@ -3,7 +3,6 @@
 Each test iterates over the registry, so a new algorithm is tested by default.
 """
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,7 +12,8 @@ from search.config.build import build_problem
 from search.runs.checkpoint import decode, encode
 from search.config import load_config
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
+
 SMALL = [("task.steps", 200), ("family.blend_bounds", [1.0, 10.0]),
          ("algorithm.population", 8), ("algorithm.generations", 50),
          ("algorithm.evaluations", 400), ("algorithm.batch_size", 8)]

@@ -22,7 +22,8 @@ from search.figures.draw import draw
 from search.problem.problem import Problem
 from search.dynamics.task import Task
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
+
 CONFIGS = ROOT / "configs"
 RTOL = 1e-12
 

@@ -1,8 +1,5 @@
 """The command line: Table 1 from one command, evaluating a user's CSV, clean errors."""
 import json
-import subprocess
-import sys
-from pathlib import Path
 
 import pytest
 
@@ -10,12 +7,7 @@ from search.trajectories import techniques
 from search.dynamics.task import Task
 from search.results.trajectory_csv import write_trajectory_csv
 
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def run_cli(*args, cwd=ROOT):
-    return subprocess.run([sys.executable, "-m", "search", *map(str, args)], cwd=cwd,
-                          capture_output=True, text=True, timeout=300)
+from conftest import ROOT, run_cli
 
 
 def test_table1_command_writes_csv_and_markdown(tmp_path):

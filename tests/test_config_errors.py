@@ -7,8 +7,6 @@ import atexit
 import dataclasses
 import math
 import shutil
-import subprocess
-import sys
 import tempfile
 import typing
 from pathlib import Path
@@ -21,7 +19,8 @@ from hypothesis import strategies as st
 from search import cli
 from search.config import (ConfigError, ExperimentConfig, RunConfig, describe_keys, load_config, load_experiment)
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT, run_cli
+
 CONFIGS = sorted((ROOT / "configs").glob("*.yaml"))
 EXPERIMENTS = sorted((ROOT / "experiments").glob("*.yaml"))
 ROBOT = ROOT / "configs" / "robots" / "paper.yaml"
@@ -324,11 +323,6 @@ def test_bad_experiment(tmp_path, capsys, case):
     file = path if named == "batch" else tmp_path / "run.yaml"
     check_one_line(capsys.readouterr().err, str(file), key, line_of(file, where), words)
     assert not (tmp_path / "out").exists()
-
-
-def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "search", *map(str, args)], cwd=ROOT,
-                          capture_output=True, text=True, timeout=120)
 
 
 @pytest.mark.parametrize("command, key, where, words", [

@@ -2,7 +2,6 @@
 feasible genomes compare by their objectives; in the GA's tournaments and elitism, in NSGA-II's
 tournaments and sort, and in whole runs."""
 import itertools
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,7 +16,7 @@ from search.problem.archive import Archive
 from search.config.build import build_problem
 from search.runs.runner import one_generation
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
 
 
 def individuals(values, violation, kind=None):

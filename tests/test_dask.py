@@ -26,7 +26,8 @@ except ImportError:  # the tests that need no cluster still run
 needs_dask = pytest.mark.skipif(distributed is None, reason="dask.distributed is not "
                                 "installed: pip install -e '.[distributed]'")
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT, rows_without_time
+
 SMOKE = ROOT / "experiments" / "smoke.yaml"
 RUN_FILES = ("pareto.csv", "best.json", "best_trajectory.csv")
 #: Files of a run that hold wall-clock times, dates or ids (and the lock, which names a pid).
@@ -43,10 +44,6 @@ overrides:
   algorithm.checkpoint_every: [2]
   plots: [false]
 """
-
-
-def rows_without_time(path):
-    return [{k: v for k, v in row.items() if k != "wall_time"} for row in read_csv(path)]
 
 
 def compared_files(run: Path) -> set[str]:

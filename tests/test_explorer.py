@@ -17,10 +17,8 @@ from search.results.files import read_csv
 from search.runs.runner import build_problem
 from search.trajectories.paper_table import compute_table1
 
-ROOT = Path(__file__).resolve().parents[1]
-CHROMIUM = Path("/usr/bin/chromium")
-CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                 "--disable-component-update", "--disable-sync", "--no-first-run"]
+from conftest import ROOT
+
 #: A fixed lower bound on W (J), standing in for search.dynamics.bound's (seconds to compute), so that the
 #: page's W / bound is known exactly.
 BOUND = 2.0e-5
@@ -242,18 +240,6 @@ def test_table1_directory_is_refused(tmp_path):
 
 
 # ------------------------------------------------------------------------------ browser
-
-
-@pytest.fixture(scope="module")
-def browser():
-    if not CHROMIUM.exists():
-        pytest.skip(f"Debian's chromium is not at {CHROMIUM} (apt-get install -y chromium)")
-    sync_api = pytest.importorskip("playwright.sync_api",
-                                   reason="playwright is not installed (pip install -e '.[test]')")
-    with sync_api.sync_playwright() as playwright:
-        browser = playwright.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
-        yield browser
-        browser.close()
 
 
 def _open(browser, path: Path):

@@ -26,7 +26,8 @@ from search.figures.draw import draw, plot_solution
 from search.results.files import FILE_MODE, read_csv
 from search.runs.runner import run as run_config
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
+
 CONFIGS = ("paper_random_bilinear.yaml", "paper_ga_multisegment.yaml", "paper_nsga2.yaml")
 TINY = {"plots": [False], "algorithm.population": [12], "algorithm.generations": [2],
         "algorithm.evaluations": [40]}

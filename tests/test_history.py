@@ -1,6 +1,5 @@
 """Time-history CSVs: what a drive or a simulator needs, and the same numbers as evaluate."""
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -8,9 +7,8 @@ import pytest
 from search.cli import main
 from search.figures.report import knee_index
 from search.results.files import read_csv
-from search.results.trajectory_csv import read_history_csv
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT, read_history_csv
 
 
 @pytest.fixture(scope="module")

@@ -2,7 +2,19 @@
 import numpy as np
 import pytest
 
-from search.problem.pareto import hypervolume_2d, non_dominated, non_dominated_2d
+from search.problem.pareto import hypervolume_2d, non_dominated_2d
+
+
+def non_dominated(objectives: np.ndarray) -> np.ndarray:
+    """The reference: mask (P,) of the points of ``objectives`` (P, M) no other point dominates
+    (no worse in every objective, better in one; all minimised), by comparing every pair."""
+    f = np.asarray(objectives, dtype=float)
+    if f.shape[0] == 0:
+        return np.zeros(0, dtype=bool)
+    no_worse = (f[:, None, :] <= f[None, :, :]).all(axis=2)   # [i, j]: i no worse than j
+    better = (f[:, None, :] < f[None, :, :]).any(axis=2)
+    dominated = (no_worse & better).any(axis=0)
+    return ~dominated
 
 
 def test_non_dominated_hand_case():

@@ -15,7 +15,8 @@ from search.runs.batch import run_batch
 from search.config import load_config, load_experiment
 from search.runs.runner import run as run_config
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
+
 
 #: Tiny budgets on the configs' own 2000-step grid (their blend bounds are valid on it).
 TINY = [("plots", False), ("algorithm.population", 12), ("algorithm.generations", 2)]

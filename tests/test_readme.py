@@ -17,7 +17,8 @@ from search.results.reader import knee_index, technique_motions
 from search.trajectories.paper_table import compute_table1
 from search.runs.table1 import table1_markdown
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
+
 CONFIGS = ROOT / "configs"
 
 

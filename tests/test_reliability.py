@@ -1,6 +1,5 @@
 """Numerical faults are contained; batches resume; results are never silently replaced."""
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,7 +16,7 @@ from search.problem.archive import Archive
 from search.config.build import build_problem
 from search.runs.runner import one_generation
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
 
 
 @pytest.fixture(scope="module")

@@ -4,13 +4,12 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 
-from search.results.files import read_csv
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT, rows_without_time
+
 SETTINGS = ["--set", "task.steps=400", "--set", "family.blend_bounds=[0.5, 10.0]",
             "--set", "algorithm.generations=120",
             "--set", "algorithm.checkpoint_every=2", "--no-plots", "--quiet"]
@@ -19,10 +18,6 @@ SETTINGS = ["--set", "task.steps=400", "--set", "family.blend_bounds=[0.5, 10.0]
 def command(config, out, *extra):
     return [sys.executable, "-m", "search", "run", str(ROOT / "configs" / config), "--out",
             str(out), *SETTINGS, *extra]
-
-
-def rows_without_time(path):
-    return [{k: v for k, v in row.items() if k != "wall_time"} for row in read_csv(path)]
 
 
 def wait_for(path, process, timeout=120):

@@ -12,6 +12,7 @@ from search.trajectories import techniques, via_points
 from search.dynamics.arm import MAX_JOINTS, Arm
 from search.dynamics.paper import BEST_BILINEAR_MIDPOINT_DEG, BLEND_DURATION
 from search.dynamics.task import Task
+from search.problem.problem import Problem
 
 needs_numba = pytest.mark.skipif(not fused.numba_available(), reason="numba is not installed")
 
@@ -84,11 +85,10 @@ def test_joint_positions_and_limits():
               torque_limits=(5.0, 1.0))
     points = arm.joint_positions(np.array([np.pi / 2, -np.pi / 2]))  # up, then along +x
     np.testing.assert_allclose(points, [[0, 0], [0, 2], [1, 2]], atol=1e-15)
-    q = np.array([[[0.0, 0.5], [0.9, 1.9]], [[0.0, 0.5], [1.1, 1.0]]])  # (P=2, S=2, J=2)
-    np.testing.assert_array_equal(arm.within_joint_limits(q), [True, False])
-    np.testing.assert_array_equal(arm.within_torque_limits(np.array([[5.0, 1.0], [4.0, 1.5]])),
-                                  [True, False])
-    assert Arm(lengths=(1.0,), masses=(1.0,)).within_joint_limits(np.zeros((3, 4, 1))).all()
+    q = np.array([[[0.0, 0.5], [0.9, 1.9]], [[0.0, 0.5], [1.1, -0.25]]])  # (P=2, S=2, J=2)
+    problem = Problem(robot=arm, task=Task(start=(0, 0), end=(1, 1), duration=1.0, steps=10),
+                      family=None)
+    np.testing.assert_allclose(problem._joint_excess(q), [0.0, 0.1 + 0.25])   # rad
 
 
 # -- the numpy RNE against closed forms

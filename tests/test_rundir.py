@@ -15,7 +15,8 @@ from search.config import load_config, load_experiment
 from search.figures.draw import draw
 from search.runs.runner import run as run_config
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
+
 TINY = [("plots", False), ("algorithm.population", 12), ("algorithm.generations", 2)]
 
 

@@ -3,7 +3,6 @@ import json
 import random
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,7 +13,8 @@ from search.config.build import technique_objectives
 from search.results.files import read_csv
 from search.runs.runner import run as run_config
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
+
 
 # A coarse grid for speed; the blend gene then starts at 10 of its steps (0.4 s).
 FAST = [("task.steps", 500), ("plots", False)]

@@ -27,7 +27,8 @@ from search.config.build import build_problem
 from search.runs.checkpoint import decode, encode
 from search.config import load_config
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
+
 
 # A heavy arm in a vertical plane: squared torque Q ~ 2.5e5 N^2 m^2 s, and a torque limit on the
 # first joint near what gravity needs, so that generations mix feasible and infeasible genomes.

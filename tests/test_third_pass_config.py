@@ -17,7 +17,8 @@ from search.config import ConfigError, load_config, load_experiment
 from search.results.files import read_csv
 from search.runs.runner import run as run_config
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
+
 ROBOTS = ROOT / "configs" / "robots"
 
 PAPER_ROBOT = "robot: {masses: [0.1, 0.1, 0.05], lengths: [0.08, 0.07, 0.03]}\n"

@@ -19,11 +19,10 @@ from search.figures import trajectory
 from search.figures.style import num
 from search.dynamics.arm import Arm
 from search.results.reader import load_run
-from search.results.trajectory_csv import read_history_csv, read_trajectory_csv
+from search.results.trajectory_csv import read_trajectory_csv
 
-from test_explorer import browser  # noqa: F401 - the fixture: Debian's chromium, headless
+from conftest import ROOT, read_history_csv
 
-ROOT = Path(__file__).resolve().parents[1]
 
 #: Tiny runs of the dense and via-point spline families (CMA-ES) and of a blended via-point
 #: family (NSGA-II over the bilinear family's knots).

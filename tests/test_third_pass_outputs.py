@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import os
 import re
-import resource
 import shutil
 import socket
 import subprocess
@@ -26,10 +25,8 @@ from search.results import files as results
 from search.runs.batch import write_summary
 from search.figures.report import write_report
 
-ROOT = Path(__file__).resolve().parents[1]
-PREFIX = "search: error: "
-MEMORY_LIMIT = 2 << 30      # bytes of address space for subprocesses fed absurd inputs
-HANG_GUARD = 120            # s: a subprocess still running by then is stuck, not slow
+from conftest import ROOT, assert_refusal, cli as cli_run, run_limited, snapshot as tree
+
 #: The read limits of search.results.files.READ_LIMITS these tests hold the code to: bytes and rows.
 BYTE_LIMITS = {"pareto.csv": 128 << 20, "convergence.csv": 64 << 20, "best.json": 16 << 20,
                "manifest.json": 4 << 20, "config.yaml": 1 << 20, "checkpoint.json": 256 << 20,
@@ -38,52 +35,6 @@ ROW_LIMITS = {"pareto.csv": 20_000, "convergence.csv": 200_000, "history_*.csv":
               "best_trajectory.csv": 2_000_001}
 TINY = ["--set", "task.steps=400", "--set", "family.blend_bounds=[0.5, 10.0]",
         "--set", "algorithm.population=8", "--set", "algorithm.generations=2"]
-
-
-def cli_run(capsys, *args) -> tuple[int, str, str]:
-    """``search ARGS`` in this process: (exit status, stdout, stderr)."""
-    capsys.readouterr()
-    try:
-        status = cli.main([str(a) for a in args])
-    except SystemExit as stop:
-        status = stop.code if isinstance(stop.code, int) else 1
-    out, err = capsys.readouterr()
-    return status, out, err
-
-
-def _limit_memory() -> None:
-    resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT, MEMORY_LIMIT))
-
-
-def run_limited(*args, cwd: Path) -> subprocess.CompletedProcess:
-    """``search ARGS`` as a subprocess with a bounded address space and a hang guard."""
-    return subprocess.run([sys.executable, "-m", "search", *map(str, args)], cwd=cwd,
-                          capture_output=True, text=True, timeout=HANG_GUARD,
-                          preexec_fn=_limit_memory)
-
-
-def assert_refusal(status: int, err: str, *names: str) -> str:
-    """Exit 2 and one ``search: error:`` line naming every one of ``names``."""
-    assert status == 2, f"exit status {status}, stderr: {err!r}"
-    assert "Traceback" not in err, err
-    lines = err.splitlines()
-    assert len(lines) == 1, f"expected one line on stderr, got {err!r}"
-    assert lines[0].startswith(PREFIX), lines[0]
-    for name in names:
-        assert str(name) in lines[0], f"{lines[0]!r} does not name {name!r}"
-    return lines[0]
-
-
-def tree(root: Path) -> dict[str, tuple]:
-    """Every entry under ``root``: relative path -> file bytes, link target or "dir"."""
-    out = {}
-    for folder, dirs, files in os.walk(root):
-        for name in dirs + files:
-            path = Path(folder, name)
-            key = path.relative_to(root).as_posix()
-            out[key] = (("link", os.readlink(path)) if path.is_symlink() else
-                        ("dir",) if path.is_dir() else ("file", path.read_bytes()))
-    return out
 
 
 @pytest.fixture(scope="module")
@@ -363,9 +314,9 @@ def test_evaluate_refuses_a_trajectory_over_its_limits(tmp_path, capsys):
 
 
 def test_history_csv_reader_has_a_limit(tmp_path):
-    """read_history_csv reads within the row limit of a history_*.csv, whatever the file's
-    name (a well-formed file of one row more: about 32 MB)."""
-    from search.results.trajectory_csv import read_history_csv
+    """The row limit of a history_*.csv holds whatever the file's name (a well-formed file of
+    one row more: about 32 MB), read as the tests read histories back."""
+    from conftest import read_history_csv
     path = tmp_path / "mine.csv"
     header = "t [s]," + ",".join(f"{stem}{j} [{unit}]" for stem, unit in (
         ("theta", "rad"), ("omega", "rad/s"), ("alpha", "rad/s^2"), ("torque", "Nm"),

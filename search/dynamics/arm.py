@@ -189,37 +189,6 @@ class Arm:
         origin = np.zeros(q.shape[:-1] + (1, 2))
         return np.concatenate([origin, np.cumsum(steps, axis=-2)], axis=-2)
 
-    def within_joint_limits(self, q: np.ndarray) -> np.ndarray:
-        """Whether every sample of every trajectory keeps every joint within its limits.
-
-        Args:
-            q: joint angles in rad, shape (P, S, J) (or (S, J)).
-
-        Returns:
-            bool, shape (P,) (or ()): True where low_i <= theta_i <= high_i at all S samples;
-            all True without joint limits. NaN angles are outside.
-        """
-        q = self._per_joint(q)
-        if self.joint_limits is None:
-            return np.ones(q.shape[:-2], dtype=bool)
-        low, high = np.array(self.joint_limits).T
-        return ((q >= low) & (q <= high)).all(axis=(-2, -1))
-
-    def within_torque_limits(self, peak_torque: np.ndarray) -> np.ndarray:
-        """Whether per-joint peak torques respect the torque limits.
-
-        Args:
-            peak_torque: max_t |Gamma_i| in Nm, shape (P, J).
-
-        Returns:
-            bool, shape (P,): True where peak_i <= tau_max_i for every joint; all True without
-            torque limits. NaN peaks are outside.
-        """
-        peak_torque = self._per_joint(peak_torque)
-        if self.torque_limits is None:
-            return np.ones(peak_torque.shape[:-1], dtype=bool)
-        return (peak_torque <= np.array(self.torque_limits)).all(axis=-1)
-
     def _per_joint(self, values: np.ndarray) -> np.ndarray:
         """``values`` as floats whose last axis has J entries, or a ValueError."""
         values = np.asarray(values, dtype=float)

@@ -4,29 +4,10 @@ from __future__ import annotations
 import numpy as np
 
 
-def non_dominated(objectives: np.ndarray) -> np.ndarray:
-    """Mask of the points no other point dominates (all objectives minimised).
-
-    A point dominates another when it is no worse in every objective and better in one.
-    Duplicates of a non-dominated point are all kept.
-
-    Args:
-        objectives: shape (P, M).
-
-    Returns:
-        Boolean mask, shape (P,).
-    """
-    f = np.asarray(objectives, dtype=float)
-    if f.shape[0] == 0:
-        return np.zeros(0, dtype=bool)
-    no_worse = (f[:, None, :] <= f[None, :, :]).all(axis=2)   # [i, j]: i no worse than j
-    better = (f[:, None, :] < f[None, :, :]).any(axis=2)
-    dominated = (no_worse & better).any(axis=0)
-    return ~dominated
-
-
 def non_dominated_2d(objectives: np.ndarray) -> np.ndarray:
-    """Same as :func:`non_dominated` for M = 2, in O(P log P) (for large archives).
+    """Mask of the points no other point dominates (two objectives, both minimised), shape (P,)
+    of ``objectives`` (P, 2), in O(P log P). A point dominates another when it is no worse in
+    both objectives and better in one; duplicates of a non-dominated point are all kept.
 
     Vectorised sweep: sorted by f0 then f1, a point is on the front when its f1 is below every
     earlier one (NaN never is, and does not count as earlier); exact duplicates of a front point,

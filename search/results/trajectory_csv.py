@@ -113,30 +113,3 @@ def history_csv_text(history: dict) -> str:
     table = np.concatenate(arrays, axis=1)
     lines = [",".join(header)] + [",".join(map(repr, row)) for row in table.tolist()]
     return "\n".join(lines) + "\n"
-
-
-def read_history_csv(path: str | Path) -> dict[str, np.ndarray]:
-    """Read a CSV written by :func:`history_csv_text` back into arrays (``t`` (S,), the rest
-    (S, J)), one row at a time, within the read limit of a run's ``history_*.csv``.
-
-    Raises:
-        DamagedFileError: not such a CSV, or over the limit.
-    """
-    from search.results.files import READ_LIMITS, DamagedFileError, csv_rows
-    rows = csv_rows(path, READ_LIMITS["history_*.csv"])
-    header = next(rows, [])
-    values = array.array("d")
-    for row in rows:
-        if len(row) != len(header):
-            raise DamagedFileError(f"{path}: damaged (rows do not match the header)")
-        try:
-            values.extend([float(v) for v in row])
-        except ValueError as error:
-            raise DamagedFileError(f"{path}: damaged ({error})") from None
-    values = np.frombuffer(values, dtype=float).reshape(-1, len(header))
-    out = {"t": values[:, 0]}
-    for key, stem, unit in HISTORY_COLUMNS:
-        columns = [i for i, name in enumerate(header) if name.startswith(stem)
-                   and name.endswith(f"[{unit}]")]
-        out[key] = values[:, columns]
-    return out
