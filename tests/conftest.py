@@ -67,14 +67,15 @@ CONFIG_TEXTS = {
         " blend_bounds: [0.1, 10.0]}\n"
         "algorithm: {name: ga, population: 100, generations: 100, elites: 2, checkpoint_every: 1, "
         + HV_REFERENCE + "}\nplots: false\n"),
-    # As long, but checkpoints every 7 generations: an interrupt between two must still save
-    # the state of the last finished generation.
+    # Generations of a few ms, 300 of them: a signal sent once 2 are logged lands seconds before
+    # the end. Checkpoints every 7 generations: an interrupt between two must still save the
+    # state of the last finished generation.
     "signals": (
         "name: sig\n" + INLINE_ROBOT + "seed: 4\n"
-        "task: {start_deg: [-60, 100, -20], end_deg: [75, 60, 20], duration: 20.0, steps: 2000}\n"
+        "task: {start_deg: [-60, 100, -20], end_deg: [75, 60, 20], duration: 20.0, steps: 400}\n"
         "family: {name: multisegment, via_points: 3, via_bounds: [-1.0, 2.0],"
-        " blend_bounds: [0.1, 10.0]}\n"
-        "algorithm: {name: ga, population: 100, generations: 100, elites: 2, checkpoint_every: 7, "
+        " blend_bounds: [0.5, 10.0]}\n"
+        "algorithm: {name: ga, population: 8, generations: 300, elites: 1, checkpoint_every: 7, "
         + HV_REFERENCE + "}\nplots: false\n"),
     # Runs of tens of seconds: a worker left alive after kill -9 would still be writing.
     "batchlong": (

@@ -1,4 +1,9 @@
-"""Checkpoints: a run killed with SIGKILL and resumed ends with the files of an uninterrupted run."""
+"""Checkpoints: a run killed with SIGKILL, or stopped by a signal, and resumed ends with the files
+of an uninterrupted run.
+
+Only the run that is killed or stopped is a subprocess; the reference runs and the resumed ones
+run in this process.
+"""
 import json
 import signal
 import subprocess
@@ -7,6 +12,7 @@ import time
 
 import pytest
 
+from search.cli import main
 
 from conftest import ROOT, rows_without_time
 
@@ -15,9 +21,13 @@ SETTINGS = ["--set", "task.steps=400", "--set", "family.blend_bounds=[0.5, 10.0]
             "--set", "algorithm.checkpoint_every=2", "--no-plots", "--quiet"]
 
 
+def arguments(config, out, *extra):
+    """The arguments of ``search run`` of ``config`` (a shipped config) into ``out``."""
+    return ["run", str(ROOT / "configs" / config), "--out", str(out), *SETTINGS, *extra]
+
+
 def command(config, out, *extra):
-    return [sys.executable, "-m", "search", "run", str(ROOT / "configs" / config), "--out",
-            str(out), *SETTINGS, *extra]
+    return [sys.executable, "-m", "search", *arguments(config, out, *extra)]
 
 
 def wait_for(path, process, timeout=120):
@@ -32,7 +42,7 @@ def wait_for(path, process, timeout=120):
 def test_sigkill_then_resume_equals_uninterrupted(tmp_path, config):
     """Kill -9 after the first checkpoint, --resume, and compare with a run never stopped."""
     reference = tmp_path / "reference"
-    subprocess.run(command(config, reference), check=True, capture_output=True, timeout=300)
+    assert main(arguments(config, reference)) == 0
 
     out = tmp_path / "killed"
     process = subprocess.Popen(command(config, out), stdout=subprocess.DEVNULL,
@@ -43,10 +53,8 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path, config):
     assert not json.loads((out / "manifest.json").read_text())["completed"]
     assert not (out / "best.json").exists(), "killed before the end, as intended"
 
-    refused = subprocess.run(command(config, out), capture_output=True, text=True)
-    assert refused.returncode == 2, "an existing run directory is not overwritten silently"
-    subprocess.run(command(config, out, "--resume"), check=True, capture_output=True,
-                   timeout=300)
+    assert main(arguments(config, out)) == 2, "an existing run directory is not overwritten"
+    assert main(arguments(config, out, "--resume")) == 0
     for name in ("pareto.csv", "best.json", "best_trajectory.csv"):
         assert (out / name).read_text() == (reference / name).read_text(), name
     assert rows_without_time(out / "convergence.csv") == rows_without_time(
@@ -54,8 +62,11 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path, config):
     assert json.loads((out / "manifest.json").read_text())["completed"]
 
 
-#: A long run of tiny generations: the interrupt lands thousands of generations before the end.
-LONG = ["--set", "algorithm.population=8", "--set", "algorithm.generations=3000",
+#: Generations of the run a signal stops once it has logged 2 (of about 10 ms each, after the
+#: initial one): the signal lands hundreds of generations, seconds, before the end, and the whole
+#: run takes seconds.
+GENERATIONS = 300
+LONG = ["--set", "algorithm.population=8", "--set", f"algorithm.generations={GENERATIONS}",
         "--set", "algorithm.checkpoint_every=1000"]
 
 
@@ -66,8 +77,17 @@ def rows_written(path):
         return 0
 
 
+@pytest.fixture(scope="module")
+def never_stopped(tmp_path_factory):
+    """The run the stop signals interrupt, run to its end."""
+    out = tmp_path_factory.mktemp("never_stopped") / "run"
+    assert main(arguments("paper_nsga2.yaml", out, *LONG)) == 0
+    return out
+
+
 @pytest.mark.parametrize("stop", ["SIGINT", "SIGTERM", "SIGHUP"])
-def test_a_stop_signal_checkpoints_says_how_to_resume_and_resumes_exactly(tmp_path, stop):
+def test_a_stop_signal_checkpoints_says_how_to_resume_and_resumes_exactly(tmp_path, stop,
+                                                                         never_stopped):
     """A stop signal ends the run between generations: exit 130, one line naming --resume, a
     checkpoint of the last whole generation; resumed, it equals a run never stopped."""
     out = tmp_path / "interrupted"
@@ -84,15 +104,12 @@ def test_a_stop_signal_checkpoints_says_how_to_resume_and_resumes_exactly(tmp_pa
     lines = stderr.strip().splitlines()
     assert len(lines) == 1 and "--resume" in lines[0] and stop in lines[0], stderr
     saved = json.loads((out / "checkpoint.json").read_text())
-    assert saved["algorithm"]["generation"] == rows_written(out / "convergence.csv") - 1 < 3000
+    assert saved["algorithm"]["generation"] == rows_written(out / "convergence.csv") - 1 < (
+        GENERATIONS)
     assert json.loads((out / "manifest.json").read_text())["status"] == "interrupted"
 
-    resumed = subprocess.run(command("paper_nsga2.yaml", out, *LONG, "--resume"),
-                             capture_output=True, text=True, timeout=300)
-    assert resumed.returncode == 0, resumed.stderr
-    reference = tmp_path / "reference"
-    subprocess.run(command("paper_nsga2.yaml", reference, *LONG), check=True,
-                   capture_output=True, timeout=300)
+    assert main(arguments("paper_nsga2.yaml", out, *LONG, "--resume")) == 0
+    reference = never_stopped
     for name in ("pareto.csv", "best.json"):
         assert (out / name).read_text() == (reference / name).read_text(), name
     assert rows_without_time(out / "convergence.csv") == rows_without_time(

@@ -519,7 +519,10 @@ def test_a_signal_to_a_one_worker_batch_stops_the_batch(tmp_path):
     experiment = tmp_path / "long.yaml"
     experiment.write_text(yaml.safe_dump({
         "configs": [str(ROOT / "configs" / "paper_ga_multisegment.yaml")], "seeds": [1, 2],
-        "overrides": {"algorithm.generations": [100000], "plots": [False]}}))
+        "overrides": {"algorithm.generations": [100000], "plots": [False],
+                      # Generations of a few ms: the first run logs its first ones at once.
+                      "task.steps": [400], "family.blend_bounds": [[0.5, 10.0]],
+                      "algorithm.population": [8]}}))
     out = tmp_path / "batch"
     process = subprocess.Popen([sys.executable, "-m", "search", "batch", str(experiment),
                                 "--out", str(out), "--quiet", "--no-plots"],
