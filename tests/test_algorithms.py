@@ -151,7 +151,7 @@ def test_an_algorithm_holds_exactly_its_own_parameters(name):
     assert not hasattr(algorithm, "config")
 
 
-@pytest.mark.parametrize("name", ["ga", "nsga2"])
+@pytest.mark.parametrize("name", list(ALGORITHMS))
 def test_runs_in_threads_draw_only_from_their_own_generators(name):
     """Two runs in two threads at once, beside a thread drawing from the global ``random`` (as
     a Dask worker's event loop does), ask exactly what each asks alone."""
