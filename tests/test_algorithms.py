@@ -3,7 +3,6 @@
 Each test iterates over the registry, so a new algorithm is tested by default.
 """
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,7 +12,8 @@ from search.config.build import build_problem
 from search.runs.checkpoint import decode, encode
 from search.config import load_config
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
+
 SMALL = [("task.steps", 200), ("family.blend_bounds", [1.0, 10.0]),
          ("algorithm.population", 8), ("algorithm.generations", 50),
          ("algorithm.evaluations", 400), ("algorithm.batch_size", 8)]
@@ -152,7 +152,7 @@ def test_an_algorithm_holds_exactly_its_own_parameters(name):
     assert not hasattr(algorithm, "config")
 
 
-@pytest.mark.parametrize("name", ["ga", "nsga2"])
+@pytest.mark.parametrize("name", list(ALGORITHMS))
 def test_runs_in_threads_draw_only_from_their_own_generators(name):
     """Two runs in two threads at once, beside a thread drawing from the global ``random`` (as
     a Dask worker's event loop does), ask exactly what each asks alone."""
