@@ -3,8 +3,9 @@
 Public API::
 
     import search
-    result = search.run("configs/paper_ga_multisegment.yaml", "results/ga")   # a RunResult
+    result = search.run("configs/paper_ga_multisegment.yaml", "results/ga")   # a results.reader.Run
     result.best_genome, result.front_objectives, result.convergence["best_work"]
+    result.motion("knee").history["torque"]      # what the figures and the explorer draw
 
     from search import Arm, Task, evaluate
     evaluation = evaluate(q, dt, Arm.paper())   # q: (P, N + 1, 3) rad; dt in s

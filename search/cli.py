@@ -32,12 +32,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
         overrides = [parse_override(text) for text in args.set or []]
     except ConfigError as error:
         raise ConfigError(args.config, error.key, error.message) from None
-    config, _ = load_config(args.config, overrides, seed=args.seed)
+    config, resolved = load_config(args.config, overrides, seed=args.seed)
     out = Path(args.out) if args.out else None
     result = run(config, out, force=args.force, resume=args.resume, progress=not args.quiet,
-                 plots=False if args.no_plots else None, source=args.config)
+                 plots=False if args.no_plots else None, source=args.config, resolved=resolved)
     if result.job == "table1":
-        print(read_text(result.path / "table1.md"))
+        print(result.markdown)
     else:
         print(json.dumps(finite_json(result.summary), indent=2))
     print(f"results in {result.path}")
@@ -171,11 +171,15 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     summaries = run_batch(experiment, out, jobs=args.jobs, resume=args.resume, force=args.force,
                           progress=not args.quiet, backend=args.backend, scheduler=args.scheduler)
     out = out.resolve()
-    if not args.no_plots:
+    if args.no_plots:
+        print(read_text(out / "summary.md"))
+    else:
         from search.figures.draw import draw
-        from search.figures import say_stderr
-        draw(out, say=None if args.quiet else say_stderr)
-    print(read_text(out / "summary.md"))
+        from search.figures.style import say_stderr
+        from search.results.reader import load_batch
+        batch = load_batch(out)
+        draw(batch, say=None if args.quiet else say_stderr)
+        print(batch.summary_markdown)
     print(f"{len(summaries)} runs; results in {out}")
     failed = [s for s in summaries if s["status"] != "completed"]
     if failed:
@@ -187,18 +191,22 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     return 0
 
 
-def _check_writable_folder(folder: Path) -> None:
+def _check_writable_folder(folder) -> None:
     """Refuse to draw into a folder that is not a results folder of ours, or whose ``plots/``
     is not a folder of its own (a symlink would send the figures elsewhere).
+
+    Args:
+        folder: the folder's model (``search.results.reader``), its manifest read once.
 
     Raises:
         ResultsDirError: naming the folder.
     """
-    from search.results.files import TOOL, read_manifest
-    if folder.is_symlink() or read_manifest(folder) is None:
-        raise ResultsDirError(f"{folder}: not a results folder of {TOOL}'s (no manifest.json "
+    from search.results.files import TOOL, is_own_manifest
+    path = folder.path
+    if path.is_symlink() or not is_own_manifest(folder.manifest):
+        raise ResultsDirError(f"{path}: not a results folder of {TOOL}'s (no manifest.json "
                               f"of ours); search plot writes only into its own folders")
-    plots = folder / "plots"
+    plots = path / "plots"
     if plots.is_symlink() or (os.path.lexists(plots) and not plots.is_dir()):
         raise ResultsDirError(f"{plots}: not a folder of figures (a symlink or a file); "
                               f"search plot never writes through it: move it away")
@@ -206,37 +214,45 @@ def _check_writable_folder(folder: Path) -> None:
 
 def _cmd_plot(args: argparse.Namespace) -> int:
     from search.figures.draw import draw
-    from search.figures import say_stderr, written_summary
-    from search.figures.report import batch_runs, kind_of
+    from search.figures.registry import written_summary
+    from search.figures.style import say_stderr
+    from search.results.reader import load
 
     results = Path(args.results)
-    kind = kind_of(results)
+    folder = _loaded(results, load)
+    kind = folder.kind
     # Everything drawn is written into the folder (plots/, report.md, report.html), and, with
     # --runs, into each run's: only into folders of ours.
-    _check_writable_folder(results)
+    _check_writable_folder(folder)
     if kind == "batch" and args.runs:
-        for run in batch_runs(results):
+        for run in folder.runs:
             _check_writable_folder(run)
     say = None if args.quiet else say_stderr
     if args.solution:
         from search.figures.draw import plot_solution
         if kind != "run":
             raise ResultsDirError(f"{results}: --solution needs a run directory, not a {kind}")
-        paths = plot_solution(results, args.solution, args.format,
+        paths = plot_solution(folder, args.solution, args.format,
                               animate=not args.no_animation, say=say)
         print("\n".join(str(p) for p in paths))
         return 0
+    paths = _loaded(results, draw, folder, args.format, runs=args.runs,
+                    animate=not args.no_animation, say=say)
+    # Counted where they are: with --runs, the runs' figures are in their own plots/ folders.
+    print(f"{kind} directory: {written_summary(results, paths)}")
+    return 0
+
+
+def _loaded(results: Path, function, *args, **kwargs):
+    """``function(*args, **kwargs)``, what a damaged saved file raises turned into one error
+    naming the folder."""
     try:
-        paths = draw(results, args.format, runs=args.runs, animate=not args.no_animation,
-                     say=say)
+        return function(*args or (results,), **kwargs)
     except (KeyError, ValueError, TypeError, IndexError) as error:
         if isinstance(error, USAGE_ERRORS):
             raise
         raise DamagedFileError(f"{results}: a saved file is damaged or of another version "
                                f"({type(error).__name__}: {error})") from None
-    # Counted where they are: with --runs, the runs' figures are in their own plots/ folders.
-    print(f"{kind} directory: {written_summary(results, paths)}")
-    return 0
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from search.cli import main
-from search.figures.report import knee_index
+from search.results.reader import knee_index
 from search.results.files import read_csv
 from search.results.trajectory_csv import read_history_csv
 

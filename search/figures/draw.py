@@ -1,26 +1,31 @@
 """Everything a results folder shows its reader: the figures, ``report.md`` and ``report.html``.
 
-``draw(DIR)`` is what runs, batches, ``search plot`` and ``search reproduce`` call once their
-files are written. It reads the folder once (``search.results.reader``) and hands that one object to
-the figures (``search.figures``), the Markdown report (``search.figures.report``) and, for runs and
-batches, the self-contained front explorer (``search.figures.explorer``).
+``draw(folder)`` is what runs, batches, ``search plot`` and ``search reproduce`` call once their
+files are written. It takes the folder's model (``search.results.reader``: a run hands over the
+one it made in memory; a path is read once) and hands that one object to the figures
+(``search.figures``), the Markdown report (``search.figures.report``) and, for runs and batches,
+the self-contained front explorer (``search.figures.explorer``).
 """
 from __future__ import annotations
 
 from pathlib import Path
 from typing import Sequence
 
+from search.figures.batch import draw_batch
 from search.figures.explorer import write_explorer
-from search.figures import (Say, check_formats, draw_batch, draw_run, draw_solution, draw_table1, say_stderr)
 from search.figures.report import write_report
-from search.results.reader import BATCH, RUN, TABLE1, Run, load, load_run
+from search.figures.run import draw_run, draw_solution
+from search.figures.style import Say, check_formats, say_stderr
+from search.figures.table1 import draw_table1
+from search.results.reader import BATCH, RUN, TABLE1, Folder, Run, as_folder, load_run
 
 
-def draw(path: str | Path, formats: Sequence[str] = ("png",), runs: bool = False,
+def draw(folder: str | Path | Folder, formats: Sequence[str] = ("png",), runs: bool = False,
          animate: bool = True, say: Say | None = say_stderr) -> list[Path]:
-    """Figures, report.md and (runs and batches) report.html of the results folder ``path``.
+    """Figures, report.md and (runs and batches) report.html of a results folder.
 
     Args:
+        folder: the folder's model (``search.results.reader``), or its path (read once here).
         formats: any of png, pdf, svg (GIF animations are always GIF).
         runs: for a batch, also every run's own figures and reports.
         animate: write the GIF animations.
@@ -34,7 +39,7 @@ def draw(path: str | Path, formats: Sequence[str] = ("png",), runs: bool = False
         ResultsDirError: if ``path`` is not a results folder, or a format is unknown.
     """
     formats = check_formats(formats)
-    folder = load(path)
+    folder = as_folder(folder)
     paths: list[Path] = []
     if folder.kind == TABLE1:
         paths += draw_table1(folder, formats, say=say)

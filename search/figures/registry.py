@@ -5,8 +5,9 @@ kinds of results folder hold it, its suffixes, its caption in ``report.md``, and
 ``search.figures`` that draws it. The drawing code takes its file stems from here (:func:`stem`
 refuses one the registry does not know), ``report.md`` lists the files of ``plots/`` it
 recognises (:func:`figure_files`) with their captions (:func:`caption`), in the registry's
-order; ``search.results.files.FIGURE_NAME``, which decides which files of a ``plots/`` folder are
-ours, matches every file the registry can produce (``tests/test_rundir.py``).
+order. Which file names a figure can have (its kind, whether it is drawn per solution, its
+suffixes) is ``search.results.files.FIGURE_KINDS``, the layer below, which also decides which
+files of a ``plots/`` folder are ours; each entry here takes them from there.
 
 Per-solution figures (``history``, ``stick``, ``motion``) are written as ``<kind>_<name>`` for
 a run's solutions (``best_work``, ``knee``, ``lowest_peak``) and the paper's techniques (by
@@ -16,27 +17,20 @@ This module needs no plotting library.
 """
 from __future__ import annotations
 
-import importlib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Sequence
 
-from search.results.files import FIGURE_SUFFIXES
-from search.results.reader import BATCH, RUN, SOLUTIONS, TABLE1
+from search.results.files import (ANIMATED_SUFFIXES, FIGURE_KINDS, FIGURE_SOLUTIONS,
+                                  FIGURE_SUFFIXES, TECHNIQUE_SLUGS, figure_stem, is_figure_file)
+from search.results.reader import BATCH, RUN, TABLE1
 
 __all__ = ["Figure", "FIGURES", "TECHNIQUE_SLUGS", "NAMES", "slug", "stem", "parse",
            "known_figure", "known_file", "file_names", "caption", "figure_files",
            "written_summary"]
 
-#: File-name slugs of the paper's techniques ("a+a-" makes awkward file names and URLs).
-TECHNIQUE_SLUGS = {"a+a-": "accel_decel", "cos_var": "cos_var", "linear": "linear",
-                   "bilinear": "bilinear"}
-
 #: The names a per-solution figure is drawn for: a run's solutions, then the techniques' slugs.
-NAMES = SOLUTIONS + tuple(TECHNIQUE_SLUGS.values())
-
-STATIC = (".png", ".svg", ".pdf")
-ANIMATED = (".gif",)
+NAMES = FIGURE_SOLUTIONS
 
 
 def slug(name: str) -> str:
@@ -54,8 +48,6 @@ class Figure:
         folders: the kinds of results folder whose ``plots/`` hold it.
         draw: the name of the function of ``search.figures`` that draws it.
         caption: its caption; ``{solution}`` stands for the solution of a per-solution figure.
-        suffixes: its file suffixes (static figures in any requested format; GIF animations).
-        per_solution: one file per solution, ``<kind>_<name>`` for each of ``NAMES``.
         folder_captions: the caption in a kind of folder where it differs.
         constrained_note: added to the caption for a run that has constraints.
     """
@@ -64,20 +56,28 @@ class Figure:
     folders: tuple[str, ...]
     draw: str
     caption: str
-    suffixes: tuple[str, ...] = STATIC
-    per_solution: bool = False
     folder_captions: dict[str, str] = field(default_factory=dict)
     constrained_note: str = ""
+
+    def __post_init__(self) -> None:
+        if self.kind not in FIGURE_KINDS:
+            raise ValueError(f"figure {self.kind!r}: not in search.results.files.FIGURE_KINDS")
+
+    @property
+    def per_solution(self) -> bool:
+        """One file per solution, ``<kind>_<name>`` for each of ``NAMES``."""
+        return FIGURE_KINDS[self.kind][0]
+
+    @property
+    def suffixes(self) -> tuple[str, ...]:
+        """Its file suffixes (static figures in any requested format; GIF animations)."""
+        return FIGURE_KINDS[self.kind][1]
 
     def stems(self) -> tuple[str, ...]:
         """Every stem this figure can be written under."""
         if self.per_solution:
             return tuple(f"{self.kind}_{name}" for name in NAMES)
         return (self.kind,)
-
-    def function(self) -> Callable:
-        """The function that draws it."""
-        return getattr(importlib.import_module(__package__), self.draw)
 
 
 _HISTORY = ("Time histories of {solution}: joint angles, joint speeds, and the torque of each "
@@ -123,12 +123,12 @@ FIGURES = (
            "paper's techniques on the same task.",
            folder_captions={TABLE1: "Joint angles, speeds and cumulative work per joint against "
                                     "time, for the paper's four techniques."}),
-    Figure("history", (RUN, TABLE1, BATCH), "plot_history", _HISTORY, per_solution=True),
+    Figure("history", (RUN, TABLE1, BATCH), "plot_history", _HISTORY),
     Figure("stick", (RUN, TABLE1, BATCH), "plot_stick",
            "Arm motion of {solution} (as the paper's Fig. 12): the links at evenly spaced "
-           "instants, darker later, and the path of the tip.", per_solution=True),
+           "instants, darker later, and the path of the tip."),
     Figure("motion", (RUN, BATCH), "plot_animation",
-           "Animation of the arm's motion for {solution}.", suffixes=ANIMATED, per_solution=True),
+           "Animation of the arm's motion for {solution}."),
 )
 
 _BY_KIND = {figure.kind: figure for figure in FIGURES}
@@ -137,13 +137,10 @@ _BY_KIND = {figure.kind: figure for figure in FIGURES}
 def parse(stem: str) -> tuple[Figure, str | None] | None:
     """The figure a file stem belongs to and, for a per-solution figure, the solution's name;
     None for a stem the registry cannot produce."""
-    if stem in _BY_KIND and not _BY_KIND[stem].per_solution:
-        return _BY_KIND[stem], None
-    kind, _, name = stem.partition("_")
-    figure = _BY_KIND.get(kind)
-    if figure is not None and figure.per_solution and name in NAMES:
-        return figure, name
-    return None
+    found = figure_stem(stem)
+    if found is None or found[0] not in _BY_KIND:
+        return None
+    return _BY_KIND[found[0]], found[1]
 
 
 def stem(kind: str, name: str | None = None) -> str:
@@ -166,14 +163,12 @@ def known_figure(stem: str) -> bool:
 
 def known_file(name: str) -> bool:
     """True for the file names the figures write into plots/ (stem and suffix)."""
-    path = Path(name)
-    found = parse(path.stem)
-    return found is not None and path.suffix in found[0].suffixes
+    return is_figure_file(name) and parse(Path(name).stem) is not None
 
 
 def file_names(formats: Sequence[str] = ("png", "svg", "pdf")) -> list[str]:
     """Every file name the figures can write, in ``formats`` (GIFs always)."""
-    suffixes = {f".{f}" for f in formats} | set(ANIMATED)
+    suffixes = {f".{f}" for f in formats} | set(ANIMATED_SUFFIXES)
     return [f"{s}{suffix}" for figure in FIGURES for s in figure.stems()
             for suffix in figure.suffixes if suffix in suffixes]
 

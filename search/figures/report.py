@@ -30,16 +30,13 @@ from urllib.parse import quote
 
 import numpy as np
 
-from search.figures.registry import caption, figure_files, known_figure
-from search.results.files import atomic_write_text
-from search.results.reader import (BATCH, RUN, SOLUTION_LABELS, SOLUTIONS, TABLE1, Batch, Folder, ResultsDirError, Run, Table1Run, as_folder, batch_runs, kind_of, knee_index, saved_config)
+from search.figures.registry import caption, figure_files
+from search.results.files import SOLUTIONS, atomic_write_text
+from search.results.reader import (BATCH, RUN, SOLUTION_LABELS, TABLE1, Batch, Folder, Run,
+                                   Table1Run, as_folder)
 
-__all__ = ["write_report", "reached_angles",
-           # where they were before search.results.reader and search.figures.registry: the command line,
-           # the runner and results.py's documentation name them here
-           "ResultsDirError", "kind_of", "knee_index", "batch_runs", "saved_config", "RUN",
-           "TABLE1", "BATCH", "SOLUTIONS", "SOLUTION_LABELS", "caption", "known_figure",
-           "figure_files"]
+__all__ = ["write_report", "reached_angles", "markdown_text", "markdown_code", "markdown_link",
+           "embedded_markdown"]
 
 
 #: What a curated folder's report may link: the files .gitignore keeps in results/paper/ (its

@@ -1,7 +1,7 @@
 """Figures of motions: time histories, the stick figure, the animation, and motions compared.
 
 A motion is a :class:`Solution` (joint angles, objectives, blend windows, colour, time
-histories), made from a ``search.results.reader.Motion`` (a front point, the best genome or a paper
+histories), made from a ``search.results.motions.Motion`` (a front point, the best genome or a paper
 technique) by :func:`solution_of`, or by hand (``search evaluate --plot``). The curves drawn are
 the solution's time histories, those its ``history_*.csv`` holds (``Problem.histories``: exact
 states for the spline and dense families, forward differences for the others), and the numbers
@@ -26,7 +26,8 @@ from search.config import RunConfig
 from search.dynamics.inverse import sampled_history
 from search.results.files import FILE_MODE
 from search.dynamics.arm import Arm
-from search.results.reader import Motion, Run, Table1Run, torque_limits
+from search.results.motions import Motion
+from search.results.reader import Run, Table1Run, torque_limits
 from search.figures.registry import stem
 from search.figures.style import (JOINT_COLORS, SOLUTION_COLORS, STYLE, TECHNIQUE_COLORS, Say, new_figure, num, plt, save, sci, technique_color, tell, wrap)
 

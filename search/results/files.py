@@ -16,7 +16,6 @@ import io
 import json
 import os
 import platform
-import re
 import stat
 import tempfile
 from dataclasses import dataclass
@@ -44,15 +43,49 @@ OWN_FILES = {
 }
 
 
-FIGURE_SUFFIXES = {".png", ".svg", ".pdf", ".gif"}
-#: The figure files ``search.figures`` writes into a ``plots/`` folder, exactly the names of
-#: ``search.figures.registry`` (``tests/test_rundir.py`` checks that both agree on every candidate
-#: name); anything else there is the user's.
-FIGURE_NAME = re.compile(
-    r"(?:(?:convergence|pareto|compare_techniques|table1_bars|batch_convergence|batch_final|"
-    r"batch_pareto|(?:history|stick)_(?:best_work|knee|lowest_peak|accel_decel|cos_var|linear|"
-    r"bilinear))\.(?:png|svg|pdf)|motion_(?:best_work|knee|lowest_peak|accel_decel|cos_var|"
-    r"linear|bilinear)\.gif)")
+STATIC_SUFFIXES = (".png", ".svg", ".pdf")
+ANIMATED_SUFFIXES = (".gif",)
+FIGURE_SUFFIXES = {*STATIC_SUFFIXES, *ANIMATED_SUFFIXES}
+
+#: The solutions of a run's front that get figures of their own, in order.
+SOLUTIONS = ("best_work", "knee", "lowest_peak")
+#: File-name slugs of the paper's techniques ("a+a-" makes awkward file names and URLs).
+TECHNIQUE_SLUGS = {"a+a-": "accel_decel", "cos_var": "cos_var", "linear": "linear",
+                   "bilinear": "bilinear"}
+#: The names a per-solution figure is drawn for: a run's solutions, then the techniques' slugs.
+FIGURE_SOLUTIONS = SOLUTIONS + tuple(TECHNIQUE_SLUGS.values())
+
+#: The figure files ``search.figures`` writes into a ``plots/`` folder, by kind: (one file per
+#: solution of :data:`FIGURE_SOLUTIONS`, as ``<kind>_<name>``; its suffixes). The figure
+#: registry (``search.figures.registry``) takes both from here; anything else in ``plots/`` is
+#: the user's.
+FIGURE_KINDS: dict[str, tuple[bool, tuple[str, ...]]] = {
+    kind: (False, STATIC_SUFFIXES) for kind in (
+        "table1_bars", "batch_convergence", "batch_final", "convergence", "batch_pareto",
+        "pareto", "compare_techniques")}
+FIGURE_KINDS.update(history=(True, STATIC_SUFFIXES), stick=(True, STATIC_SUFFIXES),
+                    motion=(True, ANIMATED_SUFFIXES))
+
+
+def figure_stem(stem: str) -> tuple[str, str | None] | None:
+    """(kind, solution name or None) of a figure file stem; None for a stem no figure has."""
+    entry = FIGURE_KINDS.get(stem)
+    if entry is not None and not entry[0]:
+        return stem, None
+    kind, _, name = stem.partition("_")
+    entry = FIGURE_KINDS.get(kind)
+    if entry is not None and entry[0] and name in FIGURE_SOLUTIONS:
+        return kind, name
+    return None
+
+
+def is_figure_file(name: str) -> bool:
+    """True for the file names the figures write into ``plots/`` (stem and suffix)."""
+    stem, dot, suffix = name.rpartition(".")
+    found = figure_stem(stem) if dot else None
+    return found is not None and f".{suffix}" in FIGURE_KINDS[found[0]][1]
+
+
 #: Longest file or folder name most file systems take, in bytes.
 NAME_MAX = 255
 
@@ -98,8 +131,18 @@ def csv_text(header: Sequence[str], rows: Iterable[Sequence[Any]]) -> str:
     return buffer.getvalue()
 
 
-def write_csv(path: Path, header: Sequence[str], rows: Iterable[Sequence[Any]]) -> None:
-    atomic_write_text(path, csv_text(header, rows))
+def write_csv(path: Path, header: Sequence[str], rows: Iterable[Sequence[Any]]) -> str:
+    """Write a CSV atomically; returns its text."""
+    text = csv_text(header, rows)
+    atomic_write_text(path, text)
+    return text
+
+
+def csv_dicts(text: str) -> list[dict[str, str]]:
+    """The rows of CSV text as dicts, as :func:`read_csv` gives them of a file."""
+    reader = csv.reader(io.StringIO(text, newline=""))
+    header = next(reader, [])
+    return [dict(zip(header, row)) for row in reader if row]
 
 
 def append_csv_rows(path: Path, header: Sequence[str], rows: Iterable[Sequence[Any]]) -> None:
@@ -328,9 +371,12 @@ def read_json(path: Path) -> Any:
         raise DamagedFileError(f"{path}: damaged ({type(error).__name__})") from None
 
 
-def write_json(path: Path, data: Any) -> None:
-    """Strict JSON (no NaN or Infinity: they become null), indented."""
-    atomic_write_text(path, json.dumps(finite_json(data), indent=2, allow_nan=False) + "\n")
+def write_json(path: Path, data: Any) -> Any:
+    """Strict JSON (no NaN or Infinity: they become null), indented; returns what reading the
+    file back gives (tuples as lists, non-finite floats as None), without reading it."""
+    text = json.dumps(finite_json(data), indent=2, allow_nan=False)
+    atomic_write_text(path, text + "\n")
+    return json.loads(text)
 
 
 def finite_json(value: Any) -> Any:
@@ -372,7 +418,10 @@ def read_manifest(path: Path) -> dict | None:
         data = json.loads(read_text(Path(path) / MANIFEST))
     except (OSError, ValueError, RecursionError):   # DamagedFileError is a ValueError
         return None
-    if (isinstance(data, dict) and data.get("tool") == TOOL
-            and isinstance(data.get("run_id"), str) and data.get("kind") in OWN_FILES):
-        return data
-    return None
+    return data if is_own_manifest(data) else None
+
+
+def is_own_manifest(data: Any) -> bool:
+    """Whether a manifest.json's content was written by this project."""
+    return (isinstance(data, dict) and data.get("tool") == TOOL
+            and isinstance(data.get("run_id"), str) and data.get("kind") in OWN_FILES)

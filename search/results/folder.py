@@ -30,17 +30,14 @@ from typing import Any, Sequence
 
 import yaml
 
-from search.results.files import (FIGURE_NAME, FILE_MODE, LOCK, MANIFEST, NAME_MAX, TOOL,
-                                  DamagedFileError, atomic_write_text, package_versions,
-                                  read_manifest, read_text, tool_version, write_json)
-from search.results.files import OWN_FILES
+from search.results.files import (FILE_MODE, LOCK, MANIFEST, NAME_MAX, OWN_FILES, TOOL,
+                                  DamagedFileError, atomic_write_text, is_figure_file,
+                                  package_versions, read_manifest, read_text, tool_version,
+                                  write_json)
+
 
 class ResultsExistError(FileExistsError):
     """A results folder cannot be used as asked: taken, foreign, protected or locked."""
-
-
-def is_ours(path: Path) -> bool:
-    return Path(path).is_dir() and not Path(path).is_symlink() and read_manifest(path) is not None
 
 
 def resolve(path: str | Path) -> Path:
@@ -66,7 +63,7 @@ def _stray_figure(path: Path) -> Path | None:
     """The first entry of a ``plots/`` folder that is not a figure of ours, or None."""
     for entry in sorted(path.iterdir()):
         if entry.is_symlink() or not entry.is_file() or not (
-                FIGURE_NAME.fullmatch(entry.name) or _is_temporary(entry.name)):
+                is_figure_file(entry.name) or _is_temporary(entry.name)):
             return entry
     return None
 
@@ -221,6 +218,10 @@ class RunDirectory:
         self.kind = kind
         self._lock = FolderLock(self.path)
         self.resumed = False
+        #: manifest.json as this process last wrote or (once) read it: the folder is locked.
+        self._manifest: dict | None = None
+        #: config.yaml's text as written by :meth:`start` or read by :meth:`ensure_same_config`.
+        self.config_text: str | None = None
         folder = self.path
         if folder.exists() and not folder.is_dir():
             raise ResultsExistError(f"{folder}: exists and is not a folder; choose another --out")
@@ -245,6 +246,7 @@ class RunDirectory:
         """The checks that must see the folder as it is under the lock."""
         folder = self.path
         if not _entries_besides_lock(folder):
+            self._manifest = {}
             return
         manifest = read_manifest(folder)
         if manifest is None:
@@ -258,8 +260,10 @@ class RunDirectory:
             if why:
                 raise ResultsExistError(f"{folder}: {why}; --force never replaces it")
             clear_own(folder)
+            self._manifest = {}
         elif resume:
             self.resumed = True
+            self._manifest = manifest
         else:
             raise ResultsExistError(f"{folder}: results exist already; pass --resume to continue "
                                     f"or --force to replace them, or choose another --out")
@@ -282,7 +286,10 @@ class RunDirectory:
         return self.file(MANIFEST)
 
     def manifest(self) -> dict:
-        return read_manifest(self.path) or {}
+        """manifest.json as saved ({} before :meth:`start`), read from the folder at most once."""
+        if self._manifest is None:
+            self._manifest = read_manifest(self.path) or {}
+        return dict(self._manifest)
 
     @property
     def completed(self) -> bool:
@@ -291,10 +298,10 @@ class RunDirectory:
     def start(self, resolved_config: dict | None, seed: int | None) -> None:
         """Record the resolved config, the seed and the package versions; mark it running."""
         if resolved_config is not None:
-            atomic_write_text(self.file("config.yaml"),
-                              yaml.safe_dump(plain(resolved_config), sort_keys=False))
+            self.config_text = yaml.safe_dump(plain(resolved_config), sort_keys=False)
+            atomic_write_text(self.file("config.yaml"), self.config_text)
         previous = self.manifest()
-        write_json(self.manifest_path, {
+        self._manifest = write_json(self.manifest_path, {
             "tool": TOOL,
             "version": tool_version(),
             "kind": self.kind,
@@ -327,7 +334,8 @@ class RunDirectory:
         if not path.exists():
             return []
         try:
-            saved = yaml.safe_load(read_text(path))
+            self.config_text = read_text(path)
+            saved = yaml.safe_load(self.config_text)
         except (yaml.YAMLError, DamagedFileError, RecursionError) as error:
             raise ConfigError(path, "", f"damaged ({type(error).__name__}); cannot check what "
                               "the run was started with: start afresh with --force") from None
@@ -352,7 +360,7 @@ class RunDirectory:
         manifest["status"] = status
         manifest["completed"] = status == "completed"
         manifest["finished"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
-        write_json(self.manifest_path, manifest)
+        self._manifest = write_json(self.manifest_path, manifest)
 
 
 def plain(value: Any) -> Any:

@@ -30,24 +30,20 @@ from pathlib import Path
 
 import numpy as np
 
-from search.problem.archive import LOG_COLUMNS
-from search.config.build import build_problem, hypervolume_reference, work_bound
 from search.config import RunConfig
-from search.dynamics.inverse import evaluate, sampled_history
-from search.trajectories.via_points import MultiSegment
+from search.config.build import build_problem, hypervolume_reference, work_bound
+from search.problem.archive import LOG_COLUMNS
 from search.problem.problem import Problem
-from search.results.files import DamagedFileError, read_csv, read_json, read_manifest, read_text
-from search.trajectories.paper_table import reference_trajectories
+from search.results.files import (SOLUTIONS, DamagedFileError, read_csv, read_json,
+                                  read_manifest, read_text)
+from search.results.motions import Motion, genome_motion, technique_motions
 
-__all__ = ["RUN", "TABLE1", "BATCH", "SOLUTIONS", "SOLUTION_LABELS", "ResultsDirError",
-           "Motion", "Run", "Table1Run", "Group", "Batch", "load", "load_run", "load_table1",
-           "load_batch", "as_folder", "kind_of", "batch_runs", "saved_config", "knee_index",
-           "technique_motions", "torque_limits", "constrained"]
+__all__ = ["RUN", "TABLE1", "BATCH", "SOLUTION_LABELS", "ResultsDirError", "Run", "Table1Run",
+           "Group", "Batch", "load", "load_run", "load_table1", "load_batch", "as_folder",
+           "kind_of", "batch_runs", "saved_config", "knee_index", "front_choices",
+           "convergence_columns", "sorted_front", "torque_limits", "constrained", "curated"]
 
 RUN, TABLE1, BATCH = "run", "table1", "batch"
-
-#: The solutions of a run's front that get their own figures, in order.
-SOLUTIONS = ("best_work", "knee", "lowest_peak")
 
 SOLUTION_LABELS = {"best_work": "lowest work", "knee": "knee of the front",
                    "lowest_peak": "lowest peak torque"}
@@ -158,84 +154,7 @@ def front_choices(front: np.ndarray) -> dict[str, int]:
     return out
 
 
-# ------------------------------------------------------------------------------ motions
-
-
-@dataclass(frozen=True, eq=False)
-class Motion:
-    """One trajectory of a results folder, with its objectives on the task's grid.
-
-    Attributes:
-        key: ``best_work``, ``knee``, ``lowest_peak``, or a paper technique's name.
-        label: what the reports and figures call it.
-        q: joint angles in rad, shape (N + 1, J).
-        work: absolute work W_i of each joint in J, shape (J,).
-        peak: max_t |Gamma_i| of each joint in Nm, shape (J,).
-        total_work: W in J.
-        max_peak: max_i max_t |Gamma_i| in Nm.
-        blends: the (start, end) times in s of its parabolic blends (none for a family without
-            blended knots).
-        history: its time histories on the task's whole grid, what the history CSVs hold
-            (``search.problem.problem.Problem.histories``; ``search.dynamics.inverse.sampled_history`` for a
-            technique): ``t`` (N + 1,) in s, and ``q``, ``qd``, ``qdd``, ``torque``, ``power``,
-            each (N + 1, J) in SI units.
-
-    ``work``, ``peak``, ``total_work`` and ``max_peak`` are the objectives' values (those of
-    ``pareto.csv`` and ``best.json``): for the spline and dense families on their own quadrature,
-    not from the history's samples.
-    """
-
-    key: str
-    label: str
-    q: np.ndarray
-    work: np.ndarray
-    peak: np.ndarray
-    total_work: float
-    max_peak: float
-    blends: tuple[tuple[float, float], ...] = ()
-    history: dict = field(default_factory=dict, repr=False)
-
-
-def _one(history: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """The first trajectory's arrays of a batch of histories ((P, S, J) -> (S, J))."""
-    return {name: values if name == "t" else values[0] for name, values in history.items()}
-
-
-def _motion(key: str, label: str, q: np.ndarray, dt: float, robot,
-            blends: tuple[tuple[float, float], ...]) -> Motion:
-    """A sampled trajectory (a technique) with its forward-difference objectives."""
-    result = evaluate(q[None], dt, robot)
-    return Motion(key, label, q, result.work[0], result.peak_torque[0],
-                  float(result.total_work[0]), float(result.max_peak_torque[0]), blends,
-                  _one(sampled_history(q[None], dt, robot)))
-
-
-def _windows(decoded: dict[str, np.ndarray]) -> tuple[tuple[float, float], ...]:
-    """The blend windows (s) of the first genome of a family's ``decode``, if it has any."""
-    windows = decoded.get("blend_windows")
-    if windows is None:
-        return ()
-    return tuple((float(low), float(high)) for low, high in windows[0])
-
-
-def _technique_blends(name: str, config: RunConfig, task) -> tuple[tuple[float, float], ...]:
-    """Blend windows of the paper's linear (no via point) and bilinear (one, at T/2) techniques:
-    those of the via-point family they are, decoded; none for a+a- and cos_var."""
-    via_points = {"linear": 0, "bilinear": 1}.get(name)
-    if via_points is None:
-        return ()
-    family = MultiSegment(via_points=via_points, blend_duration=config.table1.blend_duration)
-    return _windows(family.decode(family.straight_line_genome(task.n_joints)[None], task))
-
-
-def technique_motions(config: RunConfig) -> dict[str, Motion]:
-    """The paper's four techniques on the config's task, each evaluated once."""
-    robot, task = config.robot_model(), config.task_model()
-    trajectories = reference_trajectories(task, config.table1.blend_duration,
-                                          np.radians(config.table1.bilinear_midpoint_deg))
-    return {name: _motion(name, name, q[0], task.dt, robot,
-                          _technique_blends(name, config, task))
-            for name, q in trajectories.items()}
+# ------------------------------------------------------------------------------ limits
 
 
 def torque_limits(config: RunConfig) -> tuple[float, ...] | None:
@@ -271,17 +190,6 @@ def _damaged(path: Path):
     except (KeyError, ValueError, TypeError, IndexError, AttributeError) as error:
         raise DamagedFileError(f"{path}: damaged or of another version "
                                f"({type(error).__name__}: {error})") from None
-
-
-def _table(path: Path, columns) -> list[dict[str, str]]:
-    """The rows of a CSV the project wrote, whose header must be ``columns``, within its read
-    limit (``search.results.files.READ_LIMITS``).
-
-    Raises:
-        DamagedFileError: not UTF-8 text, not CSV, over its limits, rows that do not match the
-            header, or another header.
-    """
-    return read_csv(path, columns)
 
 
 def _mapping(path: Path) -> dict:
@@ -345,6 +253,7 @@ class Run:
     _motions: dict[str, Motion] = field(default_factory=dict, repr=False)
 
     kind = RUN
+    job = "search"
 
     @property
     def family(self):
@@ -400,20 +309,26 @@ class Run:
         return front_choices(self.front)
 
     @property
-    def best_genome(self) -> np.ndarray:
-        """best.json's genes in the family's order, shape (D,)."""
+    def front_objectives(self) -> np.ndarray:
+        """:attr:`front`: (work J, peak Nm) of the front, (F, 2), by increasing work."""
+        return self.front
+
+    @property
+    def front_genomes(self) -> np.ndarray:
+        """:attr:`front_genes`: the genomes of the front, (F, D)."""
+        return self.front_genes
+
+    @property
+    def best_genome(self) -> np.ndarray | None:
+        """best.json's genes in the family's order, shape (D,); None without a best solution."""
+        if not self.has_best:
+            return None
         genes = self.best["genes"]
         return np.array([genes[name] for name in self.problem.gene_names], dtype=float)
 
     def genome_motion(self, genome: np.ndarray, key: str, label: str) -> Motion:
-        """The trajectory of one genome (D,), with its objectives (the problem's own, as the run
-        saved them), blend windows and time histories."""
-        genome = np.asarray(genome, dtype=float)
-        result = self.problem.evaluate(genome[None]).evaluation
-        return Motion(key, label, self.problem.trajectories(genome[None])[0], result.work[0],
-                      result.peak_torque[0], float(result.total_work[0]),
-                      float(result.max_peak_torque[0]), _windows(self.problem.decode(genome)),
-                      _one(self.problem.history(genome)))
+        """The trajectory of one genome (D,) of the run (see ``motions.genome_motion``)."""
+        return genome_motion(self.problem, genome, key, label)
 
     def motion(self, which: str) -> Motion:
         """A solution of the run (computed once): ``best_work``, ``knee``, ``lowest_peak``, or a
@@ -440,36 +355,55 @@ class Run:
         raise ResultsDirError(f"{self.path}: holds no {label} solution (no feasible front)")
 
 
-def load_run(path: str | Path) -> Run:
+def convergence_columns(rows: list[dict]) -> dict[str, np.ndarray]:
+    """convergence.csv's rows (text as read, or numbers as logged) by column, non-finite
+    values as NaN (no data); {} without rows."""
+    return {c: _floats(rows, c) for c in LOG_COLUMNS} if rows else {}
+
+
+def sorted_front(objectives: np.ndarray, genes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A front's objectives (F, 2) and genes (F, D) as float arrays, by increasing work."""
+    objectives = np.asarray(objectives, dtype=float).reshape(-1, 2)
+    genes = np.asarray(genes, dtype=float).reshape(objectives.shape[0], -1)
+    order = np.argsort(objectives[:, 0], kind="stable")
+    return objectives[order], genes[order]
+
+
+def load_run(path: str | Path, config: RunConfig | None = None,
+             problem: Problem | None = None, config_text: str | None = None) -> Run:
     """Read a run folder back, each file once.
+
+    Args:
+        config, problem, config_text: what the caller holds already (a run resumed when it had
+            finished): neither config.yaml is read nor the problem built again.
 
     Raises:
         ResultsDirError: config.yaml missing or unreadable.
         DamagedFileError: a saved file that does not hold what this version writes.
     """
     path = Path(path)
-    if not (path / "config.yaml").exists():
-        raise ResultsDirError(f"{path}: config.yaml is missing")
-    config_text = read_text(path / "config.yaml")     # parsed and shown, read once
-    config = saved_config(path, config_text)
-    problem = build_problem(config)
+    if config_text is None:
+        if not (path / "config.yaml").exists():
+            raise ResultsDirError(f"{path}: config.yaml is missing")
+        config_text = read_text(path / "config.yaml")     # parsed and shown, read once
+    if config is None:
+        config = saved_config(path, config_text)
+    problem = problem or build_problem(config)
     gene_names = problem.gene_names
     convergence = {}
     if (path / "convergence.csv").exists():
-        rows = _table(path / "convergence.csv", LOG_COLUMNS)
+        rows = read_csv(path / "convergence.csv", LOG_COLUMNS)
         with _damaged(path / "convergence.csv"):
-            if rows:
-                convergence = {c: _floats(rows, c) for c in rows[0]}
+            convergence = convergence_columns(rows)
     front = np.zeros((0, 2))
     genes = np.zeros((0, len(gene_names)))
     if (path / "pareto.csv").exists():
-        rows = _table(path / "pareto.csv", ["work", "peak_torque"] + gene_names)
+        rows = read_csv(path / "pareto.csv", ["work", "peak_torque"] + gene_names)
         with _damaged(path / "pareto.csv"):
             if rows:
-                front = np.array([[float(r["work"]), float(r["peak_torque"])] for r in rows])
-                genes = np.array([[float(r[name]) for name in gene_names] for r in rows])
-                order = np.argsort(front[:, 0], kind="stable")
-                front, genes = front[order], genes[order]
+                front, genes = sorted_front(
+                    [[float(r["work"]), float(r["peak_torque"])] for r in rows],
+                    [[float(r[name]) for name in gene_names] for r in rows])
     best = read_json(path / "best.json") if (path / "best.json").exists() else {}
     with _damaged(path / "best.json"):
         if not isinstance(best, dict):
@@ -493,6 +427,7 @@ class Table1Run:
     Attributes:
         rows: table1.csv's rows (technique, then W1..WJ, W, max_G1..max_GJ as text).
         markdown: table1.md, or None.
+        manifest: manifest.json ({} when missing).
     """
 
     path: Path
@@ -500,9 +435,21 @@ class Table1Run:
     rows: list[dict[str, str]]
     markdown: str | None
     curated: bool = False
+    manifest: dict = field(default_factory=dict)
 
     kind = TABLE1
+    job = "table1"
     constrained = False
+
+    @property
+    def table1(self) -> dict[str, tuple[float, ...]]:
+        """technique -> (W1..WJ, W, max_G1..max_GJ) in J and Nm, as floats."""
+        return {row["technique"]: tuple(float(v) for k, v in row.items() if k != "technique")
+                for row in self.rows}
+
+    @property
+    def summary(self) -> dict:
+        return self.manifest.get("summary", {})
 
     @cached_property
     def techniques(self) -> dict[str, Motion]:
@@ -529,8 +476,9 @@ def load_table1(path: str | Path) -> Table1Run:
     from search.dynamics import paper
     path = Path(path)
     config = saved_config(path)
-    rows = _table(path / "table1.csv", ("technique",) + paper.TABLE1_COLUMNS)
-    return Table1Run(path, config, rows, _text(path / "table1.md"), curated=curated(path))
+    rows = read_csv(path / "table1.csv", ("technique",) + paper.TABLE1_COLUMNS)
+    return Table1Run(path, config, rows, _text(path / "table1.md"), curated=curated(path),
+                     manifest=_mapping(path / "manifest.json"))
 
 
 # ------------------------------------------------------------------------------ batches
@@ -556,6 +504,7 @@ class Batch:
     groups: list[Group]
     summary_markdown: str | None
     curated: bool = False
+    manifest: dict = field(default_factory=dict)
 
     kind = BATCH
     constrained = False
@@ -604,7 +553,8 @@ def load_batch(path: str | Path) -> Batch:
     if not groups:
         raise ResultsDirError(f"{path}: holds no run directories (<group>/seed-<s>/)")
     return Batch(path, [Group(name, runs) for name, runs in groups.items()],
-                 _text(path / "summary.md"), curated=curated(path))
+                 _text(path / "summary.md"), curated=curated(path),
+                 manifest=_mapping(path / "manifest.json"))
 
 
 # ------------------------------------------------------------------------------ any folder

@@ -135,9 +135,9 @@ def run_one(run: BatchRun, threads: int | None, parent: int | None = None) -> di
         threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
     identity = {"config": run.group, "overrides": run.label, "seed": run.seed, "out": run.out}
     try:
-        config, _ = load_config(run.config, seed=run.seed, shared=list(run.overrides))
+        config, resolved = load_config(run.config, seed=run.seed, shared=list(run.overrides))
         result = run_config(config, Path(run.out), resume=True, progress=False,
-                            threads=threads, source=run.config)
+                            threads=threads, source=run.config, resolved=resolved)
     except Interrupted as error:
         if parent == os.getpid():
             # A signal to the batch's own process (a --jobs 1 batch runs here): it stops the

@@ -34,7 +34,7 @@ def reproduce(out: Path, jobs: int = 2, force: bool = False, progress: bool = Tr
         ConfigError: ``force`` and ``resume`` together.
     """
     from search.figures.draw import draw
-    from search.figures import say_stderr
+    from search.figures.style import say_stderr
     from search.runs.runner import Interrupted, run
 
     if force and resume:

@@ -3,7 +3,9 @@
 ``run(config, out)`` is what the CLI, batches and ``search reproduce`` call. It checks the size
 of what the config asks for, takes the results folder (see ``results.RunDirectory``), runs the
 job the config names (a search, or the paper's Table 1), writes the results, draws the figures
-and returns a :class:`RunResult` with numpy arrays.
+and returns the folder's model (``search.results.reader.Run`` or ``Table1Run``), built in memory
+from what it wrote: the figures and reports are drawn from that same object, and no file the run
+wrote is read back.
 
 A search's loop belongs to this module, not to the algorithms (they are ask/tell objects)::
 
@@ -34,7 +36,6 @@ import signal
 import sys
 import threading
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator, Sequence
 
@@ -42,16 +43,19 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from search.algorithms import ALGORITHMS, Algorithm
-from search.problem.archive import LOG_COLUMNS, Archive, reference_note
-from search.config.build import build_problem, hypervolume_reference, work_bound
-from search.runs.checkpoint import (NAME as CHECKPOINT, CheckpointError, read_checkpoint, write_checkpoint)
 from search.config import ConfigError, RunConfig, load_config
+from search.config.build import build_problem, hypervolume_reference, work_bound
 from search.dynamics.measures import MEASURE_UNITS, OBJECTIVES
+from search.problem.archive import LOG_COLUMNS, Archive, reference_note
 from search.problem.problem import Problem
+from search.results.files import append_csv_rows, atomic_write_text, write_csv, write_json
 from search.results.folder import RunDirectory
-from search.results.files import (append_csv_rows, atomic_write_text, read_csv, read_json, write_csv, write_json)
-from search.runs.sizing import check_size
+from search.results.reader import (Run, Table1Run, convergence_columns, curated, load_run,
+                                   sorted_front)
 from search.results.trajectory_csv import history_csv_text, write_trajectory_csv
+from search.runs.checkpoint import (NAME as CHECKPOINT, CheckpointError, read_checkpoint,
+                                    write_checkpoint)
+from search.runs.sizing import check_size
 
 
 #: Least time in s between two periodic checkpoints: a run of many millisecond generations
@@ -69,31 +73,8 @@ class Interrupted(Exception):
     resume."""
 
 
-@dataclass(frozen=True)
-class RunResult:
-    """What a run produced, as arrays (the same as its files hold).
-
-    Attributes:
-        path: the results folder.
-        job: ``search`` or ``table1``.
-        summary: the headline figures (best work J, evaluations, hypervolume J Nm, wall time s).
-        front_genomes: genomes of the non-dominated set, shape (F, D), by increasing work.
-        front_objectives: their (work J, peak torque Nm), shape (F, 2).
-        best_genome: the lowest-work genome, shape (D,), or None (none feasible, or Table 1).
-        best: ``best.json`` as a dict (per-joint work and peaks, fine-grid figures), or None.
-        convergence: ``convergence.csv`` by column, each an array of one value per generation.
-        table1: for ``job: table1``, technique -> (W1, W2, W3, W, max_G1, max_G2, max_G3).
-    """
-
-    path: Path
-    job: str
-    summary: dict
-    front_genomes: np.ndarray
-    front_objectives: np.ndarray
-    best_genome: np.ndarray | None
-    best: dict | None
-    convergence: dict[str, np.ndarray]
-    table1: dict[str, tuple[float, ...]] | None = None
+#: What :func:`run` returns: the model of the folder it wrote (``search.results.reader``).
+RunResult = Run | Table1Run
 
 
 def default_out_dir(name: str, root: Path = Path("results")) -> Path:
@@ -109,7 +90,7 @@ def run(config: RunConfig | str | Path, out: str | Path | None = None, *, force:
         resume: bool = False, progress: bool = True, threads: int | None = None,
         plots: bool | None = None, seed: int | None = None,
         overrides: dict | Sequence[tuple[str, object]] = (),
-        source: str | Path | None = None) -> RunResult:
+        source: str | Path | None = None, resolved: dict | None = None) -> RunResult:
     """Run a config (a path to its YAML, or a loaded :class:`RunConfig`) into ``out``.
 
     Args:
@@ -124,6 +105,10 @@ def run(config: RunConfig | str | Path, out: str | Path | None = None, *, force:
         overrides: dotted keys and values, as ``--set`` gives them (when ``config`` is a path):
             ``{"algorithm.generations": 20}``.
         source: the config's file, for error messages when ``config`` is already loaded.
+        resolved: the loaded config as plain data, when the caller has it (``load_config``'s).
+
+    Returns:
+        The results folder's model, the object its figures and reports were drawn from.
 
     Raises:
         ConfigError: the config is invalid or asks for more than the machine holds.
@@ -134,11 +119,12 @@ def run(config: RunConfig | str | Path, out: str | Path | None = None, *, force:
     if not isinstance(config, RunConfig):
         source = config
         pairs = list(overrides.items()) if isinstance(overrides, dict) else list(overrides)
-        config = load_config(config, pairs, seed=seed)[0]
+        config, resolved = load_config(config, pairs, seed=seed)
     elif seed is not None or overrides:
         raise TypeError("seed and overrides apply to a config file; for a loaded RunConfig "
                         "use dataclasses.replace")
-    resolved = dataclasses.asdict(config)
+    if resolved is None:
+        resolved = dataclasses.asdict(config)
     try:
         check_size(config)
     except ConfigError as error:
@@ -173,37 +159,15 @@ def _run_job(config: RunConfig, resolved: dict, run_dir: RunDirectory, progress:
         if progress:
             print(f"search: Table 1: the paper's four techniques on {config.name}'s task...",
                   file=sys.stderr, flush=True)
-        rows = run_table1(config, resolved, run_dir)
-        if draw:
-            _draw(run_dir.path, progress)
-        return RunResult(run_dir.path, "table1", {}, np.empty((0, 0)), np.empty((0, 2)),
-                         None, None, {}, table1=rows)
-    if run_dir.resumed and run_dir.completed and not extended:
-        return load_result(run_dir.path)
-    run_search(config, resolved, run_dir, progress=progress, threads=threads)
+        result = run_table1(config, resolved, run_dir)
+    elif run_dir.resumed and run_dir.completed and not extended:
+        return load_run(run_dir.path, config, config_text=run_dir.config_text)
+    else:
+        result = run_search(config, resolved, run_dir, progress=progress, threads=threads)
+    result.manifest = run_dir.manifest()
     if draw:
-        _draw(run_dir.path, progress)
-    return load_result(run_dir.path)
-
-
-def load_result(path: Path) -> RunResult:
-    """The :class:`RunResult` of a finished search run, read from its files."""
-    from search.results.files import read_manifest
-    manifest = read_manifest(path) or {}
-    rows = read_csv(path / "pareto.csv")
-    values = np.array([[float(v) for v in row.values()] for row in rows], dtype=float)
-    values = values.reshape(len(rows), -1) if rows else np.empty((0, 2))
-    best = None
-    best_path = path / "best.json"
-    if best_path.exists():
-        best = read_json(best_path)
-    genome = None
-    if best and best.get("genes"):
-        genome = np.array(list(best["genes"].values()), dtype=float)
-    log = read_csv(path / "convergence.csv")
-    convergence = {c: np.array([float(row[c]) for row in log]) for c in LOG_COLUMNS}
-    return RunResult(path, "search", manifest.get("summary", {}), values[:, 2:], values[:, :2],
-                     genome, best, convergence)
+        _draw(result, progress)
+    return result
 
 
 def solution_report(problem: Problem, genome: np.ndarray, refine: int) -> dict:
@@ -299,7 +263,7 @@ def _restore(path: Path, algorithm: Algorithm, archive: Archive) -> tuple[list[d
 
 
 def run_search(config: RunConfig, resolved: dict, run_dir: RunDirectory, progress: bool = True,
-               threads: int | None = None) -> dict:
+               threads: int | None = None) -> Run:
     """Run the search a config describes in ``run_dir`` (resumed when ``run_dir.resumed`` and a
     checkpoint exists); write its files.
 
@@ -311,7 +275,8 @@ def run_search(config: RunConfig, resolved: dict, run_dir: RunDirectory, progres
         threads: evaluator threads (None: all cores); the results do not depend on it.
 
     Returns:
-        A summary: best total work, evaluations, hypervolume, front size, wall time.
+        The run's model (its manifest's ``summary``: best total work, evaluations, hypervolume,
+        front size, wall time).
     """
     problem = build_problem(config, threads)
     reference = hypervolume_reference(config)
@@ -376,16 +341,21 @@ def run_search(config: RunConfig, resolved: dict, run_dir: RunDirectory, progres
 
 def _write_results(config: RunConfig, problem: Problem, archive: Archive, rows: list[dict],
                    run_dir: RunDirectory, reference: tuple[float, float],
-                   elapsed: float) -> dict:
+                   elapsed: float) -> Run:
+    """Write pareto.csv, best.json, best_trajectory.csv, the history CSVs and the manifest's
+    summary; return the run's model, made of what was written."""
     genomes, objectives = archive.front()
     write_csv(run_dir.file("pareto.csv"), ["work", "peak_torque"] + problem.gene_names,
               [list(map(float, f)) + list(map(float, g)) for f, g in zip(objectives, genomes)])
+    front, genes = sorted_front(objectives, genomes)
+    model = Run(run_dir.path, config, {}, convergence_columns(rows), front, genes, {}, problem,
+                config_text=run_dir.config_text or "", curated=curated(run_dir.path))
     if archive.best_genome is None:
         summary = {"best_work": None, "evaluations": archive.evaluations,
                    "message": "no feasible genome was found"}
-        write_json(run_dir.file("best.json"), summary)
+        model.best = write_json(run_dir.file("best.json"), summary)
         run_dir.finish(summary=summary)
-        return summary
+        return model
     best = solution_report(problem, archive.best_genome, config.refine_factor)
     hypervolume_note = reference_note(
         objectives, reference, tuple(MEASURE_UNITS[OBJECTIVES[n]] for n in config.objectives),
@@ -406,10 +376,10 @@ def _write_results(config: RunConfig, problem: Problem, archive: Archive, rows: 
             "work_over_bound": best["total_work"] / bound if bound else None,
             "fine_grid_work_over_bound": (best["fine_grid"]["total_work"] / bound
                                           if bound else None)}
-    write_json(run_dir.file("best.json"), best)
+    model.best = write_json(run_dir.file("best.json"), best)
     write_trajectory_csv(run_dir.file("best_trajectory.csv"), problem.task.times,
                          problem.trajectories(archive.best_genome[None])[0])
-    _write_histories(problem, archive, run_dir)
+    _write_histories(model, run_dir)
     last = rows[-1]
     summary = {"best_work": best["total_work"], "fine_grid_work": best["fine_grid"]["total_work"],
                "best_work_peak_torque": best["max_peak_torque"],
@@ -419,33 +389,25 @@ def _write_results(config: RunConfig, problem: Problem, archive: Archive, rows: 
                "wall_time": elapsed,
                **({"hypervolume_note": hypervolume_note} if hypervolume_note else {})}
     run_dir.finish(summary=summary)
-    return summary
+    return model
 
 
-def _write_histories(problem: Problem, archive: Archive, run_dir: RunDirectory) -> None:
+def _write_histories(run: Run, run_dir: RunDirectory) -> None:
     """history_<which>.csv of the lowest-work, knee and lowest-peak solutions: t, angles,
     speeds, accelerations, torques and power per joint at every sample of the task's grid, t = 0
-    to T (``Problem.history``, what the figures and the explorer draw)."""
-    from search.figures.report import knee_index
-    genomes, objectives = archive.front()
-    chosen = {"best_work": archive.best_genome}
-    knee = knee_index(objectives)
-    if knee is not None:
-        chosen["knee"] = genomes[knee]
-    if len(genomes):
-        chosen["lowest_peak"] = genomes[int(np.argmin(objectives[:, 1]))]
-    for which, genome in chosen.items():
-        history = problem.history(genome)
-        atomic_write_text(run_dir.file(f"history_{which}.csv"), history_csv_text(history))
+    to T: the histories of the run's motions, which its figures and explorer draw too."""
+    for which in run.choices:
+        atomic_write_text(run_dir.file(f"history_{which}.csv"),
+                          history_csv_text(run.motion(which).history))
 
 
-def _draw(path: Path, progress: bool = True) -> None:
+def _draw(result: RunResult, progress: bool = True) -> None:
     """The figures and reports of a finished run, each long phase announced on stderr when
     ``progress``; a figure never fails a run."""
     try:
         from search.figures.draw import draw
-        from search.figures import say_stderr
-        draw(path, say=say_stderr if progress else None)
+        from search.figures.style import say_stderr
+        draw(result, say=say_stderr if progress else None)
     except Exception as error:  # noqa: BLE001 - the results are saved
         print(f"search: warning: figures not drawn: {' '.join(str(error).split())}",
               file=sys.stderr)

@@ -5,7 +5,8 @@ import numpy as np
 
 from search.dynamics import paper
 from search.results.folder import RunDirectory
-from search.results.files import atomic_write_text, write_csv
+from search.results.files import atomic_write_text, csv_dicts, write_csv
+from search.results.reader import Table1Run, curated
 from search.trajectories.paper_table import compute_table1
 
 
@@ -51,15 +52,17 @@ def table1_markdown(rows: dict[str, tuple[float, ...]], blend_duration: float,
     return "\n".join(lines) + "\n"
 
 
-def run_table1(config, resolved: dict, run_dir: RunDirectory) -> dict[str, tuple[float, ...]]:
-    """The ``job: table1`` run: writes table1.csv and table1.md into ``run_dir``."""
+def run_table1(config, resolved: dict, run_dir: RunDirectory) -> Table1Run:
+    """The ``job: table1`` run: writes table1.csv and table1.md into ``run_dir``; returns the
+    folder's model, made of what was written."""
     robot, task = config.robot_model(), config.task_model()
     midpoint = np.radians(config.table1.bilinear_midpoint_deg)
     run_dir.start(resolved, config.seed)
     rows = compute_table1(robot, task, config.table1.blend_duration, midpoint)
-    write_csv(run_dir.file("table1.csv"), ("technique",) + paper.TABLE1_COLUMNS,
-              [(technique,) + values for technique, values in rows.items()])
-    atomic_write_text(run_dir.file("table1.md"),
-                      table1_markdown(rows, config.table1.blend_duration, task.steps))
+    text = write_csv(run_dir.file("table1.csv"), ("technique",) + paper.TABLE1_COLUMNS,
+                     [(technique,) + values for technique, values in rows.items()])
+    markdown = table1_markdown(rows, config.table1.blend_duration, task.steps)
+    atomic_write_text(run_dir.file("table1.md"), markdown)
     run_dir.finish()
-    return rows
+    return Table1Run(run_dir.path, config, csv_dicts(text), markdown,
+                     curated=curated(run_dir.path), manifest=run_dir.manifest())
