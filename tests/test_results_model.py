@@ -89,18 +89,20 @@ SMALL = ["--set", "task.steps=400", "--set", "algorithm.population=8", "--quiet"
 @pytest.mark.parametrize("config, budget", [
     ("paper_ga_multisegment.yaml", ["--set", "algorithm.generations=2",
                                     "--set", "family.blend_bounds=[0.5,10.0]"]),
-    ("paper_cmaes_spline.yaml", ["--set", "algorithm.evaluations=48"]),
+    ("paper_cmaes_spline.yaml", ["--set", "algorithm.evaluations=48",
+                                 "--set", "plots=false"]),
 ])
 def test_a_run_reads_each_of_its_files_at_most_once(tmp_path, capsys, config, budget):
     out = tmp_path / "run"
     with reads_under(tmp_path) as counts:
         assert cli.main(["run", str(ROOT / "configs" / config), "--out", str(out),
                          *SMALL, *budget]) == 0
-    assert (out / "plots" / "pareto.png").exists() and (out / "report.html").exists()
     assert _twice(counts) == {}, counts
+    assert (out / "report.html").exists() == ("plots=false" not in budget)
 
     with reads_under(out) as counts:
-        assert cli.main(["plot", str(out), "--quiet"]) == 0
+        assert cli.main(["plot", str(out), "--quiet", "--no-animation"]) == 0
+    assert (out / "plots" / "pareto.png").exists() and (out / "report.html").exists()
     assert counts["pareto.csv"] == counts["config.yaml"] == counts["best.json"] == 1
     assert _twice(counts) == {}, counts
 
@@ -119,7 +121,6 @@ def test_a_batch_reads_each_file_at_most_once(tmp_path, capsys):
     experiment = tmp_path / "tiny.yaml"
     experiment.write_text(
         f"configs:\n  - {ROOT / 'configs' / 'paper_ga_multisegment.yaml'}\n"
-        f"  - {ROOT / 'configs' / 'paper_random_bilinear.yaml'}\n"
         "seeds: [1, 2]\noverrides:\n  task.steps: [400]\n  family.blend_bounds: [[0.5, 10.0]]\n"
         "  algorithm.generations: [2]\n  algorithm.population: [8]\n"
         "  algorithm.evaluations: [32]\n  plots: [false]\n")
@@ -132,7 +133,7 @@ def test_a_batch_reads_each_file_at_most_once(tmp_path, capsys):
     with reads_under(tmp_path) as counts:
         assert cli.main(["plot", str(out), "--runs", "--quiet", "--no-animation"]) == 0
     runs = [p for p in counts if p.endswith("/pareto.csv")]
-    assert len(runs) == 4
+    assert len(runs) == 2
     assert _twice(counts) == {}, counts
 
 

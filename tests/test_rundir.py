@@ -77,7 +77,7 @@ def test_drawing_a_folder_reads_each_saved_file_once(folders, kind):
 def test_the_techniques_are_computed_once_per_folder(folders, monkeypatch):
     """The paper's four techniques: one computation for a run's figures, report and explorer,
     and one for a whole batch (its techniques are those of its first run's task)."""
-    import search.results.reader
+    import search.results.motions
     import search.runs.table1
     calls = []
     real = search.trajectories.paper_table.reference_trajectories
@@ -87,7 +87,7 @@ def test_the_techniques_are_computed_once_per_folder(folders, monkeypatch):
         return real(*args, **kwargs)
 
     monkeypatch.setattr(search.runs.table1, "reference_trajectories", counting)
-    monkeypatch.setattr(search.results.reader, "reference_trajectories", counting)
+    monkeypatch.setattr(search.results.motions, "reference_trajectories", counting)
     draw(folders["run"], animate=False, say=None)
     assert len(calls) == 1
     calls.clear()
@@ -145,15 +145,15 @@ def test_constraints_are_what_the_config_asks_for():
 
 
 def test_every_file_the_registry_can_produce_is_ours_for_results():
-    """results.FIGURE_NAME decides which files of a plots/ folder are ours (--force clears
-    them, anything else is the user's): every figure file the registry can write matches it."""
+    """results.files.is_figure_file decides which files of a plots/ folder are ours (--force
+    clears them, anything else is the user's): every figure file the registry can write is."""
     from search.figures import registry
-    from search.results.files import FIGURE_NAME, FIGURE_SUFFIXES
+    from search.results.files import FIGURE_SUFFIXES, is_figure_file
     names = registry.file_names(formats=[s.lstrip(".") for s in FIGURE_SUFFIXES])
     assert "history_accel_decel.svg" in names and "motion_knee.gif" in names
     assert "motion_knee.png" not in names and "convergence.gif" not in names
     for name in names:
-        assert FIGURE_NAME.fullmatch(name), name
+        assert is_figure_file(name), name
 
 
 def _candidate_names():
@@ -168,16 +168,18 @@ def _candidate_names():
 
 def test_results_figure_name_matches_nothing_the_registry_cannot_produce():
     from search.figures import registry
-    from search.results.files import FIGURE_NAME
+    from search.results.files import is_figure_file
     wrong = [name for name in _candidate_names()
-             if bool(FIGURE_NAME.fullmatch(name)) != registry.known_file(name)]
+             if is_figure_file(name) != registry.known_file(name)]
     assert not wrong, wrong[:8]
 
 
 def test_the_registry_names_the_functions_that_draw_and_the_folders_that_hold():
     from search.figures import registry
+    import search.figures
     for figure in registry.FIGURES:
-        assert callable(figure.function()) and figure.function().__name__ == figure.draw
+        function = getattr(search.figures, figure.draw)
+        assert callable(function) and function.__name__ == figure.draw
         assert set(figure.folders) <= {rundir.RUN, rundir.TABLE1, rundir.BATCH}
     assert registry.stem("history", "a+a-") == "history_accel_decel"
     with pytest.raises(ValueError, match="registry"):

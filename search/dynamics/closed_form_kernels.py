@@ -53,7 +53,8 @@ import os
 
 import numpy as np
 
-from search.dynamics.evaluation import Evaluation, check_closed_form as _check_closed_form
+from search.dynamics.evaluation import (Evaluation, check_closed_form as _check_closed_form,
+                                        trajectory_batch)
 from search.dynamics.arm import Arm
 
 try:
@@ -541,11 +542,7 @@ def evaluate_fused(q: np.ndarray, dt: float, robot: Arm, threads: int | None = N
         ValueError: bad shapes, a robot that is not 3-link, or threads out of range.
     """
     _require_numba()
-    q = np.ascontiguousarray(q, dtype=np.float64)
-    if q.ndim == 2:
-        q = q[None]
-    if q.ndim != 3 or q.shape[1] < 3:
-        raise ValueError(f"q must have shape (P, N + 1, J) with N + 1 >= 3 samples, got {q.shape}")
+    q = np.ascontiguousarray(trajectory_batch(q))
     _check_closed_form(robot, q.shape[2])
     # One compiled signature for every caller: hand the kernel a read-only view (a new view
     # object; the caller's array and its flags are untouched).

@@ -62,13 +62,14 @@ def finite_differences(q: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray
     return q[:, :-2], qd[:, :-1], qdd
 
 
-def trajectory_batch(q: np.ndarray, n_joints: int) -> np.ndarray:
+def trajectory_batch(q: np.ndarray, n_joints: int | None = None) -> np.ndarray:
     """Joint angles as float64 (P, N + 1, J), (N + 1, J) being P = 1; a ValueError for any
-    other shape, or fewer than the 3 samples the forward differences need."""
+    other shape, fewer than the 3 samples the forward differences need, or (when given)
+    another number of joints than ``n_joints``. The one shape check of every evaluator."""
     q = np.asarray(q, dtype=np.float64)
     if q.ndim == 2:
         q = q[None]
-    if q.ndim != 3 or q.shape[1] < 3 or q.shape[2] != n_joints:
-        raise ValueError(f"q must have shape (P, N + 1, {n_joints}) with N + 1 >= 3 samples, "
-                         f"got {q.shape}")
+    if q.ndim != 3 or q.shape[1] < 3 or (n_joints is not None and q.shape[2] != n_joints):
+        raise ValueError(f"q must have shape (P, N + 1, {n_joints or 'J'}) with N + 1 >= 3 "
+                         f"samples, got {q.shape}")
     return q

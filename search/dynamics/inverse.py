@@ -26,7 +26,8 @@ import numpy as np
 
 from search.dynamics import rne, rne_kernels
 from search.dynamics.arm import Arm
-from search.dynamics.evaluation import Evaluation, check_closed_form, finite_differences
+from search.dynamics.evaluation import (Evaluation, check_closed_form, finite_differences,
+                                        trajectory_batch)
 from search.dynamics.closed_form_kernels import evaluate_fused, numba_available
 from search.dynamics.measures import Measures
 
@@ -192,9 +193,7 @@ def evaluate_numpy(q: np.ndarray, dt: float, robot: Arm) -> Evaluation:
     Returns:
         An :class:`Evaluation` with arrays of shape (P, J).
     """
-    q = np.asarray(q, dtype=float)
-    if q.ndim != 3 or q.shape[1] < 3:
-        raise ValueError(f"q must have shape (P, N + 1, J) with N + 1 >= 3 samples, got {q.shape}")
+    q = trajectory_batch(q)
     _check_closed_form(robot, q.shape[2])
     n_traj, n_samples, n_joints = q.shape
     work = np.empty((n_traj, n_joints))
