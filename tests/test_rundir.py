@@ -78,7 +78,6 @@ def test_the_techniques_are_computed_once_per_folder(folders, monkeypatch):
     """The paper's four techniques: one computation for a run's figures, report and explorer,
     and one for a whole batch (its techniques are those of its first run's task)."""
     import search.results.motions
-    import search.runs.table1
     calls = []
     real = search.trajectories.paper_table.reference_trajectories
 
@@ -86,7 +85,6 @@ def test_the_techniques_are_computed_once_per_folder(folders, monkeypatch):
         calls.append(1)
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(search.runs.table1, "reference_trajectories", counting)
     monkeypatch.setattr(search.results.motions, "reference_trajectories", counting)
     draw(folders["run"], animate=False, say=None)
     assert len(calls) == 1

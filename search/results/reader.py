@@ -362,9 +362,10 @@ def convergence_columns(rows: list[dict]) -> dict[str, np.ndarray]:
 
 
 def sorted_front(objectives: np.ndarray, genes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """A front's objectives (F, 2) and genes (F, D) as float arrays, by increasing work."""
+    """A front's objectives (F, 2) and genes (F, D) as float arrays, by increasing work
+    (``genes``: 2-D, of shape (0, D) for an empty front)."""
     objectives = np.asarray(objectives, dtype=float).reshape(-1, 2)
-    genes = np.asarray(genes, dtype=float).reshape(objectives.shape[0], -1)
+    genes = np.asarray(genes, dtype=float)
     order = np.argsort(objectives[:, 0], kind="stable")
     return objectives[order], genes[order]
 
