@@ -123,7 +123,7 @@ def test_a_batch_reads_each_file_at_most_once(tmp_path, capsys):
         f"configs:\n  - {ROOT / 'configs' / 'paper_ga_multisegment.yaml'}\n"
         "seeds: [1, 2]\noverrides:\n  task.steps: [400]\n  family.blend_bounds: [[0.5, 10.0]]\n"
         "  algorithm.generations: [2]\n  algorithm.population: [8]\n"
-        "  algorithm.evaluations: [32]\n  plots: [false]\n")
+        "  plots: [false]\n")
     out = tmp_path / "batch"
     with reads_under(tmp_path) as counts:
         assert cli.main(["batch", str(experiment), "--out", str(out), "--quiet"]) == 0
