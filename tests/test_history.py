@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from search.cli import main
-from search.figures.report import knee_index
+from search.results.reader import knee_index
 from search.results.files import read_csv
 
 from conftest import ROOT, read_history_csv
