@@ -119,8 +119,8 @@ def test_cmaes_sweep_visits_every_peak_limit_and_meets_them():
     assert stages == {0, 1} and algorithm.limits == sorted(limits, reverse=True)
     x, fitness = algorithm.stage_best
     best = problem.evaluate(algorithm.low + x * (algorithm.high - algorithm.low))
-    assert best.feasible[0] and best.peak_torque[0] <= limits[1]
-    assert fitness == pytest.approx(best.work[0])
+    assert best.feasible[0] and best.second[0] <= limits[1]
+    assert fitness == pytest.approx(best.first[0])
 
 
 def test_cmaes_leaves_numpy_global_random_state_alone():

@@ -160,10 +160,12 @@ def test_objectives_select_the_measures(tmp_path):
                                 problem.robot)
     feasible = got.feasible
     assert feasible.all()
-    np.testing.assert_allclose(got.work, expected.positive_work.sum(1), rtol=RTOL)
-    np.testing.assert_allclose(got.peak_torque, expected.squared_torque.sum(1), rtol=RTOL)
+    np.testing.assert_allclose(got.total("positive_work"), expected.positive_work.sum(1),
+                               rtol=RTOL)
+    np.testing.assert_allclose(got.total("squared_torque"), expected.squared_torque.sum(1),
+                               rtol=RTOL)
     np.testing.assert_allclose(got.evaluation.work, expected.work, rtol=RTOL)  # W still there
-    assert (got.work < got.evaluation.total_work).all()      # W+ < W when a drive brakes
+    assert (got.first < got.evaluation.total_work).all()      # W+ < W when a drive brakes
 
 
 def test_objectives_on_an_analytic_family_use_its_quadrature():
@@ -180,7 +182,7 @@ def test_objectives_on_an_analytic_family_use_its_quadrature():
         got = measured.evaluate(genomes, refine=refine)
         np.testing.assert_allclose(got.evaluation.work, expected.work, rtol=RTOL)
         np.testing.assert_allclose(got.evaluation.peak_torque, expected.peak_torque, rtol=RTOL)
-        assert (got.peak_torque <= got.work).all()           # W+ <= W
+        assert (got.second <= got.first).all()               # W+ <= W
 
 
 @pytest.mark.parametrize("objectives, extra, words", [

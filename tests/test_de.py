@@ -82,7 +82,7 @@ def test_de_lowers_the_work_and_beats_random_search_at_equal_budget():
         "name": "random", "evaluations": budget, "batch_size": budget})])
     genomes = ALGORITHMS["random"](*problem.bounds(), config.algorithm, 1).ask()
     drawn = problem.evaluate(genomes)
-    assert best[-1] < 0.8 * drawn.work[drawn.feasible].min()
+    assert best[-1] < 0.8 * drawn.first[drawn.feasible].min()
 
 
 def test_de_respects_a_torque_limit_by_debs_rules():

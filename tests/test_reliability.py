@@ -36,8 +36,8 @@ def test_non_finite_genomes_are_infeasible_and_lose(nsga2_config):
     objectives = problem.evaluate(genomes)
     assert objectives.feasible.tolist() == [True, False, False]
     assert np.isinf(objectives.violation[1:]).all()
-    assert np.isposinf(objectives.work[1:]).all() and np.isposinf(objectives.peak_torque[1:]).all()
-    assert objectives.work[0] < 1e-3
+    assert np.isposinf(objectives.first[1:]).all() and np.isposinf(objectives.second[1:]).all()
+    assert objectives.first[0] < 1e-3
 
 
 def test_torque_limit_violation_orders_infeasible_genomes(nsga2_config):
@@ -52,14 +52,14 @@ def test_torque_limit_violation_orders_infeasible_genomes(nsga2_config):
     limited = type(problem)(problem.robot, problem.task, problem.family, limit).evaluate(genomes)
     excess = np.maximum(free.peak_torque - np.array(limit), 0).sum(axis=1)
     np.testing.assert_allclose(limited.violation, excess)
-    np.testing.assert_array_equal(limited.work, free.total_work)   # nothing folded in
+    np.testing.assert_array_equal(limited.first, free.total_work)   # nothing folded in
     infeasible = ~limited.feasible
     assert infeasible.any() and limited.feasible.any()
     individuals = make_individuals(genomes, creator.WorkIndividual)
-    set_fitness(individuals, limited.work[:, None], limited.violation)
+    set_fitness(individuals, limited.first[:, None], limited.violation)
     ranked = sorted(range(len(individuals)), key=lambda i: individuals[i].fitness, reverse=True)
     feasible_first = np.flatnonzero(limited.feasible)
-    expected = (feasible_first[np.argsort(limited.work[feasible_first])].tolist()
+    expected = (feasible_first[np.argsort(limited.first[feasible_first])].tolist()
                 + np.flatnonzero(infeasible)[np.argsort(excess[infeasible])].tolist())
     assert ranked == expected
 

@@ -57,7 +57,7 @@ def heavy(tmp_path, **algorithm):
 def scaled(objectives, factor):
     """What CMA-ES reads of ``objectives``, with the objective in units ``factor`` times
     smaller (the constraints as they were)."""
-    return SimpleNamespace(work=objectives.work * factor, peak_torque=objectives.peak_torque,
+    return SimpleNamespace(first=objectives.first * factor, second=objectives.second,
                            violation=objectives.violation, feasible=objectives.feasible)
 
 
@@ -116,7 +116,7 @@ def test_no_infeasible_genome_ranks_ahead_of_a_feasible_one_above_a_million(tmp_
         peak = np.where(kind == 1, limit * rng.uniform(1.01, 2.0, p), limit * 0.9)
         violation = np.select([kind == 2, kind == 3], [rng.uniform(0.1, 5.0, p), np.inf], 0.0)
         work = np.where(kind == 3, np.nan, work)
-        objectives = SimpleNamespace(work=work, peak_torque=peak, violation=violation,
+        objectives = SimpleNamespace(first=work, second=peak, violation=violation,
                                      feasible=violation == 0)
         algorithm.tell(genomes, objectives)
         order = orders[-1]
@@ -202,7 +202,7 @@ def test_a_restored_strategy_counts_flat_generations_as_the_original(tmp_path):
 
     def flat(genomes):
         objectives = problem.evaluate(genomes)
-        return SimpleNamespace(work=np.ones(len(genomes)), peak_torque=objectives.peak_torque,
+        return SimpleNamespace(first=np.ones(len(genomes)), second=objectives.second,
                                violation=np.zeros(len(genomes)),
                                feasible=np.ones(len(genomes), bool))
 

@@ -25,7 +25,7 @@ from search.trajectories.registry import FAMILIES
 from search.dynamics.measures import DEFAULT_OBJECTIVES, OBJECTIVES
 from search.dynamics.arm import Arm
 from search.trajectories.checks import FamilyCheck
-from search.trajectories.registry import family_bounds
+from search.trajectories.protocol import family_bounds
 from search.config.convert import _build, _dotted_problem, set_key
 from search.config.errors import ConfigError, _describe, _unknown
 from search.config.schema import (DT_RANGE, MAX_POSTURE_DEG, MIN_BLEND_STEPS, OPERATORS, AlgorithmConfig, FamilyConfig, RobotConfig, RunConfig, own_keys, robot_model)

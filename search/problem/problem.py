@@ -19,12 +19,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any
 
 import numpy as np
 
 from search.dynamics.inverse import (Evaluation, closed_form_applies, evaluate, measures, sampled_history, torques)
-from search.trajectories.registry import family_bounds, is_analytic
+from search.trajectories.protocol import (Family, KnotFamily, family_bounds, initial_genome,
+                                          is_analytic)
 from search.dynamics.closed_form_kernels import evaluate_knots, numba_available
 from search.dynamics.measures import DEFAULT_OBJECTIVES, OBJECTIVES, Measures, weighted_measures
 from search.dynamics.arm import Arm
@@ -92,15 +92,6 @@ class Objectives:
         (P,), +inf where the evaluation is not finite."""
         return self._finite(self.total(self.names[1]))
 
-    # The tests' names of the two, from when the pair was always W and the peak torque.
-    @property
-    def work(self) -> np.ndarray:
-        return self.first
-
-    @property
-    def peak_torque(self) -> np.ndarray:
-        return self.second
-
     def matrix(self) -> np.ndarray:
         """(first, second objective) as shape (P, 2), for multi-objective selection; the
         violation decides between infeasible genomes, not these values."""
@@ -131,7 +122,8 @@ class Problem:
     Attributes:
         robot: the arm (1 to 6 links; its joint and torque limits are constraints).
         task: the manoeuvre and its grid.
-        family: maps genomes (P, D) to trajectories (P, N + 1, J).
+        family: maps genomes (P, D) to trajectories (P, N + 1, J)
+            (``search.trajectories.protocol``).
         torque_limit: per-joint limits on |Gamma_i| in Nm, or None; combined with the robot's
             ``torque_limits`` (the tighter applies).
         threads: evaluator threads (None: all cores); results do not depend on it.
@@ -140,7 +132,7 @@ class Problem:
 
     robot: Arm
     task: Task
-    family: Any
+    family: Family
     torque_limit: tuple[float, ...] | None = None
     threads: int | None = None
     objectives: tuple[str, str] = field(default=DEFAULT_OBJECTIVES)
@@ -183,9 +175,7 @@ class Problem:
 
     def initial_genome(self) -> np.ndarray:
         """A sensible genome to start a local search from: the straight line."""
-        if self.analytic:
-            return self.family.initial_genome(self.task)
-        return self.family.straight_line_genome(self.task.n_joints)
+        return initial_genome(self.family, self.task)
 
     def decode(self, genomes: np.ndarray) -> dict[str, np.ndarray]:
         """The named parameters of genomes (P, D): the family's own ``decode``."""
@@ -258,7 +248,7 @@ class Problem:
                                               factor=refine)
                 if self.robot.joint_limits is not None:
                     joint_excess = self._joint_excess_of(genomes, task)
-            elif (hasattr(self.family, "knots") and numba_available()
+            elif (isinstance(self.family, KnotFamily) and numba_available()
                     and closed_form_applies(self.robot)
                     and not self.needs_measures and self.robot.joint_limits is None):
                 # The angles are generated inside the kernel from the knots, sample by sample

@@ -7,11 +7,9 @@ reports ask the entry; a new family is a module and one :func:`register` call::
                          keys=frozenset({"amplitude"}), Parameters=MineKeys,
                          description="..."))
 
-A family object (what ``build`` returns) generates joint angles (P, N + 1, J) in rad for genomes
-(P, D): ``trajectories(genomes, task)``, ``decode(genomes, task)``, ``n_genes(J)``,
-``gene_names(J)``; with exact states (``states``, ``quadrature``, ``evaluate``) it is
-*analytic*, with ``bounds(task)`` and ``initial_genome(task)``; else ``bounds(J)`` and
-``straight_line_genome(J)``, and it is evaluated on the task's grid.
+What ``build`` returns is a family object: :mod:`search.trajectories.protocol` defines what it
+gives (``Family``: genomes (P, D) to joint angles (P, N + 1, J) in rad; ``AnalyticFamily`` where
+it has exact states and a quadrature of its own).
 """
 from __future__ import annotations
 
@@ -22,6 +20,7 @@ from typing import Any, Callable
 from search.dynamics.quadrature import CHUNK_SAMPLES as STATE_CHUNK_SAMPLES
 from search.trajectories.checks import FamilyCheck, check_dense, check_spline, check_via_points
 from search.trajectories.dense import DenseSpline
+from search.trajectories.protocol import Family
 from search.trajectories.spline import ViaSpline
 from search.trajectories.via_points import MultiSegment
 
@@ -58,7 +57,7 @@ class FamilyEntry:
     """
 
     name: str
-    build: Callable[[Any], Any]
+    build: Callable[[Any], Family]
     keys: frozenset[str]
     description: str = ""
     via_points: int | None = None
@@ -70,17 +69,6 @@ class FamilyEntry:
     memory_what: str = ""
     seconds: Callable[[Any, int, int, int], dict[str, float]] | None = None
     gene_key: Callable[[str], str] | None = None
-
-
-def is_analytic(family: Any) -> bool:
-    """Whether a family has exact states and a quadrature of its own (its ``bounds`` and
-    initial genome then take the task)."""
-    return hasattr(family, "states")
-
-
-def family_bounds(family: Any, task: Any):
-    """(low, high) gene bounds of a family on a task, shape (D,) each."""
-    return family.bounds(task) if is_analytic(family) else family.bounds(task.n_joints)
 
 
 # -- the shipped families' costs, measured on one core of a 2-core AMD EPYC VM (numpy with one
