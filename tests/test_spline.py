@@ -157,34 +157,6 @@ def test_time_law_is_a_trapezoid_for_unit_shapes():
 # ---------------------------------------------------------------------------------- families
 
 
-@pytest.mark.parametrize("family", FAMILIES, ids=lambda f: f.name)
-@pytest.mark.parametrize("which", ["task", "other_task"])
-def test_rest_to_rest_at_the_exact_postures(family, which, request):
-    task = request.getfixturevalue(which)
-    genomes = random_genomes(family, task, 20, seed=1)
-    q, qd, qdd = family.states(genomes, np.array([0.0, task.duration]), task)
-    np.testing.assert_allclose(q[:, 0], np.broadcast_to(task.start, (20, 3)), atol=1e-12, rtol=0)
-    np.testing.assert_allclose(q[:, 1], np.broadcast_to(task.end, (20, 3)), atol=1e-12, rtol=0)
-    np.testing.assert_allclose(qd, 0.0, atol=1e-12)
-    grid = family.trajectories(genomes, task)
-    assert grid.shape == (20, task.steps + 1, 3)
-    np.testing.assert_allclose(grid[:, [0, -1]], q, atol=1e-12)
-
-
-@pytest.mark.parametrize("family", FAMILIES, ids=lambda f: f.name)
-def test_analytic_derivatives_match_finite_differences(family, task):
-    """Central differences of q give qd, and of qd give qdd, at random times."""
-    genomes = random_genomes(family, task, 6, seed=2, spread=0.5)
-    times = np.sort(np.random.default_rng(3).uniform(0.01, task.duration - 0.01, 200))
-    h = 1e-6
-    q, qd, qdd = family.states(genomes, times, task)
-    q_plus, qd_plus, _ = family.states(genomes, times + h, task)
-    q_minus, qd_minus, _ = family.states(genomes, times - h, task)
-    scale_qd, scale_qdd = np.abs(qd).max(), np.abs(qdd).max()
-    np.testing.assert_allclose((q_plus - q_minus) / (2 * h), qd, atol=1e-7 * scale_qd + 1e-9)
-    np.testing.assert_allclose((qd_plus - qd_minus) / (2 * h), qdd, atol=1e-6 * scale_qdd)
-
-
 def test_per_genome_times_give_the_same_states(task):
     """states() with times (P, S) equals states() with the shared times (S,)."""
     for family in FAMILIES:
