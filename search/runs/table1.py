@@ -1,4 +1,6 @@
-"""The paper's Table 1: the four fixed techniques on the paper's task, beside the published values."""
+"""The Table 1 job (``job: table1``): the paper's four techniques computed on its task
+(:mod:`search.trajectories.paper_table`), written beside the published values as CSV and
+Markdown into a results folder."""
 from __future__ import annotations
 
 import numpy as np

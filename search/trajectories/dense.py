@@ -4,8 +4,8 @@ Its knots' times crowd towards t = 0 and t = T, where a low-work motion's pushes
 are the joints' accelerations at the knots, which CMA-ES can drive (knot angles 0.2 s apart
 cannot). Like :class:`search.trajectories.spline.ViaSpline` it gives exact states at any time and
 integrates its work on its own Gauss-Legendre quadrature; :mod:`search.trajectories.spline` says
-why there are two such families, how their gene bounds scale with the task, and the methods
-each family has.
+why there are two such families and how their gene bounds scale with the task,
+:mod:`search.trajectories.protocol` what each family gives.
 """
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""The paper's Table 1: the four fixed techniques on its task, beside the published values."""
+"""The numbers of the paper's Table 1: the four fixed techniques' works and peak torques on a
+task (:func:`compute_table1`); :mod:`search.runs.table1` writes them beside the published ones."""
 from __future__ import annotations
 
 import numpy as np

@@ -1,9 +1,10 @@
-"""Smooth trajectory families with analytic derivatives: the via-point spline, and the splines,
-time laws and quadrature it shares with the dense spline (:mod:`search.trajectories.dense`).
+"""The via-point spline family (:class:`ViaSpline`, ``spline``), and the splines, time laws and
+quadrature helpers it shares with the dense family (:mod:`search.trajectories.dense`).
 
-Both families give exact angles, velocities and accelerations at any time (``states``), start and
-end at rest at the task's postures exactly, and come with their own quadrature rule
-(``quadrature``): a composite Gauss-Legendre rule cut at every breakpoint of the trajectory
+Both analytic families (``search.trajectories.protocol.AnalyticFamily``) give exact angles,
+velocities and accelerations at any time (``states``), start and end at rest at the task's
+postures exactly, and come with their own quadrature rule (``quadrature``): a composite
+Gauss-Legendre rule cut at every breakpoint of the trajectory
 (:func:`search.dynamics.quadrature.gauss_legendre`). Their objective (``evaluate``) is therefore
 the work integral itself, resolved inside every phase however short, not a sum over a time grid
 that a sharp push could slip between.
@@ -11,15 +12,11 @@ that a sharp push could slip between.
 Why two families. A low-work motion on a long manoeuvre is a short push, a torque-free coast
 along a geodesic of the inertia metric, and a short stop. The coast needs a smooth path; the
 push and the stop need each joint to have its own timing (a shared time law pushes every joint
-along the path tangent at once, and some joint then brakes while the others push).
-
-* :class:`ViaSpline` (``spline``): a cubic spline path through K via points, followed by each
-  joint with its own time law: a speed profile that ramps up over a searched duration with a
-  searched shape, cruises, and ramps down (a trapezoid when the shape genes are 1).
-* :class:`search.trajectories.dense.DenseSpline` (``dense``): every joint a cubic spline in time
-  through many knots whose times crowd towards t = 0 and t = T, where the pushes happen; its genes
-  are the joints' accelerations at the knots, which CMA-ES can drive (knot angles 0.2 s apart
-  cannot).
+along the path tangent at once, and some joint then brakes while the others push). The spline
+here is a cubic spline path through K via points, followed by each joint with its own time law:
+a speed profile that ramps up over a searched duration with a searched shape, cruises, and ramps
+down (a trapezoid when the shape genes are 1). The dense family makes every joint a cubic spline
+in time through many knots crowded towards t = 0 and t = T, where the pushes happen.
 
 Gene bounds scale with the task, never with a joint's own displacement (which starves joints
 that move little): via angles may swing ``swing`` times the largest joint displacement D away
@@ -28,11 +25,7 @@ and durations are fractions of T with a floor of a few time steps of the task's 
 shortest feature a family can make, so that grid-based cross-checks resolve it too). Genomes
 are (P, D) arrays in the gene order of ``gene_names``; angles in rad, durations in s.
 
-Each family has: ``n_genes(J)``, ``gene_names(J)``, ``bounds(task)``, ``initial_genome(task,
-path=None)``, ``decode(genomes, task)`` (named parameters), ``states(genomes, times, task)``
-(exact q, qd, qdd), ``quadrature(genomes, task)`` (nodes and weights of its work integral),
-``evaluate(genomes, task, robot)`` (work and peaks on that quadrature) and
-``trajectories(genomes, task)`` (angles on the task's grid, for the grid evaluators).
+What each family gives, with shapes and units: :mod:`search.trajectories.protocol`.
 """
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""Trajectory families: the paper's four fixed techniques and the genome-driven families.
+"""The paper's four fixed techniques (a+a-, cos_var, linear, bilinear) and the blended
+via-point paths they and the via-point families (:mod:`search.trajectories.via_points`) share.
 
 Every generator is batch first: it returns joint angles of shape (P, N + 1, J) in rad on the
 task's time grid, with no Python loop over trajectories or samples.

@@ -1,23 +1,10 @@
-"""Trajectory families: the paper's four fixed techniques and the genome-driven families.
+"""The via-point families (:class:`MultiSegment`: ``multisegment``, and ``bilinear``, one via
+point): straight lines through K via points, blended, on the task's grid.
 
-Every generator is batch first: it returns joint angles of shape (P, N + 1, J) in rad on the
-task's time grid, with no Python loop over trajectories or samples.
-
-Blended via-point paths
------------------------
-The linear, bilinear and multi-segment trajectories share one construction. Take the piecewise
-linear path through knots (tau_0, theta_0), ..., (tau_M, theta_M), held constant before tau_0 and
-after tau_M, with tau_0 = b/2 and tau_M = T - b/2, and average it over a sliding window of width b
-(the blend duration). Each corner becomes a parabolic blend of duration b centred on its knot, so:
-
-* the motion starts at rest at t = 0 and arrives at rest at t = T, at the exact end postures;
-* the accelerations are bounded (piecewise constant), the velocities continuous;
-* with no interior knot it is the classic linear segment with parabolic blends, and with
-  b = T/2 it is exactly the paper's a+a- technique (eq. 7 with p = 1/2);
-* an interior corner is cut (the path passes near, not through, an interior knot), as in
-  Craig's via-point scheme.
-
-The window average of the path is computed in closed form from its antiderivative.
+A genome (P, D) gives joint angles (P, N + 1, J) in rad on the task's time grid, with no Python
+loop over trajectories or samples: the blended path of
+:func:`search.trajectories.techniques.blended_path` (that module says how the blends are made)
+through the knots the genes place.
 """
 from __future__ import annotations
 
