@@ -71,11 +71,11 @@ class BoundNotApplicable(ValueError):
 
 def not_applicable_reason(arm: Arm) -> str | None:
     """Why the bound d^2 / T^2 does not hold for ``arm`` (an arm with gravity), or None."""
-    gravity = float(getattr(arm, "gravity", 0.0))
+    gravity = float(arm.gravity)
     if gravity == 0.0:
         return None
     return (f"no lower bound on W in the vertical plane: the bound d^2/T^2 holds for an arm in "
-            f"the horizontal plane (gravity 0) only, and {getattr(arm, 'name', 'this arm')!r} "
+            f"the horizontal plane (gravity 0) only, and {arm.name!r} "
             f"has gravity {gravity:g} m/s^2, whose potential energy can pay for part of a motion")
 
 

@@ -89,7 +89,7 @@ def robot_coefficients(arm: Arm) -> np.ndarray:
         float64 array (a11_1, a22_0, a33, k12, k1, k2, h1, h2), all in kg m^2.
     """
     _check_closed_form(arm, arm.n_joints)
-    if not getattr(arm, "is_paper_model", True):
+    if not arm.is_paper_model:
         raise ValueError(f"the closed-form kernel is for 3 homogeneous bars in the horizontal "
                          f"plane without payload; {arm.name!r} is not one: use "
                          f"search.dynamics.rne_kernels (or search.dynamics.inverse.evaluate, "

@@ -40,7 +40,7 @@ CHUNK_SAMPLES = 1 << 17
 def closed_form_applies(arm: Arm) -> bool:
     """Whether the paper's closed form (eq. 2-4) describes ``arm``: its model of 3 homogeneous
     bars in the horizontal plane without payload (limits do not matter)."""
-    return bool(getattr(arm, "is_paper_model", arm.n_joints == 3))
+    return arm.is_paper_model
 
 
 def _check_closed_form(arm: Arm, n_joints: int) -> None:

@@ -162,7 +162,7 @@ class Problem:
     def torque_limits(self) -> np.ndarray | None:
         """Per-joint limits on max_t |Gamma_i| in Nm, shape (J,): the tighter of the robot's and
         ``torque_limit`` (inf for a joint neither limits); None when neither gives any."""
-        return _limits(self.torque_limit, getattr(self.robot, "torque_limits", None))
+        return _limits(self.torque_limit, self.robot.torque_limits)
 
     @property
     def needs_measures(self) -> bool:
