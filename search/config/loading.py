@@ -36,6 +36,71 @@ def _under(key: str, ancestor: str) -> bool:
     return key == ancestor or key.startswith((ancestor + ".", ancestor + "["))
 
 
+class _Origins:
+    """Where a config's values came from, so that an error names the file, the key and the line:
+    the config file's lines, the overrides applied to it, the robot file inlined into it."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        self.lines: dict[str, int] = {}
+        self.overridden: list[tuple[str, str]] = []   # (dotted key, where its value came from)
+        self.robot_file: tuple[Path, dict[str, int]] | None = None  # robot came from a file
+
+    def fail(self, key: str, message: str, line: int | None = None) -> ConfigError:
+        """The error of ``key``: on the override that set it, else on the robot file's line
+        (a ``robot.*`` key from one), else on the config's line."""
+        for dotted, label in reversed(self.overridden):
+            if key and (_under(key, dotted) or _under(dotted, key)):
+                if dotted == "robot" and self.robot_file and key.startswith("robot."):
+                    break  # the override named a robot file: the value is from that file
+                error = ConfigError(self.path, key, f"{message} (from {label})")
+                error.override = dotted
+                return error
+        if self.robot_file and key.startswith("robot."):
+            robot_path, robot_lines = self.robot_file
+            return ConfigError(robot_path, key, message,
+                               line if line is not None else _line_of(robot_lines, key[6:]))
+        return ConfigError(self.path, key, message,
+                           line if line is not None else _line_of(self.lines, key))
+
+    def inline_robot(self, data: dict) -> None:
+        """Replace a ``robot`` naming a file (relative to the config's folder) by its keys."""
+        robot = data.get("robot")
+        if not isinstance(robot, str):
+            return
+        robot_path = Path(robot) if Path(robot).is_absolute() else self.path.parent / robot
+
+        def fail_robot(key: str, message: str, line: int | None = None) -> ConfigError:
+            if line is None:  # the file itself is the problem: point at the key naming it
+                return self.fail("robot", f"robot file {robot_path}: {message}")
+            return ConfigError(robot_path, f"robot.{key}" if key else "robot", message, line)
+
+        robot_data, robot_node = _read_yaml(robot_path, fail_robot)
+        if not isinstance(robot_data, dict):
+            raise ConfigError(robot_path, "robot", "expected a mapping with masses and lengths, "
+                              f"got {_describe(robot_data)}")
+        data["robot"] = robot_data
+        self.robot_file = (robot_path, _key_lines(robot_node))
+
+    def apply(self, data: dict, overrides: typing.Sequence[tuple[str, Any]],
+              seed: int | None) -> None:
+        """Set each override's key in ``data`` (a ``robot.*`` one in the robot file's values),
+        then the seed, remembering where each came from."""
+        for key, value in overrides:
+            problem = _dotted_problem(key)
+            if problem:
+                raise ConfigError(self.path, "override", problem)
+            if key.startswith("robot."):
+                self.inline_robot(data)  # so that robot.* overrides edit the robot file's values
+            elif key == "robot":
+                self.robot_file = None
+            set_key(data, key, copy.deepcopy(value))   # later overrides edit data, not the caller's
+            self.overridden.append((key, f"override {key}"))
+        if seed is not None:
+            data["seed"] = seed
+            self.overridden.append(("seed", "--seed"))
+
+
 def load_config(path: str | Path, overrides: typing.Sequence[tuple[str, Any]] = (),
                 seed: int | None = None,
                 shared: typing.Sequence[tuple[str, Any]] = (),
@@ -63,72 +128,24 @@ def load_config(path: str | Path, overrides: typing.Sequence[tuple[str, Any]] = 
         from an override names it (and has no line); one from the robot file names that file.
     """
     path = Path(path)
-    lines: dict[str, int] = {}
-    overridden: list[tuple[str, str]] = []        # (dotted key, where its value came from)
-    robot_file: list[tuple[Path, dict[str, int]]] = []  # set when robot came from a file
-
-    def fail(key: str, message: str, line: int | None = None) -> ConfigError:
-        for dotted, label in reversed(overridden):
-            if key and (_under(key, dotted) or _under(dotted, key)):
-                if dotted == "robot" and robot_file and key.startswith("robot."):
-                    break  # the override named a robot file: the value is from that file
-                error = ConfigError(path, key, f"{message} (from {label})")
-                error.override = dotted
-                return error
-        if robot_file and key.startswith("robot."):
-            robot_path, robot_lines = robot_file[0]
-            return ConfigError(robot_path, key, message,
-                               line if line is not None else _line_of(robot_lines, key[6:]))
-        return ConfigError(path, key, message, line if line is not None else _line_of(lines, key))
-
-    def inline_robot() -> None:
-        robot = data.get("robot")
-        if not isinstance(robot, str):
-            return
-        robot_path = Path(robot) if Path(robot).is_absolute() else path.parent / robot
-
-        def fail_robot(key: str, message: str, line: int | None = None) -> ConfigError:
-            if line is None:  # the file itself is the problem: point at the key naming it
-                return fail("robot", f"robot file {robot_path}: {message}")
-            return ConfigError(robot_path, f"robot.{key}" if key else "robot", message, line)
-
-        robot_data, robot_node = _read_yaml(robot_path, fail_robot)
-        if not isinstance(robot_data, dict):
-            raise ConfigError(robot_path, "robot", "expected a mapping with masses and lengths, "
-                              f"got {_describe(robot_data)}")
-        data["robot"] = robot_data
-        robot_file[:] = [(robot_path, _key_lines(robot_node))]
-
+    origins = _Origins(path)
+    fail = origins.fail
     data, node = _read_yaml(path, fail, text)
-    lines.update(_key_lines(node))
+    origins.lines.update(_key_lines(node))
     if data is None:
         data = {}
     if not isinstance(data, dict):
         raise fail("", f"expected a mapping of keys at the top level, got {_describe(data)}")
     if shared:
-        shared = _applicable(shared, data, overrides)
-        overrides = list(shared) + list(overrides)
-    for key, value in overrides:
-        problem = _dotted_problem(key)
-        if problem:
-            raise ConfigError(path, "override", problem)
-        if key.startswith("robot."):
-            inline_robot()  # so that robot.* overrides edit the robot file's values
-        elif key == "robot":
-            robot_file.clear()
-        set_key(data, key, copy.deepcopy(value))   # later overrides edit data, not the caller's
-        overridden.append((key, f"override {key}"))
-    if seed is not None:
-        data["seed"] = seed
-        overridden.append(("seed", "--seed"))
-    inline_robot()
+        overrides = list(_applicable(shared, data, overrides)) + list(overrides)
+    origins.apply(data, overrides, seed)
+    origins.inline_robot(data)
     data.setdefault("name", path.stem)
     _refuse_foreign_keys(data, fail)
     config = _build(RunConfig, data, "", fail)
     config = _check_consistency(config, data, fail)
     _check_applicable(config, data, fail)
-    resolved = dataclasses.asdict(config)
-    return config, resolved
+    return config, dataclasses.asdict(config)
 
 
 def _reads(job: str, algorithm: str, family_name: str) -> dict[str, frozenset[str] | None]:
