@@ -40,3 +40,12 @@ def test_an_example_registers_its_entry_and_runs(tmp_path, title):
     folders = [path for path in (tmp_path / "results").iterdir()]
     assert len(folders) == 1 and (folders[0] / "pareto.csv").exists()
     assert (folders[0] / "best.json").exists() and result.stdout.strip()
+
+
+def test_the_architecture_table_names_every_module():
+    architecture = (ROOT / "README.md").read_text().split("## Architecture", 1)[1]
+    missing = [str(path.relative_to(ROOT)) for path in sorted((ROOT / "search").rglob("*.py"))
+               if path.name not in ("__init__.py", "__main__.py")
+               and f"`{path.name}`" not in architecture
+               and f"/{path.name}`" not in architecture]
+    assert missing == []
