@@ -159,7 +159,7 @@ def _candidate_names():
     """Names a plots/ folder might hold: the registry's, and near misses of them."""
     from search.figures import registry
     from search.results.files import FIGURE_SUFFIXES
-    words = [figure.kind for figure in registry.FIGURES]
+    words = list(registry.FIGURES)
     names = list(registry.NAMES) + ["solution", "a+a-", "best", "trajectory"]
     return [f"{word}{tail}{suffix}" for word in words for suffix in sorted(FIGURE_SUFFIXES)
             for tail in ["", *(f"_{name}" for name in names)]]
@@ -173,12 +173,11 @@ def test_results_figure_name_matches_nothing_the_registry_cannot_produce():
     assert not wrong, wrong[:8]
 
 
-def test_the_registry_names_the_functions_that_draw_and_the_folders_that_hold():
+def test_each_registered_figure_owns_its_drawing_and_the_folders_that_hold_it():
     from search.figures import registry
-    import search.figures
-    for figure in registry.FIGURES:
-        function = getattr(search.figures, figure.draw)
-        assert callable(function) and function.__name__ == figure.draw
+    assert list(registry.FIGURES)[:3] == ["table1_bars", "batch_convergence", "batch_final"]
+    for figure in registry.FIGURES.values():
+        assert callable(figure.draw)
         assert set(figure.folders) <= {rundir.RUN, rundir.TABLE1, rundir.BATCH}
     assert registry.stem("history", "a+a-") == "history_accel_decel"
     with pytest.raises(ValueError, match="registry"):

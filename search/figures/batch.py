@@ -20,17 +20,16 @@ import numpy as np
 from matplotlib.lines import Line2D
 
 from search.problem.pareto import non_dominated_2d
-from search.results.reader import Batch, Group, ResultsDirError, knee_index
+from search.results.reader import Group, ResultsDirError, knee_index
 from search.figures.marks import (draw_levels, label_levels, level_handles, mark_bound, mark_choice, mark_techniques, pareto_axes, ratio_text, reference_levels)
-from search.figures.registry import stem
-from search.figures.run import run_solution
-from search.figures.style import (BOUND_COLOR, GROUP_COLORS, STYLE, TECHNIQUE_DASHES, Say, check_formats, group_style, log_axis, log_if_spans, new_figure, num, plt, save, say_stderr, sci, technique_color, tell, wrap)
-from search.figures.trajectory import solution_figures, technique_objectives
+from search.results.files import figure_name
+from search.figures.style import (BOUND_COLOR, GROUP_COLORS, STYLE, TECHNIQUE_DASHES, Say, group_style, log_axis, log_if_spans, new_figure, num, plt, save, sci, technique_color, tell, wrap)
+from search.figures.trajectory import technique_objectives
 
 __all__ = ["MixedReferencesError", "batch_references", "check_references", "median_front",
            "batch_convergence_figure", "plot_batch_convergence", "batch_final_figure",
            "plot_batch_final",
-           "batch_pareto_figure", "plot_batch_pareto", "draw_batch"]
+           "batch_pareto_figure", "plot_batch_pareto"]
 
 
 class MixedReferencesError(ResultsDirError):
@@ -177,13 +176,13 @@ def batch_convergence_figure(groups: list[Group], title: str, say: Say | None = 
 
 def plot_batch_convergence(groups: list[Group], out: Path, formats: Sequence[str],
                            title: str, say: Say | None = None) -> list[Path]:
-    return save(batch_convergence_figure(groups, title, say), out, stem("batch_convergence"),
-                formats)
+    return save(batch_convergence_figure(groups, title, say), out,
+                figure_name("batch_convergence"), formats)
 
 
 def plot_batch_final(groups: list[Group], out: Path, formats: Sequence[str],
                      title: str) -> list[Path]:
-    return save(batch_final_figure(groups, title), out, stem("batch_final"), formats)
+    return save(batch_final_figure(groups, title), out, figure_name("batch_final"), formats)
 
 
 def batch_final_figure(groups: list[Group], title: str):
@@ -311,32 +310,4 @@ def batch_pareto_figure(groups: list[Group], title: str):
 
 def plot_batch_pareto(groups: list[Group], out: Path, formats: Sequence[str],
                       title: str) -> list[Path]:
-    return save(batch_pareto_figure(groups, title), out, stem("batch_pareto"), formats)
-
-
-def draw_batch(batch: Batch, formats: Sequence[str] = ("png",), animate: bool = True,
-               say: Say | None = say_stderr) -> list[Path]:
-    """The batch figures, into ``batch.path/plots`` (its runs' own: :func:`draw_run`).
-
-    Args:
-        animate: write the GIF of the batch's lowest-work motion.
-        say: where the lines announcing the long phases (and a skipped hypervolume panel) go.
-    """
-    formats = check_formats(formats)
-    groups = batch.groups
-    out = batch.path / "plots"
-    title = batch.name
-    tell(say, f"drawing the batch figures of {batch.path} (convergence, final works, fronts, "
-              f"the best run's motion)...")
-    paths = plot_batch_convergence(groups, out, formats, title, say)
-    paths += plot_batch_final(groups, out, formats, title)
-    paths += plot_batch_pareto(groups, out, formats, title)
-    finished = [r for r in batch.runs if r.has_best]
-    if finished:
-        best = min(finished, key=lambda r: r.best["total_work"])
-        solution = run_solution(best, "best_work")
-        label = f"{best.path.parent.name}, {best.path.name}"
-        paths += solution_figures(solution, best.config, out, formats,
-                                  f"lowest-work run of the batch ({label})", animate=animate,
-                                  say=say)
-    return paths
+    return save(batch_pareto_figure(groups, title), out, figure_name("batch_pareto"), formats)

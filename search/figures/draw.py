@@ -11,12 +11,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Sequence
 
-from search.figures.batch import draw_batch
+from search.figures.catalogue import draw_batch, draw_run, draw_table1
 from search.figures.explorer import write_explorer
 from search.figures.report import write_report
-from search.figures.run import draw_run, draw_solution
+from search.figures.run import draw_solution
 from search.figures.style import Say, check_formats, say_stderr
-from search.figures.table1 import draw_table1
 from search.results.reader import BATCH, RUN, TABLE1, Folder, Run, as_folder, load_run
 
 

@@ -1,13 +1,14 @@
 """The one registry of figures: every file the figures write into a results folder's ``plots/``.
 
-Each :class:`Figure` of ``FIGURES`` says which stem (or stem pattern) it is written under, which
-kinds of results folder hold it, its suffixes, its caption in ``report.md``, and the function of
-``search.figures`` that draws it. The drawing code takes its file stems from here (:func:`stem`
-refuses one the registry does not know), ``report.md`` lists the files of ``plots/`` it
-recognises (:func:`figure_files`) with their captions (:func:`caption`), in the registry's
-order. Which file names a figure can have (its kind, whether it is drawn per solution, its
-suffixes) is ``search.results.files.FIGURE_KINDS``, the layer below, which also decides which
-files of a ``plots/`` folder are ours; each entry here takes them from there.
+Each :class:`Figure` of ``FIGURES`` owns the function that draws it (from the folder's model,
+into its ``plots/``), the kinds of results folder it is drawn for, its file names (a stem, or
+one stem per solution; its suffixes) and its caption in ``report.md``. Adding a figure is a
+drawing function and one :func:`register` call, from any module, after import:
+``draw_run``, ``draw_table1`` and ``draw_batch`` (``search.figures.catalogue``, which registers
+the shipped figures) draw every registered figure of their folder's kind, in the registry's
+order, ``report.md`` lists the files of ``plots/`` it recognises (:func:`figure_files`) with their
+captions (:func:`caption`) in the same order, and ``--force`` counts their files as ours
+(``search.results.files.register_figure_kind``, the layer below, which holds the names).
 
 Per-solution figures (``history``, ``stick``, ``motion``) are written as ``<kind>_<name>`` for
 a run's solutions (``best_work``, ``knee``, ``lowest_peak``) and the paper's techniques (by
@@ -19,18 +20,23 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Callable, Sequence
 
-from search.results.files import (ANIMATED_SUFFIXES, FIGURE_KINDS, FIGURE_SOLUTIONS,
-                                  FIGURE_SUFFIXES, TECHNIQUE_SLUGS, figure_stem, is_figure_file)
+from search.results.files import (ANIMATED_SUFFIXES, FIGURE_SOLUTIONS, FIGURE_SUFFIXES,
+                                  STATIC_SUFFIXES, TECHNIQUE_SLUGS, figure_name, figure_stem,
+                                  is_figure_file, register_figure_kind,
+                                  unregister_figure_kind)
 from search.results.reader import BATCH, RUN, TABLE1
 
-__all__ = ["Figure", "FIGURES", "TECHNIQUE_SLUGS", "NAMES", "slug", "stem", "parse",
-           "known_figure", "known_file", "file_names", "caption", "figure_files",
-           "written_summary"]
+__all__ = ["Figure", "FIGURES", "TECHNIQUE_SLUGS", "NAMES", "register", "unregister",
+           "figures_of", "draw_figures", "slug", "stem", "parse", "known_figure", "known_file",
+           "file_names", "caption", "figure_files", "written_summary"]
 
 #: The names a per-solution figure is drawn for: a run's solutions, then the techniques' slugs.
 NAMES = FIGURE_SOLUTIONS
+
+#: The kinds of results folder a figure can be drawn for.
+FOLDER_KINDS = (RUN, TABLE1, BATCH)
 
 
 def slug(name: str) -> str:
@@ -45,33 +51,41 @@ class Figure:
     Attributes:
         kind: its stem, or for a per-solution figure the prefix of its stems (``history`` for
             ``history_knee``).
-        folders: the kinds of results folder whose ``plots/`` hold it.
-        draw: the name of the function of ``search.figures`` that draws it.
+        folders: the kinds of results folder (``run``, ``table1``, ``batch``) it is drawn for.
+        draw: ``draw(folder, out, formats)`` draws it from the folder's model
+            (``search.results.reader``: ``Run``, ``Table1Run`` or ``Batch``) into the folder
+            ``out`` in each of ``formats`` (``png``, ``svg``, ``pdf``; a GIF is a GIF) and
+            returns the files written (none: nothing to draw for this folder).
         caption: its caption; ``{solution}`` stands for the solution of a per-solution figure.
+        per_solution: one file per solution, ``<kind>_<name>`` for each of ``NAMES``.
+        suffixes: its file suffixes (static figures in any requested format; GIF animations).
         folder_captions: the caption in a kind of folder where it differs.
         constrained_note: added to the caption for a run that has constraints.
+        says: ``draw`` also takes ``say=``, where its long phases announce themselves.
     """
 
     kind: str
     folders: tuple[str, ...]
-    draw: str
+    draw: Callable[..., list[Path]]
     caption: str
+    per_solution: bool = False
+    suffixes: tuple[str, ...] = STATIC_SUFFIXES
     folder_captions: dict[str, str] = field(default_factory=dict)
     constrained_note: str = ""
+    says: bool = False
 
     def __post_init__(self) -> None:
-        if self.kind not in FIGURE_KINDS:
-            raise ValueError(f"figure {self.kind!r}: not in search.results.files.FIGURE_KINDS")
+        unknown = [kind for kind in self.folders if kind not in FOLDER_KINDS]
+        if unknown or not self.folders:
+            raise ValueError(f"figure {self.kind!r}: folders must be some of "
+                             f"{list(FOLDER_KINDS)}, not {list(self.folders)}")
+        if not callable(self.draw):
+            raise ValueError(f"figure {self.kind!r}: draw must be a function")
 
     @property
-    def per_solution(self) -> bool:
-        """One file per solution, ``<kind>_<name>`` for each of ``NAMES``."""
-        return FIGURE_KINDS[self.kind][0]
-
-    @property
-    def suffixes(self) -> tuple[str, ...]:
-        """Its file suffixes (static figures in any requested format; GIF animations)."""
-        return FIGURE_KINDS[self.kind][1]
+    def animated(self) -> bool:
+        """Only animations (GIFs), which a drawing without animations skips."""
+        return set(self.suffixes) <= set(ANIMATED_SUFFIXES)
 
     def stems(self) -> tuple[str, ...]:
         """Every stem this figure can be written under."""
@@ -80,67 +94,60 @@ class Figure:
         return (self.kind,)
 
 
-_HISTORY = ("Time histories of {solution}: joint angles, joint speeds, and the torque of each "
-            "joint in a panel of its own scale (as the paper's Figs. 2-16; below it, zoomed, when "
-            "the blends' spikes dwarf the rest). Shaded: the parabolic blends (when they overlap "
-            "or cover most of the motion, dotted lines mark their centres instead).")
+#: Every registered figure by kind, in the order they are drawn and report.md shows them.
+FIGURES: dict[str, Figure] = {}
 
-#: Every figure, in the order report.md shows them.
-FIGURES = (
-    Figure("table1_bars", (TABLE1,), "plot_table1_bars",
-           "Table 1: our values (solid) beside the paper's (hatched), per technique; labels "
-           "give our relative deviation."),
-    Figure("batch_convergence", (BATCH,), "plot_batch_convergence",
-           "Median across seeds of the best total work (top; the paper's techniques dashed, the "
-           "lower bound on W dotted) and of the hypervolume (bottom, drawn only when every run "
-           "has the same reference point) against evaluations (log scale: budgets differ by "
-           "orders of magnitude), with interquartile bands, one line and colour per group."),
-    Figure("batch_final", (BATCH,), "plot_batch_final",
-           "Final best total work of every run (dots, log scale), per group, with the median "
-           "(bar), the paper's techniques (dashed) and the lower bound on W (dotted)."),
-    Figure("convergence", (RUN,), "plot_convergence",
-           "Convergence: best and median total work of each generation (or batch of draws) "
-           "against evaluations, with the paper's four techniques on the same task (dashed) and "
-           "the lower bound on W (dotted), each labelled; below, the hypervolume of the front "
-           "found so far and its reference point.",
-           constrained_note=" At the bottom, the number of infeasible genomes of each "
-                            "generation (or batch of draws): the run has constraints (torque "
-                            "or joint limits); the works above are those of feasible genomes "
-                            "only."),
-    Figure("batch_pareto", (BATCH,), "plot_batch_pareto",
-           "Fronts of every group, one colour each, on log scales: each seed's front (small "
-           "dots) and the group's median front (line: the staircase that at least half of its "
-           "seeds reach or dominate), with the lowest-work point and the knee of all fronts, "
-           "the paper's techniques (named in the legend with their values) and the lower bound "
-           "on W (dotted)."),
-    Figure("pareto", (RUN,), "plot_pareto",
-           "Front of every feasible evaluation: total work against peak torque, both on log "
-           "scales. The paper's techniques (named in the legend with their values), the "
-           "lowest-work point and the knee (with their W / bound), the lower bound on W "
-           "(dotted) and the hypervolume reference are marked."),
-    Figure("compare_techniques", (RUN, TABLE1), "plot_compare",
-           "Joint angles, speeds and cumulative work per joint, against time, beside the "
-           "paper's techniques on the same task.",
-           folder_captions={TABLE1: "Joint angles, speeds and cumulative work per joint against "
-                                    "time, for the paper's four techniques."}),
-    Figure("history", (RUN, TABLE1, BATCH), "plot_history", _HISTORY),
-    Figure("stick", (RUN, TABLE1, BATCH), "plot_stick",
-           "Arm motion of {solution} (as the paper's Fig. 12): the links at evenly spaced "
-           "instants, darker later, and the path of the tip."),
-    Figure("motion", (RUN, BATCH), "plot_animation",
-           "Animation of the arm's motion for {solution}."),
-)
 
-_BY_KIND = {figure.kind: figure for figure in FIGURES}
+def register(figure: Figure) -> Figure:
+    """Draw ``figure`` for its folders from now on (after the figures registered before it),
+    list it in their report.md and count its files as ours; returns it.
+
+    Raises:
+        ValueError: if another figure has its kind, or its file names clash with another's.
+    """
+    if FIGURES.get(figure.kind, figure) is not figure:
+        raise ValueError(f"figure {figure.kind!r} is registered already")
+    register_figure_kind(figure.kind, figure.per_solution, figure.suffixes)
+    FIGURES[figure.kind] = figure
+    return figure
+
+
+def unregister(kind: str) -> None:
+    """Forget the figure registered as ``kind`` (a test's or a plugin's)."""
+    del FIGURES[kind]
+    unregister_figure_kind(kind)
+
+
+def figures_of(folder_kind: str) -> list[Figure]:
+    """The registered figures drawn for a kind of folder, in order."""
+    return [figure for figure in FIGURES.values() if folder_kind in figure.folders]
+
+
+def draw_figures(folder: Any, out: Path, formats: Sequence[str], animate: bool = True,
+                 say: Callable[[str], None] | None = None) -> list[Path]:
+    """Every registered figure of ``folder``'s kind, into ``out``: the files written.
+
+    Args:
+        folder: the folder's model (``search.results.reader``), whose ``kind`` says which.
+        animate: also the animations (GIFs).
+        say: handed to the figures that announce their long phases.
+    """
+    paths: list[Path] = []
+    for figure in figures_of(folder.kind):
+        if figure.animated and not animate:
+            continue
+        paths += figure.draw(folder, out, formats, **({"say": say} if figure.says else {}))
+    return paths
+
 
 
 def parse(stem: str) -> tuple[Figure, str | None] | None:
     """The figure a file stem belongs to and, for a per-solution figure, the solution's name;
     None for a stem the registry cannot produce."""
     found = figure_stem(stem)
-    if found is None or found[0] not in _BY_KIND:
+    if found is None or found[0] not in FIGURES:
         return None
-    return _BY_KIND[found[0]], found[1]
+    return FIGURES[found[0]], found[1]
 
 
 def stem(kind: str, name: str | None = None) -> str:
@@ -150,7 +157,7 @@ def stem(kind: str, name: str | None = None) -> str:
     Raises:
         ValueError: for a figure or solution the registry does not hold.
     """
-    text = kind if name is None else f"{kind}_{slug(name)}"
+    text = figure_name(kind, name)
     if parse(text) is None:
         raise ValueError(f"no figure {text!r} in the registry (search.figures.registry)")
     return text
@@ -169,7 +176,7 @@ def known_file(name: str) -> bool:
 def file_names(formats: Sequence[str] = ("png", "svg", "pdf")) -> list[str]:
     """Every file name the figures can write, in ``formats`` (GIFs always)."""
     suffixes = {f".{f}" for f in formats} | set(ANIMATED_SUFFIXES)
-    return [f"{s}{suffix}" for figure in FIGURES for s in figure.stems()
+    return [f"{s}{suffix}" for figure in FIGURES.values() for s in figure.stems()
             for suffix in figure.suffixes if suffix in suffixes]
 
 
@@ -207,7 +214,7 @@ def _rank(stem: str) -> tuple[int, int, str]:
     if found is None:
         return len(FIGURES), 0, stem
     figure, name = found
-    return FIGURES.index(figure), NAMES.index(name) if name is not None else 0, stem
+    return list(FIGURES).index(figure.kind), NAMES.index(name) if name is not None else 0, stem
 
 
 #: The order in which a figure's files are preferred for embedding in report.md.

@@ -11,15 +11,15 @@
 * a batch: ``summary.md``, one row per run (best W, its own peak, W / bound), and whether all
   runs share one hypervolume reference point.
 
-Figures are the files of ``DIR/plots/`` that the figure registry (``search.figures.registry``)
-knows, every one of them (``search plot --solution`` figures included), in its order and with
-its captions, embedded by relative path (PNG, else SVG or GIF; a PDF is linked). A folder inside a ``search reproduce`` folder (``results/paper/*``) is committed, with
-only its tables, reports and PNG/SVG/PDF figures (see ``.gitignore``), so its report links
+Figures are the files of ``DIR/plots/`` that the figure registry (``search.figures.registry``:
+the shipped figures of ``search.figures.catalogue`` and any registered since) knows, every one
+of them (``search plot --solution`` figures included), in its order and with its captions,
+embedded by relative path (PNG, else SVG or GIF; a PDF is linked). A folder inside a
+``search reproduce`` folder (``results/paper/*``) is committed, with only its tables, reports and PNG/SVG/PDF figures (see ``.gitignore``), so its report links
 nothing else: no GIF and no run folder.
 
 The report is written from the folder as ``search.results.reader`` loaded it (the same object the figures
-and the explorer are drawn from); it reads no results file itself. This module needs no
-plotting library.
+and the explorer are drawn from); it reads no results file itself.
 """
 from __future__ import annotations
 
@@ -33,6 +33,7 @@ import numpy as np
 from search.algorithms import ALGORITHMS
 from search.dynamics.measures import OBJECTIVES
 from search.trajectories.registry import FAMILIES
+from search.figures import catalogue  # noqa: F401  (registers the shipped figures)
 from search.figures.registry import caption, figure_files
 from search.results.files import atomic_write_text
 from search.results.reader import (BATCH, RUN, SOLUTION_LABELS, TABLE1, Batch, Folder, Run, Table1Run, as_folder)

@@ -8,7 +8,6 @@ techniques). ``draw_solution`` draws any one solution (``search plot --solution`
 """
 from __future__ import annotations
 
-from dataclasses import replace
 from pathlib import Path
 from typing import Sequence
 
@@ -17,12 +16,12 @@ from matplotlib import ticker
 
 from search.results.reader import SOLUTION_LABELS, Run
 from search.figures.marks import (draw_levels, label_levels, level_handles, mark_bound, mark_choice, mark_techniques, pareto_axes, ratio_text, reference_levels)
-from search.figures.registry import stem
-from search.figures.style import (STYLE, TECHNIQUE_COLORS, Say, algorithm_color, check_formats, log_if_spans, new_figure, num, plt, save, say_stderr, sci, tell, wrap)
-from search.figures.trajectory import (Solution, plot_compare, solution_figures, solution_of, technique_objectives, technique_solutions, write_animation)
+from search.results.files import figure_name
+from search.figures.style import (STYLE, TECHNIQUE_COLORS, Say, algorithm_color, check_formats, log_if_spans, new_figure, num, plt, save, say_stderr, sci, wrap)
+from search.figures.trajectory import (Solution, solution_figures, solution_of, technique_objectives)
 
 __all__ = ["convergence_figure", "plot_convergence", "pareto_figure", "plot_pareto",
-           "run_solution", "draw_solution", "draw_run"]
+           "run_solution", "draw_solution"]
 
 
 def convergence_figure(run: Run):
@@ -114,7 +113,7 @@ def plot_convergence(run: Run, out: Path, formats: Sequence[str]) -> list[Path]:
     lower bound on W labelled; the hypervolume below when logged; at the bottom, for a run
     with constraints only, the number of infeasible genomes of each generation."""
     fig = convergence_figure(run)
-    return [] if fig is None else save(fig, out, stem("convergence"), formats)
+    return [] if fig is None else save(fig, out, figure_name("convergence"), formats)
 
 
 def pareto_figure(run: Run):
@@ -151,7 +150,7 @@ def pareto_figure(run: Run):
 
 def plot_pareto(run: Run, out: Path, formats: Sequence[str]) -> list[Path]:
     """The run's front, the paper's techniques, the lowest-work and knee points, the bound."""
-    return save(pareto_figure(run), out, stem("pareto"), formats)
+    return save(pareto_figure(run), out, figure_name("pareto"), formats)
 
 
 def run_solution(run: Run, which: str) -> Solution:
@@ -181,48 +180,3 @@ def draw_solution(run: Run, which: str = "best_work", formats: Sequence[str] = (
              else f"the paper's {which} technique")
     return solution_figures(solution, run.config, run.path / "plots", formats, title,
                             animate, stick, say)
-
-
-def draw_run(run: Run, formats: Sequence[str] = ("png",), animate: bool = True,
-             say: Say | None = say_stderr) -> list[Path]:
-    """Every figure of one search run, into ``run.path/plots``.
-
-    Args:
-        formats: any of png, pdf, svg.
-        animate: write the GIF of the lowest-work motion (a few seconds).
-        say: where the lines announcing the long phases go (None: nowhere).
-
-    Returns:
-        The figure files written.
-    """
-    formats = check_formats(formats)
-    out = run.path / "plots"
-    tell(say, f"drawing the figures of {run.path} (convergence, front, time histories, "
-              f"stick figure)...")
-    paths = plot_convergence(run, out, formats)
-    paths += plot_pareto(run, out, formats)
-    if run.has_best or run.front.shape[0]:
-        best = run_solution(run, "best_work")
-        name = run.config.name
-        paths += solution_figures(best, run.config, out, formats,
-                                  f"{name}: lowest-work solution", animate=False)
-        choices = run.choices
-        best_row = choices.get("best_work")
-        for key in ("knee", "lowest_peak"):
-            if key in choices and not np.allclose(run.front[choices[key]], run.front[best_row]):
-                solution = run_solution(run, key)
-                paths += solution_figures(solution, run.config, out, formats,
-                                          f"{name}: {SOLUTION_LABELS[key]}", animate=False,
-                                          stick=False)
-        techniques = technique_solutions(run)
-        best = replace(best, label="lowest-work solution")
-        paths += plot_compare([best, *techniques.values()], run.config.robot_model(),
-                              run.config.task_model().dt, out, stem("compare_techniques"),
-                              formats,
-                              f"{name}: lowest-work solution beside the paper's techniques")
-        if animate:
-            paths.append(write_animation(best, run.config.robot_model(),
-                                         run.config.task_model().dt, out,
-                                         stem("motion", "best_work"),
-                                         f"{name}: lowest-work solution", say))
-    return paths

@@ -14,11 +14,10 @@ from matplotlib.patches import Patch
 
 from search.dynamics import paper
 from search.results.reader import Table1Run
-from search.figures.registry import stem
-from search.figures.style import (BOUND_COLOR, STYLE, Say, check_formats, new_figure, num, plt, save, say_stderr, sci, technique_color, tell)
-from search.figures.trajectory import plot_compare, plot_history, plot_stick, technique_solutions
+from search.results.files import figure_name
+from search.figures.style import (BOUND_COLOR, STYLE, new_figure, num, plt, save, sci, technique_color)
 
-__all__ = ["plot_table1_bars", "draw_table1"]
+__all__ = ["plot_table1_bars"]
 
 
 def plot_table1_bars(table1: Table1Run, out: Path, formats: Sequence[str]) -> list[Path]:
@@ -67,25 +66,4 @@ def plot_table1_bars(table1: Table1Run, out: Path, formats: Sequence[str]) -> li
                          if bound is not None else []),
                       loc="center", frameon=False)
         fig.suptitle("Table 1 of Dumitriu et al. (2018): ours beside the paper's")
-        return save(fig, out, stem("table1_bars"), formats)
-
-
-def draw_table1(table1: Table1Run, formats: Sequence[str] = ("png",),
-                say: Say | None = say_stderr) -> list[Path]:
-    """Figures of a Table 1 run: the comparison bars, the four techniques, the linear motion."""
-    formats = check_formats(formats)
-    config = table1.config
-    out = table1.path / "plots"
-    paths = plot_table1_bars(table1, out, formats)
-    tell(say, f"drawing the Table 1 figures of {table1.path} (the four techniques' time "
-              f"histories, the linear motion)...")
-    robot, dt = config.robot_model(), config.task_model().dt
-    techniques = technique_solutions(table1)
-    for name, solution in techniques.items():
-        paths += plot_history(solution, robot, dt, out, stem("history", name), formats,
-                              f"the paper's {name} technique")
-    paths += plot_compare(list(techniques.values()), robot, dt, out, stem("compare_techniques"),
-                          formats, "the paper's four techniques")
-    paths += plot_stick(techniques["linear"], robot, dt, out, stem("stick", "linear"), formats,
-                        "the paper's linear technique")
-    return paths
+        return save(fig, out, figure_name("table1_bars"), formats)

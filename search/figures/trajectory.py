@@ -28,7 +28,7 @@ from search.results.files import FILE_MODE
 from search.dynamics.arm import Arm
 from search.results.motions import Motion
 from search.results.reader import Run, Table1Run, torque_limits
-from search.figures.registry import stem
+from search.results.files import figure_name
 from search.figures.style import (JOINT_COLORS, SOLUTION_COLORS, STYLE, TECHNIQUE_COLORS, Say, new_figure, num, plt, save, sci, technique_color, tell, wrap)
 
 __all__ = ["Solution", "solution_of", "solution_history", "history_title", "technique_solutions",
@@ -397,12 +397,12 @@ def solution_figures(solution: Solution, config: RunConfig, out: Path,
     """``history_<name>``, and ``stick_<name>`` and ``motion_<name>.gif`` when asked, of one
     solution of a run of ``config`` (its torque limits drawn), into ``out``."""
     robot, dt = config.robot_model(), config.task_model().dt
-    paths = plot_history(solution, robot, dt, out, stem("history", solution.key), formats, title,
-                         torque_limits(config))
+    paths = plot_history(solution, robot, dt, out, figure_name("history", solution.key),
+                         formats, title, torque_limits(config))
     if stick:
-        paths += plot_stick(solution, robot, dt, out, stem("stick", solution.key), formats,
-                            title)
+        paths += plot_stick(solution, robot, dt, out, figure_name("stick", solution.key),
+                            formats, title)
     if animate:
-        paths.append(write_animation(solution, robot, dt, out, stem("motion", solution.key),
-                                     title, say))
+        paths.append(write_animation(solution, robot, dt, out,
+                                     figure_name("motion", solution.key), title, say))
     return paths

@@ -55,16 +55,45 @@ TECHNIQUE_SLUGS = {"a+a-": "accel_decel", "cos_var": "cos_var", "linear": "linea
 #: The names a per-solution figure is drawn for: a run's solutions, then the techniques' slugs.
 FIGURE_SOLUTIONS = SOLUTIONS + tuple(TECHNIQUE_SLUGS.values())
 
-#: The figure files ``search.figures`` writes into a ``plots/`` folder, by kind: (one file per
-#: solution of :data:`FIGURE_SOLUTIONS`, as ``<kind>_<name>``; its suffixes). The figure
-#: registry (``search.figures.registry``) takes both from here; anything else in ``plots/`` is
-#: the user's.
+#: The figure files of a ``plots/`` folder that are ours, by kind: (one file per solution of
+#: :data:`FIGURE_SOLUTIONS`, as ``<kind>_<name>``; its suffixes). It starts with the figures
+#: the package ships, so that this layer knows them without importing the figures;
+#: ``search.figures.registry.register`` adds each figure it registers (through
+#: :func:`register_figure_kind`). Anything else in ``plots/`` is the user's.
 FIGURE_KINDS: dict[str, tuple[bool, tuple[str, ...]]] = {
     kind: (False, STATIC_SUFFIXES) for kind in (
         "table1_bars", "batch_convergence", "batch_final", "convergence", "batch_pareto",
         "pareto", "compare_techniques")}
 FIGURE_KINDS.update(history=(True, STATIC_SUFFIXES), stick=(True, STATIC_SUFFIXES),
                     motion=(True, ANIMATED_SUFFIXES))
+_SHIPPED_KINDS = dict(FIGURE_KINDS)
+
+
+def register_figure_kind(kind: str, per_solution: bool, suffixes: Sequence[str]) -> None:
+    """Count the files of figure ``kind`` as ours (``--force`` clears them).
+
+    Raises:
+        ValueError: for a kind another figure holds with other file names, or whose stems
+            would clash with another figure's.
+    """
+    entry = (bool(per_solution), tuple(suffixes))
+    if FIGURE_KINDS.get(kind, entry) != entry:
+        raise ValueError(f"figure {kind!r}: its files are already named otherwise")
+    unknown = [s for s in entry[1] if s not in FIGURE_SUFFIXES]
+    if unknown or not entry[1]:
+        raise ValueError(f"figure {kind!r}: suffixes must be some of "
+                         f"{sorted(FIGURE_SUFFIXES)}, not {list(entry[1])}")
+    if kind not in FIGURE_KINDS and (not kind or "_" in kind and per_solution
+                                     or figure_stem(kind) is not None):
+        raise ValueError(f"figure {kind!r}: a name of its own is needed (a per-solution "
+                         f"figure's without '_')")
+    FIGURE_KINDS[kind] = entry
+
+
+def unregister_figure_kind(kind: str) -> None:
+    """Forget a registered figure's files (a shipped figure's stay ours)."""
+    if kind not in _SHIPPED_KINDS:
+        FIGURE_KINDS.pop(kind, None)
 
 
 def figure_stem(stem: str) -> tuple[str, str | None] | None:
@@ -77,6 +106,19 @@ def figure_stem(stem: str) -> tuple[str, str | None] | None:
     if entry is not None and entry[0] and name in FIGURE_SOLUTIONS:
         return kind, name
     return None
+
+
+def figure_name(kind: str, name: str | None = None) -> str:
+    """The file stem of a figure: ``kind`` itself, or ``<kind>_<slug of name>`` for a
+    per-solution one (``a+a-`` is ``accel_decel``).
+
+    Raises:
+        ValueError: for a figure or solution no registered figure has.
+    """
+    text = kind if name is None else f"{kind}_{TECHNIQUE_SLUGS.get(name, name)}"
+    if figure_stem(text) is None:
+        raise ValueError(f"no figure {text!r} in the registry (search.figures.registry)")
+    return text
 
 
 def is_figure_file(name: str) -> bool:
