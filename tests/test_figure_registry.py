@@ -8,8 +8,12 @@ import pytest
 from search import run
 from search.cli import main
 from search.figures import Figure, register, registry, unregister
+from search.figures.batch import batch_convergence_figure, batch_pareto_figure
+from search.figures.explorer import explorer_data
+from search.figures.run import convergence_figure, pareto_figure
 from search.figures.style import new_figure, save
 from search.results.files import is_figure_file
+from search.results.reader import Group
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "configs" / "paper_nsga2.yaml"
@@ -61,3 +65,22 @@ def test_a_registered_figure_refuses_a_clash_and_leaves_nothing_behind():
     with pytest.raises(ValueError, match="folders"):
         Figure("front_bars", ("runs",), draw_front_bars, CAPTION)
     assert "history_knee" in registry.FIGURES["history"].stems()
+
+
+def test_the_axes_name_the_chosen_objectives(tmp_path):
+    """A run of positive work against peak torque: its front and convergence figures, a batch
+    of it and its explorer label their axes with positive work, not the paper's W."""
+    result = run(CONFIG, tmp_path / "positive", progress=False,
+                 overrides={**SMALL, "objectives": ["positive_work", "peak_torque"]})
+    groups = [Group("positive", [result])]
+    front = batch_pareto_figure(groups, "batch").axes[0]
+    assert front.get_xlabel() == "total positive work W+ (J), log scale"
+    assert front.get_ylabel() == "peak torque max$_i$ max$_t$ |Γ$_i$| (Nm), log scale"
+    assert pareto_figure(result).axes[0].get_xlabel() == front.get_xlabel()
+    assert convergence_figure(result).axes[0].get_ylabel() == "total positive work W+ (J)"
+    convergence = batch_convergence_figure(groups, "batch").axes
+    assert convergence[0].get_ylabel() == "best total positive work W+ (J)"
+    assert convergence[1].get_ylabel() == "hypervolume (J Nm)"
+    assert explorer_data(result)["axes"] == {
+        "x": "total positive work W+ (J)", "y": "peak torque maxᵢ maxₜ |Γᵢ| (Nm)",
+        "convergence": "best total positive work W+ (J)"}

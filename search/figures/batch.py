@@ -19,9 +19,10 @@ from typing import Sequence
 import numpy as np
 from matplotlib.lines import Line2D
 
+from search.dynamics.measures import OBJECTIVES
 from search.problem.pareto import non_dominated_2d
 from search.results.reader import Group, ResultsDirError, knee_index
-from search.figures.marks import (draw_levels, label_levels, level_handles, mark_bound, mark_choice, mark_techniques, pareto_axes, ratio_text, reference_levels)
+from search.figures.marks import (draw_levels, hypervolume_unit, label_levels, level_handles, mark_bound, mark_choice, mark_techniques, pareto_axes, ratio_text, reference_levels)
 from search.results.files import figure_name
 from search.figures.style import (BOUND_COLOR, GROUP_COLORS, STYLE, TECHNIQUE_DASHES, Say, group_style, log_axis, log_if_spans, new_figure, num, plt, save, sci, technique_color, tell, wrap)
 from search.figures.trajectory import technique_objectives
@@ -108,6 +109,12 @@ def check_references(groups: list[Group]) -> None:
             f"algorithm.hypervolume_reference for all configs")
 
 
+def _objectives(groups: list[Group]) -> tuple[str, ...]:
+    """The objectives (names of ``OBJECTIVES``) of the first group's config, whose labels the
+    batch figures' axes take."""
+    return tuple(groups[0].runs[0].config.objectives)
+
+
 def _batch_bound(groups: list[Group]) -> float | None:
     """The lower bound on W of the first group's task (the one the techniques are drawn on)."""
     return groups[0].runs[0].bound
@@ -151,7 +158,7 @@ def batch_convergence_figure(groups: list[Group], title: str, say: Say | None = 
         # on a linear axis the short runs would sit in the leftmost few percent.
         log_axis(axes[0], "x")
         label_levels(axes[0], levels)
-        axes[0].set_ylabel("best total work W (J)")
+        axes[0].set_ylabel(f"best {OBJECTIVES[_objectives(groups)[0]].axis()}")
         axes[0].set_title(wrap(f"{title}: median across seeds, interquartile band{note}",
                                80))
         if mixed:
@@ -163,7 +170,7 @@ def batch_convergence_figure(groups: list[Group], title: str, say: Say | None = 
             axes[0].xaxis.set_tick_params(labelbottom=True)
         else:
             reference = next(iter(batch_references(groups)))
-            axes[1].set_ylabel("hypervolume (J Nm)")
+            axes[1].set_ylabel(f"hypervolume ({hypervolume_unit(_objectives(groups))})")
             axes[1].set_title(f"hypervolume, reference point ({num(reference[0])} J, "
                               f"{num(reference[1])} Nm) for every run")
             sci(axes[1])
@@ -299,7 +306,7 @@ def batch_pareto_figure(groups: list[Group], title: str):
                                                      f"J, {num(union[knee, 1])} Nm)")
         mark_techniques(ax, techniques)
         mark_bound(ax, bound)
-        pareto_axes(ax, np.vstack(everything))
+        pareto_axes(ax, np.vstack(everything), _objectives(groups))
         ax.set_title(f"{title}: fronts per group{note}")
         seeds = Line2D([], [], ls="none", marker="o", ms=3.0, mew=0, color="#777777",
                        label="each seed's front (dots, in its group's colour)")

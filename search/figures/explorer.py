@@ -5,7 +5,8 @@ fronts of every run, coloured by config). The page needs no server and no networ
 embedded as JSON, its code is vanilla JavaScript drawing inline SVG, and it references no external
 script, style sheet or font, so it works when opened from ``file://``. It shows:
 
-* the front, total work W (J) against peak torque (Nm) on log axes, with the paper's four
+* the front, the first objective against the second on log axes (their axis labels: total
+  work W (J) against peak torque (Nm) for the paper's pair), with the paper's four
   techniques and, where a bound holds, the lower bound on W (the run's, as the figures) as a line;
   hovering a point shows its W, W / bound and its peak torque per joint;
 * for the clicked point (or technique): its numbers (W, W per joint, peaks per joint, genes) in a
@@ -31,12 +32,13 @@ from pathlib import Path
 
 import numpy as np
 
+from search.dynamics.measures import OBJECTIVES
 from search.figures.style import TECHNIQUE_COLORS, algorithm_color
 from search.results.files import atomic_write_text
 from search.results.reader import TABLE1, Batch, Folder, ResultsDirError, Run, kind_of, load
 
 __all__ = ["write_explorer", "explorer_data", "explorer_html", "decimate", "round_significant",
-           "script_json", "HISTORY_SAMPLES", "DIGITS"]
+           "script_json", "axis_labels", "plain_text", "HISTORY_SAMPLES", "DIGITS"]
 
 #: Target number of samples of each embedded time history (the result has 1 to 2 times as many):
 #: enough for the panels' width, and four curves a joint of a 130-point front stay under 2 MB.
@@ -239,6 +241,24 @@ def _explorable(folder: str | Path | Folder) -> Run | Batch:
     return load(folder) if isinstance(folder, (str, Path)) else folder
 
 
+#: Plain-text forms of the mathtext in the objectives' axis titles (the page has no TeX).
+_PLAIN = {"$_i$": "\u1d62", "$_t$": "\u209c", "$": ""}
+
+
+def plain_text(text: str) -> str:
+    """An axis title without mathtext: ``max$_i$`` is ``maxᵢ``."""
+    for old, new in _PLAIN.items():
+        text = text.replace(old, new)
+    return text
+
+
+def axis_labels(objectives) -> dict[str, str]:
+    """The explorer's axis labels of a pair of objectives (names of ``OBJECTIVES``): the
+    front's ``x`` and ``y``, and the convergence panel's ``convergence`` (its first)."""
+    x, y = (plain_text(OBJECTIVES[name].axis()) for name in objectives)
+    return {"x": x, "y": y, "convergence": f"best {x}"}
+
+
 def explorer_data(folder: str | Path | Folder) -> dict:
     """The data embedded in ``report.html`` of a run or batch (see the module doc).
 
@@ -276,6 +296,7 @@ def explorer_data(folder: str | Path | Folder) -> dict:
         "title": title, "kind": kind, "robot": first.robot.name,
         "joints": first.task_model().n_joints,
         "technique_note": "" if same_task else f"techniques on the task of {series[0]['name']}",
+        "axes": axis_labels(first.objectives),
         "series": series,
     }
 

@@ -106,6 +106,11 @@ def pareto_axes(ax, values: np.ndarray, objectives=DEFAULT_OBJECTIVES) -> None:
     ax.set_ylabel(f"{OBJECTIVES[objectives[1]].axis()}, log scale")
 
 
+def hypervolume_unit(objectives=DEFAULT_OBJECTIVES) -> str:
+    """The unit of a hypervolume of two objectives: ``J Nm`` for the paper's."""
+    return " ".join(OBJECTIVES[name].unit for name in objectives)
+
+
 def mark_bound(ax, bound: float | None, note: str = "") -> None:
     if bound is not None:
         ax.axvline(bound, color=BOUND_COLOR, ls=":", lw=1.3, zorder=1,

@@ -14,8 +14,9 @@ from typing import Sequence
 import numpy as np
 from matplotlib import ticker
 
+from search.dynamics.measures import OBJECTIVES
 from search.results.reader import SOLUTION_LABELS, Run
-from search.figures.marks import (draw_levels, label_levels, level_handles, mark_bound, mark_choice, mark_techniques, pareto_axes, ratio_text, reference_levels)
+from search.figures.marks import (draw_levels, hypervolume_unit, label_levels, level_handles, mark_bound, mark_choice, mark_techniques, pareto_axes, ratio_text, reference_levels)
 from search.results.files import figure_name
 from search.figures.style import (STYLE, TECHNIQUE_COLORS, Say, algorithm_color, check_formats, log_if_spans, new_figure, num, plt, save, say_stderr, sci, wrap)
 from search.figures.trajectory import (Solution, solution_figures, solution_of, technique_objectives)
@@ -63,14 +64,14 @@ def convergence_figure(run: Run):
             ax.text(0.5, 0.5, "no feasible evaluation", transform=ax.transAxes, ha="center",
                     va="center", fontsize=12, color="#555555")
         label_levels(ax, levels)
-        ax.set_ylabel("total work W (J)")
+        ax.set_ylabel(OBJECTIVES[run.config.objectives[0]].axis())
         ax.set_title(wrap(f"{run.config.name}: {run.algorithm}, seed {run.config.seed}", 70))
         ax.legend(handles=ax.get_legend_handles_labels()[0] + level_handles(levels),
                   loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0)
         if show_hv:
             axes[1].plot(x, hv, color=color, lw=2, marker="o", ms=2.5)
             reference = run.reference
-            axes[1].set_ylabel("hypervolume (J Nm)")
+            axes[1].set_ylabel(f"hypervolume ({hypervolume_unit(run.config.objectives)})")
             axes[1].set_title(f"hypervolume of the front so far, reference point "
                               f"({num(reference[0])} J, {num(reference[1])} Nm)")
             sci(axes[1])

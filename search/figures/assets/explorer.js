@@ -172,7 +172,7 @@ function drawFront() {
   var ys = scale(yd[0], yd[1], box.y + box.h, box.y, true);
   front = {xs: xs, ys: ys, box: box};
   function inside(w, p) { return w >= xd[0] && w <= xd[1] && p >= yd[0] && p <= yd[1]; }
-  axes(svg, box, xs, ys, "total work W (J)", "peak torque max\u1d62 max\u209c |\u0393\u1d62| (Nm)", {ylabelOffset: 62});
+  axes(svg, box, xs, ys, DATA.axes.x, DATA.axes.y, {ylabelOffset: 62});
   var drawnBounds = [];
   SERIES.forEach(function (s) {
     if (s.bound && drawnBounds.indexOf(s.bound) < 0 && s.bound >= xd[0] && s.bound <= xd[1]) {
@@ -423,7 +423,7 @@ function drawConvergence() {
   var wd = padded(we[0], we[1], log, 0.05);
   var ee = extent(evals, false);
   var xs = scale(0, ee[1] * 1.02, box.x, box.x + box.w, false), ys = scale(wd[0], wd[1], box.y + box.h, box.y, log);
-  axes(svg, box, xs, ys, "evaluations", "best total work W (J)", {ylabelOffset: 62});
+  axes(svg, box, xs, ys, "evaluations", DATA.axes.convergence, {ylabelOffset: 62});
   if (techniques) techniques.work.forEach(function (w, i) {
     el("line", {x1: box.x, x2: box.x + box.w, y1: ys(w), y2: ys(w), stroke: techniques.colors[i], "stroke-dasharray": "5 3"}, svg);
     // Labels staggered along the line: linear and bilinear have nearly the same W.
