@@ -48,6 +48,7 @@ class FakeRun:
     @property
     def config(self):
         return SimpleNamespace(name=self.name, seed=self.seed, task="paper", table1=None,
+                               objectives=("absolute_work", "peak_torque"),
                                robot=SimpleNamespace(name="paper", joint_limits_deg=None))
 
     @property
