@@ -27,12 +27,14 @@ def test_the_readme_shows_how_to_add_each_kind_of_entry():
 
 
 @pytest.mark.parametrize("title", ["How to add an algorithm",
-                                   "How to add a family and an objective"])
+                                   "How to add a family and an objective",
+                                   "How to add a figure"])
 def test_an_example_registers_its_entry_and_runs(tmp_path, title):
     section = sections()[title]
+    figures = title == "How to add a figure"   # the others run without figures: faster
     for config in blocks(section, "yaml"):
         name = re.match(r"# (\S+\.yaml)\n", config).group(1)
-        (tmp_path / name).write_text(config + "plots: false\n")
+        (tmp_path / name).write_text(config + ("" if figures else "plots: false\n"))
     code = "\n".join(blocks(section, "python"))
     result = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True,
                             text=True, timeout=600)
@@ -40,6 +42,10 @@ def test_an_example_registers_its_entry_and_runs(tmp_path, title):
     folders = [path for path in (tmp_path / "results").iterdir()]
     assert len(folders) == 1 and (folders[0] / "pareto.csv").exists()
     assert (folders[0] / "best.json").exists() and result.stdout.strip()
+    if figures:
+        assert "front_bars.png" in result.stdout
+        assert "The first objective of every point of the front" in (
+            folders[0] / "report.md").read_text()
 
 
 def test_the_architecture_table_names_every_module():
