@@ -157,3 +157,33 @@ def test_the_run_returns_the_model_the_figures_use(tmp_path):
     for column, values in result.convergence.items():
         np.testing.assert_array_equal(values, again.convergence[column])
     assert result.summary["best_work"] == result.best["total_work"] > 0
+
+
+def test_a_run_builds_its_family_and_parses_its_config_once(tmp_path, monkeypatch):
+    """One `search run`: the config is loaded once and the family built once (the size check,
+    the problem and the figures share it)."""
+    import dataclasses
+
+    from search.config import loading
+    from search.trajectories import registry
+
+    builds = []
+    entry = registry.FAMILIES["multisegment"]
+
+    def counted(section):
+        builds.append(section)
+        return entry.build(section)
+
+    monkeypatch.setitem(registry.FAMILIES, "multisegment", dataclasses.replace(entry,
+                                                                              build=counted))
+    loads = []
+    load_config = loading.load_config
+    from search.runs import runner
+    for module in (cli, runner):
+        monkeypatch.setattr(module, "load_config",
+                            lambda *args, **kwargs: loads.append(1) or load_config(*args, **kwargs))
+    assert cli.main(["run", str(ROOT / "configs" / "paper_ga_multisegment.yaml"),
+                     "--out", str(tmp_path / "run"), "--quiet",
+                     "--set", "algorithm.population=8", "--set", "algorithm.generations=1",
+                     ]) == 0
+    assert len(builds) == 1 and len(loads) == 1

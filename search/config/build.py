@@ -9,14 +9,14 @@ import functools
 import numpy as np
 
 from search.config import RunConfig
-from search.trajectories.registry import FAMILIES
 from search.problem.problem import Problem
 from search.trajectories.paper_table import compute_table1
 
 
 def build_family(config: RunConfig):
-    """The trajectory family a config names, from the family registry (``families.FAMILIES``)."""
-    return FAMILIES[config.family.name].build(config.family)
+    """The trajectory family a config names, from the family registry (built once per config:
+    :meth:`RunConfig.family_model`)."""
+    return config.family_model()
 
 
 def build_problem(config: RunConfig, threads: int | None = None) -> Problem:

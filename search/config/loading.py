@@ -439,7 +439,7 @@ def _check_gene_bounds(config: RunConfig, fail: typing.Callable[..., ConfigError
     entry = FAMILIES[family.name]
     task_model = config.task_model()
     try:
-        problem_family = entry.build(family)
+        problem_family = config.family_model()
         low, high = family_bounds(problem_family, task_model)
     except ValueError as error:      # what the checks above do not catch
         raise fail("family", str(error)) from None

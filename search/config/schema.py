@@ -321,6 +321,16 @@ class RunConfig:
                     end=tuple(np.radians(self.task.end_deg)),
                     duration=self.task.duration, steps=self.task.steps)
 
+    def family_model(self) -> Any:
+        """The trajectory family the config names (``FAMILIES[family.name].build``), built on
+        the first call and kept: the loader's checks, the size check, the problem and the
+        figures of one run share it."""
+        family = self.__dict__.get("_family_model")
+        if family is None:
+            family = FAMILIES[self.family.name].build(self.family)
+            object.__setattr__(self, "_family_model", family)   # a cache, not a field
+        return family
+
 
 def robot_model(robot: RobotConfig) -> Arm:
     """The :class:`Arm` a validated robot config describes, in SI units (limits in rad)."""
