@@ -18,6 +18,7 @@ from search.algorithms.de import DifferentialEvolution
 from search.algorithms.ga import GeneticAlgorithm
 from search.algorithms.nsga2 import NSGA2
 from search.algorithms.random_search import RandomSearch
+from search.algorithms.slp import SequentialLP
 
 #: The algorithms a config may name, name -> class, in the order ``search keys`` lists them.
 ALGORITHMS: dict[str, type[Algorithm]] = {}
@@ -54,7 +55,7 @@ def unregister(name: str) -> None:
     del ALGORITHMS[name]
 
 
-for _cls in (RandomSearch, GeneticAlgorithm, NSGA2, CMAES, DifferentialEvolution):
+for _cls in (RandomSearch, GeneticAlgorithm, NSGA2, CMAES, DifferentialEvolution, SequentialLP):
     register(_cls)
 
 __all__ = ["ALGORITHMS", "Algorithm", "register", "unregister"]

@@ -85,6 +85,9 @@ class Algorithm:
     keys: ClassVar[frozenset[str]] = frozenset()
     #: What :meth:`memory_bytes` counts, for the message refusing a run too large.
     memory_what: ClassVar[str] = ""
+    #: Whether :meth:`tell` needs the objectives' integrands at their nodes
+    #: (``Objectives.nodes``, from ``Problem.node_values``), as gradient-based steps do.
+    needs_nodes: ClassVar[bool] = False
 
     def __init__(self, low: np.ndarray, high: np.ndarray, config: "AlgorithmConfig", seed: int,
                  initial: np.ndarray | None = None):

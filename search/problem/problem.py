@@ -22,7 +22,7 @@ from functools import cached_property
 
 import numpy as np
 
-from search.dynamics.inverse import (Evaluation, closed_form_applies, evaluate, measures, sampled_history, torques)
+from search.dynamics.inverse import (Evaluation, closed_form_applies, evaluate, measures, sampled_history, torque_history, torques)
 from search.trajectories.protocol import (Family, KnotFamily, family_bounds, initial_genome,
                                           is_analytic)
 from search.dynamics.closed_form_kernels import evaluate_knots, numba_available
@@ -54,12 +54,15 @@ class Objectives:
             each, when the objectives need more than W and the peaks; else None.
         names: the two objectives (keys of ``search.dynamics.measures.OBJECTIVES``): ``first``
             and ``second`` below are their values.
+        nodes: the objectives' integrands at their nodes (:meth:`Problem.node_values`), for
+            the algorithms that ask for them (``needs_nodes``); else None.
     """
 
     evaluation: Evaluation
     violation: np.ndarray
     measures: Measures | None = None
     names: tuple[str, str] = DEFAULT_OBJECTIVES
+    nodes: "NodeValues | None" = None
 
     # cached_property: the runner, the archive and the algorithm each read these once per
     # generation; a frozen dataclass keeps them in its __dict__ like any attribute.
@@ -101,6 +104,33 @@ class Objectives:
     def _finite(values: np.ndarray) -> np.ndarray:
         # NaN (a diverged evaluation) would make every comparison false; +inf orders it last.
         return _read_only(np.where(np.isnan(values), np.inf, values))
+
+
+@dataclass(frozen=True)
+class NodeValues:
+    """The integrands of the objectives at the nodes they sum over, for gradient-based steps.
+
+    W_i = sum_s weights_s |power_si| and peak_i = max_s |torque_si| are the objectives exactly
+    as :meth:`Problem.evaluate` computes them (the family's quadrature; for the via-point
+    families the paper's forward differences on the task's grid, weights dt).
+
+    Attributes:
+        power: Gamma_i qd_i in W, shape (P, S, J).
+        torque: Gamma_i in Nm, shape (P, S, J).
+        angle: theta_i in rad, shape (P, S, J).
+        weights: quadrature weights in s, shape (P, S) (zero for nodes that count only in the
+            peak).
+        torque_limits: the problem's per-joint limits on |Gamma_i| in Nm, (J,) (inf: none), or
+            None.
+        joint_limits: the robot's (low, high) angle of each joint in rad, (J, 2), or None.
+    """
+
+    power: np.ndarray
+    torque: np.ndarray
+    angle: np.ndarray
+    weights: np.ndarray
+    torque_limits: np.ndarray | None = None
+    joint_limits: np.ndarray | None = None
 
 
 def _read_only(values: np.ndarray) -> np.ndarray:
@@ -209,6 +239,26 @@ class Problem:
         torque = torques(q, qd, qdd, self.robot)
         return {"t": self.task.times, "q": q, "qd": qd, "qdd": qdd, "torque": torque,
                 "power": torque * qd}
+
+    def node_values(self, genomes: np.ndarray) -> NodeValues:
+        """The objectives' integrands at their nodes for genomes (P, D) (:class:`NodeValues`)."""
+        genomes = np.atleast_2d(np.asarray(genomes, dtype=float))
+        with np.errstate(all="ignore"):
+            if self.analytic:
+                times, weights = self.family.quadrature(genomes, self.task)
+                q, qd, qdd = self.family.states(genomes, times, self.task)
+                torque = torques(q, qd, qdd, self.robot)
+                weights = np.broadcast_to(weights, q.shape[:2])
+                power, angle = torque * qd, q
+            else:
+                history = torque_history(self.trajectories(genomes), self.task.dt, self.robot)
+                power, torque, angle = history["power"], history["torque"], history["q"]
+                weights = np.full(angle.shape[:2], self.task.dt)
+        joint_limits = self.robot.joint_limits
+        return NodeValues(power=power, torque=torque, angle=angle, weights=weights,
+                          torque_limits=self.torque_limits,
+                          joint_limits=None if joint_limits is None else
+                          np.array(joint_limits, dtype=float))
 
     def evaluate(self, genomes: np.ndarray, refine: int = 1) -> Objectives:
         """Objectives of a whole generation in one vectorized call.

@@ -199,6 +199,8 @@ def one_generation(algorithm: Algorithm, problem: Problem, archive: Archive) -> 
     """Ask for a generation, evaluate it in one vectorized call, tell it, archive it."""
     genomes = algorithm.ask()
     objectives = problem.evaluate(genomes) if genomes.shape[0] else None
+    if objectives is not None and algorithm.needs_nodes:
+        objectives = dataclasses.replace(objectives, nodes=problem.node_values(genomes))
     algorithm.tell(genomes, objectives)
     if objectives is not None:
         archive.add(genomes, objectives)

@@ -1,0 +1,371 @@
+"""Sequential linear programming (SLP) with a trust region: the lowest-work motion, the
+lowest-peak motion and the front of work against peak torque between them, with no unit in
+its settings.
+
+Each step linearises the objectives' integrands at the nodes they sum over
+(:meth:`search.problem.problem.Problem.node_values`: W = sum_s w_s |p_s|, peak = max_s |Gamma_s|)
+around the current genome x by forward differences, all D + 1 genomes in one generation (one
+vectorized evaluation), and solves the linear program of ``algorithms.linear_programs`` for a
+step within a box of half-width r (in normalised genes, a fraction of each gene's range). The
+step is taken when the true merit improves by at least a tenth of what the model predicted
+(r doubles when the model was good, else it shrinks); a stage ends when r falls below
+``MIN_RADIUS`` or after ``stage_steps`` programs.
+
+Stages, each warm-started from the best genome so far that satisfies its limit:
+
+1. the lowest total work W (the first objective), from the family's initial genome;
+2. the lowest peak torque, from the same genome (skipped when ``front_points`` is 0);
+3. ``front_points`` peak limits P_k spaced geometrically between the lowest peak P_min and the
+   peak P_W of the lowest-work motion, P_k = P_min (P_W / P_min)^(k / (K + 1)), tightest first,
+   each minimising W subject to peak <= P_k;
+4. then, while the budget lasts, limits placed in the front's gaps: between two neighbouring
+   stage results whose works differ by more than ``GAP`` times, a limit at the geometric mean
+   of their peaks (at most ``front_points`` such stages).
+
+So every limit derives from the task (its own two extreme motions), nothing is in Nm or J, and a
+config works on any arm. The runner's archive of every evaluated genome holds the front.
+
+Constraints (the robot's and the run's torque limits, the robot's joint limits, the stage's
+peak limit) are rows of the program with an elastic variable; the merit is the objective
+(relative to its value at the stage's start) plus ``PENALTY`` times the largest relative excess.
+
+Deterministic: no random draw; the solver's basis is carried from program to program and is in
+the checkpointed state, so a resumed run solves the same programs to the same bits.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from search.algorithms.base import Algorithm, parameter_keys
+from search.algorithms.linear_programs import PENALTY, Rows, solve_step
+from search.dynamics.keys import key
+from search.problem.problem import NodeValues, Objectives
+
+#: Forward-difference step in normalised genes (a fraction of each gene's range): the square
+#: root of the machine epsilon, scaled down for the objectives' curvature.
+DIFFERENCE_STEP = 1e-7
+#: The first trust-region half-width, and its largest, in normalised genes.
+FIRST_RADIUS, MAX_RADIUS = 0.05, 0.5
+#: A stage ends when the trust region's half-width falls below this.
+MIN_RADIUS = 1e-6
+#: A step is taken when it gains at least this fraction of the predicted gain; the trust region
+#: grows after a step gaining more than ``GOOD`` of it.
+ACCEPT, GOOD = 0.1, 0.75
+#: Gap refinement: neighbouring front points whose works differ by more than this factor get a
+#: stage between them.
+GAP = 1.04
+#: Tolerance on a limit's relative excess for a genome to count as within it.
+FEASIBLE = 1e-9
+
+
+def _non_negative_int(value) -> str | None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        return "must be a whole number >= 0"
+    return None
+
+
+def _positive_int(value) -> str | None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        return "must be a whole number >= 1"
+    return None
+
+
+@dataclass(frozen=True)
+class SLPParameters:
+    """What SLP reads from ``algorithm``."""
+
+    evaluations: int                    # the budget, every stage together
+    front_points: int = key(
+        "slp: peak-torque limits placed between the task's lowest-peak and lowest-work motions "
+        "(a front of work against peak torque); 0: the lowest work alone", _non_negative_int,
+        default=8)
+    stage_steps: int = key(
+        "slp: linear programs per stage at most (each one generation of D + 1 genomes)",
+        _positive_int, default=60)
+
+
+@dataclass
+class Stage:
+    """One stage: what it minimises and under which peak limit (Nm, derived from the task)."""
+
+    kind: str                 # "work" or "peak"
+    limit: float | None       # the stage's peak limit (None: the robot's limits only)
+
+
+class SequentialLP(Algorithm):
+    name = "slp"
+    description = ("sequential linear programming on the objectives' nodes: the lowest-work "
+                   "and lowest-peak motions and a front of peak limits between them")
+    Parameters = SLPParameters
+    keys = parameter_keys(SLPParameters)
+    memory_what = "the linearisation, (nodes x joints) x genes"
+    needs_nodes = True
+
+    @classmethod
+    def budget_text(cls, config) -> str:
+        return f"{config.evaluations} evaluations, {config.front_points} front points"
+
+    @classmethod
+    def generation_size(cls, config, largest: bool = True) -> tuple[int, str]:
+        return 1, "the genes (D + 1 genomes a generation)"
+
+    def __init__(self, low, high, config, seed, initial: np.ndarray | None = None):
+        super().__init__(low, high, config, seed, initial)
+        span = self.high - self.low
+        self._span = np.where(span > 0, span, 1.0)
+        if initial is None:
+            initial = 0.5 * (self.low + self.high)
+        self._initial = np.clip((np.asarray(initial, dtype=float) - self.low) / self._span, 0, 1)
+        self.torque_limits: np.ndarray | None = None    # from the problem's node values
+        self.joint_limits: np.ndarray | None = None
+        self.stages: list[Stage] = [Stage("work", None)]
+        if self.parameters.front_points > 0:
+            self.stages.append(Stage("peak", None))
+        self.results: list[dict] = []      # per finished stage: x, work, peak, feasible
+        self.refinements = 0
+        self._begin_stage(self._initial)
+
+    # -- the stage machine
+    def _begin_stage(self, start: np.ndarray) -> None:
+        self.stage_index = len(self.results)
+        self.x = None                 # the current genome (normalised), once evaluated
+        self.candidate = np.array(start, dtype=float)
+        self.radius = FIRST_RADIUS
+        self.steps = 0
+        self.scale = None             # the objective at the stage's first genome
+        self.merit_x = math.inf
+        self.model: dict | None = None    # the linearisation at x
+        self.predicted = math.nan
+        self.basis = None
+        self.finished = False
+
+    @property
+    def stage(self) -> Stage:
+        return self.stages[self.stage_index]
+
+    @property
+    def done(self) -> bool:
+        return self.finished or self.told >= self.parameters.evaluations
+
+    @property
+    def total_generations(self) -> int:
+        return max(1, math.ceil(self.parameters.evaluations / (self.n_genes + 1)))
+
+    def ask(self) -> np.ndarray:
+        y = self.candidate
+        step = np.where(y + DIFFERENCE_STEP <= 1.0, DIFFERENCE_STEP, -DIFFERENCE_STEP)
+        stencil = np.vstack([y, y + np.diag(step)])
+        return self.low + stencil * self._span
+
+    def tell(self, genomes: np.ndarray, objectives: Objectives | None) -> None:
+        nodes = objectives.nodes
+        if nodes is None:
+            raise ValueError("slp needs the objectives' node values (Problem.node_values)")
+        self.torque_limits, self.joint_limits = nodes.torque_limits, nodes.joint_limits
+        y = self.candidate
+        model = self._linearise(y, genomes, nodes)
+        merit = self._merit(model)
+        if self.x is None:
+            self.x, self.model, self.merit_x = y, model, merit
+        else:
+            gain, promised = self.merit_x - merit, self.merit_x - self.predicted
+            ratio = gain / promised if promised > 0 else -math.inf
+            if math.isfinite(merit) and ratio >= ACCEPT:
+                if ratio >= GOOD:
+                    self.radius = min(2.0 * self.radius, MAX_RADIUS)
+                self.x, self.model, self.merit_x = y, model, merit
+            else:
+                step = float(np.abs(y - self.x).max())
+                self.radius = max(min(self.radius, step) / 4.0, 0.0)
+        self._told(genomes)
+        self._propose()
+
+    def _propose(self) -> None:
+        """Solve the program at x; set the next candidate or end the stage."""
+        while self.radius >= MIN_RADIUS and self.steps < self.parameters.stage_steps:
+            self.steps += 1
+            low = np.maximum(-self.radius, -self.x)
+            high = np.minimum(self.radius, 1.0 - self.x)
+            step = self._solve(low, high)
+            if not math.isfinite(step.predicted):
+                self.radius /= 4.0
+                continue
+            self.basis = step.basis
+            if step.predicted >= self.merit_x * (1 - 1e-12) or not np.any(step.d):
+                self.radius /= 4.0      # no gain left in this box: a smaller one may still
+                continue                # find one (the model is exact in the limit)
+            self.predicted = step.predicted
+            self.candidate = np.clip(self.x + step.d, 0.0, 1.0)
+            return
+        self._end_stage()
+
+    def _end_stage(self) -> None:
+        m = self.model
+        self.results.append({"x": self.x, "work": m["work"], "peak": m["peak"],
+                             "excess": m["excess"]})
+        if len(self.results) == 2 and self.parameters.front_points > 0:
+            self._plan_limits()
+        elif len(self.results) == len(self.stages):
+            self._plan_gaps()
+        if len(self.results) >= len(self.stages):
+            self.finished = True
+            return
+        self._begin_stage(self._start_for(self.stages[len(self.results)]))
+
+    def _plan_limits(self) -> None:
+        """The ``front_points`` limits between the lowest peak and the lowest work's peak."""
+        work, peak = self.results[0], self.results[1]
+        high, low = work["peak"], peak["peak"]
+        if not (math.isfinite(high) and math.isfinite(low) and high > low > 0):
+            return
+        count = self.parameters.front_points
+        for k in range(1, count + 1):
+            self.stages.append(Stage("work", low * (high / low) ** (k / (count + 1))))
+
+    def _plan_gaps(self) -> None:
+        """One more stage in the widest gap of the front, if any is wider than ``GAP``."""
+        if self.refinements >= self.parameters.front_points or len(self.results) < 2:
+            return
+        points = sorted((r["peak"], r["work"]) for r in self.results
+                        if r["excess"] <= FEASIBLE and math.isfinite(r["work"]))
+        front = []
+        for peak, work in points:          # non-dominated, by increasing peak
+            if not front or work < front[-1][1]:
+                front.append((peak, work))
+        gaps = [(a[1] / b[1], math.sqrt(a[0] * b[0])) for a, b in zip(front, front[1:])]
+        if gaps:
+            ratio, limit = max(gaps)
+            if ratio > GAP:
+                self.refinements += 1
+                self.stages.append(Stage("work", limit))
+
+    def _start_for(self, stage: Stage) -> np.ndarray:
+        """The lowest-work finished result within the stage's limit (else the lowest peak)."""
+        within = [r for r in self.results if r["excess"] <= FEASIBLE and
+                  (stage.limit is None or r["peak"] <= stage.limit)]
+        if stage.kind == "work" and within:
+            return min(within, key=lambda r: r["work"])["x"]
+        return min(self.results, key=lambda r: r["peak"])["x"] if self.results else \
+            self._initial
+
+    # -- the model
+    def _limits(self, n_joints: int) -> np.ndarray:
+        """Per-joint torque limits of the stage, (J,) in Nm (inf: none)."""
+        limits = np.full(n_joints, np.inf)
+        if self.torque_limits is not None:
+            limits = np.minimum(limits, self.torque_limits)
+        if self.stage.limit is not None:
+            limits = np.minimum(limits, self.stage.limit)
+        return limits
+
+    def _linearise(self, y: np.ndarray, genomes: np.ndarray, nodes: NodeValues) -> dict:
+        """Values at y (the stencil's first genome) and forward differences of the others."""
+        steps = (genomes[1:] - genomes[0]) / self._span          # (D, D), diagonal
+        h = np.diag(steps)[:, None]
+        power, torque, angle = (np.nan_to_num(a, nan=np.inf) for a in
+                                (nodes.power, nodes.torque, nodes.angle))
+        weights = nodes.weights[0]
+        n_joints = power.shape[2]
+        used = weights > 0
+        work = float((np.abs(power[0]) * weights[:, None]).sum())
+        peak = float(np.abs(torque[0]).max())
+        limits = self._limits(n_joints)
+        excess = float(np.max(np.abs(torque[0]) / limits[None, :]) - 1.0) \
+            if np.isfinite(limits).any() else -1.0
+        if self.joint_limits is not None:
+            low, high = self.joint_limits.T
+            span = high - low
+            excess = max(excess, float(np.max((angle[0] - high) / span)),
+                         float(np.max((low - angle[0]) / span)))
+        excess = max(excess, 0.0)
+        with np.errstate(all="ignore"):
+            model = {
+                "work": work, "peak": peak, "excess": excess,
+                "power": power[0][used].ravel(),
+                "power_jacobian": ((power[1:, used] - power[0][used]).reshape(
+                    len(steps), -1) / h).T,
+                "weights": np.repeat(weights[used], n_joints),
+                "torque": torque[0].ravel(),
+                "torque_jacobian": ((torque[1:] - torque[0]).reshape(len(steps), -1) / h).T,
+                "joints": float(n_joints),
+            }
+            if self.joint_limits is not None:
+                model["angle"] = angle[0].ravel()
+                model["angle_jacobian"] = ((angle[1:] - angle[0]).reshape(len(steps), -1) / h).T
+        if self.scale is None:
+            self.scale = work if self.stage.kind == "work" else peak
+        return model
+
+    def _merit(self, model: dict) -> float:
+        value = model["work"] if self.stage.kind == "work" else model["peak"]
+        merit = value / self.scale + PENALTY * model["excess"]
+        return merit if math.isfinite(merit) else math.inf
+
+    def _solve(self, low: np.ndarray, high: np.ndarray):
+        m = self.model
+        n_joints = int(m["joints"])
+        rows = []
+        limits = np.tile(self._limits(n_joints), m["torque"].size // n_joints)
+        limited = np.isfinite(limits)
+        if limited.any():
+            rows.append(Rows(m["torque"][limited] / limits[limited],
+                             m["torque_jacobian"][limited] / limits[limited, None],
+                             np.full(int(limited.sum()), -1.0), np.ones(int(limited.sum())),
+                             np.ones(int(limited.sum()))))
+        if self.joint_limits is not None:
+            low_q, high_q = self.joint_limits.T
+            count = m["angle"].size // low_q.size
+            span = np.tile(high_q - low_q, count)
+            rows.append(Rows(m["angle"] / span, m["angle_jacobian"] / span[:, None],
+                             np.tile(low_q, count) / span, np.tile(high_q, count) / span,
+                             np.ones(span.size)))
+        constraints = Rows.stack(rows)
+        if self.stage.kind == "work":
+            scale = float(np.abs(m["power"]).max()) or 1.0
+            return solve_step("sum", m["power"] / scale, m["power_jacobian"] / scale,
+                              m["weights"] * scale / self.scale, low, high, constraints,
+                              self.basis)
+        return solve_step("max", m["torque"] / self.scale, m["torque_jacobian"] / self.scale,
+                          np.empty(0), low, high, constraints, self.basis)
+
+    # -- plain-data state
+    def state(self) -> dict:
+        state = super().state()
+        state.update({
+            "stages": [[s.kind, s.limit] for s in self.stages],
+            "results": [[r["x"], r["work"], r["peak"], r["excess"]] for r in self.results],
+            "refinements": self.refinements, "stage_index": self.stage_index,
+            "x": self.x, "candidate": self.candidate, "radius": self.radius,
+            "steps": self.steps, "scale": self.scale, "merit_x": self.merit_x,
+            "predicted": self.predicted, "finished": self.finished,
+            "basis": None if self.basis is None else [np.array(b, dtype=np.int64)
+                                                      for b in self.basis],
+            "model": self.model,
+        })
+        return state
+
+    def restore(self, state: dict) -> None:
+        super().restore(state)
+        self.stages = [Stage(str(kind), None if limit is None else float(limit))
+                       for kind, limit in state["stages"]]
+        self.results = [{"x": np.asarray(x, dtype=float), "work": float(w), "peak": float(p),
+                         "excess": float(e)} for x, w, p, e in state["results"]]
+        self.refinements = int(state["refinements"])
+        self.stage_index = int(state["stage_index"])
+        self.x = None if state["x"] is None else np.asarray(state["x"], dtype=float)
+        self.candidate = np.asarray(state["candidate"], dtype=float)
+        if self.candidate.shape != (self.n_genes,):
+            raise ValueError("candidate genome of the wrong length")
+        self.radius, self.steps = float(state["radius"]), int(state["steps"])
+        self.scale = None if state["scale"] is None else float(state["scale"])
+        self.merit_x, self.predicted = float(state["merit_x"]), float(state["predicted"])
+        self.finished = bool(state["finished"])
+        basis = state["basis"]
+        self.basis = None if basis is None else tuple([int(v) for v in b] for b in basis)
+        model = state["model"]
+        self.model = None if model is None else {
+            k: (np.asarray(v, dtype=float) if isinstance(v, (list, np.ndarray)) else float(v))
+            for k, v in model.items()}
