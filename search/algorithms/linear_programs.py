@@ -59,26 +59,58 @@ class Rows:
 
 @dataclass(frozen=True)
 class Step:
-    """A solved program: the step ``d`` (D,), the model's objective at x + d (scaled, elastic
-    penalty included) and the solver's basis (plain integers)."""
+    """A solved program: the step ``d`` (D,) and the model's objective at x + d (scaled, elastic
+    penalty included; NaN when the solver found no optimum)."""
 
     d: np.ndarray
     predicted: float
-    basis: tuple[list[int], list[int]] | None
 
 
-def _highs():
-    import highspy
-    solver = highspy.Highs()
-    solver.setOptionValue("output_flag", False)
-    solver.setOptionValue("threads", 1)
-    solver.setOptionValue("random_seed", 0)
-    return highspy, solver
+class LinearProgramSolver:
+    """One HiGHS instance for a sequence of programs, and the basis it last ended in.
+
+    The basis warm-starts the next program of the same shape; :meth:`basis_state` and
+    :meth:`restore_basis` give and take it as plain integers for checkpoints.
+    """
+
+    def __init__(self) -> None:
+        import highspy
+        self._highspy = highspy
+        self._solver = highspy.Highs()
+        for name, value in (("output_flag", False), ("threads", 1), ("random_seed", 0)):
+            self._solver.setOptionValue(name, value)
+        self._basis = None          # a highspy.HighsBasis, or None
+        self._shape: tuple[int, int] | None = None
+
+    def basis_state(self) -> list[list[int]] | None:
+        if self._basis is None:
+            return None
+        return [[int(v) for v in self._basis.col_status],
+                [int(v) for v in self._basis.row_status]]
+
+    def restore_basis(self, state: list | None) -> None:
+        if state is None:
+            self._basis, self._shape = None, None
+            return
+        columns, rows = ([int(v) for v in part] for part in state)
+        basis = self._highspy.HighsBasis()
+        status = self._highspy.HighsBasisStatus
+        basis.col_status = [status(v) for v in columns]
+        basis.row_status = [status(v) for v in rows]
+        basis.valid = True
+        self._basis, self._shape = basis, (len(columns), len(rows))
+
+    def solve(self, objective: str, value: np.ndarray, jacobian: np.ndarray,
+              weights: np.ndarray, box_low: np.ndarray, box_high: np.ndarray,
+              constraints: Rows | None) -> Step:
+        """:func:`solve_step` with this solver's basis."""
+        return solve_step(objective, value, jacobian, weights, box_low, box_high, constraints,
+                          self)
 
 
 def solve_step(objective: str, value: np.ndarray, jacobian: np.ndarray, weights: np.ndarray,
                box_low: np.ndarray, box_high: np.ndarray, constraints: Rows | None,
-               basis: tuple[list[int], list[int]] | None = None) -> Step:
+               solver: LinearProgramSolver | None = None) -> Step:
     """The step d in [box_low, box_high] minimising the linearised objective.
 
     Args:
@@ -89,12 +121,14 @@ def solve_step(objective: str, value: np.ndarray, jacobian: np.ndarray, weights:
         weights: (R,) for ``"sum"`` (ignored for ``"max"``).
         box_low, box_high: the trust region intersected with the gene bounds, (D,) each.
         constraints: rows to keep within their bounds (elastic), or None.
-        basis: the basis of the previous program of the same shape, or None.
+        solver: the solver to use and keep the basis in (warm-starting a program of the same
+            shape as its last); None: a new one.
 
     Returns:
         The :class:`Step`.
     """
-    highspy, solver = _highs()
+    solver = solver if solver is not None else LinearProgramSolver()
+    highspy = solver._highspy
     inf = highspy.kHighsInf
     n_terms, n_genes = jacobian.shape
     columns, costs, lower, upper = [], [], [], []   # per block of variables
@@ -161,28 +195,20 @@ def solve_step(objective: str, value: np.ndarray, jacobian: np.ndarray, weights:
     row_low = np.concatenate([lo for _, lo, _ in row_blocks])
     row_high = np.concatenate([hi for _, _, hi in row_blocks])
 
-    lp = highspy.HighsLp()
-    lp.num_col_, lp.num_row_ = n_columns, matrix.shape[0]
-    lp.col_cost_ = np.concatenate(costs)
-    lp.col_lower_ = np.concatenate(lower)
-    lp.col_upper_ = np.concatenate(upper)
-    lp.row_lower_, lp.row_upper_ = row_low, row_high
-    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-    lp.a_matrix_.start_ = matrix.indptr.astype(np.int32)
-    lp.a_matrix_.index_ = matrix.indices.astype(np.int32)
-    lp.a_matrix_.value_ = matrix.data
-    lp.a_matrix_.num_col_, lp.a_matrix_.num_row_ = n_columns, matrix.shape[0]
-    solver.passModel(lp)
-    if basis is not None and len(basis[0]) == n_columns and len(basis[1]) == matrix.shape[0]:
-        warm = highspy.HighsBasis()
-        warm.col_status = [highspy.HighsBasisStatus(v) for v in basis[0]]
-        warm.row_status = [highspy.HighsBasisStatus(v) for v in basis[1]]
-        solver.setBasis(warm)
-    solver.run()
-    if solver.getModelStatus() != highspy.HighsModelStatus.kOptimal:
-        return Step(d=np.zeros(n_genes), predicted=float("nan"), basis=None)
-    solution = solver.getSolution()
-    found = solver.getBasis()
+    n_rows = matrix.shape[0]
+    highs = solver._solver
+    highs.passModel(n_columns, n_rows, matrix.nnz, int(highspy.MatrixFormat.kColwise),
+                    int(highspy.ObjSense.kMinimize), 0.0, np.concatenate(costs),
+                    np.concatenate(lower), np.concatenate(upper), row_low, row_high,
+                    matrix.indptr.astype(np.int32), matrix.indices.astype(np.int32),
+                    matrix.data, np.zeros(n_columns, dtype=np.int32))
+    if solver._basis is not None and solver._shape == (n_columns, n_rows):
+        highs.setBasis(solver._basis)
+    highs.run()
+    if highs.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+        solver._basis, solver._shape = None, None
+        return Step(d=np.zeros(n_genes), predicted=float("nan"))
+    solver._basis, solver._shape = highs.getBasis(), (n_columns, n_rows)
+    solution = highs.getSolution()
     return Step(d=np.array(solution.col_value[:n_genes]),
-                predicted=float(solver.getInfo().objective_function_value),
-                basis=([int(s) for s in found.col_status], [int(s) for s in found.row_status]))
+                predicted=float(highs.getInfo().objective_function_value))

@@ -40,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from search.algorithms.base import Algorithm, parameter_keys
-from search.algorithms.linear_programs import PENALTY, Rows, solve_step
+from search.algorithms.linear_programs import PENALTY, LinearProgramSolver, Rows
 from search.dynamics.keys import key
 from search.problem.problem import NodeValues, Objectives
 
@@ -126,6 +126,7 @@ class SequentialLP(Algorithm):
             self.stages.append(Stage("peak", None))
         self.results: list[dict] = []      # per finished stage: x, work, peak, feasible
         self.refinements = 0
+        self.solver = LinearProgramSolver()
         self._begin_stage(self._initial)
 
     # -- the stage machine
@@ -139,7 +140,7 @@ class SequentialLP(Algorithm):
         self.merit_x = math.inf
         self.model: dict | None = None    # the linearisation at x
         self.predicted = math.nan
-        self.basis = None
+        self.solver.restore_basis(None)
         self.finished = False
 
     @property
@@ -193,7 +194,6 @@ class SequentialLP(Algorithm):
             if not math.isfinite(step.predicted):
                 self.radius /= 4.0
                 continue
-            self.basis = step.basis
             if step.predicted >= self.merit_x * (1 - 1e-12) or not np.any(step.d):
                 self.radius /= 4.0      # no gain left in this box: a smaller one may still
                 continue                # find one (the model is exact in the limit)
@@ -325,11 +325,11 @@ class SequentialLP(Algorithm):
         constraints = Rows.stack(rows)
         if self.stage.kind == "work":
             scale = float(np.abs(m["power"]).max()) or 1.0
-            return solve_step("sum", m["power"] / scale, m["power_jacobian"] / scale,
-                              m["weights"] * scale / self.scale, low, high, constraints,
-                              self.basis)
-        return solve_step("max", m["torque"] / self.scale, m["torque_jacobian"] / self.scale,
-                          np.empty(0), low, high, constraints, self.basis)
+            return self.solver.solve("sum", m["power"] / scale, m["power_jacobian"] / scale,
+                                     m["weights"] * scale / self.scale, low, high, constraints)
+        return self.solver.solve("max", m["torque"] / self.scale,
+                                 m["torque_jacobian"] / self.scale, np.empty(0), low, high,
+                                 constraints)
 
     # -- plain-data state
     def state(self) -> dict:
@@ -341,8 +341,7 @@ class SequentialLP(Algorithm):
             "x": self.x, "candidate": self.candidate, "radius": self.radius,
             "steps": self.steps, "scale": self.scale, "merit_x": self.merit_x,
             "predicted": self.predicted, "finished": self.finished,
-            "basis": None if self.basis is None else [np.array(b, dtype=np.int64)
-                                                      for b in self.basis],
+            "basis": self.solver.basis_state(),
             "model": self.model,
         })
         return state
@@ -363,8 +362,7 @@ class SequentialLP(Algorithm):
         self.scale = None if state["scale"] is None else float(state["scale"])
         self.merit_x, self.predicted = float(state["merit_x"]), float(state["predicted"])
         self.finished = bool(state["finished"])
-        basis = state["basis"]
-        self.basis = None if basis is None else tuple([int(v) for v in b] for b in basis)
+        self.solver.restore_basis(state["basis"])
         model = state["model"]
         self.model = None if model is None else {
             k: (np.asarray(v, dtype=float) if isinstance(v, (list, np.ndarray)) else float(v))
