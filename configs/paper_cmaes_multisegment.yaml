@@ -11,10 +11,9 @@ family:
   name: multisegment
   via_points: 3
   via_bounds: [-1.0, 2.0]
-  blend_bounds: [0.1, 10.0]
+  blend_fractions: [0.005, 0.5]   # of T
 algorithm:
   name: cmaes
   population: 16
   evaluations: 20000
   sigma0: 0.2
-  hypervolume_reference: [1.25e-4, 4.5e-4]

@@ -14,4 +14,3 @@ algorithm:
   population: 16
   evaluations: 200000
   sigma0: 0.15
-  hypervolume_reference: [1.25e-4, 4.5e-4]

@@ -10,7 +10,8 @@ family:
   name: multisegment
   via_points: 3
   via_bounds: [-1.0, 2.0]      # fractions of each joint's displacement: may swing past both ends
-  blend_bounds: [0.1, 10.0]    # s; 0.1 s = 10 time steps, so forward differences resolve blends
+  blend_fractions: [0.005, 0.5]   # of T; at least 10 time steps, so forward differences
+                                  # resolve the blends
 algorithm:
   name: ga
   population: 100
@@ -20,5 +21,3 @@ algorithm:
   crossover: {name: sbx, probability: 0.9, eta: 5}    # eta 5: wider children; escapes the
                                                        # local optima eta 15 sticks in (1 seed in 5)
   mutation: {name: polynomial, probability: 1.0, eta: 20}
-  hypervolume_reference: [1.25e-4, 4.5e-4]   # (W in J, peak torque in Nm): the NSGA-II and
-                                             # random configs' point, so hypervolumes compare

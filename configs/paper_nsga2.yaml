@@ -10,12 +10,10 @@ family:
   name: multisegment
   via_points: 3
   via_bounds: [-1.0, 2.0]
-  blend_bounds: [0.1, 10.0]    # s; up to T/2, where a single segment is the paper's a+a-
+  blend_fractions: [0.005, 0.5]   # of T; up to T/2, where a single segment is the paper's a+a-
 algorithm:
   name: nsga2
   population: 100
   generations: 150
   crossover: {name: sbx, probability: 0.9, eta: 15}
   mutation: {name: polynomial, probability: 1.0, eta: 20}
-  torque_limit: null           # per-joint |Gamma_i| limits in Nm, e.g. [4.0e-4, 2.0e-4, 2.0e-5]
-  hypervolume_reference: [1.25e-4, 4.5e-4]   # (W in J, peak torque in Nm), fixed for comparisons

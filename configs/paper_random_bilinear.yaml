@@ -11,9 +11,8 @@ task:
 family:
   name: bilinear
   via_bounds: [0.0, 1.0]
-  blend_duration: 0.64   # s, as in the Table 1 reproduction
+  blend_fraction: 0.032   # of T: on the paper's task the Table 1 reproduction's blend
 algorithm:
   name: random
   evaluations: 2000
   batch_size: 20
-  hypervolume_reference: [1.25e-4, 4.5e-4]

@@ -16,4 +16,3 @@ algorithm:
   population: 16            # the first restart's lambda; IPOP doubles it at each restart
   evaluations: 200000
   sigma0: 0.003             # fraction of each gene's range: knot accelerations act locally
-  hypervolume_reference: [1.25e-4, 4.5e-4]   # (W in J, peak torque in Nm), as the other configs

@@ -16,4 +16,3 @@ algorithm:
   evaluations: 400000       # split equally over the stages
   sigma0: 0.003
   peak_limits: [1.0e-4, 4.0e-5, 2.0e-5]   # Nm
-  hypervolume_reference: [1.25e-4, 4.5e-4]

@@ -15,7 +15,7 @@ family:
   name: multisegment
   via_points: 3
   via_bounds: [-1.0, 2.0]
-  blend_bounds: [0.1, 10.0]
+  blend_fractions: [0.005, 0.5]   # of T
 algorithm:
   name: nsga2
   population: 80

@@ -10,7 +10,7 @@ family:
   name: multisegment
   via_points: 2
   via_bounds: [-1.0, 2.0]
-  blend_bounds: [0.05, 1.0]    # s; 0.05 s = 10 time steps
+  blend_fractions: [0.005, 0.5]   # of T; the grid's 10 time steps where 0.005 T is shorter
 algorithm:
   name: nsga2
   population: 60

@@ -6,7 +6,8 @@ configs:
 seeds: [1, 2]
 overrides:
   task.steps: [400]
-  family.blend_bounds: [[0.5, 10.0]]   # 10 time steps of the coarse grid (the bilinear blend is searched too)
+  family.blend_fractions: [[0.005, 0.5]]   # of T, at least the coarse grid's 10 time steps (the
+                                          # bilinear blend is searched too)
   algorithm.generations: [5]
   algorithm.evaluations: [200]
   plots: [false]

@@ -74,6 +74,11 @@ def check_one_line(stderr: str, file: str, key: str | None, line: int | None,
         assert word in message, message
 
 
+#: The shipped configs' blend bounds, as fractions of T, and the seconds they are on the paper's
+#: task: written in s, a coarser grid refuses them (fractions it would not).
+BLEND_FRACTIONS = "blend_fractions: [0.005, 0.5]"
+BLEND_IN_SECONDS = (BLEND_FRACTIONS, "blend_bounds: [0.1, 10.0]")
+
 # (id, base config, old text, new text, extra CLI args, key, where, words). ``where`` is the text
 # (in the edited run.yaml) whose line the message must carry, a line number, or None for no line
 # (the value is not from the file). Anchors rather than numbers: the shipped configs get edited.
@@ -94,7 +99,7 @@ RUN_CASES = [
      ("expected a number", "true")),
     ("bool-in-list", GA, "start_deg: [-60, 100, -20]", "start_deg: [-60, yes, -20]", [],
      "task.start_deg[1]", "start_deg:", ("expected a number",)),
-    ("yaml-1e-4-is-text", NSGA2, "torque_limit: null", "torque_limit: [4e-4, 2.0e-4, 2.0e-5]",
+    ("yaml-1e-4-is-text", NSGA2, "  mutation:", "  torque_limit: [4e-4, 2.0e-4, 2.0e-5]\n  mutation:",
      [], "algorithm.torque_limit[0]", "torque_limit:", ("1.0e-4",)),
     ("scalar-for-section", GA, "seed: 1", "seed: 1\ntable1: 5", [], "table1", "table1:",
      ("expected a mapping",)),
@@ -117,7 +122,7 @@ RUN_CASES = [
      ("at least 0",)),
     ("via-bounds-reversed", GA, "via_bounds: [-1.0, 2.0]", "via_bounds: [2.0, -1.0]", [],
      "family.via_bounds", "via_bounds:", ("must be below",)),
-    ("blend-bounds-equal", NSGA2, "blend_bounds: [0.1, 10.0]", "blend_bounds: [5.0, 5.0]", [],
+    ("blend-bounds-equal", NSGA2, BLEND_FRACTIONS, "blend_bounds: [5.0, 5.0]", [],
      "family.blend_bounds", "blend_bounds:", ("must be below",)),
     ("population-1", GA, "population: 100", "population: 1", [], "algorithm.population",
      "population:", ("at least 2",)),
@@ -147,13 +152,13 @@ RUN_CASES = [
     ("unknown-mutation", NSGA2, "name: polynomial", "name: gauss", [],
      "algorithm.mutation.name", "mutation:", ("did you mean 'gaussian'",)),
     # blends too short for the grid, bilinear's K
-    ("blend-bound-under-10-steps", GA, "blend_bounds: [0.1, 10.0]", "blend_bounds: [0.05, 10.0]",
+    ("blend-bound-under-10-steps", GA, BLEND_FRACTIONS, "blend_bounds: [0.05, 10.0]",
      [], "family.blend_bounds[0]", "blend_bounds:", ("10 time steps", "forward differences")),
-    ("blend-bound-under-10-steps-after-set", NSGA2, "seed: 1", "seed: 1",
+    ("blend-bound-under-10-steps-after-set", NSGA2, *BLEND_IN_SECONDS,
      ["--set", "task.steps=400"], "family.blend_bounds[0]", "blend_bounds:", ("0.5 s",)),
-    ("fixed-blend-under-10-steps", RANDOM, "blend_duration: 0.64", "blend_duration: 0.05", [],
+    ("fixed-blend-under-10-steps", RANDOM, "blend_fraction: 0.032", "blend_duration: 0.05", [],
      "family.blend_duration", "blend_duration:", ("10 time steps",)),
-    ("blend-bound-over-half", GA, "blend_bounds: [0.1, 10.0]", "blend_bounds: [0.1, 10.5]", [],
+    ("blend-bound-over-half", GA, BLEND_FRACTIONS, "blend_bounds: [0.1, 10.5]", [],
      "family.blend_bounds[1]", "blend_bounds:", ("T/2",)),
     ("bilinear-with-K-3", GA, "name: multisegment", "name: bilinear", [], "family.via_points",
      "via_points:", ("K = 1",)),
@@ -166,10 +171,10 @@ RUN_CASES = [
      "duration:", ("finite",)),
     ("two-end-angles", GA, "end_deg: [75, 60, 20]", "end_deg: [75, 60]", [], "task.end_deg",
      "end_deg:", ("needs 3 angles",)),
-    ("short-reference", NSGA2, "hypervolume_reference: [1.25e-4, 4.5e-4]",
-     "hypervolume_reference: [1.25e-4]", [], "algorithm.hypervolume_reference",
+    ("short-reference", NSGA2, "  mutation:", "  hypervolume_reference: [1.25e-4]\n  mutation:",
+     [], "algorithm.hypervolume_reference",
      "hypervolume_reference:", ("list of 2",)),
-    ("two-torque-limits", NSGA2, "torque_limit: null", "torque_limit: [1.0, 2.0]", [],
+    ("two-torque-limits", NSGA2, "  mutation:", "  torque_limit: [1.0, 2.0]\n  mutation:", [],
      "algorithm.torque_limit", "torque_limit:", ("needs 3 values",)),
     ("empty-list", GA, "start_deg: [-60, 100, -20]", "start_deg: []", [], "task.start_deg",
      "start_deg:", ("non-empty",)),
@@ -280,7 +285,9 @@ def test_unreadable_set_names_the_config_file(tmp_path, capsys):
 
 
 def experiment(tmp_path: Path, text: str) -> Path:
-    setup_case(tmp_path, GA)
+    """tmp_path/batch.yaml holding ``text``, beside run.yaml: the GA config, its blend bounds
+    in s."""
+    setup_case(tmp_path, GA, *BLEND_IN_SECONDS)
     path = tmp_path / "batch.yaml"
     path.write_text(text)
     return path

@@ -19,7 +19,7 @@ from search.figures import report
 from search.results import reader as rundir
 from search.figures import trajectory
 from search.runs.batch import run_batch
-from search.config.build import build_problem
+from search.config.build import build_problem, hypervolume_reference
 from search.config import load_config, load_experiment
 from search.dynamics.inverse import evaluate
 from search.figures.draw import draw, plot_solution
@@ -258,10 +258,16 @@ def test_gif_is_at_least_480_px_and_every_output_has_one_mode(batch, tmp_path, m
 # ------------------------------------------------------------------------------ references
 
 
-def test_one_reference_point_for_every_shipped_search_config():
-    points = {load_config(ROOT / "configs" / name)[0].algorithm.hypervolume_reference
-              for name in CONFIGS + ("paper_nsga2_torque_limit.yaml",)}
-    assert len(points) == 1 and None not in points
+def test_one_reference_point_for_every_shipped_search_config_of_a_task():
+    """The shipped configs leave the reference to the task and arm: one point for the paper's
+    unlimited arm; the torque-limited one's peak at 1.1 x its largest limit."""
+    configs = {name: load_config(ROOT / "configs" / name)[0]
+               for name in CONFIGS + ("paper_nsga2_torque_limit.yaml",)}
+    assert all(c.algorithm.hypervolume_reference is None for c in configs.values())
+    points = {hypervolume_reference(configs[name]) for name in CONFIGS}
+    assert len(points) == 1
+    limited = hypervolume_reference(configs["paper_nsga2_torque_limit.yaml"])
+    assert limited == (points.pop()[0], pytest.approx(1.1 * 5.0e-5))
 
 
 def test_a_batch_of_mixed_references_gets_no_hypervolume_panel(batch, tmp_path):
@@ -420,4 +426,4 @@ def test_the_torque_limit_config_has_a_front_within_its_limits(tmp_path):
     problem = build_problem(run.config)
     peaks = evaluate(problem.trajectories(run.front_genes), problem.task.dt,
                      problem.robot).peak_torque
-    assert np.all(peaks <= np.array(config.algorithm.torque_limit))
+    assert np.all(peaks <= np.array(config.robot.torque_limits))

@@ -133,7 +133,7 @@ def test_constraints_are_what_the_config_asks_for():
     assert rundir.constrained(limited)
     assert rundir.torque_limits(limited) == (5.0e-5, 2.2e-5, 3.0e-6)
     both, _ = load_config(ROOT / "configs" / "paper_nsga2_torque_limit.yaml",
-                          [("robot.torque_limits", [1.0e-5, 1.0, 1.0])])
+                          [("algorithm.torque_limit", [1.0e-5, 1.0, 1.0])])
     assert rundir.torque_limits(both) == (1.0e-5, 2.2e-5, 3.0e-6)
     joints, _ = load_config(ROOT / "configs" / "paper_nsga2.yaml",
                             [("robot.joint_limits_deg", [[-180, 180]] * 3)])

@@ -65,13 +65,14 @@ def assert_one_line_refusal(status: int, err: str, file: str, key: str) -> str:
 
 
 def test_unreached_reference_is_said_once_and_recorded(tmp_path, capsys):
-    """The shipped GA config on a 5 s task: its (1.25e-4 J, 4.5e-4 Nm) reference, set for 20 s,
-    lies below the whole front (works grow as 1/T^2): a warning naming the key and the front's
-    extent, and the note in best.json and the manifest's summary, not a silent 0.0."""
+    """The shipped GA config on a 5 s task with a (1.25e-4 J, 4.5e-4 Nm) reference, set for
+    20 s: it lies below the whole front (works grow as 1/T^2): a warning naming the key and the
+    front's extent, and the note in best.json and the manifest's summary, not a silent 0.0."""
     out = tmp_path / "run"
     status, err = cli(capsys, "run", ROOT / "configs" / "paper_ga_multisegment.yaml",
                       "--out", out, "--quiet", "--no-plots", "--set", "task.duration=5",
-                      "--set", "task.steps=500", "--set", "family.blend_bounds=[0.1, 2.5]",
+                      "--set", "task.steps=500",
+                      "--set", "algorithm.hypervolume_reference=[1.25e-4, 4.5e-4]",
                       "--set", "algorithm.population=20", "--set", "algorithm.generations=2")
     assert status == 0, err
     warnings = [line for line in err.splitlines() if "warning" in line]
@@ -136,7 +137,8 @@ def test_default_reference_values():
     assert peak == pytest.approx(5.417, rel=1e-3)                  # 2 x linear with 0.05 s blends
     four, _ = load_config(ROOT / "configs" / "four_link_front.yaml")
     assert hypervolume_reference(four)[1] == pytest.approx(1.1)   # limits 1.0, 0.6, 0.3, 0.1 Nm
-    nsga2, _ = load_config(ROOT / "configs" / "paper_nsga2.yaml")
+    nsga2, _ = load_config(ROOT / "configs" / "paper_nsga2.yaml",
+                           [("algorithm.hypervolume_reference", [1.25e-4, 4.5e-4])])
     assert hypervolume_reference(nsga2) == (1.25e-4, 4.5e-4)
 
 

@@ -28,7 +28,7 @@ from search.trajectories.checks import FamilyCheck
 from search.trajectories.protocol import family_bounds
 from search.config.convert import _build, _dotted_problem, set_key
 from search.config.errors import ConfigError, _describe, _unknown
-from search.config.schema import (DT_RANGE, MAX_POSTURE_DEG, MIN_BLEND_STEPS, OPERATORS, AlgorithmConfig, FamilyConfig, RobotConfig, RunConfig, own_keys, robot_model)
+from search.config.schema import (DT_RANGE, MAX_POSTURE_DEG, MIN_BLEND_STEPS, OPERATORS, AlgorithmConfig, FamilyConfig, RobotConfig, RunConfig, _name, own_keys, robot_model)
 from search.config.source import _key_lines, _line_of, _read_yaml
 
 
@@ -82,6 +82,21 @@ class _Origins:
         data["robot"] = robot_data
         self.robot_file = (robot_path, _key_lines(robot_node))
 
+    def replace_alternative(self, data: dict, key: str) -> None:
+        """After an override of ``key``, drop the file's value of the key the family pairs
+        with it (``FamilyEntry.alternatives``: the blend in s or as a fraction of T), so the
+        override replaces the file's setting; one an earlier override gave stays (and both are
+        refused)."""
+        section, _, name = key.partition(".")
+        written = data.get(section)
+        if section != "family" or not isinstance(written, dict):
+            return
+        entry = FAMILIES.get(_name(written, FamilyConfig.name) or "")
+        other = entry.alternative(name) if entry is not None else None
+        if other in written and not any(dotted == f"family.{other}"
+                                        for dotted, _ in self.overridden):
+            del written[other]
+
     def apply(self, data: dict, overrides: typing.Sequence[tuple[str, Any]],
               seed: int | None) -> None:
         """Set each override's key in ``data`` (a ``robot.*`` one in the robot file's values),
@@ -95,6 +110,7 @@ class _Origins:
             elif key == "robot":
                 self.robot_file = None
             set_key(data, key, copy.deepcopy(value))   # later overrides edit data, not the caller's
+            self.replace_alternative(data, key)
             self.overridden.append((key, f"override {key}"))
         if seed is not None:
             data["seed"] = seed

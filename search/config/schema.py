@@ -102,6 +102,20 @@ def _file_name(value: str) -> str | None:
     return None
 
 
+def _half_fraction(value: float) -> str | None:
+    """A fraction of the task's duration a blend may last: in (0, 1/2]."""
+    return None if 0 < value <= 0.5 else f"must be a fraction of T in (0, 1/2], got {value}"
+
+
+def _half_fractions(value: tuple[float, float]) -> str | None:
+    """Bounds of a blend as fractions of the task's duration: ordered, each in (0, 1/2]."""
+    for index, fraction in enumerate(value):
+        problem = _half_fraction(fraction)
+        if problem:
+            return f"[{index}]: {problem}"
+    return _interval(value)
+
+
 #: Operator names, per operator key of ``algorithm``: exactly the registered ones.
 OPERATORS = {key: tuple(names) for key, names in _OPERATOR_REGISTRY.items()}
 
@@ -168,10 +182,21 @@ class FamilyConfig:
         "(bilinear, multisegment)", _interval, default=(-1.0, 2.0))
     blend_duration: float = _doc("blend duration in s when it is not searched (bilinear, "
                                  "multisegment); at most T/2 and, for a search, at least 10 time "
-                                 "steps (10 T / N)", _positive, default=paper.BLEND_DURATION)
+                                 "steps (10 T / N); not with blend_fraction",
+                                 _positive, default=paper.BLEND_DURATION)
     blend_bounds: tuple[float, float] | None = _doc(
         "bounds in s of the blend-duration gene, within [10 T / N, T/2]; null keeps "
-        "blend_duration fixed (multisegment)", _interval, default=None)
+        "blend_duration fixed (multisegment); not with blend_fractions", _interval,
+        default=None)
+    blend_fraction: float | None = _doc(
+        "the blend duration when it is not searched, as a fraction of T in (0, 1/2], instead "
+        "of blend_duration; where the grid resolves no blend that short, 10 time steps "
+        "(10 T / N); null: blend_duration", _half_fraction, default=None)
+    blend_fractions: tuple[float, float] | None = _doc(
+        "bounds of the blend-duration gene as fractions of T, within (0, 1/2], instead of "
+        "blend_bounds (an override of one replaces the other; a run's saved config holds the "
+        "seconds); a lower bound under 10 time steps becomes 10 time steps (10 T / N); null: "
+        "blend_bounds", _half_fractions, default=None)
     segment_weight_bounds: tuple[float, float] | None = _doc(
         "bounds of the relative segment-duration genes; null spaces via points equally "
         "(multisegment)", _interval, default=None)

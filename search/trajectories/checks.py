@@ -67,9 +67,51 @@ def _or(value: Any, default: Any) -> Any:
     return default if value is None else value
 
 
+def resolve_blend_fractions(check: FamilyCheck) -> Any:
+    """The section with its blend given as fractions of T (``blend_fraction``,
+    ``blend_fractions``) turned into s on the task (``blend_duration``, ``blend_bounds``; the
+    fraction keys then null). A blend the grid cannot resolve, under ``MIN_BLEND_STEPS`` time
+    steps, becomes that many steps: the user wrote no seconds to refuse. Refuses a config that
+    gives one setting both ways, and a grid too coarse for any blend within the fractions."""
+    family, task, fail = check.section, check.task, check.fail
+    if family.blend_fraction is None and family.blend_fractions is None:
+        return family
+    for fraction, seconds, what in (("blend_fraction", "blend_duration", "the fixed blend"),
+                                    ("blend_fractions", "blend_bounds", "the blend's bounds")):
+        if (getattr(family, fraction) is not None and getattr(family, seconds) is not None
+                and check.written(f"family.{seconds}")):
+            raise fail(f"family.{fraction}", f"and family.{seconds} both give {what} (as "
+                                             f"fractions of T, and in s): give one of them")
+    duration, floor = task.duration, MIN_BLEND_STEPS * check.dt
+    changes: dict[str, Any] = {"blend_fraction": None, "blend_fractions": None}
+
+    def too_coarse(key: str, limit: str, fewest: int) -> Exception:
+        return fail("task.steps" if check.written("task.steps") else key,
+                    f"{task.steps} steps of {check.dt:.6g} s resolve no blend under "
+                    f"{MIN_BLEND_STEPS} steps ({floor:.6g} s), {limit}: raise task.steps to at "
+                    f"least {fewest}")
+
+    if family.blend_fraction is not None:
+        if floor > duration / 2:
+            raise too_coarse("family.blend_fraction", f"longer than T/2 = {duration / 2:.6g} s",
+                             2 * MIN_BLEND_STEPS)
+        changes["blend_duration"] = max(family.blend_fraction * duration, floor)
+    if family.blend_fractions is not None:
+        low, high = (fraction * duration for fraction in family.blend_fractions)
+        if floor >= high:
+            raise too_coarse("family.blend_fractions[1]", f"not shorter than "
+                             f"family.blend_fractions[1] x T = {high:.6g} s",
+                             math.floor(MIN_BLEND_STEPS * duration / high) + 1)
+        changes["blend_bounds"] = (max(low, floor), high)
+    return dataclasses.replace(family, **changes)
+
+
 def check_via_points(check: FamilyCheck, bilinear: bool = False) -> Any:
-    """Blend windows against T and the grid, segment weights, bilinear's single via point;
-    returns the section (bilinear's with its via_points set to 1)."""
+    """Blend windows against T and the grid (a blend given as fractions of T first turned into
+    s: :func:`resolve_blend_fractions`), segment weights, bilinear's single via point; returns
+    the section (in s; bilinear's with its via_points set to 1)."""
+    if check.search:
+        check = dataclasses.replace(check, section=resolve_blend_fractions(check))
     family, task, fail = check.section, check.task, check.fail
     half = task.duration / 2
     shortest = MIN_BLEND_STEPS * check.dt

@@ -54,6 +54,9 @@ class FamilyEntry:
             ``seconds(family, size, joints, samples)``.
         gene_key: the key whose value sets a gene's bounds, by gene name (a bound that is not
             finite names it).
+        alternatives: pairs of its keys that give one setting two ways (in s, and as a
+            fraction of T): a config writes at most one of each pair (its ``validate`` refuses
+            both), and an override of one replaces the other where the file writes it.
     """
 
     name: str
@@ -69,6 +72,14 @@ class FamilyEntry:
     memory_what: str = ""
     seconds: Callable[[Any, int, int, int], dict[str, float]] | None = None
     gene_key: Callable[[str], str] | None = None
+    alternatives: tuple[tuple[str, str], ...] = ()
+
+    def alternative(self, key: str) -> str | None:
+        """The key of ``alternatives`` paired with ``key``, or None."""
+        for pair in self.alternatives:
+            if key in pair:
+                return pair[1 - pair.index(key)]
+        return None
 
 
 # -- the shipped families' costs, measured on one core of a 2-core AMD EPYC VM (numpy with one
@@ -149,6 +160,10 @@ def _given(**values: Any) -> dict[str, Any]:
 
 
 def _via_point_family(config: Any) -> MultiSegment:
+    if (getattr(config, "blend_fraction", None) is not None
+            or getattr(config, "blend_fractions", None) is not None):
+        raise ValueError("the blend is given as fractions of T: the config loader "
+                         "(search.config.load_config) turns them into s on the task")
     return MultiSegment(via_points=config.via_points, via_bounds=config.via_bounds,
                         blend_duration=config.blend_duration, blend_bounds=config.blend_bounds,
                         segment_weight_bounds=config.segment_weight_bounds, name=config.name)
@@ -192,9 +207,12 @@ def _spline_gene_key(gene: str) -> str:
 
 
 _VIA_POINT_KEYS = frozenset({"via_points", "via_bounds", "blend_duration", "blend_bounds",
-                             "segment_weight_bounds"})
+                             "blend_fraction", "blend_fractions", "segment_weight_bounds"})
+#: The blend in s, or as a fraction of T (which the loader turns into s on the task).
+_BLEND_ALTERNATIVES = (("blend_duration", "blend_fraction"), ("blend_bounds", "blend_fractions"))
 _VIA_POINTS = dict(build=_via_point_family, keys=_VIA_POINT_KEYS, text=_via_point_text,
-                   seconds=_via_point_seconds, gene_key=_via_point_gene_key)
+                   seconds=_via_point_seconds, gene_key=_via_point_gene_key,
+                   alternatives=_BLEND_ALTERNATIVES)
 
 #: The families a config may name (``family.name``), name -> entry, in the order ``search
 #: keys`` lists them.

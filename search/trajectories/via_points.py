@@ -34,8 +34,13 @@ class MultiSegment:
     Attributes:
         via_points: K, the number of interior via points.
         via_bounds: (low, high) of every via gene, dimensionless fractions of the displacement.
-        blend_duration: the blend duration in s when it is not a gene.
+        blend_duration: the blend duration in s when it is not a gene (the straight-line
+            genome's blend when it is).
         blend_bounds: (low, high) of the blend gene in s, or None to keep ``blend_duration``.
+
+    A config may give the two as fractions of T (``family.blend_fraction``,
+    ``family.blend_fractions``); the loader turns them into these seconds on its task
+    (:func:`search.trajectories.checks.resolve_blend_fractions`).
         segment_weight_bounds: (low, high) of the segment-duration genes, or None for equal
             spacing.
     """
@@ -75,11 +80,12 @@ class MultiSegment:
         return low, high
 
     def straight_line_genome(self, n_joints: int) -> np.ndarray:
-        """The genome whose via points lie on the straight line: the linear technique."""
+        """The genome whose via points lie on the straight line: the linear technique, with
+        blends of ``blend_duration`` (within ``blend_bounds`` when the blend is a gene)."""
         fractions = np.repeat(np.arange(1, self.via_points + 1) / (self.via_points + 1), n_joints)
         extra = []
         if self.blend_bounds is not None:
-            extra.append(self.blend_duration)
+            extra.append(min(max(self.blend_duration, self.blend_bounds[0]), self.blend_bounds[1]))
         if self.segment_weight_bounds is not None:
             extra += [1.0] * (self.via_points + 1)
         return np.concatenate([fractions, extra])
