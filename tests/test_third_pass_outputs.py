@@ -436,7 +436,6 @@ def tiny_reproduce(tmp_path, monkeypatch):
     nsga2 = yaml.safe_load((ROOT / "configs/paper_nsga2.yaml").read_text())
     nsga2.update(robot=robot, plots=False)
     nsga2["task"]["steps"] = 400
-    nsga2["family"]["blend_bounds"] = [0.5, 10.0]
     nsga2["algorithm"].update(population=8, generations=2)
     for name, data in (("table1", table1), ("nsga2", nsga2)):
         (configs / f"{name}.yaml").write_text(yaml.safe_dump(data, sort_keys=False))

@@ -87,9 +87,9 @@ def resolve_blend_fractions(check: FamilyCheck) -> Any:
 
     def too_coarse(key: str, limit: str, fewest: int) -> Exception:
         return fail("task.steps" if check.written("task.steps") else key,
-                    f"{task.steps} steps of {check.dt:.6g} s resolve no blend under "
-                    f"{MIN_BLEND_STEPS} steps ({floor:.6g} s), {limit}: raise task.steps to at "
-                    f"least {fewest}")
+                    f"{task.steps} steps of {check.dt:.6g} s: the shortest blend they resolve, "
+                    f"{MIN_BLEND_STEPS} steps ({floor:.6g} s), is {limit}: raise task.steps to "
+                    f"at least {fewest}")
 
     if family.blend_fraction is not None:
         if floor > duration / 2:
