@@ -1,6 +1,9 @@
-# The trade-off of work against peak torque with the dense spline family: a CMA-ES constraint
-# sweep (minimise W with peak torque <= each limit, loosest first, each stage warm-started from
-# the last); the front is the non-dominated set of every evaluation.
+# The trade-off of work against peak torque with the dense spline family, by sequential linear
+# programming (slp): first the task's lowest-work and lowest-peak motions, then peak limits placed
+# between those two (and in the widest gaps of the front they leave), each stage minimising W
+# under its limit, warm-started from the best motion found within it. Nothing in the method's
+# settings has a unit: the limits come from the task's own extreme motions, so the config works
+# on any arm and task with only `robot` and `task` changed.
 robot: robots/paper.yaml
 seed: 1
 task:
@@ -9,10 +12,9 @@ task:
   duration: 20.0
   steps: 2000
 family:
-  name: dense
+  name: dense               # defaults: 24 interior knots, 8x denser at the ends
 algorithm:
-  name: cmaes
-  population: 16
-  evaluations: 400000       # split equally over the stages
-  sigma0: 0.003
-  peak_limits: [1.0e-4, 4.0e-5, 2.0e-5]   # Nm
+  name: slp
+  front_points: 8           # limits between the two extreme motions; gaps get up to 3x more
+  stage_steps: 25           # linear programs per stage at most
+  evaluations: 100000       # all stages together (a program costs D + 1 = 79 evaluations)

@@ -57,8 +57,14 @@ ACCEPT, GOOD = 0.1, 0.75
 #: Gap refinement: neighbouring front points whose works differ by more than this factor get a
 #: stage between them.
 GAP = 1.04
-#: Tolerance on a limit's relative excess for a genome to count as within it.
-FEASIBLE = 1e-9
+#: The linear programs hold a torque's rows (of a limit, or of the peak being minimised) only
+#: where it is at least this fraction of its limit (of the peak) at the current genome.
+ACTIVE = float(__import__("os").environ.get("SLP_ACTIVE", "0.5"))
+#: Gap refinement adds at most this many times ``front_points`` stages.
+MAX_REFINEMENTS = 3
+#: A stage's result counts as within a peak limit up to this relative excess (its own limit's
+#: program ends within the solver's tolerances of it, not exactly on it).
+LIMIT_SLACK = 1e-5
 
 
 def _non_negative_int(value) -> str | None:
@@ -103,6 +109,7 @@ class SequentialLP(Algorithm):
     keys = parameter_keys(SLPParameters)
     memory_what = "the linearisation, (nodes x joints) x genes"
     needs_nodes = True
+    objectives = ("absolute_work", "peak_torque")
 
     @classmethod
     def budget_text(cls, config) -> str:
@@ -168,6 +175,7 @@ class SequentialLP(Algorithm):
         self.torque_limits, self.joint_limits = nodes.torque_limits, nodes.joint_limits
         y = self.candidate
         model = self._linearise(y, genomes, nodes)
+        model["feasible"] = float(objectives.violation[0] == 0)
         merit = self._merit(model)
         if self.x is None:
             self.x, self.model, self.merit_x = y, model, merit
@@ -204,8 +212,12 @@ class SequentialLP(Algorithm):
 
     def _end_stage(self) -> None:
         m = self.model
+        if __import__("os").environ.get("SLP_DEBUG"):
+            print(f"stage {self.stage.kind} limit {self.stage.limit} steps {self.steps} "
+                  f"radius {self.radius:.2g} work {m['work']:.5g} peak {m['peak']:.5g} "
+                  f"excess {m['excess']:.2g} told {self.told}", flush=True)
         self.results.append({"x": self.x, "work": m["work"], "peak": m["peak"],
-                             "excess": m["excess"]})
+                             "feasible": bool(m["feasible"])})
         if len(self.results) == 2 and self.parameters.front_points > 0:
             self._plan_limits()
         elif len(self.results) == len(self.stages):
@@ -227,15 +239,18 @@ class SequentialLP(Algorithm):
 
     def _plan_gaps(self) -> None:
         """One more stage in the widest gap of the front, if any is wider than ``GAP``."""
-        if self.refinements >= self.parameters.front_points or len(self.results) < 2:
+        if self.refinements >= MAX_REFINEMENTS * self.parameters.front_points \
+                or len(self.results) < 2:
             return
         points = sorted((r["peak"], r["work"]) for r in self.results
-                        if r["excess"] <= FEASIBLE and math.isfinite(r["work"]))
+                        if r["feasible"] and math.isfinite(r["work"]))
         front = []
         for peak, work in points:          # non-dominated, by increasing peak
             if not front or work < front[-1][1]:
                 front.append((peak, work))
-        gaps = [(a[1] / b[1], math.sqrt(a[0] * b[0])) for a, b in zip(front, front[1:])]
+        planned = {stage.limit for stage in self.stages}
+        gaps = [(a[1] / b[1], math.sqrt(a[0] * b[0])) for a, b in zip(front, front[1:])
+                if math.sqrt(a[0] * b[0]) not in planned]
         if gaps:
             ratio, limit = max(gaps)
             if ratio > GAP:
@@ -244,8 +259,8 @@ class SequentialLP(Algorithm):
 
     def _start_for(self, stage: Stage) -> np.ndarray:
         """The lowest-work finished result within the stage's limit (else the lowest peak)."""
-        within = [r for r in self.results if r["excess"] <= FEASIBLE and
-                  (stage.limit is None or r["peak"] <= stage.limit)]
+        within = [r for r in self.results if r["feasible"] and
+                  (stage.limit is None or r["peak"] <= stage.limit * (1 + LIMIT_SLACK))]
         if stage.kind == "work" and within:
             return min(within, key=lambda r: r["work"])["x"]
         return min(self.results, key=lambda r: r["peak"])["x"] if self.results else \
@@ -309,7 +324,10 @@ class SequentialLP(Algorithm):
         n_joints = int(m["joints"])
         rows = []
         limits = np.tile(self._limits(n_joints), m["torque"].size // n_joints)
-        limited = np.isfinite(limits)
+        # Rows only where the torque is near its limit: the others cannot reach it within the
+        # trust region (a step that does is refused by the true excess, and the box shrinks).
+        with np.errstate(invalid="ignore"):
+            limited = np.isfinite(limits) & (np.abs(m["torque"]) >= ACTIVE * limits)
         if limited.any():
             rows.append(Rows(m["torque"][limited] / limits[limited],
                              m["torque_jacobian"][limited] / limits[limited, None],
@@ -327,8 +345,9 @@ class SequentialLP(Algorithm):
             scale = float(np.abs(m["power"]).max()) or 1.0
             return self.solver.solve("sum", m["power"] / scale, m["power_jacobian"] / scale,
                                      m["weights"] * scale / self.scale, low, high, constraints)
-        return self.solver.solve("max", m["torque"] / self.scale,
-                                 m["torque_jacobian"] / self.scale, np.empty(0), low, high,
+        near = np.abs(m["torque"]) >= ACTIVE * m["peak"]
+        return self.solver.solve("max", m["torque"][near] / self.scale,
+                                 m["torque_jacobian"][near] / self.scale, np.empty(0), low, high,
                                  constraints)
 
     # -- plain-data state
@@ -336,7 +355,7 @@ class SequentialLP(Algorithm):
         state = super().state()
         state.update({
             "stages": [[s.kind, s.limit] for s in self.stages],
-            "results": [[r["x"], r["work"], r["peak"], r["excess"]] for r in self.results],
+            "results": [[r["x"], r["work"], r["peak"], r["feasible"]] for r in self.results],
             "refinements": self.refinements, "stage_index": self.stage_index,
             "x": self.x, "candidate": self.candidate, "radius": self.radius,
             "steps": self.steps, "scale": self.scale, "merit_x": self.merit_x,
@@ -351,7 +370,7 @@ class SequentialLP(Algorithm):
         self.stages = [Stage(str(kind), None if limit is None else float(limit))
                        for kind, limit in state["stages"]]
         self.results = [{"x": np.asarray(x, dtype=float), "work": float(w), "peak": float(p),
-                         "excess": float(e)} for x, w, p, e in state["results"]]
+                         "feasible": bool(f)} for x, w, p, f in state["results"]]
         self.refinements = int(state["refinements"])
         self.stage_index = int(state["stage_index"])
         self.x = None if state["x"] is None else np.asarray(state["x"], dtype=float)

@@ -338,7 +338,12 @@ def _check_consistency(config: RunConfig, data: dict,
         operator = getattr(algorithm, key)
         if operator.name not in names:
             raise fail(f"algorithm.{key}.name", _unknown(operator.name, names, key))
-    ALGORITHMS[algorithm.name].validate(algorithm, fail)
+    entry = ALGORITHMS[algorithm.name]
+    entry.validate(algorithm, fail)
+    if entry.objectives is not None and tuple(config.objectives) != tuple(entry.objectives):
+        raise fail("objectives", f"{algorithm.name} searches the objectives "
+                                 f"{list(entry.objectives)} only (it linearises their "
+                                 f"integrands), not {list(config.objectives)}")
     return config
 
 

@@ -1,0 +1,114 @@
+"""Sequential linear programming (``algorithm: slp``): exact optima of a 1-link arm, a front with
+no unit in its settings, and checkpoints that resume to the same bits."""
+import math
+
+import numpy as np
+import pytest
+
+import search
+from search.algorithms import ALGORITHMS
+from search.config import load_config
+from search.config.build import build_problem
+from search.problem.archive import Archive
+from search.runs.runner import one_generation
+
+ONE_LINK = """\
+robot: {name: one_link, masses: [1.0], lengths: [0.5]}
+seed: 1
+task: {start_deg: [0], end_deg: [90], duration: 2.0, steps: 400}
+family: {name: dense}
+algorithm: {name: slp, front_points: 1, stage_steps: 60, evaluations: 20000}
+"""
+#: The 1-link arm's inertia about its joint (a homogeneous bar, kg m^2), the move (rad), T (s).
+INERTIA, MOVE, DURATION = 1.0 * 0.5**2 / 3, math.pi / 2, 2.0
+
+
+def one_link(tmp_path, text=ONE_LINK, overrides=()):
+    path = tmp_path / "one_link.yaml"
+    path.write_text(text)
+    return load_config(path, list(overrides))[0]
+
+
+def front_of(folder):
+    return np.loadtxt(folder / "pareto.csv", delimiter=",", skiprows=1, usecols=(0, 1), ndmin=2)
+
+
+@pytest.fixture(scope="module")
+def one_link_front(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("slp") / "run"
+    search.run(one_link(folder.parent), folder, progress=False, plots=False)
+    return front_of(folder)
+
+
+def test_the_lowest_work_of_one_link_approaches_its_exact_bound(one_link_front):
+    """A 1-link arm's work is at least I d^2 / T^2 (the kinetic energy of the coast, put in and
+    taken out), reached by impulses; the dense family's shortest push comes within 3%."""
+    exact = INERTIA * MOVE**2 / DURATION**2
+    assert exact <= one_link_front[:, 0].min() <= 1.03 * exact
+
+
+def test_the_lowest_peak_of_one_link_is_the_bang_bang_torque(one_link_front):
+    """The least peak torque that moves an inertia I by d in T from rest to rest is constant
+    acceleration then constant deceleration: 4 I d / T^2."""
+    exact = 4 * INERTIA * MOVE / DURATION**2
+    assert exact * (1 - 1e-9) <= one_link_front[:, 1].min() <= 1.02 * exact
+
+
+def test_the_front_spans_both_ends(one_link_front):
+    """The front holds the lowest-peak motion and the lowest-work motion and points between:
+    its works fall as its peaks grow."""
+    order = np.argsort(one_link_front[:, 1])
+    works, peaks = one_link_front[order].T
+    assert np.all(np.diff(works) < 0)
+    assert works[0] > 1.5 * works[-1] and peaks[-1] > 3 * peaks[0]
+
+
+def test_the_front_has_no_unit_in_it(tmp_path):
+    """The method's limits derive from the task: an arm 1024 times heavier (a power of two, so
+    every product is exact) gets the same motions, every work and peak 1024 times larger, to
+    the bit; a limit in Nm anywhere in the method would break this."""
+    light = one_link(tmp_path, overrides=[("algorithm.evaluations", 3000)])
+    heavy = one_link(tmp_path, ONE_LINK.replace("masses: [1.0]", "masses: [1024.0]"),
+                     [("algorithm.evaluations", 3000)])
+    search.run(light, tmp_path / "light", progress=False, plots=False)
+    search.run(heavy, tmp_path / "heavy", progress=False, plots=False)
+    light_front, heavy_front = front_of(tmp_path / "light"), front_of(tmp_path / "heavy")
+    np.testing.assert_array_equal(heavy_front, 1024 * light_front)
+
+
+def test_a_restored_state_goes_on_to_the_same_bits(tmp_path):
+    """state() then restore() into a new instance, mid-stage, continues exactly as the
+    uninterrupted run (the solver's basis included)."""
+    config = one_link(tmp_path, overrides=[("algorithm.evaluations", 2500)])
+    problem = build_problem(config)
+
+    def fresh():
+        return ALGORITHMS["slp"](*problem.bounds(), config.algorithm, config.seed,
+                                 problem.initial_genome())
+
+    def finish(algorithm):
+        archive = Archive(problem.n_genes, (1.0, 1.0))
+        asked = []
+        while not algorithm.done:
+            asked.append(algorithm.ask())
+            one_generation(algorithm, problem, archive)
+        return np.concatenate(asked) if asked else np.empty((0, problem.n_genes))
+
+    whole = fresh()
+    reference = finish(whole)
+    first = fresh()
+    archive = Archive(problem.n_genes, (1.0, 1.0))
+    for _ in range(7):
+        one_generation(first, problem, archive)
+    restored = fresh()
+    restored.restore(first.state())
+    asked_before = 7 * (problem.n_genes + 1)
+    np.testing.assert_array_equal(finish(restored), reference[asked_before:])
+
+
+def test_slp_refuses_objectives_it_does_not_linearise(tmp_path):
+    """slp minimises absolute work and peak torque; another first objective is refused at load
+    time, naming the key."""
+    from search.config import ConfigError
+    with pytest.raises(ConfigError, match="objectives"):
+        one_link(tmp_path, overrides=[("objectives", ["positive_work", "peak_torque"])])
