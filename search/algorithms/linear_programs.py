@@ -131,7 +131,7 @@ def solve_step(objective: str, value: np.ndarray, jacobian: np.ndarray, weights:
     highspy = solver._highspy
     inf = highspy.kHighsInf
     n_terms, n_genes = jacobian.shape
-    columns, costs, lower, upper = [], [], [], []   # per block of variables
+    costs, lower, upper = [], [], []               # per block of variables
     row_blocks = []                                 # (matrix (rows, all columns), low, high)
 
     def block(cost, low, high):
