@@ -14,14 +14,18 @@ step is taken when the true merit improves by at least a tenth of what the model
 Stages, each warm-started from the best genome so far that satisfies its limit:
 
 1. the lowest total work W (the first objective), from the family's initial genome;
-2. the lowest peak torque, from the same genome (skipped when ``front_points`` is 0);
-3. ``front_points`` peak limits P_k spaced geometrically between the lowest peak P_min and the
-   peak P_W of the lowest-work motion, P_k = P_min (P_W / P_min)^(k / (K + 1)), tightest first,
-   each minimising W subject to peak <= P_k;
-4. then, while the budget lasts, limits placed in the front's gaps: between two neighbouring
-   stage results whose works differ by more than ``GAP`` times, a limit at the geometric mean
-   of their peaks (at most ``front_points`` such stages).
+2. the lowest peak torque P_min, from the same genome (skipped when ``front_points`` is 0);
+3. ``front_points`` peak limits, each minimising W subject to peak <= P_k: the tightest just
+   above P_min, P_min (1 + ``TIGHTEST``) (the least work among the lowest-peak motions, which
+   are many), then P_k = P_min (P_W / P_min)^(k / K), k = 1 .. K - 1, geometrically up to the
+   peak P_W of the lowest-work motion;
+4. then, while the budget lasts, limits placed in the front's gaps: between the two
+   neighbouring stage results whose works differ most, if by more than ``GAP`` times, a limit
+   at the geometric mean of their peaks (at most ``MAX_REFINEMENTS`` x ``front_points`` such
+   stages; never between peaks within ``NARROWEST`` of each other).
 
+The two extreme stages may take ``EXTREME_STEPS`` times ``stage_steps`` programs: each end of
+the front is a target of its own, and every other stage starts from one of them.
 So every limit derives from the task (its own two extreme motions), nothing is in Nm or J, and a
 config works on any arm. The runner's archive of every evaluated genome holds the front.
 
@@ -60,6 +64,15 @@ GAP = 1.04
 #: The linear programs hold a torque's rows (of a limit, or of the peak being minimised) only
 #: where it is at least this fraction of its limit (of the peak) at the current genome.
 ACTIVE = float(__import__("os").environ.get("SLP_ACTIVE", "0.5"))
+#: The two extreme stages (lowest work, lowest peak) may take this many times ``stage_steps``:
+#: every other stage starts from one of them, and the ends of the front are targets of their own.
+EXTREME_STEPS = 3
+#: The tightest limit lies this fraction above the lowest peak: the lowest-peak stage minimises
+#: the peak alone, and many motions share nearly that peak; this stage finds the least work
+#: among them.
+TIGHTEST = 1e-3
+#: Gaps between points whose peaks differ by less than this factor are not refined further.
+NARROWEST = 1.01
 #: Gap refinement adds at most this many times ``front_points`` stages.
 MAX_REFINEMENTS = 3
 #: A stage's result counts as within a peak limit up to this relative excess (its own limit's
@@ -194,7 +207,9 @@ class SequentialLP(Algorithm):
 
     def _propose(self) -> None:
         """Solve the program at x; set the next candidate or end the stage."""
-        while self.radius >= MIN_RADIUS and self.steps < self.parameters.stage_steps:
+        budget = self.parameters.stage_steps * (EXTREME_STEPS if self.stage.limit is None
+                                                else 1)
+        while self.radius >= MIN_RADIUS and self.steps < budget:
             self.steps += 1
             low = np.maximum(-self.radius, -self.x)
             high = np.minimum(self.radius, 1.0 - self.x)
@@ -234,23 +249,24 @@ class SequentialLP(Algorithm):
         if not (math.isfinite(high) and math.isfinite(low) and high > low > 0):
             return
         count = self.parameters.front_points
-        for k in range(1, count + 1):
-            self.stages.append(Stage("work", low * (high / low) ** (k / (count + 1))))
+        self.stages.append(Stage("work", low * (1 + TIGHTEST)))
+        for k in range(1, count):
+            self.stages.append(Stage("work", low * (high / low) ** (k / count)))
 
     def _plan_gaps(self) -> None:
         """One more stage in the widest gap of the front, if any is wider than ``GAP``."""
         if self.refinements >= MAX_REFINEMENTS * self.parameters.front_points \
                 or len(self.results) < 2:
             return
-        points = sorted((r["peak"], r["work"]) for r in self.results
-                        if r["feasible"] and math.isfinite(r["work"]))
+        points = sorted((r["peak"], r["work"]) for r, stage in zip(self.results, self.stages)
+                        if r["feasible"] and math.isfinite(r["work"]) and stage.kind == "work")
         front = []
         for peak, work in points:          # non-dominated, by increasing peak
             if not front or work < front[-1][1]:
                 front.append((peak, work))
         planned = {stage.limit for stage in self.stages}
         gaps = [(a[1] / b[1], math.sqrt(a[0] * b[0])) for a, b in zip(front, front[1:])
-                if math.sqrt(a[0] * b[0]) not in planned]
+                if math.sqrt(a[0] * b[0]) not in planned and b[0] > NARROWEST * a[0]]
         if gaps:
             ratio, limit = max(gaps)
             if ratio > GAP:
