@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from search.problem.pareto import hypervolume_2d, non_dominated_2d
+from search.problem.pareto import hypervolume_2d, merge_front_2d, non_dominated_2d
 from search.problem.problem import Objectives
 
 #: Columns of convergence.csv, in order. ``best_work`` is the lowest total work so far and
@@ -43,6 +43,11 @@ def reference_note(front: np.ndarray, reference: tuple[float, float],
 class Archive:
     """The non-dominated (work, peak torque) set of every feasible genome evaluated, and the best.
 
+    ``genomes`` (F, D) and ``objectives`` (F, 2) hold the front in the order its points came in
+    (a checkpoint's order); an index by increasing work beside them lets each generation be
+    merged in (:func:`search.problem.pareto.merge_front_2d`) instead of filtering the whole
+    front again, and the hypervolume is computed again only when the front changed.
+
     Args:
         n_genes: genome length D.
         reference: hypervolume reference point (W in J, peak torque in Nm).
@@ -57,6 +62,15 @@ class Archive:
         self.evaluations = 0
         self.last_median_work = float("nan")   # of the latest generation's feasible genomes
         self.last_infeasible = 0
+        self._index_front(set())
+
+    def _index_front(self, genome_keys: set[bytes]) -> None:
+        """Set what is kept beside the front: its order by work and ``genome_keys``, the bytes
+        of its genomes."""
+        # Stable: points of equal work stay in the order they came in, as front() gives them.
+        self._by_work = np.argsort(self.objectives[:, 0], kind="stable")
+        self._genome_keys = genome_keys
+        self._summary: tuple[float, float] | None = None   # (hypervolume, lowest peak torque)
 
     def add(self, genomes: np.ndarray, objectives: Objectives) -> None:
         """Take in one evaluated generation: genomes (P, D) and their objectives."""
@@ -72,27 +86,50 @@ class Archive:
         if work[index] < self.best_work:
             self.best_work = float(work[index])
             self.best_genome = np.array(genomes[index], dtype=float)
-        pool_genomes = np.concatenate([self.genomes, genomes[feasible]])
-        pool = np.concatenate([self.objectives, objectives.matrix()[feasible]])
-        front = np.flatnonzero(non_dominated_2d(pool))
-        # A genome evaluated again (an elite, an unchanged child) is one point, not two.
-        first: dict[bytes, int] = {}
-        for index in front:
-            first.setdefault(pool_genomes[index].tobytes(), index)
-        keep = np.fromiter(first.values(), dtype=np.intp, count=len(first))
-        self.genomes, self.objectives = pool_genomes[keep], pool[keep]
+        candidates = np.asarray(genomes[feasible], dtype=float)
+        points = objectives.matrix()[feasible]
+        dominated, enters = merge_front_2d(self.objectives[self._by_work], points)
+        removed = self._by_work[dominated]
+        for genome in self.genomes[removed]:
+            self._genome_keys.remove(genome.tobytes())
+        # A genome evaluated again (an elite, an unchanged child) is one point, not two: the
+        # one already on the front, else the generation's first.
+        new = []
+        for index in np.flatnonzero(enters):
+            key = candidates[index].tobytes()
+            if key not in self._genome_keys:
+                self._genome_keys.add(key)
+                new.append(index)
+        if not removed.size and not new:
+            return
+        keep = np.ones(self.objectives.shape[0], dtype=bool)
+        keep[removed] = False
+        kept_by_work = (np.cumsum(keep) - 1)[self._by_work[~dominated]]
+        kept_works = self.objectives[self._by_work[~dominated], 0]
+        new = np.array(new, dtype=np.intp)
+        self.genomes = np.concatenate([self.genomes[keep], candidates[new]])
+        self.objectives = np.concatenate([self.objectives[keep], points[new]])
+        # The new points are the last in, so they go after the kept points of equal work.
+        arrival = np.argsort(points[new, 0], kind="stable")
+        places = np.searchsorted(kept_works, points[new[arrival], 0], side="right")
+        self._by_work = np.insert(kept_by_work, places, kept_by_work.size + arrival)
+        self._summary = None
 
     def log_row(self, generation: int, wall_time: float) -> dict:
         """The convergence.csv row after the latest generation."""
+        if self._summary is None:
+            self._summary = (hypervolume_2d(self.objectives, self.reference),
+                             float(self.objectives[:, 1].min()) if self.objectives.size
+                             else float("nan"))
+        hypervolume, lowest_peak_torque = self._summary
         return {
             "generation": generation,
             "evaluations": self.evaluations,
             "best_work": self.best_work,
             "median_work": self.last_median_work,
-            "lowest_peak_torque": float(self.objectives[:, 1].min())
-            if self.objectives.size else float("nan"),
+            "lowest_peak_torque": lowest_peak_torque,
             "front_size": int(self.objectives.shape[0]),
-            "hypervolume": hypervolume_2d(self.objectives, self.reference),
+            "hypervolume": hypervolume,
             "infeasible": self.last_infeasible,
             "wall_time": wall_time,
         }
@@ -101,10 +138,10 @@ class Archive:
         """Non-dominated (work, peak torque) of every feasible genome evaluated so far.
 
         Returns:
-            (genomes (F, D), objectives (F, 2)), sorted by increasing work.
+            (genomes (F, D), objectives (F, 2)), sorted by increasing work (equal works in
+            the order they came in).
         """
-        order = np.argsort(self.objectives[:, 0], kind="stable")
-        return self.genomes[order], self.objectives[order]
+        return self.genomes[self._by_work], self.objectives[self._by_work]
 
     def state(self) -> dict:
         """Plain data: arrays and numbers."""
@@ -120,12 +157,18 @@ class Archive:
         if genomes.ndim != 2 or genomes.shape[1] != self.genomes.shape[1] \
                 or objectives.shape != (genomes.shape[0], 2):
             raise ValueError("archive arrays of the wrong shape")
+        if not non_dominated_2d(objectives).all():   # what add() keeps, NaN excluded
+            raise ValueError("archive front with dominated points")
+        genome_keys = {genome.tobytes() for genome in genomes}
+        if len(genome_keys) != genomes.shape[0]:
+            raise ValueError("archive front with a genome twice")
         best = state["best_genome"]
         if best is not None:
             best = np.asarray(best, dtype=float)
             if best.shape != (self.genomes.shape[1],):
                 raise ValueError("best genome of the wrong length")
         self.genomes, self.objectives, self.best_genome = genomes, objectives, best
+        self._index_front(genome_keys)
         self.best_work = float(state["best_work"])
         self.evaluations = int(state["evaluations"])
         self.last_median_work = float(state["last_median_work"])

@@ -55,3 +55,42 @@ def hypervolume_2d(objectives: np.ndarray, reference: tuple[float, float]) -> fl
     f = f[np.argsort(f[:, 0])]                      # f0 increasing, so f1 decreasing
     widths = np.diff(np.append(f[:, 0], r0))
     return float(np.sum(widths * (r1 - f[:, 1])))
+
+
+def merge_front_2d(front: np.ndarray, candidates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """What joining ``candidates`` (K, 2) to a ``front`` (F, 2) does to it, without redoing the
+    union: :func:`non_dominated_2d` of ``concatenate([front, candidates])`` split in two, in
+    O((F + K) log F) with K small.
+
+    ``front`` is a non-dominated set (exact duplicates allowed, as :func:`non_dominated_2d`
+    keeps them) sorted by increasing f0, so its f1 never increases along it. Neither holds NaN.
+
+    Returns:
+        (dominated (F,): the front points some candidate dominates, enters (K,): the
+        candidates on the front of the union).
+    """
+    front = np.asarray(front, dtype=float).reshape(-1, 2)
+    candidates = np.asarray(candidates, dtype=float).reshape(-1, 2)
+    f0, f1 = front[:, 0], front[:, 1]
+    enters = non_dominated_2d(candidates)
+    if front.shape[0] == 0:
+        return np.zeros(0, dtype=bool), enters
+    q0, q1 = candidates[:, 0], candidates[:, 1]
+    # Of the front points with f0 <= q0, the last has the lowest f1: it dominates q if anything
+    # on the front does (an exact duplicate of q does not).
+    last = np.searchsorted(f0, q0, side="right") - 1
+    p0, p1 = f0[last], f1[last]                      # last = -1 (none) is masked out below
+    enters &= ~((last >= 0) & (p1 <= q1) & ((p1 < q1) | (p0 < q0)))
+    # A candidate on the union's front dominates the front points with f0 >= q0 and f1 >= q1
+    # but one of them unequal: the positions [f0 >= q0, f1 > q1) and [f0 > q0, f1 >= q1) along
+    # the front (f1 non-increasing: -f1 is sorted). A candidate off it dominates none that
+    # another candidate on it does not (dominance is transitive).
+    q0, q1 = q0[enters], q1[enters]
+    starts = np.concatenate([np.searchsorted(f0, q0, side="left"),
+                             np.searchsorted(f0, q0, side="right")])
+    ends = np.concatenate([np.searchsorted(-f1, -q1, side="left"),
+                           np.searchsorted(-f1, -q1, side="right")])
+    size = front.shape[0] + 1
+    depth = (np.bincount(starts, minlength=size)
+             - np.bincount(np.maximum(starts, ends), minlength=size))   # empty ranges: 0
+    return np.cumsum(depth[:-1]) > 0, enters
