@@ -65,11 +65,11 @@ class Archive:
         self._index_front(set())
 
     def _index_front(self, genome_keys: set[bytes]) -> None:
-        """Set what is kept beside the front: its order by work and ``genome_keys``, the bytes
-        of its genomes."""
-        # Stable: points of equal work stay in the order they came in, as front() gives them.
-        self._by_work = np.argsort(self.objectives[:, 0], kind="stable")
+        """Set what is kept beside the front: ``genome_keys``, the bytes of its genomes, and
+        its order by work (sorted again after a change: less work than copying the genomes)."""
         self._genome_keys = genome_keys
+        self._by_work = np.argsort(self.objectives[:, 0], kind="stable")  # as front() orders
+        self._objectives_by_work = self.objectives[self._by_work]
         self._summary: tuple[float, float] | None = None   # (hypervolume, lowest peak torque)
 
     def add(self, genomes: np.ndarray, objectives: Objectives) -> None:
@@ -86,9 +86,11 @@ class Archive:
         if work[index] < self.best_work:
             self.best_work = float(work[index])
             self.best_genome = np.array(genomes[index], dtype=float)
-        candidates = np.asarray(genomes[feasible], dtype=float)
         points = objectives.matrix()[feasible]
-        dominated, enters = merge_front_2d(self.objectives[self._by_work], points)
+        dominated, enters = merge_front_2d(self._objectives_by_work, points)
+        if not enters.any():
+            return                                   # nothing enters, so nothing leaves
+        candidates = np.asarray(genomes[feasible], dtype=float)
         removed = self._by_work[dominated]
         for genome in self.genomes[removed]:
             self._genome_keys.remove(genome.tobytes())
@@ -104,16 +106,9 @@ class Archive:
             return
         keep = np.ones(self.objectives.shape[0], dtype=bool)
         keep[removed] = False
-        kept_by_work = (np.cumsum(keep) - 1)[self._by_work[~dominated]]
-        kept_works = self.objectives[self._by_work[~dominated], 0]
-        new = np.array(new, dtype=np.intp)
         self.genomes = np.concatenate([self.genomes[keep], candidates[new]])
         self.objectives = np.concatenate([self.objectives[keep], points[new]])
-        # The new points are the last in, so they go after the kept points of equal work.
-        arrival = np.argsort(points[new, 0], kind="stable")
-        places = np.searchsorted(kept_works, points[new[arrival], 0], side="right")
-        self._by_work = np.insert(kept_by_work, places, kept_by_work.size + arrival)
-        self._summary = None
+        self._index_front(self._genome_keys)
 
     def log_row(self, generation: int, wall_time: float) -> dict:
         """The convergence.csv row after the latest generation."""

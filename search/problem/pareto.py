@@ -60,7 +60,7 @@ def hypervolume_2d(objectives: np.ndarray, reference: tuple[float, float]) -> fl
 def merge_front_2d(front: np.ndarray, candidates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """What joining ``candidates`` (K, 2) to a ``front`` (F, 2) does to it, without redoing the
     union: :func:`non_dominated_2d` of ``concatenate([front, candidates])`` split in two, in
-    O((F + K) log F) with K small.
+    O(K log F) when no candidate enters, O(F + K log F) when some do.
 
     ``front`` is a non-dominated set (exact duplicates allowed, as :func:`non_dominated_2d`
     keeps them) sorted by increasing f0, so its f1 never increases along it. Neither holds NaN.
@@ -72,15 +72,22 @@ def merge_front_2d(front: np.ndarray, candidates: np.ndarray) -> tuple[np.ndarra
     front = np.asarray(front, dtype=float).reshape(-1, 2)
     candidates = np.asarray(candidates, dtype=float).reshape(-1, 2)
     f0, f1 = front[:, 0], front[:, 1]
-    enters = non_dominated_2d(candidates)
-    if front.shape[0] == 0:
-        return np.zeros(0, dtype=bool), enters
     q0, q1 = candidates[:, 0], candidates[:, 1]
-    # Of the front points with f0 <= q0, the last has the lowest f1: it dominates q if anything
-    # on the front does (an exact duplicate of q does not).
-    last = np.searchsorted(f0, q0, side="right") - 1
-    p0, p1 = f0[last], f1[last]                      # last = -1 (none) is masked out below
-    enters &= ~((last >= 0) & (p1 <= q1) & ((p1 < q1) | (p0 < q0)))
+    dominated = np.zeros(front.shape[0], dtype=bool)
+    enters = np.ones(candidates.shape[0], dtype=bool)
+    if front.shape[0]:
+        # Of the front points with f0 <= q0, the last has the lowest f1: it dominates q if
+        # anything on the front does (an exact duplicate of q does not).
+        last = np.searchsorted(f0, q0, side="right") - 1
+        p0, p1 = f0[last], f1[last]                  # last = -1 (none) is masked out
+        enters = ~((last >= 0) & (p1 <= q1) & ((p1 < q1) | (p0 < q0)))
+        if not enters.any():                         # the generation found nothing new
+            return dominated, enters
+    # Among the candidates, only those off the front's reach need comparing: one the front
+    # dominates dominates nothing the front does not (dominance is transitive).
+    enters[enters] = non_dominated_2d(candidates[enters])
+    if not front.shape[0] or not enters.any():
+        return dominated, enters
     # A candidate on the union's front dominates the front points with f0 >= q0 and f1 >= q1
     # but one of them unequal: the positions [f0 >= q0, f1 > q1) and [f0 > q0, f1 >= q1) along
     # the front (f1 non-increasing: -f1 is sorted). A candidate off it dominates none that

@@ -219,8 +219,9 @@ class ReadLimit:
 #: however large or hostile, is read until memory runs out. Generous for real runs: a front of
 #: a long run has hundreds to thousands of points (the limit is 20 000; the figures and the
 #: explorer rebuild a trajectory for each), a run has up to some 10^4 generations (200 000
-#: rows), a checkpoint of a big population holds some MB (256 MiB), a time history one row a
-#: sample of a grid of up to 2 * 10^6 steps.
+#: rows), a checkpoint some MB (256 MiB: its arrays are base64 of their bytes, 10.7 characters
+#: a float, so 2 * 10^7 floats, a population of 10^4 genomes of 2 000 genes or 10^6 CMA-ES
+#: generations of 16), a time history one row a sample of a grid of up to 2 * 10^6 steps.
 READ_LIMITS = {
     MANIFEST: ReadLimit(4 << 20),
     "config.yaml": ReadLimit(1 << 20),         # search.config's own limit of a config file

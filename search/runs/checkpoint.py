@@ -1,13 +1,18 @@
-"""Checkpoints as plain data: JSON with numpy arrays spelled out, never a pickle.
+"""Checkpoints as plain data: JSON with numpy arrays as base64 of their bytes, never a pickle.
 
 A checkpoint is read back with ``json.loads`` and checked field by field, so a run folder's
-content can never run code. Floats round-trip exactly (JSON numbers are written with ``repr``
-precision; ``NaN`` and ``Infinity`` are allowed in this internal file), so a resumed run is
-bit-identical to an uninterrupted one.
+content can never run code: an array is its type (float64, int64 or bool), its shape and the
+base64 of its little-endian bytes, whose count must be the shape's. Floats round-trip exactly
+(array bytes as they are; other numbers with ``repr`` precision, ``NaN`` and ``Infinity``
+allowed in this internal file), so a resumed run is bit-identical to an uninterrupted one.
+Bytes, not JSON numbers: a CMA-ES state holds every fitness since its last restart (10^5 and
+more), and writing those as text took a tenth of a long run.
 """
 from __future__ import annotations
 
+import base64
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -17,7 +22,9 @@ from search.results.files import READ_LIMITS, DamagedFileError, atomic_write_tex
 
 #: Version of the checkpoint layout; a file of another version is refused, not guessed at.
 #: 2: populations carry each individual's constraint violation beside its objectives.
-FORMAT = 2
+#: 3: arrays as base64 of their bytes (2 spelled them out as JSON numbers); the runner's log
+#: rows as columns. A checkpoint of format 2 is refused (start afresh with --force).
+FORMAT = 3
 NAME = "checkpoint.json"
 
 
@@ -25,11 +32,25 @@ class CheckpointError(ValueError):
     """A checkpoint that cannot be used; the message names the file and the problem."""
 
 
+#: The array types a checkpoint holds, and the byte layout of each in the file.
+ARRAY_TYPES = {"float64": np.dtype("<f8"), "int64": np.dtype("<i8"), "bool": np.dtype("|b1")}
+
+
 def encode(value: Any) -> Any:
-    """Plain JSON-able data from nested dicts, lists, tuples, numpy arrays and scalars."""
+    """Plain JSON-able data from nested dicts, lists, tuples, numpy arrays (of
+    :data:`ARRAY_TYPES`) and scalars.
+
+    Raises:
+        TypeError: for an array of another type.
+    """
     if isinstance(value, np.ndarray):
-        return {"__array__": str(value.dtype), "shape": list(value.shape),
-                "data": value.ravel().tolist()}
+        layout = ARRAY_TYPES.get(value.dtype.name)     # either byte order
+        if layout is None:
+            raise TypeError(f"array of type {value.dtype} in a checkpoint (one of "
+                            f"{', '.join(ARRAY_TYPES)} is read back)")
+        data = np.ascontiguousarray(value, dtype=layout).tobytes()
+        return {"__array__": value.dtype.name, "shape": list(value.shape),
+                "base64": base64.b64encode(data).decode("ascii")}
     if isinstance(value, dict):
         return {str(k): encode(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
@@ -44,13 +65,19 @@ def decode(value: Any) -> Any:
     if isinstance(value, dict):
         if "__array__" in value:
             dtype = value["__array__"]
-            if dtype not in ("float64", "int64", "bool"):
+            if dtype not in ARRAY_TYPES:
                 raise ValueError(f"array of unexpected type {dtype!r}")
-            shape = tuple(int(n) for n in value["shape"])
-            data = np.array(value["data"], dtype=dtype)
-            if data.size != int(np.prod(shape)):
-                raise ValueError(f"array of shape {shape} holds {data.size} values")
-            return data.reshape(shape)
+            layout = ARRAY_TYPES[dtype]
+            shape = value["shape"]
+            if not isinstance(shape, list) or not all(
+                    type(n) is int and n >= 0 for n in shape):
+                raise ValueError(f"array of shape {shape!r}")
+            data = base64.b64decode(value["base64"], validate=True)
+            if len(data) != math.prod(shape) * layout.itemsize:
+                raise ValueError(f"array of shape {tuple(shape)} and type {dtype} in "
+                                 f"{len(data)} bytes")
+            # A copy of the native type: writable, not a view of the decoded bytes.
+            return np.frombuffer(data, dtype=layout).astype(dtype).reshape(shape)
         return {k: decode(v) for k, v in value.items()}
     if isinstance(value, list):
         return [decode(v) for v in value]

@@ -24,7 +24,8 @@ Files of a search run (each written atomically, ``convergence.csv`` appended a r
 * ``best.json``: the lowest-work genome, its objectives, per-joint work and peaks, and the same
   trajectory re-evaluated on a ``refine_factor`` times finer grid;
 * ``best_trajectory.csv``: that trajectory (``t,theta1..``), readable by ``search evaluate``;
-* ``checkpoint.json``: plain-data state every ``checkpoint_every`` generations (never a pickle);
+* ``checkpoint.json``: plain-data state every ``checkpoint_every`` generations, seconds apart
+  (``CHECKPOINT_SECONDS``, ``CHECKPOINT_SHARE``), never a pickle;
 * ``config.yaml`` and ``manifest.json`` (see ``results.RunDirectory``).
 """
 from __future__ import annotations
@@ -36,6 +37,7 @@ import signal
 import sys
 import threading
 import time
+from operator import itemgetter
 from pathlib import Path
 from typing import Iterator, Sequence
 
@@ -62,6 +64,10 @@ from search.runs.sizing import check_size
 #: (CMA-ES) would otherwise spend its time writing them. The first one, the last one and the
 #: one an interrupt writes are always written; results never depend on when they were.
 CHECKPOINT_SECONDS = 5.0
+#: Most of a run's time that periodic checkpoints take: after one that took s seconds, the next
+#: waits s / CHECKPOINT_SHARE or more. A checkpoint grows with the run (the log rows, CMA-ES's
+#: fitness since its last restart), so a fixed interval alone would let them take ever more.
+CHECKPOINT_SHARE = 0.02
 
 #: Budget keys a finished run may be resumed with larger values of, to continue it:
 #: ``search run C --resume --set algorithm.generations=300``.
@@ -246,13 +252,31 @@ def _progress(total: int, enabled: bool, label: str):
     return tqdm(total=total, desc=label, unit="gen", leave=False)
 
 
+def columns_of_rows(rows: list[dict]) -> dict[str, np.ndarray]:
+    """The log rows as a checkpoint keeps them, compact: an array a column of ``LOG_COLUMNS``
+    (int64 for the counts, float64 for the others, as numpy infers them)."""
+    return {column: np.array(list(map(itemgetter(column), rows))) if rows else np.zeros(0)
+            for column in LOG_COLUMNS}
+
+
+def rows_of_columns(columns: dict) -> list[dict]:
+    """The inverse of :func:`columns_of_rows` (ints come back as ints, floats as floats);
+    raises ValueError for anything else than equally long 1-D arrays of ``LOG_COLUMNS``."""
+    if not (isinstance(columns, dict) and set(columns) == set(LOG_COLUMNS)
+            and all(isinstance(v, np.ndarray) and v.ndim == 1 for v in columns.values())
+            and len({v.size for v in columns.values()}) == 1):
+        raise ValueError("log rows of other columns or lengths")
+    values = [columns[column].tolist() for column in LOG_COLUMNS]
+    return [dict(zip(LOG_COLUMNS, row)) for row in zip(*values)]
+
+
 def _restore(path: Path, algorithm: Algorithm, archive: Archive) -> tuple[list[dict], float]:
     """Continue ``algorithm`` and ``archive`` from the checkpoint at ``path``."""
     saved = read_checkpoint(path)
     try:
         algorithm.restore(saved["algorithm"])
         archive.restore(saved["archive"])
-        rows = [{c: row[c] for c in LOG_COLUMNS} for row in saved["rows"]]
+        rows = rows_of_columns(saved["rows"])
         elapsed = float(saved["elapsed"])
         if len(rows) != algorithm.generation + 1:
             raise ValueError("log rows and generations disagree")
@@ -293,12 +317,15 @@ def run_search(config: RunConfig, resolved: dict, run_dir: RunDirectory, progres
     log = run_dir.file("convergence.csv")
     write_csv(log, LOG_COLUMNS, [[row[c] for c in LOG_COLUMNS] for row in rows])
 
-    saved_at = [-np.inf]   # monotonic time of the last checkpoint
+    saved_at, wait = -np.inf, 0.0   # monotonic time of the last checkpoint, s to the next
 
     def save() -> None:
+        nonlocal saved_at, wait
+        began = time.monotonic()
         write_checkpoint(checkpoint, {"algorithm": algorithm.state(), "archive": archive.state(),
-                                      "rows": rows, "elapsed": elapsed})
-        saved_at[0] = time.monotonic()
+                                      "rows": columns_of_rows(rows), "elapsed": elapsed})
+        saved_at = time.monotonic()
+        wait = max(CHECKPOINT_SECONDS, (saved_at - began) / CHECKPOINT_SHARE)
 
     bar = _progress(algorithm.total_generations, progress, config.name)
     if bar is not None:
@@ -320,7 +347,7 @@ def run_search(config: RunConfig, resolved: dict, run_dir: RunDirectory, progres
                 rows.append(row)
                 append_csv_rows(log, LOG_COLUMNS, [[row[c] for c in LOG_COLUMNS]])
                 if (algorithm.generation % config.algorithm.checkpoint_every == 0
-                        and time.monotonic() - saved_at[0] >= CHECKPOINT_SECONDS):
+                        and time.monotonic() - saved_at >= wait):
                     save()
                 if bar is not None:
                     bar.update(1)
