@@ -46,13 +46,29 @@ def hypervolume_2d(objectives: np.ndarray, reference: tuple[float, float]) -> fl
     Returns:
         The area, in the product of the objectives' units.
     """
-    f = np.asarray(objectives, dtype=float).reshape(-1, 2)
-    r0, r1 = reference
-    f = f[(f[:, 0] < r0) & (f[:, 1] < r1) & np.isfinite(f).all(axis=1)]
+    f = _within(np.asarray(objectives, dtype=float).reshape(-1, 2), reference)
+    f = f[non_dominated_2d(f)]
+    return _area(f[np.argsort(f[:, 0])], reference)   # f0 increasing, so f1 decreasing
+
+
+def front_hypervolume_2d(front: np.ndarray, reference: tuple[float, float]) -> float:
+    """:func:`hypervolume_2d` of a ``front`` (F, 2) that is non-dominated already and sorted
+    by increasing f0 (as :class:`search.problem.archive.Archive` keeps one), without filtering
+    and sorting it again: the same terms in the same places, so the same sum."""
+    return _area(_within(np.asarray(front, dtype=float).reshape(-1, 2), reference), reference)
+
+
+def _within(f: np.ndarray, reference: tuple[float, float]) -> np.ndarray:
+    """The points (P, 2) that strictly dominate the reference point, finite ones only."""
+    return f[(f[:, 0] < reference[0]) & (f[:, 1] < reference[1]) & np.isfinite(f).all(axis=1)]
+
+
+def _area(f: np.ndarray, reference: tuple[float, float]) -> float:
+    """Area dominated by non-dominated points (F, 2) sorted by increasing f0, up to the
+    reference point they all dominate."""
     if f.shape[0] == 0:
         return 0.0
-    f = f[non_dominated_2d(f)]
-    f = f[np.argsort(f[:, 0])]                      # f0 increasing, so f1 decreasing
+    r0, r1 = reference
     widths = np.diff(np.append(f[:, 0], r0))
     return float(np.sum(widths * (r1 - f[:, 1])))
 
