@@ -40,6 +40,12 @@ last-bit differences of q by dt^2), with no (P, N + 1, 3) array. In the generato
 * the divisions by 2 * half stay divisions: a multiplication by the reciprocal would change
   bits for little gain.
 
+Exact states (:func:`evaluate_states_fused`): the analytic families give q, qd and qdd at their
+quadrature nodes, with weights; the kernel takes them and returns the weighted work and the peaks,
+by the same torques (:func:`_torques`), one trajectory per thread. The dense family's kernel
+(:mod:`search.trajectories.dense`) generates its states node by node and shares this body
+(:func:`_accumulate_node`).
+
 The arm's constant coefficients are folded once, outside the kernel (:func:`robot_coefficients`).
 
 numba is optional at import time: without it this module still imports, :func:`numba_available`
@@ -324,6 +330,61 @@ if numba is not None:
             s[i], c[i] = _sincos(x[i])
         return s, c
 
+    # -- exact states at quadrature nodes (see evaluate_states_fused)
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _weighted_work_peak(work, peak, g, d, weight):  # pragma: no cover - compiled
+        """One joint's work (J) and peak (Nm) after a node of torque g (Nm), speed d (rad/s) and
+        quadrature weight ``weight`` (s): (work + |g d| weight, max(peak, |g|)), as numpy's
+        ``np.abs(torque * qd) * w`` summed and ``np.abs(torque).max()``."""
+        return work + abs(g * d) * weight, _peak(peak, g)
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _accumulate_node(sums, weight, g1, g2, g3, d1, d2, d3):  # pragma: no cover - compiled
+        """:func:`_accumulate` with a quadrature weight: the sums (w1, w2, w3, m1, m2, m3) in J
+        and Nm after one node."""
+        w1, w2, w3, m1, m2, m3 = sums
+        w1, m1 = _weighted_work_peak(w1, m1, g1, d1, weight)
+        w2, m2 = _weighted_work_peak(w2, m2, g2, d2, weight)
+        w3, m3 = _weighted_work_peak(w3, m3, g3, d3, weight)
+        return w1, w2, w3, m1, m2, m3
+
+    @njit(fastmath=False, error_model="numpy", cache=True)
+    def _walk_states(q, qd, qdd, weights, p, coefficients, out_work,
+                     out_peak):  # pragma: no cover - compiled
+        """Work and peaks of trajectory p, given its states (P, S, 3) at S nodes of weights
+        (1, S) (shared) or (P, S), into row p of the outputs. Nodes are independent, so one
+        trajectory alone keeps the CPU busy (no pairs needed, unlike :func:`_walk_pair`)."""
+        c = _coefficient_tuple(coefficients)
+        w = weights[0] if weights.shape[0] == 1 else weights[p]  # (p: prange's unsigned index)
+        x, v, a = q[p], qd[p], qdd[p]
+        sums = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        for s in range(x.shape[0]):
+            g1, g2, g3 = _torques(x[s, 1], x[s, 2], v[s, 0], v[s, 1], v[s, 2],
+                                  a[s, 0], a[s, 1], a[s, 2], c)
+            sums = _accumulate_node(sums, w[s], g1, g2, g3, v[s, 0], v[s, 1], v[s, 2])
+        _store(sums, 1.0, p, out_work, out_peak)
+
+    @njit(parallel=True, fastmath=False, error_model="numpy", cache=True)
+    def _states_parallel(q, qd, qdd, weights, coefficients):  # pragma: no cover - compiled
+        """Work (J) and peaks (Nm), each (P, 3), from exact states: one trajectory a task."""
+        n_traj = q.shape[0]
+        work = np.empty((n_traj, 3))
+        peak = np.empty((n_traj, 3))
+        for p in prange(n_traj):
+            _walk_states(q, qd, qdd, weights, p, coefficients, work, peak)
+        return work, peak
+
+    @njit(fastmath=False, error_model="numpy", cache=True)
+    def _states_serial(q, qd, qdd, weights, coefficients):  # pragma: no cover - compiled
+        """:func:`_states_parallel` on the calling thread only: no thread pool, fork safe."""
+        n_traj = q.shape[0]
+        work = np.empty((n_traj, 3))
+        peak = np.empty((n_traj, 3))
+        for p in range(n_traj):
+            _walk_states(q, qd, qdd, weights, p, coefficients, work, peak)
+        return work, peak
+
     # -- blended via-point paths generated inside the kernel (see evaluate_knots)
 
     @njit(inline="always", fastmath=False, error_model="numpy")
@@ -537,19 +598,105 @@ def evaluate_fused(q: np.ndarray, dt: float, arm: Arm, threads: int | None = Non
     view = q.view()
     view.flags.writeable = False
     coefficients = robot_coefficients(arm)
+    work, peak = run_kernel(_evaluate_parallel, _evaluate_serial,
+                            (view, float(dt), coefficients), threads)
+    return Evaluation(work=work, peak_torque=peak)
+
+
+def run_kernel(parallel, serial, arguments: tuple, threads: int | None):
+    """``parallel(*arguments)`` on ``threads`` numba threads (restored afterwards; None keeps
+    numba's setting), or ``serial(*arguments)`` where :func:`_parallel_allowed` says no.
+
+    Raises:
+        ValueError: threads out of range.
+    """
     if threads is not None and not 1 <= threads <= numba.config.NUMBA_NUM_THREADS:
         raise ValueError(f"threads must be in 1..{numba.config.NUMBA_NUM_THREADS}, got {threads}")
     if not _parallel_allowed(threads):
-        work, peak = _evaluate_serial(view, float(dt), coefficients)
-    elif threads is None:
-        work, peak = _evaluate_parallel(view, float(dt), coefficients)
-    else:
-        previous = numba.get_num_threads()
-        numba.set_num_threads(int(threads))
-        try:
-            work, peak = _evaluate_parallel(view, float(dt), coefficients)
-        finally:
-            numba.set_num_threads(previous)
+        return serial(*arguments)
+    if threads is None:
+        return parallel(*arguments)
+    previous = numba.get_num_threads()
+    numba.set_num_threads(int(threads))
+    try:
+        return parallel(*arguments)
+    finally:
+        numba.set_num_threads(previous)
+
+
+def read_only(array: np.ndarray, dtype=np.float64) -> np.ndarray:
+    """A C-contiguous read-only view of ``array`` as ``dtype``: one compiled signature for
+    every caller (the caller's array and its flags are untouched)."""
+    view = np.ascontiguousarray(array, dtype=dtype).view()
+    view.flags.writeable = False
+    return view
+
+
+def node_weights(dt_or_weights: float | np.ndarray, n_traj: int, n_nodes: int) -> np.ndarray:
+    """Quadrature weights in s as (1, S) (shared) or (P, S), from weights (S,) or (P, S) or a
+    time step dt (the trapezoid rule on S uniform samples: dt, and dt / 2 at both ends).
+
+    Raises:
+        ValueError: weights that do not fit P trajectories of S nodes.
+    """
+    if np.ndim(dt_or_weights) == 0:
+        weights = np.full((1, n_nodes), float(dt_or_weights))
+        weights[0, [0, -1]] = 0.5 * float(dt_or_weights)
+        return weights
+    weights = np.asarray(dt_or_weights, dtype=float)
+    weights = weights[None] if weights.ndim == 1 else weights
+    if weights.ndim != 2 or weights.shape[-1] != n_nodes or weights.shape[0] not in (1, n_traj):
+        raise ValueError(f"weights of shape {weights.shape} do not fit {n_traj} trajectories of "
+                         f"{n_nodes} nodes")
+    return weights
+
+
+def check_states(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, n_joints: int
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """q, qd, qdd as float64 arrays of one shape (P, S, J) with J = ``n_joints``, or a
+    ValueError that says what is wrong."""
+    q, qd, qdd = (np.asarray(a, dtype=float) for a in (q, qd, qdd))
+    if q.ndim != 3 or qd.shape != q.shape or qdd.shape != q.shape:
+        raise ValueError(f"q, qd, qdd must share a shape (P, S, J); got {q.shape}, {qd.shape}, "
+                         f"{qdd.shape}")
+    if q.shape[2] != n_joints:
+        raise ValueError(f"states of {q.shape[2]} joints for a {n_joints}-link arm")
+    return q, qd, qdd
+
+
+def evaluate_states_fused(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+                          dt_or_weights: float | np.ndarray, arm: Arm,
+                          threads: int | None = None) -> Evaluation:
+    """Work and peak torques of the paper's arm from exact states at quadrature nodes (numba).
+
+    What :func:`search.dynamics.quadrature.evaluate_states_numpy` computes, in one pass per
+    trajectory without (P, S, 3) temporaries: Gamma by the closed form (:func:`_torques`) at every
+    node, W_i = sum_s w_s |Gamma_i qd_i| (summed in node order) and peak_i = max_s |Gamma_i| over
+    all nodes, zero-weight ones included. Agreement with numpy to ~1e-15 relative (sin/cos and A,
+    b rounded differently). Trajectories are spread over threads, each computed by one thread in
+    node order: the results do not depend on ``threads``.
+
+    Args:
+        q, qd, qdd: angles (rad), velocities (rad/s), accelerations (rad/s^2) at S nodes, each
+            (P, S, 3). Never written to.
+        dt_or_weights: quadrature weights in s, (S,) shared or (P, S); or a time step dt in s for
+            S uniform samples (the trapezoid rule).
+        arm: the paper's model (see :func:`robot_coefficients`).
+        threads: as for :func:`evaluate_fused`.
+
+    Returns:
+        An :class:`Evaluation`: work (P, 3) in J and peak_torque (P, 3) in Nm.
+
+    Raises:
+        ImportError: numba is not installed.
+        ValueError: bad shapes, another arm, or threads out of range.
+    """
+    _require_numba()
+    q, qd, qdd = check_states(q, qd, qdd, 3)
+    coefficients = robot_coefficients(arm)
+    weights = node_weights(dt_or_weights, q.shape[0], q.shape[1])
+    arguments = (read_only(q), read_only(qd), read_only(qdd), read_only(weights), coefficients)
+    work, peak = run_kernel(_states_parallel, _states_serial, arguments, threads)
     return Evaluation(work=work, peak_torque=peak)
 
 
@@ -657,15 +804,5 @@ def evaluate_knots(knot_times: np.ndarray, knot_values: np.ndarray, blend: np.nd
     arguments = (knot_times, knot_values, blend, times, float(dt), coefficients)
     if knot_times.shape[0] == 0:
         return Evaluation(work=np.empty((0, 3)), peak_torque=np.empty((0, 3)))
-    if not _parallel_allowed(threads):
-        work, peak = _evaluate_knots_serial(*arguments)
-    elif threads is None:
-        work, peak = _evaluate_knots_parallel(*arguments)
-    else:
-        previous = numba.get_num_threads()
-        numba.set_num_threads(int(threads))
-        try:
-            work, peak = _evaluate_knots_parallel(*arguments)
-        finally:
-            numba.set_num_threads(previous)
+    work, peak = run_kernel(_evaluate_knots_parallel, _evaluate_knots_serial, arguments, threads)
     return Evaluation(work=work, peak_torque=peak)

@@ -25,15 +25,23 @@ a Gauss rule), which is why the families also cut long phases into several piece
 solution of the CMA-ES runs of the families the rule and a 10x finer uniform grid agreed
 within 0.2 % (see search.trajectories.spline).
 
+:func:`evaluate_states` runs the compiled kernels where numba is installed
+(:func:`search.dynamics.closed_form_kernels.evaluate_states_fused`,
+:func:`search.dynamics.rne_kernels.evaluate_states_rne_fused`); :func:`evaluate_states_numpy` is
+the reference they are tested against, and the path without numba.
+
 Shapes are batch first: (P, S, J) for P trajectories sampled at S times, J joints. SI units.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from search.dynamics.inverse import torques
-from search.dynamics.evaluation import Evaluation
+from search.dynamics import rne_kernels
 from search.dynamics.arm import Arm
+from search.dynamics.closed_form_kernels import (check_states, evaluate_states_fused,
+                                                 node_weights, numba_available)
+from search.dynamics.evaluation import Evaluation
+from search.dynamics.inverse import closed_form_applies, torques
 
 #: Samples (trajectories x nodes) evaluated per numpy chunk; bounds the temporaries' memory.
 CHUNK_SAMPLES = 1 << 16
@@ -80,13 +88,16 @@ def trapezoid_weights(n_samples: int, dt: float) -> np.ndarray:
 
 
 def evaluate_states(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
-                    dt_or_weights: float | np.ndarray, arm: Arm) -> Evaluation:
+                    dt_or_weights: float | np.ndarray, arm: Arm,
+                    threads: int | None = None) -> Evaluation:
     """Work and peak torques of trajectories given by their exact states at quadrature nodes.
 
     Gamma = A(q) qdd - b(q, qd) (eq. 4) at every node (recursive Newton-Euler for an arm other
-    than the paper's model: :func:`search.dynamics.inverse.torques`), then
-    W_i = sum_s w_s |Gamma_i qd_i| and peak_i = max_s |Gamma_i| over all nodes (zero-weight ones
-    included).
+    than the paper's model), then W_i = sum_s w_s |Gamma_i qd_i| and peak_i = max_s |Gamma_i|
+    over all nodes (zero-weight ones included). With numba, by the compiled kernels
+    (:func:`search.dynamics.closed_form_kernels.evaluate_states_fused` for the paper's model,
+    :func:`search.dynamics.rne_kernels.evaluate_states_rne_fused` for any other arm), which agree
+    with the numpy reference :func:`evaluate_states_numpy` to ~1e-15 relative; without, by it.
 
     Args:
         q, qd, qdd: angles (rad), velocities (rad/s), accelerations (rad/s^2) at S nodes,
@@ -95,25 +106,29 @@ def evaluate_states(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
             (trapezoid rule: weights dt, and dt / 2 at both ends); or quadrature weights in s of
             shape (S,) or (P, S), such as those of :func:`gauss_legendre`.
         arm: the arm (1 to 6 links).
+        threads: numba threads (None: numba's default; 1: the calling thread only); the
+            results do not depend on it. Ignored without numba.
 
     Returns:
         An :class:`Evaluation`: work (P, J) in J and peak_torque (P, J) in Nm.
     """
-    q, qd, qdd = (np.asarray(a, dtype=float) for a in (q, qd, qdd))
-    if q.ndim != 3 or qd.shape != q.shape or qdd.shape != q.shape:
-        raise ValueError(f"q, qd, qdd must share a shape (P, S, J); got {q.shape}, {qd.shape}, "
-                         f"{qdd.shape}")
-    if q.shape[2] != arm.n_joints:
-        raise ValueError(f"states of {q.shape[2]} joints for a {arm.n_joints}-link arm")
+    if not numba_available():
+        return evaluate_states_numpy(q, qd, qdd, dt_or_weights, arm)
+    if closed_form_applies(arm):
+        return evaluate_states_fused(q, qd, qdd, dt_or_weights, arm, threads=threads)
+    return rne_kernels.evaluate_states_rne_fused(q, qd, qdd, dt_or_weights, arm,
+                                                 threads=threads)
+
+
+def evaluate_states_numpy(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+                          dt_or_weights: float | np.ndarray, arm: Arm) -> Evaluation:
+    """:func:`evaluate_states` in numpy, chunked over trajectories: the reference, and the path
+    without numba. Torques by :func:`search.dynamics.inverse.torques` (the closed form for the
+    paper's model, recursive Newton-Euler otherwise); arguments and result as
+    :func:`evaluate_states`."""
+    q, qd, qdd = check_states(q, qd, qdd, arm.n_joints)
     n_traj, n_nodes, n_joints = q.shape
-    if np.ndim(dt_or_weights) == 0:
-        weights = trapezoid_weights(n_nodes, float(dt_or_weights))[None]
-    else:
-        weights = np.asarray(dt_or_weights, dtype=float)
-        weights = weights[None] if weights.ndim == 1 else weights
-    if weights.shape[-1] != n_nodes or weights.shape[0] not in (1, n_traj):
-        raise ValueError(f"weights of shape {weights.shape} do not fit {n_traj} trajectories of "
-                         f"{n_nodes} nodes")
+    weights = node_weights(dt_or_weights, n_traj, n_nodes)
     work = np.empty((n_traj, n_joints))
     peak = np.empty((n_traj, n_joints))
     step = max(1, CHUNK_SAMPLES // n_nodes)

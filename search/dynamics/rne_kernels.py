@@ -24,9 +24,16 @@ How it is written, and why:
   in the dependency chains of the recursion;
 * but the recursion unrolled for 6 links, each step guarded by the number of links n (branches
   taken the same way at every sample) and every per-link quantity a scalar. This is
-  :func:`_walk`; the guarded steps are small scalar helpers (:func:`_outward`, :func:`_inward`,
-  :func:`_rotate`, :func:`_accumulate`), and the work and peak sums are the closed-form
-  kernel's own (:func:`search.dynamics.closed_form_kernels._work_peak`).
+  :func:`_torques`, inlined into the walkers, with the arm as a tuple of scalars
+  (:func:`_arm_tuple`); the guarded steps are small scalar helpers (:func:`_outward`,
+  :func:`_inward`, :func:`_rotate`, :func:`_accumulate`), and the work and peak sums are the
+  closed-form kernel's own (:func:`search.dynamics.closed_form_kernels._work_peak`). A walker
+  hands it rows by index (:func:`_joints`), never as row views: a view a sample made the walker
+  several times slower.
+
+The recursion of one sample is :func:`_torques`, shared by the walker on sampled angles
+(:func:`_walk`), the one on exact states at quadrature nodes (:func:`evaluate_states_rne_fused`)
+and the dense family's kernel (:mod:`search.trajectories.dense`).
 
 The arm's parameters are handed over as one (5, J) array (lengths, masses, centre-of-mass
 offsets, inertias, offsets times masses) and three floats (payload mass, payload inertia,
@@ -43,10 +50,9 @@ from search.dynamics.evaluation import Evaluation, trajectory_batch
 from search.dynamics.measures import Measures
 
 if closed_form_kernels.numba_available():
-    import numba
     from numba import njit, prange
 
-    from search.dynamics.closed_form_kernels import _sincos, _work_peak
+    from search.dynamics.closed_form_kernels import _sincos, _weighted_work_peak, _work_peak
 
     @njit(inline="always", fastmath=False, error_model="numpy")
     def _outward(ax, ay, w, al, length, angle, d, dd, com):  # pragma: no cover - compiled
@@ -116,6 +122,105 @@ if closed_form_kernels.numba_available():
         if n > 5:
             out[p, 5] = v6 * scale
 
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _torques(n, q, d, dd, arm):  # pragma: no cover - compiled
+        """The joint torques (Nm) of one sample by the RNE recursion, unrolled for 6 links.
+
+        Args: n, the number of links; q, d, dd, 6-tuples of the joints' angles (rad), speeds
+        (rad/s) and accelerations (rad/s^2), entries n.. ignored; arm, :func:`_arm_tuple`'s.
+
+        Returns: the 6-tuple of torques (entries n.. zero). Each step guarded by n (see the
+        module docstring for why); joint i's quantities: s and c (sin, cos of its angle), cx, cy
+        (its link's centre-of-mass acceleration), al (its link's absolute angular acceleration),
+        g (its torque).
+        """
+        q1, q2, q3, q4, q5, q6 = q
+        d1, d2, d3, d4, d5, d6 = d
+        dd1, dd2, dd3, dd4, dd5, dd6 = dd
+        ln, ms, cm, it, mc, payload_mass, payload_inertia, gravity, tip = arm
+        s2 = s3 = s4 = s5 = s6 = 0.0
+        c2 = c3 = c4 = c5 = c6 = 1.0
+        cx2 = cx3 = cx4 = cx5 = cx6 = 0.0
+        cy2 = cy3 = cy4 = cy5 = cy6 = 0.0
+        al2 = al3 = al4 = al5 = al6 = 0.0
+        g2 = g3 = g4 = g5 = g6 = 0.0
+        # forward, base to tip; gravity as an upward acceleration of the base
+        ax = 0.0
+        ay = 0.0
+        if gravity != 0.0:
+            s, c = _sincos(q1)
+            ax = gravity * s
+            ay = gravity * c
+        w = d1
+        al = dd1
+        cx1 = ax - w * w * cm[0]
+        cy1 = ay + al * cm[0]
+        al1 = al
+        if n > 1:
+            ax, ay, w, al, s2, c2, cx2, cy2 = _outward(ax, ay, w, al, ln[0], q2, d2, dd2, cm[1])
+            al2 = al
+        if n > 2:
+            ax, ay, w, al, s3, c3, cx3, cy3 = _outward(ax, ay, w, al, ln[1], q3, d3, dd3, cm[2])
+            al3 = al
+        if n > 3:
+            ax, ay, w, al, s4, c4, cx4, cy4 = _outward(ax, ay, w, al, ln[2], q4, d4, dd4, cm[3])
+            al4 = al
+        if n > 4:
+            ax, ay, w, al, s5, c5, cx5, cy5 = _outward(ax, ay, w, al, ln[3], q5, d5, dd5, cm[4])
+            al5 = al
+        if n > 5:
+            ax, ay, w, al, s6, c6, cx6, cy6 = _outward(ax, ay, w, al, ln[4], q6, d6, dd6, cm[5])
+            al6 = al
+        # backward, from the payload at the tip (in the last link's frame) to the base
+        fx = payload_mass * (ax - w * w * tip)
+        fy = payload_mass * (ay + al * tip)
+        moment = payload_inertia * al
+        if n > 5:
+            fx, fy, g6 = _inward(fx, fy, moment, ln[5], ms[5], it[5], mc[5], al6, cx6, cy6)
+            fx, fy = _rotate(fx, fy, s6, c6)
+            moment = g6
+        if n > 4:
+            fx, fy, g5 = _inward(fx, fy, moment, ln[4], ms[4], it[4], mc[4], al5, cx5, cy5)
+            fx, fy = _rotate(fx, fy, s5, c5)
+            moment = g5
+        if n > 3:
+            fx, fy, g4 = _inward(fx, fy, moment, ln[3], ms[3], it[3], mc[3], al4, cx4, cy4)
+            fx, fy = _rotate(fx, fy, s4, c4)
+            moment = g4
+        if n > 2:
+            fx, fy, g3 = _inward(fx, fy, moment, ln[2], ms[2], it[2], mc[2], al3, cx3, cy3)
+            fx, fy = _rotate(fx, fy, s3, c3)
+            moment = g3
+        if n > 1:
+            fx, fy, g2 = _inward(fx, fy, moment, ln[1], ms[1], it[1], mc[1], al2, cx2, cy2)
+            fx, fy = _rotate(fx, fy, s2, c2)
+            moment = g2
+        _, _, g1 = _inward(fx, fy, moment, ln[0], ms[0], it[0], mc[0], al1, cx1, cy1)
+        return g1, g2, g3, g4, g5, g6
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _six(x, n):  # pragma: no cover - compiled
+        """x[:n] of the 1-d array x as a 6-tuple, zeros after them."""
+        return (x[0], x[1] if n > 1 else 0.0, x[2] if n > 2 else 0.0,
+                x[3] if n > 3 else 0.0, x[4] if n > 4 else 0.0, x[5] if n > 5 else 0.0)
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _arm_tuple(links, payload_mass, payload_inertia, gravity):  # pragma: no cover
+        """The arm as :func:`_torques` takes it, scalars only (the recursion then reads no
+        array): (lengths, masses, centre-of-mass offsets, inertias, offsets times masses), each
+        a 6-tuple, then the payload's mass and inertia, gravity and the last link's length (the
+        payload's lever)."""
+        n = links.shape[1]
+        return (_six(links[0], n), _six(links[1], n), _six(links[2], n), _six(links[3], n),
+                _six(links[4], n), payload_mass, payload_inertia, gravity, links[0, n - 1])
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _joints(x, k, n):  # pragma: no cover - compiled
+        """x[k, :n] of the 2-d array x as a 6-tuple, zeros after them (no row view: one per
+        sample would cost an allocation)."""
+        return (x[k, 0], x[k, 1] if n > 1 else 0.0, x[k, 2] if n > 2 else 0.0,
+                x[k, 3] if n > 3 else 0.0, x[k, 4] if n > 4 else 0.0, x[k, 5] if n > 5 else 0.0)
+
     @njit(fastmath=False, error_model="numpy", cache=True)
     def _walk(q, p, dt, links, payload_mass, payload_inertia, gravity, full,
               work, positive, squared, peak):  # pragma: no cover - compiled
@@ -125,25 +230,15 @@ if closed_form_kernels.numba_available():
         and offsets times masses (kg m). full: False computes work and peak only (positive and
         squared are left as they are).
 
-        The recursion is unrolled for 6 links, each step guarded by the number of links n (see
-        the module docstring for why). Joint i's quantities: d (qd_k), e (qd_{k+1}), dd (qdd_k),
-        s and c (sin, cos of its angle), cx, cy (its link's centre-of-mass acceleration), al
-        (its link's absolute angular acceleration), g (its torque), and its sums wa, wp, sq and
-        maximum pk.
+        Joint i's quantities: d (qd_k), e (qd_{k+1}), dd (qdd_k), g (its torque, by
+        :func:`_torques`), and its sums wa, wp, sq and maximum pk.
         """
         n = links.shape[1]
-        ln, ms, cm, it, mc = links[0], links[1], links[2], links[3], links[4]
+        arm = _arm_tuple(links, payload_mass, payload_inertia, gravity)
         x = q[p]
-        last = n - 1
         d1 = d2 = d3 = d4 = d5 = d6 = 0.0
         e1 = e2 = e3 = e4 = e5 = e6 = 0.0
         dd1 = dd2 = dd3 = dd4 = dd5 = dd6 = 0.0
-        s2 = s3 = s4 = s5 = s6 = 0.0
-        c2 = c3 = c4 = c5 = c6 = 1.0
-        cx1 = cx2 = cx3 = cx4 = cx5 = cx6 = 0.0
-        cy1 = cy2 = cy3 = cy4 = cy5 = cy6 = 0.0
-        al1 = al2 = al3 = al4 = al5 = al6 = 0.0
-        g2 = g3 = g4 = g5 = g6 = 0.0
         wa1 = wa2 = wa3 = wa4 = wa5 = wa6 = 0.0
         wp1 = wp2 = wp3 = wp4 = wp5 = wp6 = 0.0
         sq1 = sq2 = sq3 = sq4 = sq5 = sq6 = 0.0
@@ -178,63 +273,9 @@ if closed_form_kernels.numba_available():
             if n > 5:
                 e6 = (x[k + 2, 5] - x[k + 1, 5]) / dt
                 dd6 = (e6 - d6) / dt
-            # forward, base to tip; gravity as an upward acceleration of the base
-            ax = 0.0
-            ay = 0.0
-            if gravity != 0.0:
-                s, c = _sincos(x[k, 0])
-                ax = gravity * s
-                ay = gravity * c
-            w = d1
-            al = dd1
-            cx1 = ax - w * w * cm[0]
-            cy1 = ay + al * cm[0]
-            al1 = al
-            if n > 1:
-                ax, ay, w, al, s2, c2, cx2, cy2 = _outward(ax, ay, w, al, ln[0], x[k, 1], d2, dd2,
-                                                           cm[1])
-                al2 = al
-            if n > 2:
-                ax, ay, w, al, s3, c3, cx3, cy3 = _outward(ax, ay, w, al, ln[1], x[k, 2], d3, dd3,
-                                                           cm[2])
-                al3 = al
-            if n > 3:
-                ax, ay, w, al, s4, c4, cx4, cy4 = _outward(ax, ay, w, al, ln[2], x[k, 3], d4, dd4,
-                                                           cm[3])
-                al4 = al
-            if n > 4:
-                ax, ay, w, al, s5, c5, cx5, cy5 = _outward(ax, ay, w, al, ln[3], x[k, 4], d5, dd5,
-                                                           cm[4])
-                al5 = al
-            if n > 5:
-                ax, ay, w, al, s6, c6, cx6, cy6 = _outward(ax, ay, w, al, ln[4], x[k, 5], d6, dd6,
-                                                           cm[5])
-                al6 = al
-            # backward, from the payload at the tip (in the last link's frame) to the base
-            fx = payload_mass * (ax - w * w * ln[last])
-            fy = payload_mass * (ay + al * ln[last])
-            moment = payload_inertia * al
-            if n > 5:
-                fx, fy, g6 = _inward(fx, fy, moment, ln[5], ms[5], it[5], mc[5], al6, cx6, cy6)
-                fx, fy = _rotate(fx, fy, s6, c6)
-                moment = g6
-            if n > 4:
-                fx, fy, g5 = _inward(fx, fy, moment, ln[4], ms[4], it[4], mc[4], al5, cx5, cy5)
-                fx, fy = _rotate(fx, fy, s5, c5)
-                moment = g5
-            if n > 3:
-                fx, fy, g4 = _inward(fx, fy, moment, ln[3], ms[3], it[3], mc[3], al4, cx4, cy4)
-                fx, fy = _rotate(fx, fy, s4, c4)
-                moment = g4
-            if n > 2:
-                fx, fy, g3 = _inward(fx, fy, moment, ln[2], ms[2], it[2], mc[2], al3, cx3, cy3)
-                fx, fy = _rotate(fx, fy, s3, c3)
-                moment = g3
-            if n > 1:
-                fx, fy, g2 = _inward(fx, fy, moment, ln[1], ms[1], it[1], mc[1], al2, cx2, cy2)
-                fx, fy = _rotate(fx, fy, s2, c2)
-                moment = g2
-            _, _, g1 = _inward(fx, fy, moment, ln[0], ms[0], it[0], mc[0], al1, cx1, cy1)
+            g1, g2, g3, g4, g5, g6 = _torques(
+                n, _joints(x, k, n), (d1, d2, d3, d4, d5, d6),
+                (dd1, dd2, dd3, dd4, dd5, dd6), arm)
             # the measures at sample k
             wa1, wp1, sq1, pk1 = _accumulate(wa1, wp1, sq1, pk1, g1, d1, full)
             if n > 1:
@@ -288,19 +329,82 @@ if closed_form_kernels.numba_available():
         return work, positive, squared, peak
 
 
-def _read_only(array: np.ndarray) -> np.ndarray:
-    """A contiguous float64 read-only view: one compiled signature for every caller."""
-    view = np.ascontiguousarray(array, dtype=np.float64).view()
-    view.flags.writeable = False
-    return view
+    # -- exact states at quadrature nodes (see evaluate_states_rne_fused)
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _accumulate_node(sums, n, weight, g, d):  # pragma: no cover - compiled
+        """The running work (J) and peaks (Nm) of up to 6 joints, sums = (w1..w6, m1..m6), after
+        a node of torques g and speeds d (6-tuples) and quadrature weight ``weight`` (s); by
+        :func:`search.dynamics.closed_form_kernels._weighted_work_peak`, as the closed form's."""
+        w1, w2, w3, w4, w5, w6, m1, m2, m3, m4, m5, m6 = sums
+        w1, m1 = _weighted_work_peak(w1, m1, g[0], d[0], weight)
+        if n > 1:
+            w2, m2 = _weighted_work_peak(w2, m2, g[1], d[1], weight)
+        if n > 2:
+            w3, m3 = _weighted_work_peak(w3, m3, g[2], d[2], weight)
+        if n > 3:
+            w4, m4 = _weighted_work_peak(w4, m4, g[3], d[3], weight)
+        if n > 4:
+            w5, m5 = _weighted_work_peak(w5, m5, g[4], d[4], weight)
+        if n > 5:
+            w6, m6 = _weighted_work_peak(w6, m6, g[5], d[5], weight)
+        return w1, w2, w3, w4, w5, w6, m1, m2, m3, m4, m5, m6
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _store_sums(sums, n, p, work, peak):  # pragma: no cover - compiled
+        """Row p of work and peak from :func:`_accumulate_node`'s sums."""
+        w1, w2, w3, w4, w5, w6, m1, m2, m3, m4, m5, m6 = sums
+        _store(work, p, n, 1.0, w1, w2, w3, w4, w5, w6)
+        _store(peak, p, n, 1.0, m1, m2, m3, m4, m5, m6)
+
+    @njit(fastmath=False, error_model="numpy", cache=True)
+    def _walk_states(q, qd, qdd, weights, p, links, payload_mass, payload_inertia, gravity,
+                     work, peak):  # pragma: no cover - compiled
+        """Work and peaks of trajectory p from its states (P, S, J) at S nodes of weights
+        (1, S) or (P, S), into row p of the outputs; the arm as for :func:`_walk`."""
+        n = links.shape[1]
+        arm = _arm_tuple(links, payload_mass, payload_inertia, gravity)
+        w = weights[0] if weights.shape[0] == 1 else weights[p]  # (p: prange's unsigned index)
+        x, v, a = q[p], qd[p], qdd[p]
+        sums = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        for s in range(x.shape[0]):
+            d = _joints(v, s, n)
+            g = _torques(n, _joints(x, s, n), d, _joints(a, s, n), arm)
+            sums = _accumulate_node(sums, n, w[s], g, d)
+        _store_sums(sums, n, p, work, peak)
+
+    @njit(parallel=True, fastmath=False, error_model="numpy", cache=True)
+    def _states_parallel(q, qd, qdd, weights, links, payload_mass, payload_inertia,
+                         gravity):  # pragma: no cover - compiled
+        """Work (J) and peaks (Nm), each (P, J), from exact states: one trajectory a task."""
+        n_traj, n_joints = q.shape[0], q.shape[2]
+        work = np.empty((n_traj, n_joints))
+        peak = np.empty((n_traj, n_joints))
+        for p in prange(n_traj):
+            _walk_states(q, qd, qdd, weights, p, links, payload_mass, payload_inertia, gravity,
+                         work, peak)
+        return work, peak
+
+    @njit(fastmath=False, error_model="numpy", cache=True)
+    def _states_serial(q, qd, qdd, weights, links, payload_mass, payload_inertia,
+                       gravity):  # pragma: no cover - compiled
+        """:func:`_states_parallel` on the calling thread only: no thread pool, fork safe."""
+        n_traj, n_joints = q.shape[0], q.shape[2]
+        work = np.empty((n_traj, n_joints))
+        peak = np.empty((n_traj, n_joints))
+        for p in range(n_traj):
+            _walk_states(q, qd, qdd, weights, p, links, payload_mass, payload_inertia, gravity,
+                         work, peak)
+        return work, peak
 
 
-def _arm_arguments(arm: Arm) -> tuple:
-    """The kernel's view of an arm: links (5, J) (Arm.link_parameters and c_i m_i), 3 floats."""
+def arm_arguments(arm: Arm) -> tuple:
+    """The kernels' view of an arm: links (5, J) (Arm.link_parameters and c_i m_i), read-only,
+    then the payload's mass (kg) and inertia (kg m^2) and gravity (m/s^2) as floats."""
     links = arm.link_parameters()
     links = np.vstack([links, links[2] * links[1]])
-    return (_read_only(links), float(arm.payload_mass), float(arm.payload_inertia),
-            float(arm.gravity))
+    return (closed_form_kernels.read_only(links), float(arm.payload_mass),
+            float(arm.payload_inertia), float(arm.gravity))
 
 
 def _require_numba() -> None:
@@ -313,19 +417,9 @@ def _run(q: np.ndarray, dt: float, arm: Arm, threads: int | None, full: bool) ->
     """The kernel's four arrays (work, positive, squared, peak) for q, serial or parallel."""
     _require_numba()
     q = trajectory_batch(q, arm.n_joints)
-    if threads is not None and not 1 <= threads <= numba.config.NUMBA_NUM_THREADS:
-        raise ValueError(f"threads must be in 1..{numba.config.NUMBA_NUM_THREADS}, got {threads}")
-    arguments = (_read_only(q), float(dt), *_arm_arguments(arm), bool(full))
-    if not closed_form_kernels._parallel_allowed(threads):
-        return _measures_serial(*arguments)
-    if threads is None:
-        return _measures_parallel(*arguments)
-    previous = numba.get_num_threads()
-    numba.set_num_threads(int(threads))
-    try:
-        return _measures_parallel(*arguments)
-    finally:
-        numba.set_num_threads(previous)
+    arguments = (closed_form_kernels.read_only(q), float(dt), *arm_arguments(arm), bool(full))
+    return closed_form_kernels.run_kernel(_measures_parallel, _measures_serial, arguments,
+                                          threads)
 
 
 def measures_fused(q: np.ndarray, dt: float, arm: Arm, threads: int | None = None) -> Measures:
@@ -366,4 +460,41 @@ def evaluate_rne_fused(q: np.ndarray, dt: float, arm: Arm, threads: int | None =
     :func:`search.dynamics.inverse.evaluate_numpy` to rounding.
     """
     work, _, _, peak = _run(q, dt, arm, threads, full=False)
+    return Evaluation(work=work, peak_torque=peak)
+
+
+def evaluate_states_rne_fused(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+                              dt_or_weights: float | np.ndarray, arm: Arm,
+                              threads: int | None = None) -> Evaluation:
+    """Work and peak torques of any arm from exact states at quadrature nodes, by RNE (numba).
+
+    What :func:`search.dynamics.quadrature.evaluate_states_numpy` computes, for any arm of 1 to 6
+    links, in one pass per trajectory without (P, S, J) temporaries: the torques by
+    :func:`_torques` at every node, W_i = sum_s w_s |Gamma_i qd_i| (in node order) and
+    peak_i = max_s |Gamma_i| over all nodes, zero-weight ones included (agreement with numpy to
+    ~1e-15 relative). The results do not depend on ``threads``.
+
+    Args:
+        q, qd, qdd: angles (rad), velocities (rad/s), accelerations (rad/s^2) at S nodes, each
+            (P, S, J), J the arm's. Never written to.
+        dt_or_weights: quadrature weights in s, (S,) shared or (P, S); or a time step dt in s for
+            S uniform samples (the trapezoid rule).
+        arm: the arm.
+        threads: as for :func:`measures_fused`.
+
+    Returns:
+        An :class:`Evaluation`: work (P, J) in J and peak_torque (P, J) in Nm.
+
+    Raises:
+        ImportError: numba is not installed.
+        ValueError: bad shapes or threads out of range.
+    """
+    _require_numba()
+    q, qd, qdd = closed_form_kernels.check_states(q, qd, qdd, arm.n_joints)
+    weights = closed_form_kernels.node_weights(dt_or_weights, q.shape[0], q.shape[1])
+    read_only = closed_form_kernels.read_only
+    arguments = (read_only(q), read_only(qd), read_only(qdd), read_only(weights),
+                 *arm_arguments(arm))
+    work, peak = closed_form_kernels.run_kernel(_states_parallel, _states_serial, arguments,
+                                                threads)
     return Evaluation(work=work, peak_torque=peak)

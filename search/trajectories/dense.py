@@ -9,12 +9,17 @@ why there are two such families and how their gene bounds scale with the task,
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from search.dynamics.evaluation import Evaluation
+from search.dynamics import rne_kernels
 from search.dynamics.arm import Arm
+from search.dynamics.closed_form_kernels import (numba_available, read_only, robot_coefficients,
+                                                 run_kernel)
+from search.dynamics.evaluation import Evaluation
+from search.dynamics.inverse import closed_form_applies
 from search.dynamics.quadrature import gauss_legendre
 from search.dynamics.task import Task
 from search.trajectories.spline import (curvature_map, evaluate_chunked, path_points, swing_scale,
@@ -65,12 +70,24 @@ def acceleration_basis(knot_times: np.ndarray, x: np.ndarray
         (B0, B1, B2), each of shape (..., M): q(x) - q(t_0) = B0 @ m, qd(x) = B1 @ m,
         qdd(x) = B2 @ m for knot accelerations m.
     """
-    velocity, angle = _knot_integrals(knot_times)
+    return _basis(knot_times, *_knot_integrals(knot_times), x)
+
+
+def _knot_offsets(knot_times: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The knot interval k of each time x (the last interval beyond the last knot) and the
+    offset tau = x - t_k in s, each of x's shape."""
+    index = np.clip(np.searchsorted(knot_times, x, side="right") - 1, 0, knot_times.size - 2)
+    return index, x - knot_times[index]
+
+
+def _basis(knot_times: np.ndarray, velocity: np.ndarray, angle: np.ndarray, x: np.ndarray
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`acceleration_basis` given the knots' :func:`_knot_integrals` (V, Q)."""
     unit = np.eye(knot_times.size)
     x = np.asarray(x, dtype=float)
-    index = np.clip(np.searchsorted(knot_times, x, side="right") - 1, 0, knot_times.size - 2)
+    index, tau = _knot_offsets(knot_times, x)
     h = (knot_times[index + 1] - knot_times[index])[..., None]
-    tau = (x - knot_times[index])[..., None]
+    tau = tau[..., None]
     left, right = unit[index], unit[index + 1]
     slope = (right - left) / h                              # d qdd / dt on the piece
     b2 = left + slope * tau
@@ -209,18 +226,15 @@ class DenseSpline:
         """
         genomes = np.atleast_2d(np.asarray(genomes, dtype=float))
         n_traj, n_joints = genomes.shape[0], task.n_joints
-        times = self.knot_times(task)
+        plan = dense_plan(self, task)
+        times, velocity, angle = plan.knot_times, plan.knot_velocity, plan.knot_angle
         accel = genomes.reshape(n_traj, times.size, n_joints)
-        velocity, angle = _knot_integrals(times)
-        duration = times[-1]
-        # alpha + beta t added to the accelerations adds alpha T + beta T^2/2 to the final
-        # velocity and alpha T^2/2 + beta T^3/6 to the final angle: solve for rest at the end.
-        system = np.array([[duration, duration**2 / 2], [duration**2 / 2, duration**3 / 6]])
         residual = np.stack([-velocity[-1] @ accel, task.displacement - angle[-1] @ accel],
                             axis=1)                                           # (P, 2, J)
-        correction = np.einsum("ab,pbj->paj", np.linalg.inv(system), residual)
+        correction = np.einsum("ab,pbj->paj", plan.end_inverse, residual)
         accel = accel + correction[:, :1] + correction[:, 1:] * times[None, :, None]
-        return {"knot_times": times, "knot_accelerations": accel, "correction": correction,
+        return {"knot_times": times.copy(), "knot_accelerations": accel,
+                "correction": correction,
                 "knot_velocities": np.einsum("kl,plj->pkj", velocity, accel),
                 "knot_angles": np.asarray(task.start) + np.einsum("kl,plj->pkj", angle, accel)}
 
@@ -236,9 +250,9 @@ class DenseSpline:
         Returns:
             (q, qd, qdd), each of shape (P, S, J), in rad, rad/s, rad/s^2.
         """
-        p = self.decode(genomes, task)
-        accel = p["knot_accelerations"]
-        b0, b1, b2 = acceleration_basis(p["knot_times"], times)
+        plan = dense_plan(self, task)
+        accel = self.decode(genomes, task)["knot_accelerations"]
+        b0, b1, b2 = _basis(plan.knot_times, plan.knot_velocity, plan.knot_angle, times)
         q, qd, qdd = (_apply_basis(b, accel) for b in (b0, b1, b2))
         return np.asarray(task.start) + q, qd, qdd
 
@@ -247,11 +261,305 @@ class DenseSpline:
         nodes on every knot interval, plus the knots (weight zero)."""
         return gauss_legendre(self.knot_times(task), self.quadrature_order)
 
-    def evaluate(self, genomes: np.ndarray, task: Task, robot: Arm) -> Evaluation:
-        """Work (P, J) in J and peak torques (P, J) in Nm on the family's own quadrature."""
-        return evaluate_chunked(self, genomes, task, robot)
+    def evaluate(self, genomes: np.ndarray, task: Task, robot: Arm,
+                 threads: int | None = None) -> Evaluation:
+        """Work (P, J) in J and peak torques (P, J) in Nm on the family's own quadrature.
+
+        With numba, in one compiled pass per genome (:func:`evaluate_dense`); without, by
+        :meth:`states` at the :meth:`quadrature`'s nodes and
+        :func:`search.dynamics.quadrature.evaluate_states`, the reference (the two agree to
+        ~1e-13 relative). ``threads``: numba threads (None: numba's default); the results do
+        not depend on it.
+        """
+        if not numba_available():
+            return evaluate_chunked(self, genomes, task, robot)
+        return evaluate_dense(self, genomes, task, robot, threads=threads)
 
     def trajectories(self, genomes: np.ndarray, task: Task) -> np.ndarray:
         """Joint angles on the task's grid, shape (P, N + 1, J), for the grid evaluators."""
         return self.states(genomes, task.times, task)[0]
 
+
+
+# --------------------------------------------------------------------------------------------
+# The compiled evaluation: a plan per (family, task), then one pass per genome
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class DensePlan:
+    """What the evaluation of any genome of a dense family on a task shares: built once.
+
+    M = knots + 2 knots, S = (M - 1) (quadrature_order + 2) nodes. Arrays are read-only.
+
+    Attributes:
+        knot_times: (M,) in s, :meth:`DenseSpline.knot_times`.
+        knot_velocity, knot_angle: (M, M) each, the knots' (V, Q) of :func:`_knot_integrals`.
+        end_inverse: (2, 2), the inverse of the end-condition system: the affine correction
+            alpha + beta t (alpha in rad/s^2, beta in rad/s^3) of accelerations that end at
+            velocity v and angle change c away from rest at the end posture is
+            end_inverse @ (-v, D - c).
+        nodes, weights: (S,) each in s, :meth:`DenseSpline.quadrature`.
+        node_interval: (S,) int64, the knot interval k of each node.
+        node_powers: (S, 3), (tau, tau^2 / 2, tau^3 / 6) in s, s^2, s^3 of each node's offset
+            tau = t - t_k: the node's state is the local cubic
+            q = q_k + v_k tau + a_k tau^2/2 + slope_k tau^3/6.
+    """
+
+    knot_times: np.ndarray
+    knot_velocity: np.ndarray
+    knot_angle: np.ndarray
+    end_inverse: np.ndarray
+    nodes: np.ndarray
+    weights: np.ndarray
+    node_interval: np.ndarray
+    node_powers: np.ndarray
+
+
+@functools.lru_cache(maxsize=32)
+def dense_plan(family: DenseSpline, task: Task) -> DensePlan:
+    """The :class:`DensePlan` of a family on a task, computed on first use and then reused.
+
+    A memo of a pure function of its (frozen, hashable) arguments: the plan depends on the
+    family's knots, end density and quadrature order and on the task's duration and grid (the
+    grid for :meth:`DenseSpline.knot_times`'s check), never on a genome.
+    """
+    times = family.knot_times(task)
+    velocity, angle = _knot_integrals(times)
+    duration = times[-1]
+    # alpha + beta t added to the accelerations adds alpha T + beta T^2/2 to the final
+    # velocity and alpha T^2/2 + beta T^3/6 to the final angle: solve for rest at the end.
+    system = np.array([[duration, duration**2 / 2], [duration**2 / 2, duration**3 / 6]])
+    nodes, weights = gauss_legendre(times, family.quadrature_order)
+    interval, tau = _knot_offsets(times, nodes)
+    powers = np.stack([tau, tau**2 / 2, tau**3 / 6], axis=1)
+    return DensePlan(*(read_only(a) for a in (times, velocity, angle, np.linalg.inv(system),
+                                               nodes, weights)),
+                     node_interval=read_only(interval, np.int64),
+                     node_powers=read_only(powers))
+
+
+def evaluate_dense(family: DenseSpline, genomes: np.ndarray, task: Task, robot: Arm,
+                   threads: int | None = None) -> Evaluation:
+    """Work and peak torques of dense-family genomes, in one compiled pass per genome (numba).
+
+    What ``evaluate_states(*family.states(genomes, nodes, task), weights, robot)`` computes on
+    the family's quadrature, without a (P, S, J) array: with the genome-independent part from
+    :func:`dense_plan`, each genome's knot accelerations get their affine correction, the knot
+    velocities and angles come by the recurrence of :func:`_knot_integrals`, and at each node
+    the local cubic gives (q, qd, qdd), followed at once by the torques (the closed form for
+    the paper's model, recursive Newton-Euler for any other arm) and the running work and peak.
+    The same values as the numpy path to ~1e-13 relative (the knot states are summed in
+    another order). Genomes are spread over threads, each computed by one thread in node order:
+    the results do not depend on ``threads``.
+
+    Args:
+        family: the dense family.
+        genomes: (P, D), D = family.n_genes(J). Never written to.
+        task: the task.
+        robot: the arm, J = the task's joints.
+        threads: numba threads for this call (None: numba's default; 1: the calling thread).
+
+    Returns:
+        An :class:`Evaluation`: work (P, J) in J and peak_torque (P, J) in Nm.
+
+    Raises:
+        ImportError: numba is not installed.
+        ValueError: genomes of another length, an arm of another J, or threads out of range.
+    """
+    if not numba_available():
+        raise ImportError("search.trajectories.dense.evaluate_dense needs numba; "
+                          "DenseSpline.evaluate falls back to numpy without it")
+    genomes = np.atleast_2d(np.asarray(genomes, dtype=float))
+    n_joints = task.n_joints
+    if genomes.ndim != 2 or genomes.shape[1] != family.n_genes(n_joints):
+        raise ValueError(f"genomes must have shape (P, {family.n_genes(n_joints)}), got "
+                         f"{genomes.shape}")
+    if robot.n_joints != n_joints:
+        raise ValueError(f"states of {n_joints} joints for a {robot.n_joints}-link arm")
+    plan = dense_plan(family, task)
+    arguments = (read_only(genomes), plan.knot_times, read_only(plan.knot_velocity[-1]),
+                 read_only(plan.knot_angle[-1]), plan.end_inverse,
+                 read_only(np.asarray(task.start)), read_only(task.displacement),
+                 plan.node_interval, plan.node_powers, plan.weights)
+    if closed_form_applies(robot):
+        work, peak = run_kernel(_dense_closed_parallel, _dense_closed_serial,
+                                arguments + (robot_coefficients(robot),), threads)
+    else:
+        work, peak = run_kernel(_dense_rne_parallel, _dense_rne_serial,
+                                arguments + rne_kernels.arm_arguments(robot), threads)
+    return Evaluation(work=work, peak_torque=peak)
+
+
+if numba_available():
+    from numba import njit, prange
+
+    from search.dynamics.closed_form_kernels import (_accumulate_node, _coefficient_tuple,
+                                                     _store, _torques)
+    from search.dynamics.rne_kernels import (_accumulate_node as _accumulate_node_rne,
+                                             _arm_tuple, _store_sums,
+                                             _torques as _torques_rne)
+
+    @njit(fastmath=False, error_model="numpy", cache=True)
+    def _knot_cubics(genomes, p, n, knot_times, end_velocity, end_angle, end_inverse, start,
+                     displacement):  # pragma: no cover - compiled
+        """Genome p's motion as local cubics: (M - 1, n, 4) of (q_k in rad, v_k in rad/s,
+        a_k in rad/s^2, slope_k in rad/s^3) per knot interval k and joint: the genes plus the
+        affine correction (as :meth:`DenseSpline.decode`), the knot velocities and angles by the
+        recurrence of :func:`_knot_integrals`."""
+        m = knot_times.shape[0]
+        accel = np.empty((m, n))
+        for k in range(m):
+            for j in range(n):
+                accel[k, j] = genomes[p, k * n + j]
+        cubic = np.empty((m - 1, n, 4))
+        for j in range(n):
+            end_v = 0.0
+            end_c = 0.0
+            for k in range(m):
+                end_v += end_velocity[k] * accel[k, j]
+                end_c += end_angle[k] * accel[k, j]
+            residual_v = -end_v
+            residual_c = displacement[j] - end_c
+            alpha = end_inverse[0, 0] * residual_v + end_inverse[0, 1] * residual_c
+            beta = end_inverse[1, 0] * residual_v + end_inverse[1, 1] * residual_c
+            for k in range(m):
+                accel[k, j] = accel[k, j] + alpha + beta * knot_times[k]
+            velocity = 0.0
+            change = 0.0
+            for k in range(m - 1):
+                h = knot_times[k + 1] - knot_times[k]
+                a0 = accel[k, j]
+                a1 = accel[k + 1, j]
+                cubic[k, j, 0] = start[j] + change
+                cubic[k, j, 1] = velocity
+                cubic[k, j, 2] = a0
+                cubic[k, j, 3] = (a1 - a0) / h
+                change = change + h * velocity + h**2 * (a0 / 3 + a1 / 6)
+                velocity = velocity + h * (a0 + a1) / 2
+        return cubic
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _cubic_at(cubic, k, j, t1, t2, t3):  # pragma: no cover - compiled
+        """(q, qd, qdd) of joint j on interval k at the node of powers (t1, t2, t3) (see
+        :class:`DensePlan`)."""
+        q0 = cubic[k, j, 0]
+        v = cubic[k, j, 1]
+        a = cubic[k, j, 2]
+        slope = cubic[k, j, 3]
+        return q0 + v * t1 + a * t2 + slope * t3, v + a * t1 + slope * t2, a + slope * t1
+
+    @njit(fastmath=False, error_model="numpy", cache=True)
+    def _dense_closed_walk(genomes, p, knot_times, end_velocity, end_angle, end_inverse, start,
+                           displacement, node_interval, node_powers, weights, coefficients,
+                           work, peak):  # pragma: no cover - compiled
+        """Genome p's work and peaks on the paper's arm (the closed form) into row p."""
+        cubic = _knot_cubics(genomes, p, 3, knot_times, end_velocity, end_angle, end_inverse,
+                             start, displacement)
+        c = _coefficient_tuple(coefficients)
+        sums = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        for s in range(node_interval.shape[0]):
+            k = node_interval[s]
+            t1 = node_powers[s, 0]
+            t2 = node_powers[s, 1]
+            t3 = node_powers[s, 2]
+            _, d1, dd1 = _cubic_at(cubic, k, 0, t1, t2, t3)  # theta1 does not enter
+            q2, d2, dd2 = _cubic_at(cubic, k, 1, t1, t2, t3)
+            q3, d3, dd3 = _cubic_at(cubic, k, 2, t1, t2, t3)
+            g1, g2, g3 = _torques(q2, q3, d1, d2, d3, dd1, dd2, dd3, c)
+            sums = _accumulate_node(sums, weights[s], g1, g2, g3, d1, d2, d3)
+        _store(sums, 1.0, p, work, peak)
+
+    @njit(parallel=True, fastmath=False, error_model="numpy", cache=True)
+    def _dense_closed_parallel(genomes, knot_times, end_velocity, end_angle, end_inverse,
+                               start, displacement, node_interval, node_powers, weights,
+                               coefficients):  # pragma: no cover - compiled
+        """Work (J) and peaks (Nm), each (P, 3), of dense genomes (P, D): one a task."""
+        n_traj = genomes.shape[0]
+        work = np.empty((n_traj, 3))
+        peak = np.empty((n_traj, 3))
+        for p in prange(n_traj):
+            _dense_closed_walk(genomes, p, knot_times, end_velocity, end_angle, end_inverse,
+                               start, displacement, node_interval, node_powers, weights,
+                               coefficients, work, peak)
+        return work, peak
+
+    @njit(fastmath=False, error_model="numpy", cache=True)
+    def _dense_closed_serial(genomes, knot_times, end_velocity, end_angle, end_inverse,
+                             start, displacement, node_interval, node_powers, weights,
+                             coefficients):  # pragma: no cover - compiled
+        """:func:`_dense_closed_parallel` on the calling thread only: fork safe."""
+        n_traj = genomes.shape[0]
+        work = np.empty((n_traj, 3))
+        peak = np.empty((n_traj, 3))
+        for p in range(n_traj):
+            _dense_closed_walk(genomes, p, knot_times, end_velocity, end_angle, end_inverse,
+                               start, displacement, node_interval, node_powers, weights,
+                               coefficients, work, peak)
+        return work, peak
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _cubic_states(cubic, k, n, t1, t2, t3):  # pragma: no cover - compiled
+        """(q, qd, qdd) of the n joints on interval k at a node, each a 6-tuple (zeros after
+        n), as :func:`search.dynamics.rne_kernels._torques` takes them."""
+        q1, d1, dd1 = _cubic_at(cubic, k, 0, t1, t2, t3)
+        q2 = q3 = q4 = q5 = q6 = 0.0
+        d2 = d3 = d4 = d5 = d6 = 0.0
+        dd2 = dd3 = dd4 = dd5 = dd6 = 0.0
+        if n > 1:
+            q2, d2, dd2 = _cubic_at(cubic, k, 1, t1, t2, t3)
+        if n > 2:
+            q3, d3, dd3 = _cubic_at(cubic, k, 2, t1, t2, t3)
+        if n > 3:
+            q4, d4, dd4 = _cubic_at(cubic, k, 3, t1, t2, t3)
+        if n > 4:
+            q5, d5, dd5 = _cubic_at(cubic, k, 4, t1, t2, t3)
+        if n > 5:
+            q6, d6, dd6 = _cubic_at(cubic, k, 5, t1, t2, t3)
+        return ((q1, q2, q3, q4, q5, q6), (d1, d2, d3, d4, d5, d6),
+                (dd1, dd2, dd3, dd4, dd5, dd6))
+
+    @njit(fastmath=False, error_model="numpy", cache=True)
+    def _dense_rne_walk(genomes, p, knot_times, end_velocity, end_angle, end_inverse, start,
+                        displacement, node_interval, node_powers, weights, links, payload_mass,
+                        payload_inertia, gravity, work, peak):  # pragma: no cover - compiled
+        """Genome p's work and peaks on any arm (RNE, links as in rne_kernels) into row p."""
+        n = links.shape[1]
+        cubic = _knot_cubics(genomes, p, n, knot_times, end_velocity, end_angle, end_inverse,
+                             start, displacement)
+        arm = _arm_tuple(links, payload_mass, payload_inertia, gravity)
+        sums = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        for s in range(node_interval.shape[0]):
+            q, d, dd = _cubic_states(cubic, node_interval[s], n, node_powers[s, 0],
+                                     node_powers[s, 1], node_powers[s, 2])
+            g = _torques_rne(n, q, d, dd, arm)
+            sums = _accumulate_node_rne(sums, n, weights[s], g, d)
+        _store_sums(sums, n, p, work, peak)
+
+    @njit(parallel=True, fastmath=False, error_model="numpy", cache=True)
+    def _dense_rne_parallel(genomes, knot_times, end_velocity, end_angle, end_inverse, start,
+                            displacement, node_interval, node_powers, weights, links,
+                            payload_mass, payload_inertia, gravity):  # pragma: no cover
+        """Work (J) and peaks (Nm), each (P, J), of dense genomes (P, D) on any arm."""
+        n_traj, n_joints = genomes.shape[0], links.shape[1]
+        work = np.empty((n_traj, n_joints))
+        peak = np.empty((n_traj, n_joints))
+        for p in prange(n_traj):
+            _dense_rne_walk(genomes, p, knot_times, end_velocity, end_angle, end_inverse,
+                            start, displacement, node_interval, node_powers, weights, links,
+                            payload_mass, payload_inertia, gravity, work, peak)
+        return work, peak
+
+    @njit(fastmath=False, error_model="numpy", cache=True)
+    def _dense_rne_serial(genomes, knot_times, end_velocity, end_angle, end_inverse, start,
+                          displacement, node_interval, node_powers, weights, links,
+                          payload_mass, payload_inertia, gravity):  # pragma: no cover
+        """:func:`_dense_rne_parallel` on the calling thread only: fork safe."""
+        n_traj, n_joints = genomes.shape[0], links.shape[1]
+        work = np.empty((n_traj, n_joints))
+        peak = np.empty((n_traj, n_joints))
+        for p in range(n_traj):
+            _dense_rne_walk(genomes, p, knot_times, end_velocity, end_angle, end_inverse,
+                            start, displacement, node_interval, node_powers, weights, links,
+                            payload_mass, payload_inertia, gravity, work, peak)
+        return work, peak

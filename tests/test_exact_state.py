@@ -1,0 +1,178 @@
+"""Exact-state evaluation compiled: the measures from states (search.dynamics.closed_form_kernels,
+search.dynamics.rne_kernels) and the dense family's one-pass kernel (search.trajectories.dense),
+each against the numpy reference, search.dynamics.quadrature.evaluate_states_numpy."""
+import numpy as np
+import pytest
+
+from search.dynamics import closed_form_kernels, quadrature, rne_kernels
+from search.dynamics.arm import Arm
+from search.dynamics.quadrature import evaluate_states, evaluate_states_numpy
+from search.dynamics.task import Task
+from search.trajectories import dense
+from search.trajectories.dense import DenseSpline, dense_plan
+from search.trajectories.spline import ViaSpline
+
+pytestmark = pytest.mark.skipif(not closed_form_kernels.numba_available(),
+                                reason="numba is not installed")
+
+RTOL = 1e-12
+
+#: (arm, task) pairs: the closed form, and recursive Newton-Euler on 2, 4 (payload) and 6
+#: links and on the paper's arm in the vertical plane.
+CASES = {
+    "paper": (Arm.paper(), Task.paper(steps=400)),
+    "two_links": (Arm(lengths=(0.5, 0.4), masses=(2.0, 1.0)),
+                  Task(start=(0.2, -0.5), end=(1.0, 0.3), duration=2.0, steps=400)),
+    "four_links_payload": (
+        Arm(lengths=(0.3, 0.25, 0.2, 0.1), masses=(1.0, 0.8, 0.5, 0.2),
+            com_offsets=(0.1, 0.15, -0.02, 0.05), inertias=(0.01, 0.004, 0.002, 0.0005),
+            payload_mass=0.3, payload_inertia=1e-3),
+        Task(start=(0.1, 0.4, -0.3, 0.8), end=(-0.6, 1.0, 0.2, -0.4), duration=3.0,
+             steps=600)),
+    "paper_gravity": (Arm(masses=(0.1, 0.1, 0.05), lengths=(0.08, 0.07, 0.03), gravity=9.81),
+                      Task.paper(steps=400)),
+    "six_links": (Arm(lengths=(0.2,) * 6, masses=(0.3,) * 6, gravity=9.81, payload_mass=0.1),
+                  Task(start=(0.0, 0.3, -0.2, 0.5, 0.1, -0.4),
+                       end=(0.7, -0.2, 0.4, 0.0, -0.5, 0.3), duration=4.0, steps=800)),
+}
+
+
+def random_genomes(family, task, n, seed=0):
+    """Genomes drawn uniformly within the family's bounds on the task."""
+    low, high = family.bounds(task)
+    return np.random.default_rng(seed).uniform(low, high, size=(n, low.size))
+
+
+def assert_same(got, reference, rtol=RTOL):
+    np.testing.assert_allclose(got.work, reference.work, rtol=rtol, atol=0)
+    np.testing.assert_allclose(got.peak_torque, reference.peak_torque, rtol=rtol, atol=0)
+
+
+@pytest.mark.parametrize("case", CASES)
+@pytest.mark.parametrize("family", [DenseSpline(), ViaSpline()], ids=["dense", "spline"])
+def test_compiled_measures_from_states_are_numpys(case, family):
+    """Shared weights, per-trajectory weights and a uniform step dt: the kernel (closed form on
+    the paper's model, RNE otherwise) gives numpy's work and peaks."""
+    arm, task = CASES[case]
+    genomes = random_genomes(family, task, 5)
+    times, weights = family.quadrature(genomes, task)
+    states = family.states(genomes, times, task)
+    for w in (weights, np.broadcast_to(weights, times.shape) * 1.0):
+        assert_same(evaluate_states(*states, w, arm), evaluate_states_numpy(*states, w, arm))
+    grid = family.states(genomes, task.times, task)
+    assert_same(evaluate_states(*grid, task.dt, arm), evaluate_states_numpy(*grid, task.dt, arm))
+
+
+def test_each_kernel_is_the_one_dispatched_and_checks_its_input():
+    arm, task = CASES["paper"]
+    family = DenseSpline()
+    genomes = random_genomes(family, task, 3)
+    times, weights = family.quadrature(genomes, task)
+    states = family.states(genomes, times, task)
+    closed = closed_form_kernels.evaluate_states_fused(*states, weights, arm)
+    assert_same(closed, evaluate_states(*states, weights, arm), rtol=0)
+    assert_same(rne_kernels.evaluate_states_rne_fused(*states, weights, arm), closed, rtol=1e-13)
+    with pytest.raises(ValueError, match="horizontal plane"):
+        closed_form_kernels.evaluate_states_fused(*states, weights, CASES["paper_gravity"][0])
+    with pytest.raises(ValueError, match="do not fit"):
+        evaluate_states(*states, weights[:-1], arm)
+    with pytest.raises(ValueError, match="share a shape"):
+        evaluate_states(states[0], states[1][:, 1:], states[2], weights, arm)
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_dense_kernel_is_the_numpy_path(case):
+    """One compiled pass per genome (plan, correction, recurrence, local cubics, dynamics,
+    measures) against numpy's states at the family's nodes and numpy's measures."""
+    arm, task = CASES[case]
+    family = DenseSpline()
+    genomes = random_genomes(family, task, 6, seed=1)
+    times, weights = family.quadrature(genomes, task)
+    reference = evaluate_states_numpy(*family.states(genomes, times, task), weights, arm)
+    assert_same(family.evaluate(genomes, task, arm), reference)
+    # the initial genome (a smooth motion) and a narrow box about it too
+    smooth = family.initial_genome(task)[None] * np.linspace(0.9, 1.1, 3)[:, None]
+    reference = evaluate_states_numpy(*family.states(smooth, times, task), weights, arm)
+    assert_same(family.evaluate(smooth, task, arm), reference)
+
+
+def test_dense_kernel_ends_at_rest_at_the_end_posture():
+    """The correction is in the kernel: a genome of zeros is the unique cubic-in-time push
+    (acceleration alpha + beta t), whose work has a closed form on one joint."""
+    arm = Arm(lengths=(1.0,), masses=(3.0,))           # one bar: Gamma = (m l^2 / 3) qdd
+    task = Task(start=(0.0,), end=(1.0,), duration=2.0, steps=400)
+    family = DenseSpline(knots=5)                       # a knot at T / 2, the kink of |power|
+    result = family.evaluate(np.zeros((1, family.n_genes(1))), task, arm)
+    # rest to rest over T = 2 by a linear acceleration: q = 3 s^2 - 2 s^3, s = t / T; the
+    # power I qdd qd changes sign at t = T / 2 only, so W = 2 * (kinetic energy at T / 2).
+    inertia, speed = 1.0, 1.5 / 2.0                     # m l^2 / 3; qd(T/2) = 1.5 / T
+    assert result.work[0, 0] == pytest.approx(inertia * speed**2, rel=1e-12)
+    assert result.peak_torque[0, 0] == pytest.approx(inertia * 6 / 4, rel=1e-9)  # |qdd(0)|
+
+
+def test_dense_results_do_not_depend_on_threads():
+    import numba
+    arm, task = CASES["four_links_payload"]
+    family = DenseSpline()
+    genomes = random_genomes(family, task, 9, seed=2)
+    one = family.evaluate(genomes, task, arm, threads=1)
+    for threads in range(2, numba.config.NUMBA_NUM_THREADS + 1):
+        every = family.evaluate(genomes, task, arm, threads=threads)
+        np.testing.assert_array_equal(every.work, one.work)
+        np.testing.assert_array_equal(every.peak_torque, one.peak_torque)
+    paper_arm, paper_task = CASES["paper"]
+    genomes = random_genomes(family, paper_task, 9, seed=2)
+    one = family.evaluate(genomes, paper_task, paper_arm, threads=1)
+    every = family.evaluate(genomes, paper_task, paper_arm)
+    np.testing.assert_array_equal(every.work, one.work)
+    with pytest.raises(ValueError, match="threads"):
+        family.evaluate(genomes, paper_task, paper_arm, threads=0)
+
+
+def test_a_non_finite_genome_spoils_only_its_row():
+    arm, task = CASES["paper"]
+    family = DenseSpline()
+    genomes = random_genomes(family, task, 4)
+    genomes[1, 5] = np.nan
+    result = family.evaluate(genomes, task, arm)
+    assert result.feasible.tolist() == [True, False, True, True]
+    clean = family.evaluate(genomes[[0, 2, 3]], task, arm)
+    np.testing.assert_array_equal(result.work[[0, 2, 3]], clean.work)
+
+
+def test_the_plan_is_built_once_per_family_and_task_and_is_read_only():
+    arm, task = CASES["paper"]
+    family = DenseSpline()
+    plan = dense_plan(family, task)
+    assert dense_plan(DenseSpline(), Task.paper(steps=400)) is plan   # equal keys, one plan
+    assert dense_plan(DenseSpline(knots=12), task) is not plan
+    times, weights = family.quadrature(random_genomes(family, task, 2), task)
+    np.testing.assert_array_equal(plan.nodes, times)
+    np.testing.assert_array_equal(plan.weights, weights)
+    np.testing.assert_array_equal(plan.knot_times, family.knot_times(task))
+    assert plan.node_interval.tolist() == np.repeat(np.arange(25), 8).tolist()
+    for array in (plan.knot_times, plan.node_powers, plan.end_inverse, plan.node_interval):
+        assert not array.flags.writeable
+    decoded = family.decode(random_genomes(family, task, 1), task)
+    decoded["knot_times"][0] = -1.0                   # the caller's copy, not the plan's
+    assert plan.knot_times[0] == 0.0
+
+
+def test_dense_refuses_genomes_and_arms_that_do_not_fit():
+    arm, task = CASES["paper"]
+    family = DenseSpline()
+    genomes = random_genomes(family, task, 2)
+    with pytest.raises(ValueError, match="genomes must have shape"):
+        family.evaluate(genomes[:, :-1], task, arm)
+    with pytest.raises(ValueError, match="joints"):
+        family.evaluate(genomes, task, CASES["two_links"][0])
+
+
+def test_without_numba_the_numpy_path_gives_the_same(monkeypatch):
+    arm, task = CASES["four_links_payload"]
+    family = DenseSpline()
+    genomes = random_genomes(family, task, 4, seed=3)
+    compiled = family.evaluate(genomes, task, arm)
+    monkeypatch.setattr(dense, "numba_available", lambda: False)
+    monkeypatch.setattr(quadrature, "numba_available", lambda: False)
+    assert_same(family.evaluate(genomes, task, arm), compiled)
