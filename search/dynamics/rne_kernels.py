@@ -27,9 +27,9 @@ How it is written, and why:
   :func:`_torques`, inlined into the walkers, with the arm as a tuple of scalars
   (:func:`_arm_tuple`); the guarded steps are small scalar helpers (:func:`_outward`,
   :func:`_inward`, :func:`_rotate`, :func:`_accumulate`), and the work and peak sums are the
-  closed-form kernel's own (:func:`search.dynamics.closed_form_kernels._work_peak`). A walker
-  hands it rows by index (:func:`_joints`), never as row views: a view a sample made the walker
-  several times slower.
+  closed-form kernel's own (:func:`search.dynamics.closed_form_kernels._work_peak`). With the
+  five link arrays handed to :func:`_torques` instead of the tuple, the walker ran 2-4 times
+  slower (measured; the arrays' reference counting at every sample, presumably).
 
 The recursion of one sample is :func:`_torques`, shared by the walker on sampled angles
 (:func:`_walk`), the one on exact states at quadrature nodes (:func:`evaluate_states_rne_fused`)
