@@ -176,3 +176,23 @@ def test_without_numba_the_numpy_path_gives_the_same(monkeypatch):
     monkeypatch.setattr(dense, "numba_available", lambda: False)
     monkeypatch.setattr(quadrature, "numba_available", lambda: False)
     assert_same(family.evaluate(genomes, task, arm), compiled)
+
+
+def test_benchmark_times_the_exact_state_path():
+    """`search bench` has the dense family's rows beside the fused kernel's, and the RNE table
+    its exact-state rows; every compiled result agrees with numpy."""
+    from search.runs import bench
+    result = bench.run_benchmark(sizes=(3,), samples=41, repeats=1, ga=False, rne_joints=(2,))
+    (row,) = result["rows"]
+    assert row["dense_samples"] == 3 * 200
+    for name in ("dense_numpy", "dense_1", "dense_all", "dense_rne_1", "dense_rne_all"):
+        assert row[f"{name}_samples_per_s"] == pytest.approx(600 / row[f"{name}_s"])
+    assert row["dense_1_over_fused_1"] == pytest.approx(
+        row["dense_1_samples_per_s"] / row["fused_1_samples_per_s"])
+    assert row["dense_max_rel_diff"] < RTOL and row["dense_rne_max_rel_diff"] < RTOL
+    (rne_row, *_) = result["rne"]["rows"]
+    assert rne_row["J"] == 2 and rne_row["dense_max_rel_diff"] < RTOL
+    assert rne_row["dense_samples_per_s"] == pytest.approx(600 / rne_row["dense_s"])
+    table = bench.format_table(result)
+    assert "Exact states: the dense family" in table and "general arm (RNE" in table
+    assert "Exact states on the same arms" in table

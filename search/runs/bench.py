@@ -24,6 +24,15 @@ numba's compilation, or loads it from numba's cache). The trajectories are reali
     search bench --sizes 1000 --json  # the raw result
     search bench --large 100000       # time and peak memory of 100,000 genomes at once
 
+Exact states: the dense family (:class:`search.trajectories.dense.DenseSpline`, default
+settings, random genomes within its bounds on the paper's task) evaluated on its own quadrature,
+by its compiled one-pass kernel (:func:`search.trajectories.dense.evaluate_dense`) on one and all
+threads, on the paper's arm (closed form) and on a general arm (RNE: :func:`search.runs.bench_rne.
+rne_arm` with J = 3, gravity and a payload), against the numpy path (the family's states at its
+nodes, then :func:`search.dynamics.quadrature.evaluate_states_numpy`). Its samples are the
+quadrature nodes, zero-weight end nodes included: P x S (S = 200 by default, whatever the
+benchmark's N + 1); its samples/s are compared with the fused kernel's on one thread.
+
 Recursive Newton-Euler (:func:`search.runs.bench_rne.benchmark_rne`): the fused RNE kernel of any
 arm for J = 2, 3 and 6 links on one and two threads, and on the paper's arm against the
 closed-form kernel.
@@ -53,10 +62,17 @@ import numpy as np
 from search.dynamics import closed_form_kernels
 from search.dynamics.arm import Arm
 from search.dynamics.inverse import bias_vector, evaluate_numpy, mass_matrix
+from search.dynamics.quadrature import evaluate_states_numpy
 from search.dynamics.task import Task
-from search.runs.bench_rne import benchmark_rne, format_rne_benchmark
+from search.runs.bench_rne import (median_times_alternating, benchmark_rne, dense_genomes,
+                                   dense_max_rel_diff, dense_samples, format_rne_benchmark,
+                                   rne_arm)
 from search.trajectories.techniques import blended_path
 from search.trajectories.via_points import MultiSegment
+
+
+#: Genomes on which the compiled dense evaluation is compared with the numpy path.
+DENSE_CHECK_GENOMES = 8
 
 
 def say_stderr(text: str) -> None:
@@ -197,7 +213,13 @@ def run_benchmark(sizes: tuple[int, ...] = (20, 200, 1000), samples: int = 2001,
         ``generate`` (numpy's blended_path alone), ``generate_fused_1`` (it plus ``fused_1``),
         ``knots_1`` and ``knots_all`` (the knots kernel), the ratios
         ``knots_1_over_generate_fused_1`` and ``knots_all_over_1``, ``knots_max_rel_diff`` from
-        numpy's objectives and ``knots_equal_fused``), ``ga`` (see :func:`run_ga_benchmark`;
+        numpy's objectives and ``knots_equal_fused``; and for the exact states:
+        ``dense_samples`` (P x S nodes), seconds and samples/s of ``dense_numpy`` (the numpy
+        path), ``dense_1`` and ``dense_all`` (the compiled kernel, paper's arm), ``dense_rne_1``
+        and ``dense_rne_all`` (a general arm), the samples/s ratios ``dense_1_over_fused_1``,
+        ``dense_all_over_fused_1``, ``dense_rne_1_over_fused_1``, the time ratios
+        ``dense_1_over_numpy`` and ``dense_all_over_1``, and ``dense_max_rel_diff`` and
+        ``dense_rne_max_rel_diff`` from the numpy path), ``ga`` (see :func:`run_ga_benchmark`;
         empty when ``ga`` is False), ``rne`` (see :func:`benchmark_rne`; None without numba or
         ``rne_joints``), and ``extra_timings``, an empty dict of name -> seconds for timings
         measured elsewhere.
@@ -244,15 +266,26 @@ def _time_evaluators(n_traj: int, samples: int, repeats: int, seed: int, arm: Ar
     row["numpy_s"] = _median_time(lambda: evaluate_numpy(q, task.dt, arm), repeats)
     row["generate_s"] = _median_time(lambda: blended_path(task.times, *arrays), repeats)
     have_numba = closed_form_kernels.numba_available()
+    family, genomes, dense_task = dense_genomes(n_traj, task, seed)
+    general = rne_arm(3)
+    row["dense_samples"] = dense_samples(family, dense_task, n_traj)
+    nodes, weights = family.quadrature(genomes, dense_task)
+    row["dense_numpy_s"] = _median_time(lambda: evaluate_states_numpy(
+        *family.states(genomes, nodes, dense_task), weights, arm), repeats)
     if have_numba:
         fused, from_knots = closed_form_kernels.evaluate_fused, closed_form_kernels.evaluate_knots
-        row["fused_1_s"] = _median_time(lambda: fused(q, task.dt, arm, threads=1), repeats)
-        row["fused_all_s"] = _median_time(lambda: fused(q, task.dt, arm, threads=threads),
-                                          repeats)
-        row["knots_1_s"] = _median_time(
-            lambda: from_knots(*arrays, task.times, task.dt, arm, threads=1), repeats)
-        row["knots_all_s"] = _median_time(
-            lambda: from_knots(*arrays, task.times, task.dt, arm, threads=threads), repeats)
+        # taking turns, so that the ratios of the compiled paths are fair on a shared machine
+        row.update(median_times_alternating({
+            "fused_1_s": lambda: fused(q, task.dt, arm, threads=1),
+            "fused_all_s": lambda: fused(q, task.dt, arm, threads=threads),
+            "knots_1_s": lambda: from_knots(*arrays, task.times, task.dt, arm, threads=1),
+            "knots_all_s": lambda: from_knots(*arrays, task.times, task.dt, arm,
+                                              threads=threads),
+            "dense_1_s": lambda: family.evaluate(genomes, dense_task, arm, threads=1),
+            "dense_all_s": lambda: family.evaluate(genomes, dense_task, arm, threads=threads),
+            "dense_rne_1_s": lambda: family.evaluate(genomes, dense_task, general, threads=1),
+            "dense_rne_all_s": lambda: family.evaluate(genomes, dense_task, general,
+                                                       threads=threads)}, repeats))
         row["generate_fused_1_s"] = row["generate_s"] + row["fused_1_s"]
         reference = evaluate_numpy(q, task.dt, arm)
         got = fused(q, task.dt, arm)
@@ -262,15 +295,27 @@ def _time_evaluators(n_traj: int, samples: int, repeats: int, seed: int, arm: Ar
         row["knots_equal_fused"] = bool(
             np.array_equal(generated.work, got.work)
             and np.array_equal(generated.peak_torque, got.peak_torque))
+        check = genomes[:DENSE_CHECK_GENOMES]
+        row["dense_max_rel_diff"] = dense_max_rel_diff(family, check, dense_task, arm)
+        row["dense_rne_max_rel_diff"] = dense_max_rel_diff(family, check, dense_task, general)
     for name in ("numpy", "fused_1", "fused_all", "generate_fused_1", "knots_1", "knots_all"):
         if f"{name}_s" in row:
             row[f"{name}_samples_per_s"] = count / row[f"{name}_s"]
+    for name in ("dense_numpy", "dense_1", "dense_all", "dense_rne_1", "dense_rne_all"):
+        if f"{name}_s" in row:
+            row[f"{name}_samples_per_s"] = row["dense_samples"] / row[f"{name}_s"]
     if have_numba:
         row["fused_1_over_numpy"] = row["numpy_s"] / row["fused_1_s"]
         row["fused_all_over_numpy"] = row["numpy_s"] / row["fused_all_s"]
         row["all_over_1"] = row["fused_1_s"] / row["fused_all_s"]
         row["knots_1_over_generate_fused_1"] = row["generate_fused_1_s"] / row["knots_1_s"]
         row["knots_all_over_1"] = row["knots_1_s"] / row["knots_all_s"]
+        fused_rate = row["fused_1_samples_per_s"]
+        row["dense_1_over_fused_1"] = row["dense_1_samples_per_s"] / fused_rate
+        row["dense_all_over_fused_1"] = row["dense_all_samples_per_s"] / fused_rate
+        row["dense_rne_1_over_fused_1"] = row["dense_rne_1_samples_per_s"] / fused_rate
+        row["dense_1_over_numpy"] = row["dense_numpy_s"] / row["dense_1_s"]
+        row["dense_all_over_1"] = row["dense_1_s"] / row["dense_all_s"]
     return row
 
 
@@ -409,7 +454,10 @@ def format_table(result: dict) -> str:
               "fused_all": f"fused, {threads} threads",
               "generate_fused_1": "numpy generation + fused, 1 thread",
               "knots_1": "knots kernel (generation inside), 1 thread",
-              "knots_all": f"knots kernel (generation inside), {threads} threads"}
+              "knots_all": f"knots kernel (generation inside), {threads} threads",
+              "dense_1": "exact states: dense family compiled, 1 thread (P x S nodes)",
+              "dense_all": f"exact states: dense family compiled, {threads} threads (P x S "
+                           "nodes)"}
     for row in result["rows"]:
         for name, label in labels.items():
             if f"{name}_s" in row:
@@ -432,6 +480,33 @@ def format_table(result: dict) -> str:
                          f"{row['knots_1_over_generate_fused_1']:.2f}x | "
                          f"{row['knots_all_over_1']:.2f}x | {row['knots_max_rel_diff']:.1e} | "
                          f"{'yes' if row['knots_equal_fused'] else 'NO'} |")
+    dense_rows = [row for row in result["rows"] if "dense_1_over_fused_1" in row]
+    if dense_rows:
+        lines += ["", "Exact states: the dense family on its own quadrature, P genomes x S nodes "
+                      "(end nodes included) a call; samples/s compared with the fused kernel's "
+                      "on 1 thread (P x (N + 1) samples)", "",
+                  "| P | samples | numpy path: ms | compiled, 1 thread: ms | samples/s | / fused "
+                  f"1 thread | compiled, {threads} threads: ms | samples/s | / fused 1 thread "
+                  "| compiled / numpy, 1 thread | max rel. diff. from numpy |",
+                  "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+        for row in dense_rows:
+            lines.append(
+                f"| {row['P']} | {row['dense_samples']} | {row['dense_numpy_s'] * 1e3:.1f} | "
+                f"{row['dense_1_s'] * 1e3:.1f} | {row['dense_1_samples_per_s']:.3g} | "
+                f"{row['dense_1_over_fused_1']:.2f}x | {row['dense_all_s'] * 1e3:.1f} | "
+                f"{row['dense_all_samples_per_s']:.3g} | {row['dense_all_over_fused_1']:.2f}x | "
+                f"{row['dense_1_over_numpy']:.1f}x | {row['dense_max_rel_diff']:.1e} |")
+        lines += ["", "The same on a general arm (RNE: 3 links, vertical plane, payload)", "",
+                  "| P | compiled, 1 thread: ms | samples/s | / fused 1 thread (closed form, "
+                  f"paper's arm) | compiled, {threads} threads: ms | samples/s | max rel. diff. "
+                  "from numpy |", "|---:|---:|---:|---:|---:|---:|---:|"]
+        for row in dense_rows:
+            lines.append(
+                f"| {row['P']} | {row['dense_rne_1_s'] * 1e3:.1f} | "
+                f"{row['dense_rne_1_samples_per_s']:.3g} | "
+                f"{row['dense_rne_1_over_fused_1']:.2f}x | {row['dense_rne_all_s'] * 1e3:.1f} | "
+                f"{row['dense_rne_all_samples_per_s']:.3g} | "
+                f"{row['dense_rne_max_rel_diff']:.1e} |")
     ga_rows = result.get("ga") or []
     timed = [row for row in ga_rows if "skipped" not in row]
     if ga_rows:

@@ -4,6 +4,10 @@ The fused RNE kernel of any arm (:mod:`search.dynamics.rne_kernels`) for J = 2, 
 one and two threads, and on the paper's arm against the closed-form kernel
 (:mod:`search.dynamics.closed_form_kernels`) that evaluates it there. Samples and medians are
 counted as in :mod:`search.runs.bench`.
+
+Beside each J, the exact-state path on the same arm: the dense family's compiled evaluation
+(:func:`search.trajectories.dense.evaluate_dense`, RNE at the family's quadrature nodes), whose
+samples are the nodes, zero-weight end nodes included: P x S.
 """
 from __future__ import annotations
 
@@ -15,8 +19,15 @@ import numpy as np
 
 from search.dynamics import closed_form_kernels, rne, rne_kernels
 from search.dynamics.arm import Arm
+from search.dynamics.quadrature import evaluate_states_numpy
 from search.dynamics.task import Task
+from search.trajectories.dense import DenseSpline, dense_plan
 from search.trajectories.via_points import MultiSegment
+
+#: The grid of the tasks the dense family is timed on: its evaluation does not depend on the
+#: grid (only its check that the grid resolves the shortest knot interval does), so a fixed
+#: grid fine enough for that check, whatever the benchmark's samples.
+DENSE_STEPS = 2000
 
 
 def rne_arm(n_joints: int) -> Arm:
@@ -56,7 +67,35 @@ def rne_trajectories(n_joints: int, n_traj: int, samples: int, seed: int = 0,
     return family.trajectories(genomes, task), task
 
 
-def _median_times_alternating(calls: dict, repeats: int) -> dict:
+def dense_genomes(n_traj: int, task: Task, seed: int = 0) -> tuple[DenseSpline, np.ndarray, Task]:
+    """Random genomes of the default dense family within its bounds, for ``task``'s postures and
+    duration on a grid of :data:`DENSE_STEPS` steps.
+
+    Returns:
+        (the family, genomes (P, D), the task on that grid).
+    """
+    task = Task(start=task.start, end=task.end, duration=task.duration, steps=DENSE_STEPS)
+    family = DenseSpline()
+    low, high = family.bounds(task)
+    genomes = np.random.default_rng(seed).uniform(low, high, size=(n_traj, low.size))
+    return family, genomes, task
+
+
+def dense_samples(family: DenseSpline, task: Task, n_traj: int) -> int:
+    """The samples of a dense evaluation: P genomes x S quadrature nodes (end nodes included)."""
+    return n_traj * dense_plan(family, task).nodes.size
+
+
+def dense_max_rel_diff(family: DenseSpline, genomes: np.ndarray, task: Task, arm: Arm) -> float:
+    """Largest relative difference of the compiled dense evaluation from the numpy path (the
+    family's states at its nodes, :func:`search.dynamics.quadrature.evaluate_states_numpy`)."""
+    times, weights = family.quadrature(genomes, task)
+    reference = evaluate_states_numpy(*family.states(genomes, times, task), weights, arm)
+    return _max_rel_diff_fields(family.evaluate(genomes, task, arm), reference,
+                                ("work", "peak_torque"))
+
+
+def median_times_alternating(calls: dict, repeats: int) -> dict:
     """Median wall time in s of each call, after a warm-up of each (compilation, first touch).
 
     The calls take turns, so that a change of the machine's load in the meantime (other
@@ -104,7 +143,10 @@ def benchmark_rne(n_traj: int = 1000, samples: int = 2001, repeats: int = 5,
         :func:`search.dynamics.rne_kernels.evaluate_rne_fused`), ``measures_s`` and
         ``measures_samples_per_s`` (all four measures,
         :func:`search.dynamics.rne_kernels.measures_fused`), ``max_rel_diff`` of the measures
-        from :func:`search.dynamics.rne.measures_rne`), and ``paper`` (one per thread count, on
+        from :func:`search.dynamics.rne.measures_rne`; the exact-state path on the same arm:
+        ``dense_samples`` (P x S nodes), ``dense_s``, ``dense_samples_per_s``,
+        ``dense_over_evaluate`` (its samples/s over ``evaluate``'s) and ``dense_max_rel_diff``
+        from the numpy path, see :func:`dense_max_rel_diff`), and ``paper`` (one per thread count, on
         the paper's arm and trajectories like ``search bench``'s: ``closed_s`` and
         ``closed_samples_per_s`` of :func:`search.dynamics.closed_form_kernels.evaluate_fused`,
         ``rne_s`` and ``rne_samples_per_s`` of
@@ -140,10 +182,19 @@ def _rows_of_arm(n_joints: int, n_traj: int, samples: int, repeats: int,
     fields = ("work", "positive_work", "squared_torque", "peak_torque")
     max_rel_diff = _max_rel_diff_fields(rne_kernels.measures_fused(check, task.dt, arm),
                                         rne.measures_rne(check, task.dt, arm), fields)
-    return _rows_per_thread_count(threads, repeats, n_traj * samples, max_rel_diff, lambda t: {
+    family, genomes, dense_task = dense_genomes(n_traj, task, seed)
+    head = {"J": n_joints, "dense_samples": dense_samples(family, dense_task, n_traj),
+            "dense_max_rel_diff": dense_max_rel_diff(family, genomes[:check_trajectories],
+                                                     dense_task, arm)}
+    rows = _rows_per_thread_count(threads, repeats, n_traj * samples, max_rel_diff, lambda t: {
         "evaluate_s": lambda: rne_kernels.evaluate_rne_fused(q, task.dt, arm, threads=t),
-        "measures_s": lambda: rne_kernels.measures_fused(q, task.dt, arm, threads=t)},
-        head={"J": n_joints})
+        "measures_s": lambda: rne_kernels.measures_fused(q, task.dt, arm, threads=t),
+        "dense_s": lambda: family.evaluate(genomes, dense_task, arm, threads=t)},
+        head=head, counts={"dense_s": head["dense_samples"]})
+    for row in rows:
+        row["dense_over_evaluate"] = (row["dense_samples_per_s"]
+                                      / row["evaluate_samples_per_s"])
+    return rows
 
 
 def _rows_of_paper_arm(n_traj: int, samples: int, repeats: int, threads: tuple[int, ...],
@@ -167,15 +218,16 @@ def _rows_of_paper_arm(n_traj: int, samples: int, repeats: int, threads: tuple[i
 
 def _rows_per_thread_count(threads: tuple[int, ...], repeats: int, count: int,
                            max_rel_diff: float, calls: Callable[[int], dict],
-                           head: dict | None = None) -> list[dict]:
+                           head: dict | None = None, counts: dict | None = None) -> list[dict]:
     """One row per thread count t: ``head``, t, ``max_rel_diff``, then for each NAME_s -> call of
-    ``calls(t)`` its median time NAME_s in s (:func:`_median_times_alternating`) and
-    NAME_samples_per_s (``count`` samples a call)."""
+    ``calls(t)`` its median time NAME_s in s (:func:`median_times_alternating`) and
+    NAME_samples_per_s (``count`` samples a call, or ``counts[NAME_s]``)."""
     rows = []
+    counts = counts or {}
     for count_threads in threads:
-        seconds = _median_times_alternating(calls(count_threads), repeats)
+        seconds = median_times_alternating(calls(count_threads), repeats)
         row = {**(head or {}), "threads": count_threads, "max_rel_diff": max_rel_diff, **seconds}
-        row.update({f"{name[:-2]}_samples_per_s": count / time_s
+        row.update({f"{name[:-2]}_samples_per_s": counts.get(name, count) / time_s
                     for name, time_s in seconds.items()})
         rows.append(row)
     return rows
@@ -192,6 +244,14 @@ def format_rne_benchmark(result: dict) -> str:
         lines.append(f"| {row['J']} | {row['threads']} | {row['evaluate_s'] * 1e3:.1f} | "
                      f"{row['evaluate_samples_per_s']:.3g} | {row['measures_s'] * 1e3:.1f} | "
                      f"{row['measures_samples_per_s']:.3g} | {row['max_rel_diff']:.1e} |")
+    lines += ["", "Exact states on the same arms: the dense family's compiled evaluation, "
+                  "P genomes x S quadrature nodes (end nodes included) a call", "",
+              "| J | threads | samples | ms | samples/s | samples/s / grid RNE's | max rel. diff. "
+              "from numpy |", "|---:|---:|---:|---:|---:|---:|---:|"]
+    for row in result["rows"]:
+        lines.append(f"| {row['J']} | {row['threads']} | {row['dense_samples']} | "
+                     f"{row['dense_s'] * 1e3:.1f} | {row['dense_samples_per_s']:.3g} | "
+                     f"{row['dense_over_evaluate']:.2f}x | {row['dense_max_rel_diff']:.1e} |")
     lines += ["", "Paper's arm (J = 3, horizontal plane): closed form "
                   "(search.dynamics.closed_form_kernels) against RNE",
               "", "| threads | closed form: ms | samples/s | RNE: ms | samples/s | RNE / closed "
