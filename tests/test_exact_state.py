@@ -1,6 +1,7 @@
 """Exact-state evaluation compiled: the measures from states (search.dynamics.closed_form_kernels,
-search.dynamics.rne_kernels) and the dense family's one-pass kernel (search.trajectories.dense),
-each against the numpy reference, search.dynamics.quadrature.evaluate_states_numpy."""
+search.dynamics.rne_kernels) and the families' one-pass kernels (search.trajectories.dense,
+search.trajectories.spline), each against the numpy reference: the family's states at its
+quadrature's nodes, then search.dynamics.quadrature.evaluate_states_numpy."""
 import numpy as np
 import pytest
 
@@ -8,9 +9,9 @@ from search.dynamics import closed_form_kernels, quadrature, rne_kernels
 from search.dynamics.arm import Arm
 from search.dynamics.quadrature import evaluate_states, evaluate_states_numpy
 from search.dynamics.task import Task
-from search.trajectories import dense
+from search.trajectories import dense, spline
 from search.trajectories.dense import DenseSpline, dense_plan
-from search.trajectories.spline import ViaSpline
+from search.trajectories.spline import ViaSpline, via_plan
 
 pytestmark = pytest.mark.skipif(not closed_form_kernels.numba_available(),
                                 reason="numba is not installed")
@@ -96,6 +97,36 @@ def test_dense_kernel_is_the_numpy_path(case):
     assert_same(family.evaluate(smooth, task, arm), reference)
 
 
+@pytest.mark.parametrize("case", CASES)
+def test_via_spline_kernel_is_the_numpy_path(case):
+    """Cuts, nodes, time laws, path splines, dynamics and measures in one compiled pass,
+    against numpy's quadrature and states and numpy's measures; also with ramps that overlap
+    the via crossings and shapes at their bounds."""
+    arm, task = CASES[case]
+    family = ViaSpline()
+    genomes = random_genomes(family, task, 6, seed=4)
+    low, high = family.bounds(task)
+    genomes[0] = np.where(np.arange(low.size) % 2, low, high)   # genes at their bounds
+    times, weights = family.quadrature(genomes, task)
+    reference = evaluate_states_numpy(*family.states(genomes, times, task), weights, arm)
+    assert_same(family.evaluate(genomes, task, arm), reference)
+
+
+def test_via_spline_kernel_with_other_settings():
+    """A natural path, more pieces, another order: the plan follows the family."""
+    arm, task = CASES["two_links"]
+    family = ViaSpline(via_points=3, path_ends="natural", quadrature_pieces=9, ramp_pieces=2,
+                       quadrature_order=4)
+    genomes = random_genomes(family, task, 4, seed=5)
+    times, weights = family.quadrature(genomes, task)
+    reference = evaluate_states_numpy(*family.states(genomes, times, task), weights, arm)
+    assert_same(family.evaluate(genomes, task, arm), reference)
+    plan = via_plan(family, task)
+    assert plan.rule_nodes.shape == (6,) and plan.grid.shape == (10,)
+    assert via_plan(ViaSpline(via_points=3, path_ends="natural", quadrature_pieces=9,
+                              ramp_pieces=2, quadrature_order=4), task) is plan
+
+
 def test_dense_kernel_ends_at_rest_at_the_end_posture():
     """The correction is in the kernel: a genome of zeros is the unique cubic-in-time push
     (acceleration alpha + beta t), whose work has a closed form on one joint."""
@@ -110,10 +141,10 @@ def test_dense_kernel_ends_at_rest_at_the_end_posture():
     assert result.peak_torque[0, 0] == pytest.approx(inertia * 6 / 4, rel=1e-9)  # |qdd(0)|
 
 
-def test_dense_results_do_not_depend_on_threads():
+@pytest.mark.parametrize("family", [DenseSpline(), ViaSpline()], ids=["dense", "spline"])
+def test_results_do_not_depend_on_threads(family):
     import numba
     arm, task = CASES["four_links_payload"]
-    family = DenseSpline()
     genomes = random_genomes(family, task, 9, seed=2)
     one = family.evaluate(genomes, task, arm, threads=1)
     for threads in range(2, numba.config.NUMBA_NUM_THREADS + 1):
@@ -129,9 +160,9 @@ def test_dense_results_do_not_depend_on_threads():
         family.evaluate(genomes, paper_task, paper_arm, threads=0)
 
 
-def test_a_non_finite_genome_spoils_only_its_row():
+@pytest.mark.parametrize("family", [DenseSpline(), ViaSpline()], ids=["dense", "spline"])
+def test_a_non_finite_genome_spoils_only_its_row(family):
     arm, task = CASES["paper"]
-    family = DenseSpline()
     genomes = random_genomes(family, task, 4)
     genomes[1, 5] = np.nan
     result = family.evaluate(genomes, task, arm)
@@ -158,9 +189,9 @@ def test_the_plan_is_built_once_per_family_and_task_and_is_read_only():
     assert plan.knot_times[0] == 0.0
 
 
-def test_dense_refuses_genomes_and_arms_that_do_not_fit():
+@pytest.mark.parametrize("family", [DenseSpline(), ViaSpline()], ids=["dense", "spline"])
+def test_kernels_refuse_genomes_and_arms_that_do_not_fit(family):
     arm, task = CASES["paper"]
-    family = DenseSpline()
     genomes = random_genomes(family, task, 2)
     with pytest.raises(ValueError, match="genomes must have shape"):
         family.evaluate(genomes[:, :-1], task, arm)
@@ -168,13 +199,13 @@ def test_dense_refuses_genomes_and_arms_that_do_not_fit():
         family.evaluate(genomes, task, CASES["two_links"][0])
 
 
-def test_without_numba_the_numpy_path_gives_the_same(monkeypatch):
+@pytest.mark.parametrize("family", [DenseSpline(), ViaSpline()], ids=["dense", "spline"])
+def test_without_numba_the_numpy_path_gives_the_same(monkeypatch, family):
     arm, task = CASES["four_links_payload"]
-    family = DenseSpline()
     genomes = random_genomes(family, task, 4, seed=3)
     compiled = family.evaluate(genomes, task, arm)
-    monkeypatch.setattr(dense, "numba_available", lambda: False)
-    monkeypatch.setattr(quadrature, "numba_available", lambda: False)
+    for module in (dense, spline, quadrature):
+        monkeypatch.setattr(module, "numba_available", lambda: False)
     assert_same(family.evaluate(genomes, task, arm), compiled)
 
 
@@ -190,9 +221,11 @@ def test_benchmark_times_the_exact_state_path():
     assert row["dense_1_over_fused_1"] == pytest.approx(
         row["dense_1_samples_per_s"] / row["fused_1_samples_per_s"])
     assert row["dense_max_rel_diff"] < RTOL and row["dense_rne_max_rel_diff"] < RTOL
+    assert row["via_samples"] == 3 * 464 and row["via_max_rel_diff"] < RTOL
+    assert row["via_1_samples_per_s"] == pytest.approx(3 * 464 / row["via_1_s"])
     (rne_row, *_) = result["rne"]["rows"]
     assert rne_row["J"] == 2 and rne_row["dense_max_rel_diff"] < RTOL
     assert rne_row["dense_samples_per_s"] == pytest.approx(600 / rne_row["dense_s"])
     table = bench.format_table(result)
     assert "Exact states: the dense family" in table and "general arm (RNE" in table
-    assert "Exact states on the same arms" in table
+    assert "Exact states on the same arms" in table and "via-spline family" in table

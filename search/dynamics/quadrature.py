@@ -69,15 +69,23 @@ def gauss_legendre(breakpoints: np.ndarray, order: int) -> tuple[np.ndarray, np.
         [b_first, b_last], weights in s summing to b_last - b_first.
     """
     breakpoints = np.asarray(breakpoints, dtype=float)
-    x, w = np.polynomial.legendre.leggauss(order)
-    x = np.concatenate([[-1 + 2 * END_NODE_INSET], x, [1 - 2 * END_NODE_INSET]])
-    w = np.concatenate([[0.0], w, [0.0]])
+    x, w = reference_rule(order)
     left, right = breakpoints[..., :-1, None], breakpoints[..., 1:, None]
     half = 0.5 * (right - left)
     lead = breakpoints.shape[:-1]
     times = (left + half * (x + 1.0)).reshape(lead + (-1,))      # piece by piece
     weights = (half * w).reshape(lead + (-1,))
     return times, weights
+
+
+def reference_rule(order: int) -> tuple[np.ndarray, np.ndarray]:
+    """The rule :func:`gauss_legendre` puts on each piece, on [-1, 1]: ``order`` Gauss-Legendre
+    nodes and weights between two end nodes of weight zero, each of shape (order + 2,). A piece
+    [b, c] gets nodes b + (c - b) / 2 (x + 1) and weights (c - b) / 2 w."""
+    x, w = np.polynomial.legendre.leggauss(order)
+    x = np.concatenate([[-1 + 2 * END_NODE_INSET], x, [1 - 2 * END_NODE_INSET]])
+    w = np.concatenate([[0.0], w, [0.0]])
+    return x, w
 
 
 def trapezoid_weights(n_samples: int, dt: float) -> np.ndarray:

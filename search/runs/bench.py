@@ -31,7 +31,9 @@ threads, on the paper's arm (closed form) and on a general arm (RNE: :func:`sear
 rne_arm` with J = 3, gravity and a payload), against the numpy path (the family's states at its
 nodes, then :func:`search.dynamics.quadrature.evaluate_states_numpy`). Its samples are the
 quadrature nodes, zero-weight end nodes included: P x S (S = 200 by default, whatever the
-benchmark's N + 1); its samples/s are compared with the fused kernel's on one thread.
+benchmark's N + 1); its samples/s are compared with the fused kernel's on one thread. The
+via-spline family (:class:`search.trajectories.spline.ViaSpline`) likewise, on the paper's arm
+(S = 464 by default for 3 joints).
 
 Recursive Newton-Euler (:func:`search.runs.bench_rne.benchmark_rne`): the fused RNE kernel of any
 arm for J = 2, 3 and 6 links on one and two threads, and on the paper's arm against the
@@ -64,9 +66,10 @@ from search.dynamics.arm import Arm
 from search.dynamics.inverse import bias_vector, evaluate_numpy, mass_matrix
 from search.dynamics.quadrature import evaluate_states_numpy
 from search.dynamics.task import Task
-from search.runs.bench_rne import (median_times_alternating, benchmark_rne, dense_genomes,
-                                   dense_max_rel_diff, dense_samples, format_rne_benchmark,
+from search.runs.bench_rne import (benchmark_rne, exact_state_genomes, exact_state_max_rel_diff,
+                                   format_rne_benchmark, median_times_alternating, node_samples,
                                    rne_arm)
+from search.trajectories.spline import ViaSpline
 from search.trajectories.techniques import blended_path
 from search.trajectories.via_points import MultiSegment
 
@@ -219,7 +222,9 @@ def run_benchmark(sizes: tuple[int, ...] = (20, 200, 1000), samples: int = 2001,
         and ``dense_rne_all`` (a general arm), the samples/s ratios ``dense_1_over_fused_1``,
         ``dense_all_over_fused_1``, ``dense_rne_1_over_fused_1``, the time ratios
         ``dense_1_over_numpy`` and ``dense_all_over_1``, and ``dense_max_rel_diff`` and
-        ``dense_rne_max_rel_diff`` from the numpy path), ``ga`` (see :func:`run_ga_benchmark`;
+        ``dense_rne_max_rel_diff`` from the numpy path; the same for the via-spline family:
+        ``via_samples``, ``via_numpy``, ``via_1``, ``via_all``, ``via_1_over_fused_1``,
+        ``via_1_over_numpy``, ``via_max_rel_diff``), ``ga`` (see :func:`run_ga_benchmark`;
         empty when ``ga`` is False), ``rne`` (see :func:`benchmark_rne`; None without numba or
         ``rne_joints``), and ``extra_timings``, an empty dict of name -> seconds for timings
         measured elsewhere.
@@ -266,12 +271,15 @@ def _time_evaluators(n_traj: int, samples: int, repeats: int, seed: int, arm: Ar
     row["numpy_s"] = _median_time(lambda: evaluate_numpy(q, task.dt, arm), repeats)
     row["generate_s"] = _median_time(lambda: blended_path(task.times, *arrays), repeats)
     have_numba = closed_form_kernels.numba_available()
-    family, genomes, dense_task = dense_genomes(n_traj, task, seed)
+    family, genomes, dense_task = exact_state_genomes(n_traj, task, seed)
+    via, via_genomes, _ = exact_state_genomes(n_traj, task, seed, ViaSpline())
     general = rne_arm(3)
-    row["dense_samples"] = dense_samples(family, dense_task, n_traj)
-    nodes, weights = family.quadrature(genomes, dense_task)
-    row["dense_numpy_s"] = _median_time(lambda: evaluate_states_numpy(
-        *family.states(genomes, nodes, dense_task), weights, arm), repeats)
+    row["dense_samples"] = node_samples(family, genomes, dense_task)
+    row["via_samples"] = node_samples(via, via_genomes, dense_task)
+    row["dense_numpy_s"] = _median_time(lambda: _numpy_path(family, genomes, dense_task, arm),
+                                        repeats)
+    row["via_numpy_s"] = _median_time(lambda: _numpy_path(via, via_genomes, dense_task, arm),
+                                      repeats)
     if have_numba:
         fused, from_knots = closed_form_kernels.evaluate_fused, closed_form_kernels.evaluate_knots
         # taking turns, so that the ratios of the compiled paths are fair on a shared machine
@@ -285,7 +293,10 @@ def _time_evaluators(n_traj: int, samples: int, repeats: int, seed: int, arm: Ar
             "dense_all_s": lambda: family.evaluate(genomes, dense_task, arm, threads=threads),
             "dense_rne_1_s": lambda: family.evaluate(genomes, dense_task, general, threads=1),
             "dense_rne_all_s": lambda: family.evaluate(genomes, dense_task, general,
-                                                       threads=threads)}, repeats))
+                                                       threads=threads),
+            "via_1_s": lambda: via.evaluate(via_genomes, dense_task, arm, threads=1),
+            "via_all_s": lambda: via.evaluate(via_genomes, dense_task, arm, threads=threads)},
+            repeats))
         row["generate_fused_1_s"] = row["generate_s"] + row["fused_1_s"]
         reference = evaluate_numpy(q, task.dt, arm)
         got = fused(q, task.dt, arm)
@@ -296,14 +307,20 @@ def _time_evaluators(n_traj: int, samples: int, repeats: int, seed: int, arm: Ar
             np.array_equal(generated.work, got.work)
             and np.array_equal(generated.peak_torque, got.peak_torque))
         check = genomes[:DENSE_CHECK_GENOMES]
-        row["dense_max_rel_diff"] = dense_max_rel_diff(family, check, dense_task, arm)
-        row["dense_rne_max_rel_diff"] = dense_max_rel_diff(family, check, dense_task, general)
+        row["dense_max_rel_diff"] = exact_state_max_rel_diff(family, check, dense_task, arm)
+        row["dense_rne_max_rel_diff"] = exact_state_max_rel_diff(family, check, dense_task,
+                                                                 general)
+        row["via_max_rel_diff"] = exact_state_max_rel_diff(
+            via, via_genomes[:DENSE_CHECK_GENOMES], dense_task, arm)
     for name in ("numpy", "fused_1", "fused_all", "generate_fused_1", "knots_1", "knots_all"):
         if f"{name}_s" in row:
             row[f"{name}_samples_per_s"] = count / row[f"{name}_s"]
     for name in ("dense_numpy", "dense_1", "dense_all", "dense_rne_1", "dense_rne_all"):
         if f"{name}_s" in row:
             row[f"{name}_samples_per_s"] = row["dense_samples"] / row[f"{name}_s"]
+    for name in ("via_numpy", "via_1", "via_all"):
+        if f"{name}_s" in row:
+            row[f"{name}_samples_per_s"] = row["via_samples"] / row[f"{name}_s"]
     if have_numba:
         row["fused_1_over_numpy"] = row["numpy_s"] / row["fused_1_s"]
         row["fused_all_over_numpy"] = row["numpy_s"] / row["fused_all_s"]
@@ -316,7 +333,16 @@ def _time_evaluators(n_traj: int, samples: int, repeats: int, seed: int, arm: Ar
         row["dense_rne_1_over_fused_1"] = row["dense_rne_1_samples_per_s"] / fused_rate
         row["dense_1_over_numpy"] = row["dense_numpy_s"] / row["dense_1_s"]
         row["dense_all_over_1"] = row["dense_1_s"] / row["dense_all_s"]
+        row["via_1_over_fused_1"] = row["via_1_samples_per_s"] / fused_rate
+        row["via_1_over_numpy"] = row["via_numpy_s"] / row["via_1_s"]
     return row
+
+
+def _numpy_path(family, genomes: np.ndarray, task: Task, arm: Arm):
+    """An analytic family's evaluation without its kernel: its quadrature and states in numpy,
+    then :func:`search.dynamics.quadrature.evaluate_states_numpy` (the reference)."""
+    times, weights = family.quadrature(genomes, task)
+    return evaluate_states_numpy(*family.states(genomes, times, task), weights, arm)
 
 
 class _Clock:
@@ -507,6 +533,20 @@ def format_table(result: dict) -> str:
                 f"{row['dense_rne_1_over_fused_1']:.2f}x | {row['dense_rne_all_s'] * 1e3:.1f} | "
                 f"{row['dense_rne_all_samples_per_s']:.3g} | "
                 f"{row['dense_rne_max_rel_diff']:.1e} |")
+    if dense_rows:
+        lines += ["", "The via-spline family (spline) likewise, on the paper's arm: its quadrature "
+                      "(cuts at ramps and via crossings, genome by genome) inside the kernel too",
+                  "", "| P | samples | numpy path: ms | compiled, 1 thread: ms | samples/s | / fused "
+                  f"1 thread | compiled, {threads} threads: ms | samples/s | compiled / numpy, 1 "
+                  "thread | max rel. diff. from numpy |",
+                  "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+        for row in dense_rows:
+            lines.append(
+                f"| {row['P']} | {row['via_samples']} | {row['via_numpy_s'] * 1e3:.1f} | "
+                f"{row['via_1_s'] * 1e3:.1f} | {row['via_1_samples_per_s']:.3g} | "
+                f"{row['via_1_over_fused_1']:.2f}x | {row['via_all_s'] * 1e3:.1f} | "
+                f"{row['via_all_samples_per_s']:.3g} | {row['via_1_over_numpy']:.1f}x | "
+                f"{row['via_max_rel_diff']:.1e} |")
     ga_rows = result.get("ga") or []
     timed = [row for row in ga_rows if "skipped" not in row]
     if ga_rows:

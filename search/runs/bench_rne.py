@@ -21,12 +21,12 @@ from search.dynamics import closed_form_kernels, rne, rne_kernels
 from search.dynamics.arm import Arm
 from search.dynamics.quadrature import evaluate_states_numpy
 from search.dynamics.task import Task
-from search.trajectories.dense import DenseSpline, dense_plan
+from search.trajectories.dense import DenseSpline
 from search.trajectories.via_points import MultiSegment
 
-#: The grid of the tasks the dense family is timed on: its evaluation does not depend on the
-#: grid (only its check that the grid resolves the shortest knot interval does), so a fixed
-#: grid fine enough for that check, whatever the benchmark's samples.
+#: The grid of the tasks the analytic families are timed on: their evaluation does not depend on
+#: the grid (only their bounds and checks do: the shortest knot interval or ramp it must
+#: resolve), so a fixed grid fine enough for those, whatever the benchmark's samples.
 DENSE_STEPS = 2000
 
 
@@ -67,28 +67,31 @@ def rne_trajectories(n_joints: int, n_traj: int, samples: int, seed: int = 0,
     return family.trajectories(genomes, task), task
 
 
-def dense_genomes(n_traj: int, task: Task, seed: int = 0) -> tuple[DenseSpline, np.ndarray, Task]:
-    """Random genomes of the default dense family within its bounds, for ``task``'s postures and
-    duration on a grid of :data:`DENSE_STEPS` steps.
+def exact_state_genomes(n_traj: int, task: Task, seed: int = 0, family=None
+                        ) -> tuple[object, np.ndarray, Task]:
+    """Random genomes of an analytic family (default: the dense family, default settings)
+    within its bounds, for ``task``'s postures and duration on a grid of :data:`DENSE_STEPS`
+    steps.
 
     Returns:
         (the family, genomes (P, D), the task on that grid).
     """
     task = Task(start=task.start, end=task.end, duration=task.duration, steps=DENSE_STEPS)
-    family = DenseSpline()
+    family = DenseSpline() if family is None else family
     low, high = family.bounds(task)
     genomes = np.random.default_rng(seed).uniform(low, high, size=(n_traj, low.size))
     return family, genomes, task
 
 
-def dense_samples(family: DenseSpline, task: Task, n_traj: int) -> int:
-    """The samples of a dense evaluation: P genomes x S quadrature nodes (end nodes included)."""
-    return n_traj * dense_plan(family, task).nodes.size
+def node_samples(family, genomes: np.ndarray, task: Task) -> int:
+    """The samples of an exact-state evaluation: P genomes x S quadrature nodes (end nodes
+    included; S is the same for every genome)."""
+    return genomes.shape[0] * family.quadrature(genomes[:1], task)[0].shape[-1]
 
 
-def dense_max_rel_diff(family: DenseSpline, genomes: np.ndarray, task: Task, arm: Arm) -> float:
-    """Largest relative difference of the compiled dense evaluation from the numpy path (the
-    family's states at its nodes, :func:`search.dynamics.quadrature.evaluate_states_numpy`)."""
+def exact_state_max_rel_diff(family, genomes: np.ndarray, task: Task, arm: Arm) -> float:
+    """Largest relative difference of a family's compiled evaluation from the numpy path (its
+    states at its nodes, :func:`search.dynamics.quadrature.evaluate_states_numpy`)."""
     times, weights = family.quadrature(genomes, task)
     reference = evaluate_states_numpy(*family.states(genomes, times, task), weights, arm)
     return _max_rel_diff_fields(family.evaluate(genomes, task, arm), reference,
@@ -182,10 +185,10 @@ def _rows_of_arm(n_joints: int, n_traj: int, samples: int, repeats: int,
     fields = ("work", "positive_work", "squared_torque", "peak_torque")
     max_rel_diff = _max_rel_diff_fields(rne_kernels.measures_fused(check, task.dt, arm),
                                         rne.measures_rne(check, task.dt, arm), fields)
-    family, genomes, dense_task = dense_genomes(n_traj, task, seed)
-    head = {"J": n_joints, "dense_samples": dense_samples(family, dense_task, n_traj),
-            "dense_max_rel_diff": dense_max_rel_diff(family, genomes[:check_trajectories],
-                                                     dense_task, arm)}
+    family, genomes, dense_task = exact_state_genomes(n_traj, task, seed)
+    head = {"J": n_joints, "dense_samples": node_samples(family, genomes, dense_task),
+            "dense_max_rel_diff": exact_state_max_rel_diff(
+                family, genomes[:check_trajectories], dense_task, arm)}
     rows = _rows_per_thread_count(threads, repeats, n_traj * samples, max_rel_diff, lambda t: {
         "evaluate_s": lambda: rne_kernels.evaluate_rne_fused(q, task.dt, arm, threads=t),
         "measures_s": lambda: rne_kernels.measures_fused(q, task.dt, arm, threads=t),

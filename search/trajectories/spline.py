@@ -29,13 +29,19 @@ What each family gives, with shapes and units: :mod:`search.trajectories.protoco
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from search.dynamics.evaluation import Evaluation
+from search.dynamics import rne_kernels
 from search.dynamics.arm import Arm
-from search.dynamics.quadrature import CHUNK_SAMPLES, evaluate_states, gauss_legendre
+from search.dynamics.closed_form_kernels import (numba_available, read_only, robot_coefficients,
+                                                 run_kernel)
+from search.dynamics.evaluation import Evaluation
+from search.dynamics.inverse import closed_form_applies
+from search.dynamics.quadrature import (CHUNK_SAMPLES, evaluate_states, gauss_legendre,
+                                        reference_rule)
 from search.dynamics.task import Task
 
 # --------------------------------------------------------------------------------------------
@@ -79,6 +85,12 @@ def curvature_map(knots: np.ndarray, ends: str) -> np.ndarray:
     return np.linalg.solve(lhs, rhs)
 
 
+@functools.lru_cache(maxsize=32)
+def _shared_curvature_map(knots: tuple[float, ...], ends: str) -> np.ndarray:
+    """:func:`curvature_map` of the knots, computed once per (knots, ends), read-only."""
+    return read_only(curvature_map(np.array(knots), ends))
+
+
 def _piece_weights(knots: np.ndarray, x: np.ndarray):
     """Where each x falls among the knots, and the weights of the cubic-spline formula there.
 
@@ -113,7 +125,7 @@ def spline_eval(knots: np.ndarray, values: np.ndarray, x: np.ndarray, ends: str
     Returns:
         (f, f', f''), each of shape (P, S, J), derivatives with respect to x.
     """
-    curvature = np.einsum("kl,plj->pkj", curvature_map(knots, ends), values)
+    curvature = np.einsum("kl,plj->pkj", _shared_curvature_map(tuple(knots), ends), values)
     index, *terms = _piece_weights(knots, x)
     gathered = (np.take_along_axis(values, index, axis=1),
                 np.take_along_axis(values, index + 1, axis=1),
@@ -471,10 +483,361 @@ class ViaSpline:
         return gauss_legendre(np.sort(np.clip(cuts, 0.0, task.duration), axis=1),
                               self.quadrature_order)
 
-    def evaluate(self, genomes: np.ndarray, task: Task, robot: Arm) -> Evaluation:
-        """Work (P, J) in J and peak torques (P, J) in Nm on the family's own quadrature."""
-        return evaluate_chunked(self, genomes, task, robot)
+    def evaluate(self, genomes: np.ndarray, task: Task, robot: Arm,
+                 threads: int | None = None) -> Evaluation:
+        """Work (P, J) in J and peak torques (P, J) in Nm on the family's own quadrature.
+
+        With numba, the states are generated node by node inside a compiled kernel that also
+        computes the torques and the measures (:func:`evaluate_via`); the quadrature's nodes
+        come from :meth:`quadrature` (numpy). Without numba, :meth:`states` and
+        :func:`search.dynamics.quadrature.evaluate_states`, the reference (the two agree to
+        ~1e-13 relative). ``threads``: numba threads (None: numba's default); the results do
+        not depend on it.
+        """
+        if not numba_available():
+            return evaluate_chunked(self, genomes, task, robot)
+        return evaluate_via(self, genomes, task, robot, threads=threads)
 
     def trajectories(self, genomes: np.ndarray, task: Task) -> np.ndarray:
         """Joint angles on the task's grid, shape (P, N + 1, J), for the grid evaluators."""
         return self.states(genomes, task.times, task)[0]
+
+
+# --------------------------------------------------------------------------------------------
+# The via-point spline's quadrature and states generated inside the kernel
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class ViaPlan:
+    """What the evaluation of any genome of a via-spline family on a task shares: built once.
+
+    Arrays are read-only; K via points, Q = ``quadrature_pieces``, R = ``ramp_pieces``.
+
+    Attributes:
+        knots: (K + 2,), the path parameters 0, u_1..u_K, 1.
+        curvature_map: (K + 2, K + 2), :func:`curvature_map` of the knots (``path_ends``).
+        grid: (Q + 1,) in s, the equal pieces of [0, T] the quadrature cuts at.
+        fractions: (R,), the cuts inside each ramp as fractions of its length.
+        crossing_grid: (8 Q + 1,) in s, the grid :meth:`ViaSpline.knot_crossings` searches.
+        rule_nodes, rule_weights: (order + 2,) each, :func:`search.dynamics.quadrature.
+            reference_rule`.
+    """
+
+    knots: np.ndarray
+    curvature_map: np.ndarray
+    grid: np.ndarray
+    fractions: np.ndarray
+    crossing_grid: np.ndarray
+    rule_nodes: np.ndarray
+    rule_weights: np.ndarray
+
+
+@functools.lru_cache(maxsize=32)
+def via_plan(family: ViaSpline, task: Task) -> ViaPlan:
+    """The :class:`ViaPlan` of a family on a task, computed on first use and then reused (a
+    memo of a pure function of its frozen, hashable arguments; it depends on T alone)."""
+    knots = np.concatenate([[0.0], family.via_parameters(), [1.0]])
+    return ViaPlan(*(read_only(a) for a in (
+        knots, curvature_map(knots, family.path_ends),
+        np.linspace(0.0, task.duration, family.quadrature_pieces + 1),
+        np.arange(1, family.ramp_pieces + 1) / family.ramp_pieces,
+        np.linspace(0.0, task.duration, 8 * family.quadrature_pieces + 1),
+        *reference_rule(family.quadrature_order))))
+
+
+#: Rows of :func:`_time_law_rows`' (P, 8, J) array: a, d (s), accel alpha and beta, decel alpha
+#: and beta, the cruise speed v (1/s), the accel ramp's area (1).
+TIME_LAW_ROWS = 8
+
+
+def _time_law_rows(p: dict[str, np.ndarray], duration: float) -> np.ndarray:
+    """Each joint's time law as (P, 8, J), :data:`TIME_LAW_ROWS`, the speed and area by the
+    operations of :func:`time_law` (so the same bits)."""
+    a, d = p["accel_duration"], p["decel_duration"]
+    alpha_a, beta_a = p["accel_shape"][..., 0], p["accel_shape"][..., 1]
+    alpha_d, beta_d = p["decel_shape"][..., 0], p["decel_shape"][..., 1]
+    area_a, area_d = _ramp_area(alpha_a, beta_a), _ramp_area(alpha_d, beta_d)
+    speed = 1.0 / (duration - a * (1 - area_a) - d * (1 - area_d))
+    return np.stack([a, d, alpha_a, beta_a, alpha_d, beta_d, speed, area_a], axis=1)
+
+
+def evaluate_via(family: ViaSpline, genomes: np.ndarray, task: Task, robot: Arm,
+                 threads: int | None = None) -> Evaluation:
+    """Work and peak torques of via-spline genomes, all in one compiled pass per genome (numba).
+
+    What :func:`evaluate_chunked` computes, with no (P, S) or (P, S, J) array: per genome, the
+    kernel finds the cuts of :meth:`ViaSpline.quadrature` (the equal pieces, the ramps' pieces,
+    the via crossings of :meth:`ViaSpline.knot_crossings`, sorted), puts the rule of
+    :func:`search.dynamics.quadrature.gauss_legendre` on each piece, and at each node computes
+    each joint's time law (:func:`time_law`) and path spline (:func:`spline_eval`) by numpy's
+    operations, then at once the torques (the closed form for the paper's model, RNE for any
+    other arm) and the running work and peak. Genome-independent arrays come from
+    :func:`via_plan`. The results do not depend on ``threads``.
+
+    Args:
+        family: the via-spline family.
+        genomes: (P, D). Never written to.
+        task: the task.
+        robot: the arm, J = the task's joints.
+        threads: numba threads for this call (None: numba's default; 1: the calling thread).
+
+    Returns:
+        An :class:`Evaluation`: work (P, J) in J and peak_torque (P, J) in Nm.
+
+    Raises:
+        ImportError: numba is not installed.
+        ValueError: genomes of another length, an arm of another J, or threads out of range.
+    """
+    if not numba_available():
+        raise ImportError("search.trajectories.spline.evaluate_via needs numba; "
+                          "ViaSpline.evaluate falls back to numpy without it")
+    genomes = np.atleast_2d(np.asarray(genomes, dtype=float))
+    n_traj, n_joints = genomes.shape[0], task.n_joints
+    if genomes.ndim != 2 or genomes.shape[1] != family.n_genes(n_joints):
+        raise ValueError(f"genomes must have shape (P, {family.n_genes(n_joints)}), got "
+                         f"{genomes.shape}")
+    if robot.n_joints != n_joints:
+        raise ValueError(f"states of {n_joints} joints for a {robot.n_joints}-link arm")
+    plan = via_plan(family, task)
+    p = family.decode(genomes, task)
+    values = np.concatenate([np.broadcast_to(np.asarray(task.start), (n_traj, 1, n_joints)),
+                             p["via_angles"],
+                             np.broadcast_to(np.asarray(task.end), (n_traj, 1, n_joints))],
+                            axis=1)
+    curvature = np.einsum("kl,plj->pkj", plan.curvature_map, values)
+    arguments = (read_only(_time_law_rows(p, task.duration)), read_only(values),
+                 read_only(curvature), float(task.duration), plan.knots, plan.grid,
+                 plan.fractions, plan.crossing_grid, plan.rule_nodes, plan.rule_weights)
+    if closed_form_applies(robot):
+        work, peak = run_kernel(_via_closed_parallel, _via_closed_serial,
+                                arguments + (robot_coefficients(robot),), threads)
+    else:
+        work, peak = run_kernel(_via_rne_parallel, _via_rne_serial,
+                                arguments + rne_kernels.arm_arguments(robot), threads)
+    return Evaluation(work=work, peak_torque=peak)
+
+
+if numba_available():
+    from numba import njit, prange
+
+    from search.dynamics.closed_form_kernels import (_accumulate_node, _coefficient_tuple,
+                                                     _store, _torques)
+    from search.dynamics.rne_kernels import (_accumulate_node as _accumulate_node_rne,
+                                             _arm_tuple, _store_sums,
+                                             _torques as _torques_rne)
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _ramp_at(x, start_slope, end_slope):  # pragma: no cover - compiled
+        """:func:`_ramp` of one x: (integral, phi, phi'), by its operations."""
+        c1 = start_slope
+        c2 = 3 - 2 * start_slope - end_slope
+        c3 = start_slope + end_slope - 2
+        phi = x * (c1 + x * (c2 + x * c3))
+        integral = x * x * (c1 / 2 + x * (c2 / 3 + x * (c3 / 4)))
+        dphi = c1 + x * (2 * c2 + x * (3 * c3))
+        return integral, phi, dphi
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _clip(x, low, high):  # pragma: no cover - compiled
+        """np.clip(x, low, high) of one float (NaN stays NaN)."""
+        if x < low:
+            return low
+        if x > high:
+            return high
+        return x
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _law_at(t, duration, law, p, j):  # pragma: no cover - compiled
+        """Joint j's (s, s', s'') at time t (s): :func:`time_law` by its operations, only the
+        phase t is in computed. law: :func:`_time_law_rows`' (P, 8, J)."""
+        a = law[p, 0, j]
+        d = law[p, 1, j]
+        speed = law[p, 6, j]
+        if t < a:
+            integral, phi, dphi = _ramp_at(_clip(t / a, 0.0, 1.0), law[p, 2, j], law[p, 3, j])
+            return speed * a * integral, speed * phi, speed * (dphi / a)
+        if t > duration - d:
+            integral, phi, dphi = _ramp_at(_clip((duration - t) / d, 0.0, 1.0), law[p, 4, j],
+                                           law[p, 5, j])
+            return 1.0 - speed * d * integral, speed * phi, speed * (-dphi / d)
+        return speed * (a * law[p, 7, j] + t - a), speed * 1.0, speed * 0.0
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _path_at(x, knots, values, curvature, p, j):  # pragma: no cover - compiled
+        """Joint j's path spline and its first two derivatives at parameter x: :func:`spline_eval`
+        by its operations (the piece: numpy's searchsorted, right side, clipped)."""
+        last = knots.shape[0] - 2
+        i = 0
+        while i < last and knots[i + 1] <= x:
+            i += 1
+        h = knots[i + 1] - knots[i]
+        a = (knots[i + 1] - x) / h
+        b = 1.0 - a
+        y0 = values[p, i, j]
+        y1 = values[p, i + 1, j]
+        m0 = curvature[p, i, j]
+        m1 = curvature[p, i + 1, j]
+        value = a * y0 + b * y1 + (a**3 - a) * h**2 / 6 * m0 + (b**3 - b) * h**2 / 6 * m1
+        slope = (-1 / h * y0 + 1 / h * y1 + -(3 * a**2 - 1) * h / 6 * m0
+                 + (3 * b**2 - 1) * h / 6 * m1)
+        return value, slope, 0.0 * y0 + 0.0 * y1 + a * m0 + b * m1
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _joint_at(t, duration, law, values, curvature, knots, p, j):  # pragma: no cover
+        """Joint j's (q, qd, qdd) at time t: its path at its progress, as
+        :meth:`ViaSpline.states`."""
+        s, ds, dds = _law_at(t, duration, law, p, j)
+        c, dc, ddc = _path_at(s, knots, values, curvature, p, j)
+        return c, dc * ds, ddc * ds**2 + dc * dds
+
+    @njit(fastmath=False, error_model="numpy", cache=True)
+    def _via_cuts(law, duration, knots, grid, fractions, crossing_grid,
+                  p):  # pragma: no cover - compiled
+        """Genome p's quadrature cuts, sorted: :meth:`ViaSpline.quadrature`'s breakpoints (the
+        equal pieces, the ramps' pieces, the via crossings of
+        :meth:`ViaSpline.knot_crossings`) by their operations."""
+        n_joints = law.shape[2]
+        n_via = knots.shape[0] - 2
+        n_frac = fractions.shape[0]
+        cuts = np.empty(grid.shape[0] + 2 * n_joints * n_frac + n_via * n_joints)
+        cuts[:grid.shape[0]] = grid
+        at = grid.shape[0]
+        for j in range(n_joints):
+            for r in range(n_frac):
+                cuts[at] = law[p, 0, j] * fractions[r]
+                cuts[at + n_joints * n_frac] = duration - law[p, 1, j] * fractions[r]
+                at += 1
+        at += n_joints * n_frac
+        step = crossing_grid[1] - crossing_grid[0]
+        progress = np.empty(crossing_grid.shape[0])
+        for j in range(n_joints):
+            for g in range(crossing_grid.shape[0]):
+                progress[g] = _law_at(crossing_grid[g], duration, law, p, j)[0]
+            for k in range(n_via):
+                crossing = 0.0   # where s_j never reaches u_k
+                for g in range(crossing_grid.shape[0] - 1):
+                    before = progress[g] - knots[k + 1]
+                    after = progress[g + 1] - knots[k + 1]
+                    if before <= 0 and after > 0:
+                        crossing = crossing_grid[g] + step * before / (before - after)
+                        break
+                cuts[at + k * n_joints + j] = crossing
+        for i in range(cuts.shape[0]):
+            cuts[i] = _clip(cuts[i], 0.0, duration)
+        return np.sort(cuts)
+
+    @njit(fastmath=False, error_model="numpy", cache=True)
+    def _via_closed_walk(law, values, curvature, duration, knots, grid, fractions,
+                         crossing_grid, rule_nodes, rule_weights, coefficients, p, work,
+                         peak):  # pragma: no cover - compiled
+        """Genome p's work and peaks on the paper's arm (the closed form) into row p."""
+        cuts = _via_cuts(law, duration, knots, grid, fractions, crossing_grid, p)
+        c = _coefficient_tuple(coefficients)
+        sums = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        for b in range(cuts.shape[0] - 1):
+            left = cuts[b]
+            half = 0.5 * (cuts[b + 1] - left)
+            for r in range(rule_nodes.shape[0]):   # gauss_legendre's nodes, piece by piece
+                t = left + half * (rule_nodes[r] + 1.0)
+                _, d1, dd1 = _joint_at(t, duration, law, values, curvature, knots, p, 0)
+                q2, d2, dd2 = _joint_at(t, duration, law, values, curvature, knots, p, 1)
+                q3, d3, dd3 = _joint_at(t, duration, law, values, curvature, knots, p, 2)
+                g1, g2, g3 = _torques(q2, q3, d1, d2, d3, dd1, dd2, dd3, c)
+                sums = _accumulate_node(sums, half * rule_weights[r], g1, g2, g3, d1, d2, d3)
+        _store(sums, 1.0, p, work, peak)
+
+    @njit(parallel=True, fastmath=False, error_model="numpy", cache=True)
+    def _via_closed_parallel(law, values, curvature, duration, knots, grid, fractions,
+                             crossing_grid, rule_nodes, rule_weights,
+                             coefficients):  # pragma: no cover - compiled
+        """Work (J) and peaks (Nm), each (P, 3), of via-spline genomes: one a task."""
+        n_traj = law.shape[0]
+        work = np.empty((n_traj, 3))
+        peak = np.empty((n_traj, 3))
+        for p in prange(n_traj):
+            _via_closed_walk(law, values, curvature, duration, knots, grid, fractions,
+                             crossing_grid, rule_nodes, rule_weights, coefficients, p, work,
+                             peak)
+        return work, peak
+
+    @njit(fastmath=False, error_model="numpy", cache=True)
+    def _via_closed_serial(law, values, curvature, duration, knots, grid, fractions,
+                           crossing_grid, rule_nodes, rule_weights,
+                           coefficients):  # pragma: no cover - compiled
+        """:func:`_via_closed_parallel` on the calling thread only: fork safe."""
+        n_traj = law.shape[0]
+        work = np.empty((n_traj, 3))
+        peak = np.empty((n_traj, 3))
+        for p in range(n_traj):
+            _via_closed_walk(law, values, curvature, duration, knots, grid, fractions,
+                             crossing_grid, rule_nodes, rule_weights, coefficients, p, work,
+                             peak)
+        return work, peak
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _joints_at(t, duration, law, values, curvature, knots, p, n):  # pragma: no cover
+        """(q, qd, qdd) of the n joints at time t, each a 6-tuple (zeros after n)."""
+        q1, d1, dd1 = _joint_at(t, duration, law, values, curvature, knots, p, 0)
+        q2 = q3 = q4 = q5 = q6 = 0.0
+        d2 = d3 = d4 = d5 = d6 = 0.0
+        dd2 = dd3 = dd4 = dd5 = dd6 = 0.0
+        if n > 1:
+            q2, d2, dd2 = _joint_at(t, duration, law, values, curvature, knots, p, 1)
+        if n > 2:
+            q3, d3, dd3 = _joint_at(t, duration, law, values, curvature, knots, p, 2)
+        if n > 3:
+            q4, d4, dd4 = _joint_at(t, duration, law, values, curvature, knots, p, 3)
+        if n > 4:
+            q5, d5, dd5 = _joint_at(t, duration, law, values, curvature, knots, p, 4)
+        if n > 5:
+            q6, d6, dd6 = _joint_at(t, duration, law, values, curvature, knots, p, 5)
+        return ((q1, q2, q3, q4, q5, q6), (d1, d2, d3, d4, d5, d6),
+                (dd1, dd2, dd3, dd4, dd5, dd6))
+
+    @njit(fastmath=False, error_model="numpy", cache=True)
+    def _via_rne_walk(law, values, curvature, duration, knots, grid, fractions, crossing_grid,
+                      rule_nodes, rule_weights, links, payload_mass, payload_inertia, gravity,
+                      p, work, peak):  # pragma: no cover - compiled
+        """Genome p's work and peaks on any arm (RNE, links as in rne_kernels) into row p."""
+        n = links.shape[1]
+        cuts = _via_cuts(law, duration, knots, grid, fractions, crossing_grid, p)
+        arm = _arm_tuple(links, payload_mass, payload_inertia, gravity)
+        sums = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        for b in range(cuts.shape[0] - 1):
+            left = cuts[b]
+            half = 0.5 * (cuts[b + 1] - left)
+            for r in range(rule_nodes.shape[0]):
+                t = left + half * (rule_nodes[r] + 1.0)
+                q, d, dd = _joints_at(t, duration, law, values, curvature, knots, p, n)
+                g = _torques_rne(n, q, d, dd, arm)
+                sums = _accumulate_node_rne(sums, n, half * rule_weights[r], g, d)
+        _store_sums(sums, n, p, work, peak)
+
+    @njit(parallel=True, fastmath=False, error_model="numpy", cache=True)
+    def _via_rne_parallel(law, values, curvature, duration, knots, grid, fractions,
+                          crossing_grid, rule_nodes, rule_weights, links, payload_mass,
+                          payload_inertia, gravity):  # pragma: no cover - compiled
+        """Work (J) and peaks (Nm), each (P, J), of via-spline genomes on any arm."""
+        n_traj, n_joints = law.shape[0], links.shape[1]
+        work = np.empty((n_traj, n_joints))
+        peak = np.empty((n_traj, n_joints))
+        for p in prange(n_traj):
+            _via_rne_walk(law, values, curvature, duration, knots, grid, fractions,
+                          crossing_grid, rule_nodes, rule_weights, links, payload_mass,
+                          payload_inertia, gravity, p, work, peak)
+        return work, peak
+
+    @njit(fastmath=False, error_model="numpy", cache=True)
+    def _via_rne_serial(law, values, curvature, duration, knots, grid, fractions,
+                        crossing_grid, rule_nodes, rule_weights, links, payload_mass,
+                        payload_inertia, gravity):  # pragma: no cover - compiled
+        """:func:`_via_rne_parallel` on the calling thread only: fork safe."""
+        n_traj, n_joints = law.shape[0], links.shape[1]
+        work = np.empty((n_traj, n_joints))
+        peak = np.empty((n_traj, n_joints))
+        for p in range(n_traj):
+            _via_rne_walk(law, values, curvature, duration, knots, grid, fractions,
+                          crossing_grid, rule_nodes, rule_weights, links, payload_mass,
+                          payload_inertia, gravity, p, work, peak)
+        return work, peak
