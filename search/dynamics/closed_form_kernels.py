@@ -356,7 +356,7 @@ if numba is not None:
         (1, S) (shared) or (P, S), into row p of the outputs. Nodes are independent, so one
         trajectory alone keeps the CPU busy (no pairs needed, unlike :func:`_walk_pair`)."""
         c = _coefficient_tuple(coefficients)
-        w = weights[0] if weights.shape[0] == 1 else weights[p]  # (p: prange's unsigned index)
+        w = weights[0] if weights.shape[0] == 1 else weights[p]
         x, v, a = q[p], qd[p], qdd[p]
         sums = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         for s in range(x.shape[0]):
@@ -371,7 +371,8 @@ if numba is not None:
         n_traj = q.shape[0]
         work = np.empty((n_traj, 3))
         peak = np.empty((n_traj, 3))
-        for p in prange(n_traj):
+        for row in prange(n_traj):
+            p = np.int64(row)  # prange's index is unsigned: one walker signature
             _walk_states(q, qd, qdd, weights, p, coefficients, work, peak)
         return work, peak
 

@@ -308,7 +308,8 @@ if closed_form_kernels.numba_available():
         rows = n_traj if full else 0
         positive = np.empty((rows, n_joints))
         squared = np.empty((rows, n_joints))
-        for p in prange(n_traj):
+        for row in prange(n_traj):
+            p = np.int64(row)  # prange's index is unsigned: one walker signature
             _walk(q, p, dt, links, payload_mass, payload_inertia, gravity, full,
                   work, positive, squared, peak)
         return work, positive, squared, peak
@@ -364,7 +365,7 @@ if closed_form_kernels.numba_available():
         (1, S) or (P, S), into row p of the outputs; the arm as for :func:`_walk`."""
         n = links.shape[1]
         arm = _arm_tuple(links, payload_mass, payload_inertia, gravity)
-        w = weights[0] if weights.shape[0] == 1 else weights[p]  # (p: prange's unsigned index)
+        w = weights[0] if weights.shape[0] == 1 else weights[p]
         x, v, a = q[p], qd[p], qdd[p]
         sums = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         for s in range(x.shape[0]):
@@ -380,7 +381,8 @@ if closed_form_kernels.numba_available():
         n_traj, n_joints = q.shape[0], q.shape[2]
         work = np.empty((n_traj, n_joints))
         peak = np.empty((n_traj, n_joints))
-        for p in prange(n_traj):
+        for row in prange(n_traj):
+            p = np.int64(row)  # prange's index is unsigned: one walker signature
             _walk_states(q, qd, qdd, weights, p, links, payload_mass, payload_inertia, gravity,
                          work, peak)
         return work, peak

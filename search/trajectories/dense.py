@@ -6,6 +6,17 @@ cannot). Like :class:`search.trajectories.spline.ViaSpline` it gives exact state
 integrates its work on its own Gauss-Legendre quadrature; :mod:`search.trajectories.spline` says
 why there are two such families and how their gene bounds scale with the task,
 :mod:`search.trajectories.protocol` what each family gives.
+
+Evaluation (:func:`evaluate_dense`): what does not depend on a genome (knot times, the knots'
+integrals, the end-condition inverse, the quadrature's nodes with their knot interval and offset)
+is built once per (family, task), :func:`dense_plan`; a compiled kernel then takes each genome
+from its genes to its knot cubics and, node by node, to its states. On the paper's model the
+closed-form torques and the measures follow at once, in the same pass. On any other arm the
+states of a chunk of genomes go to the compiled RNE measures of
+:mod:`search.dynamics.rne_kernels`, the one RNE kernel every family's exact states share: a
+second copy of the unrolled recursion fused here was about 10 % faster on a 3-link arm (the
+states are a few kB a genome, they stay in cache) and cost about 25 s more of numba compilation
+on 2 cores, once per environment.
 """
 from __future__ import annotations
 
@@ -20,7 +31,7 @@ from search.dynamics.closed_form_kernels import (numba_available, read_only, rob
                                                  run_kernel)
 from search.dynamics.evaluation import Evaluation
 from search.dynamics.inverse import closed_form_applies
-from search.dynamics.quadrature import gauss_legendre
+from search.dynamics.quadrature import CHUNK_SAMPLES, gauss_legendre
 from search.dynamics.task import Task
 from search.trajectories.spline import (curvature_map, evaluate_chunked, path_points, swing_scale,
                                         time_law)
@@ -344,14 +355,16 @@ def evaluate_dense(family: DenseSpline, genomes: np.ndarray, task: Task, robot: 
     """Work and peak torques of dense-family genomes, in one compiled pass per genome (numba).
 
     What ``evaluate_states(*family.states(genomes, nodes, task), weights, robot)`` computes on
-    the family's quadrature, without a (P, S, J) array: with the genome-independent part from
-    :func:`dense_plan`, each genome's knot accelerations get their affine correction, the knot
-    velocities and angles come by the recurrence of :func:`_knot_integrals`, and at each node
-    the local cubic gives (q, qd, qdd), followed at once by the torques (the closed form for
-    the paper's model, recursive Newton-Euler for any other arm) and the running work and peak.
-    The same values as the numpy path to ~1e-13 relative (the knot states are summed in
-    another order). Genomes are spread over threads, each computed by one thread in node order:
-    the results do not depend on ``threads``.
+    the family's quadrature: with the genome-independent part from :func:`dense_plan`, each
+    genome's knot accelerations get their affine correction, the knot velocities and angles
+    come by the recurrence of :func:`_knot_integrals`, and at each node the local cubic gives
+    (q, qd, qdd). On the paper's model these are followed at once by the closed-form torques
+    and the running work and peak, with no (P, S, J) array; on any other arm the states of a
+    chunk of genomes (``CHUNK_SAMPLES`` nodes) go to the compiled RNE measures
+    (:func:`search.dynamics.rne_kernels.evaluate_states_rne_fused`). The same values as the
+    numpy path to ~1e-13 relative (the knot states are summed in another order). Genomes are
+    spread over threads, each computed by one thread in node order: the results do not depend
+    on ``threads``.
 
     Args:
         family: the dense family.
@@ -385,10 +398,21 @@ def evaluate_dense(family: DenseSpline, genomes: np.ndarray, task: Task, robot: 
     if closed_form_applies(robot):
         work, peak = run_kernel(_dense_closed_parallel, _dense_closed_serial,
                                 arguments + (robot_coefficients(robot),), threads)
-    else:
-        work, peak = run_kernel(_dense_rne_parallel, _dense_rne_serial,
-                                arguments + rne_kernels.arm_arguments(robot), threads)
-    return Evaluation(work=work, peak_torque=peak)
+        return Evaluation(work=work, peak_torque=peak)
+    # Any other arm: the states by chunks of genomes, then the compiled RNE measures (one RNE
+    # kernel for every source of exact states: see the module docstring).
+    step = max(1, CHUNK_SAMPLES // plan.nodes.size)
+    works, peaks = [], []
+    for begin in range(0, genomes.shape[0], step):
+        states = run_kernel(_dense_states_parallel, _dense_states_serial,
+                            (arguments[0][begin:begin + step],) + arguments[1:-1], threads)
+        part = rne_kernels.evaluate_states_rne_fused(*states, plan.weights, robot,
+                                                     threads=threads)
+        works.append(part.work)
+        peaks.append(part.peak_torque)
+    if not works:
+        return Evaluation(work=np.empty((0, n_joints)), peak_torque=np.empty((0, n_joints)))
+    return Evaluation(work=np.concatenate(works), peak_torque=np.concatenate(peaks))
 
 
 if numba_available():
@@ -396,9 +420,6 @@ if numba_available():
 
     from search.dynamics.closed_form_kernels import (_accumulate_node, _coefficient_tuple,
                                                      _store, _torques)
-    from search.dynamics.rne_kernels import (_accumulate_node as _accumulate_node_rne,
-                                             _arm_tuple, _store_sums,
-                                             _torques as _torques_rne)
 
     @njit(fastmath=False, error_model="numpy", cache=True)
     def _knot_cubics(genomes, p, n, knot_times, end_velocity, end_angle, end_inverse, start,
@@ -478,7 +499,8 @@ if numba_available():
         n_traj = genomes.shape[0]
         work = np.empty((n_traj, 3))
         peak = np.empty((n_traj, 3))
-        for p in prange(n_traj):
+        for row in prange(n_traj):
+            p = np.int64(row)  # prange's index is unsigned: one walker signature
             _dense_closed_walk(genomes, p, knot_times, end_velocity, end_angle, end_inverse,
                                start, displacement, node_interval, node_powers, weights,
                                coefficients, work, peak)
@@ -498,68 +520,42 @@ if numba_available():
                                coefficients, work, peak)
         return work, peak
 
-    @njit(inline="always", fastmath=False, error_model="numpy")
-    def _cubic_states(cubic, k, n, t1, t2, t3):  # pragma: no cover - compiled
-        """(q, qd, qdd) of the n joints on interval k at a node, each a 6-tuple (zeros after
-        n), as :func:`search.dynamics.rne_kernels._torques` takes them."""
-        q1, d1, dd1 = _cubic_at(cubic, k, 0, t1, t2, t3)
-        q2 = q3 = q4 = q5 = q6 = 0.0
-        d2 = d3 = d4 = d5 = d6 = 0.0
-        dd2 = dd3 = dd4 = dd5 = dd6 = 0.0
-        if n > 1:
-            q2, d2, dd2 = _cubic_at(cubic, k, 1, t1, t2, t3)
-        if n > 2:
-            q3, d3, dd3 = _cubic_at(cubic, k, 2, t1, t2, t3)
-        if n > 3:
-            q4, d4, dd4 = _cubic_at(cubic, k, 3, t1, t2, t3)
-        if n > 4:
-            q5, d5, dd5 = _cubic_at(cubic, k, 4, t1, t2, t3)
-        if n > 5:
-            q6, d6, dd6 = _cubic_at(cubic, k, 5, t1, t2, t3)
-        return ((q1, q2, q3, q4, q5, q6), (d1, d2, d3, d4, d5, d6),
-                (dd1, dd2, dd3, dd4, dd5, dd6))
-
     @njit(fastmath=False, error_model="numpy", cache=True)
-    def _dense_rne_walk(genomes, p, knot_times, end_velocity, end_angle, end_inverse, start,
-                        displacement, node_interval, node_powers, weights, links, payload_mass,
-                        payload_inertia, gravity, work, peak):  # pragma: no cover - compiled
-        """Genome p's work and peaks on any arm (RNE, links as in rne_kernels) into row p."""
-        n = links.shape[1]
+    def _dense_states_walk(genomes, p, knot_times, end_velocity, end_angle, end_inverse, start,
+                           displacement, node_interval, node_powers, q, qd,
+                           qdd):  # pragma: no cover - compiled
+        """Genome p's states at the plan's nodes into row p of q, qd, qdd (P, S, J)."""
+        n = q.shape[2]
         cubic = _knot_cubics(genomes, p, n, knot_times, end_velocity, end_angle, end_inverse,
                              start, displacement)
-        arm = _arm_tuple(links, payload_mass, payload_inertia, gravity)
-        sums = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         for s in range(node_interval.shape[0]):
-            q, d, dd = _cubic_states(cubic, node_interval[s], n, node_powers[s, 0],
-                                     node_powers[s, 1], node_powers[s, 2])
-            g = _torques_rne(n, q, d, dd, arm)
-            sums = _accumulate_node_rne(sums, n, weights[s], g, d)
-        _store_sums(sums, n, p, work, peak)
+            k = node_interval[s]
+            t1 = node_powers[s, 0]
+            t2 = node_powers[s, 1]
+            t3 = node_powers[s, 2]
+            for j in range(n):
+                q[p, s, j], qd[p, s, j], qdd[p, s, j] = _cubic_at(cubic, k, j, t1, t2, t3)
 
     @njit(parallel=True, fastmath=False, error_model="numpy", cache=True)
-    def _dense_rne_parallel(genomes, knot_times, end_velocity, end_angle, end_inverse, start,
-                            displacement, node_interval, node_powers, weights, links,
-                            payload_mass, payload_inertia, gravity):  # pragma: no cover
-        """Work (J) and peaks (Nm), each (P, J), of dense genomes (P, D) on any arm."""
-        n_traj, n_joints = genomes.shape[0], links.shape[1]
-        work = np.empty((n_traj, n_joints))
-        peak = np.empty((n_traj, n_joints))
-        for p in prange(n_traj):
-            _dense_rne_walk(genomes, p, knot_times, end_velocity, end_angle, end_inverse,
-                            start, displacement, node_interval, node_powers, weights, links,
-                            payload_mass, payload_inertia, gravity, work, peak)
-        return work, peak
+    def _dense_states_parallel(genomes, knot_times, end_velocity, end_angle, end_inverse,
+                               start, displacement, node_interval,
+                               node_powers):  # pragma: no cover - compiled
+        """(q, qd, qdd), each (P, S, J), of dense genomes (P, D) at the plan's nodes."""
+        shape = (genomes.shape[0], node_interval.shape[0], start.shape[0])
+        q, qd, qdd = np.empty(shape), np.empty(shape), np.empty(shape)
+        for row in prange(genomes.shape[0]):
+            p = np.int64(row)  # prange's index is unsigned: one walker signature
+            _dense_states_walk(genomes, p, knot_times, end_velocity, end_angle, end_inverse,
+                               start, displacement, node_interval, node_powers, q, qd, qdd)
+        return q, qd, qdd
 
     @njit(fastmath=False, error_model="numpy", cache=True)
-    def _dense_rne_serial(genomes, knot_times, end_velocity, end_angle, end_inverse, start,
-                          displacement, node_interval, node_powers, weights, links,
-                          payload_mass, payload_inertia, gravity):  # pragma: no cover
-        """:func:`_dense_rne_parallel` on the calling thread only: fork safe."""
-        n_traj, n_joints = genomes.shape[0], links.shape[1]
-        work = np.empty((n_traj, n_joints))
-        peak = np.empty((n_traj, n_joints))
-        for p in range(n_traj):
-            _dense_rne_walk(genomes, p, knot_times, end_velocity, end_angle, end_inverse,
-                            start, displacement, node_interval, node_powers, weights, links,
-                            payload_mass, payload_inertia, gravity, work, peak)
-        return work, peak
+    def _dense_states_serial(genomes, knot_times, end_velocity, end_angle, end_inverse, start,
+                             displacement, node_interval, node_powers):  # pragma: no cover
+        """:func:`_dense_states_parallel` on the calling thread only: fork safe."""
+        shape = (genomes.shape[0], node_interval.shape[0], start.shape[0])
+        q, qd, qdd = np.empty(shape), np.empty(shape), np.empty(shape)
+        for p in range(genomes.shape[0]):
+            _dense_states_walk(genomes, p, knot_times, end_velocity, end_angle, end_inverse,
+                               start, displacement, node_interval, node_powers, q, qd, qdd)
+        return q, qd, qdd

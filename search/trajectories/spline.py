@@ -34,12 +34,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from search.dynamics import rne_kernels
 from search.dynamics.arm import Arm
-from search.dynamics.closed_form_kernels import (numba_available, read_only, robot_coefficients,
-                                                 run_kernel)
+from search.dynamics.closed_form_kernels import numba_available, read_only, run_kernel
 from search.dynamics.evaluation import Evaluation
-from search.dynamics.inverse import closed_form_applies
 from search.dynamics.quadrature import (CHUNK_SAMPLES, evaluate_states, gauss_legendre,
                                         reference_rule)
 from search.dynamics.task import Task
@@ -564,16 +561,19 @@ def _time_law_rows(p: dict[str, np.ndarray], duration: float) -> np.ndarray:
 
 def evaluate_via(family: ViaSpline, genomes: np.ndarray, task: Task, robot: Arm,
                  threads: int | None = None) -> Evaluation:
-    """Work and peak torques of via-spline genomes, all in one compiled pass per genome (numba).
+    """Work and peak torques of via-spline genomes, quadrature and states compiled (numba).
 
-    What :func:`evaluate_chunked` computes, with no (P, S) or (P, S, J) array: per genome, the
-    kernel finds the cuts of :meth:`ViaSpline.quadrature` (the equal pieces, the ramps' pieces,
-    the via crossings of :meth:`ViaSpline.knot_crossings`, sorted), puts the rule of
+    What :func:`evaluate_chunked` computes: per genome, a compiled kernel finds the cuts of
+    :meth:`ViaSpline.quadrature` (the equal pieces, the ramps' pieces, the via crossings of
+    :meth:`ViaSpline.knot_crossings`, sorted), puts the rule of
     :func:`search.dynamics.quadrature.gauss_legendre` on each piece, and at each node computes
     each joint's time law (:func:`time_law`) and path spline (:func:`spline_eval`) by numpy's
-    operations, then at once the torques (the closed form for the paper's model, RNE for any
-    other arm) and the running work and peak. Genome-independent arrays come from
-    :func:`via_plan`. The results do not depend on ``threads``.
+    operations; the states of a chunk of genomes (``CHUNK_SAMPLES`` nodes) then go to the
+    compiled measures of :func:`search.dynamics.quadrature.evaluate_states` (closed form or
+    RNE; not fused with the states, so that those kernels are compiled once for every family:
+    see :mod:`search.trajectories.dense`). Genome-independent arrays come from
+    :func:`via_plan`. The same values as the numpy path to ~1e-15 relative; the results do not
+    depend on ``threads``.
 
     Args:
         family: the via-spline family.
@@ -600,32 +600,31 @@ def evaluate_via(family: ViaSpline, genomes: np.ndarray, task: Task, robot: Arm,
     if robot.n_joints != n_joints:
         raise ValueError(f"states of {n_joints} joints for a {robot.n_joints}-link arm")
     plan = via_plan(family, task)
-    p = family.decode(genomes, task)
-    values = np.concatenate([np.broadcast_to(np.asarray(task.start), (n_traj, 1, n_joints)),
-                             p["via_angles"],
-                             np.broadcast_to(np.asarray(task.end), (n_traj, 1, n_joints))],
-                            axis=1)
-    curvature = np.einsum("kl,plj->pkj", plan.curvature_map, values)
-    arguments = (read_only(_time_law_rows(p, task.duration)), read_only(values),
-                 read_only(curvature), float(task.duration), plan.knots, plan.grid,
-                 plan.fractions, plan.crossing_grid, plan.rule_nodes, plan.rule_weights)
-    if closed_form_applies(robot):
-        work, peak = run_kernel(_via_closed_parallel, _via_closed_serial,
-                                arguments + (robot_coefficients(robot),), threads)
-    else:
-        work, peak = run_kernel(_via_rne_parallel, _via_rne_serial,
-                                arguments + rne_kernels.arm_arguments(robot), threads)
-    return Evaluation(work=work, peak_torque=peak)
+    n_nodes = ((plan.grid.size + 2 * n_joints * plan.fractions.size + family.via_points * n_joints
+                - 1) * plan.rule_nodes.size)
+    step = max(1, CHUNK_SAMPLES // n_nodes)
+    works, peaks = [], []
+    for begin in range(0, n_traj, step):   # chunks bound the states' memory
+        block = genomes[begin:begin + step]
+        p = family.decode(block, task)
+        ends = [np.broadcast_to(np.asarray(posture), (block.shape[0], 1, n_joints))
+                for posture in (task.start, task.end)]
+        values = np.concatenate([ends[0], p["via_angles"], ends[1]], axis=1)
+        curvature = np.einsum("kl,plj->pkj", plan.curvature_map, values)
+        times, weights, *states = run_kernel(_via_states_parallel, _via_states_serial, (
+            read_only(_time_law_rows(p, task.duration)), read_only(values),
+            read_only(curvature), float(task.duration), plan.knots, plan.grid, plan.fractions,
+            plan.crossing_grid, plan.rule_nodes, plan.rule_weights), threads)
+        part = evaluate_states(*states, weights, robot, threads=threads)
+        works.append(part.work)
+        peaks.append(part.peak_torque)
+    if not works:
+        return Evaluation(work=np.empty((0, n_joints)), peak_torque=np.empty((0, n_joints)))
+    return Evaluation(work=np.concatenate(works), peak_torque=np.concatenate(peaks))
 
 
 if numba_available():
     from numba import njit, prange
-
-    from search.dynamics.closed_form_kernels import (_accumulate_node, _coefficient_tuple,
-                                                     _store, _torques)
-    from search.dynamics.rne_kernels import (_accumulate_node as _accumulate_node_rne,
-                                             _arm_tuple, _store_sums,
-                                             _torques as _torques_rne)
 
     @njit(inline="always", fastmath=False, error_model="numpy")
     def _ramp_at(x, start_slope, end_slope):  # pragma: no cover - compiled
@@ -723,121 +722,66 @@ if numba_available():
                         crossing = crossing_grid[g] + step * before / (before - after)
                         break
                 cuts[at + k * n_joints + j] = crossing
-        for i in range(cuts.shape[0]):
-            cuts[i] = _clip(cuts[i], 0.0, duration)
-        return np.sort(cuts)
+        for i in range(cuts.shape[0]):   # clipped, then sorted by insertion: a few dozen cuts,
+            cut = _clip(cuts[i], 0.0, duration)   # and numba's np.sort costs seconds to compile
+            at = i
+            while at > 0 and cuts[at - 1] > cut:
+                cuts[at] = cuts[at - 1]
+                at -= 1
+            cuts[at] = cut
+        return cuts
 
     @njit(fastmath=False, error_model="numpy", cache=True)
-    def _via_closed_walk(law, values, curvature, duration, knots, grid, fractions,
-                         crossing_grid, rule_nodes, rule_weights, coefficients, p, work,
-                         peak):  # pragma: no cover - compiled
-        """Genome p's work and peaks on the paper's arm (the closed form) into row p."""
+    def _via_states_walk(law, values, curvature, duration, knots, grid, fractions,
+                         crossing_grid, rule_nodes, rule_weights, p, times, weights, q, qd,
+                         qdd):  # pragma: no cover - compiled
+        """Genome p's nodes and weights (gauss_legendre's rule on its cuts, piece by piece) and
+        its states there, into row p of times, weights (P, S) and q, qd, qdd (P, S, J)."""
         cuts = _via_cuts(law, duration, knots, grid, fractions, crossing_grid, p)
-        c = _coefficient_tuple(coefficients)
-        sums = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-        for b in range(cuts.shape[0] - 1):
-            left = cuts[b]
-            half = 0.5 * (cuts[b + 1] - left)
-            for r in range(rule_nodes.shape[0]):   # gauss_legendre's nodes, piece by piece
-                t = left + half * (rule_nodes[r] + 1.0)
-                _, d1, dd1 = _joint_at(t, duration, law, values, curvature, knots, p, 0)
-                q2, d2, dd2 = _joint_at(t, duration, law, values, curvature, knots, p, 1)
-                q3, d3, dd3 = _joint_at(t, duration, law, values, curvature, knots, p, 2)
-                g1, g2, g3 = _torques(q2, q3, d1, d2, d3, dd1, dd2, dd3, c)
-                sums = _accumulate_node(sums, half * rule_weights[r], g1, g2, g3, d1, d2, d3)
-        _store(sums, 1.0, p, work, peak)
-
-    @njit(parallel=True, fastmath=False, error_model="numpy", cache=True)
-    def _via_closed_parallel(law, values, curvature, duration, knots, grid, fractions,
-                             crossing_grid, rule_nodes, rule_weights,
-                             coefficients):  # pragma: no cover - compiled
-        """Work (J) and peaks (Nm), each (P, 3), of via-spline genomes: one a task."""
-        n_traj = law.shape[0]
-        work = np.empty((n_traj, 3))
-        peak = np.empty((n_traj, 3))
-        for p in prange(n_traj):
-            _via_closed_walk(law, values, curvature, duration, knots, grid, fractions,
-                             crossing_grid, rule_nodes, rule_weights, coefficients, p, work,
-                             peak)
-        return work, peak
-
-    @njit(fastmath=False, error_model="numpy", cache=True)
-    def _via_closed_serial(law, values, curvature, duration, knots, grid, fractions,
-                           crossing_grid, rule_nodes, rule_weights,
-                           coefficients):  # pragma: no cover - compiled
-        """:func:`_via_closed_parallel` on the calling thread only: fork safe."""
-        n_traj = law.shape[0]
-        work = np.empty((n_traj, 3))
-        peak = np.empty((n_traj, 3))
-        for p in range(n_traj):
-            _via_closed_walk(law, values, curvature, duration, knots, grid, fractions,
-                             crossing_grid, rule_nodes, rule_weights, coefficients, p, work,
-                             peak)
-        return work, peak
-
-    @njit(inline="always", fastmath=False, error_model="numpy")
-    def _joints_at(t, duration, law, values, curvature, knots, p, n):  # pragma: no cover
-        """(q, qd, qdd) of the n joints at time t, each a 6-tuple (zeros after n)."""
-        q1, d1, dd1 = _joint_at(t, duration, law, values, curvature, knots, p, 0)
-        q2 = q3 = q4 = q5 = q6 = 0.0
-        d2 = d3 = d4 = d5 = d6 = 0.0
-        dd2 = dd3 = dd4 = dd5 = dd6 = 0.0
-        if n > 1:
-            q2, d2, dd2 = _joint_at(t, duration, law, values, curvature, knots, p, 1)
-        if n > 2:
-            q3, d3, dd3 = _joint_at(t, duration, law, values, curvature, knots, p, 2)
-        if n > 3:
-            q4, d4, dd4 = _joint_at(t, duration, law, values, curvature, knots, p, 3)
-        if n > 4:
-            q5, d5, dd5 = _joint_at(t, duration, law, values, curvature, knots, p, 4)
-        if n > 5:
-            q6, d6, dd6 = _joint_at(t, duration, law, values, curvature, knots, p, 5)
-        return ((q1, q2, q3, q4, q5, q6), (d1, d2, d3, d4, d5, d6),
-                (dd1, dd2, dd3, dd4, dd5, dd6))
-
-    @njit(fastmath=False, error_model="numpy", cache=True)
-    def _via_rne_walk(law, values, curvature, duration, knots, grid, fractions, crossing_grid,
-                      rule_nodes, rule_weights, links, payload_mass, payload_inertia, gravity,
-                      p, work, peak):  # pragma: no cover - compiled
-        """Genome p's work and peaks on any arm (RNE, links as in rne_kernels) into row p."""
-        n = links.shape[1]
-        cuts = _via_cuts(law, duration, knots, grid, fractions, crossing_grid, p)
-        arm = _arm_tuple(links, payload_mass, payload_inertia, gravity)
-        sums = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        s = 0
         for b in range(cuts.shape[0] - 1):
             left = cuts[b]
             half = 0.5 * (cuts[b + 1] - left)
             for r in range(rule_nodes.shape[0]):
                 t = left + half * (rule_nodes[r] + 1.0)
-                q, d, dd = _joints_at(t, duration, law, values, curvature, knots, p, n)
-                g = _torques_rne(n, q, d, dd, arm)
-                sums = _accumulate_node_rne(sums, n, half * rule_weights[r], g, d)
-        _store_sums(sums, n, p, work, peak)
+                times[p, s] = t
+                weights[p, s] = half * rule_weights[r]
+                for j in range(q.shape[2]):
+                    q[p, s, j], qd[p, s, j], qdd[p, s, j] = _joint_at(
+                        t, duration, law, values, curvature, knots, p, j)
+                s += 1
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _via_outputs(law, knots, grid, fractions, rule_nodes):  # pragma: no cover - compiled
+        """Empty (times, weights, q, qd, qdd) for the genomes of law (P, 8, J): S nodes each."""
+        n_traj, n_joints = law.shape[0], law.shape[2]
+        n_cuts = grid.shape[0] + 2 * n_joints * fractions.shape[0] + (knots.shape[0] - 2) * n_joints
+        n_nodes = (n_cuts - 1) * rule_nodes.shape[0]
+        shape = (n_traj, n_nodes, n_joints)
+        return (np.empty((n_traj, n_nodes)), np.empty((n_traj, n_nodes)), np.empty(shape),
+                np.empty(shape), np.empty(shape))
 
     @njit(parallel=True, fastmath=False, error_model="numpy", cache=True)
-    def _via_rne_parallel(law, values, curvature, duration, knots, grid, fractions,
-                          crossing_grid, rule_nodes, rule_weights, links, payload_mass,
-                          payload_inertia, gravity):  # pragma: no cover - compiled
-        """Work (J) and peaks (Nm), each (P, J), of via-spline genomes on any arm."""
-        n_traj, n_joints = law.shape[0], links.shape[1]
-        work = np.empty((n_traj, n_joints))
-        peak = np.empty((n_traj, n_joints))
-        for p in prange(n_traj):
-            _via_rne_walk(law, values, curvature, duration, knots, grid, fractions,
-                          crossing_grid, rule_nodes, rule_weights, links, payload_mass,
-                          payload_inertia, gravity, p, work, peak)
-        return work, peak
+    def _via_states_parallel(law, values, curvature, duration, knots, grid, fractions,
+                             crossing_grid, rule_nodes,
+                             rule_weights):  # pragma: no cover - compiled
+        """(times, weights), each (P, S), and (q, qd, qdd), each (P, S, J), of via-spline
+        genomes: one a task."""
+        times, weights, q, qd, qdd = _via_outputs(law, knots, grid, fractions, rule_nodes)
+        for row in prange(law.shape[0]):
+            p = np.int64(row)  # prange's index is unsigned: one walker signature
+            _via_states_walk(law, values, curvature, duration, knots, grid, fractions,
+                             crossing_grid, rule_nodes, rule_weights, p, times, weights, q, qd,
+                             qdd)
+        return times, weights, q, qd, qdd
 
     @njit(fastmath=False, error_model="numpy", cache=True)
-    def _via_rne_serial(law, values, curvature, duration, knots, grid, fractions,
-                        crossing_grid, rule_nodes, rule_weights, links, payload_mass,
-                        payload_inertia, gravity):  # pragma: no cover - compiled
-        """:func:`_via_rne_parallel` on the calling thread only: fork safe."""
-        n_traj, n_joints = law.shape[0], links.shape[1]
-        work = np.empty((n_traj, n_joints))
-        peak = np.empty((n_traj, n_joints))
-        for p in range(n_traj):
-            _via_rne_walk(law, values, curvature, duration, knots, grid, fractions,
-                          crossing_grid, rule_nodes, rule_weights, links, payload_mass,
-                          payload_inertia, gravity, p, work, peak)
-        return work, peak
+    def _via_states_serial(law, values, curvature, duration, knots, grid, fractions,
+                           crossing_grid, rule_nodes, rule_weights):  # pragma: no cover
+        """:func:`_via_states_parallel` on the calling thread only: fork safe."""
+        times, weights, q, qd, qdd = _via_outputs(law, knots, grid, fractions, rule_nodes)
+        for p in range(law.shape[0]):
+            _via_states_walk(law, values, curvature, duration, knots, grid, fractions,
+                             crossing_grid, rule_nodes, rule_weights, p, times, weights, q, qd,
+                             qdd)
+        return times, weights, q, qd, qdd
