@@ -26,10 +26,10 @@ numba's compilation, or loads it from numba's cache). The trajectories are reali
 
 Exact states: the dense family (:class:`search.trajectories.dense.DenseSpline`, default
 settings, random genomes within its bounds on the paper's task) evaluated on its own quadrature,
-by its compiled one-pass kernel (:func:`search.trajectories.dense.evaluate_dense`) on one and all
+by its compiled evaluation (:func:`search.trajectories.dense.evaluate_dense`) on one and all
 threads, on the paper's arm (closed form) and on a general arm (RNE: :func:`search.runs.bench_rne.
 rne_arm` with J = 3, gravity and a payload), against the numpy path (the family's states at its
-nodes, then :func:`search.dynamics.quadrature.evaluate_states_numpy`). Its samples are the
+nodes, then :func:`search.dynamics.quadrature.evaluate_states_numpy`, by chunks). Its samples are the
 quadrature nodes, zero-weight end nodes included: P x S (S = 200 by default, whatever the
 benchmark's N + 1); its samples/s are compared with the fused kernel's on one thread. The
 via-spline family (:class:`search.trajectories.spline.ViaSpline`) likewise, on the paper's arm
@@ -64,7 +64,7 @@ import numpy as np
 from search.dynamics import closed_form_kernels
 from search.dynamics.arm import Arm
 from search.dynamics.inverse import bias_vector, evaluate_numpy, mass_matrix
-from search.dynamics.quadrature import evaluate_states_numpy
+from search.dynamics.quadrature import CHUNK_SAMPLES, evaluate_states_numpy
 from search.dynamics.task import Task
 from search.runs.bench_rne import (benchmark_rne, exact_state_genomes, exact_state_max_rel_diff,
                                    format_rne_benchmark, median_times_alternating, node_samples,
@@ -338,11 +338,17 @@ def _time_evaluators(n_traj: int, samples: int, repeats: int, seed: int, arm: Ar
     return row
 
 
-def _numpy_path(family, genomes: np.ndarray, task: Task, arm: Arm):
-    """An analytic family's evaluation without its kernel: its quadrature and states in numpy,
-    then :func:`search.dynamics.quadrature.evaluate_states_numpy` (the reference)."""
-    times, weights = family.quadrature(genomes, task)
-    return evaluate_states_numpy(*family.states(genomes, times, task), weights, arm)
+def _numpy_path(family, genomes: np.ndarray, task: Task, arm: Arm) -> list:
+    """An analytic family's evaluation without its kernel, by chunks of ``CHUNK_SAMPLES`` nodes:
+    its quadrature and states in numpy, then
+    :func:`search.dynamics.quadrature.evaluate_states_numpy` (the reference)."""
+    step = max(1, CHUNK_SAMPLES * genomes.shape[0] // node_samples(family, genomes, task))
+    parts = []
+    for begin in range(0, genomes.shape[0], step):
+        block = genomes[begin:begin + step]
+        times, weights = family.quadrature(block, task)
+        parts.append(evaluate_states_numpy(*family.states(block, times, task), weights, arm))
+    return parts
 
 
 class _Clock:
