@@ -6,7 +6,7 @@ base64 of its little-endian bytes, whose count must be the shape's. Floats round
 (array bytes as they are; other numbers with ``repr`` precision, ``NaN`` and ``Infinity``
 allowed in this internal file), so a resumed run is bit-identical to an uninterrupted one.
 Bytes, not JSON numbers: a CMA-ES state holds every fitness since its last restart (10^5 and
-more), and writing those as text took a tenth of a long run.
+more), and written as text the checkpoints took 15 % of a 200 000-evaluation run (1.4 % now).
 """
 from __future__ import annotations
 

@@ -312,7 +312,8 @@ def run_search(config: RunConfig, resolved: dict, run_dir: RunDirectory, progres
     rows: list[dict] = []
     elapsed = 0.0
     if run_dir.resumed and checkpoint.exists():
-        rows, elapsed = _restore(checkpoint, algorithm, archive)
+        with threadpool_limits(limits=1, user_api="blas"):   # CMA-ES replays as the loop ran
+            rows, elapsed = _restore(checkpoint, algorithm, archive)
     run_dir.start(resolved, config.seed)
     log = run_dir.file("convergence.csv")
     write_csv(log, LOG_COLUMNS, [[row[c] for c in LOG_COLUMNS] for row in rows])
