@@ -10,6 +10,7 @@ import pytest
 from search.algorithms import ALGORITHMS
 from search.config.build import build_problem
 from search.runs.checkpoint import decode, encode
+from search.runs.runner import evaluate_for
 from search.config import load_config
 
 from conftest import ROOT
@@ -34,7 +35,7 @@ def advance(problem, algorithm, generations):
     for _ in range(generations):
         genomes = algorithm.ask()
         asked.append(genomes)
-        algorithm.tell(genomes, problem.evaluate(genomes) if len(genomes) else None)
+        algorithm.tell(genomes, evaluate_for(algorithm, problem, genomes))
     return asked
 
 
@@ -95,7 +96,8 @@ def test_the_same_seed_asks_the_same_and_another_seed_differs(name):
     a, b, c = (advance(problem, x, 3) for x in (first, second, third))
     for x, y in zip(a, b):
         np.testing.assert_array_equal(x, y)
-    assert any(not np.array_equal(x, z) for x, z in zip(a, c))
+    if not ALGORITHMS[name].deterministic:   # slp draws nothing: every seed asks the same
+        assert any(not np.array_equal(x, z) for x, z in zip(a, c))
 
 
 @pytest.mark.parametrize("name", list(ALGORITHMS))

@@ -88,6 +88,8 @@ class Algorithm:
     #: Whether :meth:`tell` needs the objectives' integrands at their nodes
     #: (``Objectives.nodes``, from ``Problem.node_values``), as gradient-based steps do.
     needs_nodes: ClassVar[bool] = False
+    #: Whether the algorithm draws nothing at random (its runs do not depend on the seed).
+    deterministic: ClassVar[bool] = False
     #: The pair of objectives the algorithm can search (``config.objectives``), or None for
     #: any pair; the config loader refuses another one.
     objectives: ClassVar[tuple[str, str] | None] = None

@@ -122,6 +122,7 @@ class SequentialLP(Algorithm):
     keys = parameter_keys(SLPParameters)
     memory_what = "the linearisation, (nodes x joints) x genes"
     needs_nodes = True
+    deterministic = True
     objectives = ("absolute_work", "peak_torque")
 
     @classmethod

@@ -49,7 +49,7 @@ from search.config import ConfigError, RunConfig, load_config
 from search.dynamics.measures import OBJECTIVES, objective_columns
 from search.config.build import build_problem, hypervolume_reference, work_bound
 from search.problem.archive import LOG_COLUMNS, Archive, reference_note
-from search.problem.problem import Problem
+from search.problem.problem import Objectives, Problem
 from search.results.files import append_csv_rows, atomic_write_text, write_csv, write_json
 from search.results.folder import RunDirectory
 from search.results.reader import (Run, Table1Run, convergence_columns, curated, load_run,
@@ -201,12 +201,22 @@ def solution_report(problem: Problem, genome: np.ndarray, refine: int) -> dict:
     }
 
 
+def evaluate_for(algorithm: Algorithm, problem: Problem, genomes: np.ndarray
+                 ) -> Objectives | None:
+    """What ``algorithm.tell`` takes for ``genomes`` (P, D): their objectives in one vectorized
+    call, with the node values for an algorithm that ``needs_nodes``; None when P is 0."""
+    if not genomes.shape[0]:
+        return None
+    objectives = problem.evaluate(genomes)
+    if algorithm.needs_nodes:
+        objectives = dataclasses.replace(objectives, nodes=problem.node_values(genomes))
+    return objectives
+
+
 def one_generation(algorithm: Algorithm, problem: Problem, archive: Archive) -> None:
     """Ask for a generation, evaluate it in one vectorized call, tell it, archive it."""
     genomes = algorithm.ask()
-    objectives = problem.evaluate(genomes) if genomes.shape[0] else None
-    if objectives is not None and algorithm.needs_nodes:
-        objectives = dataclasses.replace(objectives, nodes=problem.node_values(genomes))
+    objectives = evaluate_for(algorithm, problem, genomes)
     algorithm.tell(genomes, objectives)
     if objectives is not None:
         archive.add(genomes, objectives)
