@@ -231,7 +231,9 @@ def test_every_algorithm_reports_only_what_respects_the_limits(tmp_path, name):
     path = write(tmp_path / "run.yaml", data)
     config, _ = load_config(path, shared=BUDGET)
     result = search.run(config, tmp_path / name, progress=False, plots=False)
-    assert result.convergence["infeasible"].sum() > 0
+    # slp steps within its linearised limits (elastic rows): it need not ever evaluate an
+    # infeasible genome, and what it reports is checked below like every other algorithm's.
+    assert result.convergence["infeasible"].sum() > 0 or ALGORITHMS[name].needs_nodes
     assert result.best_genome is not None and len(result.front_genomes)
     problem = build_problem(config)
     genomes = np.vstack([result.best_genome, result.front_genomes])
