@@ -289,12 +289,16 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_bound(args: argparse.Namespace) -> int:
-    from search.dynamics.bound import bound_summary
+    from search.dynamics.bound import NET_WORK_FLOOR, bound_summary
     config, _ = load_config(args.config)
     summary = bound_summary(config.robot_model(), config.task_model())
     if not args.path:
         summary.pop("path_deg", None)
     print(json.dumps(finite_json(summary), indent=2, allow_nan=False))
+    if summary["kind"] == NET_WORK_FLOOR:   # the JSON says so too ("kind", "note")
+        print(f"search: note: bound_J = {summary['bound_J']:.4g} J is the net work "
+              f"|V(end) - V(start)|, a weaker floor than d^2/T^2, which needs gravity 0",
+              file=sys.stderr)
     return 0
 
 
@@ -431,7 +435,8 @@ def _add_reproduce(commands) -> None:
 def _add_bound(commands) -> None:
     """``search bound``: its sub-parser, arguments and handler."""
     bound = commands.add_parser(
-        "bound", help="the physical lower bound on the work of a config's task (d^2 / T^2)")
+        "bound", help="the physical lower bound on the work of a config's task (d^2 / T^2; "
+                      "with gravity the weaker net work |V(end) - V(start)|)")
     bound.add_argument("config", help="a run YAML (its robot and task are used)")
     bound.add_argument("--path", action="store_true",
                        help="also print the geodesic's vertices (deg)")

@@ -1,6 +1,6 @@
 """General planar arms end to end: robot files of 1 to 6 links, the paper's arm unchanged,
 energy measures as objectives, joint and torque limits in every algorithm, the shipped
-examples, and the bound that refuses gravity. (The dynamics themselves: tests/test_rne.py.)"""
+examples, and the bound with gravity (the net work). (The dynamics themselves: tests/test_rne.py.)"""
 from __future__ import annotations
 
 import json
@@ -287,17 +287,53 @@ def test_examples_run_with_fronts_figures_and_reports(tmp_path, name):
         assert (np.array(best["peak_torque"]) <= robot.torque_limits).all()
 
 
-# -- the bound: the horizontal plane only
+# -- the bound: d^2 / T^2 in the horizontal plane only, the net work with gravity
 
-def test_the_bound_refuses_gravity(capsys):
+def test_the_bound_with_gravity_is_the_net_work(capsys):
+    """With gravity d^2 / T^2 does not hold: `search bound` reports W >= |V(end) - V(start)|
+    (exit 0), marked as the weaker net-work floor in its JSON and in a note on stderr; the
+    d^2 / T^2 bound itself still refuses, and runs write null."""
     vertical = CONFIGS / "paper_vertical_front.yaml"
-    assert main(["bound", str(vertical)]) == 2
-    (message,) = capsys.readouterr().err.strip().splitlines()
-    assert "robot.gravity" in message and "horizontal plane" in message
+    assert main(["bound", str(vertical)]) == 0
+    out, err = capsys.readouterr()
+    summary = json.loads(out)
+    # V = g sum_i m_i y_ci by hand: absolute link angles, centres at half of each bar
+    masses, lengths, g = np.array([0.1, 0.1, 0.05]), np.array([0.08, 0.07, 0.03]), 9.81
+
+    def potential(q_deg):
+        phi = np.radians(np.cumsum(q_deg))
+        joints = np.concatenate([[0.0], np.cumsum(lengths * np.sin(phi))[:-1]])
+        return g * float(masses @ (joints + lengths / 2 * np.sin(phi)))
+
+    lift = potential([75, 60, 20]) - potential([-60, 100, -20])
+    assert lift == pytest.approx(0.2926, abs=1e-4)       # the README's figure
+    assert summary["kind"] == bound.NET_WORK_FLOOR == "net_work"
+    assert summary["bound_J"] == pytest.approx(lift, rel=1e-12)
+    assert summary["potential_energy_change_J"] == pytest.approx(lift, rel=1e-12)
+    assert "net work" in summary["note"] and "weaker" in summary["note"]
+    assert "distance" not in summary and "path_deg" not in summary
+    (note,) = err.strip().splitlines()
+    assert "net work" in note and "weaker" in note and f"{lift:.4g} J" in note
+    # lowering the arm: the floor is |dV|, positive
+    config, _ = load_config(vertical, [("task.start_deg", [75, 60, 20]),
+                                       ("task.end_deg", [-60, 100, -20])])
+    down = bound.bound_summary(config.robot_model(), config.task_model())
+    assert down["bound_J"] == pytest.approx(lift, rel=1e-12)
+    assert down["potential_energy_change_J"] == pytest.approx(-lift, rel=1e-12)
     config, _ = load_config(vertical)
     with pytest.raises(bound.BoundNotApplicable):
         bound.work_lower_bound(config.robot_model(), config.task_model())
     assert np.isnan(work_bound(config))
+
+
+def test_the_bound_command_in_the_horizontal_plane_is_the_geodesic(capsys):
+    assert main(["bound", str(CONFIGS / "two_link_front.yaml")]) == 0
+    out, err = capsys.readouterr()
+    summary = json.loads(out)
+    config, _ = load_config(CONFIGS / "two_link_front.yaml")
+    assert summary["kind"] == bound.GEODESIC_BOUND == "geodesic" and err == ""
+    assert summary["bound_J"] == pytest.approx(work_bound(config), rel=1e-12)
+    assert summary["bound_J"] == pytest.approx(summary["distance"] ** 2 / 2.0**2, rel=1e-12)
 
 
 def test_the_bound_of_one_link_with_a_payload_is_its_inertia_about_the_joint():

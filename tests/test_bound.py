@@ -205,6 +205,7 @@ def test_geodesic_is_a_torque_free_motion():
 
 def test_bound_summary_is_plain_json(paper_bound):
     summary = json.loads(json.dumps(bound_summary(Arm.paper(), Task.paper())))
+    assert summary["kind"] == "geodesic"
     assert summary["bound_J"] == pytest.approx(paper_bound.bound, rel=1e-9)
     assert summary["segments"] == paper_bound.geodesic.segments
     path = np.array(summary["path_deg"])

@@ -26,7 +26,10 @@ about 1.2e-5 above the limit.
 The argument needs the horizontal plane: with gravity, sum_i Gamma_i qd_i = d(K + V)/dt, and
 a motion may let its weight do part of the work (lowering the arm) or must pay to lift it, so
 d^2 / T^2 bounds nothing. :func:`work_lower_bound` refuses an arm with gravity
-(:class:`BoundNotApplicable`) rather than return a wrong number. For any arm in the horizontal
+(:class:`BoundNotApplicable`) rather than return a wrong number. What holds there is the net work,
+W >= |V(end) - V(start)| (:func:`potential_energy_change`), a weaker floor that ignores the
+kinetic energy; :func:`bound_summary` (``search bound``) reports it, marked as such, for an arm
+with gravity. For any arm in the horizontal
 plane the metric is its mass matrix: the paper's closed form (eq. 2) for the paper's model,
 recursive Newton-Euler (:func:`search.dynamics.rne.mass_matrix`) for every other arm.
 
@@ -61,7 +64,8 @@ DERIVATIVE_STEP = 1e-5
 class BoundNotApplicable(ValueError):
     """The work bound does not hold for this arm (gravity); the message names the key and why.
 
-    One of the CLI's usage errors: ``search bound`` ends in one line and exit status 2.
+    Callers that need d^2 / T^2 catch it (``search.config.build.work_bound`` gives NaN, results
+    files null); ``search bound`` reports the net-work floor instead (:func:`bound_summary`).
     """
 
     def __init__(self, reason: str):
@@ -74,9 +78,10 @@ def not_applicable_reason(arm: Arm) -> str | None:
     gravity = float(arm.gravity)
     if gravity == 0.0:
         return None
-    return (f"no lower bound on W in the vertical plane: the bound d^2/T^2 holds for an arm in "
-            f"the horizontal plane (gravity 0) only, and {arm.name!r} "
-            f"has gravity {gravity:g} m/s^2, whose potential energy can pay for part of a motion")
+    return (f"no bound d^2/T^2 on W in the vertical plane: it holds for an arm in the horizontal "
+            f"plane (gravity 0) only, and {arm.name!r} has gravity {gravity:g} m/s^2, whose "
+            f"potential energy can pay for part of a motion (what holds is the weaker net work "
+            f"|V(end) - V(start)|, see search bound)")
 
 
 def potential_energy_change(arm: Arm, task: Task) -> float:
@@ -358,19 +363,41 @@ def work_lower_bound(arm: Arm, task: Task, mass_matrix: MassMatrix | None = None
                      duration=task.duration, geodesic=geodesic)
 
 
-def bound_summary(arm: Arm, task: Task, mass_matrix: MassMatrix | None = None) -> dict:
-    """The work bound of ``task`` as plain JSON-able values, for ``search bound CONFIG``.
+#: ``kind`` of :func:`bound_summary`: the geodesic bound d^2 / T^2 (horizontal plane) or the
+#: net work |V(end) - V(start)| (gravity).
+GEODESIC_BOUND, NET_WORK_FLOOR = "geodesic", "net_work"
 
-    Raises:
-        BoundNotApplicable: the arm has gravity: ``search bound`` says so in one line.
+
+def net_work_note(arm: Arm) -> str:
+    """One line on the floor that holds with gravity: the net work, weaker than d^2 / T^2."""
+    return (f"{arm.name!r} has gravity {float(arm.gravity):g} m/s^2: d^2/T^2 does not hold, so "
+            f"the floor is the net work W >= |V(end) - V(start)| (potential energy gained or "
+            f"lost), a weaker floor that ignores the kinetic energy")
+
+
+def bound_summary(arm: Arm, task: Task, mass_matrix: MassMatrix | None = None) -> dict:
+    """The floor under the work of ``task`` as plain JSON-able values, for ``search bound``.
+
+    In the horizontal plane the bound d^2 / T^2 (:func:`work_lower_bound`); with gravity the
+    net work |V(end) - V(start)| (:func:`potential_energy_change`), which is weaker.
 
     Returns:
-        A dict: ``bound_J`` (J), ``distance`` (sqrt(J) s), ``duration_s``, ``segments``,
-        ``converged``, ``straight_line_bound_J`` (the bound over motions along the straight line
-        in joint space, L_straight^2 / T^2, for comparison), ``swing_deg`` (per joint: start,
-        end, min and max angle along the geodesic, deg), ``starts`` (label -> d of every starting
-        path) and ``path_deg`` (the geodesic's vertices, deg).
+        A dict: ``robot``, ``kind`` (:data:`GEODESIC_BOUND` or :data:`NET_WORK_FLOOR`),
+        ``bound_J`` (the floor in J), ``duration_s``. With gravity also ``note`` (what the floor
+        is, :func:`net_work_note`) and ``potential_energy_change_J`` (V(end) - V(start), signed).
+        In the horizontal plane also ``distance`` (sqrt(J) s), ``segments``, ``converged``,
+        ``straight_line_bound_J`` (the bound over motions along the straight line in joint space,
+        L_straight^2 / T^2, for comparison), ``swing_deg`` (per joint: start, end, min and max
+        angle along the geodesic, deg), ``starts`` (label -> d of every starting path) and
+        ``path_deg`` (the geodesic's vertices, deg).
     """
+    if not_applicable_reason(arm) is not None:
+        postures = np.stack([np.asarray(task.start, dtype=float),
+                             np.asarray(task.end, dtype=float)])
+        start, end = rne.potential_energy(postures, arm)
+        return {"robot": arm.name, "kind": NET_WORK_FLOOR,
+                "bound_J": potential_energy_change(arm, task), "duration_s": task.duration,
+                "note": net_work_note(arm), "potential_energy_change_J": float(end - start)}
     metric = mass_matrix if mass_matrix is not None else robot_mass_matrix(arm)
     result = work_lower_bound(arm, task, mass_matrix=metric)
     path = result.geodesic.path
@@ -379,6 +406,7 @@ def bound_summary(arm: Arm, task: Task, mass_matrix: MassMatrix | None = None) -
     degrees = np.degrees(path)
     return {
         "robot": arm.name,
+        "kind": GEODESIC_BOUND,
         "bound_J": result.bound,
         "distance": result.distance,
         "duration_s": task.duration,
