@@ -162,6 +162,16 @@ class Algorithm:
         """Generations of a whole run, the initial one included (for progress bars)."""
         return self.parameters.generations + 1
 
+    def _normalised_start(self, initial: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """For searches in normalised genes x = (gene - low) / span: each gene's span (D,) (1
+        where its bounds meet) and ``initial`` (None: the middle of the bounds) as x, clipped to
+        [0, 1]."""
+        span = self.high - self.low
+        span = np.where(span > 0, span, 1.0)
+        if initial is None:
+            initial = 0.5 * (self.low + self.high)
+        return span, np.clip((np.asarray(initial, dtype=float) - self.low) / span, 0, 1)
+
     def _told(self, genomes: np.ndarray) -> None:
         self.generation += 1
         self.told += genomes.shape[0]

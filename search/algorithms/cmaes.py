@@ -138,11 +138,7 @@ class CMAES(Algorithm):
 
     def __init__(self, low, high, config, seed, initial: np.ndarray | None = None):
         super().__init__(low, high, config, seed, initial)
-        span = self.high - self.low
-        self._span = np.where(span > 0, span, 1.0)
-        if initial is None:
-            initial = 0.5 * (self.low + self.high)
-        self._initial = np.clip((np.asarray(initial, dtype=float) - self.low) / self._span, 0, 1)
+        self._span, self._initial = self._normalised_start(initial)
         limits = self.parameters.peak_limits
         self.limits = sorted(limits, reverse=True) if limits else [None]
         self.stage = 0

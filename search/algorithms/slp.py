@@ -45,7 +45,7 @@ import numpy as np
 
 from search.algorithms.base import Algorithm, parameter_keys
 from search.algorithms.linear_programs import PENALTY, LinearProgramSolver, Rows
-from search.dynamics.keys import key
+from search.dynamics.keys import at_least, key, non_negative
 from search.problem.problem import NodeValues, Objectives
 
 #: Forward-difference step in normalised genes (a fraction of each gene's range): the square
@@ -63,7 +63,7 @@ ACCEPT, GOOD = 0.1, 0.75
 GAP = 1.04
 #: The linear programs hold a torque's rows (of a limit, or of the peak being minimised) only
 #: where it is at least this fraction of its limit (of the peak) at the current genome.
-ACTIVE = float(__import__("os").environ.get("SLP_ACTIVE", "0.5"))
+ACTIVE = 0.5
 #: The two extreme stages (lowest work, lowest peak) may take this many times ``stage_steps``:
 #: every other stage starts from one of them, and the ends of the front are targets of their own.
 EXTREME_STEPS = 3
@@ -80,18 +80,6 @@ MAX_REFINEMENTS = 3
 LIMIT_SLACK = 1e-5
 
 
-def _non_negative_int(value) -> str | None:
-    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-        return "must be a whole number >= 0"
-    return None
-
-
-def _positive_int(value) -> str | None:
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        return "must be a whole number >= 1"
-    return None
-
-
 @dataclass(frozen=True)
 class SLPParameters:
     """What SLP reads from ``algorithm``."""
@@ -99,11 +87,11 @@ class SLPParameters:
     evaluations: int                    # the budget, every stage together
     front_points: int = key(
         "slp: peak-torque limits placed between the task's lowest-peak and lowest-work motions "
-        "(a front of work against peak torque); 0: the lowest work alone", _non_negative_int,
+        "(a front of work against peak torque); 0: the lowest work alone", non_negative,
         default=8)
     stage_steps: int = key(
         "slp: linear programs per stage at most (each one generation of D + 1 genomes)",
-        _positive_int, default=60)
+        at_least(1), default=60)
 
 
 @dataclass
@@ -135,11 +123,7 @@ class SequentialLP(Algorithm):
 
     def __init__(self, low, high, config, seed, initial: np.ndarray | None = None):
         super().__init__(low, high, config, seed, initial)
-        span = self.high - self.low
-        self._span = np.where(span > 0, span, 1.0)
-        if initial is None:
-            initial = 0.5 * (self.low + self.high)
-        self._initial = np.clip((np.asarray(initial, dtype=float) - self.low) / self._span, 0, 1)
+        self._span, self._initial = self._normalised_start(initial)
         self.torque_limits: np.ndarray | None = None    # from the problem's node values
         self.joint_limits: np.ndarray | None = None
         self.stages: list[Stage] = [Stage("work", None)]
@@ -228,10 +212,6 @@ class SequentialLP(Algorithm):
 
     def _end_stage(self) -> None:
         m = self.model
-        if __import__("os").environ.get("SLP_DEBUG"):
-            print(f"stage {self.stage.kind} limit {self.stage.limit} steps {self.steps} "
-                  f"radius {self.radius:.2g} work {m['work']:.5g} peak {m['peak']:.5g} "
-                  f"excess {m['excess']:.2g} told {self.told}", flush=True)
         self.results.append({"x": self.x, "work": m["work"], "peak": m["peak"],
                              "feasible": bool(m["feasible"])})
         if len(self.results) == 2 and self.parameters.front_points > 0:
