@@ -88,6 +88,12 @@ class Algorithm:
     #: Whether :meth:`tell` needs the objectives' integrands at their nodes
     #: (``Objectives.nodes``, from ``Problem.node_values``), as gradient-based steps do.
     needs_nodes: ClassVar[bool] = False
+    #: The kinds of robot limit (``"torque"``, ``"joint"``, ``"velocity"``) an algorithm that
+    #: steps on a model of its constraints (``needs_nodes``) puts in that model (from
+    #: ``NodeValues``' ``torque_limits``, ``joint_limits``, ``speed_limits``); the config loader
+    #: refuses a robot with another kind. Algorithms that compare violations (Deb's rules)
+    #: honour every kind, whatever this says.
+    modelled_limits: ClassVar[frozenset[str]] = frozenset({"torque", "joint"})
     #: Whether the algorithm draws nothing at random (its runs do not depend on the seed).
     deterministic: ClassVar[bool] = False
     #: The pair of objectives the algorithm can search (``config.objectives``), or None for

@@ -17,7 +17,7 @@ from search.algorithms.base import COMMON_KEYS
 from search.dynamics.measures import OBJECTIVES
 from search.trajectories.registry import FAMILIES
 from search.config.convert import _type_name
-from search.config.schema import (AlgorithmConfig, ExperimentConfig, FamilyConfig, OperatorConfig, RunConfig, own_keys)
+from search.config.schema import (AlgorithmConfig, ExperimentConfig, FamilyConfig, OperatorConfig, RobotConfig, RunConfig, UrdfRobotConfig, own_keys)
 
 #: The registry of each section whose entries ``search keys`` lists, and the section's class.
 _REGISTRIES = {"algorithm": (ALGORITHMS, AlgorithmConfig), "family": (FAMILIES, FamilyConfig)}
@@ -89,6 +89,8 @@ def describe_keys() -> str:
             out.append(row)
             if dataclasses.is_dataclass(hint):
                 nested.append((hint, path))
+                if hint is RobotConfig:          # the other layout of robot: a URDF file's
+                    nested.append((UrdfRobotConfig, path))
         if not prefix:
             out.extend(["", "The objectives a config may name (`objectives`; * may come first):",
                         "", *(f"* `{name}`{'*' if o.energy else ''}: {o.description}, in "

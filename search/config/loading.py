@@ -23,17 +23,38 @@ from search.algorithms.base import COMMON_KEYS
 from search.dynamics.arm import MAX_JOINTS
 from search.trajectories.registry import FAMILIES
 from search.dynamics.measures import DEFAULT_OBJECTIVES, OBJECTIVES
-from search.dynamics.arm import Arm
 from search.trajectories.checks import FamilyCheck
 from search.trajectories.protocol import family_bounds
 from search.config.convert import _build, _dotted_problem, set_key
 from search.config.errors import ConfigError, _describe, _unknown
-from search.config.schema import (DT_RANGE, MAX_POSTURE_DEG, MIN_BLEND_STEPS, OPERATORS, AlgorithmConfig, FamilyConfig, RobotConfig, RunConfig, _name, own_keys, robot_model)
+from search.config.schema import (DT_RANGE, MAX_POSTURE_DEG, MIN_BLEND_STEPS, OPERATORS, PLANAR_ONLY_KEYS, AlgorithmConfig, FamilyConfig, RobotConfig, RunConfig, UrdfRobotConfig, _name, own_keys, robot_model)
 from search.config.source import _key_lines, _line_of, _read_yaml
 
 
 def _under(key: str, ancestor: str) -> bool:
     return key == ancestor or key.startswith((ancestor + ".", ancestor + "["))
+
+
+def _resolve_urdf(robot: dict, folder: Path) -> None:
+    """A robot's ``urdf`` path made absolute, relative to ``folder`` (the folder of the file that
+    names it), so that the run's saved config still finds it; a value that is not a string is
+    left for its type check."""
+    urdf = robot.get("urdf")
+    if isinstance(urdf, str) and urdf.strip():
+        robot["urdf"] = str(Path(urdf).expanduser() if Path(urdf).expanduser().is_absolute()
+                            else (folder / urdf).resolve())
+
+
+def _refuse_planar_keys(robot: Any, fail: typing.Callable[..., ConfigError],
+                        prefix: str = "robot.") -> None:
+    """A planar arm's key beside ``urdf`` is a config meaning two robots: refused, naming it."""
+    if not isinstance(robot, dict) or "urdf" not in robot:
+        return
+    for key in PLANAR_ONLY_KEYS:
+        if key in robot:
+            raise fail(f"{prefix}{key}", f"is a planar arm's key, but {prefix}urdf names a URDF "
+                                         f"file, which gives the links: remove {key} (or "
+                                         f"{prefix}urdf for a planar arm)")
 
 
 class _Origins:
@@ -81,6 +102,7 @@ class _Origins:
                               f"got {_describe(robot_data)}")
         data["robot"] = robot_data
         self.robot_file = (robot_path, _key_lines(robot_node))
+        _resolve_urdf(robot_data, robot_path.parent)
 
     def replace_alternative(self, data: dict, key: str) -> None:
         """After an override of ``key``, drop the file's value of the key the family pairs
@@ -156,6 +178,9 @@ def load_config(path: str | Path, overrides: typing.Sequence[tuple[str, Any]] = 
         overrides = list(_applicable(shared, data, overrides)) + list(overrides)
     origins.apply(data, overrides, seed)
     origins.inline_robot(data)
+    if isinstance(data.get("robot"), dict) and origins.robot_file is None:
+        _resolve_urdf(data["robot"], path.parent)
+    _refuse_planar_keys(data.get("robot"), fail)
     data.setdefault("name", path.stem)
     _refuse_foreign_keys(data, fail)
     config = _build(RunConfig, data, "", fail)
@@ -279,17 +304,33 @@ def _check_applicable(config: RunConfig, data: dict,
             raise fail(f"{section}.{key}", f"does not apply to {user}{hint}; remove it")
 
 
+def _check_urdf_robot(robot: UrdfRobotConfig, fail: typing.Callable[..., ConfigError],
+                      prefix: str = "robot.") -> None:
+    """The URDF file loads into a chain (or the loader's one line, on ``robot.urdf``)."""
+    from search.dynamics.urdf import UrdfError
+    try:
+        robot_model(robot)
+    except UrdfError as error:
+        raise fail(f"{prefix}urdf", str(error)) from None
+    except ImportError as error:
+        raise fail(f"{prefix}urdf", str(error)) from None
+
+
 def _check_robot(robot: RobotConfig, fail: typing.Callable[..., ConfigError],
                  prefix: str = "robot.") -> None:
     """1 to 6 links, one value per link in every per-link key, joint limits low < high; link
-    inertias m l^2 (and the arm's reach) finite, positive doubles."""
+    inertias m l^2 (and the arm's reach) finite, positive doubles. A URDF robot: its file."""
+    if isinstance(robot, UrdfRobotConfig):
+        _check_urdf_robot(robot, fail, prefix)
+        return
     n_joints = len(robot.masses)
     if not 1 <= n_joints <= MAX_JOINTS:
         raise fail(f"{prefix}masses", f"has {n_joints} values: an arm has 1 to {MAX_JOINTS} "
                                       f"links")
     if len(robot.lengths) != n_joints:
         raise fail(f"{prefix}lengths", f"has {len(robot.lengths)} values for {n_joints} masses")
-    for key in ("com_offsets", "inertias", "joint_limits_deg", "torque_limits"):
+    for key in ("com_offsets", "inertias", "joint_limits_deg", "torque_limits",
+                "velocity_limits"):
         values = getattr(robot, key)
         if values is not None and len(values) != n_joints:
             raise fail(f"{prefix}{key}", f"has {len(values)} values for {n_joints} links, one per "
@@ -340,6 +381,8 @@ def _check_consistency(config: RunConfig, data: dict,
             raise fail(f"algorithm.{key}.name", _unknown(operator.name, names, key))
     entry = ALGORITHMS[algorithm.name]
     entry.validate(algorithm, fail)
+    if config.job == "search":
+        _check_modelled_limits(config, entry, fail)
     if entry.objectives is not None and tuple(config.objectives) != tuple(entry.objectives):
         raise fail("objectives", f"{algorithm.name} searches the objectives "
                                  f"{list(entry.objectives)} only (it linearises their "
@@ -347,15 +390,35 @@ def _check_consistency(config: RunConfig, data: dict,
     return config
 
 
+def _check_modelled_limits(config: RunConfig, entry, fail: typing.Callable[..., ConfigError]
+                           ) -> None:
+    """An algorithm that steps on a model of its constraints (``needs_nodes``: slp's linear
+    programs) honours only the kinds of limit it models (``Algorithm.modelled_limits``): a
+    robot with another kind is refused rather than searched as if it had none."""
+    if not entry.needs_nodes:
+        return
+    arm = config.robot_model()
+    urdf = isinstance(config.robot, UrdfRobotConfig)
+    limits = arm.velocity_limits
+    if "velocity" not in entry.modelled_limits and limits is not None and any(
+            math.isfinite(v) for v in limits):
+        raise fail("robot.velocity_limits",
+                   f"{entry.name} does not model velocity limits yet: "
+                   + ("set robot.velocity_limits: false to search without the file's, or "
+                      if urdf else "remove them, or ")
+                   + "choose another algorithm (every other one honours them)")
+
+
 def _check_postures(config: RunConfig, data: dict,
                     fail: typing.Callable[..., ConfigError]) -> RunConfig:
     """One angle per joint in the task, the Table 1 midpoint (another arm's: the middle of the
     straight line) and the torque limit."""
-    n_joints = len(config.robot.masses)
+    n_joints = config.n_joints
+    robot_key = "robot.urdf" if isinstance(config.robot, UrdfRobotConfig) else "robot.masses"
     for key in ("start_deg", "end_deg"):
         got = len(getattr(config.task, key))
         if got != n_joints and not _written(data, f"task.{key}"):
-            raise fail("robot.masses", f"a {n_joints}-link arm, but task.{key} is the paper's "
+            raise fail(robot_key, f"a {n_joints}-link arm, but task.{key} is the paper's "
                                        f"default, {got} angles: give task.start_deg and "
                                        f"task.end_deg {n_joints} angles each")
         if got != n_joints:
@@ -395,7 +458,8 @@ def _check_objectives(config: RunConfig, fail: typing.Callable[..., ConfigError]
 
 def _check_task(config: RunConfig, fail: typing.Callable[..., ConfigError]) -> None:
     """Finite postures within the joint limits, a motion, a time step doubles keep."""
-    task, limits = config.task, config.robot.joint_limits_deg
+    task = config.task
+    limits, source, hint = _posture_limits_deg(config)
     for key in ("start_deg", "end_deg"):
         for index, angle in enumerate(getattr(task, key)):
             if not math.isfinite(angle):
@@ -407,15 +471,31 @@ def _check_task(config: RunConfig, fail: typing.Callable[..., ConfigError]) -> N
             if limits is not None and not limits[index][0] <= angle <= limits[index][1]:
                 low, high = limits[index]
                 raise fail(f"task.{key}[{index}]", f"{angle:g} deg is outside "
-                                                   f"robot.joint_limits_deg[{index}] = [{low:g}, "
-                                                   f"{high:g}]: no trajectory of this task is "
-                                                   f"feasible")
+                                                   f"{source(index)} = [{low:g}, "
+                                                   f"{high:g}] deg: no trajectory of this task is "
+                                                   f"feasible{hint}")
     if tuple(task.start_deg) == tuple(task.end_deg):
         raise fail("task.end_deg", "equals task.start_deg: the arm would not move")
     dt = task.duration / task.steps
     if not DT_RANGE[0] <= dt <= DT_RANGE[1]:
         raise fail("task.duration", f"{task.duration} s over {task.steps} steps gives a time "
                    f"step of {dt:.3g} s, outside [{DT_RANGE[0]:g}, {DT_RANGE[1]:g}] s")
+
+
+def _posture_limits_deg(config: RunConfig):
+    """The joint limits the task's postures must respect, in degrees, (J, 2) or None; a
+    function naming joint i's limits for a message (the key, or the URDF file's joint); a hint
+    to end that message with."""
+    robot = config.robot
+    if not isinstance(robot, UrdfRobotConfig):
+        return (robot.joint_limits_deg, lambda index: f"robot.joint_limits_deg[{index}]", "")
+    arm = config.robot_model()
+    if arm.joint_limits is None:
+        return None, None, ""
+    names = arm.joint_names or tuple(f"joint {i + 1}" for i in range(arm.n_joints))
+    limits = tuple((math.degrees(low), math.degrees(high)) for low, high in arm.joint_limits)
+    return (limits, lambda index: f"the limits of joint {index + 1} ({names[index]}) in "
+                                  f"robot.urdf", " (robot.joint_limits: false ignores them)")
 
 
 def _check_family_section(config: RunConfig, data: dict,
@@ -491,14 +571,18 @@ def _read_mapping(path: Path, expected: str
     return data, fail
 
 
-def load_robot(path: str | Path) -> Arm:
-    """A robot YAML (the ``robot`` keys), validated as a run config's robot is.
+def load_robot(path: str | Path):
+    """A robot YAML (the ``robot`` keys), validated as a run config's robot is: an
+    :class:`Arm`, or a ``SpatialArm`` for one naming a ``urdf`` file (relative to the YAML's
+    folder).
 
     Raises:
         ConfigError: naming the file, the key and the line.
     """
-    data, fail = _read_mapping(Path(path), "a mapping with masses and lengths")
-    robot = _build(RobotConfig, data, "", fail)
+    data, fail = _read_mapping(Path(path), "a mapping with masses and lengths, or urdf")
+    _resolve_urdf(data, Path(path).parent)
+    _refuse_planar_keys(data, fail, prefix="")
+    robot = _build(RobotConfig.layout(data), data, "", fail)
     _check_robot(robot, fail, prefix="")
     return robot_model(robot)
 

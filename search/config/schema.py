@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import os
 import typing
 from dataclasses import dataclass
 from typing import Any
@@ -25,6 +26,9 @@ from search.dynamics.measures import DEFAULT_OBJECTIVES, OBJECTIVES
 from search.dynamics.arm import Arm
 from search.dynamics.task import MAX_POSTURE_DEG, MIN_BLEND_STEPS, Task  # noqa: F401 (the config's limits)
 from search.config.errors import _describe, _unknown
+
+if typing.TYPE_CHECKING:
+    from search.dynamics.spatial import SpatialArm
 from search.dynamics.keys import at_least, interval, key, non_negative, positive, probability
 
 
@@ -154,6 +158,56 @@ class RobotConfig:
     torque_limits: tuple[float, ...] | None = _doc(
         "per-joint limits on abs(Gamma_i) in Nm, a constraint (with algorithm.torque_limit too, "
         "the tighter applies); null: none", _positive, default=None)
+    velocity_limits: tuple[float, ...] | None = _doc(
+        "per-joint limits on abs(dtheta_i/dt) in rad/s, a constraint checked at every sample of "
+        "the task's grid; null: none", _positive, default=None)
+
+    @classmethod
+    def layout(cls, data: dict) -> type:
+        """The section class of a ``robot`` mapping: :class:`UrdfRobotConfig` when it names a
+        ``urdf`` file, else the planar arm's."""
+        return UrdfRobotConfig if isinstance(data, dict) and "urdf" in data else cls
+
+
+def _gravity_vector(value: tuple[float, float, float]) -> str | None:
+    return None if all(math.isfinite(g) for g in value) else "must be finite"
+
+
+@dataclass(frozen=True)
+class UrdfRobotConfig:
+    """Or the arm from a URDF file (robot.urdf, no planar key beside it), 1 to 7 joints in 3-D.
+
+    The serial chain of revolute joints from base_link to tip_link, with the file's masses,
+    inertias and limits (see search.dynamics.urdf)."""
+
+    urdf: str = _doc("the URDF file, relative to the file that names it (the config or the "
+                     "robot YAML); a run's saved config holds its absolute path. Needs "
+                     "pinocchio: pip install -e '.[urdf]'")
+    base_link: str | None = _doc("the link fixed to the world, whose frame is the base's "
+                                 "(gravity is given in it); null: the file's root link",
+                                 default=None)
+    tip_link: str | None = _doc("the last link of the chain, whose frame's origin is the tip "
+                                "(where the payload sits); null: the one leaf below a moving "
+                                "joint (a tree that branches needs it)", default=None)
+    gravity: tuple[float, float, float] = _doc(
+        "the gravitational acceleration [gx, gy, gz] in m/s^2 in the base link's frame; "
+        "[0, 0, 0]: none", _gravity_vector, default=(0.0, 0.0, -9.81))
+    payload_mass: float = _doc("a point mass in kg rigidly held at the tip frame's origin",
+                               _non_negative, default=0.0)
+    payload_inertia: float = _doc("the payload's inertia in kg m^2, isotropic about the tip",
+                                  _non_negative, default=0.0)
+    joint_limits: bool = _doc("the file's position limits as constraints (and the task's "
+                              "postures checked against them); false: none", default=True)
+    velocity_limits: bool = _doc("the file's velocity limits as constraints, abs(dq_i/dt) <= "
+                                 "v_max_i at every sample; false: none", default=True)
+    torque_limits: bool = _doc("the file's effort limits as constraints, abs(Gamma_i) <= "
+                               "tau_max_i (with algorithm.torque_limit too, the tighter "
+                               "applies); false: none", default=True)
+    name: str | None = _doc("a label for reports; null: the file's robot name", default=None)
+
+
+#: The keys of a planar ``robot`` that a URDF robot takes from its file instead.
+PLANAR_ONLY_KEYS = ("masses", "lengths", "com_offsets", "inertias", "joint_limits_deg")
 
 
 @dataclass(frozen=True)
@@ -326,7 +380,9 @@ class RunConfig:
         "minimised, then the other axis of a front (any other objective); the single-objective "
         "algorithms minimise the first", _objectives_problem,
         default=DEFAULT_OBJECTIVES)
-    robot: RobotConfig = _doc("the arm, inline or as a path to a robot YAML",
+    robot: RobotConfig = _doc("the arm, inline or as a path to a robot YAML: a planar arm "
+                              "(robot.masses, robot.lengths, ...) or one from a URDF file "
+                              "(robot.urdf, ...)",
                               default=RobotConfig(masses=(0.1, 0.1, 0.05),
                                                   lengths=(0.08, 0.07, 0.03), name="paper"))
     task: TaskConfig = _doc("the manoeuvre", default=TaskConfig())
@@ -338,8 +394,13 @@ class RunConfig:
     plots: bool = _doc("draw figures at the end of the run", default=True)
 
     # Derived views for the core, in SI units.
-    def robot_model(self) -> Arm:
+    def robot_model(self) -> "Arm | SpatialArm":
         return robot_model(self.robot)
+
+    @property
+    def n_joints(self) -> int:
+        """The robot's number of joints J (a URDF robot's: its chain's)."""
+        return robot_joints(self.robot)
 
     def task_model(self) -> Task:
         return Task(start=tuple(np.radians(self.task.start_deg)),
@@ -357,8 +418,24 @@ class RunConfig:
         return family
 
 
-def robot_model(robot: RobotConfig) -> Arm:
-    """The :class:`Arm` a validated robot config describes, in SI units (limits in rad)."""
+def robot_joints(robot: "RobotConfig | UrdfRobotConfig") -> int:
+    """The number of joints of a robot config (a URDF robot's file is read, once)."""
+    if isinstance(robot, UrdfRobotConfig):
+        return robot_model(robot).n_joints
+    return len(robot.masses)
+
+
+def robot_model(robot: "RobotConfig | UrdfRobotConfig") -> "Arm | SpatialArm":
+    """The arm a validated robot config describes, in SI units (limits in rad): an
+    :class:`Arm`, or for a URDF robot a :class:`search.dynamics.spatial.SpatialArm` (its file
+    read once per config and kept).
+
+    Raises:
+        search.dynamics.urdf.UrdfError: a URDF file that is not a usable chain.
+        ImportError: a URDF robot without pinocchio installed.
+    """
+    if isinstance(robot, UrdfRobotConfig):
+        return _urdf_model(robot, *_file_stamp(robot.urdf))
     limits = None
     if robot.joint_limits_deg is not None:
         limits = tuple((math.radians(low), math.radians(high))
@@ -366,7 +443,30 @@ def robot_model(robot: RobotConfig) -> Arm:
     return Arm(masses=robot.masses, lengths=robot.lengths, name=robot.name,
                  com_offsets=robot.com_offsets, inertias=robot.inertias,
                  payload_mass=robot.payload_mass, payload_inertia=robot.payload_inertia,
-                 gravity=robot.gravity, joint_limits=limits, torque_limits=robot.torque_limits)
+                 gravity=robot.gravity, joint_limits=limits, torque_limits=robot.torque_limits,
+                 velocity_limits=robot.velocity_limits)
+
+
+def _file_stamp(path: str) -> tuple[int, int]:
+    """(size, mtime in ns) of a file, (-1, -1) if it cannot be read: a URDF edited during a
+    session is read again."""
+    try:
+        stat = os.stat(path)
+    except OSError:
+        return -1, -1
+    return stat.st_size, stat.st_mtime_ns
+
+
+@functools.lru_cache(maxsize=32)
+def _urdf_model(robot: UrdfRobotConfig, size: int, mtime: int) -> "SpatialArm":
+    """The SpatialArm of a URDF robot config, its limits switched on or off as it says."""
+    from search.dynamics.urdf import load_urdf
+    arm = load_urdf(robot.urdf, base_link=robot.base_link, tip_link=robot.tip_link,
+                    gravity=robot.gravity, payload_mass=robot.payload_mass,
+                    payload_inertia=robot.payload_inertia, name=robot.name)
+    off = {key: None for key in ("joint_limits", "velocity_limits", "torque_limits")
+           if not getattr(robot, key)}
+    return dataclasses.replace(arm, **off) if off else arm
 
 
 @dataclass(frozen=True)

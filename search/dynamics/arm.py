@@ -14,7 +14,8 @@ Conventions (the paper's, extended):
   inertia I_p (kg m^2) about the tip, rigidly attached to the last link.
 * Gravity g (m/s^2) acts along -y: g = 0 is an arm in the horizontal plane (the paper's case),
   g = 9.81 an arm in a vertical plane with +y up.
-* Optional limits: joint angles theta_i in [low_i, high_i] (rad) and |Gamma_i| <= tau_max_i (Nm).
+* Optional limits: joint angles theta_i in [low_i, high_i] (rad), speeds |thetadot_i| <= v_max_i
+  (rad/s) and |Gamma_i| <= tau_max_i (Nm).
 """
 from __future__ import annotations
 
@@ -59,6 +60,8 @@ class Arm:
         joint_limits: None, or J pairs (low_i, high_i) in rad with low_i < high_i (+-inf allowed).
         torque_limits: None, or J values tau_max_i in Nm, each > 0 (inf allowed).
         name: a label for reports.
+        velocity_limits: None, or J values v_max_i in rad/s on |thetadot_i|, each > 0 (inf
+            allowed).
 
     After construction every field holds plain floats, defaults resolved: two arms with the same
     physics compare equal whether the defaults were given or spelled out.
@@ -74,6 +77,7 @@ class Arm:
     joint_limits: tuple[tuple[float, float], ...] | None = None
     torque_limits: tuple[float, ...] | None = None
     name: str = "arm"
+    velocity_limits: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         try:
@@ -135,9 +139,22 @@ class Arm:
                                  f"{n_joints} links")
             if not all(v > 0 for v in torque_limits):  # also refuses NaN
                 raise ValueError(f"torque_limits must be > 0 (Nm), got {torque_limits}")
+        velocity_limits = None
+        if self.velocity_limits is not None:
+            try:
+                velocity_limits = tuple(float(v) for v in self.velocity_limits)
+            except (TypeError, ValueError):
+                raise ValueError(f"velocity_limits must be {n_joints} numbers (rad/s), "
+                                 f"got {self.velocity_limits!r}") from None
+            if len(velocity_limits) != n_joints:
+                raise ValueError(f"velocity_limits has {len(velocity_limits)} values for "
+                                 f"{n_joints} links")
+            if not all(v > 0 for v in velocity_limits):  # also refuses NaN
+                raise ValueError(f"velocity_limits must be > 0 (rad/s), got {velocity_limits}")
         for field, value in (("lengths", lengths), ("masses", masses),
                              ("com_offsets", com_offsets), ("inertias", inertias),
                              ("joint_limits", joint_limits), ("torque_limits", torque_limits),
+                             ("velocity_limits", velocity_limits),
                              *scalars.items()):
             object.__setattr__(self, field, value)
         object.__setattr__(self, "name", str(self.name))
@@ -146,6 +163,16 @@ class Arm:
     def n_joints(self) -> int:
         """Number of links and joints, J."""
         return len(self.lengths)
+
+    @property
+    def has_gravity(self) -> bool:
+        """Whether gravity acts (g > 0): what code that serves planar and spatial arms asks."""
+        return self.gravity != 0
+
+    @property
+    def gravity_magnitude(self) -> float:
+        """|g| in m/s^2."""
+        return self.gravity
 
     @classmethod
     def paper(cls) -> "Arm":

@@ -187,6 +187,19 @@ def _bound_text(config, bound) -> str:
 
 def _arm_text(config) -> str:
     robot = config.robot
+    if hasattr(robot, "urdf"):      # a URDF robot: what the file gave
+        arm = config.robot_model()
+        parts = [f"{markdown_text(arm.name)}, {arm.n_joints} joints "
+                 f"(URDF {markdown_text(Path(robot.urdf).name)})"]
+        parts.append(f"gravity {_g(arm.gravity_magnitude)} m/s²" if arm.has_gravity
+                     else "no gravity")
+        if arm.payload_mass:
+            parts.append(f"payload {_g(arm.payload_mass)} kg")
+        kinds = [kind for kind, limits in (("joint", arm.joint_limits),
+                                           ("velocity", arm.velocity_limits),
+                                           ("torque", arm.torque_limits)) if limits is not None]
+        parts.append(f"{', '.join(kinds)} limits from the file" if kinds else "no limits")
+        return "; ".join(parts)
     parts = [f"{markdown_text(robot.name)}, {len(robot.masses)} links"]
     parts.append(f"gravity {_g(robot.gravity)} m/s² (vertical plane)" if robot.gravity
                  else "horizontal plane")
@@ -204,7 +217,7 @@ def _run_sections(run: Run) -> list[str]:
     bound, reference = run.bound, run.reference
     budget = ALGORITHMS[algorithm.name].budget_text(algorithm)
     limits = run.torque_limits
-    n_joints = len(config.robot.masses)
+    n_joints = config.n_joints
     lines = [f"# Run {markdown_code(config.name)}", "",
              *_table(["setting", "value"], [
                  ["arm", _arm_text(config)],

@@ -65,7 +65,7 @@ def _sizes(config: RunConfig, largest: bool = True) -> _Sizes:
     """The sizes of a search; ``largest``: CMA-ES's generations as large as IPOP's restarts
     make them within the budget (for memory), else its first (for time: what a run shows
     progress after)."""
-    n_joints = len(config.robot.masses)
+    n_joints = config.n_joints
     family = build_family(config)          # a small dataclass, whatever its size
     size, key = ALGORITHMS[config.algorithm.name].generation_size(config.algorithm, largest)
     return _Sizes(size, key, family.n_genes(n_joints), n_joints, config.task.steps + 1,
