@@ -91,8 +91,12 @@ def _constraints_text(run: Run) -> str:
     parts = []
     if run.torque_limits is not None:
         parts.append("torque limits " + ", ".join(f"{v:.3g}" for v in run.torque_limits) + " Nm")
-    if run.config.robot.joint_limits_deg is not None:
+    robot = run.config.robot_model()
+    if robot.joint_limits is not None:
         parts.append("joint limits")
+    if robot.velocity_limits is not None:
+        parts.append("velocity limits " + ", ".join(f"{v:.3g}" for v in robot.velocity_limits)
+                     + " rad/s")
     return " and ".join(parts)
 
 

@@ -13,6 +13,9 @@ apply Deb's rules to the pair (``search.algorithms.constraints``). The constrain
   ``torque_limits`` and the run's ``torque_limit`` where both are given;
 * joint limits (the robot's ``joint_limits``): low_i <= theta_i <= high_i at every sample of the
   task's grid (of the finer grid, for a re-evaluation with ``refine``);
+* velocity limits (the robot's ``velocity_limits``): |thetadot_i| <= v_max_i at the same samples:
+  the forward differences (theta_{k+1} - theta_k) / dt, k = 0..N-1, of the via-point families,
+  the exact speeds of the analytic ones;
 * non-finite torques.
 """
 from __future__ import annotations
@@ -48,8 +51,9 @@ class Objectives:
             each, as computed (whatever the objectives).
         violation: how far each genome is from feasible, shape (P,): the torque-limit excess
             sum_i max(0, peak_i - limit_i) in Nm plus the joint-limit excess
-            sum_i max(0, max_t theta_i - high_i) + max(0, low_i - min_t theta_i) in rad; 0 where
-            feasible, infinite where the evaluation is not finite.
+            sum_i max(0, max_t theta_i - high_i) + max(0, low_i - min_t theta_i) in rad plus
+            the velocity-limit excess sum_i max(0, max_t |thetadot_i| - v_max_i) in rad/s; 0
+            where feasible, infinite where the evaluation is not finite.
         measures: every measure (absolute and positive work, squared torque, peak torque), (P, J)
             each, when the objectives need more than W and the peaks; else None.
         names: the two objectives (keys of ``search.dynamics.measures.OBJECTIVES``): ``first``
@@ -123,6 +127,9 @@ class NodeValues:
         torque_limits: the problem's per-joint limits on |Gamma_i| in Nm, (J,) (inf: none), or
             None.
         joint_limits: the robot's (low, high) angle of each joint in rad, (J, 2), or None.
+        speed: thetadot_i in rad/s at the same nodes, shape (P, S, J) (the via-point families':
+            the forward differences the torques use).
+        speed_limits: the robot's limits on |thetadot_i| in rad/s, (J,) (inf: none), or None.
     """
 
     power: np.ndarray
@@ -131,6 +138,8 @@ class NodeValues:
     weights: np.ndarray
     torque_limits: np.ndarray | None = None
     joint_limits: np.ndarray | None = None
+    speed: np.ndarray | None = None
+    speed_limits: np.ndarray | None = None
 
 
 def _read_only(values: np.ndarray) -> np.ndarray:
@@ -195,6 +204,17 @@ class Problem:
         return _limits(self.torque_limit, self.robot.torque_limits)
 
     @property
+    def velocity_limits(self) -> np.ndarray | None:
+        """The robot's limits on |thetadot_i| in rad/s, shape (J,) (inf: none), or None."""
+        limits = getattr(self.robot, "velocity_limits", None)
+        return None if limits is None else np.array(limits, dtype=float)
+
+    @property
+    def _samples_checked(self) -> bool:
+        """Whether a constraint is checked on the angles or speeds at the grid's samples."""
+        return self.robot.joint_limits is not None or self.velocity_limits is not None
+
+    @property
     def needs_measures(self) -> bool:
         """Whether an objective needs more than absolute work and peak torques."""
         return not set(self.objectives) <= _BASIC
@@ -249,16 +269,18 @@ class Problem:
                 q, qd, qdd = self.family.states(genomes, times, self.task)
                 torque = torques(q, qd, qdd, self.robot)
                 weights = np.broadcast_to(weights, q.shape[:2])
-                power, angle = torque * qd, q
+                power, angle, speed = torque * qd, q, qd
             else:
                 history = torque_history(self.trajectories(genomes), self.task.dt, self.robot)
                 power, torque, angle = history["power"], history["torque"], history["q"]
+                speed = history["qd"]
                 weights = np.full(angle.shape[:2], self.task.dt)
         joint_limits = self.robot.joint_limits
         return NodeValues(power=power, torque=torque, angle=angle, weights=weights,
                           torque_limits=self.torque_limits,
                           joint_limits=None if joint_limits is None else
-                          np.array(joint_limits, dtype=float))
+                          np.array(joint_limits, dtype=float),
+                          speed=speed, speed_limits=self.velocity_limits)
 
     def evaluate(self, genomes: np.ndarray, refine: int = 1) -> Objectives:
         """Objectives of a whole generation in one vectorized call.
@@ -296,11 +318,11 @@ class Problem:
                 else:
                     result = evaluate_on_grid(self.family, genomes, self.task, self.robot,
                                               factor=refine)
-                if self.robot.joint_limits is not None:
+                if self._samples_checked:
                     joint_excess = self._joint_excess_of(genomes, task)
             elif (isinstance(self.family, KnotFamily) and numba_available()
                     and closed_form_applies(self.robot)
-                    and not self.needs_measures and self.robot.joint_limits is None):
+                    and not self.needs_measures and not self._samples_checked):
                 # The angles are generated inside the kernel from the knots, sample by sample
                 # (the same bits as the family's numpy generator): nothing (P, N) sized exists.
                 knot_times, knot_values, blend = self.family.knots(genomes, task)
@@ -318,21 +340,41 @@ class Problem:
         return Objectives(evaluation=result, violation=violation, measures=every,
                           names=self.objectives)
 
-    def _joint_excess(self, q: np.ndarray) -> np.ndarray:
-        """sum_i max(0, max_t theta_i - high_i) + max(0, low_i - min_t theta_i) in rad, shape
-        (P,), of angles q (P, S, J); inf where an angle is NaN."""
-        low, high = np.array(self.robot.joint_limits, dtype=float).T
+    def _joint_excess(self, q: np.ndarray, qd: np.ndarray | None = None,
+                      dt: float | None = None) -> np.ndarray:
+        """The excess over the robot's limits at the samples, shape (P,): over its joint limits
+        sum_i max(0, max_t theta_i - high_i) + max(0, low_i - min_t theta_i) in rad, of angles
+        q (P, S, J), plus over its velocity limits sum_i max(0, max_t |thetadot_i| - v_max_i)
+        in rad/s, of the speeds qd (P, S', J) or, without them, of the forward differences
+        (q_{k+1} - q_k) / dt; inf where a value is NaN."""
+        excess = np.zeros(q.shape[0])
         with np.errstate(invalid="ignore"):
-            excess = (np.maximum(q.max(axis=1) - high, 0.0)
-                      + np.maximum(low - q.min(axis=1), 0.0)).sum(axis=1)
+            if self.robot.joint_limits is not None:
+                low, high = np.array(self.robot.joint_limits, dtype=float).T
+                excess = excess + (np.maximum(q.max(axis=1) - high, 0.0)
+                                   + np.maximum(low - q.min(axis=1), 0.0)).sum(axis=1)
+            limits = self.velocity_limits
+            if limits is not None:
+                if qd is None:
+                    qd = np.diff(q, axis=1) / dt
+                fastest = np.abs(qd).max(axis=1) if qd.shape[1] else np.zeros(q.shape[::2])
+                excess = excess + np.maximum(fastest - limits, 0.0).sum(axis=1)
         return np.where(np.isnan(excess), np.inf, excess)
 
     def _joint_excess_of(self, genomes: np.ndarray, task: Task) -> np.ndarray:
-        """:meth:`_joint_excess` of the family's angles on ``task``'s grid, in chunks."""
+        """:meth:`_joint_excess` of the family's angles (and, for velocity limits, exact speeds:
+        an analytic family's) on ``task``'s grid, in chunks."""
         step = max(1, CHUNK_SAMPLES // (task.steps + 1))
-        return np.concatenate([self._joint_excess(self.family.trajectories(
-            genomes[start:start + step], task)) for start in range(0, genomes.shape[0], step)]
-            or [np.empty(0)])
+        parts = []
+        for start in range(0, genomes.shape[0], step):
+            block = genomes[start:start + step]
+            if self.velocity_limits is not None and self.analytic:
+                q, qd, _ = self.family.states(block, task.times, task)
+                parts.append(self._joint_excess(q, qd))
+            else:
+                parts.append(self._joint_excess(self.family.trajectories(block, task),
+                                                dt=task.dt))
+        return np.concatenate(parts or [np.empty(0)])
 
     def _generated(self, genomes: np.ndarray, task: Task
                    ) -> tuple[Evaluation, Measures | None, np.ndarray | None]:
@@ -350,8 +392,8 @@ class Problem:
                 parts.append(measures(q, task.dt, self.robot, threads=self.threads))
             else:
                 parts.append(evaluate(q, task.dt, self.robot, threads=self.threads))
-            if self.robot.joint_limits is not None:
-                excess.append(self._joint_excess(q))
+            if self._samples_checked:
+                excess.append(self._joint_excess(q, dt=task.dt))
         joint_excess = np.concatenate(excess) if excess else None
         if self.needs_measures:
             every = _concatenate_measures(parts, task.n_joints)

@@ -161,7 +161,7 @@ def front_choices(front: np.ndarray) -> dict[str, int]:
 def torque_limits(config: RunConfig) -> tuple[float, ...] | None:
     """The per-joint torque limits (Nm) a run's solutions respect: the tighter of the robot's
     and the algorithm's (a Table 1 run has the robot's only); None without any."""
-    limits = [config.robot.torque_limits]
+    limits = [config.robot_model().torque_limits]
     if config.job != "table1":
         limits.append(config.algorithm.torque_limit)
     given = [np.asarray(limit, dtype=float) for limit in limits if limit is not None]
@@ -170,9 +170,11 @@ def torque_limits(config: RunConfig) -> tuple[float, ...] | None:
 
 def constrained(config: RunConfig) -> bool:
     """Whether a search config asks for constraints: a torque limit (the algorithm's or the
-    robot's) or the robot's joint limits."""
+    robot's) or the robot's joint or velocity limits."""
+    robot = config.robot_model()
     return config.job != "table1" and (torque_limits(config) is not None
-                                       or config.robot.joint_limits_deg is not None)
+                                       or robot.joint_limits is not None
+                                       or robot.velocity_limits is not None)
 
 
 def _finite_or_none(value: float | None) -> float | None:
