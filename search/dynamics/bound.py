@@ -75,7 +75,8 @@ class BoundNotApplicable(ValueError):
 
 def not_applicable_reason(arm: Arm) -> str | None:
     """Why the bound d^2 / T^2 does not hold for ``arm`` (an arm with gravity), or None."""
-    gravity = float(arm.gravity)
+    # a spatial arm's gravity is a vector (search.dynamics.spatial.SpatialArm.gravity_magnitude)
+    gravity = float(getattr(arm, "gravity_magnitude", arm.gravity))
     if gravity == 0.0:
         return None
     return (f"no bound d^2/T^2 on W in the vertical plane: it holds for an arm in the horizontal "
@@ -329,7 +330,8 @@ def geodesic_distance(mass_matrix: MassMatrix, start, end, segments: int = 16,
 def robot_mass_matrix(arm: Arm) -> MassMatrix:
     """A(q) of ``arm``: the closed form (:func:`search.dynamics.inverse.mass_matrix`) for the
     paper's model, recursive Newton-Euler (:func:`search.dynamics.rne.mass_matrix`) for any other
-    arm."""
+    arm, a :class:`search.dynamics.spatial.SpatialArm` included (it goes to
+    :func:`search.dynamics.spatial.mass_matrix`)."""
     if inverse.closed_form_applies(arm):
         return lambda q: inverse.mass_matrix(q, arm)
     return lambda q: rne.mass_matrix(q, arm)

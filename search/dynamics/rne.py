@@ -20,6 +20,10 @@ acceleration al_i = qdd_1 + ... + qdd_i:
 The joint torque is Gamma_i = n_i. R(theta) is the rotation by theta; only the relative angles
 enter, except theta_1 with gravity.
 
+A :class:`search.dynamics.spatial.SpatialArm` handed to :func:`inverse_dynamics`,
+:func:`mass_matrix`, :func:`kinetic_energy` or :func:`potential_energy` goes to
+:mod:`search.dynamics.spatial` (so :func:`measures_rne` and :func:`evaluate_rne` take one too).
+
 Shapes: any leading shape (..., J), batch first; evaluations take (P, N + 1, J). SI units.
 """
 from __future__ import annotations
@@ -28,6 +32,7 @@ import dataclasses
 
 import numpy as np
 
+from search.dynamics import spatial
 from search.dynamics.arm import Arm
 from search.dynamics.evaluation import Evaluation, finite_differences, trajectory_batch
 from search.dynamics.measures import Measures, energy_measures
@@ -58,6 +63,8 @@ def inverse_dynamics(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, arm: Arm) -
     Returns:
         Gamma in Nm, shape (..., J): the torque each joint's drive applies to its outer link.
     """
+    if isinstance(arm, spatial.SpatialArm):
+        return spatial.inverse_dynamics(q, qd, qdd, arm)
     q, qd, qdd = _states(arm, q, qd, qdd)
     lengths, masses, coms, inertias = arm.link_parameters()
     n_joints = arm.n_joints
@@ -107,6 +114,8 @@ def mass_matrix(q: np.ndarray, arm: Arm) -> np.ndarray:
     Returns:
         A in kg m^2, shape (..., J, J), symmetric.
     """
+    if isinstance(arm, spatial.SpatialArm):
+        return spatial.mass_matrix(q, arm)
     (q,) = _states(arm, q)
     still = dataclasses.replace(arm, gravity=0.0)
     unit = np.eye(arm.n_joints)
@@ -155,6 +164,8 @@ def kinetic_energy(q: np.ndarray, qd: np.ndarray, arm: Arm) -> np.ndarray:
     Returns:
         K in J, shape (...).
     """
+    if isinstance(arm, spatial.SpatialArm):
+        return spatial.kinetic_energy(q, qd, arm)
     q, qd = _states(arm, q, qd)
     _, masses, _, inertias = arm.link_parameters()
     mass = list(masses) + [arm.payload_mass]
@@ -175,6 +186,8 @@ def potential_energy(q: np.ndarray, arm: Arm) -> np.ndarray:
     Returns:
         V in J, shape (...).
     """
+    if isinstance(arm, spatial.SpatialArm):
+        return spatial.potential_energy(q, arm)
     (q,) = _states(arm, q)
     _, masses, _, _ = arm.link_parameters()
     mass = list(masses) + [arm.payload_mass]

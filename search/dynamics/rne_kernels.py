@@ -35,6 +35,12 @@ The recursion of one sample is :func:`_torques`, shared by the walker on sampled
 (:func:`_walk`), the one on exact states at quadrature nodes (:func:`evaluate_states_rne_fused`)
 and the dense family's kernel (:mod:`search.trajectories.dense`).
 
+A :class:`search.dynamics.spatial.SpatialArm` handed to :func:`measures_fused`,
+:func:`evaluate_rne_fused` or :func:`evaluate_states_rne_fused` goes to
+:mod:`search.dynamics.spatial_kernels` (the same contracts), so every caller of these (the
+evaluators of :mod:`search.dynamics.inverse` and :mod:`search.dynamics.quadrature`, the dense
+family) takes a spatial arm too.
+
 The arm's parameters are handed over as one (5, J) array (lengths, masses, centre-of-mass
 offsets, inertias, offsets times masses) and three floats (payload mass, payload inertia,
 gravity), so one compiled kernel serves every arm. The first call compiles it (about 10-20 s
@@ -44,10 +50,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from search.dynamics import closed_form_kernels
+from search.dynamics import closed_form_kernels, spatial_kernels
 from search.dynamics.arm import Arm
 from search.dynamics.evaluation import Evaluation, trajectory_batch
 from search.dynamics.measures import Measures
+from search.dynamics.spatial import SpatialArm
 
 if closed_form_kernels.numba_available():
     from numba import njit, prange
@@ -449,6 +456,8 @@ def measures_fused(q: np.ndarray, dt: float, arm: Arm, threads: int | None = Non
         ImportError: numba is not installed.
         ValueError: bad shapes or threads out of range.
     """
+    if isinstance(arm, SpatialArm):
+        return spatial_kernels.measures_fused(q, dt, arm, threads=threads)
     return Measures(*_run(q, dt, arm, threads, full=True))
 
 
@@ -461,6 +470,8 @@ def evaluate_rne_fused(q: np.ndarray, dt: float, arm: Arm, threads: int | None =
     :func:`search.dynamics.closed_form_kernels.evaluate_fused` and
     :func:`search.dynamics.inverse.evaluate_numpy` to rounding.
     """
+    if isinstance(arm, SpatialArm):
+        return spatial_kernels.evaluate_rne_fused(q, dt, arm, threads=threads)
     work, _, _, peak = _run(q, dt, arm, threads, full=False)
     return Evaluation(work=work, peak_torque=peak)
 
@@ -491,6 +502,9 @@ def evaluate_states_rne_fused(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
         ImportError: numba is not installed.
         ValueError: bad shapes or threads out of range.
     """
+    if isinstance(arm, SpatialArm):
+        return spatial_kernels.evaluate_states_rne_fused(q, qd, qdd, dt_or_weights, arm,
+                                                         threads=threads)
     _require_numba()
     q, qd, qdd = closed_form_kernels.check_states(q, qd, qdd, arm.n_joints)
     weights = closed_form_kernels.node_weights(dt_or_weights, q.shape[0], q.shape[1])

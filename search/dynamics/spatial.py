@@ -148,8 +148,8 @@ class SpatialArm:
             raise ValueError(f"masses must be a sequence of numbers, "
                              f"got {self.masses!r}") from None
         if not 1 <= n_joints <= MAX_SPATIAL_JOINTS:
-            raise ValueError(f"a spatial arm has 1 to {MAX_SPATIAL_JOINTS} joints, got "
-                             f"{n_joints} masses")
+            raise ValueError(f"masses has {n_joints} values: a spatial arm has 1 to "
+                             f"{MAX_SPATIAL_JOINTS} joints")
         masses = _array("masses", self.masses, (n_joints,))
         if masses.min() < 0:
             raise ValueError(f"masses must be >= 0 (kg), got {masses.tolist()}")
@@ -242,17 +242,10 @@ class SpatialArm:
             Points in m, shape (..., J + 2, 3): the base origin, the origins of F_1..F_J (on
             the joint axes), the tip frame's origin.
         """
-        q = self._per_joint(q)
-        rotations = joint_rotations(q, self)
-        rotation = np.broadcast_to(np.eye(3), q.shape[:-1] + (3, 3))
-        origin = np.zeros(q.shape[:-1] + (3,))
-        points = [origin]
-        for i in range(self.n_joints):
-            origin = origin + rotation @ np.asarray(self.translations[i])
-            rotation = rotation @ rotations[..., i, :, :]
-            points.append(origin)
-        points.append(origin + rotation @ np.asarray(self.tip_translation))
-        return np.stack(points, axis=-2)
+        frames, origins = link_poses(q, self)
+        tip = origins[..., -1, :] + _out_of(frames[..., -1, :, :], np.asarray(self.tip_translation))
+        base = np.zeros(origins.shape[:-2] + (1, 3))
+        return np.concatenate([base, origins, tip[..., None, :]], axis=-2)
 
     def _per_joint(self, values: np.ndarray) -> np.ndarray:
         """``values`` as floats whose last axis has J entries, or a ValueError."""
@@ -310,3 +303,160 @@ def axis_rotations(axes: np.ndarray, q: np.ndarray) -> np.ndarray:
 def joint_rotations(q: np.ndarray, arm: SpatialArm) -> np.ndarray:
     """R_i Rot(a_i, q_i), the rotation of F_i in F_{i-1}, shape (..., J, 3, 3)."""
     return np.asarray(arm.rotations) @ axis_rotations(arm.axes, q)
+
+
+def link_inertials(arm: SpatialArm) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The links' masses (J,) kg, centres of mass (J, 3) m in F_i and inertias about them
+    (J, 3, 3) kg m^2, with the payload merged into the last link (parallel-axis theorem).
+
+    The payload is a point mass m_p at the tip's origin t with the isotropic inertia I_p about
+    t; the merged link has mass m_J + m_p, centre c = (m_J c_J + m_p t) / (m_J + m_p) and inertia
+    I_J + m_J S(c_J - c) + I_p 1 + m_p S(t - c) about c, S(d) = |d|^2 1 - d d^T.
+    """
+    masses = np.array(arm.masses)
+    coms = np.array(arm.coms)
+    inertias = np.array(arm.inertias)
+    if arm.payload_mass == 0 and arm.payload_inertia == 0:
+        return masses, coms, inertias
+    tip = np.array(arm.tip_translation)
+    link_mass, payload_mass = masses[-1], arm.payload_mass
+    total = link_mass + payload_mass
+    centre = coms[-1] if total == 0 else (link_mass * coms[-1] + payload_mass * tip) / total
+
+    def shift(d: np.ndarray) -> np.ndarray:
+        return d @ d * np.eye(3) - np.outer(d, d)
+
+    inertias[-1] = (inertias[-1] + link_mass * shift(coms[-1] - centre)
+                    + arm.payload_inertia * np.eye(3) + payload_mass * shift(tip - centre))
+    masses[-1] = total
+    coms[-1] = centre
+    return masses, coms, inertias
+
+
+def _states(arm: SpatialArm, *arrays: np.ndarray) -> list[np.ndarray]:
+    """The arrays as floats broadcast to one shape whose last axis has J entries."""
+    arrays = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in arrays))
+    if arrays[0].ndim < 1 or arrays[0].shape[-1] != arm.n_joints:
+        raise ValueError(f"joint arrays need a last axis of {arm.n_joints} joints (the arm's), "
+                         f"got shape {arrays[0].shape}")
+    return arrays
+
+
+def _into(rotation: np.ndarray, vector: np.ndarray) -> np.ndarray:
+    """rotation^T vector for stacks (..., 3, 3) and (..., 3): a vector of F_{i-1} in F_i."""
+    return np.einsum("...ji,...j->...i", rotation, vector)
+
+
+def _out_of(rotation: np.ndarray, vector: np.ndarray) -> np.ndarray:
+    """rotation vector: a vector of F_i in F_{i-1}."""
+    return np.einsum("...ij,...j->...i", rotation, vector)
+
+
+def inverse_dynamics(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, arm: SpatialArm,
+                     gravity: bool = True) -> np.ndarray:
+    """Joint torques by recursive Newton-Euler (see the module docstring), any leading shape.
+
+    Args:
+        q: joint angles in rad, shape (..., J).
+        qd: joint speeds in rad/s, shape (..., J) (broadcast with q).
+        qdd: joint accelerations in rad/s^2, shape (..., J).
+        arm: the arm.
+        gravity: False leaves the arm's gravity out (the mass matrix's columns).
+
+    Returns:
+        Gamma in Nm, shape (..., J): the torque each joint's drive applies to its link, about
+        the joint's axis.
+    """
+    q, qd, qdd = _states(arm, q, qd, qdd)
+    n_joints = arm.n_joints
+    masses, coms, inertias = link_inertials(arm)
+    axes = np.array(arm.axes)
+    translations = np.array(arm.translations)
+    rotations = joint_rotations(q, arm)                 # (..., J, 3, 3), F_i in F_{i-1}
+    batch = q.shape[:-1]
+    w = np.zeros(batch + (3,))
+    wd = np.zeros(batch + (3,))
+    v = np.broadcast_to(-np.array(arm.gravity) if gravity else np.zeros(3), batch + (3,))
+    forces, moments = [], []
+    for i in range(n_joints):
+        rotation = rotations[..., i, :, :]
+        p = translations[i]
+        v = _into(rotation, v + np.cross(wd, p) + np.cross(w, np.cross(w, p)))
+        w_in = _into(rotation, w)
+        spin = axes[i] * qd[..., i, None]
+        w = w_in + spin
+        wd = _into(rotation, wd) + axes[i] * qdd[..., i, None] + np.cross(w_in, spin)
+        com_acceleration = v + np.cross(wd, coms[i]) + np.cross(w, np.cross(w, coms[i]))
+        forces.append(masses[i] * com_acceleration)
+        moments.append(np.einsum("ij,...j->...i", inertias[i], wd)
+                       + np.cross(w, np.einsum("ij,...j->...i", inertias[i], w)))
+    torque = np.empty(q.shape)
+    f = np.zeros(batch + (3,))
+    n = np.zeros(batch + (3,))
+    for i in range(n_joints - 1, -1, -1):
+        if i < n_joints - 1:
+            rotation = rotations[..., i + 1, :, :]
+            f = _out_of(rotation, f)
+            n = _out_of(rotation, n) + np.cross(translations[i + 1], f)
+        n = n + moments[i] + np.cross(coms[i], forces[i])
+        f = f + forces[i]
+        torque[..., i] = n @ axes[i]
+    return torque
+
+
+def mass_matrix(q: np.ndarray, arm: SpatialArm) -> np.ndarray:
+    """The joint-space inertia matrix A(q) (Gamma = A(q) qdd + velocity and gravity terms).
+
+    Column j is the RNE torque of a unit acceleration of joint j at rest without gravity.
+
+    Args:
+        q: joint angles in rad, shape (..., J).
+        arm: the arm.
+
+    Returns:
+        A in kg m^2, shape (..., J, J), symmetric (to rounding).
+    """
+    (q,) = _states(arm, q)
+    unit = np.eye(arm.n_joints)
+    zero = np.zeros(arm.n_joints)
+    columns = [inverse_dynamics(q, zero, unit[j], arm, gravity=False)
+               for j in range(arm.n_joints)]
+    return np.stack(columns, axis=-1)
+
+
+def link_poses(q: np.ndarray, arm: SpatialArm) -> tuple[np.ndarray, np.ndarray]:
+    """The rotations (..., J, 3, 3) and origins (..., J, 3) (m) of F_1..F_J in F_0."""
+    q = arm._per_joint(q)
+    rotations = joint_rotations(q, arm)
+    rotation = np.broadcast_to(np.eye(3), q.shape[:-1] + (3, 3))
+    origin = np.zeros(q.shape[:-1] + (3,))
+    frames, origins = [], []
+    for i in range(arm.n_joints):
+        origin = origin + _out_of(rotation, np.asarray(arm.translations[i]))
+        rotation = rotation @ rotations[..., i, :, :]
+        frames.append(rotation)
+        origins.append(origin)
+    return np.stack(frames, axis=-3), np.stack(origins, axis=-2)
+
+
+def potential_energy(q: np.ndarray, arm: SpatialArm) -> np.ndarray:
+    """V = -sum_i m_i g . x_ci in J (x_ci the centre of mass of link i in F_0, m; the payload
+    at the tip included); 0 without gravity. From the link poses, not from RNE.
+
+    Args:
+        q: joint angles in rad, shape (..., J).
+        arm: the arm.
+
+    Returns:
+        V in J, shape (...).
+    """
+    masses, coms, _ = link_inertials(arm)
+    frames, origins = link_poses(q, arm)
+    centres = origins + np.einsum("...ij,...j->...i", frames, coms)
+    return -(centres @ np.array(arm.gravity)) @ masses
+
+
+def kinetic_energy(q: np.ndarray, qd: np.ndarray, arm: SpatialArm) -> np.ndarray:
+    """K = qd^T A(q) qd / 2 in J, shape (...), for q, qd (..., J)."""
+    q, qd = _states(arm, q, qd)
+    return 0.5 * np.einsum("...i,...ij,...j->...", qd, mass_matrix(q, arm), qd)
