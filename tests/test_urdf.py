@@ -273,3 +273,304 @@ def test_more_than_seven_joints_are_refused(tmp_path):
     with pytest.raises(UrdfError, match="8 joints: at most 7"):
         load_urdf(path)
     assert load_urdf(path, tip_link="l7").n_joints == 7
+
+
+# -- robot: {urdf: ...} in a config, through `search run`
+
+import yaml  # noqa: E402
+
+import search  # noqa: E402
+from search.algorithms import ALGORITHMS  # noqa: E402
+from search.config import ConfigError, load_config, load_robot  # noqa: E402
+from search.config.build import build_problem  # noqa: E402
+from search.dynamics import bound  # noqa: E402
+from search.dynamics.task import Task  # noqa: E402
+from search.problem.problem import Problem  # noqa: E402
+from search.trajectories import spline  # noqa: E402
+from search.trajectories.via_points import MultiSegment  # noqa: E402
+
+from conftest import assert_refusal, cli, run_cli  # noqa: E402
+
+#: A short UR5 task: shoulder and elbow move, with gravity, in 1 s.
+UR5_TASK = {"start_deg": [0, -90, 90, -90, -90, 0], "end_deg": [60, -70, 70, -90, -90, 0],
+            "duration": 1.0, "steps": 100}
+
+
+def ur5_config(tmp_path: Path, robot: dict | None = None, **sections) -> Path:
+    """A small UR5 search config in ``tmp_path`` (the URDF named relative to it)."""
+    (tmp_path / "ur5.urdf").write_bytes(UR5.read_bytes())
+    data = {"robot": {"urdf": "ur5.urdf", "tip_link": "tool0", **(robot or {})},
+            "task": dict(UR5_TASK),
+            "family": {"name": "multisegment", "via_points": 1, "blend_fractions": [0.1, 0.5]},
+            "algorithm": {"name": "ga", "population": 8, "generations": 1,
+                          "hypervolume_reference": [1000.0, 1000.0]},
+            "plots": False, **sections}
+    path = tmp_path / "run.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def test_a_urdf_robot_runs_and_its_saved_config_finds_the_file(tmp_path):
+    """The path is relative to the config; the run's saved config holds it absolute, so the
+    results folder reads back; the limits of the file are the problem's constraints."""
+    path = ur5_config(tmp_path)
+    config, resolved = load_config(path)
+    assert resolved["robot"]["urdf"] == str((tmp_path / "ur5.urdf").resolve())
+    arm = config.robot_model()
+    assert isinstance(arm, SpatialArm) and config.n_joints == 6
+    assert arm.torque_limits == (150.0,) * 3 + (28.0,) * 3
+    problem = build_problem(config, threads=1)
+    assert problem.velocity_limits.tolist() == [3.15] * 3 + [3.2] * 3
+    result = search.run(config, tmp_path / "out", progress=False, plots=False)
+    assert len(result.front_objectives) and np.isfinite(result.summary["best_work"])
+    saved = yaml.safe_load((tmp_path / "out" / "config.yaml").read_text())
+    assert saved["robot"]["urdf"] == str((tmp_path / "ur5.urdf").resolve())
+    # W >= the net work |V(end) - V(start)| (gravity): a floor every motion respects.
+    assert result.summary["best_work"] >= bound.potential_energy_change(arm,
+                                                                        config.task_model())
+
+
+def test_the_limit_switches_and_a_robot_file(tmp_path):
+    path = ur5_config(tmp_path, {"joint_limits": False, "velocity_limits": False,
+                                 "torque_limits": False, "gravity": [0.0, 0.0, 0.0],
+                                 "payload_mass": 0.5, "name": "bare"})
+    arm = load_config(path)[0].robot_model()
+    assert arm.joint_limits is None and arm.velocity_limits is None and arm.torque_limits is None
+    assert not arm.has_gravity and arm.payload_mass == 0.5 and arm.name == "bare"
+    # A robot YAML naming the URDF relative to itself, in another folder.
+    robots = tmp_path / "robots"
+    robots.mkdir()
+    (robots / "arm.urdf").write_bytes(UR5.read_bytes())
+    (robots / "ur5.yaml").write_text("urdf: arm.urdf\ntip_link: tool0\n")
+    assert load_robot(robots / "ur5.yaml").n_joints == 6
+    config, _ = load_config(ur5_config(tmp_path), [("robot", str(robots / "ur5.yaml"))])
+    assert config.robot.urdf == str((robots / "arm.urdf").resolve())
+
+
+@pytest.mark.parametrize("case", ["prismatic", "branching", "missing file", "no inertial",
+                                  "floating", "unknown tip"])
+def test_a_bad_urdf_ends_search_run_in_one_line(case, tmp_path, capsys):
+    """Exit 2, one line naming the config file, robot.urdf, the URDF file and the element."""
+    text, keywords, words = BAD[case]
+    if text is not None:
+        (tmp_path / "arm.urdf").write_text(text)
+    robot = {"urdf": "arm.urdf", **keywords}
+    path = tmp_path / "run.yaml"
+    path.write_text(yaml.safe_dump({"robot": robot, "task": {
+        "start_deg": [0, 0], "end_deg": [10, 10], "duration": 1.0, "steps": 100}}))
+    status, _, err = cli(capsys, "run", path, "--out", tmp_path / "out")
+    assert_refusal(status, err, "run.yaml", "robot.urdf", "arm.urdf", *words)
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_bad_urdf_is_exit_2_without_traceback_in_a_process(tmp_path):
+    (tmp_path / "arm.urdf").write_text(BAD["prismatic"][0])
+    path = tmp_path / "run.yaml"
+    path.write_text("robot: {urdf: arm.urdf}\n")
+    result = run_cli("run", path, "--out", tmp_path / "out")
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert "robot.urdf" in result.stderr and "joint 'j2'" in result.stderr
+
+
+@pytest.mark.parametrize("robot, overrides, words", [
+    ({"masses": [1.0] * 6}, [], ["robot.masses", "planar", "remove masses"]),
+    ({"joint_limits_deg": [[0, 1]] * 6}, [], ["robot.joint_limits_deg", "planar"]),
+    ({}, [("task.start_deg", [0, -90, 200, -90, -90, 0])],
+     ["task.start_deg[2]", "joint 3 (elbow_joint)", "[-180, 180]"]),
+    ({}, [("algorithm.name", "slp")], ["robot.velocity_limits", "slp", "false"]),
+    ({"gravity": [0, 0]}, [], ["robot.gravity", "3 values, got 2"]),
+])
+def test_what_a_urdf_robot_config_refuses(tmp_path, robot, overrides, words):
+    with pytest.raises(ConfigError) as caught:
+        load_config(ur5_config(tmp_path, robot), overrides)
+    message = str(caught.value)
+    assert "\n" not in message and "run.yaml" in message
+    for word in words:
+        assert word in message, (word, message)
+
+
+def test_switched_off_limits_are_not_checked(tmp_path):
+    """The posture past the file's limit loads once robot.joint_limits is false; slp loads once
+    robot.velocity_limits is false."""
+    outside = [("task.start_deg", [0, -90, 200, -90, -90, 0])]
+    load_config(ur5_config(tmp_path, {"joint_limits": False}), outside)
+    slp = [("algorithm", {"name": "slp", "hypervolume_reference": [1000.0, 1000.0]})]
+    load_config(ur5_config(tmp_path, {"velocity_limits": False}), slp)
+
+
+# -- planar arms as URDF files: the same objectives as the planar path
+
+@pytest.fixture(scope="module")
+def planar_as_urdf(tmp_path_factory):
+    """name -> the PLANAR arm of that name, written as a URDF and loaded (one arm per name, so
+    its compiled kernels are made once)."""
+    folder = tmp_path_factory.mktemp("planar")
+    arms = {}
+    for name, arm in PLANAR.items():
+        path = folder / f"{name}.urdf"
+        path.write_text(planar_urdf(arm))
+        arms[name] = load_urdf(path, gravity=(0.0, -arm.gravity, 0.0),
+                               payload_mass=arm.payload_mass,
+                               payload_inertia=arm.payload_inertia, name=arm.name)
+    return arms
+
+
+@pytest.mark.parametrize("name, family", [("paper", "multisegment"), ("limited", "multisegment"),
+                                          ("limited", "spline")])
+def test_a_planar_arm_as_urdf_gives_the_planar_objectives(name, family, planar_as_urdf):
+    """Work, peaks and the violation of random genomes, to 1e-12 relative: the paper's arm
+    (the planar closed form) and one with limits, gravity and a payload (planar recursive
+    Newton-Euler), on a via-point family (forward differences) and an analytic one."""
+    arm, spatial = PLANAR[name], planar_as_urdf[name]
+    start = (0.3, 0.5, -0.4)[:arm.n_joints]
+    task = Task(start=start, end=tuple(-s for s in start), duration=1.0, steps=200)
+    shape = (MultiSegment(via_points=2, blend_bounds=(0.05, 0.5)) if family == "multisegment"
+             else spline.ViaSpline(via_points=2))
+    planar_problem = Problem(robot=arm, task=task, family=shape, threads=1)
+    spatial_problem = Problem(robot=spatial, task=task, family=shape, threads=1)
+    genomes = np.random.default_rng(5).uniform(*planar_problem.bounds(),
+                                               (12, planar_problem.n_genes))
+    ours, theirs = spatial_problem.evaluate(genomes), planar_problem.evaluate(genomes)
+    np.testing.assert_allclose(ours.evaluation.work, theirs.evaluation.work, rtol=1e-12)
+    np.testing.assert_allclose(ours.evaluation.peak_torque, theirs.evaluation.peak_torque,
+                               rtol=1e-12)
+    np.testing.assert_allclose(ours.violation, theirs.violation, rtol=1e-12, atol=1e-12)
+    assert (theirs.violation > 0).any() == (name == "limited")
+
+
+# -- velocity limits
+
+def _two_link(**limits) -> Arm:
+    return Arm(masses=(1.0, 0.5), lengths=(0.3, 0.2), **limits)
+
+
+def test_the_velocity_excess_of_a_linear_motion_is_exact():
+    """The linear technique cruises at d_i / (T - b): with limits 0.1 and 0.05 rad/s below its
+    speeds (forward differences of straight segments are exact), the violation is 0.15 rad/s;
+    at the speeds themselves, 0 (up to rounding)."""
+    task = Task(start=(0.0, 1.0), end=(1.0, 0.2), duration=2.0, steps=200)
+    family = MultiSegment(via_points=0, blend_duration=0.4)
+    speed = np.abs(np.array([1.0, -0.8])) / (2.0 - 0.4)
+    genome = family.straight_line_genome(2)[None]
+    tight = Problem(robot=_two_link(velocity_limits=tuple(speed - [0.1, 0.05])), task=task,
+                    family=family)
+    assert tight.evaluate(genome).violation[0] == pytest.approx(0.15, abs=1e-12)
+    assert tight.evaluate(genome, refine=10).violation[0] == pytest.approx(0.15, abs=1e-12)
+    exact = Problem(robot=_two_link(velocity_limits=tuple(speed * (1 + 1e-12))), task=task,
+                    family=family)
+    assert exact.evaluate(genome).violation[0] == 0
+    one = Problem(robot=_two_link(velocity_limits=(speed[0] - 0.2, math.inf)), task=task,
+                  family=family)
+    assert one.evaluate(genome).violation[0] == pytest.approx(0.2, abs=1e-12)
+    nodes = tight.node_values(genome)
+    assert nodes.speed.shape == nodes.angle.shape
+    assert np.abs(nodes.speed).max(axis=(0, 1)) == pytest.approx(speed, rel=1e-12)
+    np.testing.assert_array_equal(nodes.speed_limits, speed - [0.1, 0.05])
+
+
+def test_the_velocity_excess_of_an_analytic_family_uses_its_exact_speeds():
+    """Spline genomes: the violation is sum_i max(0, max_k |qd_i(t_k)| - v_i) of the family's
+    exact speeds at the grid's samples; some genomes are within the limits, some not."""
+    task = Task(start=(0.0, 1.0), end=(1.0, 0.2), duration=1.0, steps=100)
+    family = spline.ViaSpline(via_points=2)
+    free = Problem(robot=_two_link(), task=task, family=family)
+    genomes = np.random.default_rng(8).uniform(*free.bounds(), (40, free.n_genes))
+    _, qd, _ = family.states(genomes, task.times, task)
+    limits = np.median(np.abs(qd).max(axis=1), axis=0)
+    problem = Problem(robot=_two_link(velocity_limits=tuple(limits)), task=task, family=family)
+    expected = np.maximum(np.abs(qd).max(axis=1) - limits, 0).sum(axis=1)
+    assert 0 < (expected == 0).sum() < len(expected)
+    np.testing.assert_allclose(problem.evaluate(genomes).violation, expected, rtol=1e-13,
+                               atol=0)
+
+
+def velocity_config(tmp_path: Path, name: str, limit: float) -> Path:
+    """A 2-link search with the velocity limit ``limit`` times the straight line's mean speed
+    d_i / T on each joint."""
+    start, end, duration = [-30.0, 100.0], [60.0, 20.0], 1.0
+    mean = np.abs(np.radians(np.subtract(end, start))) / duration
+    data = {"robot": {"masses": [1.0, 0.5], "lengths": [0.3, 0.2], "name": "fast",
+                      "velocity_limits": [float(v) for v in limit * mean]},
+            "task": {"start_deg": start, "end_deg": end, "duration": duration, "steps": 100},
+            "family": {"name": "multisegment", "via_points": 2, "blend_bounds": [0.1, 0.5]},
+            "algorithm": {"name": name, "hypervolume_reference": [10.0, 10.0]},
+            "plots": False}
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+BUDGET = [("algorithm.population", 16), ("algorithm.generations", 6),
+          ("algorithm.evaluations", 200), ("algorithm.batch_size", 40)]
+
+
+def test_a_velocity_limit_no_motion_meets_is_reported(tmp_path):
+    """Below the mean speed d / T no motion of the task is feasible: every genome evaluated
+    is counted infeasible, and the run has no front."""
+    config, _ = load_config(velocity_config(tmp_path, "ga", 0.9), shared=BUDGET)
+    result = search.run(config, tmp_path / "out", progress=False, plots=False)
+    evaluations = np.diff(np.concatenate([[0], result.convergence["evaluations"]]))
+    np.testing.assert_array_equal(result.convergence["infeasible"], evaluations)
+    assert len(result.front_objectives) == 0
+
+
+@pytest.mark.parametrize("name", sorted(ALGORITHMS))
+def test_every_algorithm_keeps_to_a_loose_velocity_limit(tmp_path, name):
+    """At 2.5 x the mean speed some genomes are too fast (the limit bites), and every reported
+    motion keeps to it at every sample; an algorithm that does not model velocity limits is
+    refused by the loader instead."""
+    path = velocity_config(tmp_path, name, 2.5)
+    entry = ALGORITHMS[name]
+    if entry.needs_nodes and "velocity" not in entry.modelled_limits:
+        with pytest.raises(ConfigError, match="robot.velocity_limits"):
+            load_config(path, shared=BUDGET)
+        return
+    config, _ = load_config(path, shared=BUDGET)
+    result = search.run(config, tmp_path / name, progress=False, plots=False)
+    assert result.convergence["infeasible"].sum() > 0 or entry.needs_nodes
+    assert result.best_genome is not None and len(result.front_genomes)
+    problem = build_problem(config)
+    q = problem.trajectories(np.vstack([result.best_genome, result.front_genomes]))
+    speeds = np.abs(np.diff(q, axis=1)).max(axis=1) / problem.task.dt
+    assert (speeds <= problem.velocity_limits).all()
+
+
+# -- search bound on spatial arms
+
+def test_the_bound_of_a_planar_arm_as_a_spatial_arm_is_the_same():
+    """No gravity: the same mass matrix, so the same geodesic and d^2 / T^2; with gravity, the
+    same net work."""
+    arm = Arm(masses=(1.0, 0.5), lengths=(0.3, 0.2), payload_mass=0.1, name="two")
+    task = Task(start=(-0.5, 1.8), end=(1.0, 0.3), duration=1.0, steps=10)
+    planar, spatial = (bound.work_lower_bound(a, task) for a in
+                       (arm, SpatialArm.from_planar(arm)))
+    assert spatial.bound == pytest.approx(planar.bound, rel=1e-9)
+    heavy = dataclasses.replace(arm, gravity=9.81)
+    summary = bound.bound_summary(SpatialArm.from_planar(heavy), task)
+    assert summary["kind"] == bound.NET_WORK_FLOOR
+    assert summary["bound_J"] == pytest.approx(bound.potential_energy_change(heavy, task),
+                                               rel=1e-12)
+    assert "9.81 m/s^2" in summary["note"]
+    with pytest.raises(bound.BoundNotApplicable, match=r"robot.gravity \[0, 0, 0\]"):
+        bound.work_lower_bound(SpatialArm.from_planar(heavy), task)
+
+
+def test_the_net_work_floor_of_the_ur5_is_pinocchios_potential_energy_change(capsys, tmp_path):
+    arm = load_urdf(UR5, tip_link="tool0", payload_mass=1.0)
+    task = Task(start=tuple(np.radians(UR5_TASK["start_deg"])),
+                end=tuple(np.radians(UR5_TASK["end_deg"])), duration=1.0, steps=10)
+    model = pin.buildModelFromUrdf(str(UR5))
+    # The payload: a point mass at tool0's origin, on the last joint.
+    tool = model.frames[model.getFrameId("tool0")]
+    model.appendBodyToJoint(tool.parentJoint, pin.Inertia(1.0, tool.placement.translation,
+                                                          np.zeros((3, 3))), pin.SE3.Identity())
+    data = model.createData()
+    energies = [pin.computePotentialEnergy(model, data, np.array(q))
+                for q in (task.start, task.end)]
+    assert bound.potential_energy_change(arm, task) == pytest.approx(
+        abs(energies[1] - energies[0]), rel=1e-10)
+    status, out, err = cli(capsys, "bound", ur5_config(tmp_path, {"payload_mass": 1.0}))
+    assert status == 0 and "net work" in err
+    assert yaml.safe_load(out)["bound_J"] == pytest.approx(abs(energies[1] - energies[0]),
+                                                           rel=1e-10)

@@ -78,7 +78,8 @@ def hypervolume_reference(config: RunConfig) -> tuple[float, float]:
     points = np.array(list(technique_objectives(config).values())
                       + [sharpest_line_objectives(config)])
     work, peak = REFERENCE_MARGIN * points.max(axis=0)
-    limits = [v for v in (config.robot.torque_limits, config.algorithm.torque_limit) if v]
+    limits = [v for v in (config.robot_model().torque_limits, config.algorithm.torque_limit)
+              if v]
     if limits:   # every joint limited: no feasible genome, so no front point, peaks above them
         peak = min(peak, LIMIT_MARGIN * float(np.minimum.reduce(
             [np.asarray(v, dtype=float) for v in limits]).max()))

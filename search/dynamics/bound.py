@@ -23,15 +23,19 @@ trajectory tried falls below. The polyline's d approaches the continuous one fro
 1/M^2: on the paper's task it changes by 3.6e-5 (relative) from M = 64 to M = 128, where it lies
 about 1.2e-5 above the limit.
 
-The argument needs the horizontal plane: with gravity, sum_i Gamma_i qd_i = d(K + V)/dt, and
+The argument needs an arm without gravity (a planar arm in the horizontal plane, a spatial arm
+with gravity (0, 0, 0)): with gravity, sum_i Gamma_i qd_i = d(K + V)/dt, and
 a motion may let its weight do part of the work (lowering the arm) or must pay to lift it, so
 d^2 / T^2 bounds nothing. :func:`work_lower_bound` refuses an arm with gravity
 (:class:`BoundNotApplicable`) rather than return a wrong number. What holds there is the net work,
 W >= |V(end) - V(start)| (:func:`potential_energy_change`), a weaker floor that ignores the
 kinetic energy; :func:`bound_summary` (``search bound``) reports it, marked as such, for an arm
-with gravity. For any arm in the horizontal
-plane the metric is its mass matrix: the paper's closed form (eq. 2) for the paper's model,
-recursive Newton-Euler (:func:`search.dynamics.rne.mass_matrix`) for every other arm.
+with gravity. For any arm without gravity the
+metric is its mass matrix: the paper's closed form (eq. 2) for the paper's model, recursive
+Newton-Euler (:func:`search.dynamics.rne.mass_matrix`) for every other planar arm, and
+:func:`search.dynamics.spatial.mass_matrix` for a ``SpatialArm`` (a URDF robot); the potential
+energy of either by :func:`search.dynamics.rne.potential_energy`, which sends a ``SpatialArm``
+to :func:`search.dynamics.spatial.potential_energy`.
 
 Units: angles in rad; A in kg m^2; d in sqrt(kg m^2) rad = sqrt(J) s; the bound in J.
 """
@@ -74,15 +78,18 @@ class BoundNotApplicable(ValueError):
 
 
 def not_applicable_reason(arm: Arm) -> str | None:
-    """Why the bound d^2 / T^2 does not hold for ``arm`` (an arm with gravity), or None."""
-    # a spatial arm's gravity is a vector (search.dynamics.spatial.SpatialArm.gravity_magnitude)
-    gravity = float(getattr(arm, "gravity_magnitude", arm.gravity))
-    if gravity == 0.0:
+    """Why the bound d^2 / T^2 does not hold for ``arm`` (an arm with gravity), or None.
+
+    Any arm: a planar :class:`Arm` (scalar g) or a ``SpatialArm`` (a gravity vector); both say
+    ``has_gravity`` and ``gravity_magnitude``."""
+    if not arm.has_gravity:
         return None
-    return (f"no bound d^2/T^2 on W in the vertical plane: it holds for an arm in the horizontal "
-            f"plane (gravity 0) only, and {arm.name!r} has gravity {gravity:g} m/s^2, whose "
-            f"potential energy can pay for part of a motion (what holds is the weaker net work "
-            f"|V(end) - V(start)|, see search bound)")
+    where = ("in the vertical plane: it holds for an arm in the horizontal plane (gravity 0) only"
+             if isinstance(arm, Arm) else "with gravity: it holds for an arm without gravity "
+             "(robot.gravity [0, 0, 0]) only")
+    return (f"no bound d^2/T^2 on W {where}, and {arm.name!r} has gravity "
+            f"{arm.gravity_magnitude:g} m/s^2, whose potential energy can pay for part of a "
+            f"motion (what holds is the weaker net work |V(end) - V(start)|, see search bound)")
 
 
 def potential_energy_change(arm: Arm, task: Task) -> float:
@@ -372,8 +379,8 @@ GEODESIC_BOUND, NET_WORK_FLOOR = "geodesic", "net_work"
 
 def net_work_note(arm: Arm) -> str:
     """One line on the floor that holds with gravity: the net work, weaker than d^2 / T^2."""
-    return (f"{arm.name!r} has gravity {float(arm.gravity):g} m/s^2: d^2/T^2 does not hold, so "
-            f"the floor is the net work W >= |V(end) - V(start)| (potential energy gained or "
+    return (f"{arm.name!r} has gravity {arm.gravity_magnitude:g} m/s^2: d^2/T^2 does not "
+            f"hold, so the floor is the net work W >= |V(end) - V(start)| (potential energy gained or "
             f"lost), a weaker floor that ignores the kinetic energy")
 
 
