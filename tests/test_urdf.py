@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -388,6 +389,13 @@ def test_what_a_urdf_robot_config_refuses(tmp_path, robot, overrides, words):
     assert "\n" not in message and "run.yaml" in message
     for word in words:
         assert word in message, (word, message)
+
+
+def test_without_pinocchio_a_urdf_robot_says_how_to_install_it(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "pinocchio", None)     # import pinocchio: ImportError
+    with pytest.raises(ConfigError) as caught:
+        load_config(ur5_config(tmp_path))
+    assert "robot.urdf" in str(caught.value) and "pip install -e '.[urdf]'" in str(caught.value)
 
 
 def test_switched_off_limits_are_not_checked(tmp_path):

@@ -178,8 +178,9 @@ def load_config(path: str | Path, overrides: typing.Sequence[tuple[str, Any]] = 
         overrides = list(_applicable(shared, data, overrides)) + list(overrides)
     origins.apply(data, overrides, seed)
     origins.inline_robot(data)
-    if isinstance(data.get("robot"), dict) and origins.robot_file is None:
-        _resolve_urdf(data["robot"], path.parent)
+    if isinstance(data.get("robot"), dict):     # an override's urdf too (a file's is done)
+        _resolve_urdf(data["robot"], (origins.robot_file[0] if origins.robot_file else
+                                      path).parent)
     _refuse_planar_keys(data.get("robot"), fail)
     data.setdefault("name", path.stem)
     _refuse_foreign_keys(data, fail)
