@@ -582,3 +582,14 @@ def test_the_net_work_floor_of_the_ur5_is_pinocchios_potential_energy_change(cap
     assert status == 0 and "net work" in err
     assert yaml.safe_load(out)["bound_J"] == pytest.approx(abs(energies[1] - energies[0]),
                                                            rel=1e-10)
+
+
+def test_the_readmes_urdf_example_loads():
+    """The README's `robot: {urdf: ...}` block, as a config beside configs/robots."""
+    import re
+    text = (ROOT / "README.md").read_text()
+    section = text[text.index("### Arms from URDF files"):]
+    block = re.search(r"```yaml\n(.*?)```", section, re.S).group(1)
+    config, _ = load_config(ROOT / "configs" / "readme_urdf.yaml", text=block)
+    arm = config.robot_model()
+    assert arm.n_joints == 6 and arm.payload_mass == 0.5 and arm.gravity == (0.0, 0.0, -9.81)

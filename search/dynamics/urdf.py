@@ -142,7 +142,7 @@ def load_urdf(path: str | os.PathLike, base_link: str | None = None,
         frame = frames[body].parentFrame
         while frame != 0 and frames[frame].type != pin.BODY:
             frame = frames[frame].parentFrame
-        return None if frame == 0 and frames[body].parentFrame == 0 else frame
+        return None if frame == 0 else frame
 
     parents = {body: parent_body(body) for body in body_ids.values()}
     roots = [b for b, p in parents.items() if p is None]
@@ -238,7 +238,7 @@ def load_urdf(path: str | os.PathLike, base_link: str | None = None,
                     else axes_unaligned[index] / np.linalg.norm(axes_unaligned[index]))
         inertia = reduced.inertias[j]
         if not inertia.mass > 0:
-            link = _moved_link(frames, path_bodies, moving, j, pin)
+            link = _moved_link(frames, path_bodies, moving, j)
             missing = link not in with_inertial
             raise UrdfError(path, f"link {link!r}", (
                 f"has no <inertial>, nor any link fixed to it: joint {names[j - 1]!r} moves "
@@ -270,7 +270,7 @@ def _joint_axis(model, index: int, pin) -> np.ndarray:
     return np.array(data.S, dtype=float).reshape(6)[3:]
 
 
-def _moved_link(frames, path_bodies: list[int], moving: set[int], joint: int, pin) -> str:
+def _moved_link(frames, path_bodies: list[int], moving: set[int], joint: int) -> str:
     """The name of the link joint ``joint`` (1-based along the chain) moves."""
     moved = [b for b in reversed(path_bodies) if b in moving]
     return frames[moved[joint - 1]].name
