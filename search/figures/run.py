@@ -91,12 +91,17 @@ def _constraints_text(run: Run) -> str:
     parts = []
     if run.torque_limits is not None:
         parts.append("torque limits " + ", ".join(f"{v:.3g}" for v in run.torque_limits) + " Nm")
-    robot = run.config.robot_model()
-    if robot.joint_limits is not None:
+    robot = run.config.robot
+    if hasattr(robot, "urdf"):      # a URDF robot: the limits its file gives, if switched on
+        arm = run.config.robot_model()
+        joint, velocity = arm.joint_limits is not None, arm.velocity_limits
+    else:
+        joint = robot.joint_limits_deg is not None
+        velocity = getattr(robot, "velocity_limits", None)
+    if joint:
         parts.append("joint limits")
-    if robot.velocity_limits is not None:
-        parts.append("velocity limits " + ", ".join(f"{v:.3g}" for v in robot.velocity_limits)
-                     + " rad/s")
+    if velocity is not None:
+        parts.append("velocity limits " + ", ".join(f"{v:.3g}" for v in velocity) + " rad/s")
     return " and ".join(parts)
 
 
