@@ -47,7 +47,12 @@ arm's kernels on their first call (about 2-4 s per driver on this machine, the 6
 from __future__ import annotations
 
 import functools
-import math
+import hashlib
+import importlib.util
+import os
+import sys
+import tempfile
+from pathlib import Path
 
 import numpy as np
 
@@ -312,68 +317,118 @@ def _indent(text: str, indent: str) -> str:
 
 
 def kernel_source(arm: SpatialArm) -> str:
-    """The Python source of ``arm``'s kernels (see the module docstring), to exec with np, njit,
-    prange and the helpers of :mod:`search.dynamics.closed_form_kernels` in scope."""
+    """The Python source of ``arm``'s kernels (see the module docstring): a module that needs
+    only numpy and numba, with one walker and its serial and parallel drivers
+    (``walk_serial``, ``walk_parallel``; see :class:`Kernels`)."""
     n = arm.n_joints
     rows = _layout(n)
     block = BLOCK
     joints = range(n)
+    limit = closed_form_kernels._REDUCE_LIMIT
 
     def row(name: str, j: int, lane: str = "b") -> str:
         return f"buf[{rows[name] + j * block} + {lane}]"
 
-    def vrow(j: int, lane: str) -> str:
-        return f"buf[{rows['v'] + j * (block + 1)} + {lane}]"
-
     reads = "\n".join(f"s{j} = {row('s', j)}\nc{j} = {row('c', j)}\nd{j} = {row('d', j)}\n"
                       f"a{j} = {row('a', j)}" for j in joints)
     writes = "\n".join(f"{row('g', j)} = g{j}" for j in joints)
-    sincos = "\n".join(
-        f"    for b in range({block}):\n        x = {row('q', j)}\n"
-        f"{sincos_source('x', 'sv', 'cv', ' ' * 8)}\n"
-        f"        {row('s', j)} = sv\n        {row('c', j)} = cv"
-        for j in joints)
-    fixup = "\n".join(
-        f"        x = {row('q', j)}\n        if not abs(x) < {closed_form_kernels._REDUCE_LIMIT!r}:\n"
-        f"            {row('s', j)} = np.sin(x)\n            {row('c', j)} = np.cos(x)"
-        for j in joints)
     sums = ", ".join(f"wa{j}, wp{j}, sq{j}, pk{j}" for j in joints)
     zeros = ", ".join("0.0" for _ in range(4 * n))
-    accumulate = "\n".join(
-        f"            wa{j}, wp{j}, sq{j}, pk{j} = _accumulate(wa{j}, wp{j}, sq{j}, pk{j}, "
-        f"{row('g', j)}, {row('d', j)}, full)" for j in joints)
-    accumulate_node = "\n".join(
-        f"            wa{j}, pk{j} = _weighted_work_peak(wa{j}, pk{j}, {row('g', j)}, "
-        f"{row('d', j)}, weight)" for j in joints)
-    store = "\n".join(
-        f"    work[p, {j}] = wa{j} * dt\n    peak[p, {j}] = pk{j}\n"
-        f"    if full:\n        positive[p, {j}] = wp{j} * dt\n        squared[p, {j}] = sq{j} * dt"
-        for j in joints)
-    store_states = "\n".join(f"    work[p, {j}] = wa{j}\n    peak[p, {j}] = pk{j}" for j in joints)
-    fill_sampled = "\n".join(
-        f"    for b in range(nb + 1):\n"
-        f"        {vrow(j, 'b')} = (x[k0 + b + 1, {j}] - x[k0 + b, {j}]) / dt\n"
-        f"    for b in range(nb):\n"
-        f"        {row('q', j)} = x[k0 + b, {j}]\n"
-        f"        {row('d', j)} = {vrow(j, 'b')}\n"
-        f"        {row('a', j)} = ({vrow(j, 'b + 1')} - {vrow(j, 'b')}) / dt"
-        for j in joints)
-    fill_states = "\n".join(
-        f"    for b in range(nb):\n"
-        f"        {row('q', j)} = x[k0 + b, {j}]\n"
-        f"        {row('d', j)} = v[k0 + b, {j}]\n"
-        f"        {row('a', j)} = u[k0 + b, {j}]"
-        for j in joints)
-    copy_out = "\n".join(f"            out[p, k0 + b, {j}] = {row('g', j)}" for j in joints)
-    return f'''\
-@njit(fastmath=False, error_model="numpy")
+    accumulate = "\n".join(f"""\
+            g = {row('g', j)}
+            power = g * {row('d', j)}
+            wa{j} += abs(power) * weight
+            if full:
+                if not power <= 0.0:  # max(0, power), NaN kept
+                    wp{j} += power * weight
+                sq{j} += g * g * weight
+            magnitude = abs(g)
+            if magnitude > pk{j} or magnitude != magnitude:  # NaN as soon as one is NaN
+                pk{j} = magnitude""" for j in joints)
+    store = "\n".join(f"""\
+    work[p, {j}] = wa{j} * scale
+    peak[p, {j}] = pk{j}
+    if full:
+        positive[p, {j}] = wp{j} * scale
+        squared[p, {j}] = sq{j} * scale""" for j in joints)
+    walk = f"""\
+    x, v, u = q[p], qd[p], qdd[p]
+    w = weights[0] if weights.shape[0] == 1 else weights[p]
+    buf = np.zeros({rows["size"]})
+    n_samples = x.shape[0] - 2 if sampled else x.shape[0]
+    weight = 1.0
+    {sums} = {zeros}
+    for k0 in range(0, n_samples, {block}):
+        nb = min({block}, n_samples - k0)
+        # the block's angles, speeds and accelerations, joint by joint
+        if sampled:  # the paper's forward differences, numpy's operations
+            for j in range({n}):
+                for b in range(nb + 1):
+                    buf[{rows["v"]} + j * {block + 1} + b] = (x[k0 + b + 1, j] - x[k0 + b, j]) / dt
+                for b in range(nb):
+                    buf[{rows["q"]} + j * {block} + b] = x[k0 + b, j]
+                    buf[{rows["d"]} + j * {block} + b] = buf[{rows["v"]} + j * {block + 1} + b]
+                    buf[{rows["a"]} + j * {block} + b] = (buf[{rows["v"]} + j * {block + 1} + b + 1]
+                                                    - buf[{rows["v"]} + j * {block + 1} + b]) / dt
+        else:
+            for j in range({n}):
+                for b in range(nb):
+                    buf[{rows["q"]} + j * {block} + b] = x[k0 + b, j]
+                    buf[{rows["d"]} + j * {block} + b] = v[k0 + b, j]
+                    buf[{rows["a"]} + j * {block} + b] = u[k0 + b, j]
+        _sincos_block(buf)  # sin and cos of every angle of the block (vectorised)
+        _body(buf)  # the recursion, sample by sample (vectorised)
+        if keep:
+            for j in range({n}):
+                for b in range(nb):
+                    out[p, k0 + b, j] = buf[{rows["g"]} + j * {block} + b]
+        # the measures, in sample order
+        for b in range(nb):
+            if not sampled:
+                weight = w[k0 + b]
+{accumulate}
+{store}
+"""
+    drivers = []
+    for kind, loop in (("serial", "    for p in range(n_traj):"),
+                       ("parallel", "    for row in prange(n_traj):\n        p = np.int64(row)")):
+        parallel = ", parallel=True" if kind == "parallel" else ""
+        drivers.append(f"""\
+@njit(fastmath={{"contract"}}, error_model="numpy", cache=True{parallel})
+def walk_{kind}(q, qd, qdd, weights, dt, sampled, full, out):
+    n_traj = q.shape[0]
+    work = np.empty((n_traj, {n}))
+    peak = np.empty((n_traj, {n}))
+    rows = n_traj if full else 0
+    positive = np.empty((rows, {n}))
+    squared = np.empty((rows, {n}))
+    keep = out.shape[0] > 0
+    scale = dt if sampled else 1.0
+{loop}
+{_indent(walk, "    ")}
+    return work, positive, squared, peak
+""")
+    header = f"""\
+\"\"\"The spatial kernels of arm {arm.name!r}, generated by search.dynamics.spatial_kernels.\"\"\"
+import numpy as np
+from numba import njit, prange
+
+
+@njit(fastmath=False, error_model="numpy", cache=True)
 def _sincos_block(buf):
-{sincos}
-    for b in range({block}):
-{fixup}
+    for i in range({n * block}):
+        x = buf[{rows["q"]} + i]
+{sincos_source("x", "sv", "cv", " " * 8)}
+        buf[{rows["s"]} + i] = sv
+        buf[{rows["c"]} + i] = cv
+    for i in range({n * block}):  # apart: a call in the loop above would stop its vectorising
+        x = buf[{rows["q"]} + i]
+        if not abs(x) < {limit!r}:  # beyond the reduction's range, inf, NaN: libm
+            buf[{rows["s"]} + i] = np.sin(x)
+            buf[{rows["c"]} + i] = np.cos(x)
 
 
-@njit(fastmath={{"contract"}}, error_model="numpy")
+@njit(fastmath={{"contract"}}, error_model="numpy", cache=True)
 def _body(buf):
     for b in range({block}):
 {_indent(reads, "        ")}
@@ -381,157 +436,72 @@ def _body(buf):
 {_indent(writes, "        ")}
 
 
-@njit(fastmath=False, error_model="numpy")
-def _block(buf):
-    _sincos_block(buf)
-    _body(buf)
-
-
-@njit(fastmath=False, error_model="numpy")
-def _fill_sampled(x, k0, nb, dt, buf):
-{fill_sampled}
-
-
-@njit(fastmath=False, error_model="numpy")
-def _fill_states(x, v, u, k0, nb, buf):
-{fill_states}
-
-
-@njit(fastmath=False, error_model="numpy")
-def _walk(q, p, dt, full, work, positive, squared, peak):
-    x = q[p]
-    buf = np.zeros({rows["size"]})
-    n_samples = x.shape[0] - 2
-    {sums} = {zeros}
-    for k0 in range(0, n_samples, {block}):
-        nb = min({block}, n_samples - k0)
-        _fill_sampled(x, k0, nb, dt, buf)
-        _block(buf)
-        for b in range(nb):
-{accumulate}
-{store}
-
-
-@njit(fastmath=False, error_model="numpy")
-def _walk_states(q, qd, qdd, weights, p, work, peak):
-    x, v, u = q[p], qd[p], qdd[p]
-    w = weights[0] if weights.shape[0] == 1 else weights[p]
-    buf = np.zeros({rows["size"]})
-    n_nodes = x.shape[0]
-    {sums} = {zeros}
-    for k0 in range(0, n_nodes, {block}):
-        nb = min({block}, n_nodes - k0)
-        _fill_states(x, v, u, k0, nb, buf)
-        _block(buf)
-        for b in range(nb):
-            weight = w[k0 + b]
-{accumulate_node}
-{store_states}
-
-
-@njit(fastmath=False, error_model="numpy")
-def _walk_torques(q, qd, qdd, p, out):
-    x, v, u = q[p], qd[p], qdd[p]
-    buf = np.zeros({rows["size"]})
-    n_nodes = x.shape[0]
-    for k0 in range(0, n_nodes, {block}):
-        nb = min({block}, n_nodes - k0)
-        _fill_states(x, v, u, k0, nb, buf)
-        _block(buf)
-        for b in range(nb):
-{copy_out}
-
-
-@njit(parallel=True, fastmath=False, error_model="numpy")
-def measures_parallel(q, dt, full):
-    n_traj = q.shape[0]
-    work = np.empty((n_traj, {n}))
-    peak = np.empty((n_traj, {n}))
-    rows = n_traj if full else 0
-    positive = np.empty((rows, {n}))
-    squared = np.empty((rows, {n}))
-    for row in prange(n_traj):
-        _walk(q, np.int64(row), dt, full, work, positive, squared, peak)
-    return work, positive, squared, peak
-
-
-@njit(fastmath=False, error_model="numpy")
-def measures_serial(q, dt, full):
-    n_traj = q.shape[0]
-    work = np.empty((n_traj, {n}))
-    peak = np.empty((n_traj, {n}))
-    rows = n_traj if full else 0
-    positive = np.empty((rows, {n}))
-    squared = np.empty((rows, {n}))
-    for p in range(n_traj):
-        _walk(q, p, dt, full, work, positive, squared, peak)
-    return work, positive, squared, peak
-
-
-@njit(parallel=True, fastmath=False, error_model="numpy")
-def states_parallel(q, qd, qdd, weights):
-    n_traj = q.shape[0]
-    work = np.empty((n_traj, {n}))
-    peak = np.empty((n_traj, {n}))
-    for row in prange(n_traj):
-        _walk_states(q, qd, qdd, weights, np.int64(row), work, peak)
-    return work, peak
-
-
-@njit(fastmath=False, error_model="numpy")
-def states_serial(q, qd, qdd, weights):
-    n_traj = q.shape[0]
-    work = np.empty((n_traj, {n}))
-    peak = np.empty((n_traj, {n}))
-    for p in range(n_traj):
-        _walk_states(q, qd, qdd, weights, p, work, peak)
-    return work, peak
-
-
-@njit(parallel=True, fastmath=False, error_model="numpy")
-def torques_parallel(q, qd, qdd):
-    out = np.empty(q.shape)
-    for row in prange(q.shape[0]):
-        _walk_torques(q, qd, qdd, np.int64(row), out)
-    return out
-
-
-@njit(fastmath=False, error_model="numpy")
-def torques_serial(q, qd, qdd):
-    out = np.empty(q.shape)
-    for p in range(q.shape[0]):
-        _walk_torques(q, qd, qdd, p, out)
-    return out
-'''
+"""
+    return header + "\n\n".join(drivers)
 
 
 class Kernels:
-    """An arm's compiled drivers (numba dispatchers, compiled on their first call):
-    ``measures_parallel / measures_serial (q, dt, full)``, ``states_parallel / states_serial
-    (q, qd, qdd, weights)``, ``torques_parallel / torques_serial (q, qd, qdd)``."""
+    """An arm's compiled drivers (numba dispatchers, compiled on their first call, cached on
+    disk), ``walk_serial`` and ``walk_parallel``, both
+    ``(q, qd, qdd, weights, dt, sampled, full, out) -> (work, positive, squared, peak)``:
 
-    def __init__(self, namespace: dict, source: str):
+    * sampled: q (P, N + 1, J) is differenced (qd, qdd unused, pass q); dt the step in s; the
+      sums over k = 0..N-2 times dt;
+    * not sampled: exact states (P, S, J) with weights (1, S) or (P, S) in s (dt unused);
+    * full: False skips positive and squared (returned (0, J));
+    * out: (P, S, J) receives the torques (Nm), or (0, 0, 0) for none.
+    """
+
+    def __init__(self, module, source: str):
         self.source = source
-        for name in ("measures_parallel", "measures_serial", "states_parallel",
-                     "states_serial", "torques_parallel", "torques_serial", "_body",
-                     "_sincos_block"):
-            setattr(self, name, namespace[name])
+        self.module = module
+        self.walk_serial = module.walk_serial
+        self.walk_parallel = module.walk_parallel
+
+
+def _cache_directory() -> Path:
+    """Where the generated kernel modules are written (numba caches their machine code beside
+    them, in __pycache__): numba's cache directory if set, else the user's cache directory,
+    else the temporary directory."""
+    import numba
+
+    if numba.config.CACHE_DIR:
+        return Path(numba.config.CACHE_DIR) / "search_spatial_kernels"
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "search" / "spatial_kernels"
+
+
+def _write_module(source: str) -> Path:
+    """The generated source as a file named by its hash (so a file never changes once written,
+    and numba's cache, keyed by file and time stamp, stays valid); written atomically."""
+    name = "spatial_" + hashlib.sha256(source.encode()).hexdigest()[:24]
+    for directory in (_cache_directory(), Path(tempfile.gettempdir()) / "search_spatial_kernels"):
+        path = directory / f"{name}.py"
+        try:
+            if not path.exists():
+                directory.mkdir(parents=True, exist_ok=True)
+                handle, temporary = tempfile.mkstemp(dir=directory, suffix=".tmp")
+                with os.fdopen(handle, "w") as stream:
+                    stream.write(source)
+                os.replace(temporary, path)
+            return path
+        except OSError:
+            continue
+    raise OSError("no writable directory for the spatial kernels")
 
 
 @functools.lru_cache(maxsize=16)
 def compiled(arm: SpatialArm) -> Kernels:
-    """``arm``'s kernels, generated and handed to numba once per arm and process."""
+    """``arm``'s kernels: generated, written to a module file (numba's on-disk cache then serves
+    later processes) and imported, once per arm and process."""
     _require_numba()
-    from numba import njit, prange
-
-    from search.dynamics.closed_form_kernels import _weighted_work_peak
-    from search.dynamics.rne_kernels import _accumulate
-
     source = kernel_source(arm)
-    namespace = {"np": np, "njit": njit, "prange": prange, "_accumulate": _accumulate,
-                 "_weighted_work_peak": _weighted_work_peak, "math": math}
-    exec(compile(source, f"<spatial kernel of {arm.name}>", "exec"), namespace)
-    return Kernels(namespace, source)
+    path = _write_module(source)
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[path.stem] = module  # numba's cache finds the module's globals by its name
+    spec.loader.exec_module(module)
+    return Kernels(module, source)
 
 
 def _require_numba() -> None:
@@ -540,12 +510,22 @@ def _require_numba() -> None:
                           "search.dynamics.spatial computes the same without it")
 
 
-def _run(q: np.ndarray, dt: float, arm: SpatialArm, threads: int | None, full: bool) -> tuple:
+_NO_WEIGHTS = np.ones((1, 1))
+_NO_WEIGHTS.flags.writeable = False
+_NO_OUTPUT = np.empty((0, 0, 0))
+
+
+def _walk(arm: SpatialArm, q, qd, qdd, weights, dt: float, sampled: bool, full: bool,
+          out: np.ndarray, threads: int | None) -> tuple:
     kernels = compiled(arm)
-    q = trajectory_batch(q, arm.n_joints)
-    arguments = (closed_form_kernels.read_only(q), float(dt), bool(full))
-    return closed_form_kernels.run_kernel(kernels.measures_parallel, kernels.measures_serial,
-                                          arguments, threads)
+    return closed_form_kernels.run_kernel(
+        kernels.walk_parallel, kernels.walk_serial,
+        (q, qd, qdd, weights, float(dt), bool(sampled), bool(full), out), threads)
+
+
+def _sampled(q: np.ndarray, dt: float, arm: SpatialArm, threads: int | None, full: bool):
+    q = closed_form_kernels.read_only(trajectory_batch(q, arm.n_joints))
+    return _walk(arm, q, q, q, _NO_WEIGHTS, dt, True, full, _NO_OUTPUT, threads)
 
 
 def measures_fused(q: np.ndarray, dt: float, arm: SpatialArm,
@@ -563,14 +543,20 @@ def measures_fused(q: np.ndarray, dt: float, arm: SpatialArm,
         ImportError: numba is not installed.
         ValueError: bad shapes or threads out of range.
     """
-    return Measures(*_run(q, dt, arm, threads, full=True))
+    return Measures(*_sampled(q, dt, arm, threads, full=True))
 
 
 def evaluate_rne_fused(q: np.ndarray, dt: float, arm: SpatialArm,
                        threads: int | None = None) -> Evaluation:
     """Work (J) and peak torques (Nm), each (P, J): :func:`measures_fused`'s two."""
-    work, _, _, peak = _run(q, dt, arm, threads, full=False)
+    work, _, _, peak = _sampled(q, dt, arm, threads, full=False)
     return Evaluation(work=work, peak_torque=peak)
+
+
+def _states(q, qd, qdd, arm: SpatialArm) -> tuple:
+    read_only = closed_form_kernels.read_only
+    q, qd, qdd = closed_form_kernels.check_states(q, qd, qdd, arm.n_joints)
+    return read_only(q), read_only(qd), read_only(qdd)
 
 
 def evaluate_states_rne_fused(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
@@ -588,13 +574,10 @@ def evaluate_states_rne_fused(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
         ImportError: numba is not installed.
         ValueError: bad shapes or threads out of range.
     """
-    kernels = compiled(arm)
-    q, qd, qdd = closed_form_kernels.check_states(q, qd, qdd, arm.n_joints)
+    q, qd, qdd = _states(q, qd, qdd, arm)
     weights = closed_form_kernels.node_weights(dt_or_weights, q.shape[0], q.shape[1])
-    read_only = closed_form_kernels.read_only
-    arguments = (read_only(q), read_only(qd), read_only(qdd), read_only(weights))
-    work, peak = closed_form_kernels.run_kernel(kernels.states_parallel, kernels.states_serial,
-                                                arguments, threads)
+    work, _, _, peak = _walk(arm, q, qd, qdd, closed_form_kernels.read_only(weights), 1.0,
+                             False, False, _NO_OUTPUT, threads)
     return Evaluation(work=work, peak_torque=peak)
 
 
@@ -603,9 +586,8 @@ def torques_fused(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, arm: SpatialAr
     """Joint torques Gamma (Nm), (P, S, J), of states q, qd, qdd (P, S, J) (rad, rad/s,
     rad/s^2), by the compiled recursion: :func:`search.dynamics.spatial.inverse_dynamics` to
     ~1e-15 relative."""
-    kernels = compiled(arm)
-    q, qd, qdd = closed_form_kernels.check_states(q, qd, qdd, arm.n_joints)
-    read_only = closed_form_kernels.read_only
-    return closed_form_kernels.run_kernel(kernels.torques_parallel, kernels.torques_serial,
-                                          (read_only(q), read_only(qd), read_only(qdd)),
-                                          threads)
+    q, qd, qdd = _states(q, qd, qdd, arm)
+    out = np.empty(q.shape)
+    weights = closed_form_kernels.read_only(np.zeros((1, q.shape[1])))
+    _walk(arm, q, qd, qdd, weights, 1.0, False, False, out, threads)
+    return out
