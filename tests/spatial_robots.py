@@ -1,18 +1,18 @@
-"""Real arms for the spatial tests and the bench: UR5 and Panda from example-robot-data's URDF
-files, read by pinocchio (the oracle), as :class:`search.dynamics.spatial.SpatialArm`."""
+"""Real arms for the spatial tests: the UR5 and the Panda of configs/robots/ (example-robot-data's
+URDF files), as SpatialArms by search.dynamics.urdf.load_urdf and as pinocchio models (the
+oracle) read from the same files."""
 from __future__ import annotations
 
-import sysconfig
 from pathlib import Path
 
 import numpy as np
 
 from search.dynamics.spatial import SpatialArm
+from search.dynamics.urdf import load_urdf
 
-#: example-robot-data's robots, installed with pinocchio (pin) by the urdf extra.
-ROBOTS = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix/share/example-robot-data/robots"
-UR5 = ROBOTS / "ur_description/urdf/ur5_robot.urdf"
-PANDA = ROBOTS / "panda_description/urdf/panda.urdf"
+ROBOTS = Path(__file__).resolve().parents[1] / "configs" / "robots"
+UR5 = ROBOTS / "ur5.urdf"
+PANDA = ROBOTS / "panda.urdf"
 
 
 def pinocchio_model(path: Path, n_joints: int | None = None):
@@ -28,8 +28,9 @@ def pinocchio_model(path: Path, n_joints: int | None = None):
 
 
 def arm_from_model(model, name: str = "arm") -> SpatialArm:
-    """The SpatialArm of a pinocchio model of revolute joints (R_i, p_i from the joint
-    placements, the axes from the joint types, the inertias about the centres of mass)."""
+    """The SpatialArm of a pinocchio model of revolute joints built in a test (R_i, p_i from
+    the joint placements, the axes from the joint types, the inertias about the centres of
+    mass, pinocchio's gravity)."""
     rotations, translations, axes, masses, coms, inertias = [], [], [], [], [], []
     for i in range(1, model.njoints):
         joint = model.joints[i]
@@ -54,12 +55,11 @@ def arm_from_model(model, name: str = "arm") -> SpatialArm:
 
 
 def ur5():
-    """(pinocchio model, SpatialArm) of the UR5 (6 joints)."""
-    model = pinocchio_model(UR5)
-    return model, arm_from_model(model, "ur5")
+    """(pinocchio model, SpatialArm) of the UR5 (6 joints, to tool0)."""
+    return pinocchio_model(UR5), load_urdf(UR5, tip_link="tool0")
 
 
 def panda():
-    """(pinocchio model, SpatialArm) of the Panda's arm (7 joints, the fingers locked)."""
-    model = pinocchio_model(PANDA, 7)
-    return model, arm_from_model(model, "panda")
+    """(pinocchio model, SpatialArm) of the Panda's arm (7 joints, to panda_hand_tcp; the
+    fingers locked in pinocchio's model)."""
+    return pinocchio_model(PANDA, 7), load_urdf(PANDA, tip_link="panda_hand_tcp")
