@@ -39,6 +39,11 @@ Recursive Newton-Euler (:func:`search.runs.bench_rne.benchmark_rne`): the fused 
 arm for J = 2, 3 and 6 links on one and two threads, and on the paper's arm against the
 closed-form kernel.
 
+The spatial kernel (:func:`search.runs.bench_spatial.benchmark_spatial`): the compiled
+recursive Newton-Euler of the UR5 (``configs/robots/ur5.urdf``, 6 joints, gravity) against
+pinocchio's ``rneaInParallel`` on one thread, on the same states, in ns per sample (skipped in
+one line without pinocchio).
+
 A hook for timings measured elsewhere: ``extra_timings`` in the result, a dict of name -> seconds
 that :func:`format_table` prints as it finds it.
 
@@ -69,6 +74,7 @@ from search.dynamics.task import Task
 from search.runs.bench_rne import (benchmark_rne, exact_state_genomes, exact_state_max_rel_diff,
                                    format_rne_benchmark, median_times_alternating, node_samples,
                                    rne_arm)
+from search.runs.bench_spatial import MAX_SAMPLES, benchmark_spatial, format_spatial_benchmark
 from search.trajectories.spline import ViaSpline
 from search.trajectories.techniques import blended_path
 from search.trajectories.via_points import MultiSegment
@@ -193,6 +199,7 @@ def _max_rel_diff(got, reference) -> float:
 def run_benchmark(sizes: tuple[int, ...] = (20, 200, 1000), samples: int = 2001,
                   repeats: int = 5, naive_trajectories: int = 2, seed: int = 0,
                   ga: bool = True, rne_joints: tuple[int, ...] = (2, 3, 6),
+                  spatial: bool = True,
                   say: Callable[[str], None] | None = say_stderr) -> dict:
     """Time the evaluators on batches of ``sizes`` trajectories of ``samples`` samples.
 
@@ -205,6 +212,9 @@ def run_benchmark(sizes: tuple[int, ...] = (20, 200, 1000), samples: int = 2001,
         ga: also time GA generations (:func:`run_ga_benchmark`) for the same sizes.
         rne_joints: the J to time the recursive Newton-Euler kernel on (:func:`benchmark_rne`,
             with P the largest of ``sizes``, on 1 and 2 threads); empty to skip it.
+        spatial: also time the spatial kernel against pinocchio on the UR5
+            (:func:`search.runs.bench_spatial.benchmark_spatial`, on P x (N + 1) states of the
+            largest P, at most ``MAX_SAMPLES``).
         say: where each phase announces itself (None: nowhere).
 
     Returns:
@@ -226,7 +236,8 @@ def run_benchmark(sizes: tuple[int, ...] = (20, 200, 1000), samples: int = 2001,
         ``via_samples``, ``via_numpy``, ``via_1``, ``via_all``, ``via_1_over_fused_1``,
         ``via_1_over_numpy``, ``via_max_rel_diff``), ``ga`` (see :func:`run_ga_benchmark`;
         empty when ``ga`` is False), ``rne`` (see :func:`benchmark_rne`; None without numba or
-        ``rne_joints``), and ``extra_timings``, an empty dict of name -> seconds for timings
+        ``rne_joints``), ``spatial`` (see :func:`search.runs.bench_spatial.benchmark_spatial`;
+        None when ``spatial`` is False), and ``extra_timings``, an empty dict of name -> seconds for timings
         measured elsewhere.
     """
     if samples < 4 or repeats < 1 or naive_trajectories < 1 or min(sizes, default=0) < 1:
@@ -257,6 +268,12 @@ def run_benchmark(sizes: tuple[int, ...] = (20, 200, 1000), samples: int = 2001,
                    f"the closed form...")
         result["rne"] = benchmark_rne(n_traj, samples, repeats, joints=tuple(rne_joints),
                                       seed=seed)
+    result["spatial"] = None
+    if spatial:
+        states = min(max(sizes) * samples, MAX_SAMPLES)
+        _tell(say, f"bench: the spatial kernel against pinocchio's rneaInParallel on the UR5, "
+                   f"{states} states, one thread...")
+        result["spatial"] = benchmark_spatial(states, repeats, seed)
     return result
 
 
@@ -582,6 +599,8 @@ def format_table(result: dict) -> str:
                 f"{row['breakdown_s'][part] * 1e3:.2f}" for part in parts) + " |")
     if result.get("rne"):
         lines += ["", format_rne_benchmark(result["rne"])]
+    if result.get("spatial"):
+        lines += ["", format_spatial_benchmark(result["spatial"])]
     if result.get("extra_timings"):
         lines += ["", "| extra timing | time (s) |", "|---|---:|"]
         lines += [f"| {name} | {seconds:.4g} |"
