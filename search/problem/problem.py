@@ -364,11 +364,14 @@ class Problem:
     def _joint_excess_of(self, genomes: np.ndarray, task: Task) -> np.ndarray:
         """:meth:`_joint_excess` of the family's angles (and, for velocity limits, exact speeds:
         an analytic family's) on ``task``'s grid, in chunks."""
-        step = max(1, CHUNK_SAMPLES // (task.steps + 1))
+        speeds = self.velocity_limits is not None and self.analytic
+        # Exact states are three arrays and their intermediates: the smaller chunks of the
+        # states' evaluators (search.dynamics.quadrature.CHUNK_SAMPLES).
+        step = max(1, (STATE_CHUNK_SAMPLES if speeds else CHUNK_SAMPLES) // (task.steps + 1))
         parts = []
         for start in range(0, genomes.shape[0], step):
             block = genomes[start:start + step]
-            if self.velocity_limits is not None and self.analytic:
+            if speeds:
                 q, qd, _ = self.family.states(block, task.times, task)
                 parts.append(self._joint_excess(q, qd))
             else:
