@@ -180,9 +180,10 @@ def load_urdf(path: str | os.PathLike, base_link: str | None = None,
     else:
         tip = body_ids[tip_link]
         if tip not in below_base:
+            below = (f"links below it: {_names(frames[b].name for b in below_base)}"
+                     if below_base else "no link is below it")
             raise UrdfError(path, f"tip_link {tip_link!r}", f"is not below base_link "
-                            f"{frames[base].name!r}; links below it: "
-                            f"{_names(frames[b].name for b in below_base)}")
+                            f"{frames[base].name!r}; {below}")
     path_bodies = ancestors(tip)
     path_bodies = path_bodies[:path_bodies.index(base)]        # tip .. the base's child
     chain_joints = [frames[frames[b].parentFrame].parentJoint for b in reversed(path_bodies)
