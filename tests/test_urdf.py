@@ -593,3 +593,10 @@ def test_the_readmes_urdf_example_loads():
     config, _ = load_config(ROOT / "configs" / "readme_urdf.yaml", text=block)
     arm = config.robot_model()
     assert arm.n_joints == 6 and arm.payload_mass == 0.5 and arm.gravity == (0.0, 0.0, -9.81)
+
+
+def test_the_report_describes_a_urdf_arm(tmp_path):
+    from search.figures.report import _arm_text
+    config, _ = load_config(ur5_config(tmp_path, {"payload_mass": 0.5, "torque_limits": False}))
+    assert _arm_text(config) == ("ur5, 6 joints (URDF ur5.urdf); gravity 9.81 m/s²; payload "
+                                 "0.5 kg; joint, velocity limits from the file")
