@@ -389,12 +389,18 @@ def kernel_source(arm: SpatialArm) -> str:
 {accumulate}
 {store}
 """
-    drivers = []
+    walker = f"""\
+@njit(fastmath={{"contract"}}, error_model="numpy", cache=True)
+def _walk(q, qd, qdd, weights, dt, sampled, full, keep, scale, p, work, positive, squared, peak,
+          out):
+{walk}
+"""
+    drivers = [walker]
     for kind, loop in (("serial", "    for p in range(n_traj):"),
                        ("parallel", "    for row in prange(n_traj):\n        p = np.int64(row)")):
         parallel = ", parallel=True" if kind == "parallel" else ""
         drivers.append(f"""\
-@njit(fastmath={{"contract"}}, error_model="numpy", cache=True{parallel})
+@njit(fastmath=False, error_model="numpy", cache=True{parallel})
 def walk_{kind}(q, qd, qdd, weights, dt, sampled, full, out):
     n_traj = q.shape[0]
     work = np.empty((n_traj, {n}))
@@ -405,7 +411,8 @@ def walk_{kind}(q, qd, qdd, weights, dt, sampled, full, out):
     keep = out.shape[0] > 0
     scale = dt if sampled else 1.0
 {loop}
-{_indent(walk, "    ")}
+        _walk(q, qd, qdd, weights, dt, sampled, full, keep, scale, p, work, positive, squared,
+              peak, out)
     return work, positive, squared, peak
 """)
     header = f"""\
