@@ -30,15 +30,21 @@ How it is made fast (measured against pinocchio's ``rneaInParallel`` in ``search
   |x| >= 4e5 and non-finite x) and the recursion then run as loops over the block's samples
   whose bodies LLVM vectorises (AVX2: 4 samples per instruction). The body is compiled with
   floating-point contraction (fused multiply-adds) allowed, nothing else.
-* **Measures in sample order.** The running sums (absolute work, positive work, squared
-  torque) and maxima (peak torque) are then taken over the block's samples one by one, in
-  sample order, as :mod:`search.dynamics.rne_kernels` does. No (P, N, J) temporary: the scratch
-  is a few kB per trajectory.
+* **Measures lane by lane.** The running sums (absolute work, positive work, squared torque)
+  and maxima (peak torque) are kept per lane of the block, in vectorised loops: lane b sums
+  the samples b, b + BLOCK, b + 2 BLOCK, ... in order; at the end of a trajectory the lanes'
+  sums are added in lane order and their maxima taken (NaN as soon as one torque is NaN). A
+  fixed order, so the same bits on every run and thread count; it differs from numpy's
+  (pairwise) sums by rounding only, ~1e-16 relative. Lanes past a trajectory's end are fed
+  zeros and masked out. The block's angles, speeds and accelerations are copied in sample by
+  sample, the J joints of a sample unrolled. No (P, N, J) temporary: the scratch is a few
+  tens of kB per trajectory.
 
-Trajectories are spread over threads with ``numba.prange``, each computed by one thread in
-sample order, so the results do not depend on the thread count (bit for bit); ``threads=1`` (or
-a process forked from one that started numba's pool) runs the serial kernel, as
-:func:`search.dynamics.closed_form_kernels.run_kernel` does.
+Trajectories are spread over threads in contiguous chunks (Python threads: the compiled walker
+releases the GIL; one compiled driver per arm, and nothing to break on fork), each trajectory
+computed alone in a fixed order, so the results do not depend on the thread count (bit for
+bit); ``threads`` is read as by :func:`search.dynamics.closed_form_kernels.run_kernel` (None:
+numba's current setting; 1: the calling thread).
 
 Compilation: numba's on-disk cache does not serve exec'd source, so each process compiles an
 arm's kernels on their first call (about 2-4 s per driver on this machine, the 6-joint UR5:
@@ -52,6 +58,7 @@ import importlib.util
 import os
 import sys
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -61,7 +68,8 @@ from search.dynamics.evaluation import Evaluation, trajectory_batch
 from search.dynamics.measures import Measures
 from search.dynamics.spatial import SpatialArm, link_inertials
 
-#: Samples per block: the length of the vectorised loops. The scratch is (6 J + J) x BLOCK doubles.
+#: Samples per block: the length of the vectorised loops. The scratch is about 11 J x BLOCK
+#: doubles.
 BLOCK = 64
 
 #: Entries of the folded rotations this close to 0 or +-1 are taken as exact.
@@ -216,11 +224,16 @@ class _Code:
 
 def _layout(n_joints: int) -> dict:
     """Offsets (in doubles) of the scratch rows: angles, sines, cosines, speeds, accelerations,
-    torques, each J rows of BLOCK; then J rows of BLOCK + 1 velocities (sampled paths)."""
+    torques and the lanes' running absolute work, positive work, squared torque and peak, each
+    J rows of BLOCK; the lanes' weights and mask (1 for a sample of the block, 0 past its end),
+    one row each; then J rows of BLOCK + 1 velocities (sampled paths)."""
     rows = {}
-    for k, name in enumerate(("q", "s", "c", "d", "a", "g")):
+    names = ("q", "s", "c", "d", "a", "g", "wa", "wp", "sq", "pk")
+    for k, name in enumerate(names):
         rows[name] = k * n_joints * BLOCK
-    rows["v"] = 6 * n_joints * BLOCK
+    rows["w"] = len(names) * n_joints * BLOCK
+    rows["m"] = rows["w"] + BLOCK
+    rows["v"] = rows["m"] + BLOCK
     rows["size"] = rows["v"] + n_joints * (BLOCK + 1)
     return rows
 
@@ -318,8 +331,8 @@ def _indent(text: str, indent: str) -> str:
 
 def kernel_source(arm: SpatialArm) -> str:
     """The Python source of ``arm``'s kernels (see the module docstring): a module that needs
-    only numpy and numba, with one walker and its serial and parallel drivers
-    (``walk_serial``, ``walk_parallel``; see :class:`Kernels`)."""
+    only numpy and numba, with the walker of one trajectory and its driver (``walk``; see
+    :class:`Kernels`)."""
     n = arm.n_joints
     rows = _layout(n)
     block = BLOCK
@@ -332,62 +345,97 @@ def kernel_source(arm: SpatialArm) -> str:
     reads = "\n".join(f"s{j} = {row('s', j)}\nc{j} = {row('c', j)}\nd{j} = {row('d', j)}\n"
                       f"a{j} = {row('a', j)}" for j in joints)
     writes = "\n".join(f"{row('g', j)} = g{j}" for j in joints)
-    sums = ", ".join(f"wa{j}, wp{j}, sq{j}, pk{j}" for j in joints)
-    zeros = ", ".join("0.0" for _ in range(4 * n))
-    accumulate = "\n".join(f"""\
-            g = {row('g', j)}
-            power = g * {row('d', j)}
-            wa{j} += abs(power) * weight
-            if full:
-                if not power <= 0.0:  # max(0, power), NaN kept
-                    wp{j} += power * weight
-                sq{j} += g * g * weight
-            magnitude = abs(g)
-            if magnitude > pk{j} or magnitude != magnitude:  # NaN as soon as one is NaN
-                pk{j} = magnitude""" for j in joints)
-    store = "\n".join(f"""\
-    work[p, {j}] = wa{j} * scale
-    peak[p, {j}] = pk{j}
-    if full:
-        positive[p, {j}] = wp{j} * scale
-        squared[p, {j}] = sq{j} * scale""" for j in joints)
+    wa, wp, sq, pk, g, d = (rows[k] for k in ("wa", "wp", "sq", "pk", "g", "d"))
+    def vrow(j: int, lane: str = "b") -> str:
+        return f"buf[{rows['v'] + j * (block + 1)} + {lane}]"
+
+    fill_speeds = "\n".join(f"                {vrow(j)} = (x[k + 1, {j}] - x[k, {j}]) / dt"
+                             for j in joints)
+    fill_sampled = "\n".join(
+        f"                {row('q', j)} = x[k, {j}]\n"
+        f"                {row('d', j)} = {vrow(j)}\n"
+        f"                {row('a', j)} = ({vrow(j, 'b + 1')} - {vrow(j)}) / dt" for j in joints)
+    fill_states = "\n".join(
+        f"                {row(name, j)} = {source}[k, {j}]"
+        for j in joints for name, source in (("q", "x"), ("d", "v"), ("a", "u")))
     walk = f"""\
     x, v, u = q[p], qd[p], qdd[p]
     w = weights[0] if weights.shape[0] == 1 else weights[p]
     buf = np.zeros({rows["size"]})
     n_samples = x.shape[0] - 2 if sampled else x.shape[0]
-    weight = 1.0
-    {sums} = {zeros}
     for k0 in range(0, n_samples, {block}):
         nb = min({block}, n_samples - k0)
         # the block's angles, speeds and accelerations, joint by joint
-        if sampled:  # the paper's forward differences, numpy's operations
+        if sampled:  # the paper's forward differences, numpy's operations, unrolled
+            for b in range(nb + 1):
+                k = k0 + b
+{fill_speeds}
+            for b in range(nb):
+                k = k0 + b
+{fill_sampled}
+        else:  # sample by sample: each reads its row of J joints, unrolled
+            for b in range(nb):
+                k = k0 + b
+{fill_states}
+        if nb < {block}:  # past the end: zeros, whose finite torques the mask then drops
             for j in range({n}):
-                for b in range(nb + 1):
-                    buf[{rows["v"]} + j * {block + 1} + b] = (x[k0 + b + 1, j] - x[k0 + b, j]) / dt
-                for b in range(nb):
-                    buf[{rows["q"]} + j * {block} + b] = x[k0 + b, j]
-                    buf[{rows["d"]} + j * {block} + b] = buf[{rows["v"]} + j * {block + 1} + b]
-                    buf[{rows["a"]} + j * {block} + b] = (buf[{rows["v"]} + j * {block + 1} + b + 1]
-                                                    - buf[{rows["v"]} + j * {block + 1} + b]) / dt
-        else:
-            for j in range({n}):
-                for b in range(nb):
-                    buf[{rows["q"]} + j * {block} + b] = x[k0 + b, j]
-                    buf[{rows["d"]} + j * {block} + b] = v[k0 + b, j]
-                    buf[{rows["a"]} + j * {block} + b] = u[k0 + b, j]
+                for b in range(nb, {block}):
+                    buf[{rows["q"]} + j * {block} + b] = 0.0
+                    buf[{rows["d"]} + j * {block} + b] = 0.0
+                    buf[{rows["a"]} + j * {block} + b] = 0.0
         _sincos_block(buf)  # sin and cos of every angle of the block (vectorised)
         _body(buf)  # the recursion, sample by sample (vectorised)
         if keep:
             for j in range({n}):
                 for b in range(nb):
                     out[p, k0 + b, j] = buf[{rows["g"]} + j * {block} + b]
-        # the measures, in sample order
-        for b in range(nb):
-            if not sampled:
-                weight = w[k0 + b]
-{accumulate}
-{store}
+        # the lanes' weights, and the mask that keeps the lanes past the block's end out
+        for b in range({block}):
+            if b < nb:
+                buf[{rows["w"]} + b] = 1.0 if sampled else w[k0 + b]
+                buf[{rows["m"]} + b] = 1.0
+            else:
+                buf[{rows["w"]} + b] = 0.0
+                buf[{rows["m"]} + b] = 0.0
+        # the measures, lane by lane (vectorised): each lane sums its samples in order
+        for j in range({n}):
+            for b in range({block}):
+                i = j * {block} + b
+                gi = buf[{g} + i]
+                weight = buf[{rows["w"]} + b]
+                power = gi * buf[{d} + i]
+                buf[{wa} + i] += abs(power) * weight
+                magnitude = abs(gi) * buf[{rows["m"]} + b]
+                current = buf[{pk} + i]
+                buf[{pk} + i] = magnitude if (magnitude > current or magnitude != magnitude) else current
+        if full:
+            for j in range({n}):
+                for b in range({block}):
+                    i = j * {block} + b
+                    gi = buf[{g} + i]
+                    weight = buf[{rows["w"]} + b]
+                    power = gi * buf[{d} + i]
+                    buf[{wp} + i] += (0.0 if power <= 0.0 else power) * weight  # NaN kept
+                    buf[{sq} + i] += gi * gi * weight
+    # the lanes' sums added in lane order, their peaks maximised (NaN as soon as one is NaN)
+    for j in range({n}):
+        total = 0.0
+        top = 0.0
+        for b in range({block}):
+            total += buf[{wa} + j * {block} + b]
+            value = buf[{pk} + j * {block} + b]
+            if value > top or value != value:
+                top = value
+        work[p, j] = total * scale
+        peak[p, j] = top
+        if full:
+            total = 0.0
+            squares = 0.0
+            for b in range({block}):
+                total += buf[{wp} + j * {block} + b]
+                squares += buf[{sq} + j * {block} + b]
+            positive[p, j] = total * scale
+            squared[p, j] = squares * scale
 """
     walker = f"""\
 @njit(fastmath={{"contract"}}, error_model="numpy", cache=True)
@@ -395,13 +443,9 @@ def _walk(q, qd, qdd, weights, dt, sampled, full, keep, scale, p, work, positive
           out):
 {walk}
 """
-    drivers = [walker]
-    for kind, loop in (("serial", "    for p in range(n_traj):"),
-                       ("parallel", "    for row in prange(n_traj):\n        p = np.int64(row)")):
-        parallel = ", parallel=True" if kind == "parallel" else ""
-        drivers.append(f"""\
-@njit(fastmath=False, error_model="numpy", cache=True{parallel})
-def walk_{kind}(q, qd, qdd, weights, dt, sampled, full, out):
+    driver = f"""\
+@njit(fastmath=False, error_model="numpy", cache=True, nogil=True)
+def walk(q, qd, qdd, weights, dt, sampled, full, out):
     n_traj = q.shape[0]
     work = np.empty((n_traj, {n}))
     peak = np.empty((n_traj, {n}))
@@ -410,15 +454,16 @@ def walk_{kind}(q, qd, qdd, weights, dt, sampled, full, out):
     squared = np.empty((rows, {n}))
     keep = out.shape[0] > 0
     scale = dt if sampled else 1.0
-{loop}
+    for p in range(n_traj):
         _walk(q, qd, qdd, weights, dt, sampled, full, keep, scale, p, work, positive, squared,
               peak, out)
     return work, positive, squared, peak
-""")
+"""
+    drivers = [walker, driver]
     header = f"""\
 \"\"\"The spatial kernels of arm {arm.name!r}, generated by search.dynamics.spatial_kernels.\"\"\"
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 
 @njit(fastmath=False, error_model="numpy", cache=True)
@@ -448,9 +493,9 @@ def _body(buf):
 
 
 class Kernels:
-    """An arm's compiled drivers (numba dispatchers, compiled on their first call, cached on
-    disk), ``walk_serial`` and ``walk_parallel``, both
-    ``(q, qd, qdd, weights, dt, sampled, full, out) -> (work, positive, squared, peak)``:
+    """An arm's compiled driver ``walk(q, qd, qdd, weights, dt, sampled, full, out) -> (work,
+    positive, squared, peak)``, a numba dispatcher compiled on its first call (or loaded from
+    numba's on-disk cache), which releases the GIL:
 
     * sampled: q (P, N + 1, J) is differenced (qd, qdd unused, pass q); dt the step in s; the
       sums over k = 0..N-2 times dt;
@@ -462,8 +507,7 @@ class Kernels:
     def __init__(self, module, source: str):
         self.source = source
         self.module = module
-        self.walk_serial = module.walk_serial
-        self.walk_parallel = module.walk_parallel
+        self.walk = module.walk
 
 
 def _cache_directory() -> Path:
@@ -522,12 +566,58 @@ _NO_WEIGHTS.flags.writeable = False
 _NO_OUTPUT = np.empty((0, 0, 0))
 
 
+#: The threads that run chunks of trajectories, and the process that started them (a forked
+#: child starts its own).
+_POOL: ThreadPoolExecutor | None = None
+_POOL_PID: int | None = None
+
+
+def _thread_count(threads: int | None) -> int:
+    """The threads of a call: ``threads``, or numba's current setting for None (as
+    :func:`search.dynamics.closed_form_kernels.run_kernel`); a ValueError out of range."""
+    import numba
+
+    if threads is not None and not 1 <= threads <= numba.config.NUMBA_NUM_THREADS:
+        raise ValueError(f"threads must be in 1..{numba.config.NUMBA_NUM_THREADS}, got {threads}")
+    return int(numba.get_num_threads() if threads is None else threads)
+
+
+def _pool() -> ThreadPoolExecutor:
+    global _POOL, _POOL_PID
+    if _POOL is None or _POOL_PID != os.getpid():
+        import numba
+
+        _POOL = ThreadPoolExecutor(max_workers=numba.config.NUMBA_NUM_THREADS,
+                                   thread_name_prefix="spatial-kernel")
+        _POOL_PID = os.getpid()
+    return _POOL
+
+
 def _walk(arm: SpatialArm, q, qd, qdd, weights, dt: float, sampled: bool, full: bool,
           out: np.ndarray, threads: int | None) -> tuple:
-    kernels = compiled(arm)
-    return closed_form_kernels.run_kernel(
-        kernels.walk_parallel, kernels.walk_serial,
-        (q, qd, qdd, weights, float(dt), bool(sampled), bool(full), out), threads)
+    """The arm's walker on all trajectories: on the calling thread, or on ``threads`` threads
+    each taking a contiguous chunk of trajectories (the compiled walker releases the GIL). Each
+    trajectory is computed alone, in the same order, whatever the chunks: the same bits on any
+    number of threads. Python threads rather than numba's parallel loops: one compiled driver
+    per arm (the parallel one doubled the compile time) and no OpenMP pool to break on fork."""
+    walk = compiled(arm).walk
+    n_traj = q.shape[0]
+    count = min(_thread_count(threads), n_traj)
+
+    def chunk(begin: int, end: int) -> tuple:
+        shared = weights.shape[0] == 1
+        return walk(q[begin:end], qd[begin:end], qdd[begin:end],
+                    weights if shared else weights[begin:end], float(dt), bool(sampled),
+                    bool(full), out[begin:end] if out.shape[0] else out)
+
+    if count <= 1:
+        return chunk(0, n_traj)
+    if not walk.signatures:  # compile (or load) once, on this thread, before the others call
+        chunk(0, 0)
+    bounds = np.linspace(0, n_traj, count + 1).round().astype(int)
+    futures = [_pool().submit(chunk, begin, end) for begin, end in zip(bounds[:-1], bounds[1:])]
+    parts = [future.result() for future in futures]
+    return tuple(np.concatenate([part[k] for part in parts]) for k in range(4))
 
 
 def _sampled(q: np.ndarray, dt: float, arm: SpatialArm, threads: int | None, full: bool):
@@ -573,8 +663,8 @@ def evaluate_states_rne_fused(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
 
     The contract of :func:`search.dynamics.rne_kernels.evaluate_states_rne_fused`: q, qd, qdd
     (P, S, J) in rad, rad/s, rad/s^2; weights in s, (S,) or (P, S), or a step dt (the trapezoid
-    rule); W_i = sum_s w_s |Gamma_i qd_i| in node order, peak_i = max_s |Gamma_i| over all
-    nodes. Agrees with :func:`search.dynamics.quadrature.evaluate_states_numpy` to ~1e-15
+    rule); W_i = sum_s w_s |Gamma_i qd_i| (summed lane by lane, see the module docstring),
+    peak_i = max_s |Gamma_i| over all nodes. Agrees with :func:`search.dynamics.quadrature.evaluate_states_numpy` to ~1e-15
     relative; the results do not depend on ``threads``.
 
     Raises:

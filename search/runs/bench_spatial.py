@@ -78,7 +78,7 @@ def benchmark_spatial(n_samples: int = MAX_SAMPLES, repeats: int = 5, seed: int 
     spatial_kernels.evaluate_states_rne_fused(q[:1, :2], qd[:1, :2], qdd[:1, :2], weights[:2],
                                               arm, threads=1)
     first_call = time.perf_counter() - began
-    kernel = spatial_kernels.compiled(arm).walk_serial
+    kernel = spatial_kernels.compiled(arm).walk
     cache_hits = int(sum(kernel.stats.cache_hits.values()))
 
     calls = {
