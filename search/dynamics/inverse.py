@@ -19,7 +19,9 @@ no payload, no gravity); its functions refuse other arms. The dispatching entry 
 :func:`evaluate`, :func:`torques`, :func:`torque_history` and :func:`measures`, take any arm
 (:class:`search.dynamics.arm.Arm`, 1 to 6 links): the closed form for the paper's model and
 recursive Newton-Euler (:mod:`search.dynamics.rne`, :mod:`search.dynamics.rne_kernels`)
-otherwise.
+otherwise. A spatial arm (:class:`search.dynamics.spatial.SpatialArm`, a URDF robot) never takes
+the closed form (its ``is_paper_model`` is False): rne and rne_kernels send it to
+:mod:`search.dynamics.spatial` and :mod:`search.dynamics.spatial_kernels`.
 """
 from __future__ import annotations
 
