@@ -277,3 +277,18 @@ def test_kernel_sincos_is_libm_to_an_ulp_and_libm_beyond_its_range():
     bad = spatial_kernels.torques_fused(np.array([[[np.nan], [np.inf], [0.0]]]),
                                         np.zeros((1, 3, 1)), np.zeros((1, 3, 1)), arm)
     assert np.isnan(bad[0, :2, 0]).all() and bad[0, 2, 0] == 1.0
+
+
+def test_a_kernel_is_loaded_from_numbas_disk_cache_the_second_time():
+    """The generated module is a file named by its source's hash: a fresh import of it (as in a
+    new process) takes the compiled kernel from numba's on-disk cache, and the results agree."""
+    arm = SpatialArm.from_planar(Arm(lengths=(0.3, 0.2), masses=(1.0, 0.5), gravity=9.81))
+    states = random_states(2, (2, 50), seed=12)
+    first = spatial_kernels.torques_fused(*states, arm, threads=1)
+    spatial_kernels.compiled.cache_clear()
+    kernels = spatial_kernels.compiled(arm)
+    again = spatial_kernels.torques_fused(*states, arm, threads=1)
+    np.testing.assert_array_equal(again, first)
+    assert sum(kernels.walk.stats.cache_hits.values()) == 1
+    renamed = dataclasses.replace(arm, name="another name")
+    assert spatial_kernels.kernel_source(renamed) == kernels.source

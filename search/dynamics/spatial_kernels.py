@@ -49,9 +49,9 @@ numba's current setting; 1: the calling thread).
 Compilation: the generated source is written to a module file named by its hash (in numba's
 cache directory if set, else ``~/.cache/search/spatial_kernels``, else the temporary directory)
 and imported, so numba's on-disk cache, keyed by that file, serves every later process and
-worker: the first process on a machine compiles an arm's kernel (the UR5's: 8-11 s on this
-2-core machine at a load average of 4.5-5.5, about a second with the cache; ``search bench``
-prints the first call's time), every later one loads it.
+worker: the first process on a machine compiles an arm's kernel (on this 2-core machine 5.6 s
+for the UR5 and 6.8 s for the Panda at a load average of 2.9, 8 to 11 s at 4.5 to 5.5), every
+later one loads it (0.04 s; ``search bench`` prints the first call's time).
 
 Every other constant is kept as it is: a URDF's pi / 2 written as 1.570796325 costs the few
 terms of its cos, 5e-12.
