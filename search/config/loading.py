@@ -446,6 +446,10 @@ def _check_objectives(config: RunConfig, fail: typing.Callable[..., ConfigError]
     if objectives != DEFAULT_OBJECTIVES and config.job == "table1":
         raise fail("objectives", "does not apply to job table1 (the paper's W and peaks); "
                                  "remove it")
+    if config.job == "table1" and config.n_joints != 3:   # the columns of paper.TABLE1
+        raise fail("job", f"table1 is the paper's Table 1, W1..W3 and max Γ1..Γ3 of a 3-link arm "
+                          f"beside its published values; this robot has {config.n_joints} "
+                          f"joints: use job: search (its reports show the four techniques)")
     if config.algorithm.peak_limits is not None and objectives[1] != "peak_torque":
         raise fail("algorithm.peak_limits", f"limit the peak torque, but the second objective is "
                                             f"{objectives[1]}: use objectives [..., peak_torque]")

@@ -66,6 +66,7 @@ import sys
 import tempfile
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -560,6 +561,36 @@ def compiled(arm: SpatialArm) -> Kernels:
     sys.modules[path.stem] = module  # numba's cache finds the module's globals by its name
     spec.loader.exec_module(module)
     return Kernels(module, source)
+
+
+#: What a first compile of an arm's kernel costs, as the message announcing it says (5-10 s on
+#: the 6- and 7-joint arms of configs/robots, measured cold; later processes load it in ~0.1 s).
+COMPILE_SECONDS = 10
+
+
+def kernel_cached(arm: SpatialArm) -> bool:
+    """Whether ``arm``'s kernel is at hand without compiling: compiled in this process, or its
+    machine code in numba's on-disk cache (an index file beside the generated module)."""
+    walk = compiled(arm).walk
+    if walk.signatures:
+        return True
+    try:
+        return Path(walk._cache._cache_file._index_path).exists()  # numba's cache layout
+    except AttributeError:  # another numba: assume the worst, a compile
+        return False
+
+
+def prepare(arm: SpatialArm, say: Callable[[str], None] | None = None) -> None:
+    """Compile (or load from numba's on-disk cache) ``arm``'s kernel now, so that a first
+    compile, seconds long, is not a silent pause inside the first evaluation; ``say`` (one
+    progress line, None: silent) is told what is happening when the kernel must be compiled.
+    Without numba, nothing (the evaluators then take the numpy path).
+    """
+    if not closed_form_kernels.numba_available():
+        return
+    if say is not None and not kernel_cached(arm):
+        say(f"compiling the dynamics of {arm.name} (first use, ~{COMPILE_SECONDS} s)...")
+    evaluate_rne_fused(np.zeros((1, 3, arm.n_joints)), 1.0, arm, threads=1)
 
 
 def _require_numba() -> None:

@@ -257,6 +257,17 @@ def stop_on_signals() -> Iterator[StopFlag]:
             signal.signal(number, old)
 
 
+def _prepare_dynamics(robot, progress: bool) -> None:
+    """Compile a spatial arm's kernel before the run's first evaluation, saying so when it is a
+    first compile (seconds long) and ``progress`` is on."""
+    from search.dynamics.spatial import SpatialArm
+
+    if isinstance(robot, SpatialArm):
+        from search.dynamics import spatial_kernels
+        from search.figures.style import say_stderr
+        spatial_kernels.prepare(robot, say_stderr if progress else None)
+
+
 def _progress(total: int, enabled: bool, label: str):
     if not enabled:
         return None
@@ -314,6 +325,7 @@ def run_search(config: RunConfig, resolved: dict, run_dir: RunDirectory, progres
         The run's model (its manifest's ``summary``: best total work, evaluations, hypervolume,
         front size, wall time).
     """
+    _prepare_dynamics(config.robot_model(), progress)
     problem = build_problem(config, threads)
     reference = hypervolume_reference(config)
     low, high = problem.bounds()
