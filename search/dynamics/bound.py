@@ -48,7 +48,8 @@ import numpy as np
 from scipy.fft import dst
 from scipy.optimize import minimize
 
-from search.dynamics import inverse, rne
+from search.dynamics import closed_form_kernels, inverse, rne, spatial_kernels
+from search.dynamics.spatial import SpatialArm
 from search.dynamics.arm import Arm
 from search.dynamics.task import Task
 
@@ -341,6 +342,9 @@ def robot_mass_matrix(arm: Arm) -> MassMatrix:
     :func:`search.dynamics.spatial.mass_matrix`)."""
     if inverse.closed_form_applies(arm):
         return lambda q: inverse.mass_matrix(q, arm)
+    if isinstance(arm, SpatialArm) and closed_form_kernels.numba_available():
+        # The geodesic asks for A(q) hundreds of times: numpy's RNE took 15 s on the UR5.
+        return lambda q: spatial_kernels.mass_matrix_fused(q, arm)
     return lambda q: rne.mass_matrix(q, arm)
 
 

@@ -726,3 +726,27 @@ def torques_fused(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, arm: SpatialAr
     weights = closed_form_kernels.read_only(np.zeros((1, q.shape[1])))
     _walk(arm, q, qd, qdd, weights, 1.0, False, False, out, threads)
     return out
+
+
+def mass_matrix_fused(q: np.ndarray, arm: SpatialArm, threads: int | None = None) -> np.ndarray:
+    """The joint-space inertia matrix A(q) in kg m^2, (..., J, J), of angles q (..., J) in rad,
+    by the compiled recursion: column j is the torque of a unit acceleration of joint j at rest,
+    less the torque holding the arm at rest (gravity's, which the kernel includes; none without
+    it). :func:`search.dynamics.spatial.mass_matrix` to ~1e-15 relative (plus gravity's torques
+    times machine epsilon, absolute), some 50x faster on the UR5; made exactly symmetric."""
+    q = np.asarray(q, dtype=float)
+    n_joints = arm.n_joints
+    if q.shape[-1:] != (n_joints,):
+        raise ValueError(f"q must have shape (..., {n_joints}), got {q.shape}")
+    shape = q.shape[:-1]
+    flat = q.reshape(1, -1, n_joints)
+    runs = n_joints + 1 if arm.has_gravity else n_joints
+    angles = np.ascontiguousarray(np.broadcast_to(flat, (runs,) + flat.shape[1:]))
+    accelerations = np.zeros_like(angles)
+    for j in range(n_joints):
+        accelerations[j, :, j] = 1.0
+    torques = torques_fused(angles, np.zeros_like(angles), accelerations, arm, threads)
+    columns = torques[:n_joints] - torques[n_joints] if arm.has_gravity else torques
+    matrix = columns.transpose(1, 2, 0)      # [sample, i, j] = Gamma_i of a unit qdd_j
+    matrix = 0.5 * (matrix + matrix.transpose(0, 2, 1))
+    return matrix.reshape(shape + (n_joints, n_joints))
