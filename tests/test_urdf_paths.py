@@ -437,3 +437,12 @@ def test_a_first_compile_is_announced_and_quiet_is_quiet(folder, tmp_path, monke
     assert spoken == []
     runner._prepare_dynamics(arm, progress=True)
     assert spoken == ["compiling the dynamics of ur5 (first use, ~10 s)..."]
+    # A batch compiles each arm once before its workers start (they load it from the cache):
+    # two runs of one config, one message; none without progress.
+    from search.runs.batch import BatchRun, _prepare_kernels
+    path = str(write_config(folder, "multisegment", "ga"))
+    runs = [BatchRun(path, (), seed, str(tmp_path / f"seed-{seed}"), f"seed {seed}", "ur5")
+            for seed in (1, 2)]
+    _prepare_kernels(runs, progress=False)
+    _prepare_kernels(runs, progress=True)
+    assert spoken == ["compiling the dynamics of ur5 (first use, ~10 s)..."] * 2

@@ -197,6 +197,8 @@ def run_batch(experiment: ExperimentConfig, out: Path, jobs: int = 1, resume: bo
                 print(f"search: warning: {Path(config).name}: overrides.{key} does not apply "
                       f"to {reader}; its runs keep the config's own value", file=sys.stderr)
         batch_dir.start(None, None)
+        if scheduler is None:   # this machine's workers share its kernel cache
+            _prepare_kernels(runs, progress)
         order = {run.out: index for index, run in enumerate(runs)}
         summaries = sorted(run_all(runs, run_one, lost_run, progress, experiment.name),
                            key=lambda r: order[r["out"]])
@@ -206,6 +208,29 @@ def run_batch(experiment: ExperimentConfig, out: Path, jobs: int = 1, resume: bo
                          failed=[str(Path(s["out"]).relative_to(batch_dir.path)) for s in failed],
                          overrides=applied_overrides(runs, unread))
     return summaries
+
+
+def _prepare_kernels(runs: list[BatchRun], progress: bool) -> None:
+    """Compile each URDF arm's dynamics kernel once, here, before the runs start (saying so
+    when it is a first compile): otherwise every worker would compile it at once, seconds each,
+    under a progress bar that does not move; they then load it from the disk cache."""
+    from search.dynamics import spatial_kernels
+    from search.dynamics.spatial import SpatialArm
+    from search.figures.style import say_stderr
+
+    seen = set()
+    for run in runs:
+        robot = tuple((key, value) for key, value in run.overrides
+                      if key == "robot" or key.startswith("robot."))
+        if (run.config, repr(robot)) in seen:
+            continue
+        seen.add((run.config, repr(robot)))
+        try:
+            arm = load_config(run.config, list(robot))[0].robot_model()
+        except (ConfigError, ImportError, OSError):
+            continue    # the run fails on its own and says why
+        if isinstance(arm, SpatialArm):
+            spatial_kernels.prepare(arm, say_stderr if progress else None)
 
 
 def applied_overrides(runs: list[BatchRun], unread: dict[str, dict[str, str]]
