@@ -379,7 +379,7 @@ def _add_batch(commands) -> None:
 def _add_evaluate(commands) -> None:
     """``search evaluate``: its sub-parser, arguments and handler."""
     evaluate = commands.add_parser("evaluate", help="work and peak torques of a trajectory CSV")
-    evaluate.add_argument("trajectory", help="CSV with columns t,theta1,theta2,theta3 (s, rad)")
+    evaluate.add_argument("trajectory", help="CSV with columns t,theta1..thetaJ, one per joint of the robot (s, rad)")
     evaluate.add_argument("--robot", help="robot YAML (default: the paper's arm)")
     evaluate.add_argument("--history", metavar="OUT.csv",
                           help="also write t, angles, speeds, accelerations, torques and power "
