@@ -120,9 +120,11 @@ class Algorithm:
         return f"population {config.population}, {config.generations} generations"
 
     @classmethod
-    def generation_size(cls, config: "AlgorithmConfig", largest: bool = True) -> tuple[int, str]:
+    def generation_size(cls, config: "AlgorithmConfig", largest: bool = True, genes: int = 0
+                        ) -> tuple[int, str]:
         """(genomes evaluated at once, the key that sets it); ``largest``: the largest a
-        generation of the run gets, else its first."""
+        generation of the run gets, else its first; ``genes``: D, for algorithms whose
+        generations it sets (their key is then "", the family's key of its genes)."""
         return config.population, "algorithm.population"
 
     @classmethod

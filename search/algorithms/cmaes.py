@@ -122,7 +122,8 @@ class CMAES(Algorithm):
         return f"population {config.population}, {config.evaluations} evaluations"
 
     @classmethod
-    def generation_size(cls, config, largest: bool = True) -> tuple[int, str]:
+    def generation_size(cls, config, largest: bool = True, genes: int = 0
+                        ) -> tuple[int, str]:
         size = config.population
         if largest:   # IPOP doubles lambda at each restart
             size = max(size, min(size * 2 ** min(config.restarts, 64), config.evaluations))

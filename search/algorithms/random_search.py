@@ -33,7 +33,8 @@ class RandomSearch(Algorithm):
         return f"{config.evaluations} draws in batches of {config.batch_size}"
 
     @classmethod
-    def generation_size(cls, config, largest: bool = True) -> tuple[int, str]:
+    def generation_size(cls, config, largest: bool = True, genes: int = 0
+                        ) -> tuple[int, str]:
         return min(config.batch_size, config.evaluations), "algorithm.batch_size"
 
     @property

@@ -118,8 +118,9 @@ class SequentialLP(Algorithm):
         return f"{config.evaluations} evaluations, {config.front_points} front points"
 
     @classmethod
-    def generation_size(cls, config, largest: bool = True) -> tuple[int, str]:
-        return 1, "the genes (D + 1 genomes a generation)"
+    def generation_size(cls, config, largest: bool = True, genes: int = 0
+                        ) -> tuple[int, str]:
+        return genes + 1, ""     # x and its D forward differences: the family sets the size
 
     def __init__(self, low, high, config, seed, initial: np.ndarray | None = None):
         super().__init__(low, high, config, seed, initial)

@@ -28,6 +28,7 @@ from search.trajectories.protocol import (Family, KnotFamily, family_bounds, ini
 from search.dynamics.closed_form_kernels import evaluate_knots, numba_available
 from search.dynamics.measures import DEFAULT_OBJECTIVES, OBJECTIVES, Measures, weighted_measures
 from search.dynamics.arm import Arm
+from search.trajectories.dense import DenseSpline
 from search.trajectories.spline import evaluate_on_grid
 from search.dynamics.quadrature import CHUNK_SAMPLES as STATE_CHUNK_SAMPLES, trapezoid_weights
 from search.dynamics.task import Task
@@ -200,8 +201,28 @@ class Problem:
         return not set(self.objectives) <= _BASIC
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """Lower and upper gene bounds, each (D,); the analytic families' scale with the task."""
+        """Lower and upper gene bounds, each (D,); the analytic families' scale with the task,
+        and with gravity the dense family's reach the accelerations of the arm let go at the
+        rest postures (:meth:`rest_accelerations`)."""
+        if isinstance(self.family, DenseSpline) and self.robot.gravity > 0:
+            return self.family.bounds(self.task, self.rest_accelerations())
         return family_bounds(self.family, self.task)
+
+    def rest_accelerations(self) -> np.ndarray:
+        """|A(q)^-1 G(q)| per joint in rad/s^2, the larger at the start and end postures, shape
+        (J,): how fast the arm, held at rest by its weight's torques G, would accelerate if let
+        go. With gravity a motion whose peak torque is below the weight's must start (and end)
+        with accelerations of this order: the time scale is the arm's, not the task's."""
+        n_joints = self.task.n_joints
+        postures = np.stack([self.task.start, self.task.end]).astype(float)     # (2, J)
+        q = np.repeat(postures[:, None, :], n_joints + 1, axis=1)              # (2, J + 1, J)
+        qdd = np.zeros_like(q)
+        qdd[:, 1:] = np.eye(n_joints)
+        with np.errstate(all="ignore"):
+            tau = torques(q, np.zeros_like(q), qdd, self.robot)               # (2, J + 1, J)
+        weight = tau[:, 0]                                                       # G(q), (2, J)
+        inertia = np.swapaxes(tau[:, 1:] - weight[:, None, :], 1, 2)             # A(q), (2, J, J)
+        return np.abs(np.linalg.solve(inertia, weight[..., None])[..., 0]).max(axis=0)
 
     def initial_genome(self) -> np.ndarray:
         """A sensible genome to start a local search from: the straight line."""

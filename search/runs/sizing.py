@@ -67,10 +67,13 @@ def _sizes(config: RunConfig, largest: bool = True) -> _Sizes:
     progress after)."""
     n_joints = len(config.robot.masses)
     family = build_family(config)          # a small dataclass, whatever its size
-    size, key = ALGORITHMS[config.algorithm.name].generation_size(config.algorithm, largest)
-    return _Sizes(size, key, family.n_genes(n_joints), n_joints, config.task.steps + 1,
+    genes = family.n_genes(n_joints)
+    size, key = ALGORITHMS[config.algorithm.name].generation_size(config.algorithm, largest,
+                                                                  genes)
+    entry = FAMILIES[config.family.name]
+    return _Sizes(size, key or entry.pieces_key, genes, n_joints, config.task.steps + 1,
                   config.task.steps * config.refine_factor + 1, family,
-                  FAMILIES[config.family.name])
+                  entry)
 
 
 def estimate_memory(config: RunConfig) -> dict[str, int]:

@@ -194,12 +194,27 @@ class DenseSpline:
                              "use fewer knots, a lower end_density or a finer grid")
         return times
 
-    def bounds(self, task: Task) -> tuple[np.ndarray, np.ndarray]:
-        """Lower and upper gene bounds, each of shape (D,), from the task's postures and T."""
+    def bounds(self, task: Task, rest_accelerations: np.ndarray | None = None
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper gene bounds, each of shape (D,), from the task's postures and T.
+
+        Args:
+            task: the task.
+            rest_accelerations: optional per-joint accelerations in rad/s^2, shape (J,), that a
+                motion must be able to reach at its ends: with gravity, |A(q)^-1 G(q)| at the
+                rest postures (the acceleration of the arm let go, which a motion whose torques
+                stay below the weight's must approach at t = 0 and T). A joint whose end knots'
+                bound is lower has all its bounds widened by the same factor, so its genes keep
+                the same shape along the motion; None (or zeros): the bounds above alone.
+        """
         h = np.diff(self.knot_times(task))
         spacing = np.concatenate([h[:1], (h[:-1] + h[1:]) / 2, h[-1:]])
         half = self.accel_swing * swing_scale(task) / (task.duration * spacing)
-        half = np.repeat(half, task.n_joints)
+        widen = np.ones(task.n_joints)
+        if rest_accelerations is not None:
+            widen = np.maximum(1.0, np.asarray(rest_accelerations, dtype=float)
+                               / min(half[0], half[-1]))
+        half = (half[:, None] * widen[None, :]).ravel()
         return -half, half
 
     def initial_genome(self, task: Task, path: np.ndarray | None = None) -> np.ndarray:
