@@ -112,3 +112,22 @@ def test_slp_refuses_objectives_it_does_not_linearise(tmp_path):
     from search.config import ConfigError
     with pytest.raises(ConfigError, match="objectives"):
         one_link(tmp_path, overrides=[("objectives", ["positive_work", "peak_torque"])])
+
+
+def test_with_gravity_the_dense_bounds_reach_the_arm_let_go(tmp_path):
+    """A bar of mass m and length l held level by its weight accelerates at 3 g / (2 l) when let
+    go (its weight's torque m g l / 2 over its inertia m l^2 / 3): with gravity the dense
+    family's end knots reach that, every knot of the joint widened by the same factor; in the
+    horizontal plane the bounds are the family's own."""
+    slow = ONE_LINK.replace("duration: 2.0", "duration: 20.0")
+    vertical = build_problem(one_link(tmp_path, slow.replace("lengths: [0.5]}",
+                                                             "lengths: [0.5], gravity: 9.81}")))
+    horizontal = build_problem(one_link(tmp_path, slow))
+    own = vertical.family.bounds(vertical.task)[1]
+    let_go = 3 * 9.81 / (2 * 0.5)
+    assert own[0] < let_go / 2                       # the task's scale alone is far too narrow
+    np.testing.assert_allclose(vertical.rest_accelerations(), [let_go], rtol=1e-12)
+    low, high = vertical.bounds()
+    np.testing.assert_allclose(high, own * let_go / own[0], rtol=1e-12)
+    np.testing.assert_array_equal(low, -high)
+    np.testing.assert_array_equal(horizontal.bounds()[1], own)

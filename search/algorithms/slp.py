@@ -67,6 +67,10 @@ ACTIVE = 0.5
 #: The two extreme stages (lowest work, lowest peak) may take this many times ``stage_steps``:
 #: every other stage starts from one of them, and the ends of the front are targets of their own.
 EXTREME_STEPS = 3
+#: An extreme stage that gained more than ``PROGRESS`` of its merit over its last window of
+#: programs (its first ``EXTREME_STEPS`` x ``stage_steps``, then ``stage_steps`` at a time) goes
+#: on for another ``stage_steps``, up to ``EXTENDED_STEPS`` x ``stage_steps`` in all.
+PROGRESS, EXTENDED_STEPS = 0.02, 12
 #: The tightest limit lies this fraction above the lowest peak: the lowest-peak stage minimises
 #: the peak alone, and many motions share nearly that peak; this stage finds the least work
 #: among them.
@@ -144,6 +148,8 @@ class SequentialLP(Algorithm):
         self.steps = 0
         self.scale = None             # the objective at the stage's first genome
         self.merit_x = math.inf
+        self.window_merit = math.inf      # the merit when the extreme stage's last window began
+        self.extra = 0                    # programs granted beyond the stage's first budget
         self.model: dict | None = None    # the linearisation at x
         self.predicted = math.nan
         self.solver.restore_basis(None)
@@ -178,6 +184,7 @@ class SequentialLP(Algorithm):
         merit = self._merit(model)
         if self.x is None:
             self.x, self.model, self.merit_x = y, model, merit
+            self.window_merit = merit
         else:
             gain, promised = self.merit_x - merit, self.merit_x - self.predicted
             ratio = gain / promised if promised > 0 else -math.inf
@@ -193,8 +200,17 @@ class SequentialLP(Algorithm):
 
     def _propose(self) -> None:
         """Solve the program at x; set the next candidate or end the stage."""
-        budget = self.parameters.stage_steps * (EXTREME_STEPS if self.stage.limit is None
-                                                else 1)
+        stage_steps = self.parameters.stage_steps
+        budget = stage_steps * (EXTREME_STEPS if self.stage.limit is None else 1) + self.extra
+        if self.stage.limit is None and self.steps >= budget \
+                and budget < EXTENDED_STEPS * stage_steps \
+                and self.merit_x < (1 - PROGRESS) * self.window_merit:
+            # An extreme stage still gaining goes on, ``stage_steps`` programs at a time: the
+            # ends of the front can be far from the start (with gravity the lowest peak is a
+            # motion quite unlike the lowest work's).
+            self.extra += stage_steps
+            budget += stage_steps
+            self.window_merit = self.merit_x
         while self.radius >= MIN_RADIUS and self.steps < budget:
             self.steps += 1
             low = np.maximum(-self.radius, -self.x)
@@ -357,6 +373,7 @@ class SequentialLP(Algorithm):
             "refinements": self.refinements, "stage_index": self.stage_index,
             "x": self.x, "candidate": self.candidate, "radius": self.radius,
             "steps": self.steps, "scale": self.scale, "merit_x": self.merit_x,
+            "window_merit": self.window_merit, "extra": self.extra,
             "predicted": self.predicted, "finished": self.finished,
             "basis": self.solver.basis_state(),
             "model": self.model,
@@ -378,6 +395,7 @@ class SequentialLP(Algorithm):
         self.radius, self.steps = float(state["radius"]), int(state["steps"])
         self.scale = None if state["scale"] is None else float(state["scale"])
         self.merit_x, self.predicted = float(state["merit_x"]), float(state["predicted"])
+        self.window_merit, self.extra = float(state["window_merit"]), int(state["extra"])
         self.finished = bool(state["finished"])
         self.solver.restore_basis(state["basis"])
         model = state["model"]
