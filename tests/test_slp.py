@@ -131,3 +131,15 @@ def test_with_gravity_the_dense_bounds_reach_the_arm_let_go(tmp_path):
     np.testing.assert_allclose(high, own * let_go / own[0], rtol=1e-12)
     np.testing.assert_array_equal(low, -high)
     np.testing.assert_array_equal(horizontal.bounds()[1], own)
+
+
+def test_a_speed_limit_makes_the_lowest_peak_a_trapezoid(tmp_path):
+    """Under |thetadot| <= v the least peak torque of the move is the trapezoid: accelerate at a
+    to v, coast, brake, with d = v (T - v / a), so a = v^2 / (v T - d) and the peak I a (v = 1.2
+    rad/s; the unlimited bang-bang would reach 2 d / T = 1.57 rad/s)."""
+    speed = 1.2
+    text = ONE_LINK.replace("lengths: [0.5]}", f"lengths: [0.5], velocity_limits: [{speed}]}}")
+    folder = tmp_path / "run"
+    search.run(one_link(tmp_path, text), folder, progress=False, plots=False)
+    exact = INERTIA * speed**2 / (speed * DURATION - MOVE)
+    assert exact * (1 - 1e-9) <= front_of(folder)[:, 1].min() <= 1.02 * exact

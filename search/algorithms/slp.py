@@ -116,6 +116,7 @@ class SequentialLP(Algorithm):
     needs_nodes = True
     deterministic = True
     objectives = ("absolute_work", "peak_torque")
+    modelled_limits = frozenset({"torque", "joint", "velocity"})
 
     @classmethod
     def budget_text(cls, config) -> str:
@@ -131,6 +132,7 @@ class SequentialLP(Algorithm):
         self._span, self._initial = self._normalised_start(initial)
         self.torque_limits: np.ndarray | None = None    # from the problem's node values
         self.joint_limits: np.ndarray | None = None
+        self.speed_limits: np.ndarray | None = None
         self.stages: list[Stage] = [Stage("work", None)]
         if self.parameters.front_points > 0:
             self.stages.append(Stage("peak", None))
@@ -178,6 +180,7 @@ class SequentialLP(Algorithm):
         if nodes is None:
             raise ValueError("slp needs the objectives' node values (Problem.node_values)")
         self.torque_limits, self.joint_limits = nodes.torque_limits, nodes.joint_limits
+        self.speed_limits = nodes.speed_limits if nodes.speed is not None else None
         y = self.candidate
         model = self._linearise(y, genomes, nodes)
         model["feasible"] = float(objectives.violation[0] == 0)
@@ -309,6 +312,9 @@ class SequentialLP(Algorithm):
             span = high - low
             excess = max(excess, float(np.max((angle[0] - high) / span)),
                          float(np.max((low - angle[0]) / span)))
+        if self.speed_limits is not None:
+            speed = np.nan_to_num(nodes.speed[0], nan=np.inf)
+            excess = max(excess, float(np.max(np.abs(speed) / self.speed_limits[None, :])) - 1.0)
         excess = max(excess, 0.0)
         with np.errstate(all="ignore"):
             model = {
@@ -324,6 +330,11 @@ class SequentialLP(Algorithm):
             if self.joint_limits is not None:
                 model["angle"] = angle[0].ravel()
                 model["angle_jacobian"] = ((angle[1:] - angle[0]).reshape(len(steps), -1) / h).T
+            if self.speed_limits is not None:   # linear in the genes, like the angles
+                speeds = np.nan_to_num(nodes.speed, nan=np.inf)
+                model["speed"] = speeds[0].ravel()
+                model["speed_jacobian"] = ((speeds[1:] - speeds[0]).reshape(len(steps), -1)
+                                           / h).T
         if self.scale is None:
             self.scale = work if self.stage.kind == "work" else peak
         return model
@@ -354,6 +365,18 @@ class SequentialLP(Algorithm):
             rows.append(Rows(m["angle"] / span, m["angle_jacobian"] / span[:, None],
                              np.tile(low_q, count) / span, np.tile(high_q, count) / span,
                              np.ones(span.size)))
+        if self.speed_limits is not None:
+            # |thetadot_i| <= v_max_i, rows only near the limit (as the torques' above).
+            speed_limits = np.tile(self.speed_limits, m["speed"].size // self.speed_limits.size)
+            with np.errstate(invalid="ignore"):
+                near_limit = np.isfinite(speed_limits) & \
+                    (np.abs(m["speed"]) >= ACTIVE * speed_limits)
+            count = int(near_limit.sum())
+            if count:
+                rows.append(Rows(m["speed"][near_limit] / speed_limits[near_limit],
+                                 m["speed_jacobian"][near_limit]
+                                 / speed_limits[near_limit, None],
+                                 np.full(count, -1.0), np.ones(count), np.ones(count)))
         constraints = Rows.stack(rows)
         if self.stage.kind == "work":
             scale = float(np.abs(m["power"]).max()) or 1.0
