@@ -61,6 +61,11 @@ ACCEPT, GOOD = 0.1, 0.75
 #: Gap refinement: neighbouring front points whose works differ by more than this factor get a
 #: stage between them.
 GAP = 1.04
+#: The programs keep every constraint this much inside its bounds (a fraction of the limit, of
+#: the joint's range): the problem's feasibility is exact, and a step that ends on a limit
+#: overshoots it by the model's error (on the 4-link arm the lowest-work stage crawled along its
+#: torque limits 1e-6 outside them, infeasible to the end).
+MARGIN = 1e-4
 #: The linear programs hold a torque's rows (of a limit, or of the peak being minimised) only
 #: where it is at least this fraction of its limit (of the peak) at the current genome.
 ACTIVE = 0.5
@@ -378,6 +383,9 @@ class SequentialLP(Algorithm):
                                  / speed_limits[near_limit, None],
                                  np.full(count, -1.0), np.ones(count), np.ones(count)))
         constraints = Rows.stack(rows)
+        if constraints is not None:   # aim a little inside: see MARGIN
+            constraints = Rows(constraints.value, constraints.jacobian, constraints.low + MARGIN,
+                               constraints.high - MARGIN, constraints.scale)
         if self.stage.kind == "work":
             scale = float(np.abs(m["power"]).max()) or 1.0
             return self.solver.solve("sum", m["power"] / scale, m["power_jacobian"] / scale,
