@@ -25,12 +25,16 @@ Stages, each warm-started from the best genome so far that satisfies its limit:
    stages; never between peaks within ``NARROWEST`` of each other).
 
 The two extreme stages may take ``EXTREME_STEPS`` times ``stage_steps`` programs: each end of
-the front is a target of its own, and every other stage starts from one of them.
+the front is a target of its own, and every other stage starts from one of them; while one still
+gains more than ``PROGRESS`` of its merit over its last window of programs it goes on,
+``stage_steps`` at a time, up to ``EXTENDED_STEPS`` x ``stage_steps`` (with gravity the
+lowest-peak motion is far from the lowest-work one).
 So every limit derives from the task (its own two extreme motions), nothing is in Nm or J, and a
 config works on any arm. The runner's archive of every evaluated genome holds the front.
 
-Constraints (the robot's and the run's torque limits, the robot's joint limits, the stage's
-peak limit) are rows of the program with an elastic variable; the merit is the objective
+Constraints (the robot's and the run's torque limits, the robot's joint and velocity limits,
+the stage's peak limit) are rows of the program with an elastic variable, aimed ``MARGIN``
+inside their bounds; the merit is the objective
 (relative to its value at the stage's start) plus ``PENALTY`` times the largest relative excess.
 
 Deterministic: no random draw; the solver's basis is carried from program to program and is in
