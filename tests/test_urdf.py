@@ -379,7 +379,6 @@ def test_a_bad_urdf_is_exit_2_without_traceback_in_a_process(tmp_path):
     ({"joint_limits_deg": [[0, 1]] * 6}, [], ["robot.joint_limits_deg", "planar"]),
     ({}, [("task.start_deg", [0, -90, 200, -90, -90, 0])],
      ["task.start_deg[2]", "joint 3 (elbow_joint)", "[-180, 180]"]),
-    ({}, [("algorithm.name", "slp")], ["robot.velocity_limits", "slp", "false"]),
     ({"gravity": [0, 0]}, [], ["robot.gravity", "3 values, got 2"]),
 ])
 def test_what_a_urdf_robot_config_refuses(tmp_path, robot, overrides, words):

@@ -224,7 +224,7 @@ class Problem:
         """Lower and upper gene bounds, each (D,); the analytic families' scale with the task,
         and with gravity the dense family's reach the accelerations of the arm let go at the
         rest postures (:meth:`rest_accelerations`)."""
-        if isinstance(self.family, DenseSpline) and self.robot.gravity > 0:
+        if isinstance(self.family, DenseSpline) and self.robot.has_gravity:
             return self.family.bounds(self.task, self.rest_accelerations())
         return family_bounds(self.family, self.task)
 
