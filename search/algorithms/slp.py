@@ -25,12 +25,16 @@ Stages, each warm-started from the best genome so far that satisfies its limit:
    stages; never between peaks within ``NARROWEST`` of each other).
 
 The two extreme stages may take ``EXTREME_STEPS`` times ``stage_steps`` programs: each end of
-the front is a target of its own, and every other stage starts from one of them.
+the front is a target of its own, and every other stage starts from one of them; while one still
+gains more than ``PROGRESS`` of its merit over its last window of programs it goes on,
+``stage_steps`` at a time, up to ``EXTENDED_STEPS`` x ``stage_steps`` (with gravity the
+lowest-peak motion is far from the lowest-work one).
 So every limit derives from the task (its own two extreme motions), nothing is in Nm or J, and a
 config works on any arm. The runner's archive of every evaluated genome holds the front.
 
-Constraints (the robot's and the run's torque limits, the robot's joint limits, the stage's
-peak limit) are rows of the program with an elastic variable; the merit is the objective
+Constraints (the robot's and the run's torque limits, the robot's joint and velocity limits,
+the stage's peak limit) are rows of the program with an elastic variable, aimed ``MARGIN``
+inside their bounds; the merit is the objective
 (relative to its value at the stage's start) plus ``PENALTY`` times the largest relative excess.
 
 Deterministic: no random draw; the solver's basis is carried from program to program and is in
@@ -61,12 +65,21 @@ ACCEPT, GOOD = 0.1, 0.75
 #: Gap refinement: neighbouring front points whose works differ by more than this factor get a
 #: stage between them.
 GAP = 1.04
+#: The programs keep every constraint this much inside its bounds (a fraction of the limit, of
+#: the joint's range): the problem's feasibility is exact, and a step that ends on a limit
+#: overshoots it by the model's error (on the 4-link arm the lowest-work stage crawled along its
+#: torque limits 1e-6 outside them, infeasible to the end).
+MARGIN = 1e-4
 #: The linear programs hold a torque's rows (of a limit, or of the peak being minimised) only
 #: where it is at least this fraction of its limit (of the peak) at the current genome.
 ACTIVE = 0.5
 #: The two extreme stages (lowest work, lowest peak) may take this many times ``stage_steps``:
 #: every other stage starts from one of them, and the ends of the front are targets of their own.
 EXTREME_STEPS = 3
+#: An extreme stage that gained more than ``PROGRESS`` of its merit over its last window of
+#: programs (its first ``EXTREME_STEPS`` x ``stage_steps``, then ``stage_steps`` at a time) goes
+#: on for another ``stage_steps``, up to ``EXTENDED_STEPS`` x ``stage_steps`` in all.
+PROGRESS, EXTENDED_STEPS = 0.02, 12
 #: The tightest limit lies this fraction above the lowest peak: the lowest-peak stage minimises
 #: the peak alone, and many motions share nearly that peak; this stage finds the least work
 #: among them.
@@ -112,20 +125,23 @@ class SequentialLP(Algorithm):
     needs_nodes = True
     deterministic = True
     objectives = ("absolute_work", "peak_torque")
+    modelled_limits = frozenset({"torque", "joint", "velocity"})
 
     @classmethod
     def budget_text(cls, config) -> str:
         return f"{config.evaluations} evaluations, {config.front_points} front points"
 
     @classmethod
-    def generation_size(cls, config, largest: bool = True) -> tuple[int, str]:
-        return 1, "the genes (D + 1 genomes a generation)"
+    def generation_size(cls, config, largest: bool = True, genes: int = 0
+                        ) -> tuple[int, str]:
+        return genes + 1, ""     # x and its D forward differences: the family sets the size
 
     def __init__(self, low, high, config, seed, initial: np.ndarray | None = None):
         super().__init__(low, high, config, seed, initial)
         self._span, self._initial = self._normalised_start(initial)
         self.torque_limits: np.ndarray | None = None    # from the problem's node values
         self.joint_limits: np.ndarray | None = None
+        self.speed_limits: np.ndarray | None = None
         self.stages: list[Stage] = [Stage("work", None)]
         if self.parameters.front_points > 0:
             self.stages.append(Stage("peak", None))
@@ -143,6 +159,8 @@ class SequentialLP(Algorithm):
         self.steps = 0
         self.scale = None             # the objective at the stage's first genome
         self.merit_x = math.inf
+        self.window_merit = math.inf      # the merit when the extreme stage's last window began
+        self.extra = 0                    # programs granted beyond the stage's first budget
         self.model: dict | None = None    # the linearisation at x
         self.predicted = math.nan
         self.solver.restore_basis(None)
@@ -171,12 +189,14 @@ class SequentialLP(Algorithm):
         if nodes is None:
             raise ValueError("slp needs the objectives' node values (Problem.node_values)")
         self.torque_limits, self.joint_limits = nodes.torque_limits, nodes.joint_limits
+        self.speed_limits = nodes.speed_limits if nodes.speed is not None else None
         y = self.candidate
         model = self._linearise(y, genomes, nodes)
         model["feasible"] = float(objectives.violation[0] == 0)
         merit = self._merit(model)
         if self.x is None:
             self.x, self.model, self.merit_x = y, model, merit
+            self.window_merit = merit
         else:
             gain, promised = self.merit_x - merit, self.merit_x - self.predicted
             ratio = gain / promised if promised > 0 else -math.inf
@@ -192,8 +212,17 @@ class SequentialLP(Algorithm):
 
     def _propose(self) -> None:
         """Solve the program at x; set the next candidate or end the stage."""
-        budget = self.parameters.stage_steps * (EXTREME_STEPS if self.stage.limit is None
-                                                else 1)
+        stage_steps = self.parameters.stage_steps
+        budget = stage_steps * (EXTREME_STEPS if self.stage.limit is None else 1) + self.extra
+        if self.stage.limit is None and self.steps >= budget \
+                and budget < EXTENDED_STEPS * stage_steps \
+                and self.merit_x < (1 - PROGRESS) * self.window_merit:
+            # An extreme stage still gaining goes on, ``stage_steps`` programs at a time: the
+            # ends of the front can be far from the start (with gravity the lowest peak is a
+            # motion quite unlike the lowest work's).
+            self.extra += stage_steps
+            budget += stage_steps
+            self.window_merit = self.merit_x
         while self.radius >= MIN_RADIUS and self.steps < budget:
             self.steps += 1
             low = np.maximum(-self.radius, -self.x)
@@ -292,6 +321,9 @@ class SequentialLP(Algorithm):
             span = high - low
             excess = max(excess, float(np.max((angle[0] - high) / span)),
                          float(np.max((low - angle[0]) / span)))
+        if self.speed_limits is not None:
+            speed = np.nan_to_num(nodes.speed[0], nan=np.inf)
+            excess = max(excess, float(np.max(np.abs(speed) / self.speed_limits[None, :])) - 1.0)
         excess = max(excess, 0.0)
         with np.errstate(all="ignore"):
             model = {
@@ -307,6 +339,11 @@ class SequentialLP(Algorithm):
             if self.joint_limits is not None:
                 model["angle"] = angle[0].ravel()
                 model["angle_jacobian"] = ((angle[1:] - angle[0]).reshape(len(steps), -1) / h).T
+            if self.speed_limits is not None:   # linear in the genes, like the angles
+                speeds = np.nan_to_num(nodes.speed, nan=np.inf)
+                model["speed"] = speeds[0].ravel()
+                model["speed_jacobian"] = ((speeds[1:] - speeds[0]).reshape(len(steps), -1)
+                                           / h).T
         if self.scale is None:
             self.scale = work if self.stage.kind == "work" else peak
         return model
@@ -337,7 +374,22 @@ class SequentialLP(Algorithm):
             rows.append(Rows(m["angle"] / span, m["angle_jacobian"] / span[:, None],
                              np.tile(low_q, count) / span, np.tile(high_q, count) / span,
                              np.ones(span.size)))
+        if self.speed_limits is not None:
+            # |thetadot_i| <= v_max_i, rows only near the limit (as the torques' above).
+            speed_limits = np.tile(self.speed_limits, m["speed"].size // self.speed_limits.size)
+            with np.errstate(invalid="ignore"):
+                near_limit = np.isfinite(speed_limits) & \
+                    (np.abs(m["speed"]) >= ACTIVE * speed_limits)
+            count = int(near_limit.sum())
+            if count:
+                rows.append(Rows(m["speed"][near_limit] / speed_limits[near_limit],
+                                 m["speed_jacobian"][near_limit]
+                                 / speed_limits[near_limit, None],
+                                 np.full(count, -1.0), np.ones(count), np.ones(count)))
         constraints = Rows.stack(rows)
+        if constraints is not None:   # aim a little inside: see MARGIN
+            constraints = Rows(constraints.value, constraints.jacobian, constraints.low + MARGIN,
+                               constraints.high - MARGIN, constraints.scale)
         if self.stage.kind == "work":
             scale = float(np.abs(m["power"]).max()) or 1.0
             return self.solver.solve("sum", m["power"] / scale, m["power_jacobian"] / scale,
@@ -356,6 +408,7 @@ class SequentialLP(Algorithm):
             "refinements": self.refinements, "stage_index": self.stage_index,
             "x": self.x, "candidate": self.candidate, "radius": self.radius,
             "steps": self.steps, "scale": self.scale, "merit_x": self.merit_x,
+            "window_merit": self.window_merit, "extra": self.extra,
             "predicted": self.predicted, "finished": self.finished,
             "basis": self.solver.basis_state(),
             "model": self.model,
@@ -377,6 +430,7 @@ class SequentialLP(Algorithm):
         self.radius, self.steps = float(state["radius"]), int(state["steps"])
         self.scale = None if state["scale"] is None else float(state["scale"])
         self.merit_x, self.predicted = float(state["merit_x"]), float(state["predicted"])
+        self.window_merit, self.extra = float(state["window_merit"]), int(state["extra"])
         self.finished = bool(state["finished"])
         self.solver.restore_basis(state["basis"])
         model = state["model"]
