@@ -34,17 +34,25 @@ import numpy as np
 
 from search.dynamics.measures import OBJECTIVES
 from search.figures.style import TECHNIQUE_COLORS, algorithm_color
+from search.figures.trajectory import is_spatial
 from search.results.files import atomic_write_text
 from search.results.reader import TABLE1, Batch, Folder, ResultsDirError, Run, kind_of, load
 
 __all__ = ["write_explorer", "explorer_data", "explorer_html", "decimate", "round_significant",
-           "script_json", "axis_labels", "plain_text", "HISTORY_SAMPLES", "DIGITS"]
+           "script_json", "axis_labels", "plain_text", "arm_frames", "HISTORY_SAMPLES", "DIGITS",
+           "FRAME_SAMPLES"]
 
 #: Target number of samples of each embedded time history (the result has 1 to 2 times as many):
 #: enough for the panels' width, and four curves a joint of a 130-point front stay under 2 MB.
 HISTORY_SAMPLES = 120
 #: Significant digits of the embedded time histories.
 DIGITS = 4
+
+#: Instants of each motion at which a spatial arm's frame origins are embedded (the animated
+#: 3-D view draws the arm at the one nearest the time shown): 40 x (J + 2) points a motion.
+FRAME_SAMPLES = 40
+#: The embedded frame origins are rounded to this many decimals of a metre (0.1 mm).
+FRAME_DECIMALS = 4
 
 #: Front points of a page whose time histories are embedded, over all its runs (each run keeps
 #: at least its chosen solutions): a front of 20 000 points would make a page of gigabytes.
@@ -148,6 +156,35 @@ def _series_arrays(history: dict[str, np.ndarray], work: np.ndarray,
             "t": round_significant(thin["t"]).tolist(), **curves}
 
 
+def arm_frames(robot, q: np.ndarray, samples: int = FRAME_SAMPLES) -> dict:
+    """What the page draws a spatial arm from: its frame origins at a few instants.
+
+    Args:
+        robot: a :class:`search.dynamics.spatial.SpatialArm`.
+        q: decimated joint angles in rad, (P, S, J) (the embedded histories' samples).
+        samples: how many of the S instants to keep, evenly spread, the first and the last
+            among them.
+
+    Returns:
+        JSON-ready lists: ``frame_index`` (F,), the kept instants as indices into the embedded
+        ``t``; ``frames`` (P, F, J + 2, 3), ``robot.frame_origins`` in m (the base, each
+        joint's origin, the tip) rounded to FRAME_DECIMALS decimals.
+    """
+    q = np.asarray(q, dtype=float)
+    count = q.shape[1]
+    index = np.unique(np.round(np.linspace(0, count - 1, min(samples, count))).astype(int))
+    points = np.round(robot.frame_origins(q[:, index]), FRAME_DECIMALS) + 0.0   # no -0.0
+    return {"frame_index": index.tolist(), "frames": points.tolist()}
+
+
+def _arm_data(robot, q: np.ndarray) -> dict:
+    """The arm's part of a series: a planar arm's link lengths (the page computes its
+    joints from the angles), or a spatial arm's :func:`arm_frames` of the angles q (P, S, J)."""
+    if is_spatial(robot):
+        return {"lengths": None, **arm_frames(robot, q)}
+    return {"lengths": list(robot.lengths)}
+
+
 def shown_points(size: int, choices: dict[str, int], limit: int) -> np.ndarray:
     """Indices of the front points a page embeds, increasing: all of a front of at most
     ``limit`` points, else ``limit`` of them evenly spread along the front (ordered by work)
@@ -187,8 +224,8 @@ def _run_series(run: Run, group: str, seed: int | None, color: str,
     series = {
         "kind": "run", "name": config.name if seed is None else f"{group}, seed {seed}",
         "group": group, "seed": seed, "color": color, "algorithm": run.algorithm,
-        "bound": bound, "lengths": list(robot.lengths), "duration": task.duration,
-        "config_text": run.config_text,
+        "bound": bound, **_arm_data(robot, np.zeros((0, 1, robot.n_joints))),
+        "duration": task.duration, "config_text": run.config_text,
         "gene_names": problem.gene_names,
         "work": run.front[shown, 0].tolist(), "peak": run.front[shown, 1].tolist(),
         "genes": run.front_genes[shown].tolist(), "front_size": int(run.front.shape[0]),
@@ -201,6 +238,7 @@ def _run_series(run: Run, group: str, seed: int | None, color: str,
         # The problem's objectives and time histories, those of pareto.csv and the history CSVs.
         thin, work, peak = _histories(problem, run.front_genes[shown])
         series.update(_series_arrays(thin, work, peak, decimated=True))
+        series.update(_arm_data(robot, thin["q"]))
     return series
 
 
@@ -214,9 +252,10 @@ def _technique_series(run: Run, bound: float | None) -> dict:
     history["t"] = motions[names[0]].history["t"]
     arrays = _series_arrays(history, np.stack([motions[n].work for n in names]),
                             np.stack([motions[n].peak for n in names]))
+    arm = _arm_data(robot, np.swapaxes(np.asarray(arrays["q"], dtype=float), 1, 2))
     return {
         "kind": "techniques", "name": "the paper's techniques", "group": "techniques",
-        "seed": None, "color": "#555555", "bound": bound, "lengths": list(robot.lengths),
+        "seed": None, "color": "#555555", "bound": bound, **arm,
         "duration": task.duration, "config_text": None, "gene_names": [],
         "work": [motions[n].total_work for n in names],
         "peak": [motions[n].max_peak for n in names],
@@ -294,7 +333,7 @@ def explorer_data(folder: str | Path | Folder) -> dict:
     series.append(_technique_series(runs[0], bounds[0]))
     return {
         "title": title, "kind": kind, "robot": first.robot.name,
-        "joints": first.task_model().n_joints,
+        "joints": first.task_model().n_joints, "spatial": is_spatial(first.robot_model()),
         "technique_note": "" if same_task else f"techniques on the task of {series[0]['name']}",
         "axes": axis_labels(first.objectives),
         "series": series,

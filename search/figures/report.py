@@ -35,6 +35,7 @@ from search.dynamics.measures import OBJECTIVES
 from search.trajectories.registry import FAMILIES
 from search.figures import catalogue  # noqa: F401  (registers the shipped figures)
 from search.figures.registry import caption, figure_files
+from search.figures.trajectory import is_spatial
 from search.results.files import atomic_write_text
 from search.results.reader import (BATCH, RUN, SOLUTION_LABELS, TABLE1, Batch, Folder, Run, Table1Run, as_folder)
 from search.results.files import SOLUTIONS
@@ -185,7 +186,35 @@ def _bound_text(config, bound) -> str:
     return not_applicable_reason(config.robot_model()) or "-"
 
 
+def _degrees(values) -> str:
+    return ", ".join(_g(math.degrees(v)) for v in values)
+
+
+def _spatial_arm_text(config, arm) -> str:
+    """A spatial arm (from a URDF) in words: its joints, gravity vector, payload and limits."""
+    urdf = getattr(config.robot, "urdf", None)
+    parts = [f"{markdown_text(arm.name)}, {arm.n_joints} joints in 3-D"
+             + (f" (from {markdown_code(urdf)})" if urdf else "")]
+    if arm.joint_names:
+        parts.append("joints " + ", ".join(markdown_code(name) for name in arm.joint_names))
+    parts.append("gravity (" + ", ".join(_g(g) for g in arm.gravity) + ") m/s²"
+                 if arm.has_gravity else "no gravity")
+    if arm.payload_mass:
+        parts.append(f"payload {_g(arm.payload_mass)} kg")
+    if arm.joint_limits is not None:
+        parts.append("joint limits " + ", ".join(f"[{_degrees(pair)}]" for pair in arm.joint_limits)
+                     + " deg")
+    if arm.velocity_limits is not None:
+        parts.append(f"speed limits {_degrees(arm.velocity_limits)} deg/s")
+    if arm.torque_limits is not None:
+        parts.append("torque limits " + ", ".join(_g(v) for v in arm.torque_limits) + " Nm")
+    return "; ".join(parts)
+
+
 def _arm_text(config) -> str:
+    model = config.robot_model()
+    if is_spatial(model):
+        return _spatial_arm_text(config, model)
     robot = config.robot
     parts = [f"{markdown_text(robot.name)}, {len(robot.masses)} links"]
     parts.append(f"gravity {_g(robot.gravity)} m/s² (vertical plane)" if robot.gravity
@@ -204,7 +233,7 @@ def _run_sections(run: Run) -> list[str]:
     bound, reference = run.bound, run.reference
     budget = ALGORITHMS[algorithm.name].budget_text(algorithm)
     limits = run.torque_limits
-    n_joints = len(config.robot.masses)
+    n_joints = config.robot_model().n_joints
     lines = [f"# Run {markdown_code(config.name)}", "",
              *_table(["setting", "value"], [
                  ["arm", _arm_text(config)],

@@ -48,8 +48,8 @@ SOLUTION_COLORS = {"best_work": "#000000", "knee": "#e6ab02", "lowest_peak": "#e
 SOLUTION_MARKERS = {"best_work": "*", "knee": "P", "lowest_peak": "X"}
 
 #: Joints in time histories (a palette shared with no technique or algorithm).
-#: One colour per joint, for arms of up to 6 links (the first three are the paper's joints').
-JOINT_COLORS = ("#1b4f72", "#b9770e", "#7b241c", "#1e8449", "#6c3483", "#5d6d7e")
+#: One colour per joint, for arms of up to 7 joints (the first three are the paper's joints').
+JOINT_COLORS = ("#1b4f72", "#b9770e", "#7b241c", "#1e8449", "#6c3483", "#5d6d7e", "#148f77")
 
 #: The groups of a batch, in turn: the Okabe-Ito palette (distinct to colour-blind eyes) without
 #: its black (the lowest-work mark and the bound) and yellow (faint on white). Past six groups

@@ -1,5 +1,11 @@
 """Figures of motions: time histories, the stick figure, the animation, and motions compared.
 
+A planar arm (:class:`Arm`) is drawn in its plane; a spatial one (:class:`SpatialArm`, from a
+URDF) in 3-D: its links are the polyline of ``frame_origins`` (the base, each joint's origin,
+the tip), in an orthographic view with equal scaling on the three axes, beside its top and
+front views in the stick figure. Time histories are drawn alike for both, one column of
+panels a joint (J up to 7).
+
 A motion is a :class:`Solution` (joint angles, objectives, blend windows, colour, time
 histories), made from a ``search.results.motions.Motion`` (a front point, the best genome or a paper
 technique) by :func:`solution_of`, or by hand (``search evaluate --plot``). The curves drawn are
@@ -26,6 +32,7 @@ from search.config import RunConfig
 from search.dynamics.inverse import sampled_history
 from search.results.files import FILE_MODE
 from search.dynamics.arm import Arm
+from search.dynamics.spatial import SpatialArm
 from search.results.motions import Motion
 from search.results.reader import Run, Table1Run, torque_limits
 from search.results.files import figure_name
@@ -34,7 +41,7 @@ from search.figures.style import (JOINT_COLORS, SOLUTION_COLORS, STYLE, TECHNIQU
 __all__ = ["Solution", "solution_of", "solution_history", "history_title", "technique_solutions",
            "history_figure", "plot_history", "stick_figure", "plot_stick", "animation_figure",
            "plot_animation", "plot_compare", "write_animation", "blend_coverage", "zoom_limit",
-           "solution_figures", "GIF_FRAMES"]
+           "solution_figures", "GIF_FRAMES", "is_spatial", "arm_points_3d", "cube_limits"]
 
 
 @dataclass
@@ -234,11 +241,108 @@ def plot_history(solution: Solution, robot: Arm, dt: float, out: Path, stem: str
 def _arm_points(robot: Arm, q: np.ndarray) -> np.ndarray:
     return robot.joint_positions(q) * 100.0     # cm
 
+
+def is_spatial(robot) -> bool:
+    """Whether ``robot`` is a spatial arm (:class:`SpatialArm`, drawn in 3-D) rather than a
+    planar :class:`Arm` (drawn in its plane)."""
+    return isinstance(robot, SpatialArm)
+
+
+def arm_points_3d(robot: SpatialArm, q: np.ndarray) -> np.ndarray:
+    """The polyline of a spatial arm in cm: the base, each joint's origin and the tip,
+    ``robot.frame_origins(q) * 100``, shape (..., J + 2, 3) for angles q (..., J) in rad."""
+    return robot.frame_origins(q) * 100.0
+
+
+def cube_limits(points: np.ndarray, margin: float = 1.08) -> tuple[np.ndarray, float]:
+    """The centre (3,) and half side of a cube holding ``points`` (..., 3), widened by
+    ``margin``: equal ranges on the three axes, so that a 3-D view scales them equally."""
+    flat = np.asarray(points, dtype=float).reshape(-1, 3)
+    low, high = flat.min(axis=0), flat.max(axis=0)
+    half = 0.5 * float(np.max(high - low)) * margin
+    return 0.5 * (low + high), half if half > 0 else 1.0
+
+
+def _cube_axes(ax, points: np.ndarray) -> None:
+    """Equal scaling on the three axes of a 3-D axes around ``points`` (cm)."""
+    centre, half = cube_limits(points)
+    ax.set_xlim(centre[0] - half, centre[0] + half)
+    ax.set_ylim(centre[1] - half, centre[1] + half)
+    ax.set_zlim(centre[2] - half, centre[2] + half)
+    ax.set_box_aspect((1.0, 1.0, 1.0))
+    ax.set_xlabel("x (cm)")
+    ax.set_ylabel("y (cm)")
+    ax.set_zlabel("z (cm)")
+
+#: Viewing angles (deg) of the 3-D figures: matplotlib's elevation and azimuth.
+VIEW_ELEVATION, VIEW_AZIMUTH = 24.0, -58.0
+
 STICK_INSTANTS = 15
+#: Instants of the 3-D stick figure: fewer than the planar one's, as links cross in projection.
+STICK_INSTANTS_3D = 7
 
 
-def stick_figure(solution: Solution, robot: Arm, dt: float, title: str):
-    """The figure of :func:`plot_stick` (not saved)."""
+def _spatial_stick_figure(solution: Solution, robot: SpatialArm, dt: float, title: str):
+    """The stick figure of a spatial arm: a 3-D view (orthographic, equal scaling on the three
+    axes, cm) of its links (the polyline of the base, the joints' origins and the tip) at
+    STICK_INSTANTS_3D instants coloured by time, with the tip's path; beside it the same seen
+    from above (x-y) and from the front (x-z)."""
+    points = arm_points_3d(robot, solution.q)                    # (N + 1, J + 2, 3)
+    samples = points.shape[0]
+    duration = dt * (samples - 1)
+    indices = np.linspace(0, samples - 1, STICK_INSTANTS_3D).round().astype(int)
+    cmap = plt.get_cmap("viridis_r")
+    norm = Normalize(0.0, duration)
+    centre, half = cube_limits(points)
+    tip = points[:, -1]
+    with plt.rc_context(STYLE):
+        fig = new_figure(figsize=(10.0, 6.2))
+        grid = fig.add_gridspec(2, 2, width_ratios=(1.6, 1.0))
+        ax = fig.add_subplot(grid[:, 0], projection="3d")
+        ax.set_proj_type("ortho")
+        ax.view_init(elev=VIEW_ELEVATION, azim=VIEW_AZIMUTH)
+        views = [(fig.add_subplot(grid[0, 1]), (0, 1), "seen from above"),
+                 (fig.add_subplot(grid[1, 1]), (0, 2), "seen from the front (-y)")]
+        for rank, k in enumerate(indices):
+            ends = rank in (0, len(indices) - 1)
+            style = dict(color=cmap(norm(k * dt)), lw=2.6 if ends else 1.4,
+                         ms=3.5 if ends else 2.2,
+                         alpha=1.0 if ends else 0.35 + 0.55 * rank / (len(indices) - 1))
+            ax.plot(points[k, :, 0], points[k, :, 1], points[k, :, 2], "-o", **style)
+            for view, (a, b), _ in views:
+                view.plot(points[k, :, a], points[k, :, b], "-o", **style)
+        ax.plot(tip[:, 0], tip[:, 1], tip[:, 2], color="#555555", lw=1.2, ls="--",
+                label="tip path")
+        for k, text, marker in ((0, "start", "o"), (samples - 1, "end", "s")):
+            ax.plot(*points[k, -1, :, None], ls="none", marker=marker, ms=9, mfc="none",
+                    mec="k", mew=1.2, label=f"tip at the {text} (t = {num(k * dt)} s)")
+        ax.plot([0], [0], [0], "ks", ms=7, label="base")
+        _cube_axes(ax, points)
+        for view, (a, b), name in views:
+            view.plot(tip[:, a], tip[:, b], color="#555555", lw=1.0, ls="--")
+            for k, marker in ((0, "o"), (samples - 1, "s")):
+                view.plot(tip[k, a], tip[k, b], ls="none", marker=marker, ms=8, mfc="none",
+                          mec="k", mew=1.1)
+            view.plot([0], [0], "ks", ms=6)
+            view.set_xlim(centre[a] - half, centre[a] + half)
+            view.set_ylim(centre[b] - half, centre[b] + half)
+            view.set_aspect("equal")
+            view.set_xlabel("xyz"[a] + " (cm)")
+            view.set_ylabel("xyz"[b] + " (cm)")
+            view.set_title(name)
+        ax.legend(loc="upper left", fontsize=7)
+        bar = fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=cmap), ax=[v for v, _, _ in views],
+                           shrink=0.7)
+        bar.set_label("time (s)")
+        fig.suptitle(wrap(f"{title}: the arm at {STICK_INSTANTS_3D} instants"))
+    return fig
+
+
+def stick_figure(solution: Solution, robot: Arm | SpatialArm, dt: float, title: str):
+    """The figure of :func:`plot_stick` (not saved): in the arm's plane for a planar arm, in
+    3-D for a spatial one."""
+    if is_spatial(robot):
+        return _spatial_stick_figure(solution, robot, dt, title)
     points = _arm_points(robot, solution.q)                      # (N + 1, J + 1, 2)
     samples = points.shape[0]
     duration = dt * (samples - 1)
@@ -285,12 +389,44 @@ GIF_STYLE = {**STYLE, "font.size": 12, "axes.titlesize": 13, "axes.labelsize": 1
              "savefig.dpi": GIF_DPI}
 
 
-def animation_figure(solution: Solution, robot: Arm, dt: float, title: str):
-    """The animation's figure and its frame function ``draw(k)`` (sample index k).
+def _spatial_animation_figure(solution: Solution, robot: SpatialArm, dt: float, title: str):
+    """:func:`animation_figure` of a spatial arm: the arm in a fixed 3-D view, equal scaling."""
+    points = arm_points_3d(robot, solution.q)
+    lines = wrap(title, 48).count("\n") + 1
+    top = 0.92 - 0.045 * lines
+    with plt.rc_context(GIF_STYLE):
+        fig = plt.figure(figsize=(GIF_INCHES, GIF_INCHES))
+        ax = fig.add_axes((0.02, 0.02, 0.93, top - 0.02), projection="3d")
+        ax.set_proj_type("ortho")
+        ax.view_init(elev=VIEW_ELEVATION, azim=VIEW_AZIMUTH)
+        tip = points[:, -1]
+        ax.plot(tip[:, 0], tip[:, 1], tip[:, 2], color="#bbbbbb", lw=1.2, ls="--")
+        ax.plot([0], [0], [0], "ks", ms=8)
+        trace, = ax.plot([], [], [], color="#555555", lw=1.6)
+        arm, = ax.plot([], [], [], "-o", color=JOINT_COLORS[0], lw=4, ms=6)
+        clock = fig.text(0.95, top + 0.012, "", ha="right", va="bottom")
+        _cube_axes(ax, points)
+        fig.text(0.5, 0.975, wrap(title, 48), ha="center", va="top",
+                 fontsize=GIF_STYLE["axes.titlesize"])
+
+    def draw(k):
+        arm.set_data_3d(points[k, :, 0], points[k, :, 1], points[k, :, 2])
+        trace.set_data_3d(tip[:k + 1, 0], tip[:k + 1, 1], tip[:k + 1, 2])
+        clock.set_text(f"t = {k * dt:5.2f} s")
+        return arm, trace, clock
+
+    return fig, draw
+
+
+def animation_figure(solution: Solution, robot: Arm | SpatialArm, dt: float, title: str):
+    """The animation's figure and its frame function ``draw(k)`` (sample index k); a spatial
+    arm in 3-D.
 
     The layout is fixed (no layout engine), so nothing is re-laid per frame; the wrapped title
     sits above the axes, inside the figure.
     """
+    if is_spatial(robot):
+        return _spatial_animation_figure(solution, robot, dt, title)
     points = _arm_points(robot, solution.q)
     # A square window around everything the arm sweeps (and the base), so that it fills the frame.
     low, high = points.reshape(-1, 2).min(axis=0), points.reshape(-1, 2).max(axis=0)
@@ -358,8 +494,10 @@ def plot_compare(solutions: Sequence[Solution], robot: Arm, dt: float, out: Path
     """Angles, speeds and cumulative work per joint (columns), one line per solution."""
     histories = [solution_history(s, robot, dt) for s in solutions]
     n_joints = solutions[0].q.shape[1]
+    # A spatial arm's 6 or 7 columns get the width 3 planar joints have.
+    width = max(10.5, 2.3 * n_joints) if is_spatial(robot) else 10.5
     with plt.rc_context(STYLE):
-        fig = new_figure(figsize=(10.5, 7.2))
+        fig = new_figure(figsize=(width, 7.2))
         axes = fig.subplots(3, n_joints, sharex=True)
         for s, h, style in zip(solutions, histories, _styles(solutions)):
             t = h["t"]

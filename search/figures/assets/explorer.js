@@ -4,7 +4,7 @@ var DATA = JSON.parse(document.getElementById("explorer-data").textContent);
 var NS = document.getElementById("front").namespaceURI;  // the SVG namespace, no URL literal
 var SERIES = DATA.series;
 var J = DATA.joints;
-var JOINT_COLORS = ["#1b4f72", "#b9770e", "#7b241c", "#2e7d32", "#6a1b9a"];
+var JOINT_COLORS = ["#1b4f72", "#b9770e", "#7b241c", "#2e7d32", "#6a1b9a", "#5d6d7e", "#148f77"];
 var PLAY_SECONDS = 8;  // wall-clock duration of one pass of the animation
 var state = {s: -1, i: -1, frame: 0, pos: 0, playing: false, last: null, zoom: false};
 
@@ -311,7 +311,10 @@ function drawHistories(s, i) {
   var svg = document.getElementById("histories");
   clear(svg);
   var series = SERIES[s], t = series.t;
-  var left = 70, top = 22, gapX = 78, gapY = 34, width = 1020 - left - 20, height = 660 - top - 48;
+  // Up to 4 joints in the card's 1020 px; more (a 6- or 7-joint arm) widen it, 130 px a panel.
+  var total = J > 4 ? 90 + J * 130 + (J - 1) * 62 : 1020;
+  svg.setAttribute("width", String(total));
+  var left = 70, top = 22, gapX = J > 4 ? 62 : 78, gapY = 34, width = total - left - 20, height = 660 - top - 48;
   var pw = (width - gapX * (J - 1)) / J, ph = (height - gapY * (ROWS.length - 1)) / ROWS.length;
   var xs0 = t[0], xs1 = series.duration;
   hist = {cursors: [], t: t};
@@ -349,6 +352,7 @@ function armPoints(series, i, k) {
   return out;
 }
 function drawStick(s, i) {
+  if (SERIES[s].frames) { drawStick3d(s, i); return; }
   var svg = document.getElementById("stick");
   clear(svg);
   var series = SERIES[s], n = series.t.length;
@@ -376,11 +380,120 @@ function drawStick(s, i) {
   slider.max = String(n - 1);
   drawFrame();
 }
+// ---------------------------------------------------------------- spatial arm (3-D)
+// A spatial arm's series carries its frame origins (base, joints, tip; m) at a few instants
+// (frames[i][f], at the embedded sample frame_index[f]). They are drawn in an orthographic
+// projection: the camera looks at the arm from azimuth az about the world's z axis and
+// elevation el above the x-y plane (matplotlib's convention), and a drag turns it.
+var VIEWS = {"3d": [-58, 24], top: [-90, 90], front: [-90, 0], side: [0, 0]};
+var view = {az: VIEWS["3d"][0] * Math.PI / 180, el: VIEWS["3d"][1] * Math.PI / 180};
+function project(p) {  // [right, up] on the screen, m
+  var ca = Math.cos(view.az), sa = Math.sin(view.az), ce = Math.cos(view.el), se = Math.sin(view.el);
+  return [-sa * p[0] + ca * p[1], -se * (ca * p[0] + sa * p[1]) + ce * p[2]];
+}
+function nearestFrame(series, k) {
+  var best = 0;
+  series.frame_index.forEach(function (index, f) { if (Math.abs(index - k) < Math.abs(series.frame_index[best] - k)) best = f; });
+  return best;
+}
+// The centre and radius (m) of a sphere holding the base and every frame of a series, so
+// that the scale stays as the view turns or another point of the series is shown.
+function boundingSphere(series) {
+  if (series.sphere) return series.sphere;
+  var low = [0, 0, 0], high = [0, 0, 0], all = [];
+  series.frames.forEach(function (motion) { motion.forEach(function (frame) { frame.forEach(function (p) {
+    all.push(p);
+    for (var a = 0; a < 3; a++) { low[a] = Math.min(low[a], p[a]); high[a] = Math.max(high[a], p[a]); }
+  }); }); });
+  var centre = [0, 1, 2].map(function (a) { return (low[a] + high[a]) / 2; }), radius = Math.hypot.apply(null, centre);
+  all.forEach(function (p) { radius = Math.max(radius, Math.hypot(p[0] - centre[0], p[1] - centre[1], p[2] - centre[2])); });
+  series.sphere = [centre, radius || 1];
+  return series.sphere;
+}
+function drawStick3d(s, i) {
+  var svg = document.getElementById("stick");
+  clear(svg);
+  var series = SERIES[s], frames = series.frames[i], n = series.t.length;
+  svg.setAttribute("data-az", String(view.az)); svg.setAttribute("data-el", String(view.el));
+  var sphere = boundingSphere(series), centre = sphere[0], radius = sphere[1];
+  var c = project(centre), half = radius * 1.08;
+  var xs = scale(c[0] - half, c[0] + half, 20, 360, false), ys = scale(c[1] - half, c[1] + half, 360, 20, false);
+  function path(points) {
+    var flat = points.map(project);
+    return linePath(xs, ys, flat.map(function (q) { return q[0]; }), flat.map(function (q) { return q[1]; }));
+  }
+  el("rect", {x: 20, y: 20, width: 340, height: 340, "class": "frame", "data-testid": "view-3d"}, svg);
+  // The floor (z = 0) as a faint grid: a square below the motion, inside the sphere of the
+  // view's radius about its centre, so that it stays inside the frame in every view.
+  var floor = Math.sqrt(Math.max(half * half - centre[2] * centre[2], 0) / 2);
+  for (var g = -2; g <= 2; g++) {
+    var u = g * floor / 2;
+    el("path", {d: path([[centre[0] + u, centre[1] - floor, 0], [centre[0] + u, centre[1] + floor, 0]]), "class": "grid"}, svg);
+    el("path", {d: path([[centre[0] - floor, centre[1] + u, 0], [centre[0] + floor, centre[1] + u, 0]]), "class": "grid"}, svg);
+  }
+  // The world's axes at the base, each a fifth of the view's width long.
+  var length = half * 0.4, names = ["x", "y", "z"], colors = ["#c0392b", "#27ae60", "#2e86c1"];
+  names.forEach(function (name, a) {
+    var end = [0, 0, 0]; end[a] = length;
+    el("path", {d: path([[0, 0, 0], end]), stroke: colors[a], "stroke-width": 1.5, fill: "none"}, svg);
+    var q = project(end);
+    text(svg, xs(q[0]) + 3, ys(q[1]) - 3, name, {fill: colors[a]});
+  });
+  el("path", {d: path(frames.map(function (f) { return f[f.length - 1]; })), fill: "none", stroke: "#888", "stroke-dasharray": "4 3", "data-testid": "tip-path"}, svg);
+  [0, frames.length - 1].forEach(function (f, rank) {
+    el("path", {d: path(frames[f]), fill: "none", stroke: rank ? "#9ecae1" : "#ccc", "stroke-width": 3}, svg);
+    var q = project(frames[f][frames[f].length - 1]);
+    text(svg, xs(q[0]) + 5, ys(q[1]) - 5, rank ? "end" : "start", {fill: "#777"});
+  });
+  var base = project([0, 0, 0]);
+  el("rect", {x: xs(base[0]) - 5, y: ys(base[1]) - 5, width: 10, height: 10, fill: "#000"}, svg);
+  stick = {series: series, i: i, xs: xs, ys: ys, path: path, spatial: true,
+           arm: el("path", {fill: "none", stroke: JOINT_COLORS[0], "stroke-width": 4, "stroke-linejoin": "round", "data-testid": "arm"}, svg),
+           joints: [], clock: text(svg, 28, 38, "", {})};
+  for (var j = 0; j < frames[0].length; j++) stick.joints.push(el("circle", {r: 3.5, fill: "#fff", stroke: "#000"}, svg));
+  // A scale bar of a round length near a quarter of the view.
+  var decade = Math.pow(10, Math.floor(Math.log10(half / 2)));
+  var barLength = [5, 2, 1].map(function (m) { return m * decade; }).filter(function (v) { return v <= half / 2; })[0];
+  var x1 = xs(c[0] + half) - 12, x0 = x1 - (xs(c[0] + barLength) - xs(c[0]));
+  el("line", {x1: x0, x2: x1, y1: 348, y2: 348, stroke: "#555", "stroke-width": 2}, svg);
+  text(svg, (x0 + x1) / 2, 342, +(barLength * 100).toPrecision(3) + " cm", {"text-anchor": "middle", fill: "#555"});
+  document.getElementById("time-slider").max = String(n - 1);
+  drawFrame();
+}
+function drawFrame3d() {
+  var k = state.frame, frame = stick.series.frames[stick.i][nearestFrame(stick.series, k)];
+  stick.arm.setAttribute("d", stick.path(frame));
+  frame.forEach(function (p, j) { var q = project(p); stick.joints[j].setAttribute("cx", stick.xs(q[0])); stick.joints[j].setAttribute("cy", stick.ys(q[1])); });
+}
+function setView(azimuth, elevation) {
+  view.az = azimuth; view.el = Math.max(-Math.PI / 2, Math.min(Math.PI / 2, elevation));
+  if (stick.spatial) drawStick3d(state.s, state.i);
+}
+function initViews() {
+  if (!DATA.spatial) return;
+  document.getElementById("views").hidden = false;
+  Object.keys(VIEWS).forEach(function (name) {
+    document.getElementById("view-" + name).addEventListener("click", function () { setView(VIEWS[name][0] * Math.PI / 180, VIEWS[name][1] * Math.PI / 180); });
+  });
+  var svg = document.getElementById("stick"), drag = null;
+  svg.style.cursor = "grab"; svg.style.touchAction = "none"; svg.style.userSelect = "none";
+  svg.addEventListener("pointerdown", function (event) { drag = [event.clientX, event.clientY, view.az, view.el]; svg.setPointerCapture(event.pointerId); });
+  svg.addEventListener("pointermove", function (event) {
+    if (!drag) return;  // half a turn across the view
+    setView(drag[2] - (event.clientX - drag[0]) * Math.PI / 340, drag[3] + (event.clientY - drag[1]) * Math.PI / 340);
+  });
+  svg.addEventListener("pointerup", function () { drag = null; });
+}
 function drawFrame() {
   if (!stick.series) return;
+  if (stick.spatial) { drawFrame3d(); showTime(); return; }
   var k = state.frame, p = armPoints(stick.series, stick.i, k);
   stick.arm.setAttribute("d", linePath(stick.xs, stick.ys, p.map(function (q) { return q[0]; }), p.map(function (q) { return q[1]; })));
   p.forEach(function (q, j) { stick.joints[j].setAttribute("cx", stick.xs(q[0])); stick.joints[j].setAttribute("cy", stick.ys(q[1])); });
+  showTime();
+}
+function showTime() {
+  var k = state.frame;
   var label = "t = " + stick.series.t[k].toFixed(2) + " s";
   stick.clock.textContent = label;
   document.getElementById("time-label").textContent = label;
@@ -492,6 +605,7 @@ function init() {
   drawFront();
   drawConvergence();
   drawConfigs();
+  initViews();
   document.getElementById("play").addEventListener("click", function () { play(!state.playing); });
   document.getElementById("zoom").addEventListener("click", function () {
     state.zoom = !state.zoom;
