@@ -233,7 +233,7 @@ def _run_sections(run: Run) -> list[str]:
     bound, reference = run.bound, run.reference
     budget = ALGORITHMS[algorithm.name].budget_text(algorithm)
     limits = run.torque_limits
-    n_joints = config.robot_model().n_joints
+    n_joints = config.n_joints
     lines = [f"# Run {markdown_code(config.name)}", "",
              *_table(["setting", "value"], [
                  ["arm", _arm_text(config)],
