@@ -242,3 +242,48 @@ def test_the_explorer_shows_a_spatial_arm_in_a_view_that_turns(browser, spatial_
     assert arm.get_attribute("d") != before
     assert errors == []
     page.close()
+
+
+# ------------------------------------------------------------------------------ a URDF run
+
+
+@pytest.fixture(scope="module")
+def ur5_run(tmp_path_factory):
+    """A tiny run of the shipped UR5 example (slp, 300 evaluations: two linear programs), its
+    figures and reports drawn."""
+    pytest.importorskip("pinocchio", reason="the urdf extra: pip install -e '.[urdf]'")
+    out = tmp_path_factory.mktemp("ur5") / "run"
+    assert cli.main(["run", str(ROOT / "configs/ur5_front.yaml"), "--out", str(out),
+                     "--set", "algorithm.evaluations=300",
+                     "--no-plots", "--quiet"]) == 0
+    from search.figures.draw import draw
+    draw(out, animate=False, say=None)
+    return out
+
+
+def test_a_urdf_runs_page_holds_the_arms_3d_points(ur5_run):
+    from search.dynamics.urdf import load_urdf
+    page = (ur5_run / "report.html").read_text()
+    data = json.loads(DATA_RE.search(page).group(1))
+    assert data["spatial"] is True and data["joints"] == 6 and data["robot"] == "ur5"
+    arm = load_urdf(ROOT / "configs/robots/ur5.urdf", tip_link="tool0")
+    assert [len(series["q"]) > 0 for series in data["series"]] == [True, True]
+    for series in data["series"]:                    # the front, then the paper's techniques
+        q = np.swapaxes(np.array(series["q"]), 1, 2)                 # (P, S, J)
+        frames = np.array(series["frames"])
+        assert series["lengths"] is None and frames.shape == (len(q), 40, 8, 3)
+        expected = arm.frame_origins(q[:, series["frame_index"]])
+        # To 1 mm: the page's angles are rounded to 4 digits, its points to 0.1 mm.
+        np.testing.assert_allclose(frames, expected, atol=1e-3)
+        assert np.ptp(frames[..., 2]) > 0.3                          # really 3-D: it lifts
+
+
+def test_a_urdf_runs_figures_and_report_show_a_spatial_arm(ur5_run):
+    plots = ur5_run / "plots"
+    for name in ("stick_best_work", "history_best_work", "compare_techniques", "pareto"):
+        assert (plots / f"{name}.png").stat().st_size > 30_000, name
+    report = (ur5_run / "report.md").read_text()
+    assert "6 joints in 3-D (from `ur5.urdf`)" in report
+    assert "gravity (0, 0, -9.81) m/s²" in report
+    assert "torque limits 150, 150, 150, 28, 28, 28 Nm" in report
+    assert "plots/stick_best_work.png" in report

@@ -66,6 +66,14 @@ class Step:
     predicted: float
 
 
+#: Dual simplex iterations after which a program counts as not solved (a zero step, as any
+#: program HiGHS does not solve to optimality). A warm-started program of the UR5 example
+#: (configs/ur5_front.yaml, 144 genes) cycled for over 8 minutes; the others of that run took a
+#: median of 1 900 iterations, and none of the planar examples' comes near the cap. An
+#: iteration count, not a time limit, so that runs stay the same on every machine.
+SIMPLEX_ITERATION_LIMIT = 50_000
+
+
 class LinearProgramSolver:
     """One HiGHS instance for a sequence of programs, and the basis it last ended in.
 
@@ -77,7 +85,8 @@ class LinearProgramSolver:
         import highspy
         self._highspy = highspy
         self._solver = highspy.Highs()
-        for name, value in (("output_flag", False), ("threads", 1), ("random_seed", 0)):
+        for name, value in (("output_flag", False), ("threads", 1), ("random_seed", 0),
+                            ("simplex_iteration_limit", SIMPLEX_ITERATION_LIMIT)):
             self._solver.setOptionValue(name, value)
         self._basis = None          # a highspy.HighsBasis, or None
         self._shape: tuple[int, int] | None = None

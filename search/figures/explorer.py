@@ -332,7 +332,7 @@ def explorer_data(folder: str | Path | Folder) -> dict:
                     == (first.robot, first.task, first.table1) for r in runs)
     series.append(_technique_series(runs[0], bounds[0]))
     return {
-        "title": title, "kind": kind, "robot": first.robot.name,
+        "title": title, "kind": kind, "robot": first.robot_model().name,
         "joints": first.task_model().n_joints, "spatial": is_spatial(first.robot_model()),
         "technique_note": "" if same_task else f"techniques on the task of {series[0]['name']}",
         "axes": axis_labels(first.objectives),

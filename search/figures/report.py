@@ -191,10 +191,11 @@ def _degrees(values) -> str:
 
 
 def _spatial_arm_text(config, arm) -> str:
-    """A spatial arm (from a URDF) in words: its joints, gravity vector, payload and limits."""
+    """A spatial arm (from a URDF) in words: its joints, gravity vector, payload and limits.
+    The URDF file by its name only: a saved config holds its absolute path, of one machine."""
     urdf = getattr(config.robot, "urdf", None)
     parts = [f"{markdown_text(arm.name)}, {arm.n_joints} joints in 3-D"
-             + (f" (from {markdown_code(urdf)})" if urdf else "")]
+             + (f" (from {markdown_code(Path(urdf).name)})" if urdf else "")]
     if arm.joint_names:
         parts.append("joints " + ", ".join(markdown_code(name) for name in arm.joint_names))
     parts.append("gravity (" + ", ".join(_g(g) for g in arm.gravity) + ") m/s²"
