@@ -6,8 +6,8 @@
 # higher, after a 110 deg turn of the base and a 45 deg turn of the part; the shoulder and the
 # elbow lift the part on the way, as the search finds best.
 # slp does not model speed limits yet, so the file's velocity limits are off
-# (robot.velocity_limits: false); every motion of the committed front stays under them (the
-# README's UR5 section gives its fastest joint speed against the file's 3.15 rad/s).
+# (robot.velocity_limits: false); the README says which points of the committed front keep to
+# them (3.15 rad/s and up).
 robot:
   urdf: robots/ur5.urdf
   tip_link: tool0

@@ -49,7 +49,9 @@ class FakeRun:
     def config(self):
         return SimpleNamespace(name=self.name, seed=self.seed, task="paper", table1=None,
                                objectives=("absolute_work", "peak_torque"),
-                               robot=SimpleNamespace(name="paper", joint_limits_deg=None))
+                               robot=SimpleNamespace(name="paper", joint_limits_deg=None),
+                               robot_model=lambda: SimpleNamespace(joint_limits=None,
+                                                                   velocity_limits=None))
 
     @property
     def techniques(self):
