@@ -9,6 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 import search
 from search.dynamics import paper
 from search.dynamics.bound import potential_energy_change
@@ -138,3 +139,34 @@ def test_the_readmes_experiment_file_loads_and_makes_the_runs_it_says(tmp_path):
     path.write_text(block)
     runs = plan(load_experiment(path), tmp_path / "out")
     assert_quoted([f"= {len(runs)} runs"])
+
+
+RESULTS = ROOT / "results"
+
+
+def committed_front(name: str) -> np.ndarray:
+    """The committed front of results/<name>/ (pareto.csv's objectives), by increasing work."""
+    from search.results.files import read_csv
+    rows = read_csv(RESULTS / name / "pareto.csv")
+    return np.array([[float(r["work"]), float(r["peak_torque"])] for r in rows])
+
+
+@pytest.mark.parametrize("name", ["ur5_front", "panda_front"])
+def test_real_arm_examples_quote_their_committed_fronts(name):
+    """The UR5 and Panda sections quote the fronts committed under results/ (the runs take
+    minutes, so they are read, not re-run) and the potential energy their tasks gain."""
+    pytest.importorskip("pinocchio", reason="the urdf extra: pip install -e '.[urdf]'")
+    import json
+    front = committed_front(name)
+    best = json.loads((RESULTS / name / "best.json").read_text())
+    assert front[0, 0] == best["total_work"]
+    low_work, low_peak = front[0], front[np.argmin(front[:, 1])]
+    config, _ = load_config(CONFIGS / f"{name}.yaml")
+    lift = potential_energy_change(config.robot_model(), config.task_model())
+    assert_quoted([
+        f"`{name}`: {len(front)} points from W = {low_work[0]:.2f} J at {low_work[1]:.1f} Nm "
+        f"to {low_peak[1]:.1f} Nm at {low_peak[0]:.1f} J",
+        f"gains ΔV = {lift:.2f} J of potential energy",
+        f"within {low_work[0] / lift - 1:.1%} of ΔV",
+        f"{best['evaluations']} evaluations",
+    ])
