@@ -84,6 +84,8 @@ def convergence_figure(run: Run):
 #: Height of the infeasible-genomes panel, relative to the work panel's.
 INFEASIBLE_HEIGHT = 0.4
 INFEASIBLE_COLOR = "#7b241c"
+#: Characters per line of the infeasible panel's title.
+INFEASIBLE_TITLE_WIDTH = 92
 
 
 def _constraints_text(run: Run) -> str:
@@ -110,7 +112,10 @@ def _draw_infeasible(ax, x: np.ndarray, counts: np.ndarray, run: Run) -> None:
     ax.set_ylim(0, 1.1 * max(2.0, float(finite.max()) if finite.size else 0.0))
     ax.yaxis.set_major_locator(ticker.MaxNLocator(nbins=3, integer=True))
     ax.set_ylabel("infeasible\ngenomes")
-    ax.set_title(f"infeasible genomes of each generation ({_constraints_text(run)})")
+    # A title longer than INFEASIBLE_TITLE_WIDTH characters (a 6- or 7-joint arm's limits) ran
+    # off the figure: it is wrapped; the planar examples' (at most 90) stay on one line.
+    title = f"infeasible genomes of each generation ({_constraints_text(run)})"
+    ax.set_title(wrap(title) if len(title) > INFEASIBLE_TITLE_WIDTH else title)
 
 
 def plot_convergence(run: Run, out: Path, formats: Sequence[str]) -> list[Path]:
