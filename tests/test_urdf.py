@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -390,6 +391,13 @@ def test_what_a_urdf_robot_config_refuses(tmp_path, robot, overrides, words):
         assert word in message, (word, message)
 
 
+def test_without_pinocchio_a_urdf_robot_says_how_to_install_it(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "pinocchio", None)     # import pinocchio: ImportError
+    with pytest.raises(ConfigError) as caught:
+        load_config(ur5_config(tmp_path))
+    assert "robot.urdf" in str(caught.value) and "pip install -e '.[urdf]'" in str(caught.value)
+
+
 def test_switched_off_limits_are_not_checked(tmp_path):
     """The posture past the file's limit loads once robot.joint_limits is false; slp loads once
     robot.velocity_limits is false."""
@@ -574,3 +582,21 @@ def test_the_net_work_floor_of_the_ur5_is_pinocchios_potential_energy_change(cap
     assert status == 0 and "net work" in err
     assert yaml.safe_load(out)["bound_J"] == pytest.approx(abs(energies[1] - energies[0]),
                                                            rel=1e-10)
+
+
+def test_the_readmes_urdf_example_loads():
+    """The README's `robot: {urdf: ...}` block, as a config beside configs/robots."""
+    import re
+    text = (ROOT / "README.md").read_text()
+    section = text[text.index("### Arms from URDF files"):]
+    block = re.search(r"```yaml\n(.*?)```", section, re.S).group(1)
+    config, _ = load_config(ROOT / "configs" / "readme_urdf.yaml", text=block)
+    arm = config.robot_model()
+    assert arm.n_joints == 6 and arm.payload_mass == 0.5 and arm.gravity == (0.0, 0.0, -9.81)
+
+
+def test_the_report_describes_a_urdf_arm(tmp_path):
+    from search.figures.report import _arm_text
+    config, _ = load_config(ur5_config(tmp_path, {"payload_mass": 0.5, "torque_limits": False}))
+    assert _arm_text(config) == ("ur5, 6 joints (URDF ur5.urdf); gravity 9.81 m/s²; payload "
+                                 "0.5 kg; joint, velocity limits from the file")

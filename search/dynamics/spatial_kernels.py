@@ -30,24 +30,42 @@ How it is made fast (measured against pinocchio's ``rneaInParallel`` in ``search
   |x| >= 4e5 and non-finite x) and the recursion then run as loops over the block's samples
   whose bodies LLVM vectorises (AVX2: 4 samples per instruction). The body is compiled with
   floating-point contraction (fused multiply-adds) allowed, nothing else.
-* **Measures in sample order.** The running sums (absolute work, positive work, squared
-  torque) and maxima (peak torque) are then taken over the block's samples one by one, in
-  sample order, as :mod:`search.dynamics.rne_kernels` does. No (P, N, J) temporary: the scratch
-  is a few kB per trajectory.
+* **Measures lane by lane.** The running sums (absolute work, positive work, squared torque)
+  and maxima (peak torque) are kept per lane of the block, in vectorised loops: lane b sums
+  the samples b, b + BLOCK, b + 2 BLOCK, ... in order; at the end of a trajectory the lanes'
+  sums are added in lane order and their maxima taken (NaN as soon as one torque is NaN). A
+  fixed order, so the same bits on every run and thread count; it differs from numpy's
+  (pairwise) sums by rounding only, ~1e-16 relative. Lanes past a trajectory's end are fed
+  zeros and masked out. The block's angles, speeds and accelerations are copied in sample by
+  sample, the J joints of a sample unrolled. No (P, N, J) temporary: the scratch is a few
+  tens of kB per trajectory.
 
-Trajectories are spread over threads with ``numba.prange``, each computed by one thread in
-sample order, so the results do not depend on the thread count (bit for bit); ``threads=1`` (or
-a process forked from one that started numba's pool) runs the serial kernel, as
-:func:`search.dynamics.closed_form_kernels.run_kernel` does.
+Trajectories are spread over threads in contiguous chunks (Python threads: the compiled walker
+releases the GIL; one compiled driver per arm, and nothing to break on fork), each trajectory
+computed alone in a fixed order, so the results do not depend on the thread count (bit for
+bit); ``threads`` is read as by :func:`search.dynamics.closed_form_kernels.run_kernel` (None:
+numba's current setting; 1: the calling thread).
 
-Compilation: numba's on-disk cache does not serve exec'd source, so each process compiles an
-arm's kernels on their first call (about 2-4 s per driver on this machine, the 6-joint UR5:
-``search bench`` prints it); later calls with the same arm reuse them.
+Compilation: the generated source is written to a module file named by its hash (in numba's
+cache directory if set, else ``~/.cache/search/spatial_kernels``, else the temporary directory)
+and imported, so numba's on-disk cache, keyed by that file, serves every later process and
+worker: the first process on a machine compiles an arm's kernel (on this 2-core machine 5.6 s
+for the UR5 and 6.8 s for the Panda at a load average of 2.9, 8 to 11 s at 4.5 to 5.5), every
+later one loads it (0.04 s; ``search bench`` prints the first call's time).
+
+Every other constant is kept as it is: a URDF's pi / 2 written as 1.570796325 costs the few
+terms of its cos, 5e-12.
 """
 from __future__ import annotations
 
 import functools
-import math
+import hashlib
+import importlib.util
+import os
+import sys
+import tempfile
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
 
 import numpy as np
 
@@ -56,7 +74,8 @@ from search.dynamics.evaluation import Evaluation, trajectory_batch
 from search.dynamics.measures import Measures
 from search.dynamics.spatial import SpatialArm, link_inertials
 
-#: Samples per block: the length of the vectorised loops. The scratch is (6 J + J) x BLOCK doubles.
+#: Samples per block: the length of the vectorised loops. The scratch is about 11 J x BLOCK
+#: doubles.
 BLOCK = 64
 
 #: Entries of the folded rotations this close to 0 or +-1 are taken as exact.
@@ -211,11 +230,16 @@ class _Code:
 
 def _layout(n_joints: int) -> dict:
     """Offsets (in doubles) of the scratch rows: angles, sines, cosines, speeds, accelerations,
-    torques, each J rows of BLOCK; then J rows of BLOCK + 1 velocities (sampled paths)."""
+    torques and the lanes' running absolute work, positive work, squared torque and peak, each
+    J rows of BLOCK; the lanes' weights and mask (1 for a sample of the block, 0 past its end),
+    one row each; then J rows of BLOCK + 1 velocities (sampled paths)."""
     rows = {}
-    for k, name in enumerate(("q", "s", "c", "d", "a", "g")):
+    names = ("q", "s", "c", "d", "a", "g", "wa", "wp", "sq", "pk")
+    for k, name in enumerate(names):
         rows[name] = k * n_joints * BLOCK
-    rows["v"] = 6 * n_joints * BLOCK
+    rows["w"] = len(names) * n_joints * BLOCK
+    rows["m"] = rows["w"] + BLOCK
+    rows["v"] = rows["m"] + BLOCK
     rows["size"] = rows["v"] + n_joints * (BLOCK + 1)
     return rows
 
@@ -312,68 +336,158 @@ def _indent(text: str, indent: str) -> str:
 
 
 def kernel_source(arm: SpatialArm) -> str:
-    """The Python source of ``arm``'s kernels (see the module docstring), to exec with np, njit,
-    prange and the helpers of :mod:`search.dynamics.closed_form_kernels` in scope."""
+    """The Python source of ``arm``'s kernels (see the module docstring): a module that needs
+    only numpy and numba, with the walker of one trajectory and its driver (``walk``; see
+    :class:`Kernels`)."""
     n = arm.n_joints
     rows = _layout(n)
     block = BLOCK
     joints = range(n)
+    limit = closed_form_kernels._REDUCE_LIMIT
 
     def row(name: str, j: int, lane: str = "b") -> str:
         return f"buf[{rows[name] + j * block} + {lane}]"
 
-    def vrow(j: int, lane: str) -> str:
-        return f"buf[{rows['v'] + j * (block + 1)} + {lane}]"
-
     reads = "\n".join(f"s{j} = {row('s', j)}\nc{j} = {row('c', j)}\nd{j} = {row('d', j)}\n"
                       f"a{j} = {row('a', j)}" for j in joints)
     writes = "\n".join(f"{row('g', j)} = g{j}" for j in joints)
-    sincos = "\n".join(
-        f"    for b in range({block}):\n        x = {row('q', j)}\n"
-        f"{sincos_source('x', 'sv', 'cv', ' ' * 8)}\n"
-        f"        {row('s', j)} = sv\n        {row('c', j)} = cv"
-        for j in joints)
-    fixup = "\n".join(
-        f"        x = {row('q', j)}\n        if not abs(x) < {closed_form_kernels._REDUCE_LIMIT!r}:\n"
-        f"            {row('s', j)} = np.sin(x)\n            {row('c', j)} = np.cos(x)"
-        for j in joints)
-    sums = ", ".join(f"wa{j}, wp{j}, sq{j}, pk{j}" for j in joints)
-    zeros = ", ".join("0.0" for _ in range(4 * n))
-    accumulate = "\n".join(
-        f"            wa{j}, wp{j}, sq{j}, pk{j} = _accumulate(wa{j}, wp{j}, sq{j}, pk{j}, "
-        f"{row('g', j)}, {row('d', j)}, full)" for j in joints)
-    accumulate_node = "\n".join(
-        f"            wa{j}, pk{j} = _weighted_work_peak(wa{j}, pk{j}, {row('g', j)}, "
-        f"{row('d', j)}, weight)" for j in joints)
-    store = "\n".join(
-        f"    work[p, {j}] = wa{j} * dt\n    peak[p, {j}] = pk{j}\n"
-        f"    if full:\n        positive[p, {j}] = wp{j} * dt\n        squared[p, {j}] = sq{j} * dt"
-        for j in joints)
-    store_states = "\n".join(f"    work[p, {j}] = wa{j}\n    peak[p, {j}] = pk{j}" for j in joints)
+    wa, wp, sq, pk, g, d = (rows[k] for k in ("wa", "wp", "sq", "pk", "g", "d"))
+    def vrow(j: int, lane: str = "b") -> str:
+        return f"buf[{rows['v'] + j * (block + 1)} + {lane}]"
+
+    fill_speeds = "\n".join(f"                {vrow(j)} = (x[k + 1, {j}] - x[k, {j}]) / dt"
+                             for j in joints)
     fill_sampled = "\n".join(
-        f"    for b in range(nb + 1):\n"
-        f"        {vrow(j, 'b')} = (x[k0 + b + 1, {j}] - x[k0 + b, {j}]) / dt\n"
-        f"    for b in range(nb):\n"
-        f"        {row('q', j)} = x[k0 + b, {j}]\n"
-        f"        {row('d', j)} = {vrow(j, 'b')}\n"
-        f"        {row('a', j)} = ({vrow(j, 'b + 1')} - {vrow(j, 'b')}) / dt"
-        for j in joints)
+        f"                {row('q', j)} = x[k, {j}]\n"
+        f"                {row('d', j)} = {vrow(j)}\n"
+        f"                {row('a', j)} = ({vrow(j, 'b + 1')} - {vrow(j)}) / dt" for j in joints)
     fill_states = "\n".join(
-        f"    for b in range(nb):\n"
-        f"        {row('q', j)} = x[k0 + b, {j}]\n"
-        f"        {row('d', j)} = v[k0 + b, {j}]\n"
-        f"        {row('a', j)} = u[k0 + b, {j}]"
-        for j in joints)
-    copy_out = "\n".join(f"            out[p, k0 + b, {j}] = {row('g', j)}" for j in joints)
-    return f'''\
-@njit(fastmath=False, error_model="numpy")
+        f"                {row(name, j)} = {source}[k, {j}]"
+        for j in joints for name, source in (("q", "x"), ("d", "v"), ("a", "u")))
+    walk = f"""\
+    x, v, u = q[p], qd[p], qdd[p]
+    w = weights[0] if weights.shape[0] == 1 else weights[p]
+    buf = np.zeros({rows["size"]})
+    n_samples = x.shape[0] - 2 if sampled else x.shape[0]
+    for k0 in range(0, n_samples, {block}):
+        nb = min({block}, n_samples - k0)
+        # the block's angles, speeds and accelerations, joint by joint
+        if sampled:  # the paper's forward differences, numpy's operations, unrolled
+            for b in range(nb + 1):
+                k = k0 + b
+{fill_speeds}
+            for b in range(nb):
+                k = k0 + b
+{fill_sampled}
+        else:  # sample by sample: each reads its row of J joints, unrolled
+            for b in range(nb):
+                k = k0 + b
+{fill_states}
+        if nb < {block}:  # past the end: zeros, whose finite torques the mask then drops
+            for j in range({n}):
+                for b in range(nb, {block}):
+                    buf[{rows["q"]} + j * {block} + b] = 0.0
+                    buf[{rows["d"]} + j * {block} + b] = 0.0
+                    buf[{rows["a"]} + j * {block} + b] = 0.0
+        _sincos_block(buf)  # sin and cos of every angle of the block (vectorised)
+        _body(buf)  # the recursion, sample by sample (vectorised)
+        if keep:
+            for j in range({n}):
+                for b in range(nb):
+                    out[p, k0 + b, j] = buf[{rows["g"]} + j * {block} + b]
+        # the lanes' weights, and the mask that keeps the lanes past the block's end out
+        for b in range({block}):
+            if b < nb:
+                buf[{rows["w"]} + b] = 1.0 if sampled else w[k0 + b]
+                buf[{rows["m"]} + b] = 1.0
+            else:
+                buf[{rows["w"]} + b] = 0.0
+                buf[{rows["m"]} + b] = 0.0
+        # the measures, lane by lane (vectorised): each lane sums its samples in order
+        for j in range({n}):
+            for b in range({block}):
+                i = j * {block} + b
+                gi = buf[{g} + i]
+                weight = buf[{rows["w"]} + b]
+                power = gi * buf[{d} + i]
+                buf[{wa} + i] += abs(power) * weight
+                magnitude = abs(gi) * buf[{rows["m"]} + b]
+                current = buf[{pk} + i]
+                buf[{pk} + i] = magnitude if (magnitude > current or magnitude != magnitude) else current
+        if full:
+            for j in range({n}):
+                for b in range({block}):
+                    i = j * {block} + b
+                    gi = buf[{g} + i]
+                    weight = buf[{rows["w"]} + b]
+                    power = gi * buf[{d} + i]
+                    buf[{wp} + i] += (0.0 if power <= 0.0 else power) * weight  # NaN kept
+                    buf[{sq} + i] += gi * gi * weight
+    # the lanes' sums added in lane order, their peaks maximised (NaN as soon as one is NaN)
+    for j in range({n}):
+        total = 0.0
+        top = 0.0
+        for b in range({block}):
+            total += buf[{wa} + j * {block} + b]
+            value = buf[{pk} + j * {block} + b]
+            if value > top or value != value:
+                top = value
+        work[p, j] = total * scale
+        peak[p, j] = top
+        if full:
+            total = 0.0
+            squares = 0.0
+            for b in range({block}):
+                total += buf[{wp} + j * {block} + b]
+                squares += buf[{sq} + j * {block} + b]
+            positive[p, j] = total * scale
+            squared[p, j] = squares * scale
+"""
+    walker = f"""\
+@njit(fastmath={{"contract"}}, error_model="numpy", cache=True)
+def _walk(q, qd, qdd, weights, dt, sampled, full, keep, scale, p, work, positive, squared, peak,
+          out):
+{walk}
+"""
+    driver = f"""\
+@njit(fastmath=False, error_model="numpy", cache=True, nogil=True)
+def walk(q, qd, qdd, weights, dt, sampled, full, out):
+    n_traj = q.shape[0]
+    work = np.empty((n_traj, {n}))
+    peak = np.empty((n_traj, {n}))
+    rows = n_traj if full else 0
+    positive = np.empty((rows, {n}))
+    squared = np.empty((rows, {n}))
+    keep = out.shape[0] > 0
+    scale = dt if sampled else 1.0
+    for p in range(n_traj):
+        _walk(q, qd, qdd, weights, dt, sampled, full, keep, scale, p, work, positive, squared,
+              peak, out)
+    return work, positive, squared, peak
+"""
+    drivers = [walker, driver]
+    header = f"""\
+\"\"\"A spatial arm's kernel, generated by search.dynamics.spatial_kernels (the arm's
+physics only, not its name: arms that differ by name share it).\"\"\"
+import numpy as np
+from numba import njit
+
+
+@njit(fastmath=False, error_model="numpy", cache=True)
 def _sincos_block(buf):
-{sincos}
-    for b in range({block}):
-{fixup}
+    for i in range({n * block}):
+        x = buf[{rows["q"]} + i]
+{sincos_source("x", "sv", "cv", " " * 8)}
+        buf[{rows["s"]} + i] = sv
+        buf[{rows["c"]} + i] = cv
+    for i in range({n * block}):  # apart: a call in the loop above would stop its vectorising
+        x = buf[{rows["q"]} + i]
+        if not abs(x) < {limit!r}:  # beyond the reduction's range, inf, NaN: libm
+            buf[{rows["s"]} + i] = np.sin(x)
+            buf[{rows["c"]} + i] = np.cos(x)
 
 
-@njit(fastmath={{"contract"}}, error_model="numpy")
+@njit(fastmath={{"contract"}}, error_model="numpy", cache=True)
 def _body(buf):
     for b in range({block}):
 {_indent(reads, "        ")}
@@ -381,157 +495,71 @@ def _body(buf):
 {_indent(writes, "        ")}
 
 
-@njit(fastmath=False, error_model="numpy")
-def _block(buf):
-    _sincos_block(buf)
-    _body(buf)
-
-
-@njit(fastmath=False, error_model="numpy")
-def _fill_sampled(x, k0, nb, dt, buf):
-{fill_sampled}
-
-
-@njit(fastmath=False, error_model="numpy")
-def _fill_states(x, v, u, k0, nb, buf):
-{fill_states}
-
-
-@njit(fastmath=False, error_model="numpy")
-def _walk(q, p, dt, full, work, positive, squared, peak):
-    x = q[p]
-    buf = np.zeros({rows["size"]})
-    n_samples = x.shape[0] - 2
-    {sums} = {zeros}
-    for k0 in range(0, n_samples, {block}):
-        nb = min({block}, n_samples - k0)
-        _fill_sampled(x, k0, nb, dt, buf)
-        _block(buf)
-        for b in range(nb):
-{accumulate}
-{store}
-
-
-@njit(fastmath=False, error_model="numpy")
-def _walk_states(q, qd, qdd, weights, p, work, peak):
-    x, v, u = q[p], qd[p], qdd[p]
-    w = weights[0] if weights.shape[0] == 1 else weights[p]
-    buf = np.zeros({rows["size"]})
-    n_nodes = x.shape[0]
-    {sums} = {zeros}
-    for k0 in range(0, n_nodes, {block}):
-        nb = min({block}, n_nodes - k0)
-        _fill_states(x, v, u, k0, nb, buf)
-        _block(buf)
-        for b in range(nb):
-            weight = w[k0 + b]
-{accumulate_node}
-{store_states}
-
-
-@njit(fastmath=False, error_model="numpy")
-def _walk_torques(q, qd, qdd, p, out):
-    x, v, u = q[p], qd[p], qdd[p]
-    buf = np.zeros({rows["size"]})
-    n_nodes = x.shape[0]
-    for k0 in range(0, n_nodes, {block}):
-        nb = min({block}, n_nodes - k0)
-        _fill_states(x, v, u, k0, nb, buf)
-        _block(buf)
-        for b in range(nb):
-{copy_out}
-
-
-@njit(parallel=True, fastmath=False, error_model="numpy")
-def measures_parallel(q, dt, full):
-    n_traj = q.shape[0]
-    work = np.empty((n_traj, {n}))
-    peak = np.empty((n_traj, {n}))
-    rows = n_traj if full else 0
-    positive = np.empty((rows, {n}))
-    squared = np.empty((rows, {n}))
-    for row in prange(n_traj):
-        _walk(q, np.int64(row), dt, full, work, positive, squared, peak)
-    return work, positive, squared, peak
-
-
-@njit(fastmath=False, error_model="numpy")
-def measures_serial(q, dt, full):
-    n_traj = q.shape[0]
-    work = np.empty((n_traj, {n}))
-    peak = np.empty((n_traj, {n}))
-    rows = n_traj if full else 0
-    positive = np.empty((rows, {n}))
-    squared = np.empty((rows, {n}))
-    for p in range(n_traj):
-        _walk(q, p, dt, full, work, positive, squared, peak)
-    return work, positive, squared, peak
-
-
-@njit(parallel=True, fastmath=False, error_model="numpy")
-def states_parallel(q, qd, qdd, weights):
-    n_traj = q.shape[0]
-    work = np.empty((n_traj, {n}))
-    peak = np.empty((n_traj, {n}))
-    for row in prange(n_traj):
-        _walk_states(q, qd, qdd, weights, np.int64(row), work, peak)
-    return work, peak
-
-
-@njit(fastmath=False, error_model="numpy")
-def states_serial(q, qd, qdd, weights):
-    n_traj = q.shape[0]
-    work = np.empty((n_traj, {n}))
-    peak = np.empty((n_traj, {n}))
-    for p in range(n_traj):
-        _walk_states(q, qd, qdd, weights, p, work, peak)
-    return work, peak
-
-
-@njit(parallel=True, fastmath=False, error_model="numpy")
-def torques_parallel(q, qd, qdd):
-    out = np.empty(q.shape)
-    for row in prange(q.shape[0]):
-        _walk_torques(q, qd, qdd, np.int64(row), out)
-    return out
-
-
-@njit(fastmath=False, error_model="numpy")
-def torques_serial(q, qd, qdd):
-    out = np.empty(q.shape)
-    for p in range(q.shape[0]):
-        _walk_torques(q, qd, qdd, p, out)
-    return out
-'''
+"""
+    return header + "\n\n".join(drivers)
 
 
 class Kernels:
-    """An arm's compiled drivers (numba dispatchers, compiled on their first call):
-    ``measures_parallel / measures_serial (q, dt, full)``, ``states_parallel / states_serial
-    (q, qd, qdd, weights)``, ``torques_parallel / torques_serial (q, qd, qdd)``."""
+    """An arm's compiled driver ``walk(q, qd, qdd, weights, dt, sampled, full, out) -> (work,
+    positive, squared, peak)``, a numba dispatcher compiled on its first call (or loaded from
+    numba's on-disk cache), which releases the GIL:
 
-    def __init__(self, namespace: dict, source: str):
+    * sampled: q (P, N + 1, J) is differenced (qd, qdd unused, pass q); dt the step in s; the
+      sums over k = 0..N-2 times dt;
+    * not sampled: exact states (P, S, J) with weights (1, S) or (P, S) in s (dt unused);
+    * full: False skips positive and squared (returned (0, J));
+    * out: (P, S, J) receives the torques (Nm), or (0, 0, 0) for none.
+    """
+
+    def __init__(self, module, source: str):
         self.source = source
-        for name in ("measures_parallel", "measures_serial", "states_parallel",
-                     "states_serial", "torques_parallel", "torques_serial", "_body",
-                     "_sincos_block"):
-            setattr(self, name, namespace[name])
+        self.module = module
+        self.walk = module.walk
+
+
+def _cache_directory() -> Path:
+    """Where the generated kernel modules are written (numba caches their machine code beside
+    them, in __pycache__): numba's cache directory if set, else the user's cache directory,
+    else the temporary directory."""
+    import numba
+
+    if numba.config.CACHE_DIR:
+        return Path(numba.config.CACHE_DIR) / "search_spatial_kernels"
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "search" / "spatial_kernels"
+
+
+def _write_module(source: str) -> Path:
+    """The generated source as a file named by its hash (so a file never changes once written,
+    and numba's cache, keyed by file and time stamp, stays valid); written atomically."""
+    name = "spatial_" + hashlib.sha256(source.encode()).hexdigest()[:24]
+    for directory in (_cache_directory(), Path(tempfile.gettempdir()) / "search_spatial_kernels"):
+        path = directory / f"{name}.py"
+        try:
+            if not path.exists():
+                directory.mkdir(parents=True, exist_ok=True)
+                handle, temporary = tempfile.mkstemp(dir=directory, suffix=".tmp")
+                with os.fdopen(handle, "w") as stream:
+                    stream.write(source)
+                os.replace(temporary, path)
+            return path
+        except OSError:
+            continue
+    raise OSError("no writable directory for the spatial kernels")
 
 
 @functools.lru_cache(maxsize=16)
 def compiled(arm: SpatialArm) -> Kernels:
-    """``arm``'s kernels, generated and handed to numba once per arm and process."""
+    """``arm``'s kernels: generated, written to a module file (numba's on-disk cache then serves
+    later processes) and imported, once per arm and process."""
     _require_numba()
-    from numba import njit, prange
-
-    from search.dynamics.closed_form_kernels import _weighted_work_peak
-    from search.dynamics.rne_kernels import _accumulate
-
     source = kernel_source(arm)
-    namespace = {"np": np, "njit": njit, "prange": prange, "_accumulate": _accumulate,
-                 "_weighted_work_peak": _weighted_work_peak, "math": math}
-    exec(compile(source, f"<spatial kernel of {arm.name}>", "exec"), namespace)
-    return Kernels(namespace, source)
+    path = _write_module(source)
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[path.stem] = module  # numba's cache finds the module's globals by its name
+    spec.loader.exec_module(module)
+    return Kernels(module, source)
 
 
 def _require_numba() -> None:
@@ -540,12 +568,68 @@ def _require_numba() -> None:
                           "search.dynamics.spatial computes the same without it")
 
 
-def _run(q: np.ndarray, dt: float, arm: SpatialArm, threads: int | None, full: bool) -> tuple:
-    kernels = compiled(arm)
-    q = trajectory_batch(q, arm.n_joints)
-    arguments = (closed_form_kernels.read_only(q), float(dt), bool(full))
-    return closed_form_kernels.run_kernel(kernels.measures_parallel, kernels.measures_serial,
-                                          arguments, threads)
+_NO_WEIGHTS = np.ones((1, 1))
+_NO_WEIGHTS.flags.writeable = False
+_NO_OUTPUT = np.empty((0, 0, 0))
+
+
+#: The threads that run chunks of trajectories, and the process that started them (a forked
+#: child starts its own).
+_POOL: ThreadPoolExecutor | None = None
+_POOL_PID: int | None = None
+
+
+def _thread_count(threads: int | None) -> int:
+    """The threads of a call: ``threads``, or numba's current setting for None (as
+    :func:`search.dynamics.closed_form_kernels.run_kernel`); a ValueError out of range."""
+    import numba
+
+    if threads is not None and not 1 <= threads <= numba.config.NUMBA_NUM_THREADS:
+        raise ValueError(f"threads must be in 1..{numba.config.NUMBA_NUM_THREADS}, got {threads}")
+    return int(numba.get_num_threads() if threads is None else threads)
+
+
+def _pool() -> ThreadPoolExecutor:
+    global _POOL, _POOL_PID
+    if _POOL is None or _POOL_PID != os.getpid():
+        import numba
+
+        _POOL = ThreadPoolExecutor(max_workers=numba.config.NUMBA_NUM_THREADS,
+                                   thread_name_prefix="spatial-kernel")
+        _POOL_PID = os.getpid()
+    return _POOL
+
+
+def _walk(arm: SpatialArm, q, qd, qdd, weights, dt: float, sampled: bool, full: bool,
+          out: np.ndarray, threads: int | None) -> tuple:
+    """The arm's walker on all trajectories: on the calling thread, or on ``threads`` threads
+    each taking a contiguous chunk of trajectories (the compiled walker releases the GIL). Each
+    trajectory is computed alone, in the same order, whatever the chunks: the same bits on any
+    number of threads. Python threads rather than numba's parallel loops: one compiled driver
+    per arm (the parallel one doubled the compile time) and no OpenMP pool to break on fork."""
+    walk = compiled(arm).walk
+    n_traj = q.shape[0]
+    count = min(_thread_count(threads), n_traj)
+
+    def chunk(begin: int, end: int) -> tuple:
+        shared = weights.shape[0] == 1
+        return walk(q[begin:end], qd[begin:end], qdd[begin:end],
+                    weights if shared else weights[begin:end], float(dt), bool(sampled),
+                    bool(full), out[begin:end] if out.shape[0] else out)
+
+    if count <= 1:
+        return chunk(0, n_traj)
+    if not walk.signatures:  # compile (or load) once, on this thread, before the others call
+        chunk(0, 0)
+    bounds = np.linspace(0, n_traj, count + 1).round().astype(int)
+    futures = [_pool().submit(chunk, begin, end) for begin, end in zip(bounds[:-1], bounds[1:])]
+    parts = [future.result() for future in futures]
+    return tuple(np.concatenate([part[k] for part in parts]) for k in range(4))
+
+
+def _sampled(q: np.ndarray, dt: float, arm: SpatialArm, threads: int | None, full: bool):
+    q = closed_form_kernels.read_only(trajectory_batch(q, arm.n_joints))
+    return _walk(arm, q, q, q, _NO_WEIGHTS, dt, True, full, _NO_OUTPUT, threads)
 
 
 def measures_fused(q: np.ndarray, dt: float, arm: SpatialArm,
@@ -563,14 +647,20 @@ def measures_fused(q: np.ndarray, dt: float, arm: SpatialArm,
         ImportError: numba is not installed.
         ValueError: bad shapes or threads out of range.
     """
-    return Measures(*_run(q, dt, arm, threads, full=True))
+    return Measures(*_sampled(q, dt, arm, threads, full=True))
 
 
 def evaluate_rne_fused(q: np.ndarray, dt: float, arm: SpatialArm,
                        threads: int | None = None) -> Evaluation:
     """Work (J) and peak torques (Nm), each (P, J): :func:`measures_fused`'s two."""
-    work, _, _, peak = _run(q, dt, arm, threads, full=False)
+    work, _, _, peak = _sampled(q, dt, arm, threads, full=False)
     return Evaluation(work=work, peak_torque=peak)
+
+
+def _states(q, qd, qdd, arm: SpatialArm) -> tuple:
+    read_only = closed_form_kernels.read_only
+    q, qd, qdd = closed_form_kernels.check_states(q, qd, qdd, arm.n_joints)
+    return read_only(q), read_only(qd), read_only(qdd)
 
 
 def evaluate_states_rne_fused(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
@@ -580,21 +670,18 @@ def evaluate_states_rne_fused(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
 
     The contract of :func:`search.dynamics.rne_kernels.evaluate_states_rne_fused`: q, qd, qdd
     (P, S, J) in rad, rad/s, rad/s^2; weights in s, (S,) or (P, S), or a step dt (the trapezoid
-    rule); W_i = sum_s w_s |Gamma_i qd_i| in node order, peak_i = max_s |Gamma_i| over all
-    nodes. Agrees with :func:`search.dynamics.quadrature.evaluate_states_numpy` to ~1e-15
+    rule); W_i = sum_s w_s |Gamma_i qd_i| (summed lane by lane, see the module docstring),
+    peak_i = max_s |Gamma_i| over all nodes. Agrees with :func:`search.dynamics.quadrature.evaluate_states_numpy` to ~1e-15
     relative; the results do not depend on ``threads``.
 
     Raises:
         ImportError: numba is not installed.
         ValueError: bad shapes or threads out of range.
     """
-    kernels = compiled(arm)
-    q, qd, qdd = closed_form_kernels.check_states(q, qd, qdd, arm.n_joints)
+    q, qd, qdd = _states(q, qd, qdd, arm)
     weights = closed_form_kernels.node_weights(dt_or_weights, q.shape[0], q.shape[1])
-    read_only = closed_form_kernels.read_only
-    arguments = (read_only(q), read_only(qd), read_only(qdd), read_only(weights))
-    work, peak = closed_form_kernels.run_kernel(kernels.states_parallel, kernels.states_serial,
-                                                arguments, threads)
+    work, _, _, peak = _walk(arm, q, qd, qdd, closed_form_kernels.read_only(weights), 1.0,
+                             False, False, _NO_OUTPUT, threads)
     return Evaluation(work=work, peak_torque=peak)
 
 
@@ -603,9 +690,8 @@ def torques_fused(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, arm: SpatialAr
     """Joint torques Gamma (Nm), (P, S, J), of states q, qd, qdd (P, S, J) (rad, rad/s,
     rad/s^2), by the compiled recursion: :func:`search.dynamics.spatial.inverse_dynamics` to
     ~1e-15 relative."""
-    kernels = compiled(arm)
-    q, qd, qdd = closed_form_kernels.check_states(q, qd, qdd, arm.n_joints)
-    read_only = closed_form_kernels.read_only
-    return closed_form_kernels.run_kernel(kernels.torques_parallel, kernels.torques_serial,
-                                          (read_only(q), read_only(qd), read_only(qdd)),
-                                          threads)
+    q, qd, qdd = _states(q, qd, qdd, arm)
+    out = np.empty(q.shape)
+    weights = closed_form_kernels.read_only(np.zeros((1, q.shape[1])))
+    _walk(arm, q, qd, qdd, weights, 1.0, False, False, out, threads)
+    return out
