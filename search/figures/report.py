@@ -35,6 +35,7 @@ from search.dynamics.measures import OBJECTIVES
 from search.trajectories.registry import FAMILIES
 from search.figures import catalogue  # noqa: F401  (registers the shipped figures)
 from search.figures.registry import caption, figure_files
+from search.figures.trajectory import is_spatial
 from search.results.files import atomic_write_text
 from search.results.reader import (BATCH, RUN, SOLUTION_LABELS, TABLE1, Batch, Folder, Run, Table1Run, as_folder)
 from search.results.files import SOLUTIONS
@@ -185,21 +186,37 @@ def _bound_text(config, bound) -> str:
     return not_applicable_reason(config.robot_model()) or "-"
 
 
+def _degrees(values) -> str:
+    return ", ".join(_g(math.degrees(v)) for v in values)
+
+
+def _spatial_arm_text(config, arm) -> str:
+    """A spatial arm (from a URDF) in words: its joints, gravity vector, payload and limits.
+    The URDF file by its name only: a saved config holds its absolute path, of one machine."""
+    urdf = getattr(config.robot, "urdf", None)
+    parts = [f"{markdown_text(arm.name)}, {arm.n_joints} joints in 3-D"
+             + (f" (from {markdown_code(Path(urdf).name)})" if urdf else "")]
+    if arm.joint_names:
+        parts.append("joints " + ", ".join(markdown_code(name) for name in arm.joint_names))
+    parts.append("gravity (" + ", ".join(_g(g) for g in arm.gravity) + ") m/s²"
+                 if arm.has_gravity else "no gravity")
+    if arm.payload_mass:
+        parts.append(f"payload {_g(arm.payload_mass)} kg")
+    if arm.joint_limits is not None:
+        parts.append("joint limits " + ", ".join(f"[{_degrees(pair)}]" for pair in arm.joint_limits)
+                     + " deg")
+    if arm.velocity_limits is not None:
+        parts.append(f"speed limits {_degrees(arm.velocity_limits)} deg/s")
+    if arm.torque_limits is not None:
+        parts.append("torque limits " + ", ".join(_g(v) for v in arm.torque_limits) + " Nm")
+    return "; ".join(parts)
+
+
 def _arm_text(config) -> str:
+    model = config.robot_model()
+    if is_spatial(model):
+        return _spatial_arm_text(config, model)
     robot = config.robot
-    if hasattr(robot, "urdf"):      # a URDF robot: what the file gave
-        arm = config.robot_model()
-        parts = [f"{markdown_text(arm.name)}, {arm.n_joints} joints "
-                 f"(URDF {markdown_text(Path(robot.urdf).name)})"]
-        parts.append(f"gravity {_g(arm.gravity_magnitude)} m/s²" if arm.has_gravity
-                     else "no gravity")
-        if arm.payload_mass:
-            parts.append(f"payload {_g(arm.payload_mass)} kg")
-        kinds = [kind for kind, limits in (("joint", arm.joint_limits),
-                                           ("velocity", arm.velocity_limits),
-                                           ("torque", arm.torque_limits)) if limits is not None]
-        parts.append(f"{', '.join(kinds)} limits from the file" if kinds else "no limits")
-        return "; ".join(parts)
     parts = [f"{markdown_text(robot.name)}, {len(robot.masses)} links"]
     parts.append(f"gravity {_g(robot.gravity)} m/s² (vertical plane)" if robot.gravity
                  else "horizontal plane")
