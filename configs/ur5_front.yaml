@@ -5,14 +5,12 @@
 # base's floor (a part on the table the arm stands on), the place 49 cm out on a shelf 33 cm
 # higher, after a 110 deg turn of the base and a 45 deg turn of the part; the shoulder and the
 # elbow lift the part on the way, as the search finds best.
-# slp does not model speed limits yet, so the file's velocity limits are off
-# (robot.velocity_limits: false); the README says which points of the committed front keep to
-# them (3.15 rad/s and up).
+# Every limit of the file is a constraint: joint positions, speeds (3.15 rad/s and up) and
+# efforts.
 robot:
   urdf: robots/ur5.urdf
   tip_link: tool0
   gravity: [0.0, 0.0, -9.81]
-  velocity_limits: false
 seed: 1
 task:
   start_deg: [-30, -60, 120, -150, -90, 0]

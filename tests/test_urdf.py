@@ -597,5 +597,10 @@ def test_the_readmes_urdf_example_loads():
 def test_the_report_describes_a_urdf_arm(tmp_path):
     from search.figures.report import _arm_text
     config, _ = load_config(ur5_config(tmp_path, {"payload_mass": 0.5, "torque_limits": False}))
-    assert _arm_text(config) == ("ur5, 6 joints (URDF ur5.urdf); gravity 9.81 m/s²; payload "
-                                 "0.5 kg; joint, velocity limits from the file")
+    # the torque limits are switched off, so the description leaves them out
+    assert _arm_text(config) == (
+        "ur5, 6 joints in 3-D (from `ur5.urdf`); joints `shoulder_pan_joint`, "
+        "`shoulder_lift_joint`, `elbow_joint`, `wrist_1_joint`, `wrist_2_joint`, "
+        "`wrist_3_joint`; gravity (0, 0, -9.81) m/s²; payload 0.5 kg; joint limits [-360, 360], "
+        "[-360, 360], [-180, 180], [-360, 360], [-360, 360], [-360, 360] deg; speed limits "
+        "180.5, 180.5, 180.5, 183.3, 183.3, 183.3 deg/s")
