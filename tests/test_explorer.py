@@ -338,17 +338,20 @@ def test_shown_points_keep_the_chosen_ones_and_spread_evenly():
     assert list(explorer.shown_points(7, chosen, 10)) == list(range(7))
 
 
-def test_a_large_front_embeds_a_bounded_number_of_points(tmp_path, monkeypatch):
-    """A front of more points than the page embeds: the page carries EMBEDDED_POINTS of them,
-    the chosen solutions among them and labelled as such, each with the histories and numbers
-    of its own genome, and says how many the front has."""
+@pytest.mark.parametrize("cap", [("EMBEDDED_POINTS", 6), ("EMBEDDED_JOINT_HISTORIES", 12)],
+                         ids=["points", "joint_histories"])
+def test_a_large_front_embeds_a_bounded_number_of_points(tmp_path, monkeypatch, cap):
+    """A front of more points than the page embeds: the page carries EMBEDDED_POINTS of them
+    (or EMBEDDED_JOINT_HISTORIES / J: 12 / 2 joints), the chosen solutions among them and
+    labelled as such, each with the histories and numbers of its own genome, and says how many
+    the front has."""
     out = tmp_path / "run"
     assert cli.main(["run", str(ROOT / "configs/two_link_front.yaml"), "--out", str(out),
                      "--quiet", "--no-plots", "--set", "algorithm.generations=25"]) == 0
     folder = load_run(out)
     size = folder.front.shape[0]
     assert size >= 12
-    monkeypatch.setattr(explorer, "EMBEDDED_POINTS", 6)
+    monkeypatch.setattr(explorer, *cap)
     series = explorer.explorer_data(folder)["series"][0]
     assert series["front_size"] == size
     assert 6 <= len(series["work"]) <= 6 + len(folder.choices)

@@ -57,6 +57,10 @@ FRAME_DECIMALS = 4
 #: Front points of a page whose time histories are embedded, over all its runs (each run keeps
 #: at least its chosen solutions): a front of 20 000 points would make a page of gigabytes.
 EMBEDDED_POINTS = 2000
+#: Joint histories (one joint's four curves, about 2 x HISTORY_SAMPLES samples each) a run
+#: embeds at most: 390, 130 points of a 3-joint arm, 65 of a UR5's 6 joints, so that a run's
+#: page stays near 2 MB however many joints its arm has (each joint's curves cost the same).
+EMBEDDED_JOINT_HISTORIES = 390
 #: Front points whose histories are computed in one vectorised call (bounds the memory).
 HISTORY_CHUNK = 64
 
@@ -214,11 +218,12 @@ def _histories(problem, genomes: np.ndarray) -> tuple[dict, np.ndarray, np.ndarr
 
 def _run_series(run: Run, group: str, seed: int | None, color: str,
                 bound: float | None, limit: int = EMBEDDED_POINTS) -> dict:
-    """Everything the page shows of one run, with at most about ``limit`` of its front points
-    (:func:`shown_points`)."""
+    """Everything the page shows of one run, with at most about ``limit`` of its front points,
+    and at most EMBEDDED_JOINT_HISTORIES / J of them (:func:`shown_points`)."""
     config = run.config
     task, robot = config.task_model(), config.robot_model()
     problem = run.problem
+    limit = min(limit, max(1, EMBEDDED_JOINT_HISTORIES // robot.n_joints))
     shown = shown_points(run.front.shape[0], run.choices, limit)
     position = {int(index): place for place, index in enumerate(shown)}
     series = {
