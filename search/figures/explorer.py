@@ -59,7 +59,8 @@ FRAME_DECIMALS = 4
 EMBEDDED_POINTS = 2000
 #: Joint histories (one joint's four curves, about 2 x HISTORY_SAMPLES samples each) a run
 #: embeds at most: 390, 130 points of a 3-joint arm, 65 of a UR5's 6 joints, so that a run's
-#: page stays near 2 MB however many joints its arm has (each joint's curves cost the same).
+#: page stays within 2 to 3 MB however many joints its arm has (each joint's curves cost the
+#: same; a spatial arm's frame origins add a third).
 EMBEDDED_JOINT_HISTORIES = 390
 #: Front points whose histories are computed in one vectorised call (bounds the memory).
 HISTORY_CHUNK = 64
