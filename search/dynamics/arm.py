@@ -43,6 +43,21 @@ def _floats(name: str, values, n_joints: int) -> tuple[float, ...]:
     return result
 
 
+def _positive_limits(name: str, values, n_joints: int, unit: str) -> tuple[float, ...] | None:
+    """None, or ``values`` as J floats > 0 (inf allowed), or a ValueError naming the field."""
+    if values is None:
+        return None
+    try:
+        limits = tuple(float(v) for v in values)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be {n_joints} numbers ({unit}), got {values!r}") from None
+    if len(limits) != n_joints:
+        raise ValueError(f"{name} has {len(limits)} values for {n_joints} links")
+    if not all(v > 0 for v in limits):  # also refuses NaN
+        raise ValueError(f"{name} must be > 0 ({unit}), got {limits}")
+    return limits
+
+
 @dataclass(frozen=True)
 class Arm:
     """A planar serial arm of J = 1..6 revolute joints (see the module docstring).
@@ -127,30 +142,9 @@ class Arm:
                 if not low < high:  # also refuses NaN
                     raise ValueError(f"joint_limits of joint {i + 1} must have low < high, "
                                      f"got ({low}, {high})")
-        torque_limits = None
-        if self.torque_limits is not None:
-            try:
-                torque_limits = tuple(float(v) for v in self.torque_limits)
-            except (TypeError, ValueError):
-                raise ValueError(f"torque_limits must be {n_joints} numbers (Nm), "
-                                 f"got {self.torque_limits!r}") from None
-            if len(torque_limits) != n_joints:
-                raise ValueError(f"torque_limits has {len(torque_limits)} values for "
-                                 f"{n_joints} links")
-            if not all(v > 0 for v in torque_limits):  # also refuses NaN
-                raise ValueError(f"torque_limits must be > 0 (Nm), got {torque_limits}")
-        velocity_limits = None
-        if self.velocity_limits is not None:
-            try:
-                velocity_limits = tuple(float(v) for v in self.velocity_limits)
-            except (TypeError, ValueError):
-                raise ValueError(f"velocity_limits must be {n_joints} numbers (rad/s), "
-                                 f"got {self.velocity_limits!r}") from None
-            if len(velocity_limits) != n_joints:
-                raise ValueError(f"velocity_limits has {len(velocity_limits)} values for "
-                                 f"{n_joints} links")
-            if not all(v > 0 for v in velocity_limits):  # also refuses NaN
-                raise ValueError(f"velocity_limits must be > 0 (rad/s), got {velocity_limits}")
+        torque_limits = _positive_limits("torque_limits", self.torque_limits, n_joints, "Nm")
+        velocity_limits = _positive_limits("velocity_limits", self.velocity_limits, n_joints,
+                                           "rad/s")
         for field, value in (("lengths", lengths), ("masses", masses),
                              ("com_offsets", com_offsets), ("inertias", inertias),
                              ("joint_limits", joint_limits), ("torque_limits", torque_limits),
