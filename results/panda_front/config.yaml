@@ -15,7 +15,7 @@ robot:
   payload_mass: 0.0
   payload_inertia: 0.0
   joint_limits: true
-  velocity_limits: false
+  velocity_limits: true
   torque_limits: true
   name: null
 task:
