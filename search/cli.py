@@ -128,10 +128,9 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         raise InputError(f"--history and --plot name the same file {plot}; give two names")
     robot = load_robot(args.robot) if args.robot else Arm.paper()
     q, dt = read_trajectory_csv(args.trajectory, robot.n_joints)
-    if not isinstance(robot, Arm):   # a spatial arm: its kernel's first compile is announced
-        from search.dynamics import spatial_kernels
-        from search.figures.style import say_stderr
-        spatial_kernels.prepare(robot, say_stderr)
+    from search.dynamics import rne_kernels
+    from search.figures.style import say_stderr
+    rne_kernels.prepare(robot, say_stderr)   # a spatial arm's first compile is announced
     result = evaluate(q[None], dt, robot)
     report = {f"W{i + 1}": float(w) for i, w in enumerate(result.work[0])}
     report["W"] = float(result.total_work[0])

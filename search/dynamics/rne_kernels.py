@@ -431,6 +431,15 @@ def _run(q: np.ndarray, dt: float, arm: Arm, threads: int | None, full: bool) ->
                                           threads)
 
 
+def prepare(arm, say=None) -> None:
+    """Make ``arm``'s kernel ready before a run's first evaluation: a spatial arm's kernel is
+    generated and compiled now (:func:`search.dynamics.spatial_kernels.prepare`, which tells
+    ``say`` when that is a first compile, seconds long); a planar arm's kernels need nothing
+    (numba's on-disk cache serves them). ``say``: one progress line, None for silence."""
+    if isinstance(arm, SpatialArm):
+        spatial_kernels.prepare(arm, say)
+
+
 def measures_fused(q: np.ndarray, dt: float, arm: Arm, threads: int | None = None) -> Measures:
     """Every energy measure of a batch of trajectories, by RNE, in one fused pass (numba).
 

@@ -214,8 +214,7 @@ def _prepare_kernels(runs: list[BatchRun], progress: bool) -> None:
     """Compile each URDF arm's dynamics kernel once, here, before the runs start (saying so
     when it is a first compile): otherwise every worker would compile it at once, seconds each,
     under a progress bar that does not move; they then load it from the disk cache."""
-    from search.dynamics import spatial_kernels
-    from search.dynamics.spatial import SpatialArm
+    from search.dynamics import rne_kernels
     from search.figures.style import say_stderr
 
     seen = set()
@@ -229,8 +228,7 @@ def _prepare_kernels(runs: list[BatchRun], progress: bool) -> None:
             arm = load_config(run.config, list(robot))[0].robot_model()
         except (ConfigError, ImportError, OSError):
             continue    # the run fails on its own and says why
-        if isinstance(arm, SpatialArm):
-            spatial_kernels.prepare(arm, say_stderr if progress else None)
+        rne_kernels.prepare(arm, say_stderr if progress else None)
 
 
 def applied_overrides(runs: list[BatchRun], unread: dict[str, dict[str, str]]

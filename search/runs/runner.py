@@ -46,6 +46,7 @@ from threadpoolctl import threadpool_limits
 
 from search.algorithms import ALGORITHMS, Algorithm
 from search.config import ConfigError, RunConfig, load_config
+from search.dynamics import rne_kernels
 from search.dynamics.measures import OBJECTIVES, objective_columns
 from search.config.build import build_problem, hypervolume_reference, work_bound
 from search.problem.archive import LOG_COLUMNS, Archive, reference_note
@@ -258,14 +259,10 @@ def stop_on_signals() -> Iterator[StopFlag]:
 
 
 def _prepare_dynamics(robot, progress: bool) -> None:
-    """Compile a spatial arm's kernel before the run's first evaluation, saying so when it is a
-    first compile (seconds long) and ``progress`` is on."""
-    from search.dynamics.spatial import SpatialArm
-
-    if isinstance(robot, SpatialArm):
-        from search.dynamics import spatial_kernels
-        from search.figures.style import say_stderr
-        spatial_kernels.prepare(robot, say_stderr if progress else None)
+    """The arm's kernel made ready before the first evaluation (:func:`rne_kernels.prepare`),
+    a first compile of a spatial arm's said when ``progress`` is on."""
+    from search.figures.style import say_stderr
+    rne_kernels.prepare(robot, say_stderr if progress else None)
 
 
 def _progress(total: int, enabled: bool, label: str):
