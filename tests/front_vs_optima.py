@@ -1,0 +1,119 @@
+"""How near the optimum a front config is on the reference tasks: run it with only ``robot`` and
+``task`` changed and divide its front by the collocation optima of ``tests/data/optima/``.
+
+For each case (a reference JSON written by ``tests/collocation.py --json``, whose ``config``
+names the robot and task) the front config (default ``configs/paper_spline_front.yaml``) is
+written with that robot and task into a temporary folder, run with ``search run``, and its
+``pareto.csv`` compared with the reference:
+
+* lowest W / the reference's min W (``min_work.work_J``, the mesh's value);
+* lowest peak / the reference's min peak torque;
+* at each of the reference's peak limits P_k: the least W of the front within P_k, divided by
+  the optimum there (``inf``: no front point within P_k).
+
+The reference values are the collocation mesh's, best local optima found: upper bounds on the
+true optima, within about 1-4 % of their grid-refined values (see ``tests/collocation.py``). The
+wall time is the whole ``search run`` (search, figures, report), so say the load with it.
+
+Command (from the repository's root):
+
+    python tests/front_vs_optima.py [CASE ...] [--front CONFIG] [--set key=value ...]
+                                    [--keep DIR] [--json]
+
+CASE: a name in ``tests/data/optima`` (``paper_spline_cmaes``, ``two_link_front``, ...; default:
+all of them).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+ROOT = Path(__file__).resolve().parent.parent
+OPTIMA = ROOT / "tests" / "data" / "optima"
+
+
+def case_config(front: dict, reference: dict) -> dict:
+    """The front config with the robot and task of the reference's config (paths absolute)."""
+    source = ROOT / reference["config"]
+    case = yaml.safe_load(source.read_text())
+    robot = case["robot"]
+    if isinstance(robot, str):
+        robot = str((source.parent / robot).resolve())
+    elif isinstance(robot, dict) and "urdf" in robot:
+        robot = {**robot, "urdf": str((source.parent / robot["urdf"]).resolve())}
+    return {**front, "robot": robot, "task": case["task"]}
+
+
+def ratios(front: np.ndarray, reference: dict) -> dict:
+    """Ratios of a front (F, 2) of (W J, peak Nm) to the reference optima."""
+    at_peak = []
+    for point in reference["front"]:
+        if not point.get("success", True):
+            continue
+        inside = front[front[:, 1] <= point["peak_limit_Nm"] * (1 + 1e-9), 0]
+        at_peak.append(float(inside.min() / point["work_J"]) if inside.size else math.inf)
+    return {"lowest_work": float(front[:, 0].min() / reference["min_work"]["work_J"]),
+            "lowest_peak": float(front[:, 1].min() / reference["min_peak"]["peak_Nm"]),
+            "at_peak": at_peak, "points": int(len(front))}
+
+
+def run_case(name: str, front_config: dict, overrides: list[str], keep: Path | None) -> dict:
+    reference = json.loads((OPTIMA / f"{name}.json").read_text())
+    with tempfile.TemporaryDirectory() as scratch:
+        folder = Path(keep) if keep else Path(scratch)
+        folder.mkdir(parents=True, exist_ok=True)
+        config = folder / f"{name}.yaml"
+        config.write_text(yaml.safe_dump(case_config(front_config, reference), sort_keys=False))
+        out = folder / f"{name}_run"
+        command = [sys.executable, "-m", "search", "run", str(config), "--out", str(out),
+                   "--quiet"]
+        for text in overrides:
+            command += ["--set", text]
+        began = time.perf_counter()
+        done = subprocess.run(command, capture_output=True, text=True, cwd=ROOT)
+        seconds = time.perf_counter() - began
+        if done.returncode:
+            return {"case": name, "error": done.stderr.strip().splitlines()[-1:]}
+        front = np.loadtxt(out / "pareto.csv", delimiter=",", skiprows=1, usecols=(0, 1),
+                           ndmin=2)
+    return {"case": name, **ratios(front, reference), "seconds": round(seconds, 1),
+            "load": float(os.getloadavg()[0])}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="tests/front_vs_optima.py", description=__doc__.split(
+        "\n\n")[0])
+    parser.add_argument("cases", nargs="*", help="reference names (default: all)")
+    parser.add_argument("--front", default="configs/paper_spline_front.yaml")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    parser.add_argument("--keep", help="write the case configs and runs into this folder")
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    names = args.cases or sorted(path.stem for path in OPTIMA.glob("*.json"))
+    front_config = yaml.safe_load((ROOT / args.front).read_text())
+    for name in names:
+        row = run_case(name, front_config, args.set, args.keep and Path(args.keep))
+        if args.json or "error" in row:
+            print(json.dumps(row), flush=True)
+            continue
+        worst = max(row["at_peak"], default=math.nan)
+        print(f"{name:20s} lowest W {row['lowest_work']:.3f}  lowest peak "
+              f"{row['lowest_peak']:.3f}  W at peak "
+              + " ".join(f"{x:.3f}" for x in row["at_peak"])
+              + f"  (worst {worst:.3f})  {row['points']} points, {row['seconds']:.0f} s, "
+              f"load {row['load']:.1f}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
