@@ -21,7 +21,7 @@ Command (from the repository's root):
                                     [--keep DIR] [--json]
 
 CASE: a name in ``tests/data/optima`` (``paper_spline_cmaes``, ``two_link_front``, ...; default:
-all of them).
+all of them) or in ``tests/data/optima/unconverged`` (``paper_vertical_front``: see its README).
 """
 from __future__ import annotations
 
@@ -68,7 +68,10 @@ def ratios(front: np.ndarray, reference: dict) -> dict:
 
 
 def run_case(name: str, front_config: dict, overrides: list[str], keep: Path | None) -> dict:
-    reference = json.loads((OPTIMA / f"{name}.json").read_text())
+    path = OPTIMA / f"{name}.json"
+    if not path.exists():           # a reference the data tests do not vouch for
+        path = OPTIMA / "unconverged" / f"{name}.json"
+    reference = json.loads(path.read_text())
     with tempfile.TemporaryDirectory() as scratch:
         folder = Path(keep) if keep else Path(scratch)
         folder.mkdir(parents=True, exist_ok=True)
