@@ -189,16 +189,14 @@ def solve_step(objective: str, value: np.ndarray, jacobian: np.ndarray, weights:
         row_blocks.append((rows(jacobian, {bound: -ones}), np.full(n_terms, -inf), -value))
         row_blocks.append((rows(jacobian, {bound: ones}), -value, np.full(n_terms, inf)))
     if constraints is not None:   # low - e scale <= v0 + dV d <= high + e scale
+        # Every row, an infinite bound making it free, so that programs with the same
+        # constraints have one shape (and a basis to warm-start from).
         c = constraints
-        finite_high, finite_low = np.isfinite(c.high), np.isfinite(c.low)
-        if finite_high.any():
-            row_blocks.append((rows(c.jacobian[finite_high], {elastic: -c.scale[finite_high]}),
-                               np.full(int(finite_high.sum()), -inf),
-                               (c.high - c.value)[finite_high]))
-        if finite_low.any():
-            row_blocks.append((rows(c.jacobian[finite_low], {elastic: c.scale[finite_low]}),
-                               (c.low - c.value)[finite_low],
-                               np.full(int(finite_low.sum()), inf)))
+        n_rows = c.value.size
+        row_blocks.append((rows(c.jacobian, {elastic: -c.scale}), np.full(n_rows, -inf),
+                           np.minimum(c.high - c.value, inf)))
+        row_blocks.append((rows(c.jacobian, {elastic: c.scale}),
+                           np.maximum(c.low - c.value, -inf), np.full(n_rows, inf)))
     matrix = sparse.vstack([m for m, _, _ in row_blocks], format="csc")
     matrix.eliminate_zeros()
     row_low = np.concatenate([lo for _, lo, _ in row_blocks])

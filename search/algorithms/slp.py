@@ -11,18 +11,27 @@ step is taken when the true merit improves by at least a tenth of what the model
 (r doubles when the model was good, else it shrinks); a stage ends when r falls below
 ``MIN_RADIUS`` or after ``stage_steps`` programs.
 
-Stages, each warm-started from the best genome so far that satisfies its limit:
+Stages:
 
 1. the lowest total work W (the first objective), from the family's initial genome;
 2. the lowest peak torque P_min, from the same genome (skipped when ``front_points`` is 0);
-3. ``front_points`` peak limits, each minimising W subject to peak <= P_k: the tightest just
-   above P_min, P_min (1 + ``TIGHTEST``) (the least work among the lowest-peak motions, which
-   are many), then P_k = P_min (P_W / P_min)^(k / K), k = 1 .. K - 1, geometrically up to the
-   peak P_W of the lowest-work motion;
-4. then, while the budget lasts, limits placed in the front's gaps: between the two
+3. a sweep of peak limits down from the lowest-work motion's peak P_W to P_min, each stage
+   minimising W subject to peak <= P_k from the last stage's motion (just outside its limit;
+   the programs bring it inside): a continuation along the front from its low-work end;
+4. a sweep up again from P_min (1 + ``TIGHTEST``) (the least work among the lowest-peak
+   motions, which are many), each stage from the best motion within its limit (its tighter
+   neighbour's, of either sweep): the front's tight end is steep, and the down sweep arrives
+   there from far;
+5. then, while the budget lasts, limits placed in the front's gaps: between the two
    neighbouring stage results whose works differ most, if by more than ``GAP`` times, a limit
    at the geometric mean of their peaks (at most ``MAX_REFINEMENTS`` x ``front_points`` such
    stages; never between peaks within ``NARROWEST`` of each other).
+
+Each sweep places its next limit from the front's slope at its last two results, so that
+neighbouring results differ by about ``WORK_STEP`` in work (wherever a user reads the front, a
+point lies within about that much of it), in steps of at most (P_W / P_min)^(1 / front_points)
+in peak. A peak-limited stage ends when it stalls (``STALL``): started from its neighbour's
+motion, it is near its optimum within a few programs.
 
 The two extreme stages may take ``EXTREME_STEPS`` times ``stage_steps`` programs: each end of
 the front is a target of its own, and every other stage starts from one of them; while one still
@@ -65,6 +74,17 @@ ACCEPT, GOOD = 0.1, 0.75
 #: Gap refinement: neighbouring front points whose works differ by more than this factor get a
 #: stage between them.
 GAP = 1.04
+#: The sweep's steps: each next limit is placed so that its work is about this fraction below
+#: its tighter neighbour's (from the front's slope at the last two results), so that any peak
+#: limit a user reads the front at has a point within about this much of its work; at most
+#: (P_W / P_min)^(1 / front_points) above the last limit, at least ``NARROWEST``.
+WORK_STEP = 0.03
+#: A peak-limited stage ends early when its merit gained less than this fraction over its last
+#: ``STALL_STEPS`` programs: its neighbour's motion, which it starts from, is near its optimum.
+STALL, STALL_STEPS = 1e-3, 5
+#: The up sweep ends where its result gains less than this fraction of work on the down
+#: sweep's best within the same limit: the two have met.
+MERGED = 5e-3
 #: The programs keep every constraint this much inside its bounds (a fraction of the limit, of
 #: the joint's range): the problem's feasibility is exact, and a step that ends on a limit
 #: overshoots it by the model's error (on the 4-link arm the lowest-work stage crawled along its
@@ -99,8 +119,9 @@ class SLPParameters:
 
     evaluations: int                    # the budget, every stage together
     front_points: int = key(
-        "slp: peak-torque limits placed between the task's lowest-peak and lowest-work motions "
-        "(a front of work against peak torque); 0: the lowest work alone", non_negative,
+        "slp: the front of work against peak torque, its limits swept between the task's "
+        "lowest-peak and lowest-work motions in at least this many steps (more where the "
+        "front is steep); 0: the lowest work alone", non_negative,
         default=8)
     stage_steps: int = key(
         "slp: linear programs per stage at most (each one generation of D + 1 genomes)",
@@ -113,6 +134,7 @@ class Stage:
 
     kind: str                 # "work" or "peak"
     limit: float | None       # the stage's peak limit (None: the robot's limits only)
+    role: str = "extreme"     # "extreme", "down" or "up" (the sweeps), "gap" (refinement)
 
 
 class SequentialLP(Algorithm):
@@ -161,9 +183,9 @@ class SequentialLP(Algorithm):
         self.merit_x = math.inf
         self.window_merit = math.inf      # the merit when the extreme stage's last window began
         self.extra = 0                    # programs granted beyond the stage's first budget
+        self.merits: list[float] = []     # the merit at x after each program (stall test)
         self.model: dict | None = None    # the linearisation at x
         self.predicted = math.nan
-        self.solver.restore_basis(None)
         self.finished = False
 
     @property
@@ -223,6 +245,12 @@ class SequentialLP(Algorithm):
             self.extra += stage_steps
             budget += stage_steps
             self.window_merit = self.merit_x
+        self.merits.append(self.merit_x)
+        if self.stage.limit is not None and len(self.merits) > STALL_STEPS \
+                and self.model["excess"] == 0 \
+                and self.merits[-1] > (1 - STALL) * self.merits[-1 - STALL_STEPS]:
+            self._end_stage()      # stalled: see STALL
+            return
         while self.radius >= MIN_RADIUS and self.steps < budget:
             self.steps += 1
             low = np.maximum(-self.radius, -self.x)
@@ -245,7 +273,9 @@ class SequentialLP(Algorithm):
                              "feasible": bool(m["feasible"])})
         if len(self.results) == 2 and self.parameters.front_points > 0:
             self._plan_limits()
-        elif len(self.results) == len(self.stages):
+        elif len(self.results) == len(self.stages) and self.stage.role in ("down", "up"):
+            self._plan_sweep()
+        if len(self.results) == len(self.stages):
             self._plan_gaps()
         if len(self.results) >= len(self.stages):
             self.finished = True
@@ -253,15 +283,53 @@ class SequentialLP(Algorithm):
         self._begin_stage(self._start_for(self.stages[len(self.results)]))
 
     def _plan_limits(self) -> None:
-        """The ``front_points`` limits between the lowest peak and the lowest work's peak."""
+        """The sweep's first limit, just below the lowest-work motion's peak."""
         work, peak = self.results[0], self.results[1]
         high, low = work["peak"], peak["peak"]
         if not (math.isfinite(high) and math.isfinite(low) and high > low > 0):
             return
-        count = self.parameters.front_points
-        self.stages.append(Stage("work", low * (1 + TIGHTEST)))
-        for k in range(1, count):
-            self.stages.append(Stage("work", low * (high / low) ** (k / count)))
+        self.stages.append(Stage("work", high / NARROWEST, "down"))
+
+    def _plan_sweep(self) -> None:
+        """The sweep's next limit, from the front's slope at its last two results.
+
+        The sweep goes down from the lowest-work motion's peak P_W to the lowest peak P_min,
+        each stage starting from the last one's motion (just outside its limit: the programs
+        bring it inside), then up again from P_min (1 + ``TIGHTEST``), each stage from the
+        best motion within its limit: so every limit gets both its neighbours' motions."""
+        lowest_work, lowest_peak = self.results[0], self.results[1]
+        ceiling, floor = lowest_work["peak"], lowest_peak["peak"]
+        role = self.stage.role
+        done = [(r, stage) for r, stage in zip(self.results, self.stages)
+                if stage.role == role]
+        last, stage = done[-1]
+        widest = (ceiling / floor) ** (1.0 / self.parameters.front_points)
+        factor = NARROWEST
+        if len(done) >= 2:
+            before, before_stage = done[-2]
+            last_factor = abs(math.log(stage.limit / before_stage.limit))
+            with np.errstate(all="ignore"):
+                slope = abs(math.log(before["work"] / last["work"]) / last_factor)
+            factor = math.exp(math.log(1 + WORK_STEP) / slope) if slope > 0 else math.inf
+            factor = min(factor, math.exp(2 * last_factor))   # grow at most twofold (in log)
+        factor = min(max(factor, NARROWEST), widest)
+        if role == "down":
+            limit = stage.limit / factor
+            if limit > floor * (1 + TIGHTEST) * NARROWEST:
+                self.stages.append(Stage("work", limit, "down"))
+            else:
+                self.stages.append(Stage("work", floor * (1 + TIGHTEST), "up"))
+            return
+        if not last["feasible"] or last["work"] <= (1 + WORK_STEP) * lowest_work["work"]:
+            return
+        down = [r["work"] for r, other in zip(self.results, self.stages)
+                if other.role == "down" and r["feasible"]
+                and r["peak"] <= stage.limit * (1 + LIMIT_SLACK)]
+        if down and last["work"] >= (1 - MERGED) * min(down):
+            return       # the sweeps met: up from here, the down sweep's motions are as good
+        limit = stage.limit * factor
+        if limit < ceiling:
+            self.stages.append(Stage("work", limit, "up"))
 
     def _plan_gaps(self) -> None:
         """One more stage in the widest gap of the front, if any is wider than ``GAP``."""
@@ -281,10 +349,13 @@ class SequentialLP(Algorithm):
             ratio, limit = max(gaps)
             if ratio > GAP:
                 self.refinements += 1
-                self.stages.append(Stage("work", limit))
+                self.stages.append(Stage("work", limit, "gap"))
 
     def _start_for(self, stage: Stage) -> np.ndarray:
-        """The lowest-work finished result within the stage's limit (else the lowest peak)."""
+        """The lowest-work finished result within the stage's limit (else the lowest peak);
+        for the down sweep, its last result."""
+        if stage.role == "down" and self.results[-1]["feasible"]:
+            return self.results[-1]["x"]
         within = [r for r in self.results if r["feasible"] and
                   (stage.limit is None or r["peak"] <= stage.limit * (1 + LIMIT_SLACK))]
         if stage.kind == "work" and within:
@@ -354,38 +425,40 @@ class SequentialLP(Algorithm):
         return merit if math.isfinite(merit) else math.inf
 
     def _solve(self, low: np.ndarray, high: np.ndarray):
+        """The program at x over the box [low, high] (normalised genes).
+
+        Every constraint has its rows in every program of a stage, so that the programs keep
+        one shape and each warm-starts from the last one's basis (3 to 5 times faster than
+        from scratch); a row that cannot matter is free (infinite bounds): a torque below
+        ``ACTIVE`` of its limit, an angle or speed the box cannot take to its bound."""
         m = self.model
         n_joints = int(m["joints"])
+        reach_of = np.maximum(-low, high)        # the largest change of each gene in the box
         rows = []
         limits = np.tile(self._limits(n_joints), m["torque"].size // n_joints)
-        # Rows only where the torque is near its limit: the others cannot reach it within the
-        # trust region (a step that does is refused by the true excess, and the box shrinks).
-        with np.errstate(invalid="ignore"):
-            limited = np.isfinite(limits) & (np.abs(m["torque"]) >= ACTIVE * limits)
+        limited = np.isfinite(limits)
         if limited.any():
-            rows.append(Rows(m["torque"][limited] / limits[limited],
-                             m["torque_jacobian"][limited] / limits[limited, None],
-                             np.full(int(limited.sum()), -1.0), np.ones(int(limited.sum())),
-                             np.ones(int(limited.sum()))))
+            # A step that takes a torque the program left free past its limit is refused by
+            # the true excess, and the box shrinks.
+            value = m["torque"][limited] / limits[limited]
+            bound = np.where(np.abs(value) >= ACTIVE, 1.0, np.inf)
+            rows.append(Rows(value, m["torque_jacobian"][limited] / limits[limited, None],
+                             -bound, bound, np.ones(value.size)))
         if self.joint_limits is not None:
             low_q, high_q = self.joint_limits.T
             count = m["angle"].size // low_q.size
             span = np.tile(high_q - low_q, count)
-            rows.append(Rows(m["angle"] / span, m["angle_jacobian"] / span[:, None],
-                             np.tile(low_q, count) / span, np.tile(high_q, count) / span,
-                             np.ones(span.size)))
-        if self.speed_limits is not None:
-            # |thetadot_i| <= v_max_i, rows only near the limit (as the torques' above).
+            rows.append(_reachable(m["angle"] / span, m["angle_jacobian"] / span[:, None],
+                                   np.tile(low_q, count) / span, np.tile(high_q, count) / span,
+                                   reach_of))
+        if self.speed_limits is not None:   # |thetadot_i| <= v_max_i
             speed_limits = np.tile(self.speed_limits, m["speed"].size // self.speed_limits.size)
-            with np.errstate(invalid="ignore"):
-                near_limit = np.isfinite(speed_limits) & \
-                    (np.abs(m["speed"]) >= ACTIVE * speed_limits)
-            count = int(near_limit.sum())
-            if count:
-                rows.append(Rows(m["speed"][near_limit] / speed_limits[near_limit],
-                                 m["speed_jacobian"][near_limit]
-                                 / speed_limits[near_limit, None],
-                                 np.full(count, -1.0), np.ones(count), np.ones(count)))
+            finite = np.isfinite(speed_limits)
+            if finite.any():
+                rows.append(_reachable(m["speed"][finite] / speed_limits[finite],
+                                       m["speed_jacobian"][finite] / speed_limits[finite, None],
+                                       np.full(int(finite.sum()), -1.0),
+                                       np.ones(int(finite.sum())), reach_of))
         constraints = Rows.stack(rows)
         if constraints is not None:   # aim a little inside: see MARGIN
             constraints = Rows(constraints.value, constraints.jacobian, constraints.low + MARGIN,
@@ -403,12 +476,12 @@ class SequentialLP(Algorithm):
     def state(self) -> dict:
         state = super().state()
         state.update({
-            "stages": [[s.kind, s.limit] for s in self.stages],
+            "stages": [[s.kind, s.limit, s.role] for s in self.stages],
             "results": [[r["x"], r["work"], r["peak"], r["feasible"]] for r in self.results],
             "refinements": self.refinements, "stage_index": self.stage_index,
             "x": self.x, "candidate": self.candidate, "radius": self.radius,
             "steps": self.steps, "scale": self.scale, "merit_x": self.merit_x,
-            "window_merit": self.window_merit, "extra": self.extra,
+            "window_merit": self.window_merit, "extra": self.extra, "merits": self.merits,
             "predicted": self.predicted, "finished": self.finished,
             "basis": self.solver.basis_state(),
             "model": self.model,
@@ -417,8 +490,8 @@ class SequentialLP(Algorithm):
 
     def restore(self, state: dict) -> None:
         super().restore(state)
-        self.stages = [Stage(str(kind), None if limit is None else float(limit))
-                       for kind, limit in state["stages"]]
+        self.stages = [Stage(str(kind), None if limit is None else float(limit), str(role))
+                       for kind, limit, role in state["stages"]]
         self.results = [{"x": np.asarray(x, dtype=float), "work": float(w), "peak": float(p),
                          "feasible": bool(f)} for x, w, p, f in state["results"]]
         self.refinements = int(state["refinements"])
@@ -431,9 +504,22 @@ class SequentialLP(Algorithm):
         self.scale = None if state["scale"] is None else float(state["scale"])
         self.merit_x, self.predicted = float(state["merit_x"]), float(state["predicted"])
         self.window_merit, self.extra = float(state["window_merit"]), int(state["extra"])
+        self.merits = [float(v) for v in state["merits"]]
         self.finished = bool(state["finished"])
         self.solver.restore_basis(state["basis"])
         model = state["model"]
         self.model = None if model is None else {
             k: (np.asarray(v, dtype=float) if isinstance(v, (list, np.ndarray)) else float(v))
             for k, v in model.items()}
+
+
+def _reachable(value: np.ndarray, jacobian: np.ndarray, low: np.ndarray, high: np.ndarray,
+               reach_of: np.ndarray) -> Rows:
+    """Rows of linearised values (R,) with Jacobian (R, D) and bounds (R,) each, a bound left
+    infinite where no step of the box (its largest gene changes ``reach_of``, (D,)) takes the
+    model to it (within ``MARGIN``): those rows cannot change the program's solution."""
+    reach = np.abs(jacobian) @ reach_of
+    low = np.where(value - reach <= low + MARGIN, low, -np.inf)
+    high = np.where(value + reach >= high - MARGIN, high, np.inf)
+    return Rows(value, jacobian, low, high, np.ones(value.size))
+
