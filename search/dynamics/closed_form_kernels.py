@@ -121,6 +121,7 @@ _PIO2_3T = 8.47842766036889956997e-32  # pi / 2 - (_PIO2_1 + _PIO2_2 + _PIO2_3)
 _TO_INT = 6755399441055744.0           # 1.5 * 2**52: x + _TO_INT - _TO_INT rounds x to an integer
 _PIO4 = 0.7853981633974483
 _REDUCE_LIMIT = 4.0e5                  # below 2**19 pi / 2, where this reduction is exact
+_LANES_LIMIT = 1.0e5                   # where _sincos_lanes's one reduction step is enough
 _S1, _S2, _S3 = -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04
 _S4, _S5, _S6 = 2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10
 _C1, _C2, _C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05
@@ -177,14 +178,62 @@ if numba is not None:
         return -c, s
 
     @njit(inline="always", fastmath=False, error_model="numpy")
+    def _sincos_lanes(x):  # pragma: no cover - compiled
+        """(sin x, cos x) of |x| < ``_LANES_LIMIT`` rad without a branch, so that a loop of them
+        runs on the CPU's vector lanes (:func:`_sincos_rows`): :func:`_sincos`'s polynomials
+        after the first Cody-Waite step only (its error there, below |x| 1e-26 rad, is far
+        under an ulp of any torque), the quadrant by selects. Within 1 ulp of libm (the tests
+        check it); garbage for larger, infinite or NaN x, which :func:`_sincos_rows` redoes."""
+        fn = (x * _INVPIO2 + _TO_INT) - _TO_INT
+        r = x - fn * _PIO2_1
+        w = fn * _PIO2_1T
+        y0 = r - w
+        y1 = (r - y0) - w
+        z = y0 * y0
+        w = z * z
+        v = z * y0
+        rs = _S2 + z * (_S3 + z * _S4) + z * w * (_S5 + z * _S6)
+        s = y0 - ((z * (0.5 * y1 - v * rs) - y1) - v * _S1)
+        rc = z * (_C1 + z * (_C2 + z * _C3)) + w * w * (_C4 + z * (_C5 + z * _C6))
+        hz = 0.5 * z
+        w = 1.0 - hz
+        c = w + (((1.0 - w) - hz) + (z * rc - y0 * y1))
+        quadrant = fn - 4.0 * np.floor(fn * 0.25)          # n mod 4, as a float
+        odd = (quadrant == 1.0) | (quadrant == 3.0)
+        sine = c if odd else s
+        cosine = s if odd else c
+        sine_sign = -1.0 if quadrant >= 2.0 else 1.0
+        cosine_sign = -1.0 if (quadrant == 1.0) | (quadrant == 2.0) else 1.0
+        return sine * sine_sign, cosine * cosine_sign
+
+    @njit(fastmath=False, error_model="numpy", cache=True)
+    def _sincos_rows(x, sines, cosines, m):  # pragma: no cover - compiled
+        """sines[:m], cosines[:m] = sin, cos of the 1-d x[:m] (rad): :func:`_sincos_lanes` on
+        vector lanes, then libm's for any |x| >= ``_LANES_LIMIT``, inf or NaN."""
+        outside = False
+        for i in range(m):
+            sines[i], cosines[i] = _sincos_lanes(x[i])
+            outside |= not abs(x[i]) < _LANES_LIMIT
+        if outside:
+            for i in range(m):
+                if not abs(x[i]) < _LANES_LIMIT:
+                    sines[i] = np.sin(x[i])
+                    cosines[i] = np.cos(x[i])
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
     def _torques(t2, t3, d1, d2, d3, dd1, dd2, dd3, c):  # pragma: no cover - compiled
         """Gamma (Nm) from theta2, theta3 (rad), velocities (rad/s), accelerations (rad/s^2).
 
         c: :func:`robot_coefficients` as a tuple (see :func:`_coefficient_tuple`).
         """
-        a11_1, a22_0, a33, k12, k1, k2, h1, h2 = c
         s2, c2 = _sincos(t2)
         s3, c3 = _sincos(t3)
+        return _torques_of(s2, c2, s3, c3, d1, d2, d3, dd1, dd2, dd3, c)
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _torques_of(s2, c2, s3, c3, d1, d2, d3, dd1, dd2, dd3, c):  # pragma: no cover
+        """:func:`_torques` given the sines and cosines of theta2 and theta3."""
+        a11_1, a22_0, a33, k12, k1, k2, h1, h2 = c
         c23 = c2 * c3 - s2 * s3
         s23 = s2 * c3 + c2 * s3
         # A(theta), eq. 2
@@ -364,6 +413,49 @@ if numba is not None:
                                   a[s, 0], a[s, 1], a[s, 2], c)
             sums = _accumulate_node(sums, w[s], g1, g2, g3, v[s, 0], v[s, 1], v[s, 2])
         _store(sums, 1.0, p, out_work, out_peak)
+
+    @njit(fastmath=False, error_model="numpy", cache=True)
+    def _rows_work_peak(rows, weights, m, coefficients):  # pragma: no cover - compiled
+        """One trajectory's work (J) and peaks (Nm) from its states at m nodes, in the rows of
+        a scratch array (see :data:`ROWS`; (ROWS, 3, S) with S >= m): the sines and cosines of
+        theta2 and theta3 on vector lanes first (:func:`_sincos_rows`, into rows 3 and 4), then
+        node by node the closed-form torques (into row 5) and the sums with the weights (m,).
+
+        Returns:
+            (w1, w2, w3, m1, m2, m3): the joints' work and peaks.
+        """
+        for j in range(1, 3):
+            _sincos_rows(rows[0, j], rows[3, j], rows[4, j], m)
+        c = _coefficient_tuple(coefficients)
+        sums = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        for s in range(m):
+            d1 = rows[1, 0, s]
+            d2 = rows[1, 1, s]
+            d3 = rows[1, 2, s]
+            g1, g2, g3 = _torques_of(rows[3, 1, s], rows[4, 1, s], rows[3, 2, s], rows[4, 2, s],
+                                     d1, d2, d3, rows[2, 0, s], rows[2, 1, s], rows[2, 2, s], c)
+            rows[5, 0, s] = g1
+            rows[5, 1, s] = g2
+            rows[5, 2, s] = g3
+            sums = _accumulate_node(sums, weights[s], g1, g2, g3, d1, d2, d3)
+        return sums
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _outputs(n_traj, n, m, keep):  # pragma: no cover - compiled
+        """Empty (work, peak), each (P, J), and (angle, speed, torque), each (P, S, J) with
+        ``keep`` (else (0, S, J)): the exact-state walkers' outputs."""
+        kept = n_traj if keep else 0
+        return (np.empty((n_traj, n)), np.empty((n_traj, n)), np.empty((kept, m, n)),
+                np.empty((kept, m, n)), np.empty((kept, m, n)))
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _keep_nodes(rows, m, p, angle, speed, torque):  # pragma: no cover - compiled
+        """Row p of angle, speed, torque (P, S, J) from the scratch rows 0, 1, 5 (J, S)."""
+        for s in range(m):
+            for j in range(rows.shape[1]):
+                angle[p, s, j] = rows[0, j, s]
+                speed[p, s, j] = rows[1, j, s]
+                torque[p, s, j] = rows[5, j, s]
 
     @njit(parallel=True, fastmath=False, error_model="numpy", cache=True)
     def _states_parallel(q, qd, qdd, weights, coefficients):  # pragma: no cover - compiled
@@ -700,6 +792,15 @@ def evaluate_states_fused(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
     work, peak = run_kernel(_states_parallel, _states_serial, arguments, threads)
     return Evaluation(work=work, peak_torque=peak)
 
+
+#: Rows of the scratch array (ROWS, J, S) of one trajectory's states at its S nodes, which
+#: the exact-state walkers fill and :func:`_rows_work_peak` (and
+#: ``search.dynamics.rne_kernels._rows_work_peak``) read: 0 q (rad), 1 qd (rad/s), 2 qdd
+#: (rad/s^2), 3 and 4 the sines and cosines of q, 5 the torques (Nm), written there.
+ROWS = 6
+
+#: Genomes a parallel task of the exact-state walkers takes (each with its scratch rows).
+BLOCK = 4
 
 #: The process that first started numba's thread pool here; see :func:`_parallel_allowed`.
 _POOL_PID: int | None = None

@@ -59,21 +59,21 @@ from search.dynamics.spatial import SpatialArm
 if closed_form_kernels.numba_available():
     from numba import njit, prange
 
-    from search.dynamics.closed_form_kernels import _sincos, _weighted_work_peak, _work_peak
+    from search.dynamics.closed_form_kernels import (_sincos, _sincos_rows, _weighted_work_peak,
+                                                     _work_peak)
 
     @njit(inline="always", fastmath=False, error_model="numpy")
-    def _outward(ax, ay, w, al, length, angle, d, dd, com):  # pragma: no cover - compiled
+    def _outward(ax, ay, w, al, length, s, c, d, dd, com):  # pragma: no cover - compiled
         """One step of the forward recursion, from link i - 1 to link i.
 
         Args: (ax, ay), the acceleration of joint i - 1 in link i - 1's frame (m/s^2); w, al,
         link i - 1's absolute angular speed (rad/s) and acceleration (rad/s^2); length, link
-        i - 1's (m); angle, d, dd, joint i's relative angle (rad), speed and acceleration; com,
-        link i's centre-of-mass offset (m).
+        i - 1's (m); s, c, d, dd, the sine and cosine of joint i's relative angle, its speed
+        (rad/s) and acceleration (rad/s^2); com, link i's centre-of-mass offset (m).
 
-        Returns: (ax, ay) of joint i in link i's frame, link i's w and al, sin and cos of the
-        angle, and (cx, cy), the acceleration of link i's centre of mass in its frame.
+        Returns: (ax, ay) of joint i in link i's frame, link i's w and al, and (cx, cy), the
+        acceleration of link i's centre of mass in its frame.
         """
-        s, c = _sincos(angle)
         w_sq = w * w
         ux = ax - w_sq * length
         uy = ay + al * length
@@ -81,7 +81,7 @@ if closed_form_kernels.numba_available():
         ay = c * uy - s * ux
         w = w + d
         al = al + dd
-        return ax, ay, w, al, s, c, ax - w * w * com, ay + al * com
+        return ax, ay, w, al, ax - w * w * com, ay + al * com
 
     @njit(inline="always", fastmath=False, error_model="numpy")
     def _inward(fx, fy, moment, length, mass, inertia, com_mass, al, cx, cy):  # pragma: no cover
@@ -142,11 +142,32 @@ if closed_form_kernels.numba_available():
         g (its torque).
         """
         q1, q2, q3, q4, q5, q6 = q
+        gravity = arm[7]
+        s1 = s2 = s3 = s4 = s5 = s6 = 0.0
+        c1 = c2 = c3 = c4 = c5 = c6 = 1.0
+        if gravity != 0.0:
+            s1, c1 = _sincos(q1)
+        if n > 1:
+            s2, c2 = _sincos(q2)
+        if n > 2:
+            s3, c3 = _sincos(q3)
+        if n > 3:
+            s4, c4 = _sincos(q4)
+        if n > 4:
+            s5, c5 = _sincos(q5)
+        if n > 5:
+            s6, c6 = _sincos(q6)
+        return _torques_of(n, (s1, s2, s3, s4, s5, s6), (c1, c2, c3, c4, c5, c6), d, dd, arm)
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _torques_of(n, sines, cosines, d, dd, arm):  # pragma: no cover - compiled
+        """:func:`_torques` given the sines and cosines of the joints' angles (6-tuples; the
+        first link's are used only with gravity)."""
+        s1, s2, s3, s4, s5, s6 = sines
+        c1, c2, c3, c4, c5, c6 = cosines
         d1, d2, d3, d4, d5, d6 = d
         dd1, dd2, dd3, dd4, dd5, dd6 = dd
         ln, ms, cm, it, mc, payload_mass, payload_inertia, gravity, tip = arm
-        s2 = s3 = s4 = s5 = s6 = 0.0
-        c2 = c3 = c4 = c5 = c6 = 1.0
         cx2 = cx3 = cx4 = cx5 = cx6 = 0.0
         cy2 = cy3 = cy4 = cy5 = cy6 = 0.0
         al2 = al3 = al4 = al5 = al6 = 0.0
@@ -155,28 +176,27 @@ if closed_form_kernels.numba_available():
         ax = 0.0
         ay = 0.0
         if gravity != 0.0:
-            s, c = _sincos(q1)
-            ax = gravity * s
-            ay = gravity * c
+            ax = gravity * s1
+            ay = gravity * c1
         w = d1
         al = dd1
         cx1 = ax - w * w * cm[0]
         cy1 = ay + al * cm[0]
         al1 = al
         if n > 1:
-            ax, ay, w, al, s2, c2, cx2, cy2 = _outward(ax, ay, w, al, ln[0], q2, d2, dd2, cm[1])
+            ax, ay, w, al, cx2, cy2 = _outward(ax, ay, w, al, ln[0], s2, c2, d2, dd2, cm[1])
             al2 = al
         if n > 2:
-            ax, ay, w, al, s3, c3, cx3, cy3 = _outward(ax, ay, w, al, ln[1], q3, d3, dd3, cm[2])
+            ax, ay, w, al, cx3, cy3 = _outward(ax, ay, w, al, ln[1], s3, c3, d3, dd3, cm[2])
             al3 = al
         if n > 3:
-            ax, ay, w, al, s4, c4, cx4, cy4 = _outward(ax, ay, w, al, ln[2], q4, d4, dd4, cm[3])
+            ax, ay, w, al, cx4, cy4 = _outward(ax, ay, w, al, ln[2], s4, c4, d4, dd4, cm[3])
             al4 = al
         if n > 4:
-            ax, ay, w, al, s5, c5, cx5, cy5 = _outward(ax, ay, w, al, ln[3], q5, d5, dd5, cm[4])
+            ax, ay, w, al, cx5, cy5 = _outward(ax, ay, w, al, ln[3], s5, c5, d5, dd5, cm[4])
             al5 = al
         if n > 5:
-            ax, ay, w, al, s6, c6, cx6, cy6 = _outward(ax, ay, w, al, ln[4], q6, d6, dd6, cm[5])
+            ax, ay, w, al, cx6, cy6 = _outward(ax, ay, w, al, ln[4], s6, c6, d6, dd6, cm[5])
             al6 = al
         # backward, from the payload at the tip (in the last link's frame) to the base
         fx = payload_mass * (ax - w * w * tip)
@@ -381,6 +401,51 @@ if closed_form_kernels.numba_available():
             sums = _accumulate_node(sums, n, w[s], g, d)
         _store_sums(sums, n, p, work, peak)
 
+    @njit(fastmath=False, error_model="numpy", cache=True)
+    def _rows_work_peak(rows, weights, m, links, payload_mass, payload_inertia,
+                        gravity):  # pragma: no cover - compiled
+        """One trajectory's work (J) and peaks (Nm) from its states at m nodes, in the rows of
+        a scratch array (``search.dynamics.closed_form_kernels.ROWS``; (ROWS, J, S), S >= m):
+        the sines and cosines of the angles on vector lanes first
+        (:func:`search.dynamics.closed_form_kernels._sincos_rows`, into rows 3 and 4; the first
+        joint's only with gravity), then node by node the RNE torques (:func:`_torques_of`,
+        into row 5) and the sums with the weights (m,); the arm as for :func:`_walk`.
+
+        Returns:
+            (w1..w6, m1..m6): the joints' work and peaks (entries J.. zero).
+        """
+        n = links.shape[1]
+        arm = _arm_tuple(links, payload_mass, payload_inertia, gravity)
+        for j in range(0 if gravity != 0.0 else 1, n):
+            _sincos_rows(rows[0, j], rows[3, j], rows[4, j], m)
+        sums = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        for s in range(m):
+            d = _column(rows[1], s, n, 0.0, True)
+            g = _torques_of(n, _column(rows[3], s, n, 0.0, gravity != 0.0),
+                            _column(rows[4], s, n, 1.0, gravity != 0.0), d,
+                            _column(rows[2], s, n, 0.0, True), arm)
+            rows[5, 0, s] = g[0]
+            if n > 1:
+                rows[5, 1, s] = g[1]
+            if n > 2:
+                rows[5, 2, s] = g[2]
+            if n > 3:
+                rows[5, 3, s] = g[3]
+            if n > 4:
+                rows[5, 4, s] = g[4]
+            if n > 5:
+                rows[5, 5, s] = g[5]
+            sums = _accumulate_node(sums, n, weights[s], g, d)
+        return sums
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _column(x, s, n, blank, first):  # pragma: no cover - compiled
+        """x[:n, s] of the 2-d array x as a 6-tuple, ``blank`` after them (and for the first
+        unless ``first``)."""
+        return (x[0, s] if first else blank, x[1, s] if n > 1 else blank,
+                x[2, s] if n > 2 else blank, x[3, s] if n > 3 else blank,
+                x[4, s] if n > 4 else blank, x[5, s] if n > 5 else blank)
+
     @njit(parallel=True, fastmath=False, error_model="numpy", cache=True)
     def _states_parallel(q, qd, qdd, weights, links, payload_mass, payload_inertia,
                          gravity):  # pragma: no cover - compiled
@@ -414,6 +479,18 @@ def arm_arguments(arm: Arm) -> tuple:
     links = np.vstack([links, links[2] * links[1]])
     return (closed_form_kernels.read_only(links), float(arm.payload_mass),
             float(arm.payload_inertia), float(arm.gravity))
+
+
+def dynamics_arguments(arm: Arm) -> tuple:
+    """The exact-state walkers' view of a planar arm's dynamics: (mode, coefficients, links,
+    payload mass, payload inertia, gravity). ``mode`` is 0 for the paper's model, whose closed
+    form (:func:`search.dynamics.closed_form_kernels.robot_coefficients`, the 8 coefficients)
+    the walkers then take, and 1 for any other arm, whose RNE (:func:`arm_arguments`) they take
+    (the 8 coefficients are then zeros, unused)."""
+    if arm.is_paper_model:
+        links = closed_form_kernels.read_only(np.zeros((5, 3)))
+        return (0, closed_form_kernels.robot_coefficients(arm), links, 0.0, 0.0, 0.0)
+    return (1, np.zeros(8)) + arm_arguments(arm)
 
 
 def _require_numba() -> None:

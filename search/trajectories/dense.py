@@ -27,11 +27,10 @@ import numpy as np
 
 from search.dynamics import rne_kernels
 from search.dynamics.arm import Arm
-from search.dynamics.closed_form_kernels import (numba_available, read_only, robot_coefficients,
-                                                 run_kernel)
+from search.dynamics.closed_form_kernels import numba_available, read_only, run_kernel
 from search.dynamics.evaluation import Evaluation
-from search.dynamics.inverse import closed_form_applies
 from search.dynamics.quadrature import CHUNK_SAMPLES, gauss_legendre
+from search.dynamics.spatial import SpatialArm
 from search.dynamics.task import Task
 from search.trajectories.spline import (curvature_map, evaluate_chunked, path_points, swing_scale,
                                         time_law)
@@ -395,8 +394,66 @@ def evaluate_dense(family: DenseSpline, genomes: np.ndarray, task: Task, robot: 
         ImportError: numba is not installed.
         ValueError: genomes of another length, an arm of another J, or threads out of range.
     """
+    genomes = _checked(family, genomes, task, robot)
+    n_joints = task.n_joints
+    plan = dense_plan(family, task)
+    arguments = (read_only(genomes), plan.knot_times, read_only(plan.knot_velocity[-1]),
+                 read_only(plan.knot_angle[-1]), plan.end_inverse,
+                 read_only(np.asarray(task.start)), read_only(task.displacement),
+                 plan.node_interval, plan.node_powers)
+    if isinstance(robot, SpatialArm):
+        # A spatial arm: the states by chunks of genomes, then its own compiled kernel.
+        step = max(1, CHUNK_SAMPLES // plan.nodes.size)
+        works, peaks = [], []
+        for begin in range(0, genomes.shape[0], step):
+            states = run_kernel(_dense_states_parallel, _dense_states_serial,
+                                (arguments[0][begin:begin + step],) + arguments[1:], threads)
+            part = rne_kernels.evaluate_states_rne_fused(*states, plan.weights, robot,
+                                                         threads=threads)
+            works.append(part.work)
+            peaks.append(part.peak_torque)
+        if not works:
+            return Evaluation(work=np.empty((0, n_joints)), peak_torque=np.empty((0, n_joints)))
+        return Evaluation(work=np.concatenate(works), peak_torque=np.concatenate(peaks))
+    work, peak, *_ = run_kernel(_dense_parallel, _dense_serial,
+                                arguments + (plan.weights,) + rne_kernels.dynamics_arguments(robot)
+                                + (False,), threads)
+    return Evaluation(work=work, peak_torque=peak)
+
+
+def dense_node_values(family: DenseSpline, genomes: np.ndarray, task: Task, robot: Arm,
+                      threads: int | None = None) -> tuple[Evaluation, np.ndarray, np.ndarray,
+                                                           np.ndarray]:
+    """:func:`evaluate_dense` and, from the same pass, the states and torques at the nodes.
+
+    Returns:
+        (the evaluation, angles q in rad, speeds qd in rad/s, torques in Nm), the last three
+        of shape (P, S, J) at the nodes of :meth:`DenseSpline.quadrature` (weights
+        ``dense_plan(family, task).weights``): what ``family.states`` there and
+        :func:`search.dynamics.inverse.torques` give, to rounding, and the evaluation's own
+        integrands (the work is the weighted sum of |torque qd| in node order, bit for bit).
+
+    Raises:
+        ImportError: numba is not installed.
+        ValueError: as :func:`evaluate_dense`, or a spatial arm (whose kernel keeps no nodes).
+    """
+    genomes = _checked(family, genomes, task, robot)
+    if isinstance(robot, SpatialArm):
+        raise ValueError("dense_node_values takes a planar arm")
+    plan = dense_plan(family, task)
+    arguments = (read_only(genomes), plan.knot_times, read_only(plan.knot_velocity[-1]),
+                 read_only(plan.knot_angle[-1]), plan.end_inverse,
+                 read_only(np.asarray(task.start)), read_only(task.displacement),
+                 plan.node_interval, plan.node_powers, plan.weights)
+    work, peak, angle, speed, torque = run_kernel(
+        _dense_parallel, _dense_serial, arguments + rne_kernels.dynamics_arguments(robot) + (True,), threads)
+    return Evaluation(work=work, peak_torque=peak), angle, speed, torque
+
+
+def _checked(family: DenseSpline, genomes: np.ndarray, task: Task, robot: Arm) -> np.ndarray:
+    """Genomes as a float (P, D) array fit for the family's kernels, or the error."""
     if not numba_available():
-        raise ImportError("search.trajectories.dense.evaluate_dense needs numba; "
+        raise ImportError("search.trajectories.dense's compiled evaluation needs numba; "
                           "DenseSpline.evaluate falls back to numpy without it")
     genomes = np.atleast_2d(np.asarray(genomes, dtype=float))
     n_joints = task.n_joints
@@ -405,36 +462,17 @@ def evaluate_dense(family: DenseSpline, genomes: np.ndarray, task: Task, robot: 
                          f"{genomes.shape}")
     if robot.n_joints != n_joints:
         raise ValueError(f"states of {n_joints} joints for a {robot.n_joints}-link arm")
-    plan = dense_plan(family, task)
-    arguments = (read_only(genomes), plan.knot_times, read_only(plan.knot_velocity[-1]),
-                 read_only(plan.knot_angle[-1]), plan.end_inverse,
-                 read_only(np.asarray(task.start)), read_only(task.displacement),
-                 plan.node_interval, plan.node_powers, plan.weights)
-    if closed_form_applies(robot):
-        work, peak = run_kernel(_dense_closed_parallel, _dense_closed_serial,
-                                arguments + (robot_coefficients(robot),), threads)
-        return Evaluation(work=work, peak_torque=peak)
-    # Any other arm: the states by chunks of genomes, then the compiled RNE measures (one RNE
-    # kernel for every source of exact states: see the module docstring).
-    step = max(1, CHUNK_SAMPLES // plan.nodes.size)
-    works, peaks = [], []
-    for begin in range(0, genomes.shape[0], step):
-        states = run_kernel(_dense_states_parallel, _dense_states_serial,
-                            (arguments[0][begin:begin + step],) + arguments[1:-1], threads)
-        part = rne_kernels.evaluate_states_rne_fused(*states, plan.weights, robot,
-                                                     threads=threads)
-        works.append(part.work)
-        peaks.append(part.peak_torque)
-    if not works:
-        return Evaluation(work=np.empty((0, n_joints)), peak_torque=np.empty((0, n_joints)))
-    return Evaluation(work=np.concatenate(works), peak_torque=np.concatenate(peaks))
+    return genomes
 
 
 if numba_available():
     from numba import njit, prange
 
-    from search.dynamics.closed_form_kernels import (_accumulate_node, _coefficient_tuple,
-                                                     _store, _torques)
+    from search.dynamics.closed_form_kernels import (BLOCK, ROWS, _keep_nodes, _outputs,
+                                                     _rows_work_peak as closed_rows_work_peak,
+                                                     _store)
+    from search.dynamics.rne_kernels import (_rows_work_peak as rne_rows_work_peak,
+                                             _store_sums)
 
     @njit(fastmath=False, error_model="numpy", cache=True)
     def _knot_cubics(genomes, p, n, knot_times, end_velocity, end_angle, end_inverse, start,
@@ -486,54 +524,67 @@ if numba_available():
         return q0 + v * t1 + a * t2 + slope * t3, v + a * t1 + slope * t2, a + slope * t1
 
     @njit(fastmath=False, error_model="numpy", cache=True)
-    def _dense_closed_walk(genomes, p, knot_times, end_velocity, end_angle, end_inverse, start,
-                           displacement, node_interval, node_powers, weights, coefficients,
-                           work, peak):  # pragma: no cover - compiled
-        """Genome p's work and peaks on the paper's arm (the closed form) into row p."""
-        cubic = _knot_cubics(genomes, p, 3, knot_times, end_velocity, end_angle, end_inverse,
+    def _dense_walk(genomes, p, knot_times, end_velocity, end_angle, end_inverse, start,
+                    displacement, node_interval, node_powers, weights, mode, coefficients,
+                    links, payload_mass, payload_inertia, gravity, rows, work, peak, angle,
+                    speed, torque):  # pragma: no cover - compiled
+        """Genome p's work and peaks into row p of work, peak (P, J): its states at the nodes
+        into the scratch rows (``closed_form_kernels.ROWS``, J, S), then the dynamics and the
+        sums there (``mode`` 0: the closed form's ``_rows_work_peak``, 1: the RNE's); and,
+        where angle, speed, torque (P', S, J) have rows (P' = P), the nodes' q, qd and torques
+        into row p of them."""
+        n = start.shape[0]
+        cubic = _knot_cubics(genomes, p, n, knot_times, end_velocity, end_angle, end_inverse,
                              start, displacement)
-        c = _coefficient_tuple(coefficients)
-        sums = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-        for s in range(node_interval.shape[0]):
-            k = node_interval[s]
-            t1 = node_powers[s, 0]
-            t2 = node_powers[s, 1]
-            t3 = node_powers[s, 2]
-            _, d1, dd1 = _cubic_at(cubic, k, 0, t1, t2, t3)  # theta1 does not enter
-            q2, d2, dd2 = _cubic_at(cubic, k, 1, t1, t2, t3)
-            q3, d3, dd3 = _cubic_at(cubic, k, 2, t1, t2, t3)
-            g1, g2, g3 = _torques(q2, q3, d1, d2, d3, dd1, dd2, dd3, c)
-            sums = _accumulate_node(sums, weights[s], g1, g2, g3, d1, d2, d3)
-        _store(sums, 1.0, p, work, peak)
+        m = node_interval.shape[0]
+        for j in range(n):
+            for s in range(m):
+                rows[0, j, s], rows[1, j, s], rows[2, j, s] = _cubic_at(
+                    cubic, node_interval[s], j, node_powers[s, 0], node_powers[s, 1],
+                    node_powers[s, 2])
+        if mode == 0:
+            sums = closed_rows_work_peak(rows, weights, m, coefficients)
+            _store(sums, 1.0, p, work, peak)
+        else:
+            _store_sums(rne_rows_work_peak(rows, weights, m, links, payload_mass,
+                                           payload_inertia, gravity), n, p, work, peak)
+        if angle.shape[0]:
+            _keep_nodes(rows, m, p, angle, speed, torque)
 
     @njit(parallel=True, fastmath=False, error_model="numpy", cache=True)
-    def _dense_closed_parallel(genomes, knot_times, end_velocity, end_angle, end_inverse,
-                               start, displacement, node_interval, node_powers, weights,
-                               coefficients):  # pragma: no cover - compiled
-        """Work (J) and peaks (Nm), each (P, 3), of dense genomes (P, D): one a task."""
-        n_traj = genomes.shape[0]
-        work = np.empty((n_traj, 3))
-        peak = np.empty((n_traj, 3))
-        for row in prange(n_traj):
-            p = np.int64(row)  # prange's index is unsigned: one walker signature
-            _dense_closed_walk(genomes, p, knot_times, end_velocity, end_angle, end_inverse,
-                               start, displacement, node_interval, node_powers, weights,
-                               coefficients, work, peak)
-        return work, peak
+    def _dense_parallel(genomes, knot_times, end_velocity, end_angle, end_inverse, start,
+                        displacement, node_interval, node_powers, weights, mode, coefficients,
+                        links, payload_mass, payload_inertia, gravity,
+                        keep):  # pragma: no cover - compiled
+        """(work, peak), each (P, J), of dense genomes (P, D), and with ``keep`` the nodes' q,
+        qd and torques, each (P, S, J) ((0, S, J) without): blocks of genomes a task."""
+        n_traj, n, m = genomes.shape[0], start.shape[0], node_interval.shape[0]
+        work, peak, angle, speed, torque = _outputs(n_traj, n, m, keep)
+        for block in prange((n_traj + BLOCK - 1) // BLOCK):
+            rows = np.empty((ROWS, n, m))
+            first = np.int64(block) * BLOCK  # prange's index is unsigned: one walker signature
+            for p in range(first, min(first + BLOCK, n_traj)):
+                _dense_walk(genomes, p, knot_times, end_velocity, end_angle, end_inverse,
+                            start, displacement, node_interval, node_powers, weights, mode,
+                            coefficients, links, payload_mass, payload_inertia, gravity, rows,
+                            work, peak, angle, speed, torque)
+        return work, peak, angle, speed, torque
 
     @njit(fastmath=False, error_model="numpy", cache=True)
-    def _dense_closed_serial(genomes, knot_times, end_velocity, end_angle, end_inverse,
-                             start, displacement, node_interval, node_powers, weights,
-                             coefficients):  # pragma: no cover - compiled
-        """:func:`_dense_closed_parallel` on the calling thread only: fork safe."""
-        n_traj = genomes.shape[0]
-        work = np.empty((n_traj, 3))
-        peak = np.empty((n_traj, 3))
+    def _dense_serial(genomes, knot_times, end_velocity, end_angle, end_inverse, start,
+                      displacement, node_interval, node_powers, weights, mode, coefficients,
+                      links, payload_mass, payload_inertia, gravity,
+                      keep):  # pragma: no cover - compiled
+        """:func:`_dense_parallel` on the calling thread only: fork safe."""
+        n_traj, n, m = genomes.shape[0], start.shape[0], node_interval.shape[0]
+        work, peak, angle, speed, torque = _outputs(n_traj, n, m, keep)
+        rows = np.empty((ROWS, n, m))
         for p in range(n_traj):
-            _dense_closed_walk(genomes, p, knot_times, end_velocity, end_angle, end_inverse,
-                               start, displacement, node_interval, node_powers, weights,
-                               coefficients, work, peak)
-        return work, peak
+            _dense_walk(genomes, p, knot_times, end_velocity, end_angle, end_inverse, start,
+                        displacement, node_interval, node_powers, weights, mode, coefficients,
+                        links, payload_mass, payload_inertia, gravity, rows, work, peak, angle,
+                        speed, torque)
+        return work, peak, angle, speed, torque
 
     @njit(fastmath=False, error_model="numpy", cache=True)
     def _dense_states_walk(genomes, p, knot_times, end_velocity, end_angle, end_inverse, start,

@@ -34,11 +34,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from search.dynamics import rne_kernels
 from search.dynamics.arm import Arm
 from search.dynamics.closed_form_kernels import numba_available, read_only, run_kernel
 from search.dynamics.evaluation import Evaluation
 from search.dynamics.quadrature import (CHUNK_SAMPLES, evaluate_states, gauss_legendre,
                                         reference_rule)
+from search.dynamics.spatial import SpatialArm
 from search.dynamics.task import Task
 
 # --------------------------------------------------------------------------------------------
@@ -519,6 +521,8 @@ class ViaPlan:
         crossing_grid: (8 Q + 1,) in s, the grid :meth:`ViaSpline.knot_crossings` searches.
         rule_nodes, rule_weights: (order + 2,) each, :func:`search.dynamics.quadrature.
             reference_rule`.
+        pieces: (4, K + 1), each path piece i's 1 / h_i, h_i^2 / 6, h_i / 6 (h_i = u_{i+1} -
+            u_i) and u_{i+1}: the constants of the spline formula of :func:`spline_eval`.
     """
 
     knots: np.ndarray
@@ -528,6 +532,7 @@ class ViaPlan:
     crossing_grid: np.ndarray
     rule_nodes: np.ndarray
     rule_weights: np.ndarray
+    pieces: np.ndarray
 
 
 @functools.lru_cache(maxsize=32)
@@ -535,28 +540,22 @@ def via_plan(family: ViaSpline, task: Task) -> ViaPlan:
     """The :class:`ViaPlan` of a family on a task, computed on first use and then reused (a
     memo of a pure function of its frozen, hashable arguments; it depends on T alone)."""
     knots = np.concatenate([[0.0], family.via_parameters(), [1.0]])
+    h = np.diff(knots)
     return ViaPlan(*(read_only(a) for a in (
         knots, curvature_map(knots, family.path_ends),
         np.linspace(0.0, task.duration, family.quadrature_pieces + 1),
         np.arange(1, family.ramp_pieces + 1) / family.ramp_pieces,
         np.linspace(0.0, task.duration, 8 * family.quadrature_pieces + 1),
-        *reference_rule(family.quadrature_order))))
+        *reference_rule(family.quadrature_order),
+        np.stack([1 / h, h**2 / 6, h / 6, knots[1:]]))))
 
 
-#: Rows of :func:`_time_law_rows`' (P, 8, J) array: a, d (s), accel alpha and beta, decel alpha
-#: and beta, the cruise speed v (1/s), the accel ramp's area (1).
-TIME_LAW_ROWS = 8
-
-
-def _time_law_rows(p: dict[str, np.ndarray], duration: float) -> np.ndarray:
-    """Each joint's time law as (P, 8, J), :data:`TIME_LAW_ROWS`, the speed and area by the
-    operations of :func:`time_law` (so the same bits)."""
-    a, d = p["accel_duration"], p["decel_duration"]
-    alpha_a, beta_a = p["accel_shape"][..., 0], p["accel_shape"][..., 1]
-    alpha_d, beta_d = p["decel_shape"][..., 0], p["decel_shape"][..., 1]
-    area_a, area_d = _ramp_area(alpha_a, beta_a), _ramp_area(alpha_d, beta_d)
-    speed = 1.0 / (duration - a * (1 - area_a) - d * (1 - area_d))
-    return np.stack([a, d, alpha_a, beta_a, alpha_d, beta_d, speed, area_a], axis=1)
+#: Rows of the time-law array (24, J) the via kernels compute for each genome
+#: (:func:`_genome_law`), each joint's time law as they take it: 0 a, 1 d (s), 2 the cruise
+#: speed v (1/s), 3 a (area_a - 1) (s: s = v (t + this) while cruising), 4-11 the accel ramp's
+#: c1, c2, c3 (see :func:`_ramp`), c1 / 2, c2 / 3, c3 / 4, 2 c2, 3 c3, 12-19 the decel ramp's,
+#: 20 1 / a, 21 1 / d (1/s), 22 v a, 23 v d (1).
+TIME_LAW_ROWS = 24
 
 
 def evaluate_via(family: ViaSpline, genomes: np.ndarray, task: Task, robot: Arm,
@@ -589,33 +588,83 @@ def evaluate_via(family: ViaSpline, genomes: np.ndarray, task: Task, robot: Arm,
         ImportError: numba is not installed.
         ValueError: genomes of another length, an arm of another J, or threads out of range.
     """
+    genomes = _checked_via(family, genomes, task, robot)
+    plan = via_plan(family, task)
+    if isinstance(robot, SpatialArm):
+        return _evaluate_via_spatial(family, genomes, task, robot, plan, threads)
+    work, peak, *_ = run_kernel(_via_parallel, _via_serial,
+                                _via_arguments(family, genomes, task, plan)
+                                + rne_kernels.dynamics_arguments(robot) + (False,), threads)
+    return Evaluation(work=work, peak_torque=peak)
+
+
+def via_node_values(family: ViaSpline, genomes: np.ndarray, task: Task, robot: Arm,
+                    threads: int | None = None) -> tuple[Evaluation, np.ndarray, np.ndarray,
+                                                         np.ndarray, np.ndarray]:
+    """:func:`evaluate_via` and, from the same pass, the nodes' weights, states and torques.
+
+    Returns:
+        (the evaluation, weights in s of shape (P, S), angles q in rad, speeds qd in rad/s and
+        torques in Nm, each (P, S, J)) at the nodes of :meth:`ViaSpline.quadrature`: what
+        ``family.states`` there and :func:`search.dynamics.inverse.torques` give, to rounding,
+        and the evaluation's own integrands (its work is the weighted sum of |torque qd| in
+        node order, bit for bit).
+
+    Raises:
+        ImportError: numba is not installed.
+        ValueError: as :func:`evaluate_via`, or a spatial arm (whose kernel keeps no nodes).
+    """
+    genomes = _checked_via(family, genomes, task, robot)
+    if isinstance(robot, SpatialArm):
+        raise ValueError("via_node_values takes a planar arm")
+    plan = via_plan(family, task)
+    work, peak, weights, angle, speed, torque = run_kernel(
+        _via_parallel, _via_serial, _via_arguments(family, genomes, task, plan)
+        + rne_kernels.dynamics_arguments(robot) + (True,), threads)
+    return Evaluation(work=work, peak_torque=peak), weights, angle, speed, torque
+
+
+def _checked_via(family: ViaSpline, genomes: np.ndarray, task: Task, robot: Arm) -> np.ndarray:
+    """Genomes as a float (P, D) array fit for the family's kernels, or the error."""
     if not numba_available():
-        raise ImportError("search.trajectories.spline.evaluate_via needs numba; "
+        raise ImportError("search.trajectories.spline's compiled evaluation needs numba; "
                           "ViaSpline.evaluate falls back to numpy without it")
     genomes = np.atleast_2d(np.asarray(genomes, dtype=float))
-    n_traj, n_joints = genomes.shape[0], task.n_joints
+    n_joints = task.n_joints
     if genomes.ndim != 2 or genomes.shape[1] != family.n_genes(n_joints):
         raise ValueError(f"genomes must have shape (P, {family.n_genes(n_joints)}), got "
                          f"{genomes.shape}")
     if robot.n_joints != n_joints:
         raise ValueError(f"states of {n_joints} joints for a {robot.n_joints}-link arm")
-    plan = via_plan(family, task)
+    return genomes
+
+
+def _via_arguments(family: ViaSpline, genomes: np.ndarray, task: Task, plan: ViaPlan) -> tuple:
+    """The via kernels' arguments before the dynamics': the genomes, the postures, T, then the
+    plan's arrays (each genome's time laws and path splines are computed in the kernel)."""
+    return (read_only(genomes), read_only(np.asarray(task.start)),
+            read_only(np.asarray(task.end)), float(task.duration), plan.curvature_map,
+            plan.knots, plan.grid, plan.fractions, plan.crossing_grid, plan.rule_nodes,
+            plan.rule_weights, plan.pieces)
+
+
+def _evaluate_via_spatial(family: ViaSpline, genomes: np.ndarray, task: Task, robot,
+                          plan: ViaPlan, threads: int | None) -> Evaluation:
+    """:func:`evaluate_via` on a spatial arm: the states by chunks of genomes (the kernel
+    without its dynamics), then the arm's own compiled kernel
+    (:func:`search.dynamics.quadrature.evaluate_states`)."""
+    n_traj, n_joints = genomes.shape[0], task.n_joints
     n_nodes = ((plan.grid.size + 2 * n_joints * plan.fractions.size + family.via_points * n_joints
                 - 1) * plan.rule_nodes.size)
     step = max(1, CHUNK_SAMPLES // n_nodes)
+    no_arm = (STATES_ONLY, np.zeros(8), read_only(np.zeros((5, n_joints))), 0.0, 0.0, 0.0)
     works, peaks = [], []
     for begin in range(0, n_traj, step):   # chunks bound the states' memory
-        block = genomes[begin:begin + step]
-        p = family.decode(block, task)
-        ends = [np.broadcast_to(np.asarray(posture), (block.shape[0], 1, n_joints))
-                for posture in (task.start, task.end)]
-        values = np.concatenate([ends[0], p["via_angles"], ends[1]], axis=1)
-        curvature = np.einsum("kl,plj->pkj", plan.curvature_map, values)
-        times, weights, *states = run_kernel(_via_states_parallel, _via_states_serial, (
-            read_only(_time_law_rows(p, task.duration)), read_only(values),
-            read_only(curvature), float(task.duration), plan.knots, plan.grid, plan.fractions,
-            plan.crossing_grid, plan.rule_nodes, plan.rule_weights), threads)
-        part = evaluate_states(*states, weights, robot, threads=threads)
+        *_, weights, q, qd, qdd = run_kernel(
+            _via_parallel, _via_serial,
+            _via_arguments(family, genomes[begin:begin + step], task, plan) + no_arm + (True,),
+            threads)
+        part = evaluate_states(q, qd, qdd, weights, robot, threads=threads)
         works.append(part.work)
         peaks.append(part.peak_torque)
     if not works:
@@ -623,19 +672,19 @@ def evaluate_via(family: ViaSpline, genomes: np.ndarray, task: Task, robot: Arm,
     return Evaluation(work=np.concatenate(works), peak_torque=np.concatenate(peaks))
 
 
+#: The via kernels' ``mode`` that skips the dynamics (0 and 1: the closed form and RNE, see
+#: ``search.dynamics.rne_kernels.dynamics_arguments``); the kept "torques" are then qdd.
+STATES_ONLY = 2
+
+
 if numba_available():
     from numba import njit, prange
 
-    @njit(inline="always", fastmath=False, error_model="numpy")
-    def _ramp_at(x, start_slope, end_slope):  # pragma: no cover - compiled
-        """:func:`_ramp` of one x: (integral, phi, phi'), by its operations."""
-        c1 = start_slope
-        c2 = 3 - 2 * start_slope - end_slope
-        c3 = start_slope + end_slope - 2
-        phi = x * (c1 + x * (c2 + x * c3))
-        integral = x * x * (c1 / 2 + x * (c2 / 3 + x * (c3 / 4)))
-        dphi = c1 + x * (2 * c2 + x * (3 * c3))
-        return integral, phi, dphi
+    from search.dynamics.closed_form_kernels import (BLOCK, ROWS, _keep_nodes, _outputs,
+                                                     _rows_work_peak as closed_rows_work_peak,
+                                                     _store)
+    from search.dynamics.rne_kernels import (_rows_work_peak as rne_rows_work_peak,
+                                             _store_sums)
 
     @njit(inline="always", fastmath=False, error_model="numpy")
     def _clip(x, low, high):  # pragma: no cover - compiled
@@ -647,81 +696,179 @@ if numba_available():
         return x
 
     @njit(inline="always", fastmath=False, error_model="numpy")
-    def _law_at(t, duration, law, p, j):  # pragma: no cover - compiled
-        """Joint j's (s, s', s'') at time t (s): :func:`time_law` by its operations, only the
-        phase t is in computed. law: :func:`_time_law_rows`' (P, 8, J)."""
-        a = law[p, 0, j]
-        d = law[p, 1, j]
-        speed = law[p, 6, j]
-        if t < a:
-            integral, phi, dphi = _ramp_at(_clip(t / a, 0.0, 1.0), law[p, 2, j], law[p, 3, j])
-            return speed * a * integral, speed * phi, speed * (dphi / a)
-        if t > duration - d:
-            integral, phi, dphi = _ramp_at(_clip((duration - t) / d, 0.0, 1.0), law[p, 4, j],
-                                           law[p, 5, j])
-            return 1.0 - speed * d * integral, speed * phi, speed * (-dphi / d)
-        return speed * (a * law[p, 7, j] + t - a), speed * 1.0, speed * 0.0
+    def _genome_law(genomes, p, n_via, duration, law):  # pragma: no cover - compiled
+        """Genome p's time laws into law (:data:`TIME_LAW_ROWS`, J): the genes as
+        :meth:`ViaSpline.decode` reads them, the speed and areas by the operations of
+        :func:`time_law`, the ramps' coefficients by :func:`_ramp`'s."""
+        n = law.shape[1]
+        for j in range(n):
+            a = genomes[p, n_via + j]
+            d = genomes[p, n_via + n + j]
+            alpha_a = genomes[p, n_via + 2 * n + j]
+            beta_a = genomes[p, n_via + 3 * n + j]
+            alpha_d = genomes[p, n_via + 4 * n + j]
+            beta_d = genomes[p, n_via + 5 * n + j]
+            area_a = 0.5 + (alpha_a - beta_a) / 12
+            area_d = 0.5 + (alpha_d - beta_d) / 12
+            speed = 1.0 / (duration - a * (1 - area_a) - d * (1 - area_d))
+            law[0, j] = a
+            law[1, j] = d
+            law[2, j] = speed
+            law[3, j] = a * (area_a - 1)
+            for first, start_slope, end_slope in ((4, alpha_a, beta_a), (12, alpha_d, beta_d)):
+                c1 = start_slope
+                c2 = 3 - 2 * start_slope - end_slope
+                c3 = start_slope + end_slope - 2
+                law[first, j] = c1
+                law[first + 1, j] = c2
+                law[first + 2, j] = c3
+                law[first + 3, j] = c1 / 2
+                law[first + 4, j] = c2 / 3
+                law[first + 5, j] = c3 / 4
+                law[first + 6, j] = 2 * c2
+                law[first + 7, j] = 3 * c3
+            law[20, j] = 1.0 / a
+            law[21, j] = 1.0 / d
+            law[22, j] = speed * a
+            law[23, j] = speed * d
 
     @njit(inline="always", fastmath=False, error_model="numpy")
-    def _path_at(x, knots, values, curvature, p, j):  # pragma: no cover - compiled
-        """Joint j's path spline and its first two derivatives at parameter x: :func:`spline_eval`
-        by its operations (the piece: numpy's searchsorted, right side, clipped)."""
+    def _genome_path(genomes, p, start, end, curvature_map, values,
+                     curvature):  # pragma: no cover - compiled
+        """Genome p's path splines: the knot values (K + 2, J) (start, vias, end, in rad) and
+        their curvatures, curvature_map @ values."""
+        n = values.shape[1]
+        n_knots = values.shape[0]
+        for j in range(n):
+            values[0, j] = start[j]
+            values[n_knots - 1, j] = end[j]
+            for k in range(n_knots - 2):
+                values[k + 1, j] = genomes[p, k * n + j]
+        for k in range(n_knots):
+            for j in range(n):
+                total = 0.0
+                for i in range(n_knots):
+                    total += curvature_map[k, i] * values[i, j]
+                curvature[k, j] = total
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _ramp_at(x, law, first, j):  # pragma: no cover - compiled
+        """:func:`_ramp` of one x: (integral, phi, phi'), the coefficients from rows first..
+        first + 7 of law (:data:`TIME_LAW_ROWS`)."""
+        phi = x * (law[first, j] + x * (law[first + 1, j] + x * law[first + 2, j]))
+        integral = x * x * (law[first + 3, j] + x * (law[first + 4, j] + x * law[first + 5, j]))
+        dphi = law[first, j] + x * (law[first + 6, j] + x * law[first + 7, j])
+        return integral, phi, dphi
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _law_at(t, duration, law, j):  # pragma: no cover - compiled
+        """Joint j's (s, s', s'') at time t (s): :func:`time_law`, only the phase t is in
+        computed, with the reciprocals of the ramp durations (law: :func:`_genome_law`'s)."""
+        speed = law[2, j]
+        if t < law[0, j]:
+            integral, phi, dphi = _ramp_at(_clip(t * law[20, j], 0.0, 1.0), law, 4, j)
+            return law[22, j] * integral, speed * phi, speed * (dphi * law[20, j])
+        if t > duration - law[1, j]:
+            integral, phi, dphi = _ramp_at(_clip((duration - t) * law[21, j], 0.0, 1.0), law,
+                                           12, j)
+            return 1.0 - law[23, j] * integral, speed * phi, -(speed * (dphi * law[21, j]))
+        return speed * (t + law[3, j]), speed, 0.0
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _progress_at(t, duration, law, j):  # pragma: no cover - compiled
+        """s alone of :func:`_law_at`."""
+        if t < law[0, j]:
+            x = _clip(t * law[20, j], 0.0, 1.0)
+            return law[22, j] * (x * x * (law[7, j] + x * (law[8, j] + x * law[9, j])))
+        if t > duration - law[1, j]:
+            x = _clip((duration - t) * law[21, j], 0.0, 1.0)
+            return 1.0 - law[23, j] * (x * x * (law[15, j] + x * (law[16, j] + x * law[17, j])))
+        return law[2, j] * (t + law[3, j])
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _piece(x, knots):  # pragma: no cover - compiled
+        """numpy's searchsorted(knots, x, "right") - 1 clipped to the pieces 0..K of the K + 2
+        path knots (0, u_1..u_K, 1, equally spaced): a guess from the spacing, then corrected
+        (NaN: piece 0, as the search)."""
         last = knots.shape[0] - 2
+        guess = x * (last + 1)
         i = 0
+        if guess >= last:
+            i = last
+        elif guess > 0.0:
+            i = int(guess)
+        while i > 0 and knots[i] > x:
+            i -= 1
         while i < last and knots[i + 1] <= x:
             i += 1
-        h = knots[i + 1] - knots[i]
-        a = (knots[i + 1] - x) / h
-        b = 1.0 - a
-        y0 = values[p, i, j]
-        y1 = values[p, i + 1, j]
-        m0 = curvature[p, i, j]
-        m1 = curvature[p, i + 1, j]
-        value = a * y0 + b * y1 + (a**3 - a) * h**2 / 6 * m0 + (b**3 - b) * h**2 / 6 * m1
-        slope = (-1 / h * y0 + 1 / h * y1 + -(3 * a**2 - 1) * h / 6 * m0
-                 + (3 * b**2 - 1) * h / 6 * m1)
-        return value, slope, 0.0 * y0 + 0.0 * y1 + a * m0 + b * m1
+        return i
 
     @njit(inline="always", fastmath=False, error_model="numpy")
-    def _joint_at(t, duration, law, values, curvature, knots, p, j):  # pragma: no cover
+    def _path_at(x, knots, pieces, values, curvature, j):  # pragma: no cover - compiled
+        """Joint j's path spline and its first two derivatives at parameter x: the formula of
+        :func:`spline_eval` with each piece's constants (the plan's ``pieces``)."""
+        i = _piece(x, knots)
+        a = (pieces[3, i] - x) * pieces[0, i]
+        b = 1.0 - a
+        y0 = values[i, j]
+        y1 = values[i + 1, j]
+        m0 = curvature[i, j]
+        m1 = curvature[i + 1, j]
+        value = a * y0 + b * y1 + ((a * a * a - a) * m0 + (b * b * b - b) * m1) * pieces[1, i]
+        slope = (y1 - y0) * pieces[0, i] + ((3 * b * b - 1) * m1 - (3 * a * a - 1) * m0) \
+            * pieces[2, i]
+        return value, slope, a * m0 + b * m1
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _joint_at(t, duration, law, values, curvature, knots, pieces,
+                  j):  # pragma: no cover - compiled
         """Joint j's (q, qd, qdd) at time t: its path at its progress, as
         :meth:`ViaSpline.states`."""
-        s, ds, dds = _law_at(t, duration, law, p, j)
-        c, dc, ddc = _path_at(s, knots, values, curvature, p, j)
-        return c, dc * ds, ddc * ds**2 + dc * dds
+        s, ds, dds = _law_at(t, duration, law, j)
+        c, dc, ddc = _path_at(s, knots, pieces, values, curvature, j)
+        return c, dc * ds, ddc * ds * ds + dc * dds
 
     @njit(fastmath=False, error_model="numpy", cache=True)
     def _via_cuts(law, duration, knots, grid, fractions, crossing_grid,
-                  p):  # pragma: no cover - compiled
-        """Genome p's quadrature cuts, sorted: :meth:`ViaSpline.quadrature`'s breakpoints (the
-        equal pieces, the ramps' pieces, the via crossings of
-        :meth:`ViaSpline.knot_crossings`) by their operations."""
-        n_joints = law.shape[2]
+                  cuts):  # pragma: no cover - compiled
+        """One genome's quadrature cuts into cuts, sorted: :meth:`ViaSpline.quadrature`'s
+        breakpoints (the equal pieces, the ramps' pieces, the via crossings of
+        :meth:`ViaSpline.knot_crossings`: for each via, the first cell of the crossing grid
+        where s_j goes from <= u_k to > u_k, in one pass over the cells); law:
+        :func:`_genome_law`'s."""
+        n_joints = law.shape[1]
         n_via = knots.shape[0] - 2
         n_frac = fractions.shape[0]
-        cuts = np.empty(grid.shape[0] + 2 * n_joints * n_frac + n_via * n_joints)
         cuts[:grid.shape[0]] = grid
         at = grid.shape[0]
         for j in range(n_joints):
             for r in range(n_frac):
-                cuts[at] = law[p, 0, j] * fractions[r]
-                cuts[at + n_joints * n_frac] = duration - law[p, 1, j] * fractions[r]
+                cuts[at] = law[0, j] * fractions[r]
+                cuts[at + n_joints * n_frac] = duration - law[1, j] * fractions[r]
                 at += 1
         at += n_joints * n_frac
         step = crossing_grid[1] - crossing_grid[0]
-        progress = np.empty(crossing_grid.shape[0])
         for j in range(n_joints):
-            for g in range(crossing_grid.shape[0]):
-                progress[g] = _law_at(crossing_grid[g], duration, law, p, j)[0]
             for k in range(n_via):
-                crossing = 0.0   # where s_j never reaches u_k
-                for g in range(crossing_grid.shape[0] - 1):
-                    before = progress[g] - knots[k + 1]
-                    after = progress[g + 1] - knots[k + 1]
-                    if before <= 0 and after > 0:
-                        crossing = crossing_grid[g] + step * before / (before - after)
-                        break
-                cuts[at + k * n_joints + j] = crossing
+                cuts[at + k * n_joints + j] = -1.0   # not found yet (0: never reached)
+            before_progress = _progress_at(crossing_grid[0], duration, law, j)
+            for g in range(crossing_grid.shape[0] - 1):
+                after_progress = _progress_at(crossing_grid[g + 1], duration, law, j)
+                if after_progress > before_progress:   # the vias in [before, after) cross here
+                    k = _piece(before_progress, knots)   # the first via >= before: k or k - 1
+                    if k >= 1 and knots[k] >= before_progress:
+                        k -= 1
+                    while k < n_via and knots[k + 1] < after_progress:
+                        if cuts[at + k * n_joints + j] < 0:
+                            before = before_progress - knots[k + 1]
+                            after = after_progress - knots[k + 1]
+                            cuts[at + k * n_joints + j] = (crossing_grid[g]
+                                                           + step * before / (before - after))
+                        k += 1
+                before_progress = after_progress
+            for k in range(n_via):
+                if cuts[at + k * n_joints + j] < 0:
+                    cuts[at + k * n_joints + j] = 0.0
         for i in range(cuts.shape[0]):   # clipped, then sorted by insertion: a few dozen cuts,
             cut = _clip(cuts[i], 0.0, duration)   # and numba's np.sort costs seconds to compile
             at = i
@@ -729,59 +876,101 @@ if numba_available():
                 cuts[at] = cuts[at - 1]
                 at -= 1
             cuts[at] = cut
-        return cuts
 
     @njit(fastmath=False, error_model="numpy", cache=True)
-    def _via_states_walk(law, values, curvature, duration, knots, grid, fractions,
-                         crossing_grid, rule_nodes, rule_weights, p, times, weights, q, qd,
-                         qdd):  # pragma: no cover - compiled
-        """Genome p's nodes and weights (gauss_legendre's rule on its cuts, piece by piece) and
-        its states there, into row p of times, weights (P, S) and q, qd, qdd (P, S, J)."""
-        cuts = _via_cuts(law, duration, knots, grid, fractions, crossing_grid, p)
-        s = 0
+    def _via_walk(genomes, start, end, duration, curvature_map, knots, grid, fractions,
+                  crossing_grid, rule_nodes, rule_weights, pieces, mode, coefficients, links,
+                  payload_mass, payload_inertia, gravity, p, scratch, rows, nodes, work, peak,
+                  kept_weights, angle, speed, torque):  # pragma: no cover - compiled
+        """Genome p's work and peaks into row p of work, peak (P, J): its time laws and path
+        splines (into scratch, (TIME_LAW_ROWS + 2 (K + 2), J)), its cuts, nodes and weights
+        (into nodes (3, S + 1)), its states there (into the scratch rows,
+        ``closed_form_kernels.ROWS``, J, S), then the dynamics and the sums (``mode`` 0: the
+        closed form's ``_rows_work_peak``, 1: the RNE's, :data:`STATES_ONLY`: none); and where
+        kept_weights (P', S) and angle, speed, torque (P', S, J) have rows (P' = P), the nodes'
+        weights, q, qd and torques (qdd for STATES_ONLY) into row p of them."""
+        n_knots = knots.shape[0]
+        law = scratch[:TIME_LAW_ROWS]
+        values = scratch[TIME_LAW_ROWS:TIME_LAW_ROWS + n_knots]
+        curvature = scratch[TIME_LAW_ROWS + n_knots:]
+        _genome_law(genomes, p, (n_knots - 2) * start.shape[0], duration, law)
+        _genome_path(genomes, p, start, end, curvature_map, values, curvature)
+        n = start.shape[0]
+        cuts = nodes[2, :grid.shape[0] + (2 * fractions.shape[0] + n_knots - 2) * n]
+        _via_cuts(law, duration, knots, grid, fractions, crossing_grid, cuts)
+        m = 0
         for b in range(cuts.shape[0] - 1):
             left = cuts[b]
             half = 0.5 * (cuts[b + 1] - left)
             for r in range(rule_nodes.shape[0]):
-                t = left + half * (rule_nodes[r] + 1.0)
-                times[p, s] = t
-                weights[p, s] = half * rule_weights[r]
-                for j in range(q.shape[2]):
-                    q[p, s, j], qd[p, s, j], qdd[p, s, j] = _joint_at(
-                        t, duration, law, values, curvature, knots, p, j)
-                s += 1
+                nodes[0, m] = left + half * (rule_nodes[r] + 1.0)
+                nodes[1, m] = half * rule_weights[r]
+                m += 1
+        for j in range(n):
+            for s in range(m):
+                rows[0, j, s], rows[1, j, s], rows[2, j, s] = _joint_at(
+                    nodes[0, s], duration, law, values, curvature, knots, pieces, j)
+        if mode == 0:
+            sums = closed_rows_work_peak(rows, nodes[1], m, coefficients)
+            _store(sums, 1.0, p, work, peak)
+        elif mode == 1:
+            _store_sums(rne_rows_work_peak(rows, nodes[1], m, links, payload_mass,
+                                           payload_inertia, gravity), n, p, work, peak)
+        else:
+            for j in range(n):
+                for s in range(m):
+                    rows[5, j, s] = rows[2, j, s]
+        if angle.shape[0]:
+            _keep_nodes(rows, m, p, angle, speed, torque)
+            for s in range(m):
+                kept_weights[p, s] = nodes[1, s]
 
     @njit(inline="always", fastmath=False, error_model="numpy")
-    def _via_outputs(law, knots, grid, fractions, rule_nodes):  # pragma: no cover - compiled
-        """Empty (times, weights, q, qd, qdd) for the genomes of law (P, 8, J): S nodes each."""
-        n_traj, n_joints = law.shape[0], law.shape[2]
+    def _via_nodes(n_joints, knots, grid, fractions, rule_nodes):  # pragma: no cover - compiled
+        """(S, the nodes of every genome, and its cuts)."""
         n_cuts = grid.shape[0] + 2 * n_joints * fractions.shape[0] + (knots.shape[0] - 2) * n_joints
-        n_nodes = (n_cuts - 1) * rule_nodes.shape[0]
-        shape = (n_traj, n_nodes, n_joints)
-        return (np.empty((n_traj, n_nodes)), np.empty((n_traj, n_nodes)), np.empty(shape),
-                np.empty(shape), np.empty(shape))
+        return (n_cuts - 1) * rule_nodes.shape[0], n_cuts
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _via_scratch(n, m, n_cuts, n_knots):  # pragma: no cover - compiled
+        """Empty (scratch, rows, nodes) for :func:`_via_walk`."""
+        return (np.empty((TIME_LAW_ROWS + 2 * n_knots, n)), np.empty((ROWS, n, m)),
+                np.empty((3, max(m, n_cuts))))
 
     @njit(parallel=True, fastmath=False, error_model="numpy", cache=True)
-    def _via_states_parallel(law, values, curvature, duration, knots, grid, fractions,
-                             crossing_grid, rule_nodes,
-                             rule_weights):  # pragma: no cover - compiled
-        """(times, weights), each (P, S), and (q, qd, qdd), each (P, S, J), of via-spline
-        genomes: one a task."""
-        times, weights, q, qd, qdd = _via_outputs(law, knots, grid, fractions, rule_nodes)
-        for row in prange(law.shape[0]):
-            p = np.int64(row)  # prange's index is unsigned: one walker signature
-            _via_states_walk(law, values, curvature, duration, knots, grid, fractions,
-                             crossing_grid, rule_nodes, rule_weights, p, times, weights, q, qd,
-                             qdd)
-        return times, weights, q, qd, qdd
+    def _via_parallel(genomes, start, end, duration, curvature_map, knots, grid, fractions,
+                      crossing_grid, rule_nodes, rule_weights, pieces, mode, coefficients, links,
+                      payload_mass, payload_inertia, gravity, keep):  # pragma: no cover - compiled
+        """(work, peak), each (P, J), of via-spline genomes (P, D), and with ``keep`` the
+        nodes' weights (P, S) and q, qd, torques (P, S, J) ((0, ...) without): blocks of
+        genomes a task."""
+        n_traj, n = genomes.shape[0], start.shape[0]
+        m, n_cuts = _via_nodes(n, knots, grid, fractions, rule_nodes)
+        work, peak, angle, speed, torque = _outputs(n_traj, n, m, keep)
+        kept_weights = np.empty((angle.shape[0], m))
+        for block in prange((n_traj + BLOCK - 1) // BLOCK):
+            scratch, rows, nodes = _via_scratch(n, m, n_cuts, knots.shape[0])
+            first = np.int64(block) * BLOCK  # prange's index is unsigned: one walker signature
+            for p in range(first, min(first + BLOCK, n_traj)):
+                _via_walk(genomes, start, end, duration, curvature_map, knots, grid, fractions,
+                          crossing_grid, rule_nodes, rule_weights, pieces, mode, coefficients,
+                          links, payload_mass, payload_inertia, gravity, p, scratch, rows, nodes,
+                          work, peak, kept_weights, angle, speed, torque)
+        return work, peak, kept_weights, angle, speed, torque
 
     @njit(fastmath=False, error_model="numpy", cache=True)
-    def _via_states_serial(law, values, curvature, duration, knots, grid, fractions,
-                           crossing_grid, rule_nodes, rule_weights):  # pragma: no cover
-        """:func:`_via_states_parallel` on the calling thread only: fork safe."""
-        times, weights, q, qd, qdd = _via_outputs(law, knots, grid, fractions, rule_nodes)
-        for p in range(law.shape[0]):
-            _via_states_walk(law, values, curvature, duration, knots, grid, fractions,
-                             crossing_grid, rule_nodes, rule_weights, p, times, weights, q, qd,
-                             qdd)
-        return times, weights, q, qd, qdd
+    def _via_serial(genomes, start, end, duration, curvature_map, knots, grid, fractions,
+                    crossing_grid, rule_nodes, rule_weights, pieces, mode, coefficients, links,
+                    payload_mass, payload_inertia, gravity, keep):  # pragma: no cover - compiled
+        """:func:`_via_parallel` on the calling thread only: fork safe."""
+        n_traj, n = genomes.shape[0], start.shape[0]
+        m, n_cuts = _via_nodes(n, knots, grid, fractions, rule_nodes)
+        work, peak, angle, speed, torque = _outputs(n_traj, n, m, keep)
+        kept_weights = np.empty((angle.shape[0], m))
+        scratch, rows, nodes = _via_scratch(n, m, n_cuts, knots.shape[0])
+        for p in range(n_traj):
+            _via_walk(genomes, start, end, duration, curvature_map, knots, grid, fractions,
+                      crossing_grid, rule_nodes, rule_weights, pieces, mode, coefficients, links,
+                      payload_mass, payload_inertia, gravity, p, scratch, rows, nodes, work,
+                      peak, kept_weights, angle, speed, torque)
+        return work, peak, kept_weights, angle, speed, torque
