@@ -521,8 +521,8 @@ class ViaPlan:
         crossing_grid: (8 Q + 1,) in s, the grid :meth:`ViaSpline.knot_crossings` searches.
         rule_nodes, rule_weights: (order + 2,) each, :func:`search.dynamics.quadrature.
             reference_rule`.
-        pieces: (4, K + 1), each path piece i's 1 / h_i, h_i^2 / 6, h_i / 6 (h_i = u_{i+1} -
-            u_i) and u_{i+1}: the constants of the spline formula of :func:`spline_eval`.
+        pieces: (2, K + 1), each path piece i's 1 / h_i and h_i / 6 (h_i = u_{i+1} - u_i),
+            for its cubic in power form (:func:`_path_cubics`).
     """
 
     knots: np.ndarray
@@ -547,7 +547,7 @@ def via_plan(family: ViaSpline, task: Task) -> ViaPlan:
         np.arange(1, family.ramp_pieces + 1) / family.ramp_pieces,
         np.linspace(0.0, task.duration, 8 * family.quadrature_pieces + 1),
         *reference_rule(family.quadrature_order),
-        np.stack([1 / h, h**2 / 6, h / 6, knots[1:]]))))
+        np.stack([1 / h, h / 6]))))
 
 
 #: Rows of the time-law array (24, J) the via kernels compute for each genome
@@ -752,38 +752,50 @@ if numba_available():
                 curvature[k, j] = total
 
     @njit(inline="always", fastmath=False, error_model="numpy")
-    def _ramp_at(x, law, first, j):  # pragma: no cover - compiled
-        """:func:`_ramp` of one x: (integral, phi, phi'), the coefficients from rows first..
-        first + 7 of law (:data:`TIME_LAW_ROWS`)."""
-        phi = x * (law[first, j] + x * (law[first + 1, j] + x * law[first + 2, j]))
-        integral = x * x * (law[first + 3, j] + x * (law[first + 4, j] + x * law[first + 5, j]))
-        dphi = law[first, j] + x * (law[first + 6, j] + x * law[first + 7, j])
+    def _ramp_at(x, c1, c2, c3, c1_half, c2_third, c3_quarter, c2_twice,
+                 c3_thrice):  # pragma: no cover - compiled
+        """:func:`_ramp` of one x: (integral, phi, phi'), from the ramp's coefficients."""
+        phi = x * (c1 + x * (c2 + x * c3))
+        integral = x * x * (c1_half + x * (c2_third + x * c3_quarter))
+        dphi = c1 + x * (c2_twice + x * c3_thrice)
         return integral, phi, dphi
 
     @njit(inline="always", fastmath=False, error_model="numpy")
-    def _law_at(t, duration, law, j):  # pragma: no cover - compiled
-        """Joint j's (s, s', s'') at time t (s): :func:`time_law`, only the phase t is in
-        computed, with the reciprocals of the ramp durations (law: :func:`_genome_law`'s)."""
-        speed = law[2, j]
-        if t < law[0, j]:
-            integral, phi, dphi = _ramp_at(_clip(t * law[20, j], 0.0, 1.0), law, 4, j)
-            return law[22, j] * integral, speed * phi, speed * (dphi * law[20, j])
-        if t > duration - law[1, j]:
-            integral, phi, dphi = _ramp_at(_clip((duration - t) * law[21, j], 0.0, 1.0), law,
-                                           12, j)
-            return 1.0 - law[23, j] * integral, speed * phi, -(speed * (dphi * law[21, j]))
-        return speed * (t + law[3, j]), speed, 0.0
+    def _joint_law(law, j):  # pragma: no cover - compiled
+        """Joint j's column of law (:data:`TIME_LAW_ROWS`) as a tuple: scalars in the loops."""
+        return (law[0, j], law[1, j], law[2, j], law[3, j], law[4, j], law[5, j], law[6, j],
+                law[7, j], law[8, j], law[9, j], law[10, j], law[11, j], law[12, j], law[13, j],
+                law[14, j], law[15, j], law[16, j], law[17, j], law[18, j], law[19, j],
+                law[20, j], law[21, j], law[22, j], law[23, j])
 
     @njit(inline="always", fastmath=False, error_model="numpy")
-    def _progress_at(t, duration, law, j):  # pragma: no cover - compiled
+    def _law_at(t, duration, joint):  # pragma: no cover - compiled
+        """A joint's (s, s', s'') at time t (s): :func:`time_law`, only the phase t is in
+        computed, with the reciprocals of the ramp durations (joint: :func:`_joint_law`'s)."""
+        (a, d, speed, offset, a1, a2, a3, a4, a5, a6, a7, a8, b1, b2, b3, b4, b5, b6, b7, b8,
+         inverse_a, inverse_d, speed_a, speed_d) = joint
+        if t < a:
+            integral, phi, dphi = _ramp_at(_clip(t * inverse_a, 0.0, 1.0), a1, a2, a3, a4, a5,
+                                           a6, a7, a8)
+            return speed_a * integral, speed * phi, speed * (dphi * inverse_a)
+        if t > duration - d:
+            integral, phi, dphi = _ramp_at(_clip((duration - t) * inverse_d, 0.0, 1.0), b1, b2,
+                                           b3, b4, b5, b6, b7, b8)
+            return 1.0 - speed_d * integral, speed * phi, -(speed * (dphi * inverse_d))
+        return speed * (t + offset), speed, 0.0
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _progress_at(t, duration, joint):  # pragma: no cover - compiled
         """s alone of :func:`_law_at`."""
-        if t < law[0, j]:
-            x = _clip(t * law[20, j], 0.0, 1.0)
-            return law[22, j] * (x * x * (law[7, j] + x * (law[8, j] + x * law[9, j])))
-        if t > duration - law[1, j]:
-            x = _clip((duration - t) * law[21, j], 0.0, 1.0)
-            return 1.0 - law[23, j] * (x * x * (law[15, j] + x * (law[16, j] + x * law[17, j])))
-        return law[2, j] * (t + law[3, j])
+        (a, d, speed, offset, _, _, _, a4, a5, a6, _, _, _, _, _, b4, b5, b6, _, _,
+         inverse_a, inverse_d, speed_a, speed_d) = joint
+        if t < a:
+            x = _clip(t * inverse_a, 0.0, 1.0)
+            return speed_a * (x * x * (a4 + x * (a5 + x * a6)))
+        if t > duration - d:
+            x = _clip((duration - t) * inverse_d, 0.0, 1.0)
+            return 1.0 - speed_d * (x * x * (b4 + x * (b5 + x * b6)))
+        return speed * (t + offset)
 
     @njit(inline="always", fastmath=False, error_model="numpy")
     def _piece(x, knots):  # pragma: no cover - compiled
@@ -804,28 +816,39 @@ if numba_available():
         return i
 
     @njit(inline="always", fastmath=False, error_model="numpy")
-    def _path_at(x, knots, pieces, values, curvature, j):  # pragma: no cover - compiled
-        """Joint j's path spline and its first two derivatives at parameter x: the formula of
-        :func:`spline_eval` with each piece's constants (the plan's ``pieces``)."""
-        i = _piece(x, knots)
-        a = (pieces[3, i] - x) * pieces[0, i]
-        b = 1.0 - a
-        y0 = values[i, j]
-        y1 = values[i + 1, j]
-        m0 = curvature[i, j]
-        m1 = curvature[i + 1, j]
-        value = a * y0 + b * y1 + ((a * a * a - a) * m0 + (b * b * b - b) * m1) * pieces[1, i]
-        slope = (y1 - y0) * pieces[0, i] + ((3 * b * b - 1) * m1 - (3 * a * a - 1) * m0) \
-            * pieces[2, i]
-        return value, slope, a * m0 + b * m1
+    def _path_cubics(values, curvature, pieces, cubics):  # pragma: no cover - compiled
+        """Each joint's path spline piece by piece in power form, into cubics (J, K + 1, 4):
+        c(x) = c0 + c1 tau + c2 tau^2 + c3 tau^3, tau = x - u_i on piece i, from the knot
+        values and curvatures (K + 2, J) (the cubic of :func:`spline_eval`'s formula)."""
+        for j in range(cubics.shape[0]):
+            for i in range(cubics.shape[1]):
+                y0 = values[i, j]
+                m0 = curvature[i, j]
+                m1 = curvature[i + 1, j]
+                cubics[j, i, 0] = y0
+                cubics[j, i, 1] = (values[i + 1, j] - y0) * pieces[0, i] \
+                    - (2.0 * m0 + m1) * pieces[1, i]
+                cubics[j, i, 2] = 0.5 * m0
+                cubics[j, i, 3] = (m1 - m0) * pieces[0, i] / 6.0
 
     @njit(inline="always", fastmath=False, error_model="numpy")
-    def _joint_at(t, duration, law, values, curvature, knots, pieces,
-                  j):  # pragma: no cover - compiled
+    def _path_at(x, knots, cubics, j):  # pragma: no cover - compiled
+        """Joint j's path spline and its first two derivatives at parameter x, from its
+        :func:`_path_cubics` (the piece: numpy's searchsorted, right side, clipped)."""
+        i = _piece(x, knots)
+        tau = x - knots[i]
+        c1 = cubics[j, i, 1]
+        c2 = cubics[j, i, 2]
+        c3 = cubics[j, i, 3]
+        return (cubics[j, i, 0] + tau * (c1 + tau * (c2 + tau * c3)),
+                c1 + tau * (2.0 * c2 + tau * (3.0 * c3)), 2.0 * c2 + tau * (6.0 * c3))
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
+    def _joint_at(t, duration, joint, knots, cubics, j):  # pragma: no cover - compiled
         """Joint j's (q, qd, qdd) at time t: its path at its progress, as
-        :meth:`ViaSpline.states`."""
-        s, ds, dds = _law_at(t, duration, law, j)
-        c, dc, ddc = _path_at(s, knots, pieces, values, curvature, j)
+        :meth:`ViaSpline.states` (joint: its :func:`_joint_law`)."""
+        s, ds, dds = _law_at(t, duration, joint)
+        c, dc, ddc = _path_at(s, knots, cubics, j)
         return c, dc * ds, ddc * ds * ds + dc * dds
 
     @njit(fastmath=False, error_model="numpy", cache=True)
@@ -851,9 +874,10 @@ if numba_available():
         for j in range(n_joints):
             for k in range(n_via):
                 cuts[at + k * n_joints + j] = -1.0   # not found yet (0: never reached)
-            before_progress = _progress_at(crossing_grid[0], duration, law, j)
+            joint = _joint_law(law, j)
+            before_progress = _progress_at(crossing_grid[0], duration, joint)
             for g in range(crossing_grid.shape[0] - 1):
-                after_progress = _progress_at(crossing_grid[g + 1], duration, law, j)
+                after_progress = _progress_at(crossing_grid[g + 1], duration, joint)
                 if after_progress > before_progress:   # the vias in [before, after) cross here
                     k = _piece(before_progress, knots)   # the first via >= before: k or k - 1
                     if k >= 1 and knots[k] >= before_progress:
@@ -880,10 +904,11 @@ if numba_available():
     @njit(fastmath=False, error_model="numpy", cache=True)
     def _via_walk(genomes, start, end, duration, curvature_map, knots, grid, fractions,
                   crossing_grid, rule_nodes, rule_weights, pieces, mode, coefficients, links,
-                  payload_mass, payload_inertia, gravity, p, scratch, rows, nodes, work, peak,
-                  kept_weights, angle, speed, torque):  # pragma: no cover - compiled
+                  payload_mass, payload_inertia, gravity, p, scratch, cubics, rows, nodes, work,
+                  peak, kept_weights, angle, speed, torque):  # pragma: no cover - compiled
         """Genome p's work and peaks into row p of work, peak (P, J): its time laws and path
-        splines (into scratch, (TIME_LAW_ROWS + 2 (K + 2), J)), its cuts, nodes and weights
+        splines (into scratch, (TIME_LAW_ROWS + 2 (K + 2), J), and cubics, (J, K + 1, 4), see
+        :func:`_path_cubics`), its cuts, nodes and weights
         (into nodes (3, S + 1)), its states there (into the scratch rows,
         ``closed_form_kernels.ROWS``, J, S), then the dynamics and the sums (``mode`` 0: the
         closed form's ``_rows_work_peak``, 1: the RNE's, :data:`STATES_ONLY`: none); and where
@@ -895,6 +920,7 @@ if numba_available():
         curvature = scratch[TIME_LAW_ROWS + n_knots:]
         _genome_law(genomes, p, (n_knots - 2) * start.shape[0], duration, law)
         _genome_path(genomes, p, start, end, curvature_map, values, curvature)
+        _path_cubics(values, curvature, pieces, cubics)
         n = start.shape[0]
         cuts = nodes[2, :grid.shape[0] + (2 * fractions.shape[0] + n_knots - 2) * n]
         _via_cuts(law, duration, knots, grid, fractions, crossing_grid, cuts)
@@ -907,9 +933,10 @@ if numba_available():
                 nodes[1, m] = half * rule_weights[r]
                 m += 1
         for j in range(n):
+            joint = _joint_law(law, j)
             for s in range(m):
                 rows[0, j, s], rows[1, j, s], rows[2, j, s] = _joint_at(
-                    nodes[0, s], duration, law, values, curvature, knots, pieces, j)
+                    nodes[0, s], duration, joint, knots, cubics, j)
         if mode == 0:
             sums = closed_rows_work_peak(rows, nodes[1], m, coefficients)
             _store(sums, 1.0, p, work, peak)
@@ -933,9 +960,9 @@ if numba_available():
 
     @njit(inline="always", fastmath=False, error_model="numpy")
     def _via_scratch(n, m, n_cuts, n_knots):  # pragma: no cover - compiled
-        """Empty (scratch, rows, nodes) for :func:`_via_walk`."""
-        return (np.empty((TIME_LAW_ROWS + 2 * n_knots, n)), np.empty((ROWS, n, m)),
-                np.empty((3, max(m, n_cuts))))
+        """Empty (scratch, cubics, rows, nodes) for :func:`_via_walk`."""
+        return (np.empty((TIME_LAW_ROWS + 2 * n_knots, n)), np.empty((n, n_knots - 1, 4)),
+                np.empty((ROWS, n, m)), np.empty((3, max(m, n_cuts))))
 
     @njit(parallel=True, fastmath=False, error_model="numpy", cache=True)
     def _via_parallel(genomes, start, end, duration, curvature_map, knots, grid, fractions,
@@ -949,13 +976,13 @@ if numba_available():
         work, peak, angle, speed, torque = _outputs(n_traj, n, m, keep)
         kept_weights = np.empty((angle.shape[0], m))
         for block in prange((n_traj + BLOCK - 1) // BLOCK):
-            scratch, rows, nodes = _via_scratch(n, m, n_cuts, knots.shape[0])
+            scratch, cubics, rows, nodes = _via_scratch(n, m, n_cuts, knots.shape[0])
             first = np.int64(block) * BLOCK  # prange's index is unsigned: one walker signature
             for p in range(first, min(first + BLOCK, n_traj)):
                 _via_walk(genomes, start, end, duration, curvature_map, knots, grid, fractions,
                           crossing_grid, rule_nodes, rule_weights, pieces, mode, coefficients,
-                          links, payload_mass, payload_inertia, gravity, p, scratch, rows, nodes,
-                          work, peak, kept_weights, angle, speed, torque)
+                          links, payload_mass, payload_inertia, gravity, p, scratch, cubics, rows,
+                          nodes, work, peak, kept_weights, angle, speed, torque)
         return work, peak, kept_weights, angle, speed, torque
 
     @njit(fastmath=False, error_model="numpy", cache=True)
@@ -967,10 +994,10 @@ if numba_available():
         m, n_cuts = _via_nodes(n, knots, grid, fractions, rule_nodes)
         work, peak, angle, speed, torque = _outputs(n_traj, n, m, keep)
         kept_weights = np.empty((angle.shape[0], m))
-        scratch, rows, nodes = _via_scratch(n, m, n_cuts, knots.shape[0])
+        scratch, cubics, rows, nodes = _via_scratch(n, m, n_cuts, knots.shape[0])
         for p in range(n_traj):
             _via_walk(genomes, start, end, duration, curvature_map, knots, grid, fractions,
                       crossing_grid, rule_nodes, rule_weights, pieces, mode, coefficients, links,
-                      payload_mass, payload_inertia, gravity, p, scratch, rows, nodes, work,
-                      peak, kept_weights, angle, speed, torque)
+                      payload_mass, payload_inertia, gravity, p, scratch, cubics, rows, nodes,
+                      work, peak, kept_weights, angle, speed, torque)
         return work, peak, kept_weights, angle, speed, torque
