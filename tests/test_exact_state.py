@@ -229,3 +229,74 @@ def test_benchmark_times_the_exact_state_path():
     table = bench.format_table(result)
     assert "Exact states: the dense family" in table and "general arm (RNE" in table
     assert "Exact states on the same arms" in table and "via-spline family" in table
+
+
+def test_vector_lane_sines_and_cosines_are_within_an_ulp_of_libm():
+    """The branch-free sin/cos the exact-state kernels run on vector lanes: 1 ulp of libm on
+    small, medium and large angles, and at multiples of pi/4 (where the value is tiny, within
+    1e-26 |x| of it: one reduction step), and libm's own beyond its range, for inf and NaN."""
+    rng = np.random.default_rng(7)
+    x = np.concatenate([rng.uniform(-10, 10, 20000), rng.uniform(-9e4, 9e4, 5000),
+                        rng.normal(0, 1e-6, 1000), np.arange(-64, 65) * np.pi / 4,
+                        [0.0, -0.0, 5e-324, 1e5, -3e7, 1e300, np.inf, -np.inf, np.nan]])
+    sines, cosines = np.empty_like(x), np.empty_like(x)
+    closed_form_kernels._sincos_rows(x, sines, cosines, x.size)
+    with np.errstate(invalid="ignore"):
+        for got, expected in ((sines, np.sin(x)), (cosines, np.cos(x))):
+            finite = np.isfinite(expected)
+            np.testing.assert_array_equal(np.isnan(got), ~finite)
+            error = np.abs(got - expected)[finite]
+            ulps = error / np.spacing(np.abs(expected[finite]))
+            assert np.all((ulps <= 1.0) | (error <= 1e-26 * np.abs(x[finite])))
+            assert np.mean(ulps <= 1.0) > 0.998
+
+
+@pytest.mark.parametrize("case", ["paper", "four_links_payload", "paper_gravity"])
+@pytest.mark.parametrize("family", [DenseSpline(), ViaSpline()], ids=["dense", "spline"])
+def test_node_values_of_the_compiled_pass_are_numpys(case, family, monkeypatch):
+    """Problem.node_values from the families' one compiled pass: the nodes, weights, angles,
+    speeds, torques and powers of numpy's path (quadrature, states, inverse.torques); and
+    evaluate_with_nodes: evaluate's objectives bit for bit, its work the nodes' weighted
+    |power| summed."""
+    from search.problem import problem as problem_module
+    from search.problem.problem import Problem
+    arm, task = CASES[case]
+    problem = Problem(robot=arm, task=task, family=family, torque_limit=(0.01,) * arm.n_joints)
+    genomes = random_genomes(family, task, 5, seed=6)
+    compiled = problem.node_values(genomes)
+    both = problem.evaluate_with_nodes(genomes)
+    alone = problem.evaluate(genomes)
+    np.testing.assert_array_equal(both.evaluation.work, alone.evaluation.work)
+    np.testing.assert_array_equal(both.evaluation.peak_torque, alone.evaluation.peak_torque)
+    np.testing.assert_array_equal(both.violation, alone.violation)
+    for name in ("power", "torque", "angle", "speed", "weights"):
+        np.testing.assert_array_equal(getattr(both.nodes, name), getattr(compiled, name))
+    np.testing.assert_allclose((np.abs(compiled.power) * compiled.weights[..., None]).sum(1),
+                               alone.evaluation.work, rtol=1e-14)
+    np.testing.assert_array_equal(np.abs(compiled.torque).max(axis=1),
+                                  alone.evaluation.peak_torque)
+    monkeypatch.setattr(problem_module, "numba_available", lambda: False)
+    reference = problem.node_values(genomes)
+    for name in ("power", "torque", "angle", "speed"):
+        got, expected = getattr(compiled, name), getattr(reference, name)
+        scale = np.abs(expected).max(axis=1, keepdims=True)   # values that cross zero
+        assert np.all(np.abs(got - expected) <= RTOL * scale), name
+    np.testing.assert_allclose(compiled.weights, reference.weights, rtol=RTOL, atol=0)
+    np.testing.assert_array_equal(compiled.torque_limits, reference.torque_limits)
+
+
+def test_problem_evaluate_hands_its_threads_to_the_family(monkeypatch):
+    from search.problem.problem import Problem
+    arm, task = CASES["paper"]
+    family = DenseSpline()
+    seen = []
+    evaluate = DenseSpline.evaluate
+
+    def spy(self, genomes, task, robot, threads=None):
+        seen.append(threads)
+        return evaluate(self, genomes, task, robot, threads=threads)
+    monkeypatch.setattr(DenseSpline, "evaluate", spy)
+    genomes = random_genomes(family, task, 2)
+    Problem(robot=arm, task=task, family=family, threads=1).evaluate(genomes)
+    Problem(robot=arm, task=task, family=family).evaluate(genomes)
+    assert seen == [1, None]

@@ -182,8 +182,9 @@ if numba is not None:
         """(sin x, cos x) of |x| < ``_LANES_LIMIT`` rad without a branch, so that a loop of them
         runs on the CPU's vector lanes (:func:`_sincos_rows`): :func:`_sincos`'s polynomials
         after the first Cody-Waite step only (its error there, below |x| 1e-26 rad, is far
-        under an ulp of any torque), the quadrant by selects. Within 1 ulp of libm (the tests
-        check it); garbage for larger, infinite or NaN x, which :func:`_sincos_rows` redoes."""
+        under an ulp of any torque), the quadrant by selects. Within 1 ulp of libm, or of
+        1e-26 |x| where the value is that small (near multiples of pi/2; the tests check both);
+        garbage for larger, infinite or NaN x, which :func:`_sincos_rows` redoes."""
         fn = (x * _INVPIO2 + _TO_INT) - _TO_INT
         r = x - fn * _PIO2_1
         w = fn * _PIO2_1T

@@ -20,6 +20,7 @@ apply Deb's rules to the pair (``search.algorithms.constraints``). The constrain
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -31,8 +32,9 @@ from search.trajectories.protocol import (Family, KnotFamily, family_bounds, ini
 from search.dynamics.closed_form_kernels import evaluate_knots, numba_available
 from search.dynamics.measures import DEFAULT_OBJECTIVES, OBJECTIVES, Measures, weighted_measures
 from search.dynamics.arm import Arm
-from search.trajectories.dense import DenseSpline
-from search.trajectories.spline import evaluate_on_grid
+from search.dynamics.spatial import SpatialArm
+from search.trajectories.dense import DenseSpline, dense_node_values, dense_plan
+from search.trajectories.spline import ViaSpline, evaluate_on_grid, via_node_values
 from search.dynamics.quadrature import CHUNK_SAMPLES as STATE_CHUNK_SAMPLES, trapezoid_weights
 from search.dynamics.task import Task
 
@@ -282,8 +284,16 @@ class Problem:
                 "power": torque * qd}
 
     def node_values(self, genomes: np.ndarray) -> NodeValues:
-        """The objectives' integrands at their nodes for genomes (P, D) (:class:`NodeValues`)."""
+        """The objectives' integrands at their nodes for genomes (P, D) (:class:`NodeValues`).
+
+        The dense and via-spline families on a planar arm, with numba: from their compiled
+        pass (:meth:`_compiled_nodes`, the evaluation's own torques); otherwise the family's
+        quadrature and states in numpy, then :func:`search.dynamics.inverse.torques` (the same
+        values to rounding)."""
         genomes = np.atleast_2d(np.asarray(genomes, dtype=float))
+        compiled = self._compiled_nodes(genomes)
+        if compiled is not None:
+            return compiled[1]
         with np.errstate(all="ignore"):
             if self.analytic:
                 times, weights = self.family.quadrature(genomes, self.task)
@@ -296,12 +306,54 @@ class Problem:
                 power, torque, angle = history["power"], history["torque"], history["q"]
                 speed = history["qd"]
                 weights = np.full(angle.shape[:2], self.task.dt)
+        return self._node_values(power, torque, angle, speed, weights)
+
+    def _node_values(self, power: np.ndarray, torque: np.ndarray, angle: np.ndarray,
+                     speed: np.ndarray, weights: np.ndarray) -> NodeValues:
+        """:class:`NodeValues` of these integrands, with the problem's limits."""
         joint_limits = self.robot.joint_limits
         return NodeValues(power=power, torque=torque, angle=angle, weights=weights,
                           torque_limits=self.torque_limits,
                           joint_limits=None if joint_limits is None else
                           np.array(joint_limits, dtype=float),
                           speed=speed, speed_limits=self.velocity_limits)
+
+    def _compiled_nodes(self, genomes: np.ndarray) -> tuple[Evaluation, NodeValues] | None:
+        """Work, peaks and node values of genomes (P, D) from one compiled pass of the dense or
+        via-spline family (:func:`search.trajectories.dense.dense_node_values`,
+        :func:`search.trajectories.spline.via_node_values`): the same work and peaks as the
+        family's ``evaluate``, bit for bit, and its torques at its nodes. None where there is
+        no such pass: without numba, on a spatial arm, for another family, or for objectives
+        that need every measure."""
+        if (self.needs_measures or not numba_available() or isinstance(self.robot, SpatialArm)
+                or not isinstance(self.family, (DenseSpline, ViaSpline))):
+            return None
+        if isinstance(self.family, DenseSpline):
+            result, angle, speed, torque = dense_node_values(
+                self.family, genomes, self.task, self.robot, threads=self.threads)
+            weights = np.broadcast_to(dense_plan(self.family, self.task).weights,
+                                      angle.shape[:2])
+        else:
+            result, weights, angle, speed, torque = via_node_values(
+                self.family, genomes, self.task, self.robot, threads=self.threads)
+        with np.errstate(all="ignore"):
+            power = torque * speed
+        return result, self._node_values(power, torque, angle, speed, weights)
+
+    def evaluate_with_nodes(self, genomes: np.ndarray) -> Objectives:
+        """:meth:`evaluate` with the node values (``nodes``, :meth:`node_values`) of the same
+        genomes: from one compiled pass where the family has one (:meth:`_compiled_nodes`: the
+        objectives and the nodes' torques computed once), else by the two calls."""
+        genomes = np.atleast_2d(np.asarray(genomes, dtype=float))
+        compiled = self._compiled_nodes(genomes)
+        if compiled is None:
+            return dataclasses.replace(self.evaluate(genomes), nodes=self.node_values(genomes))
+        result, nodes = compiled
+        joint_excess = None
+        if self._samples_checked:
+            with np.errstate(all="ignore"):
+                joint_excess = self._joint_excess_of(genomes, self.task)
+        return dataclasses.replace(self._objectives(result, None, joint_excess), nodes=nodes)
 
     def evaluate(self, genomes: np.ndarray, refine: int = 1) -> Objectives:
         """Objectives of a whole generation in one vectorized call.
@@ -335,7 +387,8 @@ class Problem:
                     every = self._analytic_measures(genomes, refine)
                     result = every.evaluation()
                 elif refine == 1:
-                    result = self.family.evaluate(genomes, self.task, self.robot)
+                    result = self.family.evaluate(genomes, self.task, self.robot,
+                                                  threads=self.threads)
                 else:
                     result = evaluate_on_grid(self.family, genomes, self.task, self.robot,
                                               factor=refine)
@@ -351,6 +404,12 @@ class Problem:
                                         self.robot, threads=self.threads)
             else:
                 result, every, joint_excess = self._generated(genomes, task)
+        return self._objectives(result, every, joint_excess)
+
+    def _objectives(self, result: Evaluation, every: Measures | None,
+                    joint_excess: np.ndarray | None) -> Objectives:
+        """The :class:`Objectives` of an evaluation: its violation from the torque limits, the
+        joint-limit excess (None: none checked) and non-finite results."""
         violation = np.where(result.feasible, 0.0, np.inf)
         limits = self.torque_limits
         if limits is not None:

@@ -208,10 +208,9 @@ def evaluate_for(algorithm: Algorithm, problem: Problem, genomes: np.ndarray
     call, with the node values for an algorithm that ``needs_nodes``; None when P is 0."""
     if not genomes.shape[0]:
         return None
-    objectives = problem.evaluate(genomes)
-    if algorithm.needs_nodes:
-        objectives = dataclasses.replace(objectives, nodes=problem.node_values(genomes))
-    return objectives
+    if algorithm.needs_nodes:   # one pass for both where the family has one
+        return problem.evaluate_with_nodes(genomes)
+    return problem.evaluate(genomes)
 
 
 def one_generation(algorithm: Algorithm, problem: Problem, archive: Archive) -> None:
