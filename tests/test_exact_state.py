@@ -223,12 +223,16 @@ def test_benchmark_times_the_exact_state_path():
     assert row["dense_max_rel_diff"] < RTOL and row["dense_rne_max_rel_diff"] < RTOL
     assert row["via_samples"] == 3 * 464 and row["via_max_rel_diff"] < RTOL
     assert row["via_1_samples_per_s"] == pytest.approx(3 * 464 / row["via_1_s"])
+    assert row["via_rne_max_rel_diff"] < RTOL
+    assert row["via_rne_1_over_fused_1"] == pytest.approx(
+        row["via_rne_1_samples_per_s"] / row["fused_1_samples_per_s"])
     (rne_row, *_) = result["rne"]["rows"]
     assert rne_row["J"] == 2 and rne_row["dense_max_rel_diff"] < RTOL
     assert rne_row["dense_samples_per_s"] == pytest.approx(600 / rne_row["dense_s"])
     table = bench.format_table(result)
     assert "Exact states: the dense family" in table and "general arm (RNE" in table
     assert "Exact states on the same arms" in table and "via-spline family" in table
+    assert "via-spline family on the general arm" in table
 
 
 def test_vector_lane_sines_and_cosines_are_within_an_ulp_of_libm():

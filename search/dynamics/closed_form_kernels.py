@@ -42,9 +42,12 @@ last-bit differences of q by dt^2), with no (P, N + 1, 3) array. In the generato
 
 Exact states (:func:`evaluate_states_fused`): the analytic families give q, qd and qdd at their
 quadrature nodes, with weights; the kernel takes them and returns the weighted work and the peaks,
-by the same torques (:func:`_torques`), one trajectory per thread. The dense family's kernel
-(:mod:`search.trajectories.dense`) generates its states node by node and shares this body
-(:func:`_accumulate_node`).
+by the same torques (:func:`_torques`), one trajectory per thread. The families' own kernels
+(:mod:`search.trajectories.dense`, :mod:`search.trajectories.spline`) write each genome's states
+to scratch rows (:data:`ROWS`) and hand them to :func:`_rows_work_peak`, which takes the sines
+and cosines of all the nodes first, in a loop the compiler puts on the CPU's vector lanes
+(:func:`_sincos_lanes`, branch-free: about 6 times the throughput of :func:`_sincos` there), then
+the torques (:func:`_torques_of`) and the sums node by node.
 
 The arm's constant coefficients are folded once, outside the kernel (:func:`robot_coefficients`).
 

@@ -31,9 +31,12 @@ How it is written, and why:
   five link arrays handed to :func:`_torques` instead of the tuple, the walker ran 2-4 times
   slower (measured; the arrays' reference counting at every sample, presumably).
 
-The recursion of one sample is :func:`_torques`, shared by the walker on sampled angles
-(:func:`_walk`), the one on exact states at quadrature nodes (:func:`evaluate_states_rne_fused`)
-and the dense family's kernel (:mod:`search.trajectories.dense`).
+The recursion of one sample is :func:`_torques` (the sines and cosines, then
+:func:`_torques_of`), shared by the walker on sampled angles (:func:`_walk`) and the one on exact
+states at quadrature nodes (:func:`evaluate_states_rne_fused`); the analytic families' kernels
+(:mod:`search.trajectories.dense`, :mod:`search.trajectories.spline`) call
+:func:`_rows_work_peak`, which takes the sines and cosines of all of a genome's nodes on vector
+lanes first (``closed_form_kernels._sincos_rows``), then :func:`_torques_of` node by node.
 
 A :class:`search.dynamics.spatial.SpatialArm` handed to :func:`measures_fused`,
 :func:`evaluate_rne_fused` or :func:`evaluate_states_rne_fused` goes to

@@ -33,7 +33,7 @@ nodes, then :func:`search.dynamics.quadrature.evaluate_states_numpy`, by chunks)
 quadrature nodes, zero-weight end nodes included: P x S (S = 200 by default, whatever the
 benchmark's N + 1); its samples/s are compared with the fused kernel's on one thread. The
 via-spline family (:class:`search.trajectories.spline.ViaSpline`) likewise, on the paper's arm
-(S = 464 by default for 3 joints).
+and on the general arm (S = 464 by default for 3 joints).
 
 Recursive Newton-Euler (:func:`search.runs.bench_rne.benchmark_rne`): the fused RNE kernel of any
 arm for J = 2, 3 and 6 links on one and two threads, and on the paper's arm against the
@@ -233,8 +233,9 @@ def run_benchmark(sizes: tuple[int, ...] = (20, 200, 1000), samples: int = 2001,
         ``dense_all_over_fused_1``, ``dense_rne_1_over_fused_1``, the time ratios
         ``dense_1_over_numpy`` and ``dense_all_over_1``, and ``dense_max_rel_diff`` and
         ``dense_rne_max_rel_diff`` from the numpy path; the same for the via-spline family:
-        ``via_samples``, ``via_numpy``, ``via_1``, ``via_all``, ``via_1_over_fused_1``,
-        ``via_1_over_numpy``, ``via_max_rel_diff``), ``ga`` (see :func:`run_ga_benchmark`;
+        ``via_samples``, ``via_numpy``, ``via_1``, ``via_all``, ``via_rne_1`` (the general
+        arm), ``via_1_over_fused_1``, ``via_rne_1_over_fused_1``, ``via_1_over_numpy``,
+        ``via_max_rel_diff``, ``via_rne_max_rel_diff``), ``ga`` (see :func:`run_ga_benchmark`;
         empty when ``ga`` is False), ``rne`` (see :func:`benchmark_rne`; None without numba or
         ``rne_joints``), ``spatial`` (see :func:`search.runs.bench_spatial.benchmark_spatial`;
         None when ``spatial`` is False), and ``extra_timings``, an empty dict of name -> seconds for timings
@@ -312,7 +313,8 @@ def _time_evaluators(n_traj: int, samples: int, repeats: int, seed: int, arm: Ar
             "dense_rne_all_s": lambda: family.evaluate(genomes, dense_task, general,
                                                        threads=threads),
             "via_1_s": lambda: via.evaluate(via_genomes, dense_task, arm, threads=1),
-            "via_all_s": lambda: via.evaluate(via_genomes, dense_task, arm, threads=threads)},
+            "via_all_s": lambda: via.evaluate(via_genomes, dense_task, arm, threads=threads),
+            "via_rne_1_s": lambda: via.evaluate(via_genomes, dense_task, general, threads=1)},
             repeats))
         row["generate_fused_1_s"] = row["generate_s"] + row["fused_1_s"]
         reference = evaluate_numpy(q, task.dt, arm)
@@ -329,13 +331,15 @@ def _time_evaluators(n_traj: int, samples: int, repeats: int, seed: int, arm: Ar
                                                                  general)
         row["via_max_rel_diff"] = exact_state_max_rel_diff(
             via, via_genomes[:DENSE_CHECK_GENOMES], dense_task, arm)
+        row["via_rne_max_rel_diff"] = exact_state_max_rel_diff(
+            via, via_genomes[:DENSE_CHECK_GENOMES], dense_task, general)
     for name in ("numpy", "fused_1", "fused_all", "generate_fused_1", "knots_1", "knots_all"):
         if f"{name}_s" in row:
             row[f"{name}_samples_per_s"] = count / row[f"{name}_s"]
     for name in ("dense_numpy", "dense_1", "dense_all", "dense_rne_1", "dense_rne_all"):
         if f"{name}_s" in row:
             row[f"{name}_samples_per_s"] = row["dense_samples"] / row[f"{name}_s"]
-    for name in ("via_numpy", "via_1", "via_all"):
+    for name in ("via_numpy", "via_1", "via_all", "via_rne_1"):
         if f"{name}_s" in row:
             row[f"{name}_samples_per_s"] = row["via_samples"] / row[f"{name}_s"]
     if have_numba:
@@ -351,6 +355,7 @@ def _time_evaluators(n_traj: int, samples: int, repeats: int, seed: int, arm: Ar
         row["dense_1_over_numpy"] = row["dense_numpy_s"] / row["dense_1_s"]
         row["dense_all_over_1"] = row["dense_1_s"] / row["dense_all_s"]
         row["via_1_over_fused_1"] = row["via_1_samples_per_s"] / fused_rate
+        row["via_rne_1_over_fused_1"] = row["via_rne_1_samples_per_s"] / fused_rate
         row["via_1_over_numpy"] = row["via_numpy_s"] / row["via_1_s"]
     return row
 
@@ -570,6 +575,15 @@ def format_table(result: dict) -> str:
                 f"{row['via_1_over_fused_1']:.2f}x | {row['via_all_s'] * 1e3:.1f} | "
                 f"{row['via_all_samples_per_s']:.3g} | {row['via_1_over_numpy']:.1f}x | "
                 f"{row['via_max_rel_diff']:.1e} |")
+        lines += ["", "The via-spline family on the general arm (RNE: 3 links, vertical plane, "
+                      "payload)", "", "| P | compiled, 1 thread: ms | samples/s | / fused 1 thread "
+                      "(closed form, paper's arm) | max rel. diff. from numpy |",
+                  "|---:|---:|---:|---:|---:|"]
+        for row in dense_rows:
+            lines.append(
+                f"| {row['P']} | {row['via_rne_1_s'] * 1e3:.1f} | "
+                f"{row['via_rne_1_samples_per_s']:.3g} | {row['via_rne_1_over_fused_1']:.2f}x | "
+                f"{row['via_rne_max_rel_diff']:.1e} |")
     ga_rows = result.get("ga") or []
     timed = [row for row in ga_rows if "skipped" not in row]
     if ga_rows:

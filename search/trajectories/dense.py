@@ -10,13 +10,15 @@ why there are two such families and how their gene bounds scale with the task,
 Evaluation (:func:`evaluate_dense`): what does not depend on a genome (knot times, the knots'
 integrals, the end-condition inverse, the quadrature's nodes with their knot interval and offset)
 is built once per (family, task), :func:`dense_plan`; a compiled kernel then takes each genome
-from its genes to its knot cubics and, node by node, to its states. On the paper's model the
-closed-form torques and the measures follow at once, in the same pass. On any other arm the
-states of a chunk of genomes go to the compiled RNE measures of
-:mod:`search.dynamics.rne_kernels`, the one RNE kernel every family's exact states share: a
-second copy of the unrolled recursion fused here was about 10 % faster on a 3-link arm (the
-states are a few kB a genome, they stay in cache) and cost about 25 s more of numba compilation
-on 2 cores, once per environment.
+from its genes to its knot cubics and, node by node, to its states, written to a scratch array
+of a few kB that stays in cache; the dynamics and the measures follow in the same pass, for the
+paper's model by the closed form, for any other planar arm by RNE (the shared bodies
+``_rows_work_peak`` of :mod:`search.dynamics.closed_form_kernels` and
+:mod:`search.dynamics.rne_kernels`, which take the sines and cosines of all the nodes at once, on
+the CPU's vector lanes: a third of the time of the torques, before). A spatial arm's states go
+by chunks to its own generated kernel (:mod:`search.dynamics.spatial_kernels`).
+:func:`dense_node_values` is the same pass keeping the nodes' angles, speeds and torques (for
+``slp``, :meth:`search.problem.problem.Problem.evaluate_with_nodes`).
 """
 from __future__ import annotations
 
@@ -372,13 +374,14 @@ def evaluate_dense(family: DenseSpline, genomes: np.ndarray, task: Task, robot: 
     the family's quadrature: with the genome-independent part from :func:`dense_plan`, each
     genome's knot accelerations get their affine correction, the knot velocities and angles
     come by the recurrence of :func:`_knot_integrals`, and at each node the local cubic gives
-    (q, qd, qdd). On the paper's model these are followed at once by the closed-form torques
-    and the running work and peak, with no (P, S, J) array; on any other arm the states of a
-    chunk of genomes (``CHUNK_SAMPLES`` nodes) go to the compiled RNE measures
-    (:func:`search.dynamics.rne_kernels.evaluate_states_rne_fused`). The same values as the
-    numpy path to ~1e-13 relative (the knot states are summed in another order). Genomes are
-    spread over threads, each computed by one thread in node order: the results do not depend
-    on ``threads``.
+    (q, qd, qdd), into the genome's scratch rows; the torques (closed form on the paper's
+    model, RNE on any other planar arm) and the running work and peak follow, with no
+    (P, S, J) array. On a spatial arm the states of a chunk of genomes (``CHUNK_SAMPLES``
+    nodes) go to its compiled RNE (:func:`search.dynamics.rne_kernels.
+    evaluate_states_rne_fused`). The same values as the numpy path to ~1e-13 relative (the knot
+    states are summed in another order, sin and cos rounded otherwise). Genomes are spread over
+    threads in blocks, each computed by one thread in node order: the results do not depend on
+    ``threads``.
 
     Args:
         family: the dense family.

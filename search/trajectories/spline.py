@@ -486,9 +486,9 @@ class ViaSpline:
                  threads: int | None = None) -> Evaluation:
         """Work (P, J) in J and peak torques (P, J) in Nm on the family's own quadrature.
 
-        With numba, the states are generated node by node inside a compiled kernel that also
-        computes the torques and the measures (:func:`evaluate_via`); the quadrature's nodes
-        come from :meth:`quadrature` (numpy). Without numba, :meth:`states` and
+        With numba, the quadrature's nodes and the states are generated inside a compiled
+        kernel that also computes the torques and the measures (:func:`evaluate_via`). Without
+        numba, :meth:`states` and
         :func:`search.dynamics.quadrature.evaluate_states`, the reference (the two agree to
         ~1e-13 relative). ``threads``: numba threads (None: numba's default); the results do
         not depend on it.
@@ -562,17 +562,17 @@ def evaluate_via(family: ViaSpline, genomes: np.ndarray, task: Task, robot: Arm,
                  threads: int | None = None) -> Evaluation:
     """Work and peak torques of via-spline genomes, quadrature and states compiled (numba).
 
-    What :func:`evaluate_chunked` computes: per genome, a compiled kernel finds the cuts of
-    :meth:`ViaSpline.quadrature` (the equal pieces, the ramps' pieces, the via crossings of
-    :meth:`ViaSpline.knot_crossings`, sorted), puts the rule of
-    :func:`search.dynamics.quadrature.gauss_legendre` on each piece, and at each node computes
-    each joint's time law (:func:`time_law`) and path spline (:func:`spline_eval`) by numpy's
-    operations; the states of a chunk of genomes (``CHUNK_SAMPLES`` nodes) then go to the
-    compiled measures of :func:`search.dynamics.quadrature.evaluate_states` (closed form or
-    RNE; not fused with the states, so that those kernels are compiled once for every family:
-    see :mod:`search.trajectories.dense`). Genome-independent arrays come from
-    :func:`via_plan`. The same values as the numpy path to ~1e-15 relative; the results do not
-    depend on ``threads``.
+    What :func:`evaluate_chunked` computes, in one compiled pass per genome: its time laws
+    (:data:`TIME_LAW_ROWS`, with the reciprocals of the ramp durations) and its path splines
+    in power form piece by piece, the cuts of :meth:`ViaSpline.quadrature` (the equal pieces,
+    the ramps' pieces, the via crossings of :meth:`ViaSpline.knot_crossings`, sorted), the
+    rule of :func:`search.dynamics.quadrature.gauss_legendre` on each piece, each joint's state
+    at each node (:func:`time_law`, :func:`spline_eval`) into the genome's scratch rows, then
+    the torques (closed form on the paper's model, RNE on any other planar arm) and the
+    running work and peak, as the dense family's kernel (:mod:`search.trajectories.dense`). A
+    spatial arm's states go by chunks to its own kernel. Genome-independent arrays come from
+    :func:`via_plan`. The same values as the numpy path to ~1e-14 relative (reciprocals and
+    the power form round otherwise); the results do not depend on ``threads``.
 
     Args:
         family: the via-spline family.
