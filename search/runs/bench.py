@@ -300,8 +300,12 @@ def _time_evaluators(n_traj: int, samples: int, repeats: int, seed: int, arm: Ar
                                       repeats)
     if have_numba:
         fused, from_knots = closed_form_kernels.evaluate_fused, closed_form_kernels.evaluate_knots
-        # taking turns, so that the ratios of the compiled paths are fair on a shared machine
-        row.update(median_times_alternating({
+        # Taking turns, so that the ratios of the compiled paths are fair on a shared machine;
+        # the one-thread calls among themselves and the parallel ones among themselves: right
+        # after a parallel call numba's OpenMP threads spin a while, and on a loaded machine
+        # that took the CPU from a one-thread call that followed (it timed the 6 ms of the
+        # dense family's one-thread call at 10 ms, and the fused kernel's 61 ms at 70 ms).
+        calls = {
             "fused_1_s": lambda: fused(q, task.dt, arm, threads=1),
             "fused_all_s": lambda: fused(q, task.dt, arm, threads=threads),
             "knots_1_s": lambda: from_knots(*arrays, task.times, task.dt, arm, threads=1),
@@ -314,8 +318,11 @@ def _time_evaluators(n_traj: int, samples: int, repeats: int, seed: int, arm: Ar
                                                        threads=threads),
             "via_1_s": lambda: via.evaluate(via_genomes, dense_task, arm, threads=1),
             "via_all_s": lambda: via.evaluate(via_genomes, dense_task, arm, threads=threads),
-            "via_rne_1_s": lambda: via.evaluate(via_genomes, dense_task, general, threads=1)},
-            repeats))
+            "via_rne_1_s": lambda: via.evaluate(via_genomes, dense_task, general, threads=1)}
+        for one_thread in (True, False):
+            row.update(median_times_alternating(
+                {name: call for name, call in calls.items()
+                 if ("_all_" not in name) == one_thread}, repeats))
         row["generate_fused_1_s"] = row["generate_s"] + row["fused_1_s"]
         reference = evaluate_numpy(q, task.dt, arm)
         got = fused(q, task.dt, arm)
