@@ -14,9 +14,9 @@ from its genes to its knot cubics and, node by node, to its states, written to a
 of a few kB that stays in cache; the dynamics and the measures follow in the same pass, for the
 paper's model by the closed form, for any other planar arm by RNE (the shared bodies
 ``_rows_work_peak`` of :mod:`search.dynamics.closed_form_kernels` and
-:mod:`search.dynamics.rne_kernels`, which take the sines and cosines of all the nodes at once, on
-the CPU's vector lanes: a third of the time of the torques, before). A spatial arm's states go
-by chunks to its own generated kernel (:mod:`search.dynamics.spatial_kernels`).
+:mod:`search.dynamics.rne_kernels`, which take the sines and cosines of all the nodes at once,
+on the CPU's vector lanes: one by one they were about a third of a node's time). A spatial
+arm's states go by chunks to its own generated kernel (:mod:`search.dynamics.spatial_kernels`).
 :func:`dense_node_values` is the same pass keeping the nodes' angles, speeds and torques (for
 ``slp``, :meth:`search.problem.problem.Problem.evaluate_with_nodes`).
 """
@@ -449,7 +449,8 @@ def dense_node_values(family: DenseSpline, genomes: np.ndarray, task: Task, robo
                  read_only(np.asarray(task.start)), read_only(task.displacement),
                  plan.node_interval, plan.node_powers, plan.weights)
     work, peak, angle, speed, torque = run_kernel(
-        _dense_parallel, _dense_serial, arguments + rne_kernels.dynamics_arguments(robot) + (True,), threads)
+        _dense_parallel, _dense_serial,
+        arguments + rne_kernels.dynamics_arguments(robot) + (True,), threads)
     return Evaluation(work=work, peak_torque=peak), angle, speed, torque
 
 
