@@ -876,20 +876,24 @@ if numba_available():
                 cuts[at + k * n_joints + j] = -1.0   # not found yet (0: never reached)
             joint = _joint_law(law, j)
             before_progress = _progress_at(crossing_grid[0], duration, joint)
+            first = 0   # the first via at or above before_progress (n_via: none; NaN: 0)
+            while first < n_via and knots[first + 1] < before_progress:
+                first += 1
             for g in range(crossing_grid.shape[0] - 1):
                 after_progress = _progress_at(crossing_grid[g + 1], duration, joint)
-                if after_progress > before_progress:   # the vias in [before, after) cross here
-                    k = _piece(before_progress, knots)   # the first via >= before: k or k - 1
-                    if k >= 1 and knots[k] >= before_progress:
-                        k -= 1
-                    while k < n_via and knots[k + 1] < after_progress:
-                        if cuts[at + k * n_joints + j] < 0:
-                            before = before_progress - knots[k + 1]
-                            after = after_progress - knots[k + 1]
-                            cuts[at + k * n_joints + j] = (crossing_grid[g]
-                                                           + step * before / (before - after))
-                        k += 1
+                k = first   # the vias in [before, after) cross in this cell
+                while k < n_via and knots[k + 1] < after_progress:
+                    if cuts[at + k * n_joints + j] < 0:
+                        before = before_progress - knots[k + 1]
+                        after = after_progress - knots[k + 1]
+                        cuts[at + k * n_joints + j] = (crossing_grid[g]
+                                                       + step * before / (before - after))
+                    k += 1
                 before_progress = after_progress
+                while first < n_via and knots[first + 1] < before_progress:
+                    first += 1
+                while first > 0 and knots[first] >= before_progress:
+                    first -= 1
             for k in range(n_via):
                 if cuts[at + k * n_joints + j] < 0:
                     cuts[at + k * n_joints + j] = 0.0
