@@ -72,8 +72,8 @@ from search.dynamics.inverse import bias_vector, evaluate_numpy, mass_matrix
 from search.dynamics.quadrature import CHUNK_SAMPLES, evaluate_states_numpy
 from search.dynamics.task import Task
 from search.runs.bench_rne import (benchmark_rne, exact_state_genomes, exact_state_max_rel_diff,
-                                   format_rne_benchmark, median_times_alternating, node_samples,
-                                   rne_arm)
+                                   format_rne_benchmark, least_thread_times,
+                                   median_times_alternating, node_samples, rne_arm)
 from search.runs.bench_spatial import MAX_SAMPLES, benchmark_spatial, format_spatial_benchmark
 from search.trajectories.spline import ViaSpline
 from search.trajectories.techniques import blended_path
@@ -82,6 +82,9 @@ from search.trajectories.via_points import MultiSegment
 
 #: Genomes on which the compiled dense evaluation is compared with the numpy path.
 DENSE_CHECK_GENOMES = 8
+
+#: The one-thread calls also timed by their CPU time (:func:`least_thread_times`).
+EXACT_STATE_CPU = ("fused_1_s", "dense_1_s", "dense_rne_1_s", "via_1_s", "via_rne_1_s")
 
 
 def say_stderr(text: str) -> None:
@@ -235,7 +238,11 @@ def run_benchmark(sizes: tuple[int, ...] = (20, 200, 1000), samples: int = 2001,
         ``dense_rne_max_rel_diff`` from the numpy path; the same for the via-spline family:
         ``via_samples``, ``via_numpy``, ``via_1``, ``via_all``, ``via_rne_1`` (the general
         arm), ``via_1_over_fused_1``, ``via_rne_1_over_fused_1``, ``via_1_over_numpy``,
-        ``via_max_rel_diff``, ``via_rne_max_rel_diff``), ``ga`` (see :func:`run_ga_benchmark`;
+        ``via_max_rel_diff``, ``via_rne_max_rel_diff``; and the CPU time of the one-thread
+        calls, which a loaded machine does not blur (:func:`search.runs.bench_rne.
+        least_thread_times`): ``fused_1_cpu_s``, ``dense_1_cpu_s``, ``dense_rne_1_cpu_s``,
+        ``via_1_cpu_s``, ``via_rne_1_cpu_s`` and the samples/s ratios
+        ``dense_1_cpu_over_fused_1`` and so on), ``ga`` (see :func:`run_ga_benchmark`;
         empty when ``ga`` is False), ``rne`` (see :func:`benchmark_rne`; None without numba or
         ``rne_joints``), ``spatial`` (see :func:`search.runs.bench_spatial.benchmark_spatial`;
         None when ``spatial`` is False), and ``extra_timings``, an empty dict of name -> seconds for timings
@@ -323,6 +330,10 @@ def _time_evaluators(n_traj: int, samples: int, repeats: int, seed: int, arm: Ar
             row.update(median_times_alternating(
                 {name: call for name, call in calls.items()
                  if ("_all_" not in name) == one_thread}, repeats))
+        # and the one-thread calls' CPU time, which a loaded machine does not blur
+        cpu = least_thread_times({name: calls[name] for name in EXACT_STATE_CPU}, 3 * repeats)
+        for name, seconds in cpu.items():
+            row[name.replace("_1_s", "_1_cpu_s")] = seconds
         row["generate_fused_1_s"] = row["generate_s"] + row["fused_1_s"]
         reference = evaluate_numpy(q, task.dt, arm)
         got = fused(q, task.dt, arm)
@@ -363,6 +374,11 @@ def _time_evaluators(n_traj: int, samples: int, repeats: int, seed: int, arm: Ar
         row["dense_all_over_1"] = row["dense_1_s"] / row["dense_all_s"]
         row["via_1_over_fused_1"] = row["via_1_samples_per_s"] / fused_rate
         row["via_rne_1_over_fused_1"] = row["via_rne_1_samples_per_s"] / fused_rate
+        for name in EXACT_STATE_CPU[1:]:
+            samples = row["via_samples" if name.startswith("via") else "dense_samples"]
+            cpu = name.replace("_1_s", "_1_cpu")
+            row[f"{cpu}_over_fused_1"] = (samples / row[f"{cpu}_s"]) / (
+                count / row["fused_1_cpu_s"])
         row["via_1_over_numpy"] = row["via_numpy_s"] / row["via_1_s"]
     return row
 
@@ -591,6 +607,18 @@ def format_table(result: dict) -> str:
                 f"| {row['P']} | {row['via_rne_1_s'] * 1e3:.1f} | "
                 f"{row['via_rne_1_samples_per_s']:.3g} | {row['via_rne_1_over_fused_1']:.2f}x | "
                 f"{row['via_rne_max_rel_diff']:.1e} |")
+    cpu_rows = [row for row in result["rows"] if "via_rne_1_cpu_over_fused_1" in row]
+    if cpu_rows:
+        lines += ["", "The exact-state paths by CPU time on one thread (the least of "
+                      f"{3 * result['repeats']} calls each, taking turns: what a call costs on "
+                      "one core, however loaded the machine), samples/s over the fused kernel's "
+                      "likewise", "",
+                  "| P | fused 1 thread: ms | dense | dense, general arm | via-spline | "
+                  "via-spline, general arm |", "|---:|---:|---:|---:|---:|---:|"]
+        for row in cpu_rows:
+            lines.append(f"| {row['P']} | {row['fused_1_cpu_s'] * 1e3:.1f} | " + " | ".join(
+                f"{row[f'{name}_1_cpu_s'] * 1e3:.1f} ms, {row[f'{name}_1_cpu_over_fused_1']:.2f}x"
+                for name in ("dense", "dense_rne", "via", "via_rne")) + " |")
     ga_rows = result.get("ga") or []
     timed = [row for row in ga_rows if "skipped" not in row]
     if ga_rows:

@@ -115,6 +115,22 @@ def median_times_alternating(calls: dict, repeats: int) -> dict:
     return {name: statistics.median(values) for name, values in times.items()}
 
 
+def least_thread_times(calls: dict, repeats: int) -> dict:
+    """The least CPU time in s of the calling thread (``time.thread_time``) over ``repeats``
+    calls of each one-thread call, after a warm-up of each, the calls taking turns: what a call
+    costs on one core, whatever else the machine runs (its wall time on a loaded machine also
+    counts the time it waited for a core)."""
+    for call in calls.values():
+        call()
+    least = {name: float("inf") for name in calls}
+    for _ in range(repeats):
+        for name, call in calls.items():
+            start = time.thread_time()
+            call()
+            least[name] = min(least[name], time.thread_time() - start)
+    return least
+
+
 def _max_rel_diff_fields(got, reference, fields) -> float:
     return float(max(np.max(np.abs(getattr(got, f) - getattr(reference, f))
                             / np.abs(getattr(reference, f))) for f in fields))
