@@ -33,7 +33,10 @@ nodes, then :func:`search.dynamics.quadrature.evaluate_states_numpy`, by chunks)
 quadrature nodes, zero-weight end nodes included: P x S (S = 200 by default, whatever the
 benchmark's N + 1); its samples/s are compared with the fused kernel's on one thread. The
 via-spline family (:class:`search.trajectories.spline.ViaSpline`) likewise, on the paper's arm
-and on the general arm (S = 464 by default for 3 joints).
+and on the general arm (S = 464 by default for 3 joints). The one-thread calls take turns among
+themselves (the parallel ones apart: numba's threads spinning after a parallel call slowed the
+call after it), and the exact-state ones and the fused kernel are also timed by their CPU time
+(:func:`search.runs.bench_rne.least_thread_times`), which a loaded machine does not blur.
 
 Recursive Newton-Euler (:func:`search.runs.bench_rne.benchmark_rne`): the fused RNE kernel of any
 arm for J = 2, 3 and 6 links on one and two threads, and on the paper's arm against the
