@@ -63,6 +63,24 @@ def test_the_front_spans_both_ends(one_link_front):
     assert works[0] > 1.5 * works[-1] and peaks[-1] > 3 * peaks[0]
 
 
+def least_work_within(peak):
+    """The least work of the 1-link move under |torque| <= peak (J): push at the limit for t1,
+    coast at v = peak t1 / I, brake at the limit (the least top speed that covers d in T), so
+    W = I v^2 with peak t1 (T - t1) / I = d."""
+    push = (DURATION - math.sqrt(DURATION**2 - 4 * INERTIA * MOVE / peak)) / 2
+    return INERTIA * (peak * push / INERTIA) ** 2
+
+
+def test_the_front_is_near_the_least_work_at_every_peak(one_link_front):
+    """Read at any peak between its ends, the front's least work within that peak is within 5%
+    of the exact optimum there (a front of a few far-apart points would be up to 40% off
+    between them), and no point beats the optimum."""
+    works, peaks = one_link_front.T
+    assert np.all(works >= [least_work_within(p) * (1 - 1e-6) for p in peaks])
+    for peak in np.geomspace(1.05 * peaks.min(), peaks.max(), 25):
+        assert works[peaks <= peak].min() <= 1.05 * least_work_within(peak)
+
+
 def test_the_front_has_no_unit_in_it(tmp_path):
     """The method's limits derive from the task: an arm 1024 times heavier (a power of two, so
     every product is exact) gets the same motions, every work and peak 1024 times larger, to

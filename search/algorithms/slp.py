@@ -354,8 +354,11 @@ class SequentialLP(Algorithm):
     def _start_for(self, stage: Stage) -> np.ndarray:
         """The lowest-work finished result within the stage's limit (else the lowest peak);
         for the down sweep, its last result."""
-        if stage.role == "down" and self.results[-1]["feasible"]:
-            return self.results[-1]["x"]
+        if stage.role == "down":
+            last = ([r for r, other in zip(self.results, self.stages) if other.role == "down"]
+                    or self.results[:1])[-1]
+            if last["feasible"]:
+                return last["x"]
         within = [r for r in self.results if r["feasible"] and
                   (stage.limit is None or r["peak"] <= stage.limit * (1 + LIMIT_SLACK))]
         if stage.kind == "work" and within:
