@@ -314,11 +314,14 @@ class SequentialLP(Algorithm):
             factor = min(factor, math.exp(2 * last_factor))   # grow at most twofold (in log)
         factor = min(max(factor, NARROWEST), widest)
         if role == "down":
-            limit = stage.limit / factor
-            if limit > floor * (1 + TIGHTEST) * NARROWEST:
-                self.stages.append(Stage("work", limit, "down"))
-            else:
-                self.stages.append(Stage("work", floor * (1 + TIGHTEST), "up"))
+            # On while its stages reach their limits, past the lowest-peak stage's result too
+            # (the continuation may get lower than that stage did); then up from the lowest.
+            reached = last["feasible"] and last["peak"] <= stage.limit * (1 + LIMIT_SLACK)
+            if reached:
+                self.stages.append(Stage("work", stage.limit / factor, "down"))
+                return
+            lowest = min([floor] + [r["peak"] for r, _ in done if r["feasible"]])
+            self.stages.append(Stage("work", lowest * (1 + TIGHTEST), "up"))
             return
         if not last["feasible"] or last["work"] <= (1 + WORK_STEP) * lowest_work["work"]:
             return
