@@ -354,3 +354,26 @@ def test_a_push_shorter_than_a_step_fools_the_grid_but_not_the_quadrature():
     assert coarse < 0.9 * floor
     assert own > floor and fine_fd > floor
     assert own == pytest.approx(fine_fd, rel=0.02)
+
+
+def test_the_dense_smooth_start_is_the_quintic_law_on_the_straight_line(task):
+    """With ``smooth`` the dense family's start passes through the quintic rest-to-rest law
+    u = 10 tau^3 - 15 tau^4 + 6 tau^5 at its knots, on the straight line, with no end correction
+    (it ends at rest at the end posture); its peak acceleration is near the law's own
+    10 sqrt(3) / 3 D / T^2 (5.77), a quarter of the trapezoid start's."""
+    family = DenseSpline()
+    genome = family.initial_genome(task, smooth=True)
+    decoded = family.decode(genome, task)
+    tau = decoded["knot_times"] / task.duration
+    law = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+    np.testing.assert_allclose(decoded["knot_angles"][0],
+                               task.start + law[:, None] * task.displacement, atol=1e-12)
+    np.testing.assert_allclose(decoded["knot_accelerations"][0].ravel(), genome, rtol=1e-9,
+                               atol=1e-12)
+    times = np.linspace(0.0, task.duration, 4001)
+    scale = np.abs(task.displacement) / task.duration**2
+    smooth = np.abs(family.states(genome[None], times, task)[2][0]).max(axis=0) / scale
+    trapezoid = np.abs(family.states(family.initial_genome(task)[None], times, task)[2][0]
+                       ).max(axis=0) / scale
+    np.testing.assert_allclose(smooth, 10 * np.sqrt(3) / 3, rtol=0.05)
+    assert np.all(trapezoid > 3 * smooth)

@@ -96,6 +96,10 @@ class Algorithm:
     modelled_limits: ClassVar[frozenset[str]] = frozenset({"torque", "joint"})
     #: Whether the algorithm draws nothing at random (its runs do not depend on the seed).
     deterministic: ClassVar[bool] = False
+    #: Whether the run hands the algorithm the smooth start (``Problem.initial_genome(smooth=
+    #: True)``: the straight line under a time law of low peak acceleration, where the family
+    #: has one) instead of the family's initial genome.
+    smooth_start: ClassVar[bool] = False
     #: The pair of objectives the algorithm can search (``config.objectives``), or None for
     #: any pair; the config loader refuses another one.
     objectives: ClassVar[tuple[str, str] | None] = None

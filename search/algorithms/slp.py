@@ -13,7 +13,10 @@ step is taken when the true merit improves by at least a tenth of what the model
 
 Stages, each warm-started from the best genome so far that satisfies its limit:
 
-1. the lowest total work W (the first objective), from the family's initial genome;
+1. the lowest total work W (the first objective), from the run's smooth start (the straight
+   line under a quintic time law, ``Algorithm.smooth_start``: its peak acceleration is a
+   quarter of the trapezoid's, which on an arm with torque limits starts far outside them; on
+   the 4-link example the lowest W went from 1.19 to 1.09 times the collocation optimum);
 2. the lowest peak torque P_min, from the same genome (skipped when ``front_points`` is 0);
 3. ``front_points`` peak limits, each minimising W subject to peak <= P_k: the tightest just
    above P_min, P_min (1 + ``TIGHTEST``) (the least work among the lowest-peak motions, which
@@ -124,6 +127,7 @@ class SequentialLP(Algorithm):
     memory_what = "the linearisation, (nodes x joints) x genes"
     needs_nodes = True
     deterministic = True
+    smooth_start = True
     objectives = ("absolute_work", "peak_torque")
     modelled_limits = frozenset({"torque", "joint", "velocity"})
 

@@ -244,8 +244,12 @@ class Problem:
         inertia = np.swapaxes(tau[:, 1:] - weight[:, None, :], 1, 2)             # A(q), (2, J, J)
         return np.abs(np.linalg.solve(inertia, weight[..., None])[..., 0]).max(axis=0)
 
-    def initial_genome(self) -> np.ndarray:
-        """A sensible genome to start a local search from: the straight line."""
+    def initial_genome(self, smooth: bool = False) -> np.ndarray:
+        """A sensible genome to start a local search from: the straight line; with ``smooth``,
+        for the families that have one (dense), under a smooth time law of low peak
+        acceleration (:meth:`search.trajectories.dense.DenseSpline.initial_genome`)."""
+        if smooth and isinstance(self.family, DenseSpline):
+            return self.family.initial_genome(self.task, smooth=True)
         return initial_genome(self.family, self.task)
 
     def decode(self, genomes: np.ndarray) -> dict[str, np.ndarray]:

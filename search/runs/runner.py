@@ -326,8 +326,9 @@ def run_search(config: RunConfig, resolved: dict, run_dir: RunDirectory, progres
     problem = build_problem(config, threads)
     reference = hypervolume_reference(config)
     low, high = problem.bounds()
-    algorithm: Algorithm = ALGORITHMS[config.algorithm.name](low, high, config.algorithm,
-                                                             config.seed, problem.initial_genome())
+    kind = ALGORITHMS[config.algorithm.name]
+    algorithm: Algorithm = kind(low, high, config.algorithm, config.seed,
+                                problem.initial_genome(smooth=kind.smooth_start))
     archive = Archive(problem.n_genes, reference)
     checkpoint = run_dir.file(CHECKPOINT)
     rows: list[dict] = []

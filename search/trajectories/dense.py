@@ -217,25 +217,36 @@ class DenseSpline:
         half = (half[:, None] * widen[None, :]).ravel()
         return -half, half
 
-    def initial_genome(self, task: Task, path: np.ndarray | None = None) -> np.ndarray:
+    def initial_genome(self, task: Task, path: np.ndarray | None = None,
+                       smooth: bool = False) -> np.ndarray:
         """The knot accelerations of a smooth motion along the straight line (or ``path``).
 
         The motion: the cubic spline through the path's postures at the knot times, under a
-        trapezoidal time law with linear ramps of T/20 (so it starts and stops smoothly).
+        trapezoidal time law with linear ramps of T/20 (so it starts and stops smoothly), or
+        with ``smooth`` the quintic rest-to-rest law u = 10 tau^3 - 15 tau^4 + 6 tau^5,
+        tau = t / T (peak acceleration 5.8 D / T^2 against the trapezoid's 21 D / T^2: a start
+        for the lowest peak torque, and for arms whose torque limits the trapezoid's pushes
+        break; on the 4-link example of ``configs/four_link_front.yaml`` the straight line's
+        peak torque is 1.3 Nm with it, 5.7 Nm with the trapezoid).
 
         Args:
             task: the task.
             path: optional postures (M, J) in rad, at equally spaced values of the path
                 parameter, traversed at constant parameter speed (e.g. a geodesic sampled at
                 equal times); None for the straight line.
+            smooth: the quintic time law instead of the trapezoid.
 
         Returns:
             The genome, shape (D,), clipped to the bounds.
         """
         times = self.knot_times(task)
-        ramp = np.full((1, task.n_joints), task.duration / 20)
-        shape = np.ones((1, task.n_joints, 2))
-        progress = time_law(times, task.duration, ramp, ramp, shape, shape)[0][0, :, 0]
+        if smooth:
+            tau = times / task.duration
+            progress = tau**3 * (10 - 15 * tau + 6 * tau**2)
+        else:
+            ramp = np.full((1, task.n_joints), task.duration / 20)
+            shape = np.ones((1, task.n_joints, 2))
+            progress = time_law(times, task.duration, ramp, ramp, shape, shape)[0][0, :, 0]
         angles = path_points(path, task, progress)
         angles[[0, -1]] = task.start, task.end
         low, high = self.bounds(task)
