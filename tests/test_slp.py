@@ -143,3 +143,18 @@ def test_a_speed_limit_makes_the_lowest_peak_a_trapezoid(tmp_path):
     search.run(one_link(tmp_path, text), folder, progress=False, plots=False)
     exact = INERTIA * speed**2 / (speed * DURATION - MOVE)
     assert exact * (1 - 1e-9) <= front_of(folder)[:, 1].min() <= 1.02 * exact
+
+
+def test_a_run_starts_from_the_smooth_start(tmp_path):
+    """slp's run hands it the straight line under the quintic time law (``smooth_start``), not
+    the trapezoid with T / 20 ramps: after its first generation (the start and its forward
+    differences) the lowest peak is the quintic law's, I 10 sqrt(3) / 3 d / T^2, within the
+    family's fit (the trapezoid's is about 3.7 times higher)."""
+    assert ALGORITHMS["slp"].smooth_start
+    config = one_link(tmp_path)
+    genes = build_problem(config).n_genes
+    config = one_link(tmp_path, overrides=[("algorithm.evaluations", genes + 1)])
+    folder = tmp_path / "run"
+    search.run(config, folder, progress=False, plots=False)
+    quintic = INERTIA * 10 * math.sqrt(3) / 3 * MOVE / DURATION**2
+    assert front_of(folder)[:, 1].min() == pytest.approx(quintic, rel=0.05)
