@@ -170,3 +170,21 @@ def test_the_command_on_a_tiny_mesh(capsys):
     works = [peak["work_J"], *(point["work_J"] for point in front), work["work_J"]]
     assert works == sorted(works, reverse=True)
     assert all(point["peak_Nm"] <= point["peak_limit_Nm"] * (1 + 1e-6) for point in front)
+
+
+def test_the_dense_peak_oracle_reaches_the_bang_bang_peak_on_one_link():
+    """tests/dense_peak_oracle.py, IPOPT on a dense family's genes: on one link its least peak
+    is the bang-bang P = 4 I d / T^2 within the family's fit (its accelerations are continuous,
+    the bang-bang's jumps at T / 2), from the smooth start's 10 sqrt(3) / 3 I d / T^2."""
+    import dense_peak_oracle
+    from search.problem.problem import Problem
+    from search.trajectories.dense import DenseSpline
+    task = Task(start=(0.2,), end=(1.4,), duration=2.0, steps=400)
+    problem = Problem(robot=ONE_LINK, task=task, family=DenseSpline())
+    start = problem.initial_genome(smooth=True)
+    genome, stats = dense_peak_oracle.least_peak(problem, start)
+    peak = problem.evaluate(np.vstack([start, genome])).second
+    exact = 4 * ONE_LINK_INERTIA * D / T**2
+    assert stats["success"]
+    assert peak[0] == pytest.approx(10 * np.sqrt(3) / 3 / 4 * exact, rel=0.02)
+    assert exact * (1 - 1e-6) <= peak[1] <= 1.005 * exact
