@@ -21,6 +21,6 @@ family:
   name: dense               # defaults: 24 interior knots, 8x denser at the ends
 algorithm:
   name: slp
-  front_points: 8           # limits between the two extreme motions; gaps get up to 3x more
-  stage_steps: 25           # linear programs per stage at most
+  front_points: 8           # the sweeps' widest step in peak, (P_W / P_min)^(1/8); steep parts get more
+  stage_steps: 25           # linear programs per stage at most (a limit stage ends once it stalls)
   evaluations: 100000       # all stages together

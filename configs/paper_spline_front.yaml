@@ -1,9 +1,10 @@
 # The trade-off of work against peak torque with the dense spline family, by sequential linear
-# programming (slp): first the task's lowest-work and lowest-peak motions, then peak limits placed
-# between those two (and in the widest gaps of the front they leave), each stage minimising W
-# under its limit, warm-started from the best motion found within it. Nothing in the method's
-# settings has a unit: the limits come from the task's own extreme motions, so the config works
-# on any arm and task with only `robot` and `task` changed.
+# programming (slp): first the task's lowest-work and lowest-peak motions, then a sweep of peak
+# limits down from the lowest-work motion's peak and one up from the lowest peak, each stage
+# minimising W under its limit from its neighbour's motion, the limits placed from the front's
+# slope so that neighbouring points differ by about 3% in work. Nothing in the method's settings
+# has a unit: the limits come from the task's own motions, so the config works on any arm and
+# task with only `robot` and `task` changed.
 robot: robots/paper.yaml
 seed: 1
 task:
@@ -15,6 +16,6 @@ family:
   name: dense               # defaults: 24 interior knots, 8x denser at the ends
 algorithm:
   name: slp
-  front_points: 8           # limits between the two extreme motions; gaps get up to 3x more
-  stage_steps: 25           # linear programs per stage at most
+  front_points: 8           # the sweeps' widest step in peak, (P_W / P_min)^(1/8); steep parts get more
+  stage_steps: 25           # linear programs per stage at most (a limit stage ends once it stalls)
   evaluations: 100000       # all stages together (a program costs D + 1 = 79 evaluations)

@@ -18,13 +18,16 @@ Stages:
    quarter of the trapezoid's, which on an arm with torque limits starts far outside them; on
    the 4-link example the lowest W went from 1.19 to 1.09 times the collocation optimum);
 2. the lowest peak torque P_min, from the same genome (skipped when ``front_points`` is 0);
-3. a sweep of peak limits down from the lowest-work motion's peak P_W to P_min, each stage
-   minimising W subject to peak <= P_k from the last stage's motion (just outside its limit;
-   the programs bring it inside): a continuation along the front from its low-work end;
-4. a sweep up again from P_min (1 + ``TIGHTEST``) (the least work among the lowest-peak
-   motions, which are many), each stage from the best motion within its limit (its tighter
-   neighbour's, of either sweep): the front's tight end is steep, and the down sweep arrives
-   there from far;
+3. a sweep of peak limits down from the lowest-work motion's peak P_W, each stage minimising
+   W subject to peak <= P_k from the last stage's motion (the lowest-work one for the first;
+   just outside its limit, the programs bring it inside): a continuation along the front from
+   its low-work end, on while its stages reach their limits, past P_min too (on the 2-link
+   example with 32 knots the lowest-peak stage stopped at 1.44 times the minimum, the sweep
+   reached 1.02 times);
+4. a sweep up again from the lowest peak either found (1 + ``TIGHTEST``) (the least work among
+   the lowest-peak motions, which are many), each stage from the best motion within its limit
+   (its tighter neighbour's, of either sweep), until it meets the down sweep (``MERGED``): the
+   front's tight end is steep, and the down sweep arrives there from far;
 5. then, while the budget lasts, limits placed in the front's gaps: between the two
    neighbouring stage results whose works differ most, if by more than ``GAP`` times, a limit
    at the geometric mean of their peaks (at most ``MAX_REFINEMENTS`` x ``front_points`` such
@@ -360,7 +363,7 @@ class SequentialLP(Algorithm):
 
     def _start_for(self, stage: Stage) -> np.ndarray:
         """The lowest-work finished result within the stage's limit (else the lowest peak);
-        for the down sweep, its last result."""
+        for the down sweep, its last result (the lowest-work motion for its first)."""
         if stage.role == "down":
             last = ([r for r, other in zip(self.results, self.stages) if other.role == "down"]
                     or self.results[:1])[-1]
