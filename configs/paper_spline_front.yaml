@@ -13,9 +13,11 @@ task:
   duration: 20.0
   steps: 2000
 family:
-  name: dense               # defaults: 24 interior knots, 8x denser at the ends
+  name: dense
+  knots: 32                 # interior knots per joint, 8x denser at the ends (default 24): the
+                            # front's tight end holds torques at their limit for long stretches
 algorithm:
   name: slp
   front_points: 8           # the sweeps' widest step in peak, (P_W / P_min)^(1/8); steep parts get more
   stage_steps: 25           # linear programs per stage at most (a limit stage ends once it stalls)
-  evaluations: 100000       # all stages together (a program costs D + 1 = 79 evaluations)
+  evaluations: 100000       # all stages together (a program costs D + 1 = 103 evaluations)

@@ -310,24 +310,32 @@ class SequentialLP(Algorithm):
         done = [(r, stage) for r, stage in zip(self.results, self.stages)
                 if stage.role == role]
         last, stage = done[-1]
+        reached = [(r, other) for r, other in done
+                   if r["feasible"] and r["peak"] <= other.limit * (1 + LIMIT_SLACK)]
         widest = (ceiling / floor) ** (1.0 / self.parameters.front_points)
         factor = NARROWEST
-        if len(done) >= 2:
-            before, before_stage = done[-2]
-            last_factor = abs(math.log(stage.limit / before_stage.limit))
+        if len(reached) >= 2:      # the front's slope at the last two limits reached
+            (before, before_stage), (after, after_stage) = reached[-2:]
+            last_factor = abs(math.log(after_stage.limit / before_stage.limit))
             with np.errstate(all="ignore"):
-                slope = abs(math.log(before["work"] / last["work"]) / last_factor)
+                slope = abs(math.log(before["work"] / after["work"]) / last_factor)
             factor = math.exp(math.log(1 + WORK_STEP) / slope) if slope > 0 else math.inf
             factor = min(factor, math.exp(2 * last_factor))   # grow at most twofold (in log)
         factor = min(max(factor, NARROWEST), widest)
         if role == "down":
             # On while its stages reach their limits, past the lowest-peak stage's result too
-            # (the continuation may get lower than that stage did); then up from the lowest.
-            reached = last["feasible"] and last["peak"] <= stage.limit * (1 + LIMIT_SLACK)
-            if reached:
+            # (the continuation may get lower than that stage did); a limit not reached is
+            # tried again halfway from the last one reached (on the 4-link arm a stage ended
+            # outside the joint limits between its nodes); then up from the lowest peak.
+            if reached and reached[-1][0] is last:
                 self.stages.append(Stage("work", stage.limit / factor, "down"))
                 return
-            lowest = min([floor] + [r["peak"] for r, _ in done if r["feasible"]])
+            previous = reached[-1][1].limit if reached else ceiling
+            if previous / stage.limit > NARROWEST:
+                self.stages.append(Stage("work", math.sqrt(previous * stage.limit), "down"))
+                return
+            peaks = [r["peak"] for r, _ in reached] + [floor] * lowest_peak["feasible"]
+            lowest = min(peaks, default=ceiling)
             self.stages.append(Stage("work", lowest * (1 + TIGHTEST), "up"))
             return
         if not last["feasible"] or last["work"] <= (1 + WORK_STEP) * lowest_work["work"]:
@@ -363,12 +371,10 @@ class SequentialLP(Algorithm):
 
     def _start_for(self, stage: Stage) -> np.ndarray:
         """The lowest-work finished result within the stage's limit (else the lowest peak);
-        for the down sweep, its last result (the lowest-work motion for its first)."""
+        for the down sweep, its last feasible result (the lowest-work motion for its first)."""
         if stage.role == "down":
-            last = ([r for r, other in zip(self.results, self.stages) if other.role == "down"]
-                    or self.results[:1])[-1]
-            if last["feasible"]:
-                return last["x"]
+            return ([r for r, other in zip(self.results, self.stages)
+                     if other.role == "down" and r["feasible"]] or self.results[:1])[-1]["x"]
         within = [r for r in self.results if r["feasible"] and
                   (stage.limit is None or r["peak"] <= stage.limit * (1 + LIMIT_SLACK))]
         if stage.kind == "work" and within:
