@@ -63,6 +63,25 @@ def test_the_front_spans_both_ends(one_link_front):
     assert works[0] > 1.5 * works[-1] and peaks[-1] > 3 * peaks[0]
 
 
+def least_work_within(peak):
+    """The least work of the 1-link move under |torque| <= peak (J): push at the limit for t1,
+    coast at v = peak t1 / I, brake at the limit (the least top speed that covers d in T), so
+    W = I v^2 with peak t1 (T - t1) / I = d."""
+    push = (DURATION - math.sqrt(DURATION**2 - 4 * INERTIA * MOVE / peak)) / 2
+    return INERTIA * (peak * push / INERTIA) ** 2
+
+
+def test_the_front_is_near_the_least_work_at_every_peak(one_link_front):
+    """Read at any peak from 1.1 P_min to its loose end, the front's least work within that
+    peak is within 6% of the exact optimum there (4.8 % at most when measured; the few
+    geometrically spaced limits that came before the sweeps left it 42% off between them), and
+    no point beats the optimum."""
+    works, peaks = one_link_front.T
+    assert np.all(works >= [least_work_within(p) * (1 - 1e-6) for p in peaks])
+    for peak in np.geomspace(1.1 * peaks.min(), peaks.max(), 25):
+        assert works[peaks <= peak].min() <= 1.06 * least_work_within(peak)
+
+
 def test_the_front_has_no_unit_in_it(tmp_path):
     """The method's limits derive from the task: an arm 1024 times heavier (a power of two, so
     every product is exact) gets the same motions, every work and peak 1024 times larger, to
@@ -143,3 +162,18 @@ def test_a_speed_limit_makes_the_lowest_peak_a_trapezoid(tmp_path):
     search.run(one_link(tmp_path, text), folder, progress=False, plots=False)
     exact = INERTIA * speed**2 / (speed * DURATION - MOVE)
     assert exact * (1 - 1e-9) <= front_of(folder)[:, 1].min() <= 1.02 * exact
+
+
+def test_a_run_starts_from_the_smooth_start(tmp_path):
+    """slp's run hands it the straight line under the quintic time law (``smooth_start``), not
+    the trapezoid with T / 20 ramps: after its first generation (the start and its forward
+    differences) the lowest peak is the quintic law's, I 10 sqrt(3) / 3 d / T^2, within the
+    family's fit (the trapezoid's is about 3.7 times higher)."""
+    assert ALGORITHMS["slp"].smooth_start
+    config = one_link(tmp_path)
+    genes = build_problem(config).n_genes
+    config = one_link(tmp_path, overrides=[("algorithm.evaluations", genes + 1)])
+    folder = tmp_path / "run"
+    search.run(config, folder, progress=False, plots=False)
+    quintic = INERTIA * 10 * math.sqrt(3) / 3 * MOVE / DURATION**2
+    assert front_of(folder)[:, 1].min() == pytest.approx(quintic, rel=0.05)
