@@ -134,6 +134,20 @@ _C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.1359
 if numba is not None:
 
     @njit(inline="always", fastmath=False, error_model="numpy")
+    def _reduced_sincos(y0, y1):  # pragma: no cover - compiled
+        """(sin y, cos y) of a reduced argument y = y0 + y1, |y| <= pi / 4 (y1 the tail
+        below y0's last bit): fdlibm's kernel polynomials (__kernel_sin, __kernel_cos)."""
+        z = y0 * y0
+        w = z * z
+        v = z * y0
+        rs = _S2 + z * (_S3 + z * _S4) + z * w * (_S5 + z * _S6)
+        s = y0 - ((z * (0.5 * y1 - v * rs) - y1) - v * _S1)
+        rc = z * (_C1 + z * (_C2 + z * _C3)) + w * w * (_C4 + z * (_C5 + z * _C6))
+        hz = 0.5 * z
+        w = 1.0 - hz
+        return s, w + (((1.0 - w) - hz) + (z * rc - y0 * y1))
+
+    @njit(inline="always", fastmath=False, error_model="numpy")
     def _sincos(x):  # pragma: no cover - compiled
         """(sin x, cos x) for x in rad, within 1 ulp of libm; libm's for |x| >= 4e5, inf, NaN."""
         ax = abs(x)
@@ -162,15 +176,7 @@ if numba is not None:
                     w = fn * _PIO2_3T - ((t - r) - w)
                     y0 = r - w
             y1 = (r - y0) - w
-        z = y0 * y0
-        w = z * z
-        v = z * y0
-        rs = _S2 + z * (_S3 + z * _S4) + z * w * (_S5 + z * _S6)
-        s = y0 - ((z * (0.5 * y1 - v * rs) - y1) - v * _S1)
-        rc = z * (_C1 + z * (_C2 + z * _C3)) + w * w * (_C4 + z * (_C5 + z * _C6))
-        hz = 0.5 * z
-        w = 1.0 - hz
-        c = w + (((1.0 - w) - hz) + (z * rc - y0 * y1))
+        s, c = _reduced_sincos(y0, y1)
         quadrant = n & 3
         if quadrant == 0:
             return s, c
@@ -193,15 +199,7 @@ if numba is not None:
         w = fn * _PIO2_1T
         y0 = r - w
         y1 = (r - y0) - w
-        z = y0 * y0
-        w = z * z
-        v = z * y0
-        rs = _S2 + z * (_S3 + z * _S4) + z * w * (_S5 + z * _S6)
-        s = y0 - ((z * (0.5 * y1 - v * rs) - y1) - v * _S1)
-        rc = z * (_C1 + z * (_C2 + z * _C3)) + w * w * (_C4 + z * (_C5 + z * _C6))
-        hz = 0.5 * z
-        w = 1.0 - hz
-        c = w + (((1.0 - w) - hz) + (z * rc - y0 * y1))
+        s, c = _reduced_sincos(y0, y1)
         quadrant = fn - 4.0 * np.floor(fn * 0.25)          # n mod 4, as a float
         odd = (quadrant == 1.0) | (quadrant == 3.0)
         sine = c if odd else s
