@@ -67,13 +67,13 @@ def ratios(front: np.ndarray, reference: dict) -> dict:
             "at_peak": at_peak, "points": int(len(front))}
 
 
-def run_case(name: str, front_config: dict, overrides: list[str], keep: Path | None) -> dict:
+def run_case(name: str, front_config: dict, overrides: list[str], keep: str | None) -> dict:
     path = OPTIMA / f"{name}.json"
     if not path.exists():           # a reference the data tests do not vouch for
         path = OPTIMA / "unconverged" / f"{name}.json"
     reference = json.loads(path.read_text())
     with tempfile.TemporaryDirectory() as scratch:
-        folder = Path(keep) if keep else Path(scratch)
+        folder = Path(keep or scratch)
         folder.mkdir(parents=True, exist_ok=True)
         config = folder / f"{name}.yaml"
         config.write_text(yaml.safe_dump(case_config(front_config, reference), sort_keys=False))
@@ -105,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
     names = args.cases or sorted(path.stem for path in OPTIMA.glob("*.json"))
     front_config = yaml.safe_load((ROOT / args.front).read_text())
     for name in names:
-        row = run_case(name, front_config, args.set, args.keep and Path(args.keep))
+        row = run_case(name, front_config, args.set, args.keep)
         if args.json or "error" in row:
             print(json.dumps(row), flush=True)
             continue

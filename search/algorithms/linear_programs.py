@@ -194,9 +194,9 @@ def solve_step(objective: str, value: np.ndarray, jacobian: np.ndarray, weights:
         c = constraints
         n_rows = c.value.size
         row_blocks.append((rows(c.jacobian, {elastic: -c.scale}), np.full(n_rows, -inf),
-                           np.minimum(c.high - c.value, inf)))
-        row_blocks.append((rows(c.jacobian, {elastic: c.scale}),
-                           np.maximum(c.low - c.value, -inf), np.full(n_rows, inf)))
+                           c.high - c.value))
+        row_blocks.append((rows(c.jacobian, {elastic: c.scale}), c.low - c.value,
+                           np.full(n_rows, inf)))
     matrix = sparse.vstack([m for m, _, _ in row_blocks], format="csc")
     matrix.eliminate_zeros()
     row_low = np.concatenate([lo for _, lo, _ in row_blocks])
