@@ -262,11 +262,18 @@ def test_node_values_of_the_compiled_pass_are_numpys(case, family, monkeypatch):
     speeds, torques and powers of numpy's path (quadrature, states, inverse.torques); and
     evaluate_with_nodes: evaluate's objectives bit for bit, its work the nodes' weighted
     |power| summed."""
-    from search.problem import problem as problem_module
     from search.problem.problem import Problem
     arm, task = CASES[case]
     problem = Problem(robot=arm, task=task, family=family, torque_limit=(0.01,) * arm.n_joints)
-    genomes = random_genomes(family, task, 5, seed=6)
+    assert_compiled_nodes_are_numpys(problem, random_genomes(family, task, 5, seed=6),
+                                     monkeypatch)
+
+
+def assert_compiled_nodes_are_numpys(problem, genomes, monkeypatch):
+    """Problem.node_values and evaluate_with_nodes from the compiled pass (which must be
+    taken) against evaluate and numpy's node values (numba hidden from the problem)."""
+    from search.problem import problem as problem_module
+    assert problem._compiled_nodes(genomes) is not None
     compiled = problem.node_values(genomes)
     both = problem.evaluate_with_nodes(genomes)
     alone = problem.evaluate(genomes)
@@ -285,8 +292,37 @@ def test_node_values_of_the_compiled_pass_are_numpys(case, family, monkeypatch):
         got, expected = getattr(compiled, name), getattr(reference, name)
         scale = np.abs(expected).max(axis=1, keepdims=True)   # values that cross zero
         assert np.all(np.abs(got - expected) <= RTOL * scale), name
-    np.testing.assert_allclose(compiled.weights, reference.weights, rtol=RTOL, atol=0)
+    # A via crossing's cut rounds otherwise: a tiny piece's weight differs by rounding of T.
+    np.testing.assert_allclose(compiled.weights, reference.weights, rtol=RTOL,
+                               atol=RTOL * reference.weights.max())
     np.testing.assert_array_equal(compiled.torque_limits, reference.torque_limits)
+    for name in ("joint_limits", "speed_limits"):
+        np.testing.assert_array_equal(getattr(compiled, name), getattr(reference, name))
+
+
+@pytest.mark.parametrize("family", [DenseSpline(), ViaSpline()], ids=["dense", "spline"])
+def test_node_values_on_a_spatial_arm_are_numpys(family, monkeypatch):
+    """The same on the UR5 (configs/robots/ur5.urdf with gravity and the file's joint, speed
+    and effort limits, configs/ur5_front.yaml's task): the families' compiled
+    states at their nodes, then the arm's generated kernel keeping its torques, against the
+    family's states in numpy and search.dynamics.spatial's recursion; genomes near the smooth
+    start (feasible or nearly) and across the bounds (far outside the limits)."""
+    pytest.importorskip("pinocchio")
+    from search.dynamics.urdf import load_urdf
+    from search.problem.problem import Problem
+    from spatial_robots import UR5
+    arm = load_urdf(UR5, tip_link="tool0")
+    task = Task(start=tuple(np.radians([-30, -60, 120, -150, -90, 0])),
+                end=tuple(np.radians([80, -90, 100, -100, -90, 45])), duration=3.0, steps=300)
+    problem = Problem(robot=arm, task=task, family=family)
+    low, high = problem.bounds()
+    rng = np.random.default_rng(12)
+    start = problem.initial_genome(smooth=True)
+    genomes = np.concatenate([start + 1e-3 * (high - low) * rng.standard_normal((3, low.size)),
+                              rng.uniform(low, high, size=(3, low.size))])
+    assert_compiled_nodes_are_numpys(problem, genomes, monkeypatch)
+    violation = problem.evaluate(genomes).violation
+    assert np.all(violation[3:] > 0) and np.isfinite(violation).all()
 
 
 def test_problem_evaluate_hands_its_threads_to_the_family(monkeypatch):

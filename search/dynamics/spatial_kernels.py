@@ -716,6 +716,28 @@ def evaluate_states_rne_fused(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
     return Evaluation(work=work, peak_torque=peak)
 
 
+def evaluate_states_with_torques(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+                                 dt_or_weights: float | np.ndarray, arm: SpatialArm,
+                                 threads: int | None = None) -> tuple[Evaluation, np.ndarray]:
+    """:func:`evaluate_states_rne_fused` and, from the same pass, the torques at the nodes.
+
+    Returns:
+        (the evaluation, the same bits as :func:`evaluate_states_rne_fused`'s; the torques
+        Gamma in Nm, (P, S, J), whose weighted |Gamma qd| the work sums), for the node values
+        of gradient-based steps (:meth:`search.problem.problem.Problem.evaluate_with_nodes`).
+
+    Raises:
+        ImportError: numba is not installed.
+        ValueError: bad shapes or threads out of range.
+    """
+    q, qd, qdd = _states(q, qd, qdd, arm)
+    weights = closed_form_kernels.node_weights(dt_or_weights, q.shape[0], q.shape[1])
+    out = np.empty(q.shape)
+    work, _, _, peak = _walk(arm, q, qd, qdd, closed_form_kernels.read_only(weights), 1.0,
+                             False, False, out, threads)
+    return Evaluation(work=work, peak_torque=peak), out
+
+
 def torques_fused(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, arm: SpatialArm,
                   threads: int | None = None) -> np.ndarray:
     """Joint torques Gamma (Nm), (P, S, J), of states q, qd, qdd (P, S, J) (rad, rad/s,

@@ -32,7 +32,6 @@ from search.trajectories.protocol import (Family, KnotFamily, family_bounds, ini
 from search.dynamics.closed_form_kernels import evaluate_knots, numba_available
 from search.dynamics.measures import DEFAULT_OBJECTIVES, OBJECTIVES, Measures, weighted_measures
 from search.dynamics.arm import Arm
-from search.dynamics.spatial import SpatialArm
 from search.trajectories.dense import DenseSpline, dense_node_values, dense_plan
 from search.trajectories.spline import ViaSpline, evaluate_on_grid, via_node_values
 from search.dynamics.quadrature import CHUNK_SAMPLES as STATE_CHUNK_SAMPLES, trapezoid_weights
@@ -290,8 +289,8 @@ class Problem:
     def node_values(self, genomes: np.ndarray) -> NodeValues:
         """The objectives' integrands at their nodes for genomes (P, D) (:class:`NodeValues`).
 
-        The dense and via-spline families on a planar arm, with numba: from their compiled
-        pass (:meth:`_compiled_nodes`, the evaluation's own torques); otherwise the family's
+        The dense and via-spline families, with numba: from their compiled pass
+        (:meth:`_compiled_nodes`, the evaluation's own torques); otherwise the family's
         quadrature and states in numpy, then :func:`search.dynamics.inverse.torques` (the same
         values to rounding)."""
         genomes = np.atleast_2d(np.asarray(genomes, dtype=float))
@@ -326,10 +325,11 @@ class Problem:
         """Work, peaks and node values of genomes (P, D) from one compiled pass of the dense or
         via-spline family (:func:`search.trajectories.dense.dense_node_values`,
         :func:`search.trajectories.spline.via_node_values`): the same work and peaks as the
-        family's ``evaluate``, bit for bit, and its torques at its nodes. None where there is
-        no such pass: without numba, on a spatial arm, for another family, or for objectives
-        that need every measure."""
-        if (self.needs_measures or not numba_available() or isinstance(self.robot, SpatialArm)
+        family's ``evaluate``, bit for bit, and its torques at its nodes (on a spatial arm
+        the compiled states, then the arm's generated kernel keeping its torques). None where
+        there is no such pass: without numba, for another family, or for objectives that need
+        every measure."""
+        if (self.needs_measures or not numba_available()
                 or not isinstance(self.family, (DenseSpline, ViaSpline))):
             return None
         if isinstance(self.family, DenseSpline):

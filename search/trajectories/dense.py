@@ -18,7 +18,8 @@ paper's model by the closed form, for any other planar arm by RNE (the shared bo
 on the CPU's vector lanes: one by one they were about a third of a node's time). A spatial
 arm's states go by chunks to its own generated kernel (:mod:`search.dynamics.spatial_kernels`).
 :func:`dense_node_values` is the same pass keeping the nodes' angles, speeds and torques (for
-``slp``, :meth:`search.problem.problem.Problem.evaluate_with_nodes`).
+``slp``, :meth:`search.problem.problem.Problem.evaluate_with_nodes`), on a spatial arm the
+compiled states then the arm's kernel keeping its torques.
 """
 from __future__ import annotations
 
@@ -27,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from search.dynamics import rne_kernels
+from search.dynamics import rne_kernels, spatial_kernels
 from search.dynamics.arm import Arm
 from search.dynamics.closed_form_kernels import numba_available, read_only, run_kernel
 from search.dynamics.evaluation import Evaluation
@@ -440,6 +441,10 @@ def dense_node_values(family: DenseSpline, genomes: np.ndarray, task: Task, robo
                                                            np.ndarray]:
     """:func:`evaluate_dense` and, from the same pass, the states and torques at the nodes.
 
+    On a spatial arm the states of all genomes at the nodes come from the compiled states
+    kernel, then the arm's generated kernel computes the work, the peaks and the torques
+    together (:func:`search.dynamics.spatial_kernels.evaluate_states_with_torques`).
+
     Returns:
         (the evaluation, angles q in rad, speeds qd in rad/s, torques in Nm), the last three
         of shape (P, S, J) at the nodes of :meth:`DenseSpline.quadrature` (weights
@@ -449,16 +454,23 @@ def dense_node_values(family: DenseSpline, genomes: np.ndarray, task: Task, robo
 
     Raises:
         ImportError: numba is not installed.
-        ValueError: as :func:`evaluate_dense`, or a spatial arm (whose kernel keeps no nodes).
+        ValueError: as :func:`evaluate_dense`.
     """
     genomes = _checked(family, genomes, task, robot)
-    if isinstance(robot, SpatialArm):
-        raise ValueError("dense_node_values takes a planar arm")
     plan = dense_plan(family, task)
     arguments = (read_only(genomes), plan.knot_times, read_only(plan.knot_velocity[-1]),
                  read_only(plan.knot_angle[-1]), plan.end_inverse,
                  read_only(np.asarray(task.start)), read_only(task.displacement),
                  plan.node_interval, plan.node_powers, plan.weights)
+    if isinstance(robot, SpatialArm):
+        # The states at the nodes compiled, then the arm's own kernel keeping its torques: the
+        # states and sums of evaluate_dense's spatial path (each genome alone, so the same bits
+        # whatever its chunks).
+        angle, speed, acceleration = run_kernel(_dense_states_parallel, _dense_states_serial,
+                                                arguments[:-1], threads)
+        result, torque = spatial_kernels.evaluate_states_with_torques(
+            angle, speed, acceleration, plan.weights, robot, threads=threads)
+        return result, angle, speed, torque
     work, peak, angle, speed, torque = run_kernel(
         _dense_parallel, _dense_serial,
         arguments + rne_kernels.dynamics_arguments(robot) + (True,), threads)

@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from search.dynamics import rne_kernels
+from search.dynamics import rne_kernels, spatial_kernels
 from search.dynamics.arm import Arm
 from search.dynamics.closed_form_kernels import numba_available, read_only, run_kernel
 from search.dynamics.evaluation import Evaluation
@@ -603,6 +603,10 @@ def via_node_values(family: ViaSpline, genomes: np.ndarray, task: Task, robot: A
                                                          np.ndarray, np.ndarray]:
     """:func:`evaluate_via` and, from the same pass, the nodes' weights, states and torques.
 
+    On a spatial arm the nodes, weights and states come from the compiled kernel without its
+    dynamics, then the arm's generated kernel computes the work, the peaks and the torques
+    together (:func:`search.dynamics.spatial_kernels.evaluate_states_with_torques`).
+
     Returns:
         (the evaluation, weights in s of shape (P, S), angles q in rad, speeds qd in rad/s and
         torques in Nm, each (P, S, J)) at the nodes of :meth:`ViaSpline.quadrature`: what
@@ -612,12 +616,20 @@ def via_node_values(family: ViaSpline, genomes: np.ndarray, task: Task, robot: A
 
     Raises:
         ImportError: numba is not installed.
-        ValueError: as :func:`evaluate_via`, or a spatial arm (whose kernel keeps no nodes).
+        ValueError: as :func:`evaluate_via`.
     """
     genomes = _checked_via(family, genomes, task, robot)
-    if isinstance(robot, SpatialArm):
-        raise ValueError("via_node_values takes a planar arm")
     plan = via_plan(family, task)
+    if isinstance(robot, SpatialArm):
+        # The nodes and states compiled (the kernel without its dynamics), then the arm's own
+        # kernel keeping its torques: the states and sums of _evaluate_via_spatial.
+        *_, weights, angle, speed, acceleration = run_kernel(
+            _via_parallel, _via_serial,
+            _via_arguments(family, genomes, task, plan) + _states_only(task.n_joints) + (True,),
+            threads)
+        result, torque = spatial_kernels.evaluate_states_with_torques(
+            angle, speed, acceleration, weights, robot, threads=threads)
+        return result, weights, angle, speed, torque
     work, peak, weights, angle, speed, torque = run_kernel(
         _via_parallel, _via_serial, _via_arguments(family, genomes, task, plan)
         + rne_kernels.dynamics_arguments(robot) + (True,), threads)
@@ -657,7 +669,7 @@ def _evaluate_via_spatial(family: ViaSpline, genomes: np.ndarray, task: Task, ro
     n_nodes = ((plan.grid.size + 2 * n_joints * plan.fractions.size + family.via_points * n_joints
                 - 1) * plan.rule_nodes.size)
     step = max(1, CHUNK_SAMPLES // n_nodes)
-    no_arm = (STATES_ONLY, np.zeros(8), read_only(np.zeros((5, n_joints))), 0.0, 0.0, 0.0)
+    no_arm = _states_only(n_joints)
     works, peaks = [], []
     for begin in range(0, n_traj, step):   # chunks bound the states' memory
         *_, weights, q, qd, qdd = run_kernel(
@@ -675,6 +687,11 @@ def _evaluate_via_spatial(family: ViaSpline, genomes: np.ndarray, task: Task, ro
 #: The via kernels' ``mode`` that skips the dynamics (0 and 1: the closed form and RNE, see
 #: ``search.dynamics.rne_kernels.dynamics_arguments``); the kept "torques" are then qdd.
 STATES_ONLY = 2
+
+
+def _states_only(n_joints: int) -> tuple:
+    """The via kernels' dynamics arguments for :data:`STATES_ONLY`: no arm, the states alone."""
+    return (STATES_ONLY, np.zeros(8), read_only(np.zeros((5, n_joints))), 0.0, 0.0, 0.0)
 
 
 if numba_available():
