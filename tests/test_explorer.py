@@ -37,10 +37,15 @@ def _tiny_run(out: Path) -> Path:
     return out
 
 
-def _page_data(page: str) -> dict:
+def _raw_page_data(page: str) -> dict:
     match = DATA_RE.search(page)
     assert match, "the page embeds its data as JSON"
     return json.loads(match.group(1))
+
+
+def _page_data(page: str) -> dict:
+    """The page's data as its script decodes it (explorer.decode_page_data)."""
+    return explorer.decode_page_data(_raw_page_data(page))
 
 
 @pytest.fixture(scope="module")
@@ -110,6 +115,42 @@ def test_decimate_keeps_the_largest_magnitude_of_each_bin():
     assert thin["qd"][0, :, 0].tolist() == [-0.0, -4.0, -7.0, -9.0]
     assert thin["torque"][0, :, 0].tolist() == [-5.0, 3.0, -7.0, 4.0]
     assert thin["power"][0, :, 0].tolist() == [5.0, -3.0, 7.0, -4.0]
+
+
+def test_fixed_point_gives_each_curve_its_own_scale():
+    """Exact small cases: the scale is the curve's largest magnitude over the steps, a curve of
+    zeros has scale 0 (and units 0), a non-finite value is kept (JSON then refuses it)."""
+    values = np.array([[[1.0, -0.5, 0.25, 0.0], [0.0, 0.0, 0.0, 0.0],
+                        [-8.0, 3.0, np.nan, 1.0]]])
+    units, scales = explorer.fixed_point(values, steps=4)
+    assert scales.tolist() == [[0.25, 0.0, 2.0]]
+    assert units[0, 0].tolist() == [4.0, -2.0, 1.0, 0.0]
+    assert units[0, 1].tolist() == [0.0, 0.0, 0.0, 0.0]
+    assert units[0, 2, [0, 1, 3]].tolist() == [-4.0, 2.0, 0.0] and np.isnan(units[0, 2, 2])
+    assert explorer.CURVE_STEPS == 9999
+
+
+def test_the_page_writes_integers_that_decode_to_its_data(pages):
+    """The page's curves are integers of at most CURVE_STEPS, which each curve reaches (at its
+    largest magnitude); decoded, they are explorer_data's values to within half the curve's
+    scale, the largest exactly to rounding; the page's data are much shorter so written."""
+    data = explorer.explorer_data(pages["run"])
+    raw = _raw_page_data((pages["run"] / "report.html").read_text())
+    decoded = explorer.decode_page_data(raw)
+    for series, written, back in zip(data["series"], raw["series"], decoded["series"]):
+        assert set(written["scales"]) == set(explorer.CURVES)
+        for name in explorer.CURVES:
+            units = np.array(written[name])
+            scale = np.array(written["scales"][name])[..., None]
+            values, again = np.array(series[name]), np.array(back[name])
+            assert units.dtype.kind == "i" and units.shape == values.shape
+            assert np.all(scale > 0) and np.all(np.abs(units).max(axis=2) == 9999)
+            assert np.all(np.abs(again - values) <= 0.5 * scale * (1 + 1e-9)), name
+            np.testing.assert_allclose(np.abs(again).max(axis=2), np.abs(values).max(axis=2),
+                                       rtol=1e-15)
+        for name in ("work", "peak", "genes", "t", "work_joint", "peak_joint"):
+            assert back[name] == series[name]
+    assert len(explorer.script_json(raw)) < 0.8 * len(explorer.script_json(data))
 
 
 def test_script_json_cannot_end_its_script_element():
@@ -186,9 +227,13 @@ def test_histories_are_the_front_points_motions(pages):
     alone = problem.history(run.front_genes[-1])
     index = np.round(np.array(series["t"]) / problem.task.dt).astype(int)
     assert index[0] == 0 and index[-1] == problem.task.steps
-    np.testing.assert_allclose(q[-1].T, alone["q"][0, index], rtol=5e-4, atol=1e-12)
-    np.testing.assert_allclose(q[-1][:, 0], problem.task.start, rtol=5e-4)
-    np.testing.assert_allclose(q[-1][:, -1], problem.task.end, rtol=5e-4)
+    # To 4 digits each, and to half a step of the page's curve (1e-4 of its largest angle).
+    expected = alone["q"][0, index]
+    tolerance = 5e-4 * np.abs(expected) + 0.5e-4 * np.abs(expected).max(axis=0) * (1 + 1e-9)
+    assert np.all(np.abs(q[-1].T - expected) <= tolerance)
+    # ... from the start posture to the end posture.
+    np.testing.assert_allclose(expected[0], problem.task.start, rtol=1e-12)
+    np.testing.assert_allclose(expected[-1], problem.task.end, rtol=1e-12)
 
 
 def test_page_references_nothing_external(pages):
@@ -292,6 +337,9 @@ def test_clicking_a_point_shows_its_numbers(browser, pages, tmp_path):
     assert sum(joint_works) == pytest.approx(work, rel=1e-12)
     assert page.inner_text("[data-testid=detail-work-ratio]") == f"{work / BOUND:.3f}"
     assert page.locator("[data-testid=history-torque-3] path").count() == 1
+    # The torque panel's scale is the point's torques: the page decoded its integers.
+    ticks = page.locator("[data-testid=history-torque-1] .ticks-y text").all_text_contents()
+    assert 0.3 * joint_peaks[0] <= max(abs(float(v)) for v in ticks) <= 1.1 * joint_peaks[0]
     assert page.locator("[data-testid=bound-line]").count() == 1
     page.click("[data-testid=zoom]")            # the fronts alone: BOUND is far below them
     page.wait_for_selector("[data-testid=bound-line]", state="detached")

@@ -184,6 +184,18 @@ def spatial_page(tmp_path_factory):
     return page, data
 
 
+def test_the_pages_frame_origins_are_integers_that_decode_exactly(spatial_page):
+    """The page writes the frame origins in units of 10^-FRAME_DECIMALS m, as integers; decoded
+    (as the page's script does), they are explorer_data's rounded origins exactly."""
+    path, data = spatial_page
+    raw = json.loads(DATA_RE.search(path.read_text()).group(1))
+    decoded = explorer.decode_page_data(raw)
+    for series, written, back in zip(data["series"], raw["series"], decoded["series"]):
+        assert written["frame_decimals"] == explorer.FRAME_DECIMALS
+        assert np.array(written["frames"]).dtype.kind == "i"
+        assert back["frames"] == series["frames"] and len(series["frames"]) > 0
+
+
 def _path_points(d: str) -> np.ndarray:
     return np.array([[float(v) for v in pair.split()] for pair in re.findall(r"[ML]([^ML]+)", d)])
 
@@ -240,6 +252,13 @@ def test_the_explorer_shows_a_spatial_arm_in_a_view_that_turns(browser, spatial_
     assert float(page.get_attribute("#stick", "data-az")) == pytest.approx(-70 * np.pi / 340,
                                                                            abs=1e-9)
     assert arm.get_attribute("d") != before
+    # The scale bar: a round length of a fifth to a half of the view's half width, 1.08 times
+    # the radius (m) of the sphere about the frames' box holding the base and every frame.
+    points = np.array(data["series"][series]["frames"]).reshape(-1, 3)
+    centre = (np.minimum(points.min(axis=0), 0) + np.maximum(points.max(axis=0), 0)) / 2
+    radius = max(np.linalg.norm(centre), np.linalg.norm(points - centre, axis=1).max())
+    (bar,) = [t for t in page.locator("#stick text").all_text_contents() if t.endswith(" cm")]
+    assert 0.2 * 1.08 * radius <= float(bar.split()[0]) / 100 <= 0.5 * 1.08 * radius
     assert errors == []
     page.close()
 
@@ -264,7 +283,7 @@ def ur5_run(tmp_path_factory):
 def test_a_urdf_runs_page_holds_the_arms_3d_points(ur5_run):
     from search.dynamics.urdf import load_urdf
     page = (ur5_run / "report.html").read_text()
-    data = json.loads(DATA_RE.search(page).group(1))
+    data = explorer.decode_page_data(json.loads(DATA_RE.search(page).group(1)))
     assert data["spatial"] is True and data["joints"] == 6 and data["robot"] == "ur5"
     arm = load_urdf(ROOT / "configs/robots/ur5.urdf", tip_link="tool0")
     assert [len(series["q"]) > 0 for series in data["series"]] == [True, True]

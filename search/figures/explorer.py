@@ -22,6 +22,14 @@ others; the techniques' from ``search.results.reader``), over the whole motion, 
 ``HISTORY_SAMPLES`` samples and rounded to ``DIGITS`` significant digits to keep the file small.
 The numbers of the detail panel (W, per-joint work and peaks) are the objectives' values, those
 of ``pareto.csv``, not the decimated curves'.
+
+The page writes the curves and a spatial arm's frame origins as integers (:func:`page_data`,
+decoded by the page's script as by :func:`decode_page_data`): each curve (one joint's angle,
+speed, torque or power along one motion) as multiples of its own scale, its largest magnitude
+over ``CURVE_STEPS``, and the frame origins in units of 10^-FRAME_DECIMALS m; a number then
+takes 2 to 6 characters instead of up to 10 (``0.0001234,``): the pages of results/ur5_front
+and results/panda_front, 2.80 and 2.72 MB with the values as decimals, are 1.77 and 1.74 MB
+for the same points and curves.
 """
 from __future__ import annotations
 
@@ -39,14 +47,18 @@ from search.results.files import atomic_write_text
 from search.results.reader import TABLE1, Batch, Folder, ResultsDirError, Run, kind_of, load
 
 __all__ = ["write_explorer", "explorer_data", "explorer_html", "decimate", "round_significant",
-           "script_json", "axis_labels", "plain_text", "arm_frames", "HISTORY_SAMPLES", "DIGITS",
-           "FRAME_SAMPLES"]
+           "script_json", "axis_labels", "plain_text", "arm_frames", "page_data",
+           "decode_page_data", "fixed_point", "HISTORY_SAMPLES", "DIGITS", "FRAME_SAMPLES",
+           "CURVE_STEPS"]
 
 #: Target number of samples of each embedded time history (the result has 1 to 2 times as many):
 #: enough for the panels' width, and four curves a joint of a 130-point front stay under 2 MB.
 HISTORY_SAMPLES = 120
 #: Significant digits of the embedded time histories.
 DIGITS = 4
+#: The page writes each curve as integers in [-CURVE_STEPS, CURVE_STEPS] times the curve's own
+#: scale (:func:`fixed_point`): 4 digits of its largest magnitude.
+CURVE_STEPS = 10**DIGITS - 1
 
 #: Instants of each motion at which a spatial arm's frame origins are embedded (the animated
 #: 3-D view draws the arm at the one nearest the time shown): 40 x (J + 2) points a motion.
@@ -59,7 +71,7 @@ FRAME_DECIMALS = 4
 EMBEDDED_POINTS = 2000
 #: Joint histories (one joint's four curves, about 2 x HISTORY_SAMPLES samples each) a run
 #: embeds at most: 390, 130 points of a 3-joint arm, 65 of a UR5's 6 joints, so that a run's
-#: page stays within 2 to 3 MB however many joints its arm has (each joint's curves cost the
+#: page stays under 2 MB however many joints its arm has (each joint's curves cost the
 #: same; a spatial arm's frame origins add a third).
 EMBEDDED_JOINT_HISTORIES = 390
 #: Front points whose histories are computed in one vectorised call (bounds the memory).
@@ -349,6 +361,79 @@ def explorer_data(folder: str | Path | Folder) -> dict:
 # ------------------------------------------------------------------------------ page
 
 
+def fixed_point(values: np.ndarray, steps: int = CURVE_STEPS) -> tuple[np.ndarray, np.ndarray]:
+    """Curves (..., S) as integers times one scale per curve (along the last axis).
+
+    Returns:
+        (units, scales): ``scales`` (...,) the curves' largest finite magnitudes over ``steps``
+        (0 for a curve of zeros), ``units`` (..., S) round(values / scale), integers in
+        [-steps, steps] as floats (non-finite values kept as they are, 0 where the scale is
+        0): units * scales is each value to within half a scale.
+    """
+    values = np.asarray(values, dtype=float)
+    finite = np.isfinite(values)
+    scales = np.abs(np.where(finite, values, 0.0)).max(axis=-1, initial=0.0) / steps
+    divisor = np.where(scales > 0, scales, 1.0)[..., None]
+    units = np.where(finite, np.round(values / divisor), values)
+    return units, scales
+
+
+def _integer_list(units: np.ndarray) -> list:
+    """Integral floats as a (nested) list of ints for JSON; non-finite values stay floats (so
+    that JSON refuses them, as it refuses any non-finite number of the page)."""
+    finite = np.isfinite(units)
+    if finite.all():
+        return units.astype(np.int64).tolist()
+    mixed = units.astype(object)
+    mixed[finite] = [int(unit) for unit in units[finite]]
+    return mixed.tolist()
+
+
+def page_data(data: dict) -> dict:
+    """``data`` (from :func:`explorer_data`) as the page embeds it: in each series, the curves
+    ``q``, ``qd``, ``torque``, ``power`` (P, J, S) as integers by :func:`fixed_point`, their
+    scales (P, J) in ``scales`` by name, and a spatial arm's ``frames`` as integers in units of
+    10^-``frame_decimals`` m (FRAME_DECIMALS); everything else as it is. ``data`` is not
+    changed. :func:`decode_page_data` (and the page's script) undo it."""
+    out = dict(data)
+    out["series"] = []
+    for series in data["series"]:
+        series = dict(series)
+        scales = {}
+        for name in CURVES:
+            values = np.asarray(series[name], dtype=float)
+            if values.ndim != 3:          # no motion embedded: nothing to scale
+                continue
+            units, scale = fixed_point(values)
+            series[name] = _integer_list(units)
+            scales[name] = scale.tolist()
+        series["scales"] = scales
+        if series.get("frames") is not None:
+            series["frames"] = _integer_list(np.round(np.asarray(series["frames"], dtype=float)
+                                                      * 10.0**FRAME_DECIMALS))
+            series["frame_decimals"] = FRAME_DECIMALS
+        out["series"].append(series)
+    return out
+
+
+def decode_page_data(data: dict) -> dict:
+    """The page's embedded data (``JSON.parse`` of it) decoded as its script decodes it: each
+    curve's integers times its scale, frame origins divided by 10^``frame_decimals``: the values
+    of :func:`explorer_data` to within half a curve's scale (the frame origins exactly)."""
+    out = dict(data)
+    out["series"] = []
+    for series in data["series"]:
+        series = dict(series)
+        for name, scale in series.get("scales", {}).items():
+            series[name] = (np.asarray(series[name], dtype=float)
+                            * np.asarray(scale, dtype=float)[..., None]).tolist()
+        if "frame_decimals" in series:
+            series["frames"] = (np.asarray(series["frames"], dtype=float)
+                                / 10.0**series["frame_decimals"]).tolist()
+        out["series"].append(series)
+    return out
+
+
 def script_json(data) -> str:
     """JSON text safe inside an HTML ``<script>`` element.
 
@@ -368,14 +453,16 @@ def _asset(name: str) -> str:
 
 def explorer_html(data: dict) -> str:
     """The whole page for ``data`` (from :func:`explorer_data`): the style sheet, body and script
-    of ``search/figures/assets/`` around the data, all inline so the page needs no other file."""
+    of ``search/figures/assets/`` around the data (as :func:`page_data` writes it), all inline
+    so the page needs no other file."""
     return "".join([
         "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n",
         "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n",
         "<title>", html.escape(data["title"]), " - front explorer</title>\n",
         "<style>\n", _asset("explorer.css"), "</style>\n</head>\n<body>\n",
         _asset("explorer_body.html"),
-        "<script type=\"application/json\" id=\"explorer-data\">", script_json(data),
+        "<script type=\"application/json\" id=\"explorer-data\">",
+        script_json(page_data(data)),
         "</script>\n<script>\n", _asset("explorer.js"), "</script>\n</body>\n</html>\n",
     ])
 

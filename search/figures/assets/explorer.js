@@ -3,6 +3,27 @@
 var DATA = JSON.parse(document.getElementById("explorer-data").textContent);
 var NS = document.getElementById("front").namespaceURI;  // the SVG namespace, no URL literal
 var SERIES = DATA.series;
+// The curves and frame origins come as integers (explorer.py's page_data): each curve's values
+// times its scale, the frame origins over 10^frame_decimals m (decode_page_data in Python).
+SERIES.forEach(function (series) {
+  var scales = series.scales || {};
+  Object.keys(scales).forEach(function (name) {
+    series[name] = series[name].map(function (curves, i) {
+      return curves.map(function (curve, j) {
+        var scale = scales[name][i][j];
+        return curve.map(function (v) { return v * scale; });
+      });
+    });
+  });
+  if (series.frames && series.frame_decimals !== undefined) {
+    var unit = Math.pow(10, series.frame_decimals);
+    series.frames = series.frames.map(function (motion) {
+      return motion.map(function (frame) {
+        return frame.map(function (point) { return point.map(function (v) { return v / unit; }); });
+      });
+    });
+  }
+});
 var J = DATA.joints;
 var JOINT_COLORS = ["#1b4f72", "#b9770e", "#7b241c", "#2e7d32", "#6a1b9a", "#5d6d7e", "#148f77"];
 var PLAY_SECONDS = 8;  // wall-clock duration of one pass of the animation
