@@ -177,3 +177,55 @@ def test_a_run_starts_from_the_smooth_start(tmp_path):
     search.run(config, folder, progress=False, plots=False)
     quintic = INERTIA * 10 * math.sqrt(3) / 3 * MOVE / DURATION**2
     assert front_of(folder)[:, 1].min() == pytest.approx(quintic, rel=0.05)
+
+
+def test_cell_extremes_of_a_small_case():
+    """Nodes at 0, 1, 2 s own the samples nearest to them (ties to the earlier node)."""
+    from search.problem.problem import cell_extremes
+    nodes = np.array([[[0.0], [1.0], [2.0]]])                    # (1, 3, 1)
+    times = np.array([0.0, 0.4, 0.5, 0.9, 1.6, 2.0])
+    samples = np.array([[[0.1], [-0.5], [3.0], [0.2], [5.0], [1.0]]])
+    low, high = cell_extremes(np.array([0.0, 1.0, 2.0]), nodes, times, samples)
+    np.testing.assert_array_equal(low[0, :, 0], [-0.5, 0.2, 1.0])
+    np.testing.assert_array_equal(high[0, :, 0], [3.0, 1.0, 5.0])
+
+
+def limited_one_link(tmp_path, speed=1.2):
+    """The 1-link move under a speed and joint limits, the dense family with 3 knots (its nodes
+    far apart: the grid's samples between them go further than on the default's 24)."""
+    text = ONE_LINK.replace("lengths: [0.5]}", f"lengths: [0.5], velocity_limits: [{speed}], "
+                            "joint_limits_deg: [[-5, 91]]}")
+    text = text.replace("family: {name: dense}",
+                        "family: {name: dense, knots: 3}")
+    return one_link(tmp_path, text)
+
+
+def test_the_node_values_hold_the_grids_extremes(tmp_path):
+    """Where the problem checks its limits on the grid, each node's cell extremes cover the
+    grid: their largest and least are the grid's (and the nodes')."""
+    problem = build_problem(limited_one_link(tmp_path))
+    genomes = np.vstack([problem.initial_genome(smooth=True), problem.initial_genome()])
+    nodes = problem.evaluate_with_nodes(genomes).nodes
+    q, qd, _ = problem.family.states(genomes, problem.task.times, problem.task)
+    for (low, high), node, grid in ((nodes.angle_range, nodes.angle, q),
+                                    (nodes.speed_range, nodes.speed, qd)):
+        np.testing.assert_array_equal(high.max(axis=1),
+                                      np.maximum(grid.max(axis=1), node.max(axis=1)))
+        np.testing.assert_array_equal(low.min(axis=1),
+                                      np.minimum(grid.min(axis=1), node.min(axis=1)))
+        assert (low <= node).all() and (node <= high).all()
+
+
+def test_the_lowest_peak_stage_holds_the_limits_between_its_nodes(tmp_path):
+    """The lowest-peak motion under a speed limit rides it for most of the move; the stage's
+    rows hold the grid's samples, not only the nodes' (between nodes the speed passed the
+    limit and the stage ended infeasible)."""
+    config = limited_one_link(tmp_path)
+    problem = build_problem(config)
+    low, high = problem.bounds()
+    algorithm = ALGORITHMS["slp"](low, high, config.algorithm, config.seed,
+                                  problem.initial_genome(smooth=True))
+    while len(algorithm.results) < 2 and not algorithm.done:
+        genomes = algorithm.ask()
+        algorithm.tell(genomes, problem.evaluate_with_nodes(genomes))
+    assert [r["feasible"] for r in algorithm.results[:2]] == [True, True]

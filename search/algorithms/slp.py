@@ -49,7 +49,11 @@ config works on any arm. The runner's archive of every evaluated genome holds th
 
 Constraints (the robot's and the run's torque limits, the robot's joint and velocity limits,
 the stage's peak limit) are rows of the program with an elastic variable, aimed ``MARGIN``
-inside their bounds; the merit is the objective
+inside their bounds; the joint and velocity limits hold on the task's grid, where the problem
+checks them: each node's row carries its cell's extremes there at x
+(``NodeValues.angle_range``, ``speed_range``; at the nodes alone, the Panda example's
+lowest-peak stage ended 0.6 % over a speed limit between them, infeasible, at 19.2 Nm, and the
+run's lowest peak was 35.5 Nm); the merit is the objective
 (relative to its value at the stage's start) plus ``PENALTY`` times the largest relative excess.
 
 Deterministic: no random draw; the solver's basis is carried from program to program and is in
@@ -406,14 +410,19 @@ class SequentialLP(Algorithm):
         limits = self._limits(n_joints)
         excess = float(np.max(np.abs(torque[0]) / limits[None, :]) - 1.0) \
             if np.isfinite(limits).any() else -1.0
+        # Where the problem checks its limits on a grid, the rows hold each node's cell there:
+        # its angle (speed) with the cell's extremes' offsets from it at x (see _solve).
+        angle_low, angle_high = _range(nodes.angle_range, angle)
         if self.joint_limits is not None:
             low, high = self.joint_limits.T
             span = high - low
-            excess = max(excess, float(np.max((angle[0] - high) / span)),
-                         float(np.max((low - angle[0]) / span)))
+            excess = max(excess, float(np.max((angle_high[0] - high) / span)),
+                         float(np.max((low - angle_low[0]) / span)))
         if self.speed_limits is not None:
-            speed = np.nan_to_num(nodes.speed[0], nan=np.inf)
-            excess = max(excess, float(np.max(np.abs(speed) / self.speed_limits[None, :])) - 1.0)
+            speed = np.nan_to_num(nodes.speed, nan=np.inf)
+            speed_low, speed_high = _range(nodes.speed_range, speed)
+            fastest = np.maximum(np.abs(speed_low[0]), np.abs(speed_high[0]))
+            excess = max(excess, float(np.max(fastest / self.speed_limits[None, :])) - 1.0)
         excess = max(excess, 0.0)
         with np.errstate(all="ignore"):
             model = {
@@ -428,10 +437,14 @@ class SequentialLP(Algorithm):
             }
             if self.joint_limits is not None:
                 model["angle"] = angle[0].ravel()
+                model["angle_below"] = (angle[0] - angle_low[0]).ravel()     # >= 0
+                model["angle_above"] = (angle_high[0] - angle[0]).ravel()    # >= 0
                 model["angle_jacobian"] = ((angle[1:] - angle[0]).reshape(len(steps), -1) / h).T
             if self.speed_limits is not None:   # linear in the genes, like the angles
                 speeds = np.nan_to_num(nodes.speed, nan=np.inf)
                 model["speed"] = speeds[0].ravel()
+                model["speed_below"] = (speeds[0] - speed_low[0]).ravel()
+                model["speed_above"] = (speed_high[0] - speeds[0]).ravel()
                 model["speed_jacobian"] = ((speeds[1:] - speeds[0]).reshape(len(steps), -1)
                                            / h).T
         if self.scale is None:
@@ -468,16 +481,18 @@ class SequentialLP(Algorithm):
             count = m["angle"].size // low_q.size
             span = np.tile(high_q - low_q, count)
             rows.append(_reachable(m["angle"] / span, m["angle_jacobian"] / span[:, None],
-                                   np.tile(low_q, count) / span, np.tile(high_q, count) / span,
+                                   (np.tile(low_q, count) + m["angle_below"]) / span,
+                                   (np.tile(high_q, count) - m["angle_above"]) / span,
                                    reach_of))
         if self.speed_limits is not None:   # |thetadot_i| <= v_max_i
             speed_limits = np.tile(self.speed_limits, m["speed"].size // self.speed_limits.size)
             finite = np.isfinite(speed_limits)
             if finite.any():
-                rows.append(_reachable(m["speed"][finite] / speed_limits[finite],
-                                       m["speed_jacobian"][finite] / speed_limits[finite, None],
-                                       np.full(int(finite.sum()), -1.0),
-                                       np.ones(int(finite.sum())), reach_of))
+                limit = speed_limits[finite]
+                rows.append(_reachable(m["speed"][finite] / limit,
+                                       m["speed_jacobian"][finite] / limit[:, None],
+                                       (m["speed_below"][finite] - limit) / limit,
+                                       (limit - m["speed_above"][finite]) / limit, reach_of))
         constraints = Rows.stack(rows)
         if constraints is not None:   # aim a little inside: see MARGIN
             constraints = Rows(constraints.value, constraints.jacobian, constraints.low + MARGIN,
@@ -530,6 +545,15 @@ class SequentialLP(Algorithm):
         self.model = None if model is None else {
             k: (np.asarray(v, dtype=float) if isinstance(v, (list, np.ndarray)) else float(v))
             for k, v in model.items()}
+
+
+def _range(extremes: tuple[np.ndarray, np.ndarray] | None, values: np.ndarray
+           ) -> tuple[np.ndarray, np.ndarray]:
+    """The (low, high) of ``NodeValues.angle_range`` or ``speed_range`` (NaN: inf), or the
+    node values themselves (P, S, J) where the problem checks its limits at the nodes."""
+    if extremes is None:
+        return values, values
+    return tuple(np.nan_to_num(v, nan=np.inf) for v in extremes)
 
 
 def _reachable(value: np.ndarray, jacobian: np.ndarray, low: np.ndarray, high: np.ndarray,

@@ -132,6 +132,12 @@ class NodeValues:
         speed: thetadot_i in rad/s at the same nodes, shape (P, S, J) (the via-point families':
             the forward differences the torques use).
         speed_limits: the robot's limits on |thetadot_i| in rad/s, (J,) (inf: none), or None.
+        angle_range, speed_range: where the limits are checked on the task's grid (the exact
+            states of an analytic family, joint or velocity limits given): the least and the
+            greatest angle (speed) over each node's cell, the grid's samples nearer to that
+            node than to any other, and the node itself, each (low, high) of shape (P, S, J);
+            None: at the nodes alone (the via-point families' nodes are the grid). A step that
+            keeps every cell's extremes within the limits keeps the grid's samples there.
     """
 
     power: np.ndarray
@@ -142,6 +148,42 @@ class NodeValues:
     joint_limits: np.ndarray | None = None
     speed: np.ndarray | None = None
     speed_limits: np.ndarray | None = None
+    angle_range: tuple[np.ndarray, np.ndarray] | None = None
+    speed_range: tuple[np.ndarray, np.ndarray] | None = None
+
+
+def cell_extremes(node_times: np.ndarray, node_values: np.ndarray, sample_times: np.ndarray,
+                  sample_values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The least and greatest value over each node's cell: the samples nearer to the node than
+    to any other node (by time), and the node itself.
+
+    Args:
+        node_times: increasing node times in s, (S,) shared or (P, S) per genome.
+        node_values: values at the nodes, (P, S, J).
+        sample_times: increasing sample times in s, (N,).
+        sample_values: values at the samples, (P, N, J).
+
+    Returns:
+        (low, high), each (P, S, J).
+    """
+    if node_times.ndim == 2:     # each genome its own nodes (the via-spline family's)
+        parts = [cell_extremes(times, node_values[i:i + 1], sample_times,
+                               sample_values[i:i + 1]) for i, times in enumerate(node_times)]
+        return (np.concatenate([low for low, _ in parts]),
+                np.concatenate([high for _, high in parts]))
+    low, high = node_values.copy(), node_values.copy()
+    if sample_times.size == 0:
+        return low, high
+    middles = (node_times[1:] + node_times[:-1]) / 2
+    cell = np.searchsorted(middles, sample_times)        # the nearest node of each sample
+    starts = np.flatnonzero(np.r_[True, cell[1:] != cell[:-1]])   # cells are contiguous
+    owners = cell[starts]
+    with np.errstate(invalid="ignore"):
+        low[:, owners] = np.minimum(low[:, owners],
+                                    np.minimum.reduceat(sample_values, starts, axis=1))
+        high[:, owners] = np.maximum(high[:, owners],
+                                     np.maximum.reduceat(sample_values, starts, axis=1))
+    return low, high
 
 
 def _read_only(values: np.ndarray) -> np.ndarray:
@@ -356,8 +398,24 @@ class Problem:
         joint_excess = None
         if self._samples_checked:
             with np.errstate(all="ignore"):
-                joint_excess = self._joint_excess_of(genomes, self.task)
+                joint_excess, nodes = self._sampled_limits(genomes, nodes)
         return dataclasses.replace(self._objectives(result, None, joint_excess), nodes=nodes)
+
+    def _sampled_limits(self, genomes: np.ndarray, nodes: NodeValues
+                        ) -> tuple[np.ndarray, NodeValues]:
+        """The joint-limit excess of an analytic family's genomes (P, D) on the task's grid
+        (:meth:`_joint_excess_of`), and ``nodes`` with the angles' (and, with velocity limits,
+        the speeds') extremes over each node's cell of that grid (``NodeValues.angle_range``,
+        ``speed_range``): a motion that rides a limit passes it between the nodes (on the
+        Panda example by 0.6 % of a speed limit and 1 mrad of a joint's range), and only the
+        grid's samples count."""
+        task, speeds = self.task, self.velocity_limits is not None
+        q, qd, _ = self.family.states(genomes, task.times, task)
+        node_times = self.family.quadrature(genomes, task)[0]       # (S,) or (P, S)
+        angle_range = cell_extremes(node_times, nodes.angle, task.times, q)
+        speed_range = cell_extremes(node_times, nodes.speed, task.times, qd) if speeds else None
+        return (self._joint_excess(q, qd if speeds else None, dt=task.dt),
+                dataclasses.replace(nodes, angle_range=angle_range, speed_range=speed_range))
 
     def evaluate(self, genomes: np.ndarray, refine: int = 1) -> Objectives:
         """Objectives of a whole generation in one vectorized call.
