@@ -21,7 +21,10 @@ peaks of ``tests/data/optima``:
 * vertical paper arm (``paper_vertical_front``, min peak 0.0511 Nm): 0.0579 Nm (1.13x) from the
   family's trapezoid start, 0.0701 Nm (1.37x) from the smooth (quintic) start: several basins;
 * 4-link arm with limits (``four_link_front``, 0.2707 Nm): 0.2764 Nm (1.02x) from the smooth
-  start, where slp's peak stage ends at 1.23x.
+  start, where slp's peak stage ends at 1.23x (these with 24 knots; with the 32 of
+  ``configs/paper_spline_front.yaml``: 0.3137 Nm, 1.16x, in 102 iterations, 351 s on a busy
+  core, where slp's peak stage from the same start is at 1.21x after 148 programs and 1.14x
+  after 400).
 
 Command (from the repository's root):
 

@@ -21,9 +21,9 @@ Stages:
 3. a sweep of peak limits down from the lowest-work motion's peak P_W, each stage minimising
    W subject to peak <= P_k from the last stage's motion (the lowest-work one for the first;
    just outside its limit, the programs bring it inside): a continuation along the front from
-   its low-work end, on while its stages reach their limits (and for at most ``DOWN_SHARE``
-   of the budget left), past P_min too (on the 2-link example with 32 knots the lowest-peak
-   stage stopped at 1.44 times the minimum, the sweep reached 1.02 times);
+   its low-work end, on while its stages reach their limits, past P_min too (on the 2-link
+   example with 32 knots the lowest-peak stage stopped at 1.44 times the minimum, the sweep
+   reached 1.02 times);
 4. a sweep up again from the lowest peak either found (1 + ``TIGHTEST``) (the least work among
    the lowest-peak motions, which are many), each stage from the best motion within its limit
    (its tighter neighbour's, of either sweep), until it meets the down sweep (``MERGED``): the
@@ -116,10 +116,6 @@ PROGRESS, EXTENDED_STEPS = 0.02, 12
 TIGHTEST = 1e-3
 #: Gaps between points whose peaks differ by less than this factor are not refined further.
 NARROWEST = 1.01
-#: The down sweep may spend at most this share of what the budget had left when it began; then
-#: the up sweep begins (on the 4-link example the down sweep's 3 % steps in work spent the whole
-#: budget halfway down the front, and its tight half had no point but the lowest peak's).
-DOWN_SHARE = 0.5
 #: Gap refinement adds at most this many times ``front_points`` stages.
 MAX_REFINEMENTS = 3
 #: A stage's result counts as within a peak limit up to this relative excess (its own limit's
@@ -184,7 +180,6 @@ class SequentialLP(Algorithm):
             self.stages.append(Stage("peak", None))
         self.results: list[dict] = []      # per finished stage: x, work, peak, feasible
         self.refinements = 0
-        self.sweep_began = 0               # genomes told when the down sweep began
         self.solver = LinearProgramSolver()
         self._begin_stage(self._initial)
 
@@ -305,7 +300,6 @@ class SequentialLP(Algorithm):
         if not (math.isfinite(high) and math.isfinite(low) and high > low > 0):
             return
         self.stages.append(Stage("work", high / NARROWEST, "down"))
-        self.sweep_began = self.told
 
     def _plan_sweep(self) -> None:
         """The sweep's next limit, from the front's slope at its last two results.
@@ -337,13 +331,11 @@ class SequentialLP(Algorithm):
             # (the continuation may get lower than that stage did); a limit not reached is
             # tried again halfway from the last one reached (on the 4-link arm a stage ended
             # outside the joint limits between its nodes); then up from the lowest peak.
-            spent = self.told - self.sweep_began
-            within_share = spent <= DOWN_SHARE * (self.parameters.evaluations - self.sweep_began)
-            if reached and reached[-1][0] is last and within_share:
+            if reached and reached[-1][0] is last:
                 self.stages.append(Stage("work", stage.limit / factor, "down"))
                 return
             previous = reached[-1][1].limit if reached else ceiling
-            if previous / stage.limit > NARROWEST and within_share:
+            if previous / stage.limit > NARROWEST:
                 self.stages.append(Stage("work", math.sqrt(previous * stage.limit), "down"))
                 return
             peaks = [r["peak"] for r, _ in reached] + [floor] * lowest_peak["feasible"]
@@ -521,7 +513,6 @@ class SequentialLP(Algorithm):
             "stages": [[s.kind, s.limit, s.role] for s in self.stages],
             "results": [[r["x"], r["work"], r["peak"], r["feasible"]] for r in self.results],
             "refinements": self.refinements, "stage_index": self.stage_index,
-            "sweep_began": self.sweep_began,
             "x": self.x, "candidate": self.candidate, "radius": self.radius,
             "steps": self.steps, "scale": self.scale, "merit_x": self.merit_x,
             "window_merit": self.window_merit, "extra": self.extra, "merits": self.merits,
@@ -538,7 +529,6 @@ class SequentialLP(Algorithm):
         self.results = [{"x": np.asarray(x, dtype=float), "work": float(w), "peak": float(p),
                          "feasible": bool(f)} for x, w, p, f in state["results"]]
         self.refinements = int(state["refinements"])
-        self.sweep_began = int(state.get("sweep_began", 0))   # states before DOWN_SHARE
         self.stage_index = int(state["stage_index"])
         self.x = None if state["x"] is None else np.asarray(state["x"], dtype=float)
         self.candidate = np.asarray(state["candidate"], dtype=float)
