@@ -166,23 +166,30 @@ def cell_extremes(node_times: np.ndarray, node_values: np.ndarray, sample_times:
     Returns:
         (low, high), each (P, S, J).
     """
-    if node_times.ndim == 2:     # each genome its own nodes (the via-spline family's)
-        parts = [cell_extremes(times, node_values[i:i + 1], sample_times,
-                               sample_values[i:i + 1]) for i, times in enumerate(node_times)]
-        return (np.concatenate([low for low, _ in parts]),
-                np.concatenate([high for _, high in parts]))
+    n_traj, n_nodes, n_joints = node_values.shape
     low, high = node_values.copy(), node_values.copy()
-    if sample_times.size == 0:
+    if sample_times.size == 0 or n_nodes == 0:
         return low, high
-    middles = (node_times[1:] + node_times[:-1]) / 2
-    cell = np.searchsorted(middles, sample_times)        # the nearest node of each sample
-    starts = np.flatnonzero(np.r_[True, cell[1:] != cell[:-1]])   # cells are contiguous
+    # Every genome's nodes on one time axis, genome p's times shifted by p steps wider than all
+    # the times, so that one search finds each sample's nearest node among its own genome's.
+    node_times = np.broadcast_to(node_times, (n_traj, n_nodes))
+    earliest = min(float(node_times.min()), float(sample_times.min()))
+    latest = max(float(node_times.max()), float(sample_times.max()))
+    shift = (2.0 * (latest - earliest) + 1.0) * np.arange(n_traj)[:, None]
+    middles = ((node_times[:, 1:] + node_times[:, :-1]) / 2 + shift).ravel()
+    found = np.searchsorted(middles, (sample_times[None, :] + shift).ravel())
+    # found counts the n_nodes - 1 middles of each earlier genome; its flat node index is
+    # found + p (n_nodes per genome).
+    cell = found + np.repeat(np.arange(n_traj), sample_times.size)
+    starts = np.flatnonzero(np.r_[True, cell[1:] != cell[:-1]])     # cells are contiguous
     owners = cell[starts]
+    samples = sample_values.reshape(-1, n_joints)
+    low_flat, high_flat = low.reshape(-1, n_joints), high.reshape(-1, n_joints)
     with np.errstate(invalid="ignore"):
-        low[:, owners] = np.minimum(low[:, owners],
-                                    np.minimum.reduceat(sample_values, starts, axis=1))
-        high[:, owners] = np.maximum(high[:, owners],
-                                     np.maximum.reduceat(sample_values, starts, axis=1))
+        low_flat[owners] = np.minimum(low_flat[owners],
+                                      np.minimum.reduceat(samples, starts, axis=0))
+        high_flat[owners] = np.maximum(high_flat[owners],
+                                       np.maximum.reduceat(samples, starts, axis=0))
     return low, high
 
 
