@@ -22,7 +22,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import sparse
 
 #: Price of one unit of an elastic variable (relative constraint excess) against one unit of
 #: the scaled objective (the objective at x is 1): a feasible step is always worth more than
@@ -72,13 +71,21 @@ class Step:
 #: median of 1 900 iterations, and none of the planar examples' comes near the cap. An
 #: iteration count, not a time limit, so that runs stay the same on every machine.
 SIMPLEX_ITERATION_LIMIT = 50_000
+#: HiGHS's basis statuses (``highspy.HighsBasisStatus``) as plain integers.
+BASIC, ZERO = 1, 3
 
 
 class LinearProgramSolver:
     """One HiGHS instance for a sequence of programs, and the basis it last ended in.
 
-    The basis warm-starts the next program of the same shape; :meth:`basis_state` and
-    :meth:`restore_basis` give and take it as plain integers for checkpoints.
+    A program's rows are those of its full layout (:func:`solve_step`) that can bind: a row
+    with no finite bound is left out (on the 4-link example about two thirds of them), so the
+    solver's basis has a row's size of the binding constraints only. The basis is kept with
+    the layout positions of its rows, and warm-starts the next program of the same layout:
+    a row in both keeps its status, a new one starts basic (its slack), and a row the last
+    basis held at a bound stays in the program (free, its status ``kZero``), so the basis keeps
+    as many basic variables as rows. :meth:`basis_state` and :meth:`restore_basis` give and
+    take it as plain integers for checkpoints.
     """
 
     def __init__(self) -> None:
@@ -88,38 +95,75 @@ class LinearProgramSolver:
         for name, value in (("output_flag", False), ("threads", 1), ("random_seed", 0),
                             ("simplex_iteration_limit", SIMPLEX_ITERATION_LIMIT)):
             self._solver.setOptionValue(name, value)
-        self._basis = None          # a highspy.HighsBasis, or None
-        self._shape: tuple[int, int] | None = None
+        # The last optimal basis: column statuses (C,), row statuses (R,), the rows' positions
+        # in the full layout (R,), and the layout (columns, full rows); or None.
+        self._columns: np.ndarray | None = None
+        self._rows: np.ndarray | None = None
+        self._positions: np.ndarray | None = None
+        self._layout: tuple[int, int] | None = None
 
-    def basis_state(self) -> list[list[int]] | None:
-        if self._basis is None:
+    def basis_state(self) -> list | None:
+        if self._columns is None:
             return None
-        return [[int(v) for v in self._basis.col_status],
-                [int(v) for v in self._basis.row_status]]
+        return [[int(v) for v in self._columns], [int(v) for v in self._rows],
+                [int(v) for v in self._positions], [int(v) for v in self._layout]]
 
     def restore_basis(self, state: list | None) -> None:
-        if state is None:
-            self._basis, self._shape = None, None
+        self._columns = self._rows = self._positions = self._layout = None
+        if state is None or len(state) != 4:      # none, or a layout this version cannot map
             return
-        columns, rows = ([int(v) for v in part] for part in state)
+        columns, rows, positions, layout = (np.asarray(part, dtype=np.int64) for part in state)
+        if rows.shape != positions.shape or layout.shape != (2,):
+            raise ValueError("solver basis of the wrong shape")
+        self._columns, self._rows, self._positions = columns, rows, positions
+        self._layout = (int(layout[0]), int(layout[1]))
+
+    def forget(self) -> None:
+        self._columns = self._rows = self._positions = self._layout = None
+
+    def keep_rows(self, layout: tuple[int, int], binding: np.ndarray) -> np.ndarray:
+        """The full layout's rows to put in the program: the binding ones (``binding``, a mask
+        over the full rows) and those the last basis of the same layout held at a bound."""
+        keep = binding.copy()
+        if self._layout == layout:
+            keep[self._positions[self._rows != BASIC]] = True
+        return keep
+
+    def warm_basis(self, layout: tuple[int, int], positions: np.ndarray, free: np.ndarray):
+        """The last basis mapped onto a program of the same layout with rows at ``positions``
+        (a row free now, ``free``, that the last basis held at a bound: nonbasic at zero), or
+        None."""
+        if self._layout != layout:
+            return None
+        status = np.full(layout[1], BASIC, dtype=np.int64)
+        status[self._positions] = self._rows
+        rows = status[positions]
+        rows = np.where((rows != BASIC) & free, ZERO, rows)
+        kind = self._highspy.HighsBasisStatus
         basis = self._highspy.HighsBasis()
-        status = self._highspy.HighsBasisStatus
-        basis.col_status = [status(v) for v in columns]
-        basis.row_status = [status(v) for v in rows]
+        basis.col_status = [kind(int(v)) for v in self._columns]
+        basis.row_status = [kind(int(v)) for v in rows]
         basis.valid = True
-        self._basis, self._shape = basis, (len(columns), len(rows))
+        return basis
+
+    def remember(self, layout: tuple[int, int], positions: np.ndarray) -> None:
+        basis = self._solver.getBasis()
+        self._columns = np.array([int(v) for v in basis.col_status], dtype=np.int64)
+        self._rows = np.array([int(v) for v in basis.row_status], dtype=np.int64)
+        self._positions, self._layout = positions.astype(np.int64), layout
 
     def solve(self, objective: str, value: np.ndarray, jacobian: np.ndarray,
               weights: np.ndarray, box_low: np.ndarray, box_high: np.ndarray,
-              constraints: Rows | None) -> Step:
+              constraints: Rows | None, binding: np.ndarray | None = None) -> Step:
         """:func:`solve_step` with this solver's basis."""
         return solve_step(objective, value, jacobian, weights, box_low, box_high, constraints,
-                          self)
+                          self, binding)
 
 
 def solve_step(objective: str, value: np.ndarray, jacobian: np.ndarray, weights: np.ndarray,
                box_low: np.ndarray, box_high: np.ndarray, constraints: Rows | None,
-               solver: LinearProgramSolver | None = None) -> Step:
+               solver: LinearProgramSolver | None = None, binding: np.ndarray | None = None
+               ) -> Step:
     """The step d in [box_low, box_high] minimising the linearised objective.
 
     Args:
@@ -131,91 +175,115 @@ def solve_step(objective: str, value: np.ndarray, jacobian: np.ndarray, weights:
         box_low, box_high: the trust region intersected with the gene bounds, (D,) each.
         constraints: rows to keep within their bounds (elastic), or None.
         solver: the solver to use and keep the basis in (warm-starting a program of the same
-            shape as its last); None: a new one.
+            layout as its last); None: a new one.
+        binding: for ``"max"``, the terms (R,) that may set the maximum (the others are left
+            out of the program); None: all.
 
     Returns:
         The :class:`Step`.
+
+    The full layout of a program is its columns (d, then s+ and s- per term for ``"sum"`` or
+    the bound t for ``"max"``, then one elastic variable) and its rows: per term the equality
+    value + J d = s+ - s- (``"sum"``) or the two rows -t <= value + J d <= t (``"max"``), then
+    per constraint a row for its upper bound and one for its lower. Rows with no finite bound
+    are left out of the program (see :class:`LinearProgramSolver`).
     """
     solver = solver if solver is not None else LinearProgramSolver()
     highspy = solver._highspy
     inf = highspy.kHighsInf
     n_terms, n_genes = jacobian.shape
-    costs, lower, upper = [], [], []               # per block of variables
-    row_blocks = []                                 # (matrix (rows, all columns), low, high)
-
-    def block(cost, low, high):
-        start = sum(len(c) for c in costs)
-        costs.append(np.asarray(cost, dtype=float))
-        lower.append(np.asarray(low, dtype=float))
-        upper.append(np.asarray(high, dtype=float))
-        return start
-
-    block(np.zeros(n_genes), box_low, box_high)                     # d
-    if objective == "sum":
-        plus = block(weights, np.zeros(n_terms), np.full(n_terms, inf))
-        minus = block(weights, np.zeros(n_terms), np.full(n_terms, inf))
-    elif objective == "max":
-        bound = block([1.0], [0.0], [inf])
-    else:
+    if objective not in ("sum", "max"):
         raise ValueError(f"objective must be 'sum' or 'max', not {objective!r}")
+    # Columns: d, then s+ and s- (sum) or t (max), then the elastic variable.
+    if objective == "sum":
+        costs = [np.zeros(n_genes), weights, weights]
+        lower = [box_low, np.zeros(2 * n_terms)]
+        upper = [box_high, np.full(2 * n_terms, inf)]
+    else:
+        costs, lower, upper = [np.zeros(n_genes), [1.0]], [box_low, [0.0]], [box_high, [inf]]
+    n_extra = 2 * n_terms if objective == "sum" else 1
     if constraints is not None:
-        elastic = block([PENALTY], [0.0], [inf])
-    n_columns = sum(len(c) for c in costs)
+        costs.append([PENALTY])
+        lower.append([0.0])
+        upper.append([inf])
+    n_columns = n_genes + n_extra + (constraints is not None)
 
-    def rows(d_part, extra):
-        """Sparse rows over all columns: d_part (R, D), then {first column: coefficients}
-        where the coefficients are (R,) (one column) or "eye"/"-eye" (R columns)."""
-        n_rows = d_part.shape[0]
-        parts = [sparse.csr_matrix(d_part)]
-        placed = n_genes
-        for column, coefficients in sorted(extra.items()):
-            if column > placed:
-                parts.append(sparse.csr_matrix((n_rows, column - placed)))
-            if isinstance(coefficients, str):
-                sign = -1.0 if coefficients.startswith("-") else 1.0
-                parts.append(sign * sparse.identity(n_rows, format="csr"))
-                placed = column + n_rows
-            else:
-                parts.append(sparse.csr_matrix(np.asarray(coefficients, dtype=float)[:, None]))
-                placed = column + 1
-        if n_columns > placed:
-            parts.append(sparse.csr_matrix((n_rows, n_columns - placed)))
-        return sparse.hstack(parts, format="csr")
-
+    # Rows of the full layout, as blocks: (jacobian (R, D), the coefficient (R,) of the
+    # block's one extra column ("t" or "e"), or "sum" for s+ / s- of its own term, low, high).
+    blocks = []
     if objective == "sum":   # value + J d = s+ - s-
-        row_blocks.append((rows(jacobian, {plus: "-eye", minus: "eye"}), -value, -value))
+        blocks.append((jacobian, "sum", -value, -value))
     else:                    # -t <= value + J d <= t
-        ones = np.ones(n_terms)
-        row_blocks.append((rows(jacobian, {bound: -ones}), np.full(n_terms, -inf), -value))
-        row_blocks.append((rows(jacobian, {bound: ones}), -value, np.full(n_terms, inf)))
+        on = np.ones(n_terms, dtype=bool) if binding is None else np.asarray(binding, bool)
+        blocks.append((jacobian, ("t", -np.ones(n_terms)), np.full(n_terms, -inf),
+                       np.where(on, -value, inf)))
+        blocks.append((jacobian, ("t", np.ones(n_terms)), np.where(on, -value, -inf),
+                       np.full(n_terms, inf)))
     if constraints is not None:   # low - e scale <= v0 + dV d <= high + e scale
-        # Every row, an infinite bound making it free, so that programs with the same
-        # constraints have one shape (and a basis to warm-start from).
         c = constraints
         n_rows = c.value.size
-        row_blocks.append((rows(c.jacobian, {elastic: -c.scale}), np.full(n_rows, -inf),
-                           c.high - c.value))
-        row_blocks.append((rows(c.jacobian, {elastic: c.scale}), c.low - c.value,
-                           np.full(n_rows, inf)))
-    matrix = sparse.vstack([m for m, _, _ in row_blocks], format="csc")
-    matrix.eliminate_zeros()
-    row_low = np.concatenate([lo for _, lo, _ in row_blocks])
-    row_high = np.concatenate([hi for _, _, hi in row_blocks])
+        blocks.append((c.jacobian, ("e", -c.scale), np.full(n_rows, -inf), c.high - c.value))
+        blocks.append((c.jacobian, ("e", c.scale), c.low - c.value, np.full(n_rows, inf)))
+    row_low = np.concatenate([lo for _, _, lo, _ in blocks])
+    row_high = np.concatenate([hi for _, _, _, hi in blocks])
+    layout = (n_columns, row_low.size)
+    free = ~(np.isfinite(row_low) | np.isfinite(row_high))
+    if objective == "sum":
+        free[:n_terms] = False      # the terms' rows, always (their columns index them)
+    keep = solver.keep_rows(layout, ~free)
+    positions = np.flatnonzero(keep)
+    row_low, row_high = row_low[positions], row_high[positions]
 
-    n_rows = matrix.shape[0]
+    # The constraint matrix, column by column (CSC): the d columns dense over the kept rows
+    # (a forward-difference Jacobian has few zeros), then the extra columns' entries.
+    dense, extra_rows = [], {"t": [], "e": []}
+    extra_values = {"t": [], "e": []}
+    start = placed = 0
+    for d_part, extra, _, _ in blocks:
+        kept = np.flatnonzero(keep[start:start + d_part.shape[0]])
+        start += d_part.shape[0]
+        dense.append(d_part[kept])
+        if extra != "sum":
+            extra_rows[extra[0]].append(placed + np.arange(kept.size))
+            extra_values[extra[0]].append(np.asarray(extra[1], dtype=float)[kept])
+        placed += kept.size
+    n_rows = placed
+    dense = np.concatenate(dense)
+    counts = [np.full(n_genes, n_rows)]
+    indices = [np.tile(np.arange(n_rows), n_genes)]
+    data = [dense.T.ravel()]
+    if objective == "sum":      # s+_k (-1) and s-_k (+1) in the row of term k (all kept)
+        for sign in (-1.0, 1.0):
+            counts.append(np.ones(n_terms, dtype=np.int64))
+            indices.append(np.arange(n_terms))
+            data.append(np.full(n_terms, sign))
+    names = (["t"] if objective == "max" else []) + (["e"] if constraints is not None else [])
+    for name in names:
+        rows_of = np.concatenate(extra_rows[name]) if extra_rows[name] else np.empty(0, int)
+        counts.append([rows_of.size])
+        indices.append(rows_of)
+        data.append(np.concatenate(extra_values[name]) if extra_values[name] else
+                    np.empty(0))
+    indptr = np.concatenate([[0], np.cumsum(np.concatenate(counts))]).astype(np.int32)
+    indices = np.concatenate(indices).astype(np.int32)
+    data = np.concatenate(data)
+
     highs = solver._solver
-    highs.passModel(n_columns, n_rows, matrix.nnz, int(highspy.MatrixFormat.kColwise),
-                    int(highspy.ObjSense.kMinimize), 0.0, np.concatenate(costs),
-                    np.concatenate(lower), np.concatenate(upper), row_low, row_high,
-                    matrix.indptr.astype(np.int32), matrix.indices.astype(np.int32),
-                    matrix.data, np.zeros(n_columns, dtype=np.int32))
-    if solver._basis is not None and solver._shape == (n_columns, n_rows):
-        highs.setBasis(solver._basis)
+    highs.passModel(n_columns, n_rows, data.size, int(highspy.MatrixFormat.kColwise),
+                    int(highspy.ObjSense.kMinimize), 0.0,
+                    np.concatenate([np.asarray(c, dtype=float) for c in costs]),
+                    np.concatenate([np.asarray(c, dtype=float) for c in lower]),
+                    np.concatenate([np.asarray(c, dtype=float) for c in upper]),
+                    row_low, row_high, indptr, indices, data,
+                    np.zeros(n_columns, dtype=np.int32))
+    basis = solver.warm_basis(layout, positions, free[positions])
+    if basis is not None:
+        highs.setBasis(basis)
     highs.run()
     if highs.getModelStatus() != highspy.HighsModelStatus.kOptimal:
-        solver._basis, solver._shape = None, None
+        solver.forget()
         return Step(d=np.zeros(n_genes), predicted=float("nan"))
-    solver._basis, solver._shape = highs.getBasis(), (n_columns, n_rows)
+    solver.remember(layout, positions)
     solution = highs.getSolution()
     return Step(d=np.array(solution.col_value[:n_genes]),
                 predicted=float(highs.getInfo().objective_function_value))

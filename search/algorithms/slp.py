@@ -502,9 +502,9 @@ class SequentialLP(Algorithm):
             return self.solver.solve("sum", m["power"] / scale, m["power_jacobian"] / scale,
                                      m["weights"] * scale / self.scale, low, high, constraints)
         near = np.abs(m["torque"]) >= ACTIVE * m["peak"]
-        return self.solver.solve("max", m["torque"][near] / self.scale,
-                                 m["torque_jacobian"][near] / self.scale, np.empty(0), low, high,
-                                 constraints)
+        return self.solver.solve("max", m["torque"] / self.scale,
+                                 m["torque_jacobian"] / self.scale, np.empty(0), low, high,
+                                 constraints, near)
 
     # -- plain-data state
     def state(self) -> dict:
