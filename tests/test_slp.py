@@ -229,3 +229,17 @@ def test_the_lowest_peak_stage_holds_the_limits_between_its_nodes(tmp_path):
         genomes = algorithm.ask()
         algorithm.tell(genomes, problem.evaluate_with_nodes(genomes))
     assert [r["feasible"] for r in algorithm.results[:2]] == [True, True]
+
+
+def test_a_small_budget_still_reaches_the_tight_end(tmp_path):
+    """With a budget too small for steps of 3 % in work over the whole front, the down sweep
+    widens its steps (``slp.WORK_STEP``) and still reaches the lowest peak: read at 1.1 P_min the
+    front is within 10 % of the optimum (2 % when measured; with 3 % steps alone the sweep
+    stopped at 1.35 P_min, and the only point there was the lowest-peak motion's, 1.55x)."""
+    config = one_link(tmp_path, overrides=[("algorithm.evaluations", 4000),
+                                           ("algorithm.front_points", 8),
+                                           ("algorithm.stage_steps", 25)])
+    search.run(config, tmp_path / "run", progress=False, plots=False)
+    works, peaks = front_of(tmp_path / "run").T
+    tight = 1.1 * peaks.min()
+    assert works[peaks <= tight].min() <= 1.10 * least_work_within(tight)

@@ -35,7 +35,8 @@ Stages:
 
 Each sweep places its next limit from the front's slope at its last two results, so that
 neighbouring results differ by about ``WORK_STEP`` in work (wherever a user reads the front, a
-point lies within about that much of it), in steps of at most (P_W / P_min)^(1 / front_points)
+point lies within about that much of it), or by more where the budget left would not pay for
+such steps to the end of the sweep's range, in steps of at most (P_W / P_min)^(1 / front_points)
 in peak. A peak-limited stage ends when it stalls (``STALL``): started from its neighbour's
 motion, it is near its optimum within a few programs.
 
@@ -89,6 +90,15 @@ GAP = 1.04
 #: limit a user reads the front at has a point within about this much of its work; at most
 #: (P_W / P_min)^(1 / front_points) above the last limit, at least ``NARROWEST``.
 WORK_STEP = 0.03
+#: ... or wider, where the budget left would not pay for the rest of the sweep's range in
+#: such steps: each step is then that range in work (to the lowest-peak motion's work for the
+#: down sweep, the lowest-work motion's for the up one) over the stages the budget left buys
+#: at the sweep's recent cost per stage, so that the sweep reaches the end of its range
+#: whatever the budget. (With ``WORK_STEP`` alone, the 4-link example's down sweep spent the
+#: whole budget by 0.61 Nm of a range from 1.0 to 0.33 Nm, and the tight half of its front had
+#: no point but the lowest-peak motion: 1.56 to 1.98x the optimum there, 1.26 to 1.56x with
+#: the wider steps.) The recent cost is the mean over the sweep's last ``RECENT`` stages.
+RECENT = 5
 #: A peak-limited stage ends early when its merit gained less than this fraction over its last
 #: ``STALL_STEPS`` programs: its neighbour's motion, which it starts from, is near its optimum.
 STALL, STALL_STEPS = 1e-3, 5
@@ -186,6 +196,7 @@ class SequentialLP(Algorithm):
     # -- the stage machine
     def _begin_stage(self, start: np.ndarray) -> None:
         self.stage_index = len(self.results)
+        self.stage_told = self.told   # evaluations when the stage began
         self.x = None                 # the current genome (normalised), once evaluated
         self.candidate = np.array(start, dtype=float)
         self.radius = FIRST_RADIUS
@@ -281,7 +292,8 @@ class SequentialLP(Algorithm):
     def _end_stage(self) -> None:
         m = self.model
         self.results.append({"x": self.x, "work": m["work"], "peak": m["peak"],
-                             "feasible": bool(m["feasible"])})
+                             "feasible": bool(m["feasible"]),
+                             "cost": self.told - self.stage_told})
         if len(self.results) == 2 and self.parameters.front_points > 0:
             self._plan_limits()
         elif len(self.results) == len(self.stages) and self.stage.role in ("down", "up"):
@@ -323,7 +335,8 @@ class SequentialLP(Algorithm):
             last_factor = abs(math.log(after_stage.limit / before_stage.limit))
             with np.errstate(all="ignore"):
                 slope = abs(math.log(before["work"] / after["work"]) / last_factor)
-            factor = math.exp(math.log(1 + WORK_STEP) / slope) if slope > 0 else math.inf
+            step = self._work_step(role, last)
+            factor = math.exp(math.log(1 + step) / slope) if slope > 0 else math.inf
             factor = min(factor, math.exp(2 * last_factor))   # grow at most twofold (in log)
         factor = min(max(factor, NARROWEST), widest)
         if role == "down":
@@ -352,6 +365,21 @@ class SequentialLP(Algorithm):
         limit = stage.limit * factor
         if limit < ceiling:
             self.stages.append(Stage("work", limit, "up"))
+
+    def _work_step(self, role: str, last: dict) -> float:
+        """The sweep's next step in work (a fraction): ``WORK_STEP``, or wider where the budget
+        left would not reach the end of the sweep's range in such steps."""
+        end = self.results[1 if role == "down" else 0]["work"]
+        costs = [r["cost"] for r, stage in zip(self.results, self.stages) if stage.role == role]
+        recent = costs[-RECENT:]
+        stages = (self.parameters.evaluations - self.told) / (sum(recent) / len(recent))
+        with np.errstate(all="ignore"):
+            span = abs(math.log(end / last["work"])) if end > 0 and last["work"] > 0 else 0.0
+        if not math.isfinite(span) or span == 0.0:
+            return WORK_STEP
+        if stages < 1.0:
+            return math.inf              # the budget is spent: the widest steps
+        return max(WORK_STEP, math.expm1(span / stages))
 
     def _plan_gaps(self) -> None:
         """One more stage in the widest gap of the front, if any is wider than ``GAP``."""
@@ -511,7 +539,9 @@ class SequentialLP(Algorithm):
         state = super().state()
         state.update({
             "stages": [[s.kind, s.limit, s.role] for s in self.stages],
-            "results": [[r["x"], r["work"], r["peak"], r["feasible"]] for r in self.results],
+            "results": [[r["x"], r["work"], r["peak"], r["feasible"], r["cost"]]
+                        for r in self.results],
+            "stage_told": self.stage_told,
             "refinements": self.refinements, "stage_index": self.stage_index,
             "x": self.x, "candidate": self.candidate, "radius": self.radius,
             "steps": self.steps, "scale": self.scale, "merit_x": self.merit_x,
@@ -527,7 +557,9 @@ class SequentialLP(Algorithm):
         self.stages = [Stage(str(kind), None if limit is None else float(limit), str(role))
                        for kind, limit, role in state["stages"]]
         self.results = [{"x": np.asarray(x, dtype=float), "work": float(w), "peak": float(p),
-                         "feasible": bool(f)} for x, w, p, f in state["results"]]
+                         "feasible": bool(f), "cost": int(c)}
+                        for x, w, p, f, c in state["results"]]
+        self.stage_told = int(state["stage_told"])
         self.refinements = int(state["refinements"])
         self.stage_index = int(state["stage_index"])
         self.x = None if state["x"] is None else np.asarray(state["x"], dtype=float)
