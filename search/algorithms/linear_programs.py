@@ -92,8 +92,14 @@ class LinearProgramSolver:
         import highspy
         self._highspy = highspy
         self._solver = highspy.Highs()
+        # Scaling off: every array is scaled before it comes here (see the module). Dantzig's
+        # pricing: the programs are small and warm-started, and the steepest edge's weights
+        # cost more than they save (with both, 100 programs of the 4-link example took 6.7
+        # instead of 11.4 s in the solver, the same solutions to 6 digits).
         for name, value in (("output_flag", False), ("threads", 1), ("random_seed", 0),
-                            ("simplex_iteration_limit", SIMPLEX_ITERATION_LIMIT)):
+                            ("simplex_iteration_limit", SIMPLEX_ITERATION_LIMIT),
+                            ("simplex_scale_strategy", 0),
+                            ("simplex_dual_edge_weight_strategy", 0)):
             self._solver.setOptionValue(name, value)
         # The last optimal basis: column statuses (C,), row statuses (R,), the rows' positions
         # in the full layout (R,), and the layout (columns, full rows); or None.
