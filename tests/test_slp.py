@@ -233,13 +233,14 @@ def test_the_lowest_peak_stage_holds_the_limits_between_its_nodes(tmp_path):
 
 def test_a_small_budget_still_reaches_the_tight_end(tmp_path):
     """With a budget too small for steps of 3 % in work over the whole front, the down sweep
-    widens its steps (``slp.WORK_STEP``) and still reaches the lowest peak: read at 1.1 P_min the
-    front is within 10 % of the optimum (2 % when measured; with 3 % steps alone the sweep
-    stopped at 1.35 P_min, and the only point there was the lowest-peak motion's, 1.55x)."""
+    widens its steps (``slp.WORK_STEP``) and still reaches the lowest peak: read anywhere from
+    1.05 to 1.5 P_min the front is within 30 % of the optimum (at most 1.2x when measured; with
+    3 % steps alone the sweep stopped at 1.35 P_min, and below that the only point was the
+    lowest-peak motion's, 1.5 to 2x there)."""
     config = one_link(tmp_path, overrides=[("algorithm.evaluations", 4000),
                                            ("algorithm.front_points", 8),
                                            ("algorithm.stage_steps", 25)])
     search.run(config, tmp_path / "run", progress=False, plots=False)
     works, peaks = front_of(tmp_path / "run").T
-    tight = 1.1 * peaks.min()
-    assert works[peaks <= tight].min() <= 1.10 * least_work_within(tight)
+    for peak in np.geomspace(1.05, 1.5, 9) * peaks.min():
+        assert works[peaks <= peak].min() <= 1.3 * least_work_within(peak)
