@@ -13,9 +13,11 @@ by their limits, angles by the joints' ranges), so the program is the same in an
 HiGHS's absolute tolerances (1e-7) mean the same thing on every arm.
 
 HiGHS (``highspy``, the project's own bindings of the solver scipy also ships) solves each
-program by the dual simplex; its basis is handed from one program to the next (they differ
-only in their coefficients), which makes a solve 3 to 5 times faster than from scratch, and is
-plain integer data for checkpoints, so a resumed run solves the same programs to the same bits.
+program by the dual simplex, with only the rows that can bind (a bound is infinite where a
+constraint cannot matter); its basis is handed from one program to the next (they differ
+mostly in their coefficients), which makes a solve 3 to 5 times faster than from scratch, and
+is plain integer data for checkpoints, so a resumed run solves the same programs to the same
+bits.
 """
 from __future__ import annotations
 
@@ -79,8 +81,8 @@ class LinearProgramSolver:
     """One HiGHS instance for a sequence of programs, and the basis it last ended in.
 
     A program's rows are those of its full layout (:func:`solve_step`) that can bind: a row
-    with no finite bound is left out (on the 4-link example about two thirds of them), so the
-    solver's basis has a row's size of the binding constraints only. The basis is kept with
+    with no finite bound is left out (on the 4-link example about two thirds of them: a
+    program took half the time with them out). The basis is kept with
     the layout positions of its rows, and warm-starts the next program of the same layout:
     a row in both keeps its status, a new one starts basic (its slack), and a row the last
     basis held at a bound stays in the program (free, its status ``kZero``), so the basis keeps
@@ -125,6 +127,7 @@ class LinearProgramSolver:
         self._layout = (int(layout[0]), int(layout[1]))
 
     def forget(self) -> None:
+        """Drop the basis (after a program HiGHS did not solve): the next starts cold."""
         self._columns = self._rows = self._positions = self._layout = None
 
     def keep_rows(self, layout: tuple[int, int], binding: np.ndarray) -> np.ndarray:
@@ -153,6 +156,8 @@ class LinearProgramSolver:
         return basis
 
     def remember(self, layout: tuple[int, int], positions: np.ndarray) -> None:
+        """Keep HiGHS's optimal basis of the program just solved, its rows at ``positions``
+        of ``layout``."""
         basis = self._solver.getBasis()
         self._columns = np.array([int(v) for v in basis.col_status], dtype=np.int64)
         self._rows = np.array([int(v) for v in basis.row_status], dtype=np.int64)
