@@ -244,3 +244,18 @@ def test_a_small_budget_still_reaches_the_tight_end(tmp_path):
     works, peaks = front_of(tmp_path / "run").T
     for peak in np.geomspace(1.05, 1.5, 9) * peaks.min():
         assert works[peaks <= peak].min() <= 1.3 * least_work_within(peak)
+
+
+def test_the_next_limit_stays_finite_on_a_flat_front():
+    """A nearly flat front (works equal to 1e-12) with a wide step in work asks for a huge
+    factor in peak: it is capped at twice the last step in log, not an overflow (the UR5
+    example's run stopped on one, math range error); equal limits or an infinite work give the
+    widest step, never an exception."""
+    from search.algorithms.slp import peak_factor
+    assert peak_factor(0.5, (1.0, 1.0 - 1e-12), (1.0, 1.1)) == pytest.approx(1.1**2)
+    assert peak_factor(math.inf, (2.0, 1.0), (1.0, 1.1)) == pytest.approx(1.1**2)
+    assert peak_factor(0.03, (2.0, 1.0), (1.0, 1.1)) == pytest.approx(
+        math.exp(math.log(1.03) / (math.log(2.0) / math.log(1.1))))
+    assert peak_factor(0.03, (math.inf, 1.0), (1.0, 1.1)) == pytest.approx(1.1**2)
+    assert peak_factor(0.03, (2.0, 0.0), (1.0, 1.1)) == pytest.approx(1.1**2)
+    assert peak_factor(0.03, (2.0, 1.0), (1.0, 1.0)) == math.inf

@@ -332,12 +332,8 @@ class SequentialLP(Algorithm):
         factor = NARROWEST
         if len(reached) >= 2:      # the front's slope at the last two limits reached
             (before, before_stage), (after, after_stage) = reached[-2:]
-            last_factor = abs(math.log(after_stage.limit / before_stage.limit))
-            with np.errstate(all="ignore"):
-                slope = abs(math.log(before["work"] / after["work"]) / last_factor)
-            step = self._work_step(role, last)
-            factor = math.exp(math.log(1 + step) / slope) if slope > 0 else math.inf
-            factor = min(factor, math.exp(2 * last_factor))   # grow at most twofold (in log)
+            factor = peak_factor(self._work_step(role, last), (before["work"], after["work"]),
+                                 (before_stage.limit, after_stage.limit))
         factor = min(max(factor, NARROWEST), widest)
         if role == "down":
             # On while its stages reach their limits, past the lowest-peak stage's result too
@@ -577,6 +573,20 @@ class SequentialLP(Algorithm):
         self.model = None if model is None else {
             k: (np.asarray(v, dtype=float) if isinstance(v, (list, np.ndarray)) else float(v))
             for k, v in model.items()}
+
+
+def peak_factor(step: float, works: tuple[float, float], limits: tuple[float, float]) -> float:
+    """The factor (> 1) between a sweep's next peak limit and its last one that changes the
+    work by about ``step`` (a fraction; inf: no bound) on the front's slope in log-log between
+    its last two results (``works`` in J at ``limits`` in Nm), at most twice the last factor
+    in log (so where the slope is flat or unknown); inf for two equal limits."""
+    last = abs(math.log(limits[1] / limits[0]))
+    if not last > 0:
+        return math.inf
+    ratio = works[0] / works[1] if works[1] > 0 else math.nan
+    slope = abs(math.log(ratio) / last) if ratio > 0 and math.isfinite(ratio) else math.nan
+    wanted = math.log(1 + step) / slope if slope > 0 else math.inf
+    return math.exp(min(wanted, 2 * last))      # in log: no overflow for a flat slope
 
 
 def _range(extremes: tuple[np.ndarray, np.ndarray] | None, values: np.ndarray
