@@ -219,24 +219,25 @@ def solve_step(objective: str, value: np.ndarray, jacobian: np.ndarray, weights:
         upper.append([inf])
     n_columns = n_genes + n_extra + (constraints is not None)
 
-    # Rows of the full layout, as blocks: (jacobian (R, D), the coefficient (R,) of the
-    # block's one extra column ("t" or "e"), or "sum" for s+ / s- of its own term, low, high).
+    # Rows of the full layout, as blocks: (jacobian (R, D), the block's one extra column and
+    # its coefficients (R,) there, or None for s+ / s- of each row's own term, low, high).
     blocks = []
     if objective == "sum":   # value + J d = s+ - s-
-        blocks.append((jacobian, "sum", -value, -value))
+        blocks.append((jacobian, None, None, -value, -value))
     else:                    # -t <= value + J d <= t
         on = np.ones(n_terms, dtype=bool) if binding is None else np.asarray(binding, bool)
-        blocks.append((jacobian, ("t", -np.ones(n_terms)), np.full(n_terms, -inf),
+        ones = np.ones(n_terms)
+        blocks.append((jacobian, n_genes, -ones, np.full(n_terms, -inf),
                        np.where(on, -value, inf)))
-        blocks.append((jacobian, ("t", np.ones(n_terms)), np.where(on, -value, -inf),
+        blocks.append((jacobian, n_genes, ones, np.where(on, -value, -inf),
                        np.full(n_terms, inf)))
     if constraints is not None:   # low - e scale <= v0 + dV d <= high + e scale
-        c = constraints
+        c, elastic = constraints, n_columns - 1
         n_rows = c.value.size
-        blocks.append((c.jacobian, ("e", -c.scale), np.full(n_rows, -inf), c.high - c.value))
-        blocks.append((c.jacobian, ("e", c.scale), c.low - c.value, np.full(n_rows, inf)))
-    row_low = np.concatenate([lo for _, _, lo, _ in blocks])
-    row_high = np.concatenate([hi for _, _, _, hi in blocks])
+        blocks.append((c.jacobian, elastic, -c.scale, np.full(n_rows, -inf), c.high - c.value))
+        blocks.append((c.jacobian, elastic, c.scale, c.low - c.value, np.full(n_rows, inf)))
+    row_low = np.concatenate([block[3] for block in blocks])
+    row_high = np.concatenate([block[4] for block in blocks])
     layout = (n_columns, row_low.size)
     free = ~(np.isfinite(row_low) | np.isfinite(row_high))
     if objective == "sum":
@@ -247,16 +248,15 @@ def solve_step(objective: str, value: np.ndarray, jacobian: np.ndarray, weights:
 
     # The constraint matrix, column by column (CSC): the d columns dense over the kept rows
     # (a forward-difference Jacobian has few zeros), then the extra columns' entries.
-    dense, extra_rows = [], {"t": [], "e": []}
-    extra_values = {"t": [], "e": []}
+    dense, extra = [], {}          # extra: {column: [(rows, coefficients)] in row order}
     start = placed = 0
-    for d_part, extra, _, _ in blocks:
+    for d_part, column, coefficients, _, _ in blocks:
         kept = np.flatnonzero(keep[start:start + d_part.shape[0]])
         start += d_part.shape[0]
         dense.append(d_part[kept])
-        if extra != "sum":
-            extra_rows[extra[0]].append(placed + np.arange(kept.size))
-            extra_values[extra[0]].append(np.asarray(extra[1], dtype=float)[kept])
+        if column is not None:
+            extra.setdefault(column, []).append((placed + np.arange(kept.size),
+                                                 np.asarray(coefficients, float)[kept]))
         placed += kept.size
     n_rows = placed
     dense = np.concatenate(dense)
@@ -268,13 +268,11 @@ def solve_step(objective: str, value: np.ndarray, jacobian: np.ndarray, weights:
             counts.append(np.ones(n_terms, dtype=np.int64))
             indices.append(np.arange(n_terms))
             data.append(np.full(n_terms, sign))
-    names = (["t"] if objective == "max" else []) + (["e"] if constraints is not None else [])
-    for name in names:
-        rows_of = np.concatenate(extra_rows[name]) if extra_rows[name] else np.empty(0, int)
+    for column in sorted(extra):     # t (max), then e: one column each
+        rows_of = np.concatenate([rows for rows, _ in extra[column]])
         counts.append([rows_of.size])
         indices.append(rows_of)
-        data.append(np.concatenate(extra_values[name]) if extra_values[name] else
-                    np.empty(0))
+        data.append(np.concatenate([values for _, values in extra[column]]))
     indptr = np.concatenate([[0], np.cumsum(np.concatenate(counts))]).astype(np.int32)
     indices = np.concatenate(indices).astype(np.int32)
     data = np.concatenate(data)

@@ -369,9 +369,9 @@ class SequentialLP(Algorithm):
         costs = [r["cost"] for r, stage in zip(self.results, self.stages) if stage.role == role]
         recent = costs[-RECENT:]
         stages = (self.parameters.evaluations - self.told) / (sum(recent) / len(recent))
-        with np.errstate(all="ignore"):
-            span = abs(math.log(end / last["work"])) if end > 0 and last["work"] > 0 else 0.0
-        if not math.isfinite(span) or span == 0.0:
+        ratio = end / last["work"] if end > 0 and last["work"] > 0 else math.nan
+        span = abs(math.log(ratio)) if 0 < ratio < math.inf else 0.0   # (an infinite work: 0)
+        if span == 0.0:
             return WORK_STEP
         if stages < 1.0:
             return math.inf              # the budget is spent: the widest steps
@@ -443,8 +443,8 @@ class SequentialLP(Algorithm):
             excess = max(excess, float(np.max((angle_high[0] - high) / span)),
                          float(np.max((low - angle_low[0]) / span)))
         if self.speed_limits is not None:
-            speed = np.nan_to_num(nodes.speed, nan=np.inf)
-            speed_low, speed_high = _range(nodes.speed_range, speed)
+            speeds = np.nan_to_num(nodes.speed, nan=np.inf)
+            speed_low, speed_high = _range(nodes.speed_range, speeds)
             fastest = np.maximum(np.abs(speed_low[0]), np.abs(speed_high[0]))
             excess = max(excess, float(np.max(fastest / self.speed_limits[None, :])) - 1.0)
         excess = max(excess, 0.0)
@@ -465,7 +465,6 @@ class SequentialLP(Algorithm):
                 model["angle_above"] = (angle_high[0] - angle[0]).ravel()    # >= 0
                 model["angle_jacobian"] = ((angle[1:] - angle[0]).reshape(len(steps), -1) / h).T
             if self.speed_limits is not None:   # linear in the genes, like the angles
-                speeds = np.nan_to_num(nodes.speed, nan=np.inf)
                 model["speed"] = speeds[0].ravel()
                 model["speed_below"] = (speeds[0] - speed_low[0]).ravel()
                 model["speed_above"] = (speed_high[0] - speeds[0]).ravel()
