@@ -81,12 +81,14 @@ def test_each_kernel_is_the_one_dispatched_and_checks_its_input():
         evaluate_states(states[0], states[1][:, 1:], states[2], weights, arm)
 
 
+@pytest.mark.parametrize("jumps", [False, True], ids=["c2", "jumps"])
 @pytest.mark.parametrize("case", CASES)
-def test_dense_kernel_is_the_numpy_path(case):
+def test_dense_kernel_is_the_numpy_path(case, jumps):
     """One compiled pass per genome (plan, correction, recurrence, local cubics, dynamics,
-    measures) against numpy's states at the family's nodes and numpy's measures."""
+    measures) against numpy's states at the family's nodes and numpy's measures; with the
+    accelerations free to jump at the knots too."""
     arm, task = CASES[case]
-    family = DenseSpline()
+    family = DenseSpline(jumps=jumps)
     genomes = random_genomes(family, task, 6, seed=1)
     times, weights = family.quadrature(genomes, task)
     reference = evaluate_states_numpy(*family.states(genomes, times, task), weights, arm)
@@ -256,7 +258,8 @@ def test_vector_lane_sines_and_cosines_are_within_an_ulp_of_libm():
 
 
 @pytest.mark.parametrize("case", ["paper", "four_links_payload", "paper_gravity"])
-@pytest.mark.parametrize("family", [DenseSpline(), ViaSpline()], ids=["dense", "spline"])
+@pytest.mark.parametrize("family", [DenseSpline(), DenseSpline(jumps=True), ViaSpline()],
+                         ids=["dense", "dense_jumps", "spline"])
 def test_node_values_of_the_compiled_pass_are_numpys(case, family, monkeypatch):
     """Problem.node_values from the families' one compiled pass: the nodes, weights, angles,
     speeds, torques and powers of numpy's path (quadrature, states, inverse.torques); and
@@ -300,7 +303,8 @@ def assert_compiled_nodes_are_numpys(problem, genomes, monkeypatch):
         np.testing.assert_array_equal(getattr(compiled, name), getattr(reference, name))
 
 
-@pytest.mark.parametrize("family", [DenseSpline(), ViaSpline()], ids=["dense", "spline"])
+@pytest.mark.parametrize("family", [DenseSpline(), DenseSpline(jumps=True), ViaSpline()],
+                         ids=["dense", "dense_jumps", "spline"])
 def test_node_values_on_a_spatial_arm_are_numpys(family, monkeypatch):
     """The same on the UR5 (configs/robots/ur5.urdf with gravity and the file's joint, speed
     and effort limits, configs/ur5_front.yaml's task): the families' compiled

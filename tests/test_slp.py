@@ -1,6 +1,7 @@
 """Sequential linear programming (``algorithm: slp``): exact optima of a 1-link arm, a front with
 no unit in its settings, and checkpoints that resume to the same bits."""
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -259,3 +260,82 @@ def test_the_next_limit_stays_finite_on_a_flat_front():
     assert peak_factor(0.03, (math.inf, 1.0), (1.0, 1.1)) == pytest.approx(1.1**2)
     assert peak_factor(0.03, (2.0, 0.0), (1.0, 1.1)) == pytest.approx(1.1**2)
     assert peak_factor(0.03, (2.0, 1.0), (1.0, 1.0)) == math.inf
+
+
+FOUR_LINK = """\
+robot: {ROBOTS}/four_link_payload.yaml
+seed: 1
+task: {start_deg: [-30, 60, 30, -20], end_deg: [90, -30, 40, 20], duration: 3.0, steps: 600}
+family: {name: dense, knots: 12}
+algorithm: {name: slp, front_points: 8, stage_steps: 25, evaluations: 3000}
+"""
+
+
+def four_link_slp(tmp_path):
+    """slp on the 4-link example's arm and task (its torque and joint limits, a payload),
+    with 12 knots: torques far from linear in the genes."""
+    robots = Path(__file__).resolve().parent.parent / "configs" / "robots"
+    config = one_link(tmp_path, FOUR_LINK.replace("{ROBOTS}", str(robots)))
+    problem = build_problem(config)
+    algorithm = ALGORITHMS["slp"](*problem.bounds(), config.algorithm, config.seed,
+                                  problem.initial_genome(smooth=True))
+    return problem, algorithm
+
+
+def test_a_correction_takes_a_refused_step_back_inside_its_limits(tmp_path, monkeypatch):
+    """A step the torques' curvature took past their limits is refused; its second-order
+    correction (the program again, with the constraints' values seen at the step's end) lands
+    inside them, or far nearer: each corrected candidate's excess against the refused
+    step's, where that was a curvature's few per cent (not the start's far-off torques)."""
+    from search.algorithms import slp
+    problem, algorithm = four_link_slp(tmp_path)
+    refused, corrected = [], []
+    correct, linearise = slp.SequentialLP._correct, slp.SequentialLP._linearise
+
+    def spy_correct(self, y, trial):
+        taken = correct(self, y, trial)
+        if taken:
+            refused.append(trial["excess"])
+        return taken
+
+    def spy_linearise(self, y, genomes, nodes):
+        model = linearise(self, y, genomes, nodes)
+        if self.correcting:
+            corrected.append(model["excess"])
+        return model
+
+    monkeypatch.setattr(slp.SequentialLP, "_correct", spy_correct)
+    monkeypatch.setattr(slp.SequentialLP, "_linearise", spy_linearise)
+    archive = Archive(problem.n_genes, (1.0, 1.0))
+    while not algorithm.done:
+        one_generation(algorithm, problem, archive)
+    pairs = np.array([(r, c) for r, c in zip(refused, corrected) if r < 0.05])
+    assert len(pairs) >= 10
+    # measured: 18 of 22 at a tenth or less (15 inside), the worst at 0.15, 0.23 and 0.41
+    assert np.mean(pairs[:, 1] <= 0.1 * pairs[:, 0]) >= 0.75
+    assert np.all(pairs[:, 1] < 0.5 * pairs[:, 0])
+
+
+def test_a_state_saved_mid_correction_goes_on_to_the_same_bits(tmp_path):
+    """Restored while its candidate is a corrected step, a run asks what the uninterrupted
+    one asks."""
+    problem, whole = four_link_slp(tmp_path)
+    archive = Archive(problem.n_genes, (1.0, 1.0))
+    saved = None
+    while not whole.done:
+        one_generation(whole, problem, archive)
+        if whole.correcting and saved is None:
+            saved = whole.state()
+            after = []
+        elif saved is not None:
+            after.append(whole.candidate)
+        if saved is not None and len(after) == 6:
+            break
+    assert saved is not None
+    _, restored = four_link_slp(tmp_path)
+    restored.restore(saved)
+    assert restored.correcting
+    again = Archive(problem.n_genes, (1.0, 1.0))
+    for expected in after:
+        one_generation(restored, problem, again)
+        np.testing.assert_array_equal(restored.candidate, expected)

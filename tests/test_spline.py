@@ -11,7 +11,11 @@ from search.dynamics.quadrature import evaluate_states, gauss_legendre, trapezoi
 from search.dynamics.task import Task
 
 ROBOT = Arm.paper()
-FAMILIES = [ViaSpline(), DenseSpline()]
+FAMILIES = [ViaSpline(), DenseSpline(), DenseSpline(jumps=True)]
+
+
+def family_id(family) -> str:
+    return family.name + ("_jumps" if getattr(family, "jumps", False) else "")
 
 
 @pytest.fixture
@@ -217,7 +221,7 @@ def test_dense_knot_times_crowd_at_the_ends():
     assert h[12] / h[0] == pytest.approx(8.0, rel=0.05)
 
 
-@pytest.mark.parametrize("family", FAMILIES, ids=lambda f: f.name)
+@pytest.mark.parametrize("family", FAMILIES, ids=family_id)
 def test_a_genome_is_the_same_motion_on_any_grid(family, task):
     """Decoding ignores the task's grid: trajectories on a refined task are the same motion."""
     genomes = random_genomes(family, task, 3, seed=9, spread=0.3)
@@ -226,7 +230,7 @@ def test_a_genome_is_the_same_motion_on_any_grid(family, task):
     np.testing.assert_allclose(fine[:, ::10], coarse, rtol=0, atol=1e-12)
 
 
-@pytest.mark.parametrize("family", FAMILIES, ids=lambda f: f.name)
+@pytest.mark.parametrize("family", FAMILIES, ids=family_id)
 def test_works_and_peaks_scale_as_duration_squared(family):
     """The same normalised genome on a task 5 times shorter: W and peaks 25 times larger."""
     slow = Task.paper(steps=2000)
@@ -279,7 +283,64 @@ def test_dense_decode_is_the_genome(task, other_task):
                                    start, rtol=1e-9, atol=1e-12)
 
 
-@pytest.mark.parametrize("family", FAMILIES, ids=lambda f: f.name)
+def test_acceleration_basis_with_jumps_integrates_a_bang_bang_push():
+    """Accelerations +1 then -1 (a jump at t = 1) and a ramp from 2 to 0 on a third interval:
+    the angle and velocity by hand, piece by piece."""
+    knots = np.array([0.0, 1.0, 2.0, 3.0])
+    accel = np.array([1.0, 1.0, -1.0, -1.0, 2.0, 0.0])      # (start, end) of each interval
+    x = np.array([0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0])
+    b0, b1, b2 = acceleration_basis(knots, x, jumps=True)
+    assert b0.shape == (7, 6)
+    np.testing.assert_allclose(b2 @ accel, [1, 1, -1, -1, 2, 1, 0], atol=1e-14)
+    # qd: t on [0, 1]; 1 - s on [1, 2], s = t - 1; 2 s - s^2 on [2, 3], s = t - 2
+    np.testing.assert_allclose(b1 @ accel, [0, 0.5, 1, 0.5, 0, 0.75, 1.0], atol=1e-14)
+    # q: t^2/2; 1/2 + s - s^2/2; 1 + s^2 - s^3/3
+    np.testing.assert_allclose(b0 @ accel, [0, 0.125, 0.5, 0.875, 1.0, 1 + 0.25 - 0.125 / 3,
+                                            2 - 1 / 3], atol=1e-14)
+    # with equal ends at each knot it is the C2 family's basis
+    c2 = acceleration_basis(knots, x)
+    m = np.array([0.3, -0.2, 0.5, 0.1])
+    for with_jumps, without in zip(acceleration_basis(knots, x, jumps=True), c2):
+        np.testing.assert_allclose(with_jumps @ np.repeat(m, 2)[1:-1], without @ m, atol=1e-14)
+
+
+def test_dense_jumps_decode_is_the_genome(task, other_task):
+    """Each interval's accelerations are its genes plus alpha + beta t at its own ends: they
+    jump at the knots by the genes' difference, and the motion ends at rest."""
+    family = DenseSpline(knots=10, jumps=True)
+    for tk in (task, other_task):
+        genomes = random_genomes(family, tk, 3, seed=7, spread=0.3)
+        assert genomes.shape[1] == 2 * 11 * tk.n_joints
+        p = family.decode(genomes, tk)
+        times, accel = p["knot_times"], p["interval_accelerations"]     # (P, M - 1, 2, J)
+        inset = 1e-9 * tk.duration
+        at_start = family.states(genomes, times[:-1], tk)[2]
+        before_end = family.states(genomes, times[1:] - inset, tk)[2]
+        np.testing.assert_allclose(at_start, accel[:, :, 0], rtol=1e-6, atol=1e-9)
+        np.testing.assert_allclose(before_end, accel[:, :, 1], rtol=1e-6, atol=1e-6)
+        alpha, beta = p["correction"][:, 0], p["correction"][:, 1]
+        ends = np.stack([times[:-1], times[1:]], axis=1)                  # (M - 1, 2)
+        np.testing.assert_allclose(
+            accel - genomes.reshape(accel.shape),
+            alpha[:, None, None] + beta[:, None, None] * ends[None, :, :, None],
+            rtol=1e-10, atol=1e-12)
+        q, qd, _ = family.states(genomes, np.array([0.0, tk.duration]), tk)
+        np.testing.assert_allclose(q[:, 0], np.broadcast_to(tk.start, q[:, 0].shape))
+        np.testing.assert_allclose(q[:, 1], np.broadcast_to(tk.end, q[:, 1].shape), atol=1e-12)
+        np.testing.assert_allclose(qd, 0.0, atol=1e-12)
+        np.testing.assert_allclose(qd, p["knot_velocities"][:, [0, -1]], atol=1e-12)
+
+
+def test_dense_jumps_start_is_the_c2_start(task):
+    """The jump family's initial genome is the C2 family's motion, sample for sample."""
+    smooth, jumps = DenseSpline(knots=12), DenseSpline(knots=12, jumps=True)
+    for start in ({}, {"smooth": True}):
+        np.testing.assert_allclose(
+            jumps.trajectories(jumps.initial_genome(task, **start)[None], task),
+            smooth.trajectories(smooth.initial_genome(task, **start)[None], task), atol=1e-12)
+
+
+@pytest.mark.parametrize("family", FAMILIES, ids=family_id)
 def test_initial_genome_is_the_straight_line_or_the_given_path(family, task):
     genome = family.initial_genome(task)
     low, high = family.bounds(task)
@@ -297,7 +358,7 @@ def test_initial_genome_is_the_straight_line_or_the_given_path(family, task):
     assert np.abs(bent - line)[:, 2].max() == pytest.approx(0.3, abs=0.02)
 
 
-@pytest.mark.parametrize("family", FAMILIES, ids=lambda f: f.name)
+@pytest.mark.parametrize("family", FAMILIES, ids=family_id)
 def test_own_quadrature_agrees_with_a_fine_grid(family):
     """Near the initial genome (smooth motions) the family's rule is the fine grid's W."""
     task = Task.paper(steps=2000)

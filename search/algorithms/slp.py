@@ -56,6 +56,7 @@ checks them: each node's row carries its cell's extremes there at x
 lowest-peak stage ended 0.6 % over a speed limit between them, infeasible, at 19.2 Nm, and the
 run's lowest peak was 35.5 Nm); the merit is the objective
 (relative to its value at the stage's start) plus ``PENALTY`` times the largest relative excess.
+A stage reports its last x, or where that has some excess, its best x without.
 
 Deterministic: no random draw; the solver's basis is carried from program to program and is in
 the checkpointed state, so a resumed run solves the same programs to the same bits.
@@ -82,6 +83,11 @@ MIN_RADIUS = 1e-6
 #: A step is taken when it gains at least this fraction of the predicted gain; the trust region
 #: grows after a step gaining more than ``GOOD`` of it.
 ACCEPT, GOOD = 0.1, 0.75
+#: A refused step whose constraints the curvature took past their limits gets one second-order
+#: correction (:meth:`SequentialLP._correct`): with ``PENALTY`` on the excess, the 4-link
+#: example's stage at 0.60 Nm refused every step that took a torque a few 1e-5 past its limit
+#: and crept in steps of 1e-3 of the genes' ranges (its work from 1.03 to 0.909 J in 100
+#: programs; 0.852 J with the corrections, of which 2 in 3 were taken).
 #: Gap refinement: neighbouring front points whose works differ by more than this factor get a
 #: stage between them.
 GAP = 1.04
@@ -203,6 +209,8 @@ class SequentialLP(Algorithm):
         self.steps = 0
         self.scale = None             # the objective at the stage's first genome
         self.merit_x = math.inf
+        self.within: dict | None = None   # the stage's best x with no excess (its values)
+        self.correcting = False           # whether the candidate is a corrected step
         self.window_merit = math.inf      # the merit when the extreme stage's last window began
         self.extra = 0                    # programs granted beyond the stage's first budget
         self.merits: list[float] = []     # the merit at x after each program (stall test)
@@ -244,20 +252,60 @@ class SequentialLP(Algorithm):
         else:
             gain, promised = self.merit_x - merit, self.merit_x - self.predicted
             ratio = gain / promised if promised > 0 else -math.inf
+            correcting, self.correcting = self.correcting, False
             if math.isfinite(merit) and ratio >= ACCEPT:
                 if ratio >= GOOD:
                     self.radius = min(2.0 * self.radius, MAX_RADIUS)
                 self.x, self.model, self.merit_x = y, model, merit
+            elif not correcting and math.isfinite(merit) and model["excess"] > 0 \
+                    and self._correct(y, model):
+                self._told(genomes)
+                return
             else:
                 step = float(np.abs(y - self.x).max())
                 self.radius = max(min(self.radius, step) / 4.0, 0.0)
+        if self.x is y and model["excess"] == 0 and (
+                self.within is None or merit < self._merit(self.within["model"])):
+            self.within = {"x": y, "model": {k: model[k] for k in ("work", "peak", "excess",
+                                                                   "feasible")}}
         self._told(genomes)
         self._propose()
+
+    def _correct(self, y: np.ndarray, trial: dict) -> bool:
+        """A second-order correction of the refused step to y: the program at x again, with
+        the constraints' values at x replaced by y's less the model's change, J (y - x), so
+        that it sees what the step's curvature did to them (the objective's model stays x's);
+        its step, kept to the same box, is the next candidate, judged against the first
+        step's promise. False (nothing to try) if it has none."""
+        if self.steps >= self._budget():
+            return False
+        d = y - self.x
+        corrected = dict(self.model)
+        for name in ("torque", "angle", "speed"):
+            if name in trial:
+                corrected[name] = trial[name] - self.model[f"{name}_jacobian"] @ d
+        kept, self.model = self.model, corrected
+        try:
+            step = self._solve(np.maximum(-self.radius, -self.x),
+                               np.minimum(self.radius, 1.0 - self.x))
+        finally:
+            self.model = kept
+        self.steps += 1
+        if not math.isfinite(step.predicted) or not np.any(step.d):
+            return False
+        self.candidate = np.clip(self.x + step.d, 0.0, 1.0)
+        self.correcting = True
+        return True
+
+    def _budget(self) -> int:
+        """The stage's programs at most, so far."""
+        return self.parameters.stage_steps * (EXTREME_STEPS if self.stage.limit is None
+                                              else 1) + self.extra
 
     def _propose(self) -> None:
         """Solve the program at x; set the next candidate or end the stage."""
         stage_steps = self.parameters.stage_steps
-        budget = stage_steps * (EXTREME_STEPS if self.stage.limit is None else 1) + self.extra
+        budget = self._budget()
         if self.stage.limit is None and self.steps >= budget \
                 and budget < EXTENDED_STEPS * stage_steps \
                 and self.merit_x < (1 - PROGRESS) * self.window_merit:
@@ -290,8 +338,10 @@ class SequentialLP(Algorithm):
         self._end_stage()
 
     def _end_stage(self) -> None:
-        m = self.model
-        self.results.append({"x": self.x, "work": m["work"], "peak": m["peak"],
+        x, m = self.x, self.model
+        if m["excess"] > 0 and self.within is not None:
+            x, m = self.within["x"], self.within["model"]
+        self.results.append({"x": x, "work": m["work"], "peak": m["peak"],
                              "feasible": bool(m["feasible"]),
                              "cost": self.told - self.stage_told})
         if len(self.results) == 2 and self.parameters.front_points > 0:
@@ -540,6 +590,7 @@ class SequentialLP(Algorithm):
             "refinements": self.refinements, "stage_index": self.stage_index,
             "x": self.x, "candidate": self.candidate, "radius": self.radius,
             "steps": self.steps, "scale": self.scale, "merit_x": self.merit_x,
+            "within": self.within, "correcting": self.correcting,
             "window_merit": self.window_merit, "extra": self.extra, "merits": self.merits,
             "predicted": self.predicted, "finished": self.finished,
             "basis": self.solver.basis_state(),
@@ -564,6 +615,11 @@ class SequentialLP(Algorithm):
         self.radius, self.steps = float(state["radius"]), int(state["steps"])
         self.scale = None if state["scale"] is None else float(state["scale"])
         self.merit_x, self.predicted = float(state["merit_x"]), float(state["predicted"])
+        self.correcting = bool(state["correcting"])
+        within = state["within"]
+        self.within = None if within is None else {
+            "x": np.asarray(within["x"], dtype=float),
+            "model": {k: float(v) for k, v in within["model"].items()}}
         self.window_merit, self.extra = float(state["window_merit"]), int(state["extra"])
         self.merits = [float(v) for v in state["merits"]]
         self.finished = bool(state["finished"])

@@ -275,6 +275,10 @@ class FamilyConfig:
     accel_swing: float | None = _doc("dense: half-width of the knot-acceleration bounds, in "
                                      "velocity changes of the mean speed of the joint that "
                                      "moves most; null: 8", _positive, default=None)
+    jumps: bool | None = _doc("dense: let the accelerations, and so the torques, jump at the "
+                              "knots (two genes per knot interval and joint, a C1 motion), as "
+                              "a motion that holds a peak-torque limit switches its torques; "
+                              "null: false (one gene per knot, a C2 motion)", default=None)
 
     @classmethod
     def layout(cls, data: dict) -> type:

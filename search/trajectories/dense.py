@@ -51,39 +51,72 @@ def dense_knot_times(duration: float, knots: int, end_density: float) -> np.ndar
     return duration * (u - lam * np.sin(2 * np.pi * u) / (2 * np.pi))
 
 
-def _knot_integrals(knot_times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Velocities and angle changes at the knots of a piecewise-linear acceleration, from rest.
+def gene_map(n_knots: int, jumps: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Which of a joint's acceleration genes sit at each knot interval's two ends.
+
+    Args:
+        n_knots: M, knots with the ends.
+        jumps: False: one acceleration per knot, shared by the intervals on either side
+            (G = M genes a joint, a C2 motion); True: two per interval, its start and its
+            end, so the acceleration may jump at a knot (G = 2 (M - 1), a C1 motion).
 
     Returns:
-        (V, Q), each of shape (M, M) for M knots: with accelerations m at the knots (linear in
-        between), the velocity at knot k is V[k] @ m and the angle change since t_0 is Q[k] @ m.
+        (left, right), int arrays of shape (M - 1,): the genes at the start and the end of
+        each interval, indices into a joint's G genes.
     """
-    h = np.diff(knot_times)
+    if jumps:
+        left = 2 * np.arange(n_knots - 1)
+        return left, left + 1
+    return np.arange(n_knots - 1), np.arange(1, n_knots)
+
+
+def _knot_integrals(knot_times: np.ndarray, left: np.ndarray | None = None,
+                    right: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Velocities and angle changes at the knots of a piecewise-linear acceleration, from rest.
+
+    Args:
+        knot_times: M knot times in s.
+        left, right: :func:`gene_map`'s genes at the intervals' ends; None: one gene a knot.
+
+    Returns:
+        (V, Q), each of shape (M, G) for G genes a joint: with accelerations m at the genes
+        (linear on each interval from m[left[k]] to m[right[k]]), the velocity at knot k is
+        V[k] @ m and the angle change since t_0 is Q[k] @ m.
+    """
     n = knot_times.size
-    velocity, angle = np.zeros((n, n)), np.zeros((n, n))
-    unit = np.eye(n)
+    if left is None:
+        left, right = gene_map(n, False)
+    h = np.diff(knot_times)
+    unit = np.eye(int(right.max()) + 1)
+    velocity, angle = np.zeros((n, unit.shape[0])), np.zeros((n, unit.shape[0]))
     for k in range(n - 1):  # a loop over knots, once per call
-        velocity[k + 1] = velocity[k] + h[k] * (unit[k] + unit[k + 1]) / 2
-        angle[k + 1] = angle[k] + h[k] * velocity[k] + h[k] ** 2 * (unit[k] / 3 + unit[k + 1] / 6)
+        start, end = unit[left[k]], unit[right[k]]
+        velocity[k + 1] = velocity[k] + h[k] * (start + end) / 2
+        angle[k + 1] = angle[k] + h[k] * velocity[k] + h[k] ** 2 * (start / 3 + end / 6)
     return velocity, angle
 
 
-def acceleration_basis(knot_times: np.ndarray, x: np.ndarray
+def acceleration_basis(knot_times: np.ndarray, x: np.ndarray, jumps: bool = False
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Matrices from knot accelerations to angle change, velocity and acceleration at times x.
 
-    The acceleration is linear between knots (so the motion is a C2 cubic spline), the motion
-    starts at rest at t_0 and times beyond the last knot continue its last piece.
+    The acceleration is linear between knots (so the motion is a C2 cubic spline; with
+    ``jumps``, from each interval's own start value to its own end value, a C1 one), the
+    motion starts at rest at t_0 and times beyond the last knot continue its last piece. At a
+    knot itself the interval after it holds.
 
     Args:
         knot_times: increasing knot times in s, shape (M,).
         x: evaluation times in s, shape (...,).
+        jumps: two accelerations per interval (G = 2 (M - 1), see :func:`gene_map`) instead
+            of one per knot (G = M).
 
     Returns:
-        (B0, B1, B2), each of shape (..., M): q(x) - q(t_0) = B0 @ m, qd(x) = B1 @ m,
-        qdd(x) = B2 @ m for knot accelerations m.
+        (B0, B1, B2), each of shape (..., G): q(x) - q(t_0) = B0 @ m, qd(x) = B1 @ m,
+        qdd(x) = B2 @ m for the G accelerations m.
     """
-    return _basis(knot_times, *_knot_integrals(knot_times), x)
+    left, right = gene_map(knot_times.size, jumps)
+    return _basis(knot_times, *_knot_integrals(knot_times, left, right), x, left, right)
 
 
 def _knot_offsets(knot_times: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -93,19 +126,23 @@ def _knot_offsets(knot_times: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np
     return index, x - knot_times[index]
 
 
-def _basis(knot_times: np.ndarray, velocity: np.ndarray, angle: np.ndarray, x: np.ndarray
+def _basis(knot_times: np.ndarray, velocity: np.ndarray, angle: np.ndarray, x: np.ndarray,
+           left: np.ndarray | None = None, right: np.ndarray | None = None
            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`acceleration_basis` given the knots' :func:`_knot_integrals` (V, Q)."""
-    unit = np.eye(knot_times.size)
+    """:func:`acceleration_basis` given the knots' :func:`_knot_integrals` (V, Q), of shape
+    (M, G), and the :func:`gene_map` (None: one gene a knot): bases of shape (..., G)."""
+    if left is None:
+        left, right = gene_map(knot_times.size, False)
+    unit = np.eye(velocity.shape[1])
     x = np.asarray(x, dtype=float)
     index, tau = _knot_offsets(knot_times, x)
     h = (knot_times[index + 1] - knot_times[index])[..., None]
     tau = tau[..., None]
-    left, right = unit[index], unit[index + 1]
-    slope = (right - left) / h                              # d qdd / dt on the piece
-    b2 = left + slope * tau
-    b1 = velocity[index] + left * tau + slope * tau**2 / 2
-    b0 = angle[index] + velocity[index] * tau + left * tau**2 / 2 + slope * tau**3 / 6
+    start, end = unit[left[index]], unit[right[index]]
+    slope = (end - start) / h                               # d qdd / dt on the piece
+    b2 = start + slope * tau
+    b1 = velocity[index] + start * tau + slope * tau**2 / 2
+    b0 = angle[index] + velocity[index] * tau + start * tau**2 / 2 + slope * tau**3 / 6
     return b0, b1, b2
 
 
@@ -149,6 +186,13 @@ class DenseSpline:
     k: a gene at its bound changes the joint's velocity by about ``accel_swing`` D / T, that many
     times the mean speed of the joint that moves most.
 
+    With ``jumps`` each knot interval has its own accelerations at its two ends, so the
+    acceleration (and the torque) may jump at a knot, as the bang-bang torques of a motion that
+    holds a peak limit do: a C1 motion of twice the genes (interval-major: interval 0's start
+    accelerations, joints 1..J, then its end accelerations, then interval 1's ...), each bounded
+    by plus or minus ``accel_swing`` D / (T h_k) for its interval's length h_k. The affine
+    correction is added at each gene's time (the interval's start or end).
+
     Attributes:
         knots: interior knots per joint.
         end_density: ratio of the middle knot spacing to the end spacing.
@@ -157,6 +201,7 @@ class DenseSpline:
             interval (the family's own quadrature does not need them; grid-based cross-checks
             on the task's grid do).
         quadrature_order: Gauss-Legendre nodes per knot interval.
+        jumps: accelerations free to jump at the knots (two genes per interval and joint).
     """
 
     knots: int = 24
@@ -164,6 +209,7 @@ class DenseSpline:
     accel_swing: float = 8.0
     min_interval_steps: int = 2
     quadrature_order: int = 6
+    jumps: bool = False
     name: str = field(default="dense", compare=False)
 
     def __post_init__(self) -> None:
@@ -172,13 +218,29 @@ class DenseSpline:
         if self.end_density < 1:
             raise ValueError("end_density must be at least 1")
 
+    def genes_per_joint(self) -> int:
+        """G: a joint's acceleration genes, knots + 2 (one a knot) or 2 (knots + 1) (jumps)."""
+        return 2 * (self.knots + 1) if self.jumps else self.knots + 2
+
     def n_genes(self, n_joints: int) -> int:
         """Genome length D for an arm of ``n_joints`` joints."""
-        return (self.knots + 2) * n_joints
+        return self.genes_per_joint() * n_joints
 
     def gene_names(self, n_joints: int) -> list[str]:
+        if self.jumps:
+            return [f"interval{k}_{end}_accel_theta{i + 1}" for k in range(self.knots + 1)
+                    for end in ("start", "end") for i in range(n_joints)]
         return [f"knot{k}_accel_theta{i + 1}" for k in range(self.knots + 2)
                 for i in range(n_joints)]
+
+    def gene_times(self, task: Task) -> np.ndarray:
+        """Each of a joint's G genes' time in s, shape (G,): its knot, or with ``jumps`` its
+        interval's start or end."""
+        times = self.knot_times(task)
+        left, right = gene_map(times.size, self.jumps)
+        at = np.empty(self.genes_per_joint())
+        at[left], at[right] = times[:-1], times[1:]
+        return at
 
     def knot_times(self, task: Task) -> np.ndarray:
         """All knot times in s, ends included, shape (knots + 2,), from T alone.
@@ -210,7 +272,8 @@ class DenseSpline:
                 the same shape along the motion; None (or zeros): the bounds above alone.
         """
         h = np.diff(self.knot_times(task))
-        spacing = np.concatenate([h[:1], (h[:-1] + h[1:]) / 2, h[-1:]])
+        spacing = (np.repeat(h, 2) if self.jumps else
+                   np.concatenate([h[:1], (h[:-1] + h[1:]) / 2, h[-1:]]))
         half = self.accel_swing * swing_scale(task) / (task.duration * spacing)
         widen = np.ones(task.n_joints)
         if rest_accelerations is not None:
@@ -252,14 +315,19 @@ class DenseSpline:
         angles = path_points(path, task, progress)
         angles[[0, -1]] = task.start, task.end
         low, high = self.bounds(task)
-        return np.clip((curvature_map(times, "clamped") @ angles).ravel(), low, high)
+        accelerations = curvature_map(times, "clamped") @ angles                  # (M, J)
+        if self.jumps:   # the same C2 spline: each interval's two ends' accelerations
+            accelerations = np.stack([accelerations[:-1], accelerations[1:]], axis=1)
+        return np.clip(accelerations.ravel(), low, high)
 
     def decode(self, genomes: np.ndarray, task: Task) -> dict[str, np.ndarray]:
         """Named parameters of a batch of genomes (P, D).
 
         Returns:
             ``knot_times`` (M,) in s, M = knots + 2, ends included; ``knot_accelerations``
-            (P, M, J) in rad/s^2, the genes plus the affine correction; ``correction`` (P, 2, J),
+            (P, M, J) in rad/s^2, the genes plus the affine correction (with ``jumps``:
+            ``interval_accelerations`` (P, M - 1, 2, J), each interval's at its start and end,
+            instead); ``correction`` (P, 2, J),
             its (alpha in rad/s^2, beta in rad/s^3); ``knot_velocities`` (P, M, J) in rad/s and
             ``knot_angles`` (P, M, J) in rad of the resulting motion.
         """
@@ -267,13 +335,11 @@ class DenseSpline:
         n_traj, n_joints = genomes.shape[0], task.n_joints
         plan = dense_plan(self, task)
         times, velocity, angle = plan.knot_times, plan.knot_velocity, plan.knot_angle
-        accel = genomes.reshape(n_traj, times.size, n_joints)
-        residual = np.stack([-velocity[-1] @ accel, task.displacement - angle[-1] @ accel],
-                            axis=1)                                           # (P, 2, J)
-        correction = np.einsum("ab,pbj->paj", plan.end_inverse, residual)
-        accel = accel + correction[:, :1] + correction[:, 1:] * times[None, :, None]
-        return {"knot_times": times.copy(), "knot_accelerations": accel,
-                "correction": correction,
+        accel = self._accelerations(genomes, task)
+        correction = self._correction(genomes, task)
+        values = ({"interval_accelerations": accel.reshape(n_traj, times.size - 1, 2, n_joints)}
+                  if self.jumps else {"knot_accelerations": accel})
+        return {"knot_times": times.copy(), **values, "correction": correction,
                 "knot_velocities": np.einsum("kl,plj->pkj", velocity, accel),
                 "knot_angles": np.asarray(task.start) + np.einsum("kl,plj->pkj", angle, accel)}
 
@@ -290,10 +356,29 @@ class DenseSpline:
             (q, qd, qdd), each of shape (P, S, J), in rad, rad/s, rad/s^2.
         """
         plan = dense_plan(self, task)
-        accel = self.decode(genomes, task)["knot_accelerations"]
-        b0, b1, b2 = _basis(plan.knot_times, plan.knot_velocity, plan.knot_angle, times)
+        accel = self._accelerations(genomes, task)
+        b0, b1, b2 = _basis(plan.knot_times, plan.knot_velocity, plan.knot_angle, times,
+                            plan.left, plan.right)
         q, qd, qdd = (_apply_basis(b, accel) for b in (b0, b1, b2))
         return np.asarray(task.start) + q, qd, qdd
+
+    def _correction(self, genomes: np.ndarray, task: Task) -> np.ndarray:
+        """The affine correction (alpha in rad/s^2, beta in rad/s^3) of genomes (P, D) that
+        ends their motion at rest at the end posture, shape (P, 2, J)."""
+        genomes = np.atleast_2d(np.asarray(genomes, dtype=float))
+        plan = dense_plan(self, task)
+        accel = genomes.reshape(genomes.shape[0], -1, task.n_joints)
+        residual = np.stack([-plan.knot_velocity[-1] @ accel,
+                             task.displacement - plan.knot_angle[-1] @ accel], axis=1)
+        return np.einsum("ab,pbj->paj", plan.end_inverse, residual)
+
+    def _accelerations(self, genomes: np.ndarray, task: Task) -> np.ndarray:
+        """The genes plus the affine correction at the genes' times, (P, G, J) in rad/s^2."""
+        genomes = np.atleast_2d(np.asarray(genomes, dtype=float))
+        plan = dense_plan(self, task)
+        accel = genomes.reshape(genomes.shape[0], -1, task.n_joints)
+        correction = self._correction(genomes, task)
+        return accel + correction[:, :1] + correction[:, 1:] * plan.gene_times[None, :, None]
 
     def quadrature(self, genomes: np.ndarray, task: Task) -> tuple[np.ndarray, np.ndarray]:
         """Nodes and weights (S,), shared by all genomes: ``quadrature_order`` Gauss-Legendre
@@ -333,7 +418,10 @@ class DensePlan:
 
     Attributes:
         knot_times: (M,) in s, :meth:`DenseSpline.knot_times`.
-        knot_velocity, knot_angle: (M, M) each, the knots' (V, Q) of :func:`_knot_integrals`.
+        knot_velocity, knot_angle: (M, G) each, the knots' (V, Q) of :func:`_knot_integrals`
+            for G = :meth:`DenseSpline.genes_per_joint` genes a joint.
+        gene_times: (G,) in s, :meth:`DenseSpline.gene_times`.
+        left, right: (M - 1,) int64 each, :func:`gene_map`'s genes at each interval's ends.
         end_inverse: (2, 2), the inverse of the end-condition system: the affine correction
             alpha + beta t (alpha in rad/s^2, beta in rad/s^3) of accelerations that end at
             velocity v and angle change c away from rest at the end posture is
@@ -348,6 +436,9 @@ class DensePlan:
     knot_times: np.ndarray
     knot_velocity: np.ndarray
     knot_angle: np.ndarray
+    gene_times: np.ndarray
+    left: np.ndarray
+    right: np.ndarray
     end_inverse: np.ndarray
     nodes: np.ndarray
     weights: np.ndarray
@@ -364,7 +455,8 @@ def dense_plan(family: DenseSpline, task: Task) -> DensePlan:
     grid for :meth:`DenseSpline.knot_times`'s check), never on a genome.
     """
     times = family.knot_times(task)
-    velocity, angle = _knot_integrals(times)
+    left, right = gene_map(times.size, family.jumps)
+    velocity, angle = _knot_integrals(times, left, right)
     duration = times[-1]
     # alpha + beta t added to the accelerations adds alpha T + beta T^2/2 to the final
     # velocity and alpha T^2/2 + beta T^3/6 to the final angle: solve for rest at the end.
@@ -372,8 +464,11 @@ def dense_plan(family: DenseSpline, task: Task) -> DensePlan:
     nodes, weights = gauss_legendre(times, family.quadrature_order)
     interval, tau = _knot_offsets(times, nodes)
     powers = np.stack([tau, tau**2 / 2, tau**3 / 6], axis=1)
-    return DensePlan(*(read_only(a) for a in (times, velocity, angle, np.linalg.inv(system),
-                                               nodes, weights)),
+    return DensePlan(knot_times=read_only(times), knot_velocity=read_only(velocity),
+                     knot_angle=read_only(angle), gene_times=read_only(family.gene_times(task)),
+                     left=read_only(left, np.int64), right=read_only(right, np.int64),
+                     end_inverse=read_only(np.linalg.inv(system)), nodes=read_only(nodes),
+                     weights=read_only(weights),
                      node_interval=read_only(interval, np.int64),
                      node_powers=read_only(powers))
 
@@ -412,7 +507,8 @@ def evaluate_dense(family: DenseSpline, genomes: np.ndarray, task: Task, robot: 
     genomes = _checked(family, genomes, task, robot)
     n_joints = task.n_joints
     plan = dense_plan(family, task)
-    arguments = (read_only(genomes), plan.knot_times, read_only(plan.knot_velocity[-1]),
+    arguments = (read_only(genomes), plan.knot_times, plan.gene_times, plan.left, plan.right,
+                 read_only(plan.knot_velocity[-1]),
                  read_only(plan.knot_angle[-1]), plan.end_inverse,
                  read_only(np.asarray(task.start)), read_only(task.displacement),
                  plan.node_interval, plan.node_powers)
@@ -458,7 +554,8 @@ def dense_node_values(family: DenseSpline, genomes: np.ndarray, task: Task, robo
     """
     genomes = _checked(family, genomes, task, robot)
     plan = dense_plan(family, task)
-    arguments = (read_only(genomes), plan.knot_times, read_only(plan.knot_velocity[-1]),
+    arguments = (read_only(genomes), plan.knot_times, plan.gene_times, plan.left, plan.right,
+                 read_only(plan.knot_velocity[-1]),
                  read_only(plan.knot_angle[-1]), plan.end_inverse,
                  read_only(np.asarray(task.start)), read_only(task.displacement),
                  plan.node_interval, plan.node_powers, plan.weights)
@@ -502,36 +599,37 @@ if numba_available():
                                              _store_sums)
 
     @njit(fastmath=False, error_model="numpy", cache=True)
-    def _knot_cubics(genomes, p, n, knot_times, end_velocity, end_angle, end_inverse, start,
-                     displacement):  # pragma: no cover - compiled
+    def _knot_cubics(genomes, p, n, knot_times, gene_times, left, right, end_velocity, end_angle,
+                     end_inverse, start, displacement):  # pragma: no cover - compiled
         """Genome p's motion as local cubics: (M - 1, n, 4) of (q_k in rad, v_k in rad/s,
         a_k in rad/s^2, slope_k in rad/s^3) per knot interval k and joint: the genes plus the
         affine correction (as :meth:`DenseSpline.decode`), the knot velocities and angles by the
         recurrence of :func:`_knot_integrals`."""
         m = knot_times.shape[0]
-        accel = np.empty((m, n))
-        for k in range(m):
+        g = gene_times.shape[0]
+        accel = np.empty((g, n))
+        for k in range(g):
             for j in range(n):
                 accel[k, j] = genomes[p, k * n + j]
         cubic = np.empty((m - 1, n, 4))
         for j in range(n):
             end_v = 0.0
             end_c = 0.0
-            for k in range(m):
+            for k in range(g):
                 end_v += end_velocity[k] * accel[k, j]
                 end_c += end_angle[k] * accel[k, j]
             residual_v = -end_v
             residual_c = displacement[j] - end_c
             alpha = end_inverse[0, 0] * residual_v + end_inverse[0, 1] * residual_c
             beta = end_inverse[1, 0] * residual_v + end_inverse[1, 1] * residual_c
-            for k in range(m):
-                accel[k, j] = accel[k, j] + alpha + beta * knot_times[k]
+            for k in range(g):
+                accel[k, j] = accel[k, j] + alpha + beta * gene_times[k]
             velocity = 0.0
             change = 0.0
             for k in range(m - 1):
                 h = knot_times[k + 1] - knot_times[k]
-                a0 = accel[k, j]
-                a1 = accel[k + 1, j]
+                a0 = accel[left[k], j]
+                a1 = accel[right[k], j]
                 cubic[k, j, 0] = start[j] + change
                 cubic[k, j, 1] = velocity
                 cubic[k, j, 2] = a0
@@ -551,18 +649,18 @@ if numba_available():
         return q0 + v * t1 + a * t2 + slope * t3, v + a * t1 + slope * t2, a + slope * t1
 
     @njit(fastmath=False, error_model="numpy", cache=True)
-    def _dense_walk(genomes, p, knot_times, end_velocity, end_angle, end_inverse, start,
-                    displacement, node_interval, node_powers, weights, mode, coefficients,
-                    links, payload_mass, payload_inertia, gravity, rows, work, peak, angle,
-                    speed, torque):  # pragma: no cover - compiled
+    def _dense_walk(genomes, p, knot_times, gene_times, left, right, end_velocity, end_angle,
+                    end_inverse, start, displacement, node_interval, node_powers, weights, mode,
+                    coefficients, links, payload_mass, payload_inertia, gravity, rows, work, peak,
+                    angle, speed, torque):  # pragma: no cover - compiled
         """Genome p's work and peaks into row p of work, peak (P, J): its states at the nodes
         into the scratch rows (``closed_form_kernels.ROWS``, J, S), then the dynamics and the
         sums there (``mode`` 0: the closed form's ``_rows_work_peak``, 1: the RNE's); and,
         where angle, speed, torque (P', S, J) have rows (P' = P), the nodes' q, qd and torques
         into row p of them."""
         n = start.shape[0]
-        cubic = _knot_cubics(genomes, p, n, knot_times, end_velocity, end_angle, end_inverse,
-                             start, displacement)
+        cubic = _knot_cubics(genomes, p, n, knot_times, gene_times, left, right, end_velocity,
+                             end_angle, end_inverse, start, displacement)
         m = node_interval.shape[0]
         for j in range(n):
             for s in range(m):
@@ -579,9 +677,9 @@ if numba_available():
             _keep_nodes(rows, m, p, angle, speed, torque)
 
     @njit(parallel=True, fastmath=False, error_model="numpy", cache=True)
-    def _dense_parallel(genomes, knot_times, end_velocity, end_angle, end_inverse, start,
-                        displacement, node_interval, node_powers, weights, mode, coefficients,
-                        links, payload_mass, payload_inertia, gravity,
+    def _dense_parallel(genomes, knot_times, gene_times, left, right, end_velocity, end_angle,
+                        end_inverse, start, displacement, node_interval, node_powers, weights,
+                        mode, coefficients, links, payload_mass, payload_inertia, gravity,
                         keep):  # pragma: no cover - compiled
         """(work, peak), each (P, J), of dense genomes (P, D), and with ``keep`` the nodes' q,
         qd and torques, each (P, S, J) ((0, S, J) without): blocks of genomes a task."""
@@ -591,36 +689,36 @@ if numba_available():
             rows = np.empty((ROWS, n, m))
             first = np.int64(block) * BLOCK  # prange's index is unsigned: one walker signature
             for p in range(first, min(first + BLOCK, n_traj)):
-                _dense_walk(genomes, p, knot_times, end_velocity, end_angle, end_inverse,
-                            start, displacement, node_interval, node_powers, weights, mode,
-                            coefficients, links, payload_mass, payload_inertia, gravity, rows,
-                            work, peak, angle, speed, torque)
+                _dense_walk(genomes, p, knot_times, gene_times, left, right, end_velocity,
+                            end_angle, end_inverse, start, displacement, node_interval,
+                            node_powers, weights, mode, coefficients, links, payload_mass,
+                            payload_inertia, gravity, rows, work, peak, angle, speed, torque)
         return work, peak, angle, speed, torque
 
     @njit(fastmath=False, error_model="numpy", cache=True)
-    def _dense_serial(genomes, knot_times, end_velocity, end_angle, end_inverse, start,
-                      displacement, node_interval, node_powers, weights, mode, coefficients,
-                      links, payload_mass, payload_inertia, gravity,
+    def _dense_serial(genomes, knot_times, gene_times, left, right, end_velocity, end_angle,
+                      end_inverse, start, displacement, node_interval, node_powers, weights, mode,
+                      coefficients, links, payload_mass, payload_inertia, gravity,
                       keep):  # pragma: no cover - compiled
         """:func:`_dense_parallel` on the calling thread only: fork safe."""
         n_traj, n, m = genomes.shape[0], start.shape[0], node_interval.shape[0]
         work, peak, angle, speed, torque = _outputs(n_traj, n, m, keep)
         rows = np.empty((ROWS, n, m))
         for p in range(n_traj):
-            _dense_walk(genomes, p, knot_times, end_velocity, end_angle, end_inverse, start,
-                        displacement, node_interval, node_powers, weights, mode, coefficients,
-                        links, payload_mass, payload_inertia, gravity, rows, work, peak, angle,
-                        speed, torque)
+            _dense_walk(genomes, p, knot_times, gene_times, left, right, end_velocity, end_angle,
+                        end_inverse, start, displacement, node_interval, node_powers, weights,
+                        mode, coefficients, links, payload_mass, payload_inertia, gravity, rows,
+                        work, peak, angle, speed, torque)
         return work, peak, angle, speed, torque
 
     @njit(fastmath=False, error_model="numpy", cache=True)
-    def _dense_states_walk(genomes, p, knot_times, end_velocity, end_angle, end_inverse, start,
-                           displacement, node_interval, node_powers, q, qd,
-                           qdd):  # pragma: no cover - compiled
+    def _dense_states_walk(genomes, p, knot_times, gene_times, left, right, end_velocity,
+                           end_angle, end_inverse, start, displacement, node_interval, node_powers,
+                           q, qd, qdd):  # pragma: no cover - compiled
         """Genome p's states at the plan's nodes into row p of q, qd, qdd (P, S, J)."""
         n = q.shape[2]
-        cubic = _knot_cubics(genomes, p, n, knot_times, end_velocity, end_angle, end_inverse,
-                             start, displacement)
+        cubic = _knot_cubics(genomes, p, n, knot_times, gene_times, left, right, end_velocity,
+                             end_angle, end_inverse, start, displacement)
         for s in range(node_interval.shape[0]):
             k = node_interval[s]
             t1 = node_powers[s, 0]
@@ -630,25 +728,28 @@ if numba_available():
                 q[p, s, j], qd[p, s, j], qdd[p, s, j] = _cubic_at(cubic, k, j, t1, t2, t3)
 
     @njit(parallel=True, fastmath=False, error_model="numpy", cache=True)
-    def _dense_states_parallel(genomes, knot_times, end_velocity, end_angle, end_inverse,
-                               start, displacement, node_interval,
+    def _dense_states_parallel(genomes, knot_times, gene_times, left, right, end_velocity,
+                               end_angle, end_inverse, start, displacement, node_interval,
                                node_powers):  # pragma: no cover - compiled
         """(q, qd, qdd), each (P, S, J), of dense genomes (P, D) at the plan's nodes."""
         shape = (genomes.shape[0], node_interval.shape[0], start.shape[0])
         q, qd, qdd = np.empty(shape), np.empty(shape), np.empty(shape)
         for row in prange(genomes.shape[0]):
             p = np.int64(row)  # prange's index is unsigned: one walker signature
-            _dense_states_walk(genomes, p, knot_times, end_velocity, end_angle, end_inverse,
-                               start, displacement, node_interval, node_powers, q, qd, qdd)
+            _dense_states_walk(genomes, p, knot_times, gene_times, left, right, end_velocity,
+                               end_angle, end_inverse, start, displacement, node_interval,
+                               node_powers, q, qd, qdd)
         return q, qd, qdd
 
     @njit(fastmath=False, error_model="numpy", cache=True)
-    def _dense_states_serial(genomes, knot_times, end_velocity, end_angle, end_inverse, start,
-                             displacement, node_interval, node_powers):  # pragma: no cover
+    def _dense_states_serial(genomes, knot_times, gene_times, left, right, end_velocity, end_angle,
+                             end_inverse, start, displacement, node_interval,
+                             node_powers):  # pragma: no cover - compiled
         """:func:`_dense_states_parallel` on the calling thread only: fork safe."""
         shape = (genomes.shape[0], node_interval.shape[0], start.shape[0])
         q, qd, qdd = np.empty(shape), np.empty(shape), np.empty(shape)
         for p in range(genomes.shape[0]):
-            _dense_states_walk(genomes, p, knot_times, end_velocity, end_angle, end_inverse,
-                               start, displacement, node_interval, node_powers, q, qd, qdd)
+            _dense_states_walk(genomes, p, knot_times, gene_times, left, right, end_velocity,
+                               end_angle, end_inverse, start, displacement, node_interval,
+                               node_powers, q, qd, qdd)
         return q, qd, qdd

@@ -138,7 +138,7 @@ def _spline_seconds(family: ViaSpline, size: int, joints: int, samples: int) -> 
 
 
 def _dense_seconds(family: DenseSpline, size: int, joints: int, samples: int) -> dict[str, float]:
-    nodes, m = dense_nodes(family), family.knots + 2
+    nodes, m = dense_nodes(family), family.genes_per_joint()
     return {"pieces": _chunks(size, nodes) * DENSE_BASIS_ARRAYS * nodes * m * BASIS_SECONDS
             + 3 * size * nodes * m * joints * MATMUL_SECONDS
             + 2 * size * m * m * joints * EINSUM_SECONDS,
@@ -150,7 +150,7 @@ def _spline_memory(family: ViaSpline, finest: int) -> int:
 
 
 def _dense_memory(family: DenseSpline, finest: int) -> int:
-    return DENSE_BASIS_ARRAYS * max(dense_nodes(family), finest) * (family.knots + 2) * 8
+    return DENSE_BASIS_ARRAYS * max(dense_nodes(family), finest) * family.genes_per_joint() * 8
 
 
 # -- building and describing them
@@ -179,7 +179,7 @@ def _spline_family(config: Any) -> ViaSpline:
 def _dense_family(config: Any) -> DenseSpline:
     return DenseSpline(**_given(knots=config.knots, end_density=config.end_density,
                                 accel_swing=config.accel_swing,
-                                min_interval_steps=config.min_phase_steps))
+                                min_interval_steps=config.min_phase_steps, jumps=config.jumps))
 
 
 def _via_point_text(section: Any, family: Any, g: Number) -> str:
@@ -257,13 +257,15 @@ for _entry in (
                     memory=_spline_memory, memory_what="the spline's path matrix",
                     seconds=_spline_seconds, gene_key=_spline_gene_key),
         FamilyEntry("dense", _dense_family,
-                    frozenset({"knots", "end_density", "accel_swing", "min_phase_steps"}),
+                    frozenset({"knots", "end_density", "accel_swing", "min_phase_steps",
+                               "jumps"}),
                     description="cubic splines of the joint accelerations at knots, denser at "
                                 "the ends",
                     validate=check_dense,
                     text=lambda section, family, g: (
                         f"dense, cubic splines of the accelerations at {family.knots} interior "
-                        f"knots, {g(family.end_density)} times denser at the ends"),
+                        f"knots, {g(family.end_density)} times denser at the ends"
+                        + (", free to jump at the knots" if family.jumps else "")),
                     pieces_key="family.knots", memory=_dense_memory,
                     memory_what="the dense family's (samples x knots) bases",
                     seconds=_dense_seconds, gene_key=lambda gene: "family.accel_swing")):
