@@ -260,6 +260,17 @@ def _loaded(results: Path, function, *args, **kwargs):
 
 def _cmd_bench(args: argparse.Namespace) -> int:
     from search.runs.bench import format_table, run_benchmark, run_large
+    if args.slp:
+        from search.figures.style import say_stderr
+        from search.runs.bench_slp import CASE_CONFIG, format_slp_benchmark, run_slp_benchmark
+        case = Path(args.slp_case) if args.slp_case else CASE_CONFIG
+        if not case.is_file():
+            print(f"search: error: --slp-case: no such file: {case}", file=sys.stderr)
+            return 2
+        result = run_slp_benchmark(args.slp, case=case, say=say_stderr)
+        print(json.dumps(result, indent=2) if args.json else format_slp_benchmark(result),
+              end="\n" if args.json else "")
+        return 0
     if args.large:
         result = run_large(args.large, args.samples)
         print(json.dumps(result, indent=2) if args.json else
@@ -418,6 +429,13 @@ def _add_bench(commands) -> None:
     bench.add_argument("--large", type=int, metavar="P",
                        help="instead: time and peak memory of P random genomes in one "
                             "Problem.evaluate (e.g. 100000)")
+    bench.add_argument("--slp", type=int, metavar="N",
+                       help="instead: time the first N linear programs of the front method "
+                            "(configs/paper_spline_front.yaml) on the 4-link example's arm and "
+                            "task (e.g. 120)")
+    bench.add_argument("--slp-case", metavar="CONFIG",
+                       help="with --slp: the config whose robot and task are used (default: "
+                            "configs/four_link_front.yaml)")
     bench.set_defaults(handler=_cmd_bench)
 
 

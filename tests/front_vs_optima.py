@@ -38,20 +38,15 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from search.runs.bench_slp import with_case
+
 ROOT = Path(__file__).resolve().parent.parent
 OPTIMA = ROOT / "tests" / "data" / "optima"
 
 
 def case_config(front: dict, reference: dict) -> dict:
     """The front config with the robot and task of the reference's config (paths absolute)."""
-    source = ROOT / reference["config"]
-    case = yaml.safe_load(source.read_text())
-    robot = case["robot"]
-    if isinstance(robot, str):
-        robot = str((source.parent / robot).resolve())
-    elif isinstance(robot, dict) and "urdf" in robot:
-        robot = {**robot, "urdf": str((source.parent / robot["urdf"]).resolve())}
-    return {**front, "robot": robot, "task": case["task"]}
+    return with_case(front, ROOT / reference["config"])
 
 
 def ratios(front: np.ndarray, reference: dict) -> dict:

@@ -339,3 +339,25 @@ def test_a_state_saved_mid_correction_goes_on_to_the_same_bits(tmp_path):
     for expected in after:
         one_generation(restored, problem, again)
         np.testing.assert_array_equal(restored.candidate, expected)
+
+
+def test_the_slp_benchmark_splits_each_program_and_repeats_its_work(tmp_path, capsys):
+    """`search bench --slp N`: N programs timed as linear program + evaluation + the rest; the
+    check value (the stage's objective at its x) is the same on a second run, and a case that
+    is not a config is refused in one line."""
+    from search.cli import main
+    from search.runs.bench_slp import format_slp_benchmark, run_slp_benchmark
+    paper = Path(__file__).resolve().parent.parent / "configs" / "paper_spline_front.yaml"
+    first = run_slp_benchmark(3, case=paper)
+    assert first["programs"] == 3 and first["genes"] == 34 * 3
+    parts = first["lp_seconds"] + first["evaluation_seconds"] + first["rest_seconds"]
+    assert parts == pytest.approx(first["seconds"], rel=1e-9)
+    assert first["lp_seconds"] > 0 and first["evaluation_seconds"] > 0
+    assert first["simplex_iterations"] > 0 and math.isfinite(first["merit"])
+    assert run_slp_benchmark(3, case=paper)["merit"] == first["merit"]
+    assert "programs/s" in format_slp_benchmark(first)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("robot: [unclosed\n")
+    assert main(["bench", "--slp", "2", "--slp-case", str(bad)]) == 2
+    error = capsys.readouterr().err.strip().splitlines()
+    assert len(error) == 1 and str(bad) in error[0]
