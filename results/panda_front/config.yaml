@@ -55,6 +55,7 @@ family:
   knots: null
   end_density: null
   accel_swing: null
+  jumps: null
 algorithm:
   name: slp
   population: 100
