@@ -10,7 +10,8 @@ from search.algorithms.linear_programs import (PENALTY, LinearProgramSolver, Row
                                                solve_step)
 
 
-def reference(objective, value, jacobian, weights, box_low, box_high, constraints, binding):
+def reference(objective, value, jacobian, weights, box_low, box_high, constraints, binding,
+              fixed=None):
     """The same program written out in full: variables d, then t_r >= |term_r| (sum) or one
     t >= |term_r| (max), then the elastic e; every row, the free ones as none."""
     n_terms, n_genes = jacobian.shape
@@ -43,6 +44,12 @@ def reference(objective, value, jacobian, weights, box_low, box_high, constraint
             if np.isfinite(c.low[k]):     # -(v + J d) - e scale <= -low
                 rows.append(row(-c.jacobian[k], e, -c.scale[k]))
                 bounds_high.append(c.value[k] - c.low[k])
+    if fixed is not None:                 # low <= v + J d <= high, no elastic
+        for k in range(fixed.value.size):
+            rows.append(row(fixed.jacobian[k], None, 0.0))
+            bounds_high.append(fixed.high[k] - fixed.value[k])
+            rows.append(row(-fixed.jacobian[k], None, 0.0))
+            bounds_high.append(fixed.value[k] - fixed.low[k])
     cost = np.zeros(n_columns)
     cost[n_genes:n_genes + n_t] = weights if objective == "sum" else 1.0
     if constraints is not None:
@@ -116,3 +123,31 @@ def test_the_basis_round_trips_through_plain_data():
     a = solver.solve("sum", moved, jacobian, weights, -box, box, constraints)
     b = again.solve("sum", moved, jacobian, weights, -box, box, constraints)
     np.testing.assert_array_equal(a.d, b.d)
+
+
+@pytest.mark.parametrize("objective", ["sum", "max"])
+def test_fixed_rows_hold_exactly_where_crossing_them_would_pay(objective):
+    """Rows given as ``fixed`` (slp's trust region on combinations of its variables) have no
+    elastic variable: the optimum is the full form's, and it stays within them though every
+    program would gain by leaving them (they are far tighter than the box)."""
+    rng = np.random.default_rng(11)
+    solver = LinearProgramSolver()
+    value, jacobian, weights, constraints = program(rng)
+    n_genes = jacobian.shape[1]
+    box = np.full(n_genes, 10.0)
+    for k in range(6):
+        value = value + 0.05 * rng.normal(size=value.size)
+        mix = rng.normal(size=(8, n_genes))
+        fixed = Rows(0.01 * rng.normal(size=8), mix, np.full(8, -0.05), np.full(8, 0.05),
+                     np.ones(8))
+        binding = np.abs(value) >= 0.5 * np.abs(value).max() if objective == "max" else None
+        step = solver.solve(objective, value, jacobian, weights, -box, box, constraints,
+                            binding, fixed)
+        expected = reference(objective, value, jacobian, weights, -box, box, constraints,
+                             binding, fixed)
+        assert step.predicted == pytest.approx(expected, rel=1e-7, abs=1e-9)
+        combination = fixed.value + mix @ step.d
+        assert np.all(np.abs(combination) <= 0.05 + 1e-9)
+        free = solve_step(objective, value, jacobian, weights, -box, box, constraints,
+                          binding=binding)
+        assert free.predicted < step.predicted - 1e-6    # leaving them would pay

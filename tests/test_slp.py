@@ -278,7 +278,8 @@ def four_link_slp(tmp_path):
     config = one_link(tmp_path, FOUR_LINK.replace("{ROBOTS}", str(robots)))
     problem = build_problem(config)
     algorithm = ALGORITHMS["slp"](*problem.bounds(), config.algorithm, config.seed,
-                                  problem.initial_genome(smooth=True))
+                                  problem.initial_genome(smooth=True),
+                                  directions=problem.step_directions())
     return problem, algorithm
 
 
@@ -311,7 +312,7 @@ def test_a_correction_takes_a_refused_step_back_inside_its_limits(tmp_path, monk
         one_generation(algorithm, problem, archive)
     pairs = np.array([(r, c) for r, c in zip(refused, corrected) if r < 0.05])
     assert len(pairs) >= 10
-    # measured: 18 of 22 at a tenth or less (15 inside), the worst at 0.15, 0.23 and 0.41
+    # measured: 21 of 23 at a tenth or less (19 inside), the other two at 0.17 and 0.43
     assert np.mean(pairs[:, 1] <= 0.1 * pairs[:, 0]) >= 0.75
     assert np.all(pairs[:, 1] < 0.5 * pairs[:, 0])
 
@@ -361,3 +362,35 @@ def test_the_slp_benchmark_splits_each_program_and_repeats_its_work(tmp_path, ca
     assert main(["bench", "--slp", "2", "--slp-case", str(bad)]) == 2
     error = capsys.readouterr().err.strip().splitlines()
     assert len(error) == 1 and str(bad) in error[0]
+
+
+def test_steps_along_the_local_directions_keep_to_the_genes_box(tmp_path):
+    """With the dense family's local directions (the run's default), the programs' variables
+    are the bumps' amplitudes, but the trust region is still the genes' box: every candidate
+    lies within the radius of x in every normalised gene, and within the bounds; and the
+    stencil steps along the directions."""
+    problem, algorithm = four_link_slp(tmp_path)
+    directions = problem.step_directions()
+    assert directions.shape == (problem.n_genes, problem.n_genes - 2 * 4)
+    archive = Archive(problem.n_genes, (1.0, 1.0))
+    checked = 0
+    while not algorithm.done:
+        genomes = algorithm.ask()
+        assert genomes.shape[0] == directions.shape[1] + 1
+        steps = (genomes[1:] - genomes[0]) / (problem.bounds()[1] - problem.bounds()[0])
+        np.testing.assert_allclose(np.abs(steps), np.abs(directions.T) * 1e-7, atol=1e-12)
+        if algorithm.x is not None and algorithm.last_z is not None:
+            moved = np.abs(algorithm.candidate - algorithm.x).max()
+            assert moved <= algorithm.radius * (1 + 1e-9) + 1e-12
+            checked += 1
+        assert np.all((algorithm.candidate >= 0) & (algorithm.candidate <= 1))
+        one_generation_told(algorithm, problem, archive, genomes)
+    assert checked >= 10
+
+
+def one_generation_told(algorithm, problem, archive, genomes):
+    """one_generation for genomes already asked."""
+    from search.runs.runner import evaluate_for
+    objectives = evaluate_for(algorithm, problem, genomes)
+    algorithm.tell(genomes, objectives)
+    archive.add(genomes, objectives)

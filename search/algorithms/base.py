@@ -100,6 +100,9 @@ class Algorithm:
     #: True)``: the straight line under a time law of low peak acceleration, where the family
     #: has one) instead of the family's initial genome.
     smooth_start: ClassVar[bool] = False
+    #: Whether the run hands the algorithm the problem's local step directions
+    #: (``directions=Problem.step_directions()``, (D, K) in normalised genes, or None).
+    uses_directions: ClassVar[bool] = False
     #: The pair of objectives the algorithm can search (``config.objectives``), or None for
     #: any pair; the config loader refuses another one.
     objectives: ClassVar[tuple[str, str] | None] = None

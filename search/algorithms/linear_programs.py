@@ -165,16 +165,17 @@ class LinearProgramSolver:
 
     def solve(self, objective: str, value: np.ndarray, jacobian: np.ndarray,
               weights: np.ndarray, box_low: np.ndarray, box_high: np.ndarray,
-              constraints: Rows | None, binding: np.ndarray | None = None) -> Step:
+              constraints: Rows | None, binding: np.ndarray | None = None,
+              fixed: Rows | None = None) -> Step:
         """:func:`solve_step` with this solver's basis."""
         return solve_step(objective, value, jacobian, weights, box_low, box_high, constraints,
-                          self, binding)
+                          self, binding, fixed)
 
 
 def solve_step(objective: str, value: np.ndarray, jacobian: np.ndarray, weights: np.ndarray,
                box_low: np.ndarray, box_high: np.ndarray, constraints: Rows | None,
-               solver: LinearProgramSolver | None = None, binding: np.ndarray | None = None
-               ) -> Step:
+               solver: LinearProgramSolver | None = None, binding: np.ndarray | None = None,
+               fixed: Rows | None = None) -> Step:
     """The step d in [box_low, box_high] minimising the linearised objective.
 
     Args:
@@ -189,6 +190,8 @@ def solve_step(objective: str, value: np.ndarray, jacobian: np.ndarray, weights:
             layout as its last); None: a new one.
         binding: for ``"max"``, the terms (R,) that may set the maximum (the others are left
             out of the program); None: all.
+        fixed: rows that hold exactly, with no elastic variable (low <= value + J d <= high),
+            or None: a trust region and bounds on combinations of the variables.
 
     Returns:
         The :class:`Step`.
@@ -236,6 +239,9 @@ def solve_step(objective: str, value: np.ndarray, jacobian: np.ndarray, weights:
         n_rows = c.value.size
         blocks.append((c.jacobian, elastic, -c.scale, np.full(n_rows, -inf), c.high - c.value))
         blocks.append((c.jacobian, elastic, c.scale, c.low - c.value, np.full(n_rows, inf)))
+    if fixed is not None:        # low <= v0 + dV d <= high, no elastic
+        blocks.append((fixed.jacobian, None, None, fixed.low - fixed.value,
+                       fixed.high - fixed.value))
     row_low = np.concatenate([block[3] for block in blocks])
     row_high = np.concatenate([block[4] for block in blocks])
     layout = (n_columns, row_low.size)

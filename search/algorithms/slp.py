@@ -58,6 +58,15 @@ run's lowest peak was 35.5 Nm); the merit is the objective
 (relative to its value at the stage's start) plus ``PENALTY`` times the largest relative excess.
 A stage reports its last x, or where that has some excess, its best x without.
 
+Variables: where the problem has local step directions (``Problem.step_directions``: the dense
+family's rest-to-rest B-spline bumps, each changing the motion over four knot intervals only),
+the programs' variables are the bumps' amplitudes z and the forward differences step along
+them, so a node's rows depend on the few bumps over its interval: on the 4-link example 11% of
+the linearisation's entries are not zero, against all of them in the genes, and a program
+solves 2 to 5 times faster. The trust region stays the genes' box, as rows that hold exactly
+(|directions z| <= radius, within the genes' bounds). Without directions the variables are the
+genes.
+
 Deterministic: no random draw; the solver's basis is carried from program to program and is in
 the checkpointed state, so a resumed run solves the same programs to the same bits.
 """
@@ -173,6 +182,7 @@ class SequentialLP(Algorithm):
     needs_nodes = True
     deterministic = True
     smooth_start = True
+    uses_directions = True
     objectives = ("absolute_work", "peak_torque")
     modelled_limits = frozenset({"torque", "joint", "velocity"})
 
@@ -185,9 +195,19 @@ class SequentialLP(Algorithm):
                         ) -> tuple[int, str]:
         return genes + 1, ""     # x and its D forward differences: the family sets the size
 
-    def __init__(self, low, high, config, seed, initial: np.ndarray | None = None):
+    def __init__(self, low, high, config, seed, initial: np.ndarray | None = None, *,
+                 directions: np.ndarray | None = None):
         super().__init__(low, high, config, seed, initial)
         self._span, self._initial = self._normalised_start(initial)
+        # The programs' variables: steps along these directions in normalised genes (D, K),
+        # or None for steps in the genes themselves (see the module's "Variables").
+        self._directions = None if directions is None else np.array(directions, dtype=float)
+        if self._directions is not None and self._directions.shape[0] != self.n_genes:
+            raise ValueError(f"directions must have {self.n_genes} rows, got "
+                             f"{self._directions.shape}")
+        self.last_z: np.ndarray | None = None   # the last program's step (with directions)
+        self._inverse_norm = (None if self._directions is None else
+                              float(np.abs(np.linalg.pinv(self._directions)).sum(axis=1).max()))
         self.torque_limits: np.ndarray | None = None    # from the problem's node values
         self.joint_limits: np.ndarray | None = None
         self.speed_limits: np.ndarray | None = None
@@ -228,12 +248,19 @@ class SequentialLP(Algorithm):
 
     @property
     def total_generations(self) -> int:
-        return max(1, math.ceil(self.parameters.evaluations / (self.n_genes + 1)))
+        variables = self.n_genes if self._directions is None else self._directions.shape[1]
+        return max(1, math.ceil(self.parameters.evaluations / (variables + 1)))
 
     def ask(self) -> np.ndarray:
         y = self.candidate
-        step = np.where(y + DIFFERENCE_STEP <= 1.0, DIFFERENCE_STEP, -DIFFERENCE_STEP)
-        stencil = np.vstack([y, y + np.diag(step)])
+        if self._directions is None:
+            step = np.where(y + DIFFERENCE_STEP <= 1.0, DIFFERENCE_STEP, -DIFFERENCE_STEP)
+            stencil = np.vstack([y, y + np.diag(step)])
+        else:   # backwards along a direction that would leave the bounds
+            moved = y[:, None] + DIFFERENCE_STEP * self._directions
+            inside = np.all((moved >= 0.0) & (moved <= 1.0), axis=0)
+            step = np.where(inside, DIFFERENCE_STEP, -DIFFERENCE_STEP)
+            stencil = np.vstack([y, y + (self._directions * step).T])
         return self.low + stencil * self._span
 
     def tell(self, genomes: np.ndarray, objectives: Objectives | None) -> None:
@@ -279,21 +306,20 @@ class SequentialLP(Algorithm):
         step's promise. False (nothing to try) if it has none."""
         if self.steps >= self._budget():
             return False
-        d = y - self.x
+        d = self._step_to(y)
         corrected = dict(self.model)
         for name in ("torque", "angle", "speed"):
             if name in trial:
                 corrected[name] = trial[name] - self.model[f"{name}_jacobian"] @ d
         kept, self.model = self.model, corrected
         try:
-            step = self._solve(np.maximum(-self.radius, -self.x),
-                               np.minimum(self.radius, 1.0 - self.x))
+            step = self._solve(*self._box())
         finally:
             self.model = kept
         self.steps += 1
         if not math.isfinite(step.predicted) or not np.any(step.d):
             return False
-        self.candidate = np.clip(self.x + step.d, 0.0, 1.0)
+        self._move(step.d)
         self.correcting = True
         return True
 
@@ -323,9 +349,7 @@ class SequentialLP(Algorithm):
             return
         while self.radius >= MIN_RADIUS and self.steps < budget:
             self.steps += 1
-            low = np.maximum(-self.radius, -self.x)
-            high = np.minimum(self.radius, 1.0 - self.x)
-            step = self._solve(low, high)
+            step = self._solve(*self._box())
             if not math.isfinite(step.predicted):
                 self.radius /= 4.0
                 continue
@@ -333,9 +357,31 @@ class SequentialLP(Algorithm):
                 self.radius /= 4.0      # no gain left in this box: a smaller one may still
                 continue                # find one (the model is exact in the limit)
             self.predicted = step.predicted
-            self.candidate = np.clip(self.x + step.d, 0.0, 1.0)
+            self._move(step.d)
             return
         self._end_stage()
+
+    def _box(self) -> tuple[np.ndarray, np.ndarray]:
+        """The trust region, the genes' box intersected with their bounds, in the programs'
+        variables; with directions, the bound on them it implies (the box itself is rows,
+        see ``_solve``): |z| <= |pinv(directions)|_inf radius."""
+        if self._directions is None:
+            return np.maximum(-self.radius, -self.x), np.minimum(self.radius, 1.0 - self.x)
+        reach = self._inverse_norm * self.radius
+        size = self._directions.shape[1]
+        return np.full(size, -reach), np.full(size, reach)
+
+    def _move(self, d: np.ndarray) -> None:
+        """The candidate x + the program's step d (in its variables), within the bounds."""
+        if self._directions is None:
+            self.candidate = np.clip(self.x + d, 0.0, 1.0)
+            return
+        self.last_z = np.array(d, dtype=float)
+        self.candidate = np.clip(self.x + self._directions @ d, 0.0, 1.0)
+
+    def _step_to(self, y: np.ndarray) -> np.ndarray:
+        """The programs' variables of the step from x to the candidate y."""
+        return y - self.x if self._directions is None else self.last_z
 
     def _end_stage(self) -> None:
         x, m = self.x, self.model
@@ -472,8 +518,13 @@ class SequentialLP(Algorithm):
 
     def _linearise(self, y: np.ndarray, genomes: np.ndarray, nodes: NodeValues) -> dict:
         """Values at y (the stencil's first genome) and forward differences of the others."""
-        steps = (genomes[1:] - genomes[0]) / self._span          # (D, D), diagonal
-        h = np.diag(steps)[:, None]
+        steps = (genomes[1:] - genomes[0]) / self._span          # (K, D)
+        if self._directions is None:
+            h = np.diag(steps)[:, None]                          # K = D, diagonal
+        else:   # each step's length along its direction, as it was rounded
+            directions = self._directions
+            h = (np.einsum("kd,dk->k", steps, directions)
+                 / np.einsum("dk,dk->k", directions, directions))[:, None]
         power, torque, angle = (np.nan_to_num(a, nan=np.inf) for a in
                                 (nodes.power, nodes.torque, nodes.angle))
         weights = nodes.weights[0]
@@ -566,6 +617,11 @@ class SequentialLP(Algorithm):
                                        m["speed_jacobian"][finite] / limit[:, None],
                                        (m["speed_below"][finite] - limit) / limit,
                                        (limit - m["speed_above"][finite]) / limit, reach_of))
+        fixed = None
+        if self._directions is not None:   # the genes' box: x + directions z within it
+            size = self.x.size
+            fixed = Rows(np.zeros(size), self._directions, np.maximum(-self.radius, -self.x),
+                         np.minimum(self.radius, 1.0 - self.x), np.ones(size))
         constraints = Rows.stack(rows)
         if constraints is not None:   # aim a little inside: see MARGIN
             constraints = Rows(constraints.value, constraints.jacobian, constraints.low + MARGIN,
@@ -573,11 +629,12 @@ class SequentialLP(Algorithm):
         if self.stage.kind == "work":
             scale = float(np.abs(m["power"]).max()) or 1.0
             return self.solver.solve("sum", m["power"] / scale, m["power_jacobian"] / scale,
-                                     m["weights"] * scale / self.scale, low, high, constraints)
+                                     m["weights"] * scale / self.scale, low, high, constraints,
+                                     fixed=fixed)
         near = np.abs(m["torque"]) >= ACTIVE * m["peak"]
         return self.solver.solve("max", m["torque"] / self.scale,
                                  m["torque_jacobian"] / self.scale, np.empty(0), low, high,
-                                 constraints, near)
+                                 constraints, near, fixed)
 
     # -- plain-data state
     def state(self) -> dict:
@@ -590,7 +647,7 @@ class SequentialLP(Algorithm):
             "refinements": self.refinements, "stage_index": self.stage_index,
             "x": self.x, "candidate": self.candidate, "radius": self.radius,
             "steps": self.steps, "scale": self.scale, "merit_x": self.merit_x,
-            "within": self.within, "correcting": self.correcting,
+            "within": self.within, "correcting": self.correcting, "last_z": self.last_z,
             "window_merit": self.window_merit, "extra": self.extra, "merits": self.merits,
             "predicted": self.predicted, "finished": self.finished,
             "basis": self.solver.basis_state(),
@@ -616,6 +673,7 @@ class SequentialLP(Algorithm):
         self.scale = None if state["scale"] is None else float(state["scale"])
         self.merit_x, self.predicted = float(state["merit_x"]), float(state["predicted"])
         self.correcting = bool(state["correcting"])
+        self.last_z = None if state["last_z"] is None else np.asarray(state["last_z"], float)
         within = state["within"]
         self.within = None if within is None else {
             "x": np.asarray(within["x"], dtype=float),

@@ -278,6 +278,20 @@ class Problem:
             return self.family.bounds(self.task, self.rest_accelerations())
         return family_bounds(self.family, self.task)
 
+    def step_directions(self) -> np.ndarray | None:
+        """The family's local gene directions (``local_directions``, if it has them) in
+        normalised genes (gene - low) / span, each column scaled to a largest change of 1:
+        shape (D, K); None for a family without them (the genes themselves are the
+        directions)."""
+        local = getattr(self.family, "local_directions", None)
+        directions = local(self.task) if local is not None else None
+        if directions is None:
+            return None
+        low, high = self.bounds()
+        span = np.where(high > low, high - low, 1.0)
+        normalised = directions / span[:, None]
+        return normalised / np.abs(normalised).max(axis=0)
+
     def rest_accelerations(self) -> np.ndarray:
         """|A(q)^-1 G(q)| per joint in rad/s^2, the larger at the start and end postures, shape
         (J,): how fast the arm, held at rest by its weight's torques G, would accelerate if let

@@ -67,7 +67,8 @@ def run_slp_benchmark(programs: int = 120, front: Path = FRONT_CONFIG, case: Pat
     config = slp_config(front, case, overrides)
     problem = build_problem(config)
     algorithm = ALGORITHMS["slp"](*problem.bounds(), config.algorithm, config.seed,
-                                  problem.initial_genome(smooth=True))
+                                  problem.initial_genome(smooth=True),
+                                  directions=problem.step_directions())
     solver, lp = algorithm.solver, {"seconds": 0.0, "iterations": 0}
     solve = solver.solve
 

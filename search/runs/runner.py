@@ -326,8 +326,9 @@ def run_search(config: RunConfig, resolved: dict, run_dir: RunDirectory, progres
     reference = hypervolume_reference(config)
     low, high = problem.bounds()
     kind = ALGORITHMS[config.algorithm.name]
+    extra = {"directions": problem.step_directions()} if kind.uses_directions else {}
     algorithm: Algorithm = kind(low, high, config.algorithm, config.seed,
-                                problem.initial_genome(smooth=kind.smooth_start))
+                                problem.initial_genome(smooth=kind.smooth_start), **extra)
     archive = Archive(problem.n_genes, reference)
     checkpoint = run_dir.file(CHECKPOINT)
     rows: list[dict] = []
