@@ -329,8 +329,9 @@ class DenseSpline:
         correction leaves it alone). The M - 2 such bumps a joint span the family's motions
         (M knots, less the two the correction removes): a step in them changes a node's state
         only through the few bumps over its interval, so a linearisation in them is sparse (on
-        the 4-link example 11% of its entries, and its linear programs solve 5 to 7 times
-        faster than in the genes). None with ``jumps`` (no such basis here).
+        the 4-link example 11% of its entries; a cold linear program of slp solved 5 to 7
+        times faster than in the genes, a warm-started one of a run about twice). None with
+        ``jumps`` (no such basis here).
         """
         if self.jumps:
             return None
