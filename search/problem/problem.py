@@ -28,7 +28,7 @@ import numpy as np
 
 from search.dynamics.inverse import (Evaluation, closed_form_applies, evaluate, measures, sampled_history, torque_history, torques)
 from search.trajectories.protocol import (Family, KnotFamily, family_bounds, initial_genome,
-                                          is_analytic)
+                                          is_analytic, local_directions)
 from search.dynamics.closed_form_kernels import evaluate_knots, numba_available
 from search.dynamics.measures import DEFAULT_OBJECTIVES, OBJECTIVES, Measures, weighted_measures
 from search.dynamics.arm import Arm
@@ -283,8 +283,7 @@ class Problem:
         normalised genes (gene - low) / span, each column scaled to a largest change of 1:
         shape (D, K); None for a family without them (the genes themselves are the
         directions)."""
-        local = getattr(self.family, "local_directions", None)
-        directions = local(self.task) if local is not None else None
+        directions = local_directions(self.family, self.task)
         if directions is None:
             return None
         low, high = self.bounds()

@@ -70,13 +70,13 @@ def gene_map(n_knots: int, jumps: bool) -> tuple[np.ndarray, np.ndarray]:
     return np.arange(n_knots - 1), np.arange(1, n_knots)
 
 
-def _knot_integrals(knot_times: np.ndarray, left: np.ndarray | None = None,
-                    right: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def _knot_integrals(knot_times: np.ndarray, left: np.ndarray, right: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray]:
     """Velocities and angle changes at the knots of a piecewise-linear acceleration, from rest.
 
     Args:
         knot_times: M knot times in s.
-        left, right: :func:`gene_map`'s genes at the intervals' ends; None: one gene a knot.
+        left, right: :func:`gene_map`'s genes at the intervals' ends.
 
     Returns:
         (V, Q), each of shape (M, G) for G genes a joint: with accelerations m at the genes
@@ -84,8 +84,6 @@ def _knot_integrals(knot_times: np.ndarray, left: np.ndarray | None = None,
         V[k] @ m and the angle change since t_0 is Q[k] @ m.
     """
     n = knot_times.size
-    if left is None:
-        left, right = gene_map(n, False)
     h = np.diff(knot_times)
     unit = np.eye(int(right.max()) + 1)
     velocity, angle = np.zeros((n, unit.shape[0])), np.zeros((n, unit.shape[0]))
@@ -127,12 +125,9 @@ def _knot_offsets(knot_times: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np
 
 
 def _basis(knot_times: np.ndarray, velocity: np.ndarray, angle: np.ndarray, x: np.ndarray,
-           left: np.ndarray | None = None, right: np.ndarray | None = None
-           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+           left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:func:`acceleration_basis` given the knots' :func:`_knot_integrals` (V, Q), of shape
-    (M, G), and the :func:`gene_map` (None: one gene a knot): bases of shape (..., G)."""
-    if left is None:
-        left, right = gene_map(knot_times.size, False)
+    (M, G), and the :func:`gene_map`: bases of shape (..., G)."""
     unit = np.eye(velocity.shape[1])
     x = np.asarray(x, dtype=float)
     index, tau = _knot_offsets(knot_times, x)
@@ -362,8 +357,7 @@ class DenseSpline:
         n_traj, n_joints = genomes.shape[0], task.n_joints
         plan = dense_plan(self, task)
         times, velocity, angle = plan.knot_times, plan.knot_velocity, plan.knot_angle
-        accel = self._accelerations(genomes, task)
-        correction = self._correction(genomes, task)
+        accel, correction = self._accelerations(genomes, task)
         values = ({"interval_accelerations": accel.reshape(n_traj, times.size - 1, 2, n_joints)}
                   if self.jumps else {"knot_accelerations": accel})
         return {"knot_times": times.copy(), **values, "correction": correction,
@@ -383,29 +377,24 @@ class DenseSpline:
             (q, qd, qdd), each of shape (P, S, J), in rad, rad/s, rad/s^2.
         """
         plan = dense_plan(self, task)
-        accel = self._accelerations(genomes, task)
+        accel = self._accelerations(genomes, task)[0]
         b0, b1, b2 = _basis(plan.knot_times, plan.knot_velocity, plan.knot_angle, times,
                             plan.left, plan.right)
         q, qd, qdd = (_apply_basis(b, accel) for b in (b0, b1, b2))
         return np.asarray(task.start) + q, qd, qdd
 
-    def _correction(self, genomes: np.ndarray, task: Task) -> np.ndarray:
-        """The affine correction (alpha in rad/s^2, beta in rad/s^3) of genomes (P, D) that
-        ends their motion at rest at the end posture, shape (P, 2, J)."""
+    def _accelerations(self, genomes: np.ndarray, task: Task) -> tuple[np.ndarray, np.ndarray]:
+        """The genes plus the affine correction at the genes' times, (P, G, J) in rad/s^2, and
+        that correction (alpha in rad/s^2, beta in rad/s^3), (P, 2, J): the one that ends the
+        motion at rest at the end posture."""
         genomes = np.atleast_2d(np.asarray(genomes, dtype=float))
         plan = dense_plan(self, task)
         accel = genomes.reshape(genomes.shape[0], -1, task.n_joints)
         residual = np.stack([-plan.knot_velocity[-1] @ accel,
                              task.displacement - plan.knot_angle[-1] @ accel], axis=1)
-        return np.einsum("ab,pbj->paj", plan.end_inverse, residual)
-
-    def _accelerations(self, genomes: np.ndarray, task: Task) -> np.ndarray:
-        """The genes plus the affine correction at the genes' times, (P, G, J) in rad/s^2."""
-        genomes = np.atleast_2d(np.asarray(genomes, dtype=float))
-        plan = dense_plan(self, task)
-        accel = genomes.reshape(genomes.shape[0], -1, task.n_joints)
-        correction = self._correction(genomes, task)
-        return accel + correction[:, :1] + correction[:, 1:] * plan.gene_times[None, :, None]
+        correction = np.einsum("ab,pbj->paj", plan.end_inverse, residual)
+        return (accel + correction[:, :1] + correction[:, 1:] * plan.gene_times[None, :, None],
+                correction)
 
     def quadrature(self, genomes: np.ndarray, task: Task) -> tuple[np.ndarray, np.ndarray]:
         """Nodes and weights (S,), shared by all genomes: ``quadrature_order`` Gauss-Legendre

@@ -90,6 +90,21 @@ class AnalyticFamily(Family, Protocol):
         """Work (P, J) in J and peak torques (P, J) in Nm on the family's own quadrature."""
 
 
+@runtime_checkable
+class LocallyDirected(Protocol):
+    """What a family may give besides (the dense one does): gene directions that each change
+    the motion over a short stretch of time only, for searches that linearise (``slp``)."""
+
+    def local_directions(self, task: Task) -> np.ndarray | None:
+        """Gene changes (D, K), one column a direction, or None where the family has none
+        in its current settings."""
+
+
+def local_directions(family: Family, task: Task) -> np.ndarray | None:
+    """A family's :meth:`LocallyDirected.local_directions` on a task, None without them."""
+    return family.local_directions(task) if isinstance(family, LocallyDirected) else None
+
+
 def is_analytic(family: Any) -> bool:
     """Whether ``family`` is an :class:`AnalyticFamily` (exact states, its own quadrature)."""
     return isinstance(family, AnalyticFamily)
