@@ -11,7 +11,7 @@ from search.algorithms import ALGORITHMS
 from search.config import load_config
 from search.config.build import build_problem
 from search.problem.archive import Archive
-from search.runs.runner import one_generation
+from search.runs.runner import direction_arguments, evaluate_for, one_generation
 
 ONE_LINK = """\
 robot: {name: one_link, masses: [1.0], lengths: [0.5]}
@@ -279,7 +279,7 @@ def four_link_slp(tmp_path):
     problem = build_problem(config)
     algorithm = ALGORITHMS["slp"](*problem.bounds(), config.algorithm, config.seed,
                                   problem.initial_genome(smooth=True),
-                                  directions=problem.step_directions())
+                                  **direction_arguments(problem))
     return problem, algorithm
 
 
@@ -372,13 +372,17 @@ def test_steps_along_the_local_directions_keep_to_the_genes_box(tmp_path):
     problem, algorithm = four_link_slp(tmp_path)
     directions = problem.step_directions()
     assert directions.shape == (problem.n_genes, problem.n_genes - 2 * 4)
+    groups = algorithm._groups                     # (groups, K): one stencil genome a group
+    assert groups.shape == (4 * 4, directions.shape[1]) and np.all(groups.sum(axis=0) == 1)
     archive = Archive(problem.n_genes, (1.0, 1.0))
     checked = 0
     while not algorithm.done:
         genomes = algorithm.ask()
-        assert genomes.shape[0] == directions.shape[1] + 1
+        assert genomes.shape[0] == groups.shape[0] + 1 == algorithm.stencil_size
         steps = (genomes[1:] - genomes[0]) / (problem.bounds()[1] - problem.bounds()[0])
-        np.testing.assert_allclose(np.abs(steps), np.abs(directions.T) * 1e-7, atol=1e-12)
+        # a group's bumps change disjoint genes: the sum of their steps, each of 1e-7
+        np.testing.assert_allclose(np.abs(steps), (np.abs(directions) @ groups.T).T * 1e-7,
+                                   atol=1e-12)
         if algorithm.x is not None and algorithm.last_z is not None:
             moved = np.abs(algorithm.candidate - algorithm.x).max()
             assert moved <= algorithm.radius * (1 + 1e-9) + 1e-12
@@ -394,3 +398,33 @@ def one_generation_told(algorithm, problem, archive, genomes):
     objectives = evaluate_for(algorithm, problem, genomes)
     algorithm.tell(genomes, objectives)
     archive.add(genomes, objectives)
+
+
+@pytest.mark.parametrize("jumps", [False, True])
+def test_grouped_differences_give_each_bump_its_own_linearisation(tmp_path, jumps):
+    """One stencil genome steps a whole group of bumps at once (bumps over disjoint knot
+    intervals: 4 J groups for the 4 J (M - 2) bumps, 8 J (M - 2) with jumps), and each node's
+    change is its own bump's: the model's torque, power and angle rows are those of one
+    genome a bump, to the forward differences' rounding. Breaking the attribution (a node's
+    change counted for every bump of its group) fails this."""
+    text = FOUR_LINK.replace("{ROBOTS}", str(Path(__file__).resolve().parent.parent
+                                             / "configs" / "robots"))
+    if jumps:
+        text = text.replace("knots: 12", "knots: 12, jumps: true")
+    config = one_link(tmp_path, text)
+    problem = build_problem(config)
+    arguments = direction_arguments(problem)
+    models = []
+    for nodes in (arguments["direction_nodes"], None):
+        algorithm = ALGORITHMS["slp"](*problem.bounds(), config.algorithm, config.seed,
+                                      problem.initial_genome(smooth=True),
+                                      directions=arguments["directions"],
+                                      direction_nodes=nodes)
+        genomes = algorithm.ask()
+        algorithm.tell(genomes, evaluate_for(algorithm, problem, genomes))
+        models.append((algorithm.model, genomes.shape[0]))
+    (grouped, size), (alone, every) = models
+    assert size == 4 * 4 + 1 and every == arguments["directions"].shape[1] + 1
+    for name in ("torque_jacobian", "power_jacobian", "angle_jacobian"):
+        scale = np.abs(alone[name]).max()
+        np.testing.assert_allclose(grouped[name], alone[name], rtol=0, atol=1e-6 * scale)

@@ -440,28 +440,34 @@ def test_the_dense_smooth_start_is_the_quintic_law_on_the_straight_line(task):
     assert np.all(trapezoid > 3 * smooth)
 
 
-def test_the_dense_local_directions_are_rest_to_rest_bumps_that_span_the_family(other_task):
+@pytest.mark.parametrize("jumps", [False, True])
+def test_the_dense_local_directions_are_rest_to_rest_bumps_that_span_the_family(other_task,
+                                                                                jumps):
     """Each local direction of the dense family moves one joint only, over at most four knot
-    intervals, at rest at both ends (the end correction leaves it alone: the motion of the
-    genes plus a direction is the motion plus the direction's own); together, M - 2 per joint,
-    they span every motion's change (the genes less the 2 corrected directions a joint)."""
-    family = DenseSpline(knots=10)
+    intervals (two with jumps), at rest at both ends (the end correction leaves it alone: the
+    motion of the genes plus a direction is the motion plus the direction's own); together,
+    M - 2 per joint (2 (M - 2) with jumps), they span every motion's change (the genes less
+    the 2 corrected directions a joint)."""
+    family = DenseSpline(knots=10, jumps=jumps)
     tk = other_task
     directions = family.local_directions(tk)
     times = family.knot_times(tk)
     n_joints, n_knots = tk.n_joints, times.size
-    assert directions.shape == (n_knots * n_joints, (n_knots - 2) * n_joints)
+    per_knot, width = (2, 2) if jumps else (1, 4)
+    assert directions.shape == (family.genes_per_joint() * n_joints,
+                                per_knot * (n_knots - 2) * n_joints)
     start = random_genomes(family, tk, 1, seed=3, spread=0.3)[0]
     base = family.states(start[None], tk.times, tk)[0][0]
     for column in range(directions.shape[1]):
         bump = family.states((start + directions[:, column])[None], tk.times, tk)[0][0] - base
-        joint, k = column % n_joints, column // n_joints
+        joint, k = column % n_joints, column // (n_joints * per_knot)
         others = np.delete(bump, joint, axis=1)
         np.testing.assert_allclose(others, 0.0, atol=1e-12)
         moving = tk.times[np.abs(bump[:, joint]) > 1e-12]
-        assert moving.min() >= times[max(k - 1, 0)] - 1e-9
-        assert moving.max() <= times[min(k + 3, n_knots - 1)] + 1e-9
-        assert 0.05 < np.abs(bump[:, joint]).max() <= 1.0 + 1e-12
+        first = k if jumps else max(k - 1, 0)
+        assert moving.min() >= times[first] - 1e-9
+        assert moving.max() <= times[min(first + width, n_knots - 1)] + 1e-9
+        assert np.abs(bump[:, joint]).max() > 1e-6
         np.testing.assert_allclose(bump[[0, -1]], 0.0, atol=1e-12)
     # the span: every genome change's motion is some combination of the bumps
     change = random_genomes(family, tk, 1, seed=4, spread=0.3)[0] - start
@@ -470,4 +476,4 @@ def test_the_dense_local_directions_are_rest_to_rest_bumps_that_span_the_family(
                       - base for c in range(directions.shape[1])], axis=-1)     # (N, J, K)
     amounts = np.linalg.lstsq(bumps.reshape(-1, bumps.shape[-1]), moved.ravel(), rcond=None)[0]
     np.testing.assert_allclose(bumps @ amounts, moved, atol=1e-9)
-    assert DenseSpline(knots=10, jumps=True).local_directions(tk) is None
+    assert np.linalg.matrix_rank(bumps.reshape(-1, bumps.shape[-1])) == directions.shape[1]

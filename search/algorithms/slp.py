@@ -4,8 +4,8 @@ its settings.
 
 Each step linearises the objectives' integrands at the nodes they sum over
 (:meth:`search.problem.problem.Problem.node_values`: W = sum_s w_s |p_s|, peak = max_s |Gamma_s|)
-around the current genome x by forward differences, all D + 1 genomes in one generation (one
-vectorized evaluation), and solves the linear program of ``algorithms.linear_programs`` for a
+around the current genome x by forward differences, in one generation (one vectorized
+evaluation; see "Forward differences" below), and solves the linear program of ``algorithms.linear_programs`` for a
 step within a box of half-width r (in normalised genes, a fraction of each gene's range). The
 step is taken when the true merit improves by at least a tenth of what the model predicted
 (r doubles when the model was good, else it shrinks); a stage ends when r falls below
@@ -66,6 +66,16 @@ the linearisation's entries are not zero, against all of them in the genes, and 
 solves 2 to 5 times faster. The trust region stays the genes' box, as rows that hold exactly
 (|directions z| <= radius, within the genes' bounds). Without directions the variables are the
 genes.
+
+Forward differences: with the genes as variables, x and one genome a gene (D + 1). With the
+local directions, the problem says which nodes each bump changes (``direction_nodes``, measured
+once), and bumps that share no node and no gene take their differences in one genome together
+(:func:`difference_groups`), each node's change being its own bump's: the dense family's bumps
+fall in 4 J groups whatever the knots, so a program costs 4 J + 1 genomes (17 instead of 129 on
+the 4-link example, with 32 knots). The Jacobian is then exactly zero outside the bumps'
+intervals, so HiGHS gets a sparse matrix (the rounding noise there had been entries): on that
+example ``search bench --slp 120`` took 7.1 instead of 16.8 s, the linear program 46 instead of
+113 ms and the evaluation 7 instead of 21 ms a program.
 
 Deterministic: no random draw; the solver's basis is carried from program to program and is in
 the checkpointed state, so a resumed run solves the same programs to the same bits.
@@ -159,7 +169,8 @@ class SLPParameters:
         "front is steep); 0: the lowest work alone", non_negative,
         default=8)
     stage_steps: int = key(
-        "slp: linear programs per stage at most (each one generation of D + 1 genomes)",
+        "slp: linear programs per stage at most (each one generation of 4 J + 1 genomes "
+        "with the dense family's local directions, else D + 1)",
         at_least(1), default=60)
 
 
@@ -193,10 +204,12 @@ class SequentialLP(Algorithm):
     @classmethod
     def generation_size(cls, config, largest: bool = True, genes: int = 0
                         ) -> tuple[int, str]:
-        return genes + 1, ""     # x and its D forward differences: the family sets the size
+        # x and its forward differences: at most D + 1 (fewer with grouped directions)
+        return genes + 1, ""
 
     def __init__(self, low, high, config, seed, initial: np.ndarray | None = None, *,
-                 directions: np.ndarray | None = None):
+                 directions: np.ndarray | None = None,
+                 direction_nodes: np.ndarray | None = None):
         super().__init__(low, high, config, seed, initial)
         self._span, self._initial = self._normalised_start(initial)
         # The programs' variables: steps along these directions in normalised genes (D, K),
@@ -205,6 +218,19 @@ class SequentialLP(Algorithm):
         if self._directions is not None and self._directions.shape[0] != self.n_genes:
             raise ValueError(f"directions must have {self.n_genes} rows, got "
                              f"{self._directions.shape}")
+        # Which nodes each variable changes (K, S), and the variables' groups: one forward
+        # difference a group (see the module's "Forward differences").
+        variables = self.n_genes if self._directions is None else self._directions.shape[1]
+        self._nodes = None
+        if direction_nodes is not None and self._directions is not None:
+            self._nodes = np.asarray(direction_nodes, dtype=bool)
+            if self._nodes.shape[0] != variables:
+                raise ValueError(f"direction_nodes must have {variables} rows, got "
+                                 f"{self._nodes.shape}")
+            self._group_of = difference_groups(self._nodes, self._directions != 0)
+        else:
+            self._group_of = np.arange(variables)
+        self._groups = np.arange(self._group_of.max() + 1)[:, None] == self._group_of[None, :]
         self.last_z: np.ndarray | None = None   # the last program's step (with directions)
         self._inverse_norm = (None if self._directions is None else
                               float(np.abs(np.linalg.pinv(self._directions)).sum(axis=1).max()))
@@ -248,8 +274,12 @@ class SequentialLP(Algorithm):
 
     @property
     def total_generations(self) -> int:
-        variables = self.n_genes if self._directions is None else self._directions.shape[1]
-        return max(1, math.ceil(self.parameters.evaluations / (variables + 1)))
+        return max(1, math.ceil(self.parameters.evaluations / self.stencil_size))
+
+    @property
+    def stencil_size(self) -> int:
+        """Genomes a program's linearisation evaluates: x and one a group of variables."""
+        return len(self._groups) + 1
 
     def ask(self) -> np.ndarray:
         y = self.candidate
@@ -260,7 +290,8 @@ class SequentialLP(Algorithm):
             moved = y[:, None] + DIFFERENCE_STEP * self._directions
             inside = np.all((moved >= 0.0) & (moved <= 1.0), axis=0)
             step = np.where(inside, DIFFERENCE_STEP, -DIFFERENCE_STEP)
-            stencil = np.vstack([y, y + (self._directions * step).T])
+            # a group's directions change disjoint genes: each keeps its own sign's bound
+            stencil = np.vstack([y, y + ((self._directions * step) @ self._groups.T).T])
         return self.low + stencil * self._span
 
     def tell(self, genomes: np.ndarray, objectives: Objectives | None) -> None:
@@ -518,13 +549,13 @@ class SequentialLP(Algorithm):
 
     def _linearise(self, y: np.ndarray, genomes: np.ndarray, nodes: NodeValues) -> dict:
         """Values at y (the stencil's first genome) and forward differences of the others."""
-        steps = (genomes[1:] - genomes[0]) / self._span          # (K, D)
+        steps = (genomes[1:] - genomes[0]) / self._span          # (groups, D)
         if self._directions is None:
-            h = np.diag(steps)[:, None]                          # K = D, diagonal
-        else:   # each step's length along its direction, as it was rounded
-            directions = self._directions
-            h = (np.einsum("kd,dk->k", steps, directions)
-                 / np.einsum("dk,dk->k", directions, directions))[:, None]
+            h = np.diag(steps)                                   # K = D, diagonal
+        else:   # each step's length along its direction, as it was rounded (the others of
+            directions = self._directions                  # its group change other genes)
+            h = (np.einsum("kd,dk->k", steps[self._group_of], directions)
+                 / np.einsum("dk,dk->k", directions, directions))
         power, torque, angle = (np.nan_to_num(a, nan=np.inf) for a in
                                 (nodes.power, nodes.torque, nodes.angle))
         weights = nodes.weights[0]
@@ -553,27 +584,39 @@ class SequentialLP(Algorithm):
             model = {
                 "work": work, "peak": peak, "excess": excess,
                 "power": power[0][used].ravel(),
-                "power_jacobian": ((power[1:, used] - power[0][used]).reshape(
-                    len(steps), -1) / h).T,
+                "power_jacobian": self._jacobian(power, h, used),
                 "weights": np.repeat(weights[used], n_joints),
                 "torque": torque[0].ravel(),
-                "torque_jacobian": ((torque[1:] - torque[0]).reshape(len(steps), -1) / h).T,
+                "torque_jacobian": self._jacobian(torque, h),
                 "joints": float(n_joints),
             }
             if self.joint_limits is not None:
                 model["angle"] = angle[0].ravel()
                 model["angle_below"] = (angle[0] - angle_low[0]).ravel()     # >= 0
                 model["angle_above"] = (angle_high[0] - angle[0]).ravel()    # >= 0
-                model["angle_jacobian"] = ((angle[1:] - angle[0]).reshape(len(steps), -1) / h).T
+                model["angle_jacobian"] = self._jacobian(angle, h)
             if self.speed_limits is not None:   # linear in the genes, like the angles
                 model["speed"] = speeds[0].ravel()
                 model["speed_below"] = (speeds[0] - speed_low[0]).ravel()
                 model["speed_above"] = (speed_high[0] - speeds[0]).ravel()
-                model["speed_jacobian"] = ((speeds[1:] - speeds[0]).reshape(len(steps), -1)
-                                           / h).T
+                model["speed_jacobian"] = self._jacobian(speeds, h)
         if self.scale is None:
             self.scale = work if self.stage.kind == "work" else peak
         return model
+
+    def _jacobian(self, values: np.ndarray, h: np.ndarray, used: np.ndarray | None = None
+                  ) -> np.ndarray:
+        """The forward differences of node values (1 + groups, S, J) at the nodes ``used``
+        (S,) (None: all), each variable's from its group's genome at the nodes it changes
+        (zero at the others), over its step h (K,): shape (rows, K), a row a node and joint."""
+        difference = values[1:] - values[0]                      # (groups, S, J)
+        if used is not None:
+            difference = difference[:, used]
+        difference = difference[self._group_of]                  # (K, S', J)
+        if self._nodes is not None:
+            changed = self._nodes if used is None else self._nodes[:, used]
+            difference = np.where(changed[:, :, None], difference, 0.0)
+        return (difference.reshape(h.size, -1) / h[:, None]).T
 
     def _merit(self, model: dict) -> float:
         value = model["work"] if self.stage.kind == "work" else model["peak"]
@@ -686,6 +729,21 @@ class SequentialLP(Algorithm):
         self.model = None if model is None else {
             k: (np.asarray(v, dtype=float) if isinstance(v, (list, np.ndarray)) else float(v))
             for k, v in model.items()}
+
+
+def difference_groups(nodes: np.ndarray, genes: np.ndarray) -> np.ndarray:
+    """Groups of variables whose forward differences one genome can take together: no two in
+    a group change a common node (``nodes``, (K, S)) or a common gene (``genes``, (D, K)),
+    so each node's change in a group's genome is one variable's. First fit in the variables'
+    order (the dense family's bumps, joint by joint at each knot: 4 J groups). Returns each
+    variable's group, (K,)."""
+    conflicts = ((nodes.astype(np.int64) @ nodes.T.astype(np.int64)) > 0) \
+        | ((genes.T.astype(np.int64) @ genes.astype(np.int64)) > 0)
+    group_of = np.full(nodes.shape[0], -1)
+    for k in range(nodes.shape[0]):
+        taken = set(group_of[conflicts[k] & (group_of >= 0)].tolist())
+        group_of[k] = next(g for g in range(nodes.shape[0]) if g not in taken)
+    return group_of
 
 
 def peak_factor(step: float, works: tuple[float, float], limits: tuple[float, float]) -> float:

@@ -291,6 +291,26 @@ class Problem:
         normalised = directions / span[:, None]
         return normalised / np.abs(normalised).max(axis=0)
 
+    def direction_nodes(self, directions: np.ndarray | None) -> np.ndarray | None:
+        """Which of the objectives' nodes each of the step directions (D, K) changes: shape
+        (K, S), True where a step along direction k changes node s's angle, speed or torque
+        (:meth:`node_values`; a node's torque depends on its own state only). Measured once,
+        by one step of 1e-3 along each direction from the straight line: a change below
+        ``1e-8`` of the direction's largest is rounding (the dense family's bumps leave
+        the motion exactly as it was outside their four knot intervals). None for None."""
+        if directions is None:
+            return None
+        low, high = self.bounds()
+        span = np.where(high > low, high - low, 1.0)
+        start = (self.initial_genome() - low) / span
+        stencil = np.vstack([start, start + 1e-3 * directions.T])
+        nodes = self.node_values(low + stencil * span)
+        changed = np.zeros((directions.shape[1], nodes.angle.shape[1]), dtype=bool)
+        for values in (v for v in (nodes.angle, nodes.speed, nodes.torque) if v is not None):
+            change = np.abs(values[1:] - values[0]).max(axis=2)               # (K, S)
+            changed |= change > 1e-8 * change.max(axis=1, keepdims=True)
+        return changed
+
     def rest_accelerations(self) -> np.ndarray:
         """|A(q)^-1 G(q)| per joint in rad/s^2, the larger at the start and end postures, shape
         (J,): how fast the arm, held at rest by its weight's torques G, would accelerate if let

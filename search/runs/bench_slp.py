@@ -3,7 +3,7 @@
 The front method (``configs/paper_spline_front.yaml``: the dense family, ``slp``) on another
 config's arm and task (by default the 4-link example's, ``configs/four_link_front.yaml``: 4 links,
 a payload, joint and torque limits), as ``tests/front_vs_optima.py`` runs it: its first N
-programs (each one generation of D + 1 genomes: a candidate and its forward differences), from
+programs (each one generation: a candidate and its forward differences, grouped), from
 the lowest-work stage on. Each program's time is split into the linear program (building it and
 HiGHS's dual simplex, :func:`search.algorithms.linear_programs.solve_step`), the evaluation of its
 generation (``Problem.evaluate_with_nodes``: the compiled states, dynamics and node values) and
@@ -63,12 +63,12 @@ def run_slp_benchmark(programs: int = 120, front: Path = FRONT_CONFIG, case: Pat
     """
     from search.algorithms import ALGORITHMS
     from search.config.build import build_problem
-    from search.runs.runner import evaluate_for
+    from search.runs.runner import direction_arguments, evaluate_for
     config = slp_config(front, case, overrides)
     problem = build_problem(config)
     algorithm = ALGORITHMS["slp"](*problem.bounds(), config.algorithm, config.seed,
                                   problem.initial_genome(smooth=True),
-                                  directions=problem.step_directions())
+                                  **direction_arguments(problem))
     solver, lp = algorithm.solver, {"seconds": 0.0, "iterations": 0}
     solve = solver.solve
 

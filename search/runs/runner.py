@@ -202,6 +202,14 @@ def solution_report(problem: Problem, genome: np.ndarray, refine: int) -> dict:
     }
 
 
+def direction_arguments(problem) -> dict:
+    """What an algorithm with ``uses_directions`` is handed: the problem's local step
+    directions (``directions``, (D, K), or None) and the nodes each changes
+    (``direction_nodes``, (K, S), or None)."""
+    directions = problem.step_directions()
+    return {"directions": directions, "direction_nodes": problem.direction_nodes(directions)}
+
+
 def evaluate_for(algorithm: Algorithm, problem: Problem, genomes: np.ndarray
                  ) -> Objectives | None:
     """What ``algorithm.tell`` takes for ``genomes`` (P, D): their objectives in one vectorized
@@ -326,7 +334,7 @@ def run_search(config: RunConfig, resolved: dict, run_dir: RunDirectory, progres
     reference = hypervolume_reference(config)
     low, high = problem.bounds()
     kind = ALGORITHMS[config.algorithm.name]
-    extra = {"directions": problem.step_directions()} if kind.uses_directions else {}
+    extra = direction_arguments(problem) if kind.uses_directions else {}
     algorithm: Algorithm = kind(low, high, config.algorithm, config.seed,
                                 problem.initial_genome(smooth=kind.smooth_start), **extra)
     archive = Archive(problem.n_genes, reference)

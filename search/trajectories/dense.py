@@ -315,32 +315,62 @@ class DenseSpline:
             accelerations = np.stack([accelerations[:-1], accelerations[1:]], axis=1)
         return np.clip(accelerations.ravel(), low, high)
 
-    def local_directions(self, task: Task) -> np.ndarray | None:
+    def local_directions(self, task: Task) -> np.ndarray:
         """Gene directions that each change the motion only near one knot: shape (D, K).
 
-        Column k J + i is the knot accelerations (rad/s^2) of joint i's clamped cubic B-spline
-        N_{k+2} (knots: the family's, the ends fourfold) of unit coefficient: a bump of the
-        angle, of at most 1 rad, over four knot intervals, at rest at both ends (so the end
-        correction leaves it alone). The M - 2 such bumps a joint span the family's motions
-        (M knots, less the two the correction removes): a step in them changes a node's state
-        only through the few bumps over its interval, so a linearisation in them is sparse (on
-        the 4-link example 11% of its entries; a cold linear program of slp solved 5 to 7
-        times faster than in the genes, a warm-started one of a run about twice). None with
-        ``jumps`` (no such basis here).
+        Each is one joint's acceleration genes (rad/s^2) of a bump of its angle at rest at both
+        ends (so the end correction leaves it alone), over a few knot intervals; together they
+        span the family's motions (the genes less the two directions a joint the correction
+        removes), so a step in them changes a node's state only through the few bumps over its
+        interval, and a linearisation in them is sparse (on the 4-link example 11% of its
+        entries; a cold linear program of slp solved 5 to 7 times faster than in the genes, a
+        warm-started one of a run about twice).
+
+        C2 (column k J + i): the knot accelerations of joint i's clamped cubic B-spline N_{k+2}
+        (knots: the family's, the ends fourfold) of unit coefficient, over four knot intervals,
+        M - 2 a joint (M knots). With ``jumps`` (columns (2 k + b) J + i): the two
+        orthonormal accelerations of intervals k and k + 1 (4 genes) whose integral and first
+        moment vanish (rest after them), 2 (M - 2) a joint.
         """
-        if self.jumps:
-            return None
-        from scipy.interpolate import BSpline
         times = self.knot_times(task)
+        per_joint = self._jump_bumps(times) if self.jumps else self._spline_bumps(times)
+        n_joints = task.n_joints
+        directions = np.zeros((per_joint.shape[0] * n_joints, per_joint.shape[1] * n_joints))
+        for i in range(n_joints):
+            directions[i::n_joints, i::n_joints] = per_joint
+        return directions
+
+    @staticmethod
+    def _spline_bumps(times: np.ndarray) -> np.ndarray:
+        """A joint's C2 bumps (see :meth:`local_directions`): shape (M, M - 2)."""
+        from scipy.interpolate import BSpline
         knot_vector = np.concatenate([[times[0]] * 3, times, [times[-1]] * 3])
         count = times.size + 2
-        second = np.stack([BSpline(knot_vector, np.eye(count)[k], 3).derivative(2)(times)
-                           for k in range(2, count - 2)])                  # (M - 2, M)
-        n_joints = task.n_joints
-        directions = np.zeros((times.size * n_joints, second.shape[0] * n_joints))
-        for i in range(n_joints):
-            directions[i::n_joints, i::n_joints] = second.T
-        return directions
+        return np.stack([BSpline(knot_vector, np.eye(count)[k], 3).derivative(2)(times)
+                         for k in range(2, count - 2)]).T
+
+    @staticmethod
+    def _jump_bumps(times: np.ndarray) -> np.ndarray:
+        """A joint's bumps with jumps (see :meth:`local_directions`): shape (G, 2 (M - 2)).
+
+        On an interval of length h from t0 the acceleration m0 + (m1 - m0) s / h integrates
+        to h (m0 + m1) / 2 and its moment about c to h (m0 + m1) (t0 - c) / 2
+        + h^2 (m0 + 2 m1) / 6: both zero over the two intervals is rest after them."""
+        left, right = gene_map(times.size, True)
+        bumps = np.zeros((2 * (times.size - 1), 2 * (times.size - 2)))
+        for k in range(times.size - 2):
+            rows = []
+            centre = times[k + 1]
+            for interval in (k, k + 1):
+                h, start = times[interval + 1] - times[interval], times[interval]
+                rows.append([[h / 2, h / 2],
+                             [h * (start - centre) / 2 + h * h / 6,
+                              h * (start - centre) / 2 + h * h / 3]])
+            constraint = np.hstack([np.array(r) for r in rows])       # (2, 4)
+            null = np.linalg.svd(constraint)[2][2:]                   # (2, 4), orthonormal
+            genes = [left[k], right[k], left[k + 1], right[k + 1]]
+            bumps[np.ix_(genes, [2 * k, 2 * k + 1])] = null.T
+        return bumps
 
     def decode(self, genomes: np.ndarray, task: Task) -> dict[str, np.ndarray]:
         """Named parameters of a batch of genomes (P, D).
