@@ -21,6 +21,7 @@ bits.
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -77,6 +78,26 @@ SIMPLEX_ITERATION_LIMIT = 50_000
 BASIC, ZERO = 1, 3
 
 
+def _objects(statuses) -> np.ndarray:
+    """HiGHS's basis statuses as an object array (kept as they are: converting every
+    program's basis to integers and back cost about 5 ms a program on the 4-link example)."""
+    array = np.empty(len(statuses), dtype=object)
+    array[:] = statuses
+    return array
+
+
+def _codes(statuses: np.ndarray) -> np.ndarray:
+    """The integer codes of an object array of HiGHS basis statuses."""
+    return np.array([int(v) for v in statuses], dtype=np.int64)
+
+
+@functools.lru_cache(maxsize=1)
+def _statuses() -> np.ndarray:
+    """HiGHS's basis statuses by integer code, an object array (highspy is imported lazily)."""
+    import highspy
+    return _objects([highspy.HighsBasisStatus(code) for code in range(5)])
+
+
 class LinearProgramSolver:
     """One HiGHS instance for a sequence of programs, and the basis it last ended in.
 
@@ -113,7 +134,7 @@ class LinearProgramSolver:
     def basis_state(self) -> list | None:
         if self._columns is None:
             return None
-        return [[int(v) for v in self._columns], [int(v) for v in self._rows],
+        return [_codes(self._columns).tolist(), _codes(self._rows).tolist(),
                 [int(v) for v in self._positions], [int(v) for v in self._layout]]
 
     def restore_basis(self, state: list | None) -> None:
@@ -123,7 +144,11 @@ class LinearProgramSolver:
         columns, rows, positions, layout = (np.asarray(part, dtype=np.int64) for part in state)
         if rows.shape != positions.shape or layout.shape != (2,):
             raise ValueError("solver basis of the wrong shape")
-        self._columns, self._rows, self._positions = columns, rows, positions
+        if columns.size and (columns.min() < 0 or columns.max() >= len(_statuses())) or \
+                rows.size and (rows.min() < 0 or rows.max() >= len(_statuses())):
+            raise ValueError("solver basis with an unknown status")
+        self._columns, self._rows = _statuses()[columns], _statuses()[rows]
+        self._positions = positions
         self._layout = (int(layout[0]), int(layout[1]))
 
     def forget(self) -> None:
@@ -135,7 +160,7 @@ class LinearProgramSolver:
         over the full rows) and those the last basis of the same layout held at a bound."""
         keep = binding.copy()
         if self._layout == layout:
-            keep[self._positions[self._rows != BASIC]] = True
+            keep[self._positions[self._rows != _statuses()[BASIC]]] = True
         return keep
 
     def warm_basis(self, layout: tuple[int, int], positions: np.ndarray, free: np.ndarray):
@@ -144,14 +169,13 @@ class LinearProgramSolver:
         None."""
         if self._layout != layout:
             return None
-        status = np.full(layout[1], BASIC, dtype=np.int64)
+        status = np.full(layout[1], _statuses()[BASIC], dtype=object)
         status[self._positions] = self._rows
         rows = status[positions]
-        rows = np.where((rows != BASIC) & free, ZERO, rows)
-        kind = self._highspy.HighsBasisStatus
+        rows[(rows != _statuses()[BASIC]) & free] = _statuses()[ZERO]
         basis = self._highspy.HighsBasis()
-        basis.col_status = [kind(int(v)) for v in self._columns]
-        basis.row_status = [kind(int(v)) for v in rows]
+        basis.col_status = self._columns.tolist()
+        basis.row_status = rows.tolist()
         basis.valid = True
         return basis
 
@@ -159,8 +183,8 @@ class LinearProgramSolver:
         """Keep HiGHS's optimal basis of the program just solved, its rows at ``positions``
         of ``layout``."""
         basis = self._solver.getBasis()
-        self._columns = np.array([int(v) for v in basis.col_status], dtype=np.int64)
-        self._rows = np.array([int(v) for v in basis.row_status], dtype=np.int64)
+        self._columns = _objects(basis.col_status)
+        self._rows = _objects(basis.row_status)
         self._positions, self._layout = positions.astype(np.int64), layout
 
     def solve(self, objective: str, value: np.ndarray, jacobian: np.ndarray,
@@ -252,8 +276,8 @@ def solve_step(objective: str, value: np.ndarray, jacobian: np.ndarray, weights:
     positions = np.flatnonzero(keep)
     row_low, row_high = row_low[positions], row_high[positions]
 
-    # The constraint matrix, column by column (CSC): the d columns dense over the kept rows
-    # (a forward-difference Jacobian has few zeros), then the extra columns' entries.
+    # The constraint matrix, column by column (CSC): the d columns' nonzero entries over the
+    # kept rows (a Jacobian in local directions is mostly zeros), then the extra columns'.
     dense, extra = [], {}          # extra: {column: [(rows, coefficients)] in row order}
     start = placed = 0
     for d_part, column, coefficients, _, _ in blocks:
@@ -265,10 +289,11 @@ def solve_step(objective: str, value: np.ndarray, jacobian: np.ndarray, weights:
                                                  np.asarray(coefficients, float)[kept]))
         placed += kept.size
     n_rows = placed
-    dense = np.concatenate(dense)
-    counts = [np.full(n_genes, n_rows)]
-    indices = [np.tile(np.arange(n_rows), n_genes)]
-    data = [dense.T.ravel()]
+    by_column = np.concatenate(dense).T                  # (D, rows)
+    columns, rows = np.nonzero(by_column)                # by column, then row
+    counts = [np.bincount(columns, minlength=n_genes)]
+    indices = [rows]
+    data = [by_column[columns, rows]]
     if objective == "sum":      # s+_k (-1) and s-_k (+1) in the row of term k (all kept)
         for sign in (-1.0, 1.0):
             counts.append(np.ones(n_terms, dtype=np.int64))

@@ -135,6 +135,11 @@ MERGED = 5e-3
 #: overshoots it by the model's error (on the 4-link arm the lowest-work stage crawled along its
 #: torque limits 1e-6 outside them, infeasible to the end).
 MARGIN = 1e-4
+#: ... and a torque's rows further inside, by the excess the torques' curvature gave the stage's
+#: last refused step, scaled to the trust region (``AIM_SAFETY`` x excess / step^2 x radius^2,
+#: at most ``MAX_AIM``): on the 4-link example a stage's steps along its torque limits each
+#: overshot them by about 8e-4 and were refused, then corrected (two programs a step).
+AIM_SAFETY, MAX_AIM = 1.5, 0.01
 #: The linear programs hold a torque's rows (of a limit, or of the peak being minimised) only
 #: where it is at least this fraction of its limit (of the peak) at the current genome.
 ACTIVE = 0.5
@@ -257,6 +262,7 @@ class SequentialLP(Algorithm):
         self.merit_x = math.inf
         self.within: dict | None = None   # the stage's best x with no excess (its values)
         self.correcting = False           # whether the candidate is a corrected step
+        self.curvature = 0.0              # the torques' last overshoot / step^2 (see AIM_SAFETY)
         self.window_merit = math.inf      # the merit when the extreme stage's last window began
         self.extra = 0                    # programs granted beyond the stage's first budget
         self.merits: list[float] = []     # the merit at x after each program (stall test)
@@ -311,6 +317,12 @@ class SequentialLP(Algorithm):
             gain, promised = self.merit_x - merit, self.merit_x - self.predicted
             ratio = gain / promised if promised > 0 else -math.inf
             correcting, self.correcting = self.correcting, False
+            if not correcting and math.isfinite(merit) and self.model["torque_excess"] <= MARGIN:
+                # from (about) within the limits: the trial's excess is the curvature's overshoot
+                step = float(np.abs(y - self.x).max())
+                overshoot = model["torque_excess"] - self.model["torque_excess"]
+                self.curvature = (overshoot / step ** 2 if step > 0 and overshoot > 0
+                                  else self.curvature / 2)
             if math.isfinite(merit) and ratio >= ACCEPT:
                 if ratio >= GOOD:
                     self.radius = min(2.0 * self.radius, MAX_RADIUS)
@@ -566,6 +578,7 @@ class SequentialLP(Algorithm):
         limits = self._limits(n_joints)
         excess = float(np.max(np.abs(torque[0]) / limits[None, :]) - 1.0) \
             if np.isfinite(limits).any() else -1.0
+        torque_excess = max(excess, 0.0)
         # Where the problem checks its limits on a grid, the rows hold each node's cell there:
         # its angle (speed) with the cell's extremes' offsets from it at x (see _solve).
         angle_low, angle_high = _range(nodes.angle_range, angle)
@@ -582,7 +595,7 @@ class SequentialLP(Algorithm):
         excess = max(excess, 0.0)
         with np.errstate(all="ignore"):
             model = {
-                "work": work, "peak": peak, "excess": excess,
+                "work": work, "peak": peak, "excess": excess, "torque_excess": torque_excess,
                 "power": power[0][used].ravel(),
                 "power_jacobian": self._jacobian(power, h, used),
                 "weights": np.repeat(weights[used], n_joints),
@@ -639,10 +652,14 @@ class SequentialLP(Algorithm):
         if limited.any():
             # A step that takes a torque the program left free past its limit is refused by
             # the true excess, and the box shrinks.
+            # Only the bound on the torque's own side: the other is 1 + ACTIVE away.
             value = m["torque"][limited] / limits[limited]
-            bound = np.where(np.abs(value) >= ACTIVE, 1.0, np.inf)
+            aim = min(MAX_AIM, AIM_SAFETY * self.curvature * self.radius ** 2) \
+                if m["torque_excess"] <= MARGIN else 0.0    # (outside: the way in first)
+            inside = 1.0 - max(0.0, aim - MARGIN)
             rows.append(Rows(value, m["torque_jacobian"][limited] / limits[limited, None],
-                             -bound, bound, np.ones(value.size)))
+                             np.where(value <= -ACTIVE, -inside, -np.inf),
+                             np.where(value >= ACTIVE, inside, np.inf), np.ones(value.size)))
         if self.joint_limits is not None:
             low_q, high_q = self.joint_limits.T
             count = m["angle"].size // low_q.size
@@ -691,6 +708,7 @@ class SequentialLP(Algorithm):
             "x": self.x, "candidate": self.candidate, "radius": self.radius,
             "steps": self.steps, "scale": self.scale, "merit_x": self.merit_x,
             "within": self.within, "correcting": self.correcting, "last_z": self.last_z,
+            "curvature": self.curvature,
             "window_merit": self.window_merit, "extra": self.extra, "merits": self.merits,
             "predicted": self.predicted, "finished": self.finished,
             "basis": self.solver.basis_state(),
@@ -716,6 +734,7 @@ class SequentialLP(Algorithm):
         self.scale = None if state["scale"] is None else float(state["scale"])
         self.merit_x, self.predicted = float(state["merit_x"]), float(state["predicted"])
         self.correcting = bool(state["correcting"])
+        self.curvature = float(state["curvature"])
         self.last_z = None if state["last_z"] is None else np.asarray(state["last_z"], float)
         within = state["within"]
         self.within = None if within is None else {
