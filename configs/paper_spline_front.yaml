@@ -16,8 +16,11 @@ family:
   name: dense
   knots: 32                 # interior knots per joint, 8x denser at the ends (default 24): the
                             # front's tight end holds torques at their limit for long stretches
+  jumps: true               # accelerations (so torques) may jump at the knots, as the front's
+                            # motions switch their torques: on the 4-link example 1.02-1.16x
+                            # the optima, against 1.06-1.27x for C2 splines
 algorithm:
   name: slp
   front_points: 8           # the sweeps' widest step in peak, (P_W / P_min)^(1/8); steep parts get more
   stage_steps: 25           # linear programs per stage at most (a limit stage ends once it stalls)
-  evaluations: 100000       # all stages together (a program costs D + 1 = 103 evaluations)
+  evaluations: 100000       # all stages together (a program costs 4 J + 1 = 13 evaluations here)

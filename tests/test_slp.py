@@ -351,7 +351,7 @@ def test_the_slp_benchmark_splits_each_program_and_repeats_its_work(tmp_path, ca
     from search.runs.bench_slp import format_slp_benchmark, run_slp_benchmark
     paper = Path(__file__).resolve().parent.parent / "configs" / "paper_spline_front.yaml"
     first = run_slp_benchmark(3, case=paper)
-    assert first["programs"] == 3 and first["genes"] == 34 * 3
+    assert first["programs"] == 3 and first["genes"] == 2 * 33 * 3   # jumps: 2 (knots + 1)
     parts = first["lp_seconds"] + first["evaluation_seconds"] + first["rest_seconds"]
     assert parts == pytest.approx(first["seconds"], rel=1e-9)
     assert first["lp_seconds"] > 0 and first["evaluation_seconds"] > 0
