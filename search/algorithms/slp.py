@@ -5,8 +5,9 @@ its settings.
 Each step linearises the objectives' integrands at the nodes they sum over
 (:meth:`search.problem.problem.Problem.node_values`: W = sum_s w_s |p_s|, peak = max_s |Gamma_s|)
 around the current genome x by forward differences, in one generation (one vectorized
-evaluation; see "Forward differences" below), and solves the linear program of ``algorithms.linear_programs`` for a
-step within a box of half-width r (in normalised genes, a fraction of each gene's range). The
+evaluation; see "Forward differences" below), and solves the linear program of
+``algorithms.linear_programs`` for a step within a box of half-width r (in normalised genes, a
+fraction of each gene's range). The
 step is taken when the true merit improves by at least a tenth of what the model predicted
 (r doubles when the model was good, else it shrinks); a stage ends when r falls below
 ``MIN_RADIUS`` or after ``stage_steps`` programs.
@@ -651,8 +652,9 @@ class SequentialLP(Algorithm):
         limited = np.isfinite(limits)
         if limited.any():
             # A step that takes a torque the program left free past its limit is refused by
-            # the true excess, and the box shrinks.
-            # Only the bound on the torque's own side: the other is 1 + ACTIVE away.
+            # the true excess, and the box shrinks. Only the bound on the torque's own side
+            # holds (the other is at least 1 + ACTIVE limits away), aimed inside by the
+            # torques' curvature (see AIM_SAFETY).
             value = m["torque"][limited] / limits[limited]
             aim = min(MAX_AIM, AIM_SAFETY * self.curvature * self.radius ** 2) \
                 if m["torque_excess"] <= MARGIN else 0.0    # (outside: the way in first)
