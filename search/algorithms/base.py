@@ -100,8 +100,9 @@ class Algorithm:
     #: True)``: the straight line under a time law of low peak acceleration, where the family
     #: has one) instead of the family's initial genome.
     smooth_start: ClassVar[bool] = False
-    #: Whether the run hands the algorithm the problem's local step directions
-    #: (``directions=Problem.step_directions()``, (D, K) in normalised genes, or None).
+    #: Whether the run hands the algorithm the problem's local step directions and the nodes
+    #: each changes (``runner.direction_arguments``: ``directions`` (D, K) in normalised
+    #: genes and ``direction_nodes`` (K, S), or None each).
     uses_directions: ClassVar[bool] = False
     #: The pair of objectives the algorithm can search (``config.objectives``), or None for
     #: any pair; the config loader refuses another one.

@@ -357,16 +357,14 @@ class DenseSpline:
         to h (m0 + m1) / 2 and its moment about c to h (m0 + m1) (t0 - c) / 2
         + h^2 (m0 + 2 m1) / 6: both zero over the two intervals is rest after them."""
         left, right = gene_map(times.size, True)
+        h, start = np.diff(times), times[:-1]
         bumps = np.zeros((2 * (times.size - 1), 2 * (times.size - 2)))
         for k in range(times.size - 2):
-            rows = []
-            centre = times[k + 1]
-            for interval in (k, k + 1):
-                h, start = times[interval + 1] - times[interval], times[interval]
-                rows.append([[h / 2, h / 2],
-                             [h * (start - centre) / 2 + h * h / 6,
-                              h * (start - centre) / 2 + h * h / 3]])
-            constraint = np.hstack([np.array(r) for r in rows])       # (2, 4)
+            pair = slice(k, k + 2)                                    # intervals k, k + 1
+            offset = h[pair] * (start[pair] - times[k + 1]) / 2       # moments about t_{k+1}
+            constraint = np.array([np.repeat(h[pair] / 2, 2),
+                                   np.ravel(np.column_stack([offset + h[pair] ** 2 / 6,
+                                                             offset + h[pair] ** 2 / 3]))])
             null = np.linalg.svd(constraint)[2][2:]                   # (2, 4), orthonormal
             genes = [left[k], right[k], left[k + 1], right[k + 1]]
             bumps[np.ix_(genes, [2 * k, 2 * k + 1])] = null.T
@@ -553,11 +551,7 @@ def evaluate_dense(family: DenseSpline, genomes: np.ndarray, task: Task, robot: 
     genomes = _checked(family, genomes, task, robot)
     n_joints = task.n_joints
     plan = dense_plan(family, task)
-    arguments = (read_only(genomes), plan.knot_times, plan.gene_times, plan.left, plan.right,
-                 read_only(plan.knot_velocity[-1]),
-                 read_only(plan.knot_angle[-1]), plan.end_inverse,
-                 read_only(np.asarray(task.start)), read_only(task.displacement),
-                 plan.node_interval, plan.node_powers)
+    arguments = _motion_arguments(plan, genomes, task)
     if isinstance(robot, SpatialArm):
         # A spatial arm: the states by chunks of genomes, then its own compiled kernel.
         step = max(1, CHUNK_SAMPLES // plan.nodes.size)
@@ -600,24 +594,30 @@ def dense_node_values(family: DenseSpline, genomes: np.ndarray, task: Task, robo
     """
     genomes = _checked(family, genomes, task, robot)
     plan = dense_plan(family, task)
-    arguments = (read_only(genomes), plan.knot_times, plan.gene_times, plan.left, plan.right,
-                 read_only(plan.knot_velocity[-1]),
-                 read_only(plan.knot_angle[-1]), plan.end_inverse,
-                 read_only(np.asarray(task.start)), read_only(task.displacement),
-                 plan.node_interval, plan.node_powers, plan.weights)
+    arguments = _motion_arguments(plan, genomes, task)
     if isinstance(robot, SpatialArm):
         # The states at the nodes compiled, then the arm's own kernel keeping its torques: the
         # states and sums of evaluate_dense's spatial path (each genome alone, so the same bits
         # whatever its chunks).
         angle, speed, acceleration = run_kernel(_dense_states_parallel, _dense_states_serial,
-                                                arguments[:-1], threads)
+                                                arguments, threads)
         result, torque = spatial_kernels.evaluate_states_with_torques(
             angle, speed, acceleration, plan.weights, robot, threads=threads)
         return result, angle, speed, torque
     work, peak, angle, speed, torque = run_kernel(
         _dense_parallel, _dense_serial,
-        arguments + rne_kernels.dynamics_arguments(robot) + (True,), threads)
+        arguments + (plan.weights,) + rne_kernels.dynamics_arguments(robot) + (True,), threads)
     return Evaluation(work=work, peak_torque=peak), angle, speed, torque
+
+
+def _motion_arguments(plan: DensePlan, genomes: np.ndarray, task: Task) -> tuple:
+    """The compiled kernels' arguments that give each genome's motion at the plan's nodes
+    (the states kernels take these alone; the evaluation kernels then the weights and the
+    arm's)."""
+    return (read_only(genomes), plan.knot_times, plan.gene_times, plan.left, plan.right,
+            read_only(plan.knot_velocity[-1]), read_only(plan.knot_angle[-1]), plan.end_inverse,
+            read_only(np.asarray(task.start)), read_only(task.displacement),
+            plan.node_interval, plan.node_powers)
 
 
 def _checked(family: DenseSpline, genomes: np.ndarray, task: Task, robot: Arm) -> np.ndarray:

@@ -96,8 +96,8 @@ class LocallyDirected(Protocol):
     the motion over a short stretch of time only, for searches that linearise (``slp``)."""
 
     def local_directions(self, task: Task) -> np.ndarray | None:
-        """Gene changes (D, K), one column a direction, or None where the family has none
-        in its current settings."""
+        """Gene changes (D, K), one column a direction (each changing the motion over a short
+        stretch of time only), or None where the family has none in its current settings."""
 
 
 def local_directions(family: Family, task: Task) -> np.ndarray | None:
