@@ -260,7 +260,7 @@ def _loaded(results: Path, function, *args, **kwargs):
 
 def _cmd_bench(args: argparse.Namespace) -> int:
     from search.runs.bench import format_table, run_benchmark, run_large
-    if args.slp:
+    if args.slp is not None:
         from search.figures.style import say_stderr
         from search.runs.bench_slp import CASE_CONFIG, format_slp_benchmark, run_slp_benchmark
         case = Path(args.slp_case) if args.slp_case else CASE_CONFIG
@@ -429,7 +429,7 @@ def _add_bench(commands) -> None:
     bench.add_argument("--large", type=int, metavar="P",
                        help="instead: time and peak memory of P random genomes in one "
                             "Problem.evaluate (e.g. 100000)")
-    bench.add_argument("--slp", type=int, metavar="N",
+    bench.add_argument("--slp", type=_positive_int, metavar="N",
                        help="instead: time the first N linear programs of the front method "
                             "(configs/paper_spline_front.yaml) on the 4-link example's arm and "
                             "task (e.g. 120)")

@@ -363,6 +363,11 @@ def test_the_slp_benchmark_splits_each_program_and_repeats_its_work(tmp_path, ca
     assert main(["bench", "--slp", "2", "--slp-case", str(bad)]) == 2
     error = capsys.readouterr().err.strip().splitlines()
     assert len(error) == 1 and str(bad) in error[0]
+    for count in ("0", "-3"):     # not the whole default bench, not a traceback
+        with pytest.raises(SystemExit) as stopped:
+            main(["bench", "--slp", count])
+        assert stopped.value.code == 2
+        assert "--slp: must be at least 1" in capsys.readouterr().err
 
 
 def test_steps_along_the_local_directions_keep_to_the_genes_box(tmp_path):
