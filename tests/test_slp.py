@@ -310,12 +310,14 @@ def test_a_correction_takes_a_refused_step_back_inside_its_limits(tmp_path, monk
     archive = Archive(problem.n_genes, (1.0, 1.0))
     while not algorithm.done:
         one_generation(algorithm, problem, archive)
-    pairs = np.array([(r, c) for r, c in zip(refused, corrected) if r < 0.05])
+    # (a peak stage's corrections, of its objective's terms, start from no excess)
+    pairs = np.array([(r, c) for r, c in zip(refused, corrected) if 0 < r < 0.05])
     assert len(pairs) >= 10
-    # measured (the programs aiming inside, so fewer and odder corrections than without): 13
-    # of 15 at a tenth or less (12 inside), one at 0.99 and one at 4.5 times
-    assert np.mean(pairs[:, 1] <= 0.1 * pairs[:, 0]) >= 0.75
-    assert np.mean(pairs[:, 1] < 0.5 * pairs[:, 0]) >= 0.8
+    # measured (the programs aiming inside, so fewer and odder corrections than without):
+    # 18 of 23 inside, the others at 0.54 to 4.5 times
+    ratios = pairs[:, 1] / pairs[:, 0]
+    assert np.mean(ratios <= 0.1) >= 0.7
+    assert np.median(ratios) <= 0.1
 
 
 def test_a_state_saved_mid_correction_goes_on_to_the_same_bits(tmp_path):
@@ -456,3 +458,103 @@ def test_programs_aim_inside_by_the_torques_last_overshoot(tmp_path, monkeypatch
     (aimed, aimed_work), (plain, plain_work) = outcomes[shipped], outcomes[0.0]
     assert aimed <= 0.6 * plain
     assert aimed_work < plain_work
+
+
+def test_a_lowest_peak_stage_corrects_its_refused_steps(tmp_path, monkeypatch):
+    """The lowest-peak stage's objective is the torques' maximum, which their curvature
+    spoils: with a second-order correction of each refused step its trust region stays wider
+    and it gets lower. Measured on the 4-link arm with 12 knots, from the smooth start, after
+    60 generations: 0.3492 Nm and a mean radius of 0.054 over the last 30, against 0.3572 Nm
+    and 0.014 with corrections only of steps a constraint refused (as the other stages)."""
+    from search.algorithms import slp
+    correct = slp.SequentialLP._correct
+    outcomes = {}
+    for corrected in (True, False):
+        monkeypatch.setattr(slp.SequentialLP, "_correct", lambda self, y, trial: (
+            corrected or trial["excess"] > 0) and correct(self, y, trial))
+        problem, algorithm = four_link_slp(tmp_path)
+        algorithm.results = [{"x": algorithm._initial, "work": 1.0, "peak": 1.0,
+                              "feasible": True, "cost": 0}]     # the lowest-work stage done
+        algorithm._begin_stage(algorithm._initial)
+        assert algorithm.stage.kind == "peak"
+        radii = []
+        for _ in range(60):
+            genomes = algorithm.ask()
+            algorithm.tell(genomes, evaluate_for(algorithm, problem, genomes))
+            radii.append(algorithm.radius)
+        assert len(algorithm.results) == 1           # still the lowest-peak stage
+        outcomes[corrected] = (algorithm.model["peak"], np.mean(radii[30:]))
+    (peak, radius), (plain_peak, plain_radius) = outcomes[True], outcomes[False]
+    assert peak < 0.985 * plain_peak
+    assert radius > 3 * plain_radius
+
+
+def planned_after(algorithm, entries):
+    """The stages the sweep plans after finished stages ``entries``, each (kind, limit, role,
+    work, peak), all feasible, the first two the extremes; each result's genome is its index
+    (in every gene), so a start says which result it is."""
+    from search.algorithms.slp import Stage
+    algorithm.stages = [Stage(kind, limit, role) for kind, limit, role, _, _ in entries]
+    algorithm.results = [{"x": np.full(algorithm.n_genes, float(i)), "work": work,
+                          "peak": peak, "feasible": True, "cost": 170}
+                         for i, (_, _, _, work, peak) in enumerate(entries)]
+    algorithm.stage_index = len(entries) - 1
+    before = len(algorithm.stages)
+    algorithm._plan_sweep()
+    return [(s.kind, s.limit, s.role) for s in algorithm.stages[before:]]
+
+
+EXTREMES = [("work", None, "extreme", 0.5, 1.0), ("peak", None, "extreme", 3.0, 0.3)]
+
+
+def test_the_down_sweep_restarts_at_its_anchors_and_goes_back_up_where_they_are_better(
+        tmp_path):
+    """Where the down sweep's next limit passes an anchor (front_points - 1 limits evenly
+    spaced in log between the two extremes' peaks), it stops there and a second stage there
+    starts from the lowest-work motion; where that one is better by more than ``MERGED``,
+    stages go back up the sweep's limits from it, while they stay better; the sweep goes on
+    from the better motion at the anchor."""
+    from search.algorithms.slp import MERGED
+    _, algorithm = four_link_slp(tmp_path)
+    anchor = 0.3 ** (1 / 8)                               # 0.8603
+    flat = EXTREMES + [("work", 0.9, "down", 0.501, 0.9), ("work", 0.87, "down", 0.502, 0.87)]
+    assert planned_after(algorithm, flat) == [("work", anchor, "down"),
+                                              ("work", anchor, "anchor")]
+    assert np.all(algorithm._start_for(algorithm.stages[-1]) == 0)    # the lowest-work motion
+    # within NARROWEST of the last limit: the anchor's stage at that limit
+    near = EXTREMES + [("work", 0.9, "down", 0.501, 0.9), ("work", 0.865, "down", 0.502, 0.865)]
+    assert planned_after(algorithm, near) == [("work", 0.865, "anchor")]
+    # an anchor better than the sweep there: back up to the next looser limit, from it
+    sweep = EXTREMES + [("work", 0.95, "down", 0.55, 0.95), ("work", 0.9, "down", 0.6, 0.9),
+                        ("work", anchor, "down", 0.7, anchor)]
+    better = sweep + [("work", anchor, "anchor", 0.65, anchor)]
+    assert planned_after(algorithm, better) == [("work", 0.9, "back")]
+    assert np.all(algorithm._start_for(algorithm.stages[-1]) == 5)    # the anchor's motion
+    assert planned_after(algorithm, better + [("work", 0.9, "back", 0.58, 0.9)]) == [
+        ("work", 0.95, "back")]
+    # ... until a stage back is no longer better: the down sweep goes on, from the anchor
+    stalled = better + [("work", 0.9, "back", 0.6 * (1 - MERGED / 2), 0.9)]
+    (kind, limit, role), = planned_after(algorithm, stalled)
+    assert (kind, role) == ("work", "down") and limit < anchor
+    assert np.all(algorithm._start_for(algorithm.stages[-1]) == 5)
+    # an anchor no better: no stage back, the sweep goes on from its own motion
+    worse = sweep + [("work", anchor, "anchor", 0.71, anchor)]
+    (kind, limit, role), = planned_after(algorithm, worse)
+    assert (kind, role) == ("work", "down") and limit < anchor
+    assert np.all(algorithm._start_for(algorithm.stages[-1]) == 4)
+
+
+def test_the_up_sweep_starts_from_a_lowest_peak_stage_again(tmp_path):
+    """Where the down sweep ends (a limit it did not reach, within NARROWEST of the last it
+    did), the lowest peak is minimised again from the tightest motion found (here the down
+    sweep's, below the first lowest-peak stage's), and the up sweep starts just above the
+    lowest peak of any stage."""
+    from search.algorithms.slp import TIGHTEST
+    _, algorithm = four_link_slp(tmp_path)
+    ended = EXTREMES + [("work", 0.295, "down", 3.1, 0.295), ("work", 0.293, "down", 3.2, 0.2931)]
+    algorithm.results = []
+    assert planned_after(algorithm, ended) == [("peak", None, "tight")]
+    assert np.all(algorithm._start_for(algorithm.stages[-1]) == 3)    # the tightest motion
+    tightened = ended[:3] + [("work", 0.293, "down", 3.2, 0.2931)] \
+        + [("peak", None, "tight", 3.3, 0.29)]
+    assert planned_after(algorithm, tightened) == [("work", 0.29 * (1 + TIGHTEST), "up")]

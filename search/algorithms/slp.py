@@ -25,11 +25,21 @@ Stages:
    its low-work end, on while its stages reach their limits, past P_min too (on the 2-link
    example with 32 knots the lowest-peak stage stopped at 1.44 times the minimum, the sweep
    reached 1.02 times);
-4. a sweep up again from the lowest peak either found (1 + ``TIGHTEST``) (the least work among
+   - at ``front_points`` - 1 anchors, limits evenly spaced in log between P_W and P_min, a
+     second stage starts again from the lowest-work motion (an extreme stage's budget), and
+     the sweep goes on from the better of the two (``_anchors``): a continuation alone drifts
+     onto poorer branches of the front (the 4-link example's middle was 1.12-1.18 times the
+     optima, a stage there from the lowest-work motion 1.06 times);
+   - where an anchor's motion beats the down sweep's by more than ``MERGED``, stages go back
+     up the down sweep's limits from it, while they beat its results (``_plan_back``);
+4. the lowest peak again, from the lowest-peak motion any stage found (the down sweep's
+   tightest, often below the first lowest-peak stage's: on the 4-link example 0.297 against
+   0.304 Nm, the minimum being 0.271);
+5. a sweep up again from the lowest peak either found (1 + ``TIGHTEST``) (the least work among
    the lowest-peak motions, which are many), each stage from the best motion within its limit
    (its tighter neighbour's, of either sweep), until it meets the down sweep (``MERGED``): the
    front's tight end is steep, and the down sweep arrives there from far;
-5. then, while the budget lasts, limits placed in the front's gaps: between the two
+6. then, while the budget lasts, limits placed in the front's gaps: between the two
    neighbouring stage results whose works differ most, if by more than ``GAP`` times, a limit
    at the geometric mean of their peaks (at most ``MAX_REFINEMENTS`` x ``front_points`` such
    stages; never between peaks within ``NARROWEST`` of each other).
@@ -107,7 +117,13 @@ ACCEPT, GOOD = 0.1, 0.75
 #: correction (:meth:`SequentialLP._correct`): with ``PENALTY`` on the excess, the 4-link
 #: example's stage at 0.60 Nm refused every step that took a torque a few 1e-5 past its limit
 #: and crept in steps of 1e-3 of the genes' ranges (its work from 1.03 to 0.909 J in 100
-#: programs; 0.852 J with the corrections, of which 2 in 3 were taken).
+#: programs; 0.852 J with the corrections, of which 2 in 3 were taken). So does every refused
+#: step of a lowest-peak stage, whose objective is the torques themselves (the maximum of
+#: their model is what the curvature spoils): on the 4-link example such a stage went from
+#: 0.303 to 0.289 Nm in 200 programs, against 0.297 Nm without (its trust region 10 times
+#: wider).
+#: The stages of the sweeps (see ``SequentialLP._plan_sweep``).
+SWEEPS = ("down", "anchor", "back", "tight", "up")
 #: Gap refinement: neighbouring front points whose works differ by more than this factor get a
 #: stage between them.
 GAP = 1.04
@@ -186,7 +202,8 @@ class Stage:
 
     kind: str                 # "work" or "peak"
     limit: float | None       # the stage's peak limit (None: the robot's limits only)
-    role: str = "extreme"     # "extreme", "down" or "up" (the sweeps), "gap" (refinement)
+    role: str = "extreme"     # "extreme", "down" or "up" (the sweeps), "anchor" (the down
+                              # sweep restarted from the lowest-work motion), "gap" (refinement)
 
 
 class SequentialLP(Algorithm):
@@ -328,7 +345,8 @@ class SequentialLP(Algorithm):
                 if ratio >= GOOD:
                     self.radius = min(2.0 * self.radius, MAX_RADIUS)
                 self.x, self.model, self.merit_x = y, model, merit
-            elif not correcting and math.isfinite(merit) and model["excess"] > 0 \
+            elif not correcting and math.isfinite(merit) \
+                    and (model["excess"] > 0 or self.stage.kind == "peak") \
                     and self._correct(y, model):
                 self._told(genomes)
                 return
@@ -345,7 +363,8 @@ class SequentialLP(Algorithm):
     def _correct(self, y: np.ndarray, trial: dict) -> bool:
         """A second-order correction of the refused step to y: the program at x again, with
         the constraints' values at x replaced by y's less the model's change, J (y - x), so
-        that it sees what the step's curvature did to them (the objective's model stays x's);
+        that it sees what the step's curvature did to them (the objective's model stays x's,
+        but for a peak stage's: its terms are the torques);
         its step, kept to the same box, is the next candidate, judged against the first
         step's promise. False (nothing to try) if it has none."""
         if self.steps >= self._budget():
@@ -369,8 +388,8 @@ class SequentialLP(Algorithm):
 
     def _budget(self) -> int:
         """The stage's programs at most, so far."""
-        return self.parameters.stage_steps * (EXTREME_STEPS if self.stage.limit is None
-                                              else 1) + self.extra
+        far = self.stage.limit is None or self.stage.role == "anchor"
+        return self.parameters.stage_steps * (EXTREME_STEPS if far else 1) + self.extra
 
     def _propose(self) -> None:
         """Solve the program at x; set the next candidate or end the stage."""
@@ -436,7 +455,7 @@ class SequentialLP(Algorithm):
                              "cost": self.told - self.stage_told})
         if len(self.results) == 2 and self.parameters.front_points > 0:
             self._plan_limits()
-        elif len(self.results) == len(self.stages) and self.stage.role in ("down", "up"):
+        elif len(self.results) == len(self.stages) and self.stage.role in SWEEPS:
             self._plan_sweep()
         if len(self.results) == len(self.stages):
             self._plan_gaps()
@@ -462,9 +481,13 @@ class SequentialLP(Algorithm):
         best motion within its limit: so every limit gets both its neighbours' motions."""
         lowest_work, lowest_peak = self.results[0], self.results[1]
         ceiling, floor = lowest_work["peak"], lowest_peak["peak"]
-        role = self.stage.role
-        done = [(r, stage) for r, stage in zip(self.results, self.stages)
-                if stage.role == role]
+        if self.stage.role in ("anchor", "back") and self._plan_back():
+            return
+        if self.stage.role == "tight":
+            self._plan_up()
+            return
+        role = "up" if self.stage.role == "up" else "down"
+        done = self._sweep(role)
         last, stage = done[-1]
         reached = [(r, other) for r, other in done
                    if r["feasible"] and r["peak"] <= other.limit * (1 + LIMIT_SLACK)]
@@ -481,26 +504,87 @@ class SequentialLP(Algorithm):
             # tried again halfway from the last one reached (on the 4-link arm a stage ended
             # outside the joint limits between its nodes); then up from the lowest peak.
             if reached and reached[-1][0] is last:
-                self.stages.append(Stage("work", stage.limit / factor, "down"))
+                limit = stage.limit / factor
+                used = [other.limit for other in self.stages if other.role == "anchor"]
+                anchors = [a for a in self._anchors(ceiling, floor) if limit <= a < stage.limit
+                           and not any(a <= u < a * NARROWEST for u in used)]
+                if anchors:     # the sweep restarted at the anchor: see ``_anchors``
+                    limit = stage.limit if stage.limit / anchors[0] < NARROWEST else anchors[0]
+                    if limit < stage.limit:
+                        self.stages.append(Stage("work", limit, "down"))
+                    self.stages.append(Stage("work", limit, "anchor"))
+                    return
+                self.stages.append(Stage("work", limit, "down"))
                 return
             previous = reached[-1][1].limit if reached else ceiling
             if previous / stage.limit > NARROWEST:
                 self.stages.append(Stage("work", math.sqrt(previous * stage.limit), "down"))
                 return
-            peaks = [r["peak"] for r, _ in reached] + [floor] * lowest_peak["feasible"]
-            lowest = min(peaks, default=ceiling)
-            self.stages.append(Stage("work", lowest * (1 + TIGHTEST), "up"))
+            self.stages.append(Stage("peak", None, "tight"))
             return
         if not last["feasible"] or last["work"] <= (1 + WORK_STEP) * lowest_work["work"]:
             return
         down = [r["work"] for r, other in zip(self.results, self.stages)
-                if other.role == "down" and r["feasible"]
+                if other.role in ("down", "anchor", "back") and r["feasible"]
                 and r["peak"] <= stage.limit * (1 + LIMIT_SLACK)]
         if down and last["work"] >= (1 - MERGED) * min(down):
             return       # the sweeps met: up from here, the down sweep's motions are as good
         limit = stage.limit * factor
         if limit < ceiling:
             self.stages.append(Stage("work", limit, "up"))
+
+    def _anchors(self, ceiling: float, floor: float) -> list[float]:
+        """The down sweep's anchors, from the loosest: ``front_points`` - 1 limits evenly
+        spaced in log between the lowest-work motion's peak and the lowest peak. Where the
+        sweep crosses one, a stage at that limit starts again from the lowest-work motion
+        (with an extreme stage's budget), and the sweep goes on from the better of the two:
+        a continuation alone drifts onto poor branches of the front (on the 4-link example
+        its middle was 1.12-1.18x the optima; stages there from the lowest-work motion
+        reached 1.06x)."""
+        points = self.parameters.front_points
+        return [ceiling * (floor / ceiling) ** (k / points) for k in range(1, points)]
+
+    def _plan_up(self) -> None:
+        """The up sweep's first limit: just above the lowest peak any stage reached."""
+        peaks = [r["peak"] for r in self.results if r["feasible"]]
+        lowest = min(peaks, default=self.results[0]["peak"])
+        self.stages.append(Stage("work", lowest * (1 + TIGHTEST), "up"))
+
+    def _plan_back(self) -> bool:
+        """After an anchor, or a stage back up from one: whether a stage goes back up to the
+        down sweep's next looser limit (True: planned), from this one's motion. It does while
+        the motions from the anchor gain more than ``MERGED`` in work on the down sweep's at
+        the same limit: the continuation had drifted onto a poorer branch there."""
+        down = [(r, stage) for r, stage in zip(self.results, self.stages)
+                if stage.role == "down"]
+        mine, limit = self.results[-1], self.stage.limit
+        # the sweep's best at this limit before (a stage back: an anchor's there too)
+        compared = ("down", "anchor") if self.stage.role == "back" else ("down",)
+        at = [r for r, stage in zip(self.results[:-1], self.stages)
+              if stage.role in compared and stage.limit == limit]
+        if not at or not all(_better(mine, r, limit) and mine["work"] < (1 - MERGED) * r["work"]
+                             for r in at):
+            return False
+        looser = [stage.limit for _, stage in down if stage.limit > limit * (1 + LIMIT_SLACK)]
+        if not looser:
+            return False
+        self.stages.append(Stage("work", min(looser), "back"))
+        return True
+
+    def _sweep(self, role: str) -> list[tuple[dict, Stage]]:
+        """The sweep's results and stages in order, one a limit: at an anchor (the down
+        sweep's), the better of the two stages there."""
+        roles = ("down", "anchor") if role == "down" else (role,)
+        done: list[tuple[dict, Stage]] = []
+        for r, stage in zip(self.results, self.stages):
+            if stage.role not in roles:
+                continue
+            if done and done[-1][1].limit == stage.limit:
+                if _better(r, done[-1][0], stage.limit):
+                    done[-1] = (r, stage)
+                continue
+            done.append((r, stage))
+        return done
 
     def _work_step(self, role: str, last: dict) -> float:
         """The sweep's next step in work (a fraction): ``WORK_STEP``, or wider where the budget
@@ -539,10 +623,16 @@ class SequentialLP(Algorithm):
 
     def _start_for(self, stage: Stage) -> np.ndarray:
         """The lowest-work finished result within the stage's limit (else the lowest peak);
-        for the down sweep, its last feasible result (the lowest-work motion for its first)."""
+        for the down sweep, its last feasible result (the lowest-work motion for its first;
+        at an anchor, the better of the two there); for an anchor, the lowest-work motion;
+        for a stage back up, the last stage's motion (the anchor's branch)."""
+        if stage.role == "anchor":
+            return self.results[0]["x"]
+        if stage.role == "back":           # its tighter neighbour's: the anchor's branch
+            return self.results[-1]["x"]
         if stage.role == "down":
-            return ([r for r, other in zip(self.results, self.stages)
-                     if other.role == "down" and r["feasible"]] or self.results[:1])[-1]["x"]
+            return ([r for r, _ in self._sweep("down") if r["feasible"]]
+                    or self.results[:1])[-1]["x"]
         within = [r for r in self.results if r["feasible"] and
                   (stage.limit is None or r["peak"] <= stage.limit * (1 + LIMIT_SLACK))]
         if stage.kind == "work" and within:
@@ -765,6 +855,14 @@ def difference_groups(nodes: np.ndarray, genes: np.ndarray) -> np.ndarray:
         taken = set(group_of[conflicts[k] & (group_of >= 0)].tolist())
         group_of[k] = next(g for g in range(nodes.shape[0]) if g not in taken)
     return group_of
+
+
+def _better(result: dict, other: dict, limit: float) -> bool:
+    """Whether a stage's result is better than another's at the same peak limit: within it
+    (feasible) where the other is not, or with less work."""
+    def within(r):
+        return r["feasible"] and r["peak"] <= limit * (1 + LIMIT_SLACK)
+    return within(result) and (not within(other) or result["work"] < other["work"])
 
 
 def peak_factor(step: float, works: tuple[float, float], limits: tuple[float, float]) -> float:
