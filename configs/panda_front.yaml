@@ -21,6 +21,6 @@ family:
   name: dense               # defaults: 24 interior knots, 8x denser at the ends
 algorithm:
   name: slp
-  front_points: 8           # the sweeps' widest step in peak, (P_W / P_min)^(1/8); steep parts get more
+  front_points: 8           # the sweeps' widest step in peak, (P_W / P_min)^(1/8), and 7 anchors
   stage_steps: 25           # linear programs per stage at most (a limit stage ends once it stalls)
   evaluations: 100000       # all stages together

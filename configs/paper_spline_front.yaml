@@ -2,9 +2,11 @@
 # programming (slp): first the task's lowest-work and lowest-peak motions, then a sweep of peak
 # limits down from the lowest-work motion's peak and one up from the lowest peak, each stage
 # minimising W under its limit from its neighbour's motion, the limits placed from the front's
-# slope so that neighbouring points differ by about 3% in work. Nothing in the method's settings
-# has a unit: the limits come from the task's own motions, so the config works on any arm and
-# task with only `robot` and `task` changed.
+# slope so that neighbouring points differ by about 3% in work; the down sweep restarts from the
+# lowest-work motion at front_points - 1 anchors between the two ends, and goes back up from an
+# anchor where that beats it. Nothing in the method's settings has a unit: the limits come
+# from the task's own motions, so the config works on any arm and task with only `robot` and
+# `task` changed.
 robot: robots/paper.yaml
 seed: 1
 task:
@@ -21,6 +23,6 @@ family:
                             # the optima, against 1.06-1.27x for C2 splines
 algorithm:
   name: slp
-  front_points: 8           # the sweeps' widest step in peak, (P_W / P_min)^(1/8); steep parts get more
+  front_points: 8           # the sweeps' widest step in peak, (P_W / P_min)^(1/8), and 7 anchors
   stage_steps: 25           # linear programs per stage at most (a limit stage ends once it stalls)
   evaluations: 100000       # all stages together (a program costs 4 J + 1 = 13 evaluations here)

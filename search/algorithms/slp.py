@@ -188,7 +188,8 @@ class SLPParameters:
     front_points: int = key(
         "slp: the front of work against peak torque, its limits swept between the task's "
         "lowest-peak and lowest-work motions in at least this many steps (more where the "
-        "front is steep); 0: the lowest work alone", non_negative,
+        "front is steep), restarting from the lowest-work motion at this many less one "
+        "anchors; 0: the lowest work alone", non_negative,
         default=8)
     stage_steps: int = key(
         "slp: linear programs per stage at most (each one generation of 4 J + 1 genomes "
