@@ -345,6 +345,36 @@ def test_a_state_saved_mid_correction_goes_on_to_the_same_bits(tmp_path):
         np.testing.assert_array_equal(restored.candidate, expected)
 
 
+def test_a_state_restored_before_a_correction_goes_on_to_the_same_bits(tmp_path):
+    """A checkpoint taken just before a step is refused and corrected resumes to the same
+    corrected step: the correction multiplies the restored model's Jacobians, which must round
+    as the live ones do (the live ones had been transposes, in F order; restored from the
+    checkpoint's lists, in C order, their products differed by 1e-19, and the programs' vertices
+    could too: a resumed front run on the paper's task had 27,313 evaluations instead of
+    26,767)."""
+    import json
+
+    from search.runs.checkpoint import decode, encode
+    problem, live = four_link_slp(tmp_path)
+    checked = 0
+    while not live.done and checked < 3:
+        saved = live.state()
+        correcting = live.correcting
+        genomes = live.ask()
+        objectives = evaluate_for(live, problem, genomes)
+        live.tell(genomes, objectives)
+        if not live.correcting or correcting:
+            continue
+        _, restored = four_link_slp(tmp_path)
+        restored.restore(decode(json.loads(json.dumps(encode(saved)))))
+        np.testing.assert_array_equal(restored.ask(), genomes)
+        restored.tell(genomes, objectives)
+        assert restored.correcting
+        np.testing.assert_array_equal(restored.ask(), live.ask())
+        checked += 1
+    assert checked == 3
+
+
 def test_the_slp_benchmark_splits_each_program_and_repeats_its_work(tmp_path, capsys):
     """`search bench --slp N`: N programs timed as linear program + evaluation + the rest; the
     check value (the stage's objective at its x) is the same on a second run, and a case that

@@ -721,7 +721,10 @@ class SequentialLP(Algorithm):
         if self._nodes is not None:
             changed = self._nodes if used is None else self._nodes[:, used]
             difference = np.where(changed[:, :, None], difference, 0.0)
-        return (difference.reshape(h.size, -1) / h[:, None]).T
+        # C order, as a checkpoint's model is restored: a product with it (``_correct``) then
+        # rounds the same in a resumed run (the transpose's F order did not, by 1e-19, and
+        # the solver's vertex could differ)
+        return np.ascontiguousarray((difference.reshape(h.size, -1) / h[:, None]).T)
 
     def _merit(self, model: dict) -> float:
         value = model["work"] if self.stage.kind == "work" else model["peak"]
