@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Callable
 
 import yaml
+from threadpoolctl import threadpool_limits
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 #: The method timed, and the config whose robot and task it is timed on.
@@ -86,13 +87,16 @@ def run_slp_benchmark(programs: int = 120, front: Path = FRONT_CONFIG, case: Pat
         say(f"bench: {programs} slp programs on {Path(case).name}'s arm and task "
             f"({problem.n_genes} genes)...")
     evaluation, told, began = 0.0, 0, time.perf_counter()
-    while told < programs and not algorithm.done:
-        genomes = algorithm.ask()
-        start = time.perf_counter()
-        objectives = evaluate_for(algorithm, problem, genomes)
-        evaluation += time.perf_counter() - start
-        algorithm.tell(genomes, objectives)
-        told += 1
+    # BLAS on one thread, as in a run's loop (``runner``): on 2 cores its threads made the
+    # joint-limit check's small products 20 times slower (4 against 0.2 ms)
+    with threadpool_limits(limits=1, user_api="blas"):
+        while told < programs and not algorithm.done:
+            genomes = algorithm.ask()
+            start = time.perf_counter()
+            objectives = evaluate_for(algorithm, problem, genomes)
+            evaluation += time.perf_counter() - start
+            algorithm.tell(genomes, objectives)
+            told += 1
     seconds = time.perf_counter() - began
     value = algorithm.model["work" if algorithm.stage.kind == "work" else "peak"]
     return {"programs": told, "genes": problem.n_genes, "seconds": seconds,
