@@ -203,8 +203,10 @@ class Stage:
 
     kind: str                 # "work" or "peak"
     limit: float | None       # the stage's peak limit (None: the robot's limits only)
-    role: str = "extreme"     # "extreme", "down" or "up" (the sweeps), "anchor" (the down
-                              # sweep restarted from the lowest-work motion), "gap" (refinement)
+    role: str = "extreme"     # "extreme"; the sweeps' (``SWEEPS``): "down", "anchor" (the
+                              # down sweep restarted from the lowest-work motion), "back" (up
+                              # again from an anchor), "tight" (the lowest peak again), "up";
+                              # "gap" (refinement)
 
 
 class SequentialLP(Algorithm):
@@ -478,8 +480,10 @@ class SequentialLP(Algorithm):
 
         The sweep goes down from the lowest-work motion's peak P_W to the lowest peak P_min,
         each stage starting from the last one's motion (just outside its limit: the programs
-        bring it inside), then up again from P_min (1 + ``TIGHTEST``), each stage from the
-        best motion within its limit: so every limit gets both its neighbours' motions."""
+        bring it inside), restarting at its anchors (``_anchors``, ``_plan_back``); then the
+        lowest peak again (``tight``) and up from it (1 + ``TIGHTEST``, ``_plan_up``), each
+        stage from the best motion within its limit: so every limit gets both its neighbours'
+        motions."""
         lowest_work, lowest_peak = self.results[0], self.results[1]
         ceiling, floor = lowest_work["peak"], lowest_peak["peak"]
         if self.stage.role in ("anchor", "back") and self._plan_back():
@@ -491,7 +495,7 @@ class SequentialLP(Algorithm):
         done = self._sweep(role)
         last, stage = done[-1]
         reached = [(r, other) for r, other in done
-                   if r["feasible"] and r["peak"] <= other.limit * (1 + LIMIT_SLACK)]
+                   if _within(r, other.limit)]
         widest = (ceiling / floor) ** (1.0 / self.parameters.front_points)
         factor = NARROWEST
         if len(reached) >= 2:      # the front's slope at the last two limits reached
@@ -526,8 +530,7 @@ class SequentialLP(Algorithm):
         if not last["feasible"] or last["work"] <= (1 + WORK_STEP) * lowest_work["work"]:
             return
         down = [r["work"] for r, other in zip(self.results, self.stages)
-                if other.role in ("down", "anchor", "back") and r["feasible"]
-                and r["peak"] <= stage.limit * (1 + LIMIT_SLACK)]
+                if other.role in ("down", "anchor", "back") and _within(r, stage.limit)]
         if down and last["work"] >= (1 - MERGED) * min(down):
             return       # the sweeps met: up from here, the down sweep's motions are as good
         limit = stage.limit * factor
@@ -634,8 +637,8 @@ class SequentialLP(Algorithm):
         if stage.role == "down":
             return ([r for r, _ in self._sweep("down") if r["feasible"]]
                     or self.results[:1])[-1]["x"]
-        within = [r for r in self.results if r["feasible"] and
-                  (stage.limit is None or r["peak"] <= stage.limit * (1 + LIMIT_SLACK))]
+        within = [r for r in self.results
+                  if (r["feasible"] if stage.limit is None else _within(r, stage.limit))]
         if stage.kind == "work" and within:
             return min(within, key=lambda r: r["work"])["x"]
         return min(self.results, key=lambda r: r["peak"])["x"] if self.results else \
@@ -861,12 +864,16 @@ def difference_groups(nodes: np.ndarray, genes: np.ndarray) -> np.ndarray:
     return group_of
 
 
+def _within(result: dict, limit: float) -> bool:
+    """Whether a stage's result is feasible and within a peak limit (to ``LIMIT_SLACK``)."""
+    return result["feasible"] and result["peak"] <= limit * (1 + LIMIT_SLACK)
+
+
 def _better(result: dict, other: dict, limit: float) -> bool:
     """Whether a stage's result is better than another's at the same peak limit: within it
-    (feasible) where the other is not, or with less work."""
-    def within(r):
-        return r["feasible"] and r["peak"] <= limit * (1 + LIMIT_SLACK)
-    return within(result) and (not within(other) or result["work"] < other["work"])
+    where the other is not, or with less work."""
+    return _within(result, limit) and (not _within(other, limit)
+                                       or result["work"] < other["work"])
 
 
 def peak_factor(step: float, works: tuple[float, float], limits: tuple[float, float]) -> float:
