@@ -464,8 +464,41 @@ def test_grouped_differences_give_each_bump_its_own_linearisation(tmp_path, jump
     (grouped, size), (alone, every) = models
     assert size == 4 * 4 + 1 and every == arguments["directions"].shape[1] + 1
     for name in ("torque_jacobian", "power_jacobian", "angle_jacobian"):
-        scale = np.abs(alone[name]).max()
-        np.testing.assert_allclose(grouped[name], alone[name], rtol=0, atol=1e-6 * scale)
+        together, apart = grouped[name].toarray(), alone[name].toarray()
+        scale = np.abs(apart).max()
+        np.testing.assert_allclose(together, apart, rtol=0, atol=1e-6 * scale)
+
+
+def test_the_sparse_jacobians_are_the_forward_differences_at_the_changed_nodes(tmp_path):
+    """The model's Jacobians (sparse, their pattern built once a run) are, entry by entry, the
+    dense definition: each bump's forward difference of its group's genome at the nodes it
+    changes, over its step, zero elsewhere; at three genomes in a row, the power's rows (the
+    nodes with weight) and the torques' (all) from one cached pattern each. A pattern that
+    the sparse arrays share and change (their zeros dropped in place) fails this."""
+    text = FOUR_LINK.replace("{ROBOTS}", str(Path(__file__).resolve().parent.parent
+                                             / "configs" / "robots"))
+    config = one_link(tmp_path, text)
+    problem = build_problem(config)
+    algorithm = ALGORITHMS["slp"](*problem.bounds(), config.algorithm, config.seed,
+                                  problem.initial_genome(smooth=True),
+                                  **direction_arguments(problem))
+    directions, nodes_of = algorithm._directions, algorithm._nodes
+    for _ in range(3):
+        genomes = algorithm.ask()
+        objectives = evaluate_for(algorithm, problem, genomes)
+        steps = (genomes[1:] - genomes[0]) / algorithm._span
+        h = (np.einsum("kd,dk->k", steps[algorithm._group_of], directions)
+             / np.einsum("dk,dk->k", directions, directions))
+        model = algorithm._linearise(algorithm.candidate, genomes, objectives.nodes)
+        used = objectives.nodes.weights[0] > 0
+        for name, values, at in (("power", objectives.nodes.power, used),
+                                 ("torque", objectives.nodes.torque, np.ones_like(used))):
+            difference = (values[1:] - values[0])[:, at][algorithm._group_of]   # (K, S', J)
+            difference = np.where(nodes_of[:, at][:, :, None], difference, 0.0)
+            dense = (difference.reshape(h.size, -1) / h[:, None]).T
+            assert np.count_nonzero(dense) < dense.size / 2        # a sparse case
+            np.testing.assert_array_equal(model[f"{name}_jacobian"].toarray(), dense)
+        algorithm.tell(genomes, objectives)
 
 
 def test_programs_aim_inside_by_the_torques_last_overshoot(tmp_path, monkeypatch):

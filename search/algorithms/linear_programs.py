@@ -25,6 +25,7 @@ import functools
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse
 
 #: Price of one unit of an elastic variable (relative constraint excess) against one unit of
 #: the scaled objective (the objective at x is 1): a feasible step is always worth more than
@@ -39,7 +40,7 @@ class Rows:
 
     Attributes:
         value: v0, shape (R,).
-        jacobian: dV, shape (R, D).
+        jacobian: dV, shape (R, D): a SciPy sparse array (slp's, mostly zeros) or a dense one.
         low, high: bounds, shape (R,) (-inf / inf for none).
         scale: the unit of excess of each row, shape (R,), > 0.
     """
@@ -55,8 +56,32 @@ class Rows:
         parts = [part for part in parts if part.value.size]
         if not parts:
             return None
-        return Rows(*(np.concatenate([getattr(p, name) for p in parts])
-                      for name in ("value", "jacobian", "low", "high", "scale")))
+        return Rows(
+            np.concatenate([p.value for p in parts]),
+            scipy.sparse.vstack([sparse_rows(p.jacobian) for p in parts], format="csr"),
+            *(np.concatenate([getattr(p, name) for p in parts])
+              for name in ("low", "high", "scale")))
+
+
+def _rows_of(matrix: scipy.sparse.csr_array, rows: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The CSR parts (columns, values, pointers) of a CSR matrix's ``rows`` (an index array,
+    increasing): what ``matrix[rows, :]`` holds, without SciPy's general indexing (a tenth of
+    a program's time on the 4-link example)."""
+    starts, ends = matrix.indptr[rows], matrix.indptr[rows + 1]
+    counts = ends - starts
+    pointers = np.concatenate([[0], np.cumsum(counts)])
+    entries = np.repeat(starts - pointers[:-1], counts) + np.arange(pointers[-1])
+    return matrix.indices[entries], matrix.data[entries], pointers
+
+
+def sparse_rows(matrix) -> scipy.sparse.csr_array:
+    """A matrix (dense or sparse) as a CSR array, its explicit zeros dropped."""
+    if scipy.sparse.issparse(matrix):
+        matrix = scipy.sparse.csr_array(matrix)
+        matrix.eliminate_zeros()
+        return matrix
+    return scipy.sparse.csr_array(np.asarray(matrix, dtype=float))
 
 
 @dataclass(frozen=True)
@@ -124,21 +149,24 @@ class LinearProgramSolver:
                             ("simplex_scale_strategy", 0),
                             ("simplex_dual_edge_weight_strategy", 0)):
             self._solver.setOptionValue(name, value)
-        # The last optimal basis: column statuses (C,), row statuses (R,), the rows' positions
-        # in the full layout (R,), and the layout (columns, full rows); or None.
-        self._columns: np.ndarray | None = None
+        # The last optimal basis: HiGHS's own (its column statuses stay in it, C of them,
+        # from one program to the next: reading them out and back cost about 1 ms a program),
+        # its row statuses (R,) and which are not basic (R,), the rows' positions in the full
+        # layout (R,), and the layout (columns, full rows); or None.
+        self._basis = None
         self._rows: np.ndarray | None = None
+        self._nonbasic: np.ndarray | None = None
         self._positions: np.ndarray | None = None
         self._layout: tuple[int, int] | None = None
 
     def basis_state(self) -> list | None:
-        if self._columns is None:
+        if self._basis is None:
             return None
-        return [_codes(self._columns).tolist(), _codes(self._rows).tolist(),
+        return [_codes(_objects(self._basis.col_status)).tolist(), _codes(self._rows).tolist(),
                 [int(v) for v in self._positions], [int(v) for v in self._layout]]
 
     def restore_basis(self, state: list | None) -> None:
-        self._columns = self._rows = self._positions = self._layout = None
+        self.forget()
         if state is None or len(state) != 4:      # none, or a layout this version cannot map
             return
         columns, rows, positions, layout = (np.asarray(part, dtype=np.int64) for part in state)
@@ -147,20 +175,20 @@ class LinearProgramSolver:
         if columns.size and (columns.min() < 0 or columns.max() >= len(_statuses())) or \
                 rows.size and (rows.min() < 0 or rows.max() >= len(_statuses())):
             raise ValueError("solver basis with an unknown status")
-        self._columns, self._rows = _statuses()[columns], _statuses()[rows]
-        self._positions = positions
-        self._layout = (int(layout[0]), int(layout[1]))
+        basis = self._highspy.HighsBasis()
+        basis.col_status = _statuses()[columns].tolist()
+        self._keep(basis, _statuses()[rows], positions, (int(layout[0]), int(layout[1])))
 
     def forget(self) -> None:
         """Drop the basis (after a program HiGHS did not solve): the next starts cold."""
-        self._columns = self._rows = self._positions = self._layout = None
+        self._basis = self._rows = self._nonbasic = self._positions = self._layout = None
 
     def keep_rows(self, layout: tuple[int, int], binding: np.ndarray) -> np.ndarray:
         """The full layout's rows to put in the program: the binding ones (``binding``, a mask
         over the full rows) and those the last basis of the same layout held at a bound."""
         keep = binding.copy()
         if self._layout == layout:
-            keep[self._positions[self._rows != _statuses()[BASIC]]] = True
+            keep[self._positions[self._nonbasic]] = True
         return keep
 
     def warm_basis(self, layout: tuple[int, int], positions: np.ndarray, free: np.ndarray):
@@ -171,21 +199,26 @@ class LinearProgramSolver:
             return None
         status = np.full(layout[1], _statuses()[BASIC], dtype=object)
         status[self._positions] = self._rows
+        nonbasic = np.zeros(layout[1], dtype=bool)
+        nonbasic[self._positions] = self._nonbasic
         rows = status[positions]
-        rows[(rows != _statuses()[BASIC]) & free] = _statuses()[ZERO]
-        basis = self._highspy.HighsBasis()
-        basis.col_status = self._columns.tolist()
+        rows[nonbasic[positions] & free] = _statuses()[ZERO]
+        basis = self._basis                   # its columns' statuses, as they were
         basis.row_status = rows.tolist()
         basis.valid = True
+        basis.alien = basis.was_alien = True   # rows of another program: HiGHS checks it
         return basis
 
     def remember(self, layout: tuple[int, int], positions: np.ndarray) -> None:
         """Keep HiGHS's optimal basis of the program just solved, its rows at ``positions``
         of ``layout``."""
         basis = self._solver.getBasis()
-        self._columns = _objects(basis.col_status)
-        self._rows = _objects(basis.row_status)
-        self._positions, self._layout = positions.astype(np.int64), layout
+        self._keep(basis, _objects(basis.row_status), positions.astype(np.int64), layout)
+
+    def _keep(self, basis, rows: np.ndarray, positions: np.ndarray,
+              layout: tuple[int, int]) -> None:
+        self._basis, self._rows, self._positions, self._layout = basis, rows, positions, layout
+        self._nonbasic = rows != _statuses()[BASIC]
 
     def solve(self, objective: str, value: np.ndarray, jacobian: np.ndarray,
               weights: np.ndarray, box_low: np.ndarray, box_high: np.ndarray,
@@ -205,8 +238,8 @@ def solve_step(objective: str, value: np.ndarray, jacobian: np.ndarray, weights:
     Args:
         objective: ``"sum"``: minimise sum_r weights_r |value_r + jacobian_r d| (the work);
             ``"max"``: minimise max_r |value_r + jacobian_r d| (the peak).
-        value, jacobian: the objective's terms at x (R,) and their derivatives (R, D), scaled
-            so the objective at x is about 1.
+        value, jacobian: the objective's terms at x (R,) and their derivatives (R, D; dense
+            or a SciPy sparse array), scaled so the objective at x is about 1.
         weights: (R,) for ``"sum"`` (ignored for ``"max"``).
         box_low, box_high: the trust region intersected with the gene bounds, (D,) each.
         constraints: rows to keep within their bounds (elastic), or None.
@@ -228,6 +261,13 @@ def solve_step(objective: str, value: np.ndarray, jacobian: np.ndarray, weights:
     """
     solver = solver if solver is not None else LinearProgramSolver()
     highspy = solver._highspy
+    jacobian = sparse_rows(jacobian)
+    if constraints is not None:
+        constraints = Rows(constraints.value, sparse_rows(constraints.jacobian),
+                           constraints.low, constraints.high, constraints.scale)
+    if fixed is not None:
+        fixed = Rows(fixed.value, sparse_rows(fixed.jacobian), fixed.low, fixed.high,
+                     fixed.scale)
     inf = highspy.kHighsInf
     n_terms, n_genes = jacobian.shape
     if objective not in ("sum", "max"):
@@ -278,22 +318,28 @@ def solve_step(objective: str, value: np.ndarray, jacobian: np.ndarray, weights:
 
     # The constraint matrix, column by column (CSC): the d columns' nonzero entries over the
     # kept rows (a Jacobian in local directions is mostly zeros), then the extra columns'.
-    dense, extra = [], {}          # extra: {column: [(rows, coefficients)] in row order}
+    kept_parts, extra = [], {}     # extra: {column: [(rows, coefficients)] in row order}
     start = placed = 0
     for d_part, column, coefficients, _, _ in blocks:
         kept = np.flatnonzero(keep[start:start + d_part.shape[0]])
         start += d_part.shape[0]
-        dense.append(d_part[kept])
+        kept_parts.append(_rows_of(d_part, kept))
         if column is not None:
             extra.setdefault(column, []).append((placed + np.arange(kept.size),
                                                  np.asarray(coefficients, float)[kept]))
         placed += kept.size
     n_rows = placed
-    by_column = np.concatenate(dense).T                  # (D, rows)
-    columns, rows = np.nonzero(by_column)                # by column, then row
-    counts = [np.bincount(columns, minlength=n_genes)]
-    indices = [rows]
-    data = [by_column[columns, rows]]
+    pointers = np.concatenate([[0], np.cumsum([part[0].size for part in kept_parts])])
+    by_column = scipy.sparse.csr_array(
+        (np.concatenate([part[1] for part in kept_parts]),
+         np.concatenate([part[0] for part in kept_parts]),
+         np.concatenate([[0]] + [part[2][1:] + start for part, start
+                                 in zip(kept_parts, pointers[:-1])])),
+        shape=(placed, n_genes)).tocsc()                          # (rows, D)
+    by_column.sort_indices()                                     # by column, then row
+    counts = [np.diff(by_column.indptr)]
+    indices = [by_column.indices]
+    data = [by_column.data]
     if objective == "sum":      # s+_k (-1) and s-_k (+1) in the row of term k (all kept)
         for sign in (-1.0, 1.0):
             counts.append(np.ones(n_terms, dtype=np.int64))

@@ -86,7 +86,12 @@ fall in 4 J groups whatever the knots, so a program costs 4 J + 1 genomes (17 in
 the 4-link example, with 32 knots). The Jacobian is then exactly zero outside the bumps'
 intervals, so HiGHS gets a sparse matrix (the rounding noise there had been entries): on that
 example ``search bench --slp 120`` took 7.1 instead of 16.8 s, the linear program 46 instead of
-113 ms and the evaluation 7 instead of 21 ms a program.
+113 ms and the evaluation 7 instead of 21 ms a program. The Jacobians are SciPy sparse arrays
+whose pattern (which entries a bump changes) is built once a run (``_pattern``), and the
+program's matrix is assembled from their kept rows as they are: a dense Jacobian and its
+``nonzero`` had cost 6 ms of a 45 ms program (on the 4-link front, 145 s of search against
+116 s with the sparse path, HiGHS's basis kept as its own object and the grid's spline bases
+built once, the same programs to the rounding of a correction's product).
 
 Deterministic: no random draw; the solver's basis is carried from program to program and is in
 the checkpointed state, so a resumed run solves the same programs to the same bits.
@@ -97,6 +102,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse
 
 from search.algorithms.base import Algorithm, parameter_keys
 from search.algorithms.linear_programs import PENALTY, LinearProgramSolver, Rows
@@ -257,7 +263,10 @@ class SequentialLP(Algorithm):
         else:
             self._group_of = np.arange(variables)
         self._groups = np.arange(self._group_of.max() + 1)[:, None] == self._group_of[None, :]
+        self._patterns: dict = {}      # the Jacobians' sparsity by nodes used (``_pattern``)
         self.last_z: np.ndarray | None = None   # the last program's step (with directions)
+        self._sparse_directions = (None if self._directions is None else
+                                   scipy.sparse.csr_array(self._directions))
         self._inverse_norm = (None if self._directions is None else
                               float(np.abs(np.linalg.pinv(self._directions)).sum(axis=1).max()))
         self.torque_limits: np.ndarray | None = None    # from the problem's node values
@@ -713,21 +722,47 @@ class SequentialLP(Algorithm):
         return model
 
     def _jacobian(self, values: np.ndarray, h: np.ndarray, used: np.ndarray | None = None
-                  ) -> np.ndarray:
+                  ) -> scipy.sparse.csr_array:
         """The forward differences of node values (1 + groups, S, J) at the nodes ``used``
         (S,) (None: all), each variable's from its group's genome at the nodes it changes
-        (zero at the others), over its step h (K,): shape (rows, K), a row a node and joint."""
-        difference = values[1:] - values[0]                      # (groups, S, J)
-        if used is not None:
-            difference = difference[:, used]
-        difference = difference[self._group_of]                  # (K, S', J)
-        if self._nodes is not None:
-            changed = self._nodes if used is None else self._nodes[:, used]
-            difference = np.where(changed[:, :, None], difference, 0.0)
-        # C order, as a checkpoint's model is restored: a product with it (``_correct``) then
-        # rounds the same in a resumed run (the transpose's F order did not, by 1e-19, and
-        # the solver's vertex could differ)
-        return np.ascontiguousarray((difference.reshape(h.size, -1) / h[:, None]).T)
+        (zero at the others), over its step h (K,): a sparse array of shape (rows, K), a row
+        a node and joint (``_pattern``), its exact zeros dropped."""
+        indptr, columns, gather = self._pattern(values.shape[1:], used)
+        data = (values[1:] - values[0]).reshape(-1)[gather] / h[columns]
+        # copies of the pattern: dropping the zeros works in place
+        jacobian = scipy.sparse.csr_array((data, columns.copy(), indptr.copy()),
+                                          shape=(indptr.size - 1, h.size))
+        jacobian.eliminate_zeros()
+        return jacobian
+
+    def _pattern(self, shape: tuple[int, int], used: np.ndarray | None
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The Jacobian's sparsity, the same at every genome (built once a run): for the
+        rows (a node s of ``used`` and a joint j, s * J + j) the CSR pointers (rows + 1,) and
+        columns (E,) of the variables that change the node, and each entry's index (E,) in
+        the flattened differences (groups, S, J) of its variable's group."""
+        key = (shape, None if used is None else used.tobytes())
+        if key not in self._patterns:
+            n_nodes, n_joints = shape
+            nodes = np.arange(n_nodes) if used is None else np.flatnonzero(used)
+            changes = (np.ones((len(self._group_of), n_nodes), dtype=bool)
+                       if self._nodes is None else self._nodes)[:, nodes].T   # (S', K)
+            per_node = changes.sum(axis=1)
+            node_of, variable = np.nonzero(changes)              # by node, then variable
+            # each node's variables once a joint: entries by row (node, then joint)
+            starts = np.concatenate([[0], np.cumsum(per_node)])
+            row_node = np.repeat(np.arange(nodes.size), n_joints)
+            row_joint = np.tile(np.arange(n_joints), nodes.size)
+            counts = per_node[row_node]
+            indptr = np.concatenate([[0], np.cumsum(counts)])
+            within = np.arange(indptr[-1]) - np.repeat(indptr[:-1], counts)
+            entry = np.repeat(starts[row_node], counts) + within
+            columns = variable[entry]
+            joints = np.repeat(row_joint, counts)
+            gather = (self._group_of[columns] * n_nodes + nodes[node_of[entry]]) * n_joints \
+                + joints
+            self._patterns[key] = (indptr, columns, gather)
+        return self._patterns[key]
 
     def _merit(self, model: dict) -> float:
         value = model["work"] if self.stage.kind == "work" else model["peak"]
@@ -756,14 +791,15 @@ class SequentialLP(Algorithm):
             aim = min(MAX_AIM, AIM_SAFETY * self.curvature * self.radius ** 2) \
                 if m["torque_excess"] <= MARGIN else 0.0    # (outside: the way in first)
             inside = 1.0 - max(0.0, aim - MARGIN)
-            rows.append(Rows(value, m["torque_jacobian"][limited] / limits[limited, None],
+            rows.append(Rows(value, _divide_rows(m["torque_jacobian"][limited, :],
+                                                 limits[limited]),
                              np.where(value <= -ACTIVE, -inside, -np.inf),
                              np.where(value >= ACTIVE, inside, np.inf), np.ones(value.size)))
         if self.joint_limits is not None:
             low_q, high_q = self.joint_limits.T
             count = m["angle"].size // low_q.size
             span = np.tile(high_q - low_q, count)
-            rows.append(_reachable(m["angle"] / span, m["angle_jacobian"] / span[:, None],
+            rows.append(_reachable(m["angle"] / span, _divide_rows(m["angle_jacobian"], span),
                                    (np.tile(low_q, count) + m["angle_below"]) / span,
                                    (np.tile(high_q, count) - m["angle_above"]) / span,
                                    reach_of))
@@ -773,13 +809,14 @@ class SequentialLP(Algorithm):
             if finite.any():
                 limit = speed_limits[finite]
                 rows.append(_reachable(m["speed"][finite] / limit,
-                                       m["speed_jacobian"][finite] / limit[:, None],
+                                       _divide_rows(m["speed_jacobian"][finite, :], limit),
                                        (m["speed_below"][finite] - limit) / limit,
                                        (limit - m["speed_above"][finite]) / limit, reach_of))
         fixed = None
         if self._directions is not None:   # the genes' box: x + directions z within it
             size = self.x.size
-            fixed = Rows(np.zeros(size), self._directions, np.maximum(-self.radius, -self.x),
+            fixed = Rows(np.zeros(size), self._sparse_directions,
+                         np.maximum(-self.radius, -self.x),
                          np.minimum(self.radius, 1.0 - self.x), np.ones(size))
         constraints = Rows.stack(rows)
         if constraints is not None:   # aim a little inside: see MARGIN
@@ -787,12 +824,12 @@ class SequentialLP(Algorithm):
                                constraints.high - MARGIN, constraints.scale)
         if self.stage.kind == "work":
             scale = float(np.abs(m["power"]).max()) or 1.0
-            return self.solver.solve("sum", m["power"] / scale, m["power_jacobian"] / scale,
+            return self.solver.solve("sum", m["power"] / scale, _divided(m["power_jacobian"], scale),
                                      m["weights"] * scale / self.scale, low, high, constraints,
                                      fixed=fixed)
         near = np.abs(m["torque"]) >= ACTIVE * m["peak"]
         return self.solver.solve("max", m["torque"] / self.scale,
-                                 m["torque_jacobian"] / self.scale, np.empty(0), low, high,
+                                 _divided(m["torque_jacobian"], self.scale), np.empty(0), low, high,
                                  constraints, near, fixed)
 
     # -- plain-data state
@@ -811,7 +848,9 @@ class SequentialLP(Algorithm):
             "window_merit": self.window_merit, "extra": self.extra, "merits": self.merits,
             "predicted": self.predicted, "finished": self.finished,
             "basis": self.solver.basis_state(),
-            "model": self.model,
+            "model": None if self.model is None else {
+                k: _plain_rows(v) if scipy.sparse.issparse(v) else v
+                for k, v in self.model.items()},
         })
         return state
 
@@ -845,8 +884,26 @@ class SequentialLP(Algorithm):
         self.solver.restore_basis(state["basis"])
         model = state["model"]
         self.model = None if model is None else {
-            k: (np.asarray(v, dtype=float) if isinstance(v, (list, np.ndarray)) else float(v))
+            k: (_sparse_from(v) if isinstance(v, dict) else
+                np.asarray(v, dtype=float) if isinstance(v, (list, np.ndarray)) else float(v))
             for k, v in model.items()}
+
+
+def _plain_rows(matrix: scipy.sparse.csr_array) -> dict:
+    """A model's sparse Jacobian as plain arrays for a checkpoint (``_sparse_from``)."""
+    return {"data": matrix.data, "columns": matrix.indices.astype(np.int64),
+            "pointers": matrix.indptr.astype(np.int64), "shape": list(matrix.shape)}
+
+
+def _sparse_from(plain: dict) -> scipy.sparse.csr_array:
+    """The sparse Jacobian of ``_plain_rows``, checked (a checkpoint is read back as data)."""
+    data, columns, pointers = (np.asarray(plain[k]) for k in ("data", "columns", "pointers"))
+    rows, width = (int(n) for n in plain["shape"])
+    if data.shape != columns.shape or pointers.shape != (rows + 1,) \
+            or pointers[0] != 0 or pointers[-1] != data.size or np.any(np.diff(pointers) < 0) \
+            or columns.size and (columns.min() < 0 or columns.max() >= width):
+        raise ValueError("sparse Jacobian of inconsistent shape")
+    return scipy.sparse.csr_array((data.astype(float), columns, pointers), shape=(rows, width))
 
 
 def difference_groups(nodes: np.ndarray, genes: np.ndarray) -> np.ndarray:
@@ -897,6 +954,22 @@ def _range(extremes: tuple[np.ndarray, np.ndarray] | None, values: np.ndarray
     if extremes is None:
         return values, values
     return tuple(np.nan_to_num(v, nan=np.inf) for v in extremes)
+
+
+def _divided(matrix: scipy.sparse.csr_array, divisor: float) -> scipy.sparse.csr_array:
+    """A sparse matrix divided by a number, entry by entry (SciPy's ``/`` multiplies by the
+    reciprocal, which rounds differently)."""
+    divided = matrix.copy()
+    divided.data = divided.data / divisor
+    return divided
+
+
+def _divide_rows(matrix: scipy.sparse.csr_array, divisors: np.ndarray) -> scipy.sparse.csr_array:
+    """A sparse matrix (R, K) with each row divided by its divisor (R,) (as a dense one's
+    ``matrix / divisors[:, None]``, entry by entry)."""
+    divided = matrix.copy()
+    divided.data = divided.data / np.repeat(divisors, np.diff(divided.indptr))
+    return divided
 
 
 def _reachable(value: np.ndarray, jacobian: np.ndarray, low: np.ndarray, high: np.ndarray,

@@ -406,9 +406,13 @@ class DenseSpline:
         """
         plan = dense_plan(self, task)
         accel = self._accelerations(genomes, task)[0]
-        b0, b1, b2 = _basis(plan.knot_times, plan.knot_velocity, plan.knot_angle, times,
-                            plan.left, plan.right)
-        q, qd, qdd = (_apply_basis(b, accel) for b in (b0, b1, b2))
+        times = np.asarray(times, dtype=float)
+        if times.shape == (task.steps + 1,) and np.array_equal(times, task.times):
+            bases = grid_bases(self, task)      # the task's grid: every generation's
+        else:
+            bases = _basis(plan.knot_times, plan.knot_velocity, plan.knot_angle, times,
+                           plan.left, plan.right)
+        q, qd, qdd = (_apply_basis(b, accel) for b in bases)
         return np.asarray(task.start) + q, qd, qdd
 
     def _accelerations(self, genomes: np.ndarray, task: Task) -> tuple[np.ndarray, np.ndarray]:
@@ -515,6 +519,17 @@ def dense_plan(family: DenseSpline, task: Task) -> DensePlan:
                      weights=read_only(weights),
                      node_interval=read_only(interval, np.int64),
                      node_powers=read_only(powers))
+
+
+@functools.lru_cache(maxsize=8)
+def grid_bases(family: DenseSpline, task: Task) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The angle, velocity and acceleration bases (N + 1, G) of :func:`_basis` on the task's
+    grid, read-only: a memo like :func:`dense_plan` (the problem's joint-limit check asks for
+    the states there every generation)."""
+    plan = dense_plan(family, task)
+    return tuple(read_only(b) for b in _basis(plan.knot_times, plan.knot_velocity,
+                                               plan.knot_angle, task.times, plan.left,
+                                               plan.right))
 
 
 def evaluate_dense(family: DenseSpline, genomes: np.ndarray, task: Task, robot: Arm,
