@@ -16,8 +16,12 @@ task:
   steps: 2000
 family:
   name: dense
-  knots: 32                 # interior knots per joint, 8x denser at the ends (default 24): the
-                            # front's tight end holds torques at their limit for long stretches
+  knots: 32                 # interior knots per joint (default 24): the front's tight end
+                            # holds torques at their limit for long stretches
+  end_density: 4            # knots 4x denser at the ends than in the middle (default 8): the
+                            # tight end switches its torques mid-motion (on the 4-link example
+                            # 1.03-1.07x the optima and the lowest peak 1.07x, against up to
+                            # 1.12x and 1.08x with 8)
   jumps: true               # accelerations (so torques) may jump at the knots, as the front's
                             # motions switch their torques: on the 4-link example 1.02-1.16x
                             # the optima, against 1.06-1.27x for C2 splines

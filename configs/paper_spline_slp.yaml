@@ -9,9 +9,10 @@ task:
   duration: 20.0
   steps: 2000
 family:
-  name: dense               # as paper_spline_front.yaml: 32 interior knots, 8x denser at the ends,
-  knots: 32                 # accelerations free to jump at them (on the 4-link example 1.015x
-  jumps: true               # the collocation optimum in 14 s, against 1.097x with the defaults)
+  name: dense               # 32 interior knots, 8x denser at the ends (the default: the push and
+  knots: 32                 # the stop are short), accelerations free to jump at them (on the
+  jumps: true               # 4-link example 1.015x the collocation optimum in 14 s, against
+                            # 1.097x with the defaults)
 algorithm:
   name: slp
   front_points: 0           # the lowest work alone
