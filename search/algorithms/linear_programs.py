@@ -66,8 +66,8 @@ class Rows:
 def _rows_of(matrix: scipy.sparse.csr_array, rows: np.ndarray
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The CSR parts (columns, values, pointers) of a CSR matrix's ``rows`` (an index array,
-    increasing): what ``matrix[rows, :]`` holds, without SciPy's general indexing (a tenth of
-    a program's time on the 4-link example)."""
+    increasing): what ``matrix[rows, :]`` holds, without SciPy's general indexing and
+    stacking (about 1 ms of a 45 ms program on the 4-link example)."""
     starts, ends = matrix.indptr[rows], matrix.indptr[rows + 1]
     counts = ends - starts
     pointers = np.concatenate([[0], np.cumsum(counts)])

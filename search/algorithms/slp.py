@@ -89,9 +89,9 @@ example ``search bench --slp 120`` took 7.1 instead of 16.8 s, the linear progra
 113 ms and the evaluation 7 instead of 21 ms a program. The Jacobians are SciPy sparse arrays
 whose pattern (which entries a bump changes) is built once a run (``_pattern``), and the
 program's matrix is assembled from their kept rows as they are: a dense Jacobian and its
-``nonzero`` had cost 6 ms of a 45 ms program (on the 4-link front, 145 s of search against
-116 s with the sparse path, HiGHS's basis kept as its own object and the grid's spline bases
-built once, the same programs to the rounding of a correction's product).
+``nonzero`` had cost 4 ms of a 45 ms program (with HiGHS's basis kept as its own object and
+the grid's spline bases built once, the 4-link front's search took 144 against 155 s, the same
+programs but for the rounding of a correction's product).
 
 Deterministic: no random draw; the solver's basis is carried from program to program and is in
 the checkpointed state, so a resumed run solves the same programs to the same bits.
