@@ -174,8 +174,9 @@ class Algorithm:
         return self.generation >= self.parameters.generations
 
     @property
-    def total_generations(self) -> int:
-        """Generations of a whole run, the initial one included (for progress bars)."""
+    def total_generations(self) -> int | None:
+        """Generations of a whole run, the initial one included (for progress bars; None:
+        not known before the run ends)."""
         return self.parameters.generations + 1
 
     def _normalised_start(self, initial: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:

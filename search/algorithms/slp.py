@@ -309,8 +309,11 @@ class SequentialLP(Algorithm):
         return self.finished or self.told >= self.parameters.evaluations
 
     @property
-    def total_generations(self) -> int:
-        return max(1, math.ceil(self.parameters.evaluations / self.stencil_size))
+    def total_generations(self) -> None:
+        # Not known: stages end when they stall and the plan where the sweeps meet, mostly long
+        # before the budget (the 4-link front: about 3,050 of the 5,883 programs its budget
+        # would pay for), so a bar with the budget's total stopped near half; it counts instead.
+        return None
 
     @property
     def stencil_size(self) -> int:

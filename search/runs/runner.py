@@ -272,7 +272,7 @@ def _prepare_dynamics(robot, progress: bool) -> None:
     rne_kernels.prepare(robot, say_stderr if progress else None)
 
 
-def _progress(total: int, enabled: bool, label: str):
+def _progress(total: int | None, enabled: bool, label: str):
     if not enabled:
         return None
     from tqdm import tqdm
