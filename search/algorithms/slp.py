@@ -827,13 +827,14 @@ class SequentialLP(Algorithm):
                                constraints.high - MARGIN, constraints.scale)
         if self.stage.kind == "work":
             scale = float(np.abs(m["power"]).max()) or 1.0
-            return self.solver.solve("sum", m["power"] / scale, _divided(m["power_jacobian"], scale),
+            return self.solver.solve("sum", m["power"] / scale,
+                                     _divided(m["power_jacobian"], scale),
                                      m["weights"] * scale / self.scale, low, high, constraints,
                                      fixed=fixed)
         near = np.abs(m["torque"]) >= ACTIVE * m["peak"]
         return self.solver.solve("max", m["torque"] / self.scale,
-                                 _divided(m["torque_jacobian"], self.scale), np.empty(0), low, high,
-                                 constraints, near, fixed)
+                                 _divided(m["torque_jacobian"], self.scale), np.empty(0), low,
+                                 high, constraints, near, fixed)
 
     # -- plain-data state
     def state(self) -> dict:
