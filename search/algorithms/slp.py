@@ -750,20 +750,11 @@ class SequentialLP(Algorithm):
             nodes = np.arange(n_nodes) if used is None else np.flatnonzero(used)
             changes = (np.ones((len(self._group_of), n_nodes), dtype=bool)
                        if self._nodes is None else self._nodes)[:, nodes].T   # (S', K)
-            per_node = changes.sum(axis=1)
-            node_of, variable = np.nonzero(changes)              # by node, then variable
-            # each node's variables once a joint: entries by row (node, then joint)
-            starts = np.concatenate([[0], np.cumsum(per_node)])
-            row_node = np.repeat(np.arange(nodes.size), n_joints)
-            row_joint = np.tile(np.arange(n_joints), nodes.size)
-            counts = per_node[row_node]
-            indptr = np.concatenate([[0], np.cumsum(counts)])
-            within = np.arange(indptr[-1]) - np.repeat(indptr[:-1], counts)
-            entry = np.repeat(starts[row_node], counts) + within
-            columns = variable[entry]
-            joints = np.repeat(row_joint, counts)
-            gather = (self._group_of[columns] * n_nodes + nodes[node_of[entry]]) * n_joints \
-                + joints
+            # the entries in CSR order: by node, then joint, then variable
+            node_of, joints, columns = np.nonzero(
+                np.broadcast_to(changes[:, None, :], (nodes.size, n_joints, changes.shape[1])))
+            indptr = np.concatenate([[0], np.cumsum(np.repeat(changes.sum(axis=1), n_joints))])
+            gather = (self._group_of[columns] * n_nodes + nodes[node_of]) * n_joints + joints
             self._patterns[key] = (indptr, columns, gather)
         return self._patterns[key]
 
@@ -828,12 +819,12 @@ class SequentialLP(Algorithm):
         if self.stage.kind == "work":
             scale = float(np.abs(m["power"]).max()) or 1.0
             return self.solver.solve("sum", m["power"] / scale,
-                                     _divided(m["power_jacobian"], scale),
+                                     _divide_rows(m["power_jacobian"], scale),
                                      m["weights"] * scale / self.scale, low, high, constraints,
                                      fixed=fixed)
         near = np.abs(m["torque"]) >= ACTIVE * m["peak"]
         return self.solver.solve("max", m["torque"] / self.scale,
-                                 _divided(m["torque_jacobian"], self.scale), np.empty(0), low,
+                                 _divide_rows(m["torque_jacobian"], self.scale), np.empty(0), low,
                                  high, constraints, near, fixed)
 
     # -- plain-data state
@@ -960,19 +951,14 @@ def _range(extremes: tuple[np.ndarray, np.ndarray] | None, values: np.ndarray
     return tuple(np.nan_to_num(v, nan=np.inf) for v in extremes)
 
 
-def _divided(matrix: scipy.sparse.csr_array, divisor: float) -> scipy.sparse.csr_array:
-    """A sparse matrix divided by a number, entry by entry (SciPy's ``/`` multiplies by the
-    reciprocal, which rounds differently)."""
+def _divide_rows(matrix: scipy.sparse.csr_array, divisors) -> scipy.sparse.csr_array:
+    """A sparse matrix (R, K) with each row divided by its divisor (R,), or all by one number,
+    entry by entry as a dense ``matrix / divisors[:, None]`` (SciPy's ``/`` by a number
+    multiplies by the reciprocal, which rounds differently)."""
     divided = matrix.copy()
-    divided.data = divided.data / divisor
-    return divided
-
-
-def _divide_rows(matrix: scipy.sparse.csr_array, divisors: np.ndarray) -> scipy.sparse.csr_array:
-    """A sparse matrix (R, K) with each row divided by its divisor (R,) (as a dense one's
-    ``matrix / divisors[:, None]``, entry by entry)."""
-    divided = matrix.copy()
-    divided.data = divided.data / np.repeat(divisors, np.diff(divided.indptr))
+    divisors = np.asarray(divisors, dtype=float)
+    divided.data = divided.data / (divisors if divisors.ndim == 0 else
+                                   np.repeat(divisors, np.diff(divided.indptr)))
     return divided
 
 
