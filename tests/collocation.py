@@ -53,7 +53,8 @@ Command:
     python tests/collocation.py CONFIG [--set key=value ...] [--peaks N] [--intervals N] [--json]
 
 prints the floor (d^2 / T^2 in the horizontal plane, |V(end) - V(start)| with gravity), min W,
-min peak and the front; ``tests/data/optima/*.json`` hold its results for the shipped examples.
+min peak and the front; ``tests/data/optima/*.json`` hold its results for the shipped examples
+and for held-out cases (their configs in ``tests/data/optima/cases``).
 
 Units: SI (rad, s, Nm, J).
 """

@@ -9,7 +9,12 @@ written with that robot and task into a temporary folder, run with ``search run`
 * lowest W / the reference's min W (``min_work.work_J``, the mesh's value);
 * lowest peak / the reference's min peak torque;
 * at each of the reference's peak limits P_k: the least W of the front within P_k, divided by
-  the optimum there (``inf``: no front point within P_k).
+  the optimum there (``inf``: no front point within P_k);
+* the same against the reference motions' exact re-evaluations (``exact_work_J`` at
+  ``exact_peak_Nm``: what those motions achieve between the mesh's points too), printed as a
+  second line "exact": where a motion's torque overshoots between the mesh's points (with
+  gravity, by up to 7.5 %), the mesh values are no motion's, and a front is judged against
+  both.
 
 The reference values are the collocation mesh's, best local optima found: upper bounds on the
 true optima, within about 1-4 % of their grid-refined values (see ``tests/collocation.py``). The
@@ -21,7 +26,8 @@ Command (from the repository's root):
                                     [--keep DIR] [--json]
 
 CASE: a name in ``tests/data/optima`` (``paper_spline_cmaes``, ``two_link_front``, ...; default:
-all of them) or in ``tests/data/optima/unconverged`` (``paper_vertical_front``: see its README).
+all of them) or in ``tests/data/optima/unconverged`` (``paper_vertical_front``: see its README),
+or the path of any reference JSON (a held-out case of your own).
 """
 from __future__ import annotations
 
@@ -49,23 +55,33 @@ def case_config(front: dict, reference: dict) -> dict:
     return with_case(front, ROOT / reference["config"])
 
 
-def ratios(front: np.ndarray, reference: dict) -> dict:
-    """Ratios of a front (F, 2) of (W J, peak Nm) to the reference optima."""
+def ratios(front: np.ndarray, reference: dict, exact: bool = False) -> dict:
+    """Ratios of a front (F, 2) of (W J, peak Nm) to the reference optima: their mesh values,
+    or (``exact``) their motions' exact re-evaluations."""
+    work, peak = ("exact_work_J", "exact_peak_Nm") if exact else ("work_J", "peak_Nm")
     at_peak = []
     for point in reference["front"]:
         if not point.get("success", True):
             continue
-        inside = front[front[:, 1] <= point["peak_limit_Nm"] * (1 + 1e-9), 0]
-        at_peak.append(float(inside.min() / point["work_J"]) if inside.size else math.inf)
-    return {"lowest_work": float(front[:, 0].min() / reference["min_work"]["work_J"]),
-            "lowest_peak": float(front[:, 1].min() / reference["min_peak"]["peak_Nm"]),
+        limit = point[peak] if exact else point["peak_limit_Nm"]
+        inside = front[front[:, 1] <= limit * (1 + 1e-9), 0]
+        at_peak.append(float(inside.min() / point[work]) if inside.size else math.inf)
+    return {"lowest_work": float(front[:, 0].min() / reference["min_work"][work]),
+            "lowest_peak": float(front[:, 1].min() / reference["min_peak"][peak]),
             "at_peak": at_peak, "points": int(len(front))}
 
 
+def reference_path(name: str) -> Path:
+    """A case's reference JSON: a path, or a name in ``OPTIMA`` or its ``unconverged``."""
+    for path in (OPTIMA / f"{name}.json", OPTIMA / "unconverged" / f"{name}.json", Path(name)):
+        if path.is_file():
+            return path
+    raise SystemExit(f"front_vs_optima: no reference {name!r} (a name in {OPTIMA} or a path)")
+
+
 def run_case(name: str, front_config: dict, overrides: list[str], keep: str | None) -> dict:
-    path = OPTIMA / f"{name}.json"
-    if not path.exists():           # a reference the data tests do not vouch for
-        path = OPTIMA / "unconverged" / f"{name}.json"
+    path = reference_path(name)
+    name = path.stem
     reference = json.loads(path.read_text())
     with tempfile.TemporaryDirectory() as scratch:
         folder = Path(keep or scratch)
@@ -85,7 +101,7 @@ def run_case(name: str, front_config: dict, overrides: list[str], keep: str | No
         front = np.loadtxt(out / "pareto.csv", delimiter=",", skiprows=1, usecols=(0, 1),
                            ndmin=2)
     return {"case": name, **ratios(front, reference), "seconds": round(seconds, 1),
-            "load": float(os.getloadavg()[0])}
+            "load": float(os.getloadavg()[0]), "exact": ratios(front, reference, exact=True)}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -104,12 +120,14 @@ def main(argv: list[str] | None = None) -> int:
         if args.json or "error" in row:
             print(json.dumps(row), flush=True)
             continue
-        worst = max(row["at_peak"], default=math.nan)
-        print(f"{name:20s} lowest W {row['lowest_work']:.3f}  lowest peak "
-              f"{row['lowest_peak']:.3f}  W at peak "
-              + " ".join(f"{x:.3f}" for x in row["at_peak"])
-              + f"  (worst {worst:.3f})  {row['points']} points, {row['seconds']:.0f} s, "
-              f"load {row['load']:.1f}", flush=True)
+        for label, part, tail in ((row["case"], row, f"  {row['points']} points, "
+                                   f"{row['seconds']:.0f} s, load {row['load']:.1f}"),
+                                  ("  exact", row["exact"], "")):
+            worst = max(part["at_peak"], default=math.nan)
+            print(f"{label:20s} lowest W {part['lowest_work']:.3f}  lowest peak "
+                  f"{part['lowest_peak']:.3f}  W at peak "
+                  + " ".join(f"{x:.3f}" for x in part["at_peak"])
+                  + f"  (worst {worst:.3f}){tail}", flush=True)
     return 0
 
 

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from search.runs import sizing
 from search.runs.batch import run_batch
@@ -206,6 +207,34 @@ def test_dense_bases_count_in_the_memory_check(tmp_path):
         sizing.check_size(config, available=16 * 2**30)
     assert error.value.key == "family.knots"
     assert "dense family" in error.value.message
+
+
+def test_the_front_config_takes_a_short_task_and_knots_need_only_their_own_steps(tmp_path):
+    """The dense family's knots are evaluated on their own quadrature: each interval needs its
+    ``min_phase_steps`` (2) grid steps, not a multisegment blend's 10. So the front config's
+    32 knots run on a 1.5 s task of 300 steps (they were refused: "at most 30"), and more
+    knots than the grid's steps / 2 - 1 are refused, naming family.knots; via points keep
+    their 10 steps."""
+    front = yaml.safe_load((ROOT / "configs" / "paper_spline_front.yaml").read_text())
+    front["robot"] = str(ROOT / "configs" / front["robot"])
+    front["task"] = {"start_deg": [-80, 20, 0], "end_deg": [30, 40, 10], "duration": 1.5,
+                     "steps": 300}
+    path = write(tmp_path, "front.yaml", yaml.safe_dump(front))
+    config, _ = load_config(path)
+    sizing.check_size(config, available=4 * 2**30)          # no refusal
+    config, _ = load_config(path, [("family.knots", 149), ("family.end_density", 1.0)])
+    sizing.check_size(config, available=4 * 2**30)          # 300 / 150 = 2 steps an interval
+    with pytest.raises(ConfigError) as error:
+        config, _ = load_config(path, [("family.knots", 150), ("family.end_density", 1.0)])
+        sizing.check_size(config, available=4 * 2**30)
+    assert error.value.key == "family.knots"
+    assert "at most 149" in error.value.message
+    spline = write(tmp_path, "spline.yaml", CONFIGS["spline"])
+    with pytest.raises(ConfigError) as error:
+        config, _ = load_config(spline, [("family.via_points", 31), ("task.steps", 300)])
+        sizing.check_size(config, available=4 * 2**30)
+    assert error.value.key == "family.via_points"
+    assert "at most 30" in error.value.message
 
 
 def test_slow_generations_are_refused(tmp_path):

@@ -100,6 +100,9 @@ class Algorithm:
     #: True)``: the straight line under a time law of low peak acceleration, where the family
     #: has one) instead of the family's initial genome.
     smooth_start: ClassVar[bool] = False
+    #: Whether the run hands the algorithm a start for the lowest work too (``work_start``,
+    #: ``Problem.geodesic_genome``: the geodesic path under the smooth time law, or None).
+    geodesic_start: ClassVar[bool] = False
     #: Whether the run hands the algorithm the problem's local step directions and the nodes
     #: each changes (``runner.direction_arguments``: ``directions`` (D, K) in normalised
     #: genes and ``direction_nodes`` (K, S), or None each).

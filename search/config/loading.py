@@ -23,11 +23,11 @@ from search.algorithms.base import COMMON_KEYS
 from search.dynamics.arm import MAX_JOINTS
 from search.trajectories.registry import FAMILIES
 from search.dynamics.measures import DEFAULT_OBJECTIVES, OBJECTIVES
-from search.trajectories.checks import FamilyCheck
+from search.trajectories.checks import FamilyCheck, too_many_pieces
 from search.trajectories.protocol import family_bounds
 from search.config.convert import _build, _dotted_problem, set_key
 from search.config.errors import ConfigError, _describe, _unknown
-from search.config.schema import (DT_RANGE, MAX_POSTURE_DEG, MIN_BLEND_STEPS, OPERATORS, PLANAR_ONLY_KEYS, AlgorithmConfig, FamilyConfig, RobotConfig, RunConfig, UrdfRobotConfig, _name, own_keys, robot_model)
+from search.config.schema import (DT_RANGE, MAX_POSTURE_DEG, OPERATORS, PLANAR_ONLY_KEYS, AlgorithmConfig, FamilyConfig, RobotConfig, RunConfig, UrdfRobotConfig, _name, own_keys, robot_model)
 from search.config.source import _key_lines, _line_of, _read_yaml
 
 
@@ -539,8 +539,7 @@ def _check_gene_bounds(config: RunConfig, fail: typing.Callable[..., ConfigError
     """A search's genes have finite, ordered bounds (what the family's constructor and
     ``bounds`` refuse, as a one-line error naming the key)."""
     family, task = config.family, config.task
-    most = max(1, task.steps // MIN_BLEND_STEPS)
-    if (family.via_points or 0) > most or (family.knots or 0) > most:
+    if too_many_pieces(family, task.steps):
         return                       # too many pieces for the grid: search.runs.sizing refuses it
     entry = FAMILIES[family.name]
     task_model = config.task_model()

@@ -41,6 +41,7 @@ Units: angles in rad; A in kg m^2; d in sqrt(kg m^2) rad = sqrt(J) s; the bound 
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Callable
 
@@ -348,6 +349,15 @@ def robot_mass_matrix(arm: Arm) -> MassMatrix:
     return lambda q: rne.mass_matrix(q, arm)
 
 
+@functools.lru_cache(maxsize=8)
+def arm_geodesic(arm: Arm | SpatialArm, start: tuple, end: tuple) -> Geodesic:
+    """:func:`geodesic_distance` in the arm's own metric (:func:`robot_mass_matrix`) between two
+    postures (rad, tuples), with the default options: computed once a process (the bound and
+    slp's lowest-work start, ``Problem.geodesic_genome``, share it; a few seconds on the 4-link
+    example's arm)."""
+    return geodesic_distance(robot_mass_matrix(arm), np.array(start), np.array(end))
+
+
 def work_lower_bound(arm: Arm, task: Task, mass_matrix: MassMatrix | None = None,
                      **options) -> WorkBound:
     """The lower bound d^2 / T^2 on the total mechanical work of any motion that does ``task``.
@@ -370,8 +380,11 @@ def work_lower_bound(arm: Arm, task: Task, mass_matrix: MassMatrix | None = None
         raise BoundNotApplicable(f"{reason}; what holds is W >= |V(end) - V(start)| = "
                                  f"{potential_energy_change(arm, task):.4g} J (the net work of "
                                  f"a rest-to-rest motion)")
-    metric = mass_matrix if mass_matrix is not None else robot_mass_matrix(arm)
-    geodesic = geodesic_distance(metric, task.start, task.end, **options)
+    if mass_matrix is None and not options:
+        geodesic = arm_geodesic(arm, tuple(task.start), tuple(task.end))
+    else:
+        metric = mass_matrix if mass_matrix is not None else robot_mass_matrix(arm)
+        geodesic = geodesic_distance(metric, task.start, task.end, **options)
     return WorkBound(bound=geodesic.distance**2 / task.duration**2, distance=geodesic.distance,
                      duration=task.duration, geodesic=geodesic)
 

@@ -335,6 +335,19 @@ class Problem:
             return self.family.initial_genome(self.task, smooth=True)
         return initial_genome(self.family, self.task)
 
+    def geodesic_genome(self) -> np.ndarray | None:
+        """A start for the lowest work, for the families that have one (dense; else None): the
+        geodesic of the arm's kinetic-energy metric (``search bound``'s, the path of the
+        lowest-work motion's torque-free coast in the horizontal plane) under the smooth time
+        law of :meth:`initial_genome`. On a large move that path lies far from the straight
+        line (a held-out 3-link arm moving 110, 70 and 90 deg in 5 s: slp's lowest work from
+        the straight line ended at 1.10x the collocation optimum, from this 1.01x)."""
+        if not isinstance(self.family, DenseSpline):
+            return None
+        from search.dynamics.bound import arm_geodesic
+        geodesic = arm_geodesic(self.robot, tuple(self.task.start), tuple(self.task.end))
+        return self.family.initial_genome(self.task, path=geodesic.path, smooth=True)
+
     def decode(self, genomes: np.ndarray) -> dict[str, np.ndarray]:
         """The named parameters of genomes (P, D): the family's own ``decode``."""
         return self.family.decode(np.atleast_2d(np.asarray(genomes, dtype=float)), self.task)

@@ -18,8 +18,9 @@ from dataclasses import dataclass
 
 from search.algorithms import ALGORITHMS
 from search.config.build import build_family
-from search.config import MIN_BLEND_STEPS, ConfigError, RunConfig, TaskConfig
+from search.config import ConfigError, RunConfig, TaskConfig
 from search.trajectories.registry import FAMILIES, FamilyEntry
+from search.trajectories.checks import too_many_pieces
 
 #: Bytes per gene of a generation: the numpy genome arrays plus DEAP's individuals (a list of
 #: Python floats each) and the clones and offspring a generation makes of them.
@@ -123,15 +124,12 @@ def check_size(config: RunConfig, available: int | None = None) -> None:
     Raises:
         ConfigError: naming the key to lower and the figures behind the refusal.
     """
-    if config.job == "search":
-        most = max(1, config.task.steps // MIN_BLEND_STEPS)
-        for key in ("via_points", "knots"):
-            value = getattr(config.family, key)
-            if value is not None and value > most:
-                raise ConfigError(None, f"family.{key}",
-                                  f"{value} {key.replace('_', ' ')} on {config.task.steps} steps "
-                                  f"leave pieces under {MIN_BLEND_STEPS} steps, which the grid "
-                                  f"cannot resolve; at most {most}")
+    over = too_many_pieces(config.family, config.task.steps) if config.job == "search" else None
+    if over is not None:
+        key, value, most, why = over
+        raise ConfigError(None, f"family.{key}",
+                          f"{value} {key.replace('_', ' ')} on {config.task.steps} steps {why}, "
+                          f"which the grid cannot resolve; at most {most}")
     available = available_memory() if available is None else available
     need = estimate_memory(config)
     if sum(need.values()) > 0.8 * available:
