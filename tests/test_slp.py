@@ -704,3 +704,14 @@ def test_a_run_hands_slp_the_geodesic_start(tmp_path, monkeypatch):
     config = one_link(tmp_path, TWO_LINK_LARGE_MOVE, [("algorithm.evaluations", 50)])
     search.run(config, tmp_path / "run", progress=False, plots=False)
     assert handed["work_start"] == pytest.approx(build_problem(config).geodesic_genome())
+
+
+def test_an_arm_with_gravity_gets_no_geodesic_start(tmp_path):
+    """With gravity the lowest-work motion is no coast along the kinetic-energy geodesic (on
+    the Panda example the front from the geodesic start's lowest-work motion was up to 7 %
+    worse in its middle): ``geodesic_genome`` is None, so slp runs its lowest-work stage once,
+    from the straight line."""
+    vertical = TWO_LINK_LARGE_MOVE.replace("lengths: [0.30, 0.25]}",
+                                           "lengths: [0.30, 0.25], gravity: 9.81}")
+    assert build_problem(one_link(tmp_path, vertical)).geodesic_genome() is None
+    assert build_problem(one_link(tmp_path, TWO_LINK_LARGE_MOVE)).geodesic_genome() is not None

@@ -19,10 +19,11 @@ Stages:
    quarter of the trapezoid's, which on an arm with torque limits starts far outside them; on
    the 4-link example the lowest W went from 1.19 to 1.09 times the collocation optimum), then
    again from the geodesic start (``geodesic_start``: the same time law along the geodesic of
-   the arm's kinetic-energy metric, the path of the lowest-work motion's coast), keeping the
-   second's result where it is better by more than ``MERGED`` (``_better_work``): on the
-   held-out 3-link example of ``tests/data/optima`` (a large move) the lowest W went from 1.065
-   to 1.024 times the optimum, on the 4-link example from 1.039 to 1.013;
+   the arm's kinetic-energy metric, the path of the lowest-work motion's coast; on arms
+   without gravity), keeping the second's result where it is better by more than ``MERGED``
+   (``_better_work``): on the held-out 3-link example of ``tests/data/optima`` (a large move)
+   the lowest W went from 1.065 to 1.024 times the optimum, on the 4-link example from 1.039
+   to 1.013;
 2. the lowest peak torque P_min, from the first lowest-work result (skipped when
    ``front_points`` is 0);
 3. a sweep of peak limits down from the lowest-work motion's peak P_W, each stage minimising
@@ -253,11 +254,13 @@ class SequentialLP(Algorithm):
         super().__init__(low, high, config, seed, initial)
         self._span, self._initial = self._normalised_start(initial)
         # The lowest-work stage runs from the smooth start, then (given one) again from the
-        # geodesic start (``geodesic_start``), and keeps the better result (``_better_work``);
-        # the lowest-peak stage starts from the first's, as without it. On large moves the
-        # geodesic start's is far better (a held-out 3-link arm: 1.10 against 1.01 times the
-        # collocation optimum); the lowest peak from either is a draw among local optima (on
-        # the vertical example 1.12 times the minimum from the first, 1.26 from the other's).
+        # geodesic start (``geodesic_start``; none with gravity, see
+        # ``Problem.geodesic_genome``), and keeps the better result (``_better_work``); the
+        # lowest-peak stage starts from the first's, as without it. On large moves the geodesic
+        # start's is far better (a held-out 3-link arm: 1.10 against 1.01 times the collocation
+        # optimum); the lowest peak from either is a draw among local optima (on the vertical
+        # example, given a geodesic start then, 1.12 times the minimum from the first's, 1.26
+        # from the other's).
         self._work_start = (None if work_start is None else
                             self._normalised_start(work_start)[1])
         self.straight_work: dict | None = None   # the first lowest-work result, while the
@@ -958,11 +961,11 @@ def difference_groups(nodes: np.ndarray, genes: np.ndarray) -> np.ndarray:
 def _better_work(first: dict, second: dict) -> dict:
     """The lowest-work stage's result from its second start if feasible and better than the
     first's by more than ``MERGED`` (or the first is infeasible), else the first's. Within
-    that, both are the same lowest work, and with gravity, where many motions reach about
-    the net work, the first keeps the front's continuation on the path it had without the
-    second start (on the vertical example the down sweep, which finds the lowest peak there,
-    reached 1.12 times the minimum from the first, 1.33 from the geodesic start's, whose work
-    was 0.03 % lower)."""
+    that both are the same lowest work, and the first keeps the front on the path it had
+    without the second start: which branch of the front the sweeps and anchors follow comes
+    from the lowest-work motion they start from (on the vertical example, given a geodesic
+    start then, the down sweep, which finds the lowest peak there, reached 1.12 times the
+    minimum from the first, 1.33 from the geodesic start's, whose work was 0.03 % lower)."""
     if second["feasible"] and (not first["feasible"]
                                or second["work"] < (1 - MERGED) * first["work"]):
         return second

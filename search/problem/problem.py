@@ -23,6 +23,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import Callable
 
 import numpy as np
 
@@ -335,15 +336,21 @@ class Problem:
             return self.family.initial_genome(self.task, smooth=True)
         return initial_genome(self.family, self.task)
 
-    def geodesic_genome(self) -> np.ndarray | None:
-        """A start for the lowest work, for the families that have one (dense; else None): the
-        geodesic of the arm's kinetic-energy metric (``search bound``'s, the path of the
-        lowest-work motion's torque-free coast in the horizontal plane) under the smooth time
-        law of :meth:`initial_genome`. On a large move that path lies far from the straight
-        line (a held-out 3-link arm moving 110, 70 and 90 deg in 5 s: slp's lowest work from
-        the straight line ended at 1.10x the collocation optimum, from this 1.01x)."""
-        if not isinstance(self.family, DenseSpline):
+    def geodesic_genome(self, say: Callable[[str], None] | None = None) -> np.ndarray | None:
+        """A start for the lowest work, for the families that have one (dense) on arms without
+        gravity (else None): the geodesic of the arm's kinetic-energy metric (``search
+        bound``'s, the path of the lowest-work motion's torque-free coast) under the smooth
+        time law of :meth:`initial_genome`. On a large move that path lies far from the
+        straight line (a held-out 3-link arm moving 110, 70 and 90 deg in 5 s: slp's lowest
+        work from the straight line ended at 1.10x the collocation optimum, from this 1.01x).
+        With gravity the lowest-work motion is no coast along it (the potential energy pays
+        for part of the motion, and many motions do about the net work): on the Panda example
+        its lowest work was 0.5 % lower from it, but the front that went on from there was up
+        to 7 % worse in its middle."""
+        if not isinstance(self.family, DenseSpline) or self.robot.has_gravity:
             return None
+        if say is not None:      # a few seconds on a 4-link arm
+            say("the geodesic of the arm's metric (the lowest-work stage's second start) ...")
         from search.dynamics.bound import arm_geodesic
         geodesic = arm_geodesic(self.robot, tuple(self.task.start), tuple(self.task.end))
         return self.family.initial_genome(self.task, path=geodesic.path, smooth=True)

@@ -336,10 +336,8 @@ def run_search(config: RunConfig, resolved: dict, run_dir: RunDirectory, progres
     kind = ALGORITHMS[config.algorithm.name]
     extra = direction_arguments(problem) if kind.uses_directions else {}
     if kind.geodesic_start:
-        if progress:
-            from search.figures.style import say_stderr
-            say_stderr("the geodesic of the arm's metric (the lowest-work stage's start) ...")
-        extra["work_start"] = problem.geodesic_genome()
+        from search.figures.style import say_stderr
+        extra["work_start"] = problem.geodesic_genome(say_stderr if progress else None)
     algorithm: Algorithm = kind(low, high, config.algorithm, config.seed,
                                 problem.initial_genome(smooth=kind.smooth_start), **extra)
     archive = Archive(problem.n_genes, reference)
