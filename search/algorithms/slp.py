@@ -253,14 +253,9 @@ class SequentialLP(Algorithm):
                  work_start: np.ndarray | None = None):
         super().__init__(low, high, config, seed, initial)
         self._span, self._initial = self._normalised_start(initial)
-        # The lowest-work stage runs from the smooth start, then (given one) again from the
-        # geodesic start (``geodesic_start``; none with gravity, see
-        # ``Problem.geodesic_genome``), and keeps the better result (``_better_work``); the
-        # lowest-peak stage starts from the first's, as without it. On large moves the geodesic
-        # start's is far better (a held-out 3-link arm: 1.10 against 1.01 times the collocation
-        # optimum); the lowest peak from either is a draw among local optima (on the vertical
-        # example, given a geodesic start then, 1.12 times the minimum from the first's, 1.26
-        # from the other's).
+        # The lowest-work stage's second start, or None (see the module's stage 1 and
+        # ``_better_work``); the lowest-peak stage starts from the first's result, as without
+        # it (from the geodesic's, the vertical example's lowest peak was 1.26x, not 1.12x).
         self._work_start = (None if work_start is None else
                             self._normalised_start(work_start)[1])
         self.straight_work: dict | None = None   # the first lowest-work result, while the

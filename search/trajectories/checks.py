@@ -20,24 +20,20 @@ from search.trajectories.spline import ViaSpline
 MAX_SHAPE = 100.0
 
 
-def most_pieces(family: Any, steps: int) -> dict[str, tuple[int, str]]:
-    """The most pieces a grid of ``steps`` time steps resolves, by family key: {key: (most,
-    why)}. Via points (bilinear, multisegment, spline) each need a blend or ramp of
-    ``MIN_BLEND_STEPS`` steps; the dense family's knots are evaluated on their own quadrature,
-    so its intervals need only its ``min_phase_steps`` (default 2) steps each, and its knots
-    at most steps / min_phase_steps - 1 (their mean interval that long: the shortest, nearer
-    the ends, is checked by :func:`check_dense`). Also what keeps a huge count from being
-    built at all."""
-    knot_steps = _or(getattr(family, "min_phase_steps", None), DenseSpline.min_interval_steps)
-    return {"via_points": (max(1, steps // MIN_BLEND_STEPS),
-                           f"leave pieces under {MIN_BLEND_STEPS} steps"),
-            "knots": (max(1, steps // max(1, knot_steps) - 1),
-                      f"leave knot intervals under {knot_steps} steps")}
-
-
 def too_many_pieces(family: Any, steps: int) -> tuple[str, int, int, str] | None:
-    """(key, value, most, why) for the first family key over :func:`most_pieces`, or None."""
-    for key, (most, why) in most_pieces(family, steps).items():
+    """(key, value, most, why) for the first family key with more pieces than a grid of
+    ``steps`` time steps resolves, or None. Via points (bilinear, multisegment, spline) each
+    need a blend or ramp of ``MIN_BLEND_STEPS`` steps; the dense family's knots are evaluated
+    on their own quadrature, so its intervals need only its ``min_phase_steps`` (default 2)
+    steps each, and its knots at most steps / min_phase_steps - 1 (their mean interval that
+    long: the shortest, nearer the ends, is checked by :func:`check_dense`). Also what keeps a
+    huge count from being built at all."""
+    knot_steps = _or(getattr(family, "min_phase_steps", None), DenseSpline.min_interval_steps)
+    for key, most, why in (
+            ("via_points", max(1, steps // MIN_BLEND_STEPS),
+             f"leave pieces under {MIN_BLEND_STEPS} steps"),
+            ("knots", max(1, steps // max(1, knot_steps) - 1),
+             f"leave knot intervals under {knot_steps} steps")):
         value = getattr(family, key, None)
         if value is not None and value > most:
             return key, value, most, why
