@@ -132,6 +132,22 @@ class Algorithm:
         together (each key's own check has passed)."""
 
     @classmethod
+    def handed(cls, config: "AlgorithmConfig") -> frozenset[str]:
+        """What the run hands a run with this ``algorithm`` section beside its start, as
+        keyword arguments: ``"directions"`` (:attr:`uses_directions`), ``"work_start"``
+        (:attr:`geodesic_start`) and ``"smooth_start"`` (``Problem.initial_genome(smooth=
+        True)``, for an algorithm whose own start is another), unless some setting needs none
+        of them."""
+        return frozenset({"directions"} if cls.uses_directions else ()) \
+            | frozenset({"work_start"} if cls.geodesic_start else ())
+
+    @classmethod
+    def searched_objectives(cls, config: "AlgorithmConfig") -> tuple[str, str] | None:
+        """The pair of objectives a run with this ``algorithm`` section can search, or None
+        for any pair: :attr:`objectives`, unless some setting needs others."""
+        return cls.objectives
+
+    @classmethod
     def budget_text(cls, config: "AlgorithmConfig") -> str:
         """The budget in words, for reports."""
         return f"population {config.population}, {config.generations} generations"

@@ -25,6 +25,17 @@ warm-started from the
 previous stage's best genome: the runner's archive of every evaluation then holds a front of work
 against peak torque.
 
+With ``polish`` > 0, that share of the budget is kept for a local polish at the end: slp's
+lowest-work stage (``search.algorithms.slp``: sequential linear programs on the objectives'
+nodes, the robot's torque, joint and velocity limits rows of each program) from CMA-ES's best
+genome, then again from the geodesic start (``geodesic_start``, as slp's own first stage; on
+an arm with gravity, which has none, from the straight line under slp's smooth time law), the
+better kept, ending by itself once converged. CMA-ES steps by ranks
+and crawls in its last percent, and on an arm with torque limits its start far outside them (the
+straight line's trapezoid law) can hold it at a poor motion: on the 4-link example of
+``tests/data/optima`` it stopped at 1.51 times the collocation optimum. The run hands CMA-ES the
+polish's directions and geodesic start only where it has a polish (``handed``).
+
 Randomness: ``cma`` draws its samples through the ``randn`` option, here the run's own numpy
 ``Generator``; ``cma``'s global-seeding path is switched off (``seed: nan``), and it writes no
 files and reads no signal file (``verbose: -10``, ``verb_log: 0``).
@@ -45,6 +56,7 @@ import numpy as np
 from search.problem.problem import Objectives
 from search.algorithms.base import Algorithm, parameter_keys
 from search.algorithms.constraints import deb_tiers, dense_ranks
+from search.dynamics.keys import key
 
 #: (D x D) double matrices CMA-ES keeps (covariance, eigenvectors, their updates).
 CMAES_MATRICES = 4
@@ -107,6 +119,12 @@ class CMAESParameters:
     sigma0: float                              # initial step, a fraction of each gene's range
     restarts: int                              # IPOP restarts at most, per stage
     peak_limits: tuple[float, ...] | None      # Nm, one stage each; None: W alone
+    polish: float = key(
+        "cmaes: the share of the budget kept for a local polish at its end, slp's lowest-work "
+        "stage (sequential linear programs on the objectives' nodes, within the robot's limits) "
+        "from CMA-ES's best genome, which ends once converged; needs the objectives "
+        "absolute_work and peak_torque and no peak_limits; 0: none",
+        lambda v: None if 0.0 <= v < 1.0 else f"must be in [0, 1), got {v}", default=0.0)
 
 
 class CMAES(Algorithm):
@@ -116,10 +134,27 @@ class CMAES(Algorithm):
     Parameters = CMAESParameters
     keys = parameter_keys(CMAESParameters)
     memory_what = "CMA-ES's (genes x genes) covariance"
+    uses_directions = geodesic_start = True     # for the polish (slp's stage; see handed)
 
     @classmethod
     def budget_text(cls, config) -> str:
         return f"population {config.population}, {config.evaluations} evaluations"
+
+    @classmethod
+    def validate(cls, config, fail) -> None:
+        if config.polish > 0 and config.peak_limits:
+            raise fail("algorithm.polish", "the polish follows a single objective: set "
+                                           "polish: 0 for a peak_limits sweep (or use slp, "
+                                           "whose front needs no limits)")
+
+    @classmethod
+    def handed(cls, config) -> frozenset[str]:
+        return super().handed(config) | {"smooth_start"} if config.polish > 0 else frozenset()
+
+    @classmethod
+    def searched_objectives(cls, config):
+        from search.algorithms.slp import SequentialLP
+        return SequentialLP.objectives if config.polish > 0 else None
 
     @classmethod
     def generation_size(cls, config, largest: bool = True, genes: int = 0
@@ -137,9 +172,21 @@ class CMAES(Algorithm):
     def generation_seconds(cls, size: int, genes: int) -> dict[str, float]:
         return {"genes": genes ** 2 * CMAES_SECONDS}
 
-    def __init__(self, low, high, config, seed, initial: np.ndarray | None = None):
+    def __init__(self, low, high, config, seed, initial: np.ndarray | None = None, *,
+                 directions: np.ndarray | None = None,
+                 direction_nodes: np.ndarray | None = None,
+                 work_start: np.ndarray | None = None,
+                 smooth_start: np.ndarray | None = None):
         super().__init__(low, high, config, seed, initial)
         self._span, self._initial = self._normalised_start(initial)
+        # The polish (module docstring): its budget, what slp's stage takes beside its start,
+        # and, once CMA-ES's share is spent, the stage itself.
+        self._polish_budget = math.floor(self.parameters.polish * self.parameters.evaluations)
+        self._handed = {"directions": directions, "direction_nodes": direction_nodes,
+                        "work_start": smooth_start if work_start is None else work_start}
+        self._polisher = None
+        self._polish_start: np.ndarray | None = None
+        self._polish_told = 0          # genomes CMA-ES had told when the polish began
         limits = self.parameters.peak_limits
         self.limits = sorted(limits, reverse=True) if limits else [None]
         self.stage = 0
@@ -154,6 +201,10 @@ class CMAES(Algorithm):
     @classmethod
     def extension_refused(cls, config, grown):
         key, stages = "algorithm.evaluations", len(config.peak_limits or ())
+        if key in grown and config.polish > 0:
+            return key, ("a polished run cannot be extended: its polish began once CMA-ES's "
+                         "share of the budget it was given was spent; run the larger budget "
+                         "afresh (another --out, or --force)")
         if key in grown and stages > 1:
             return key, (f"a peak_limits sweep of {stages} stages cannot be extended: each "
                          f"stage's budget, evaluations / {stages}, was fixed when the run "
@@ -166,6 +217,8 @@ class CMAES(Algorithm):
 
     @property
     def done(self) -> bool:
+        if self._polisher is not None and self._polisher.done:
+            return True
         return self.told >= self.parameters.evaluations
 
     @property
@@ -195,6 +248,8 @@ class CMAES(Algorithm):
         self._asked: list | None = None
 
     def ask(self) -> np.ndarray:
+        if self._polisher is not None:
+            return self._polisher.ask()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             self._asked = self._es.ask()
@@ -211,6 +266,10 @@ class CMAES(Algorithm):
         return deb_tiers(objectives.first, *levels)
 
     def tell(self, genomes: np.ndarray, objectives: Objectives | None) -> None:
+        if self._polisher is not None:
+            self._polisher.tell(genomes, objectives)
+            self._told(genomes)
+            return
         tier, key = self._deb(objectives)
         ranks = dense_ranks(tier, key)
         fitness = deb_fitness(objectives.first, tier, key, ranks)
@@ -224,7 +283,25 @@ class CMAES(Algorithm):
             self.stage_best_tier = int(tier[best])
         self.stage_told += genomes.shape[0]
         self._told(genomes)
+        if self._polish_budget and \
+                self.told >= self.parameters.evaluations - self._polish_budget:
+            self._start_polish(self.stage_best[0], self.told)
+            return
         self._next_restart_or_stage()
+
+    def _start_polish(self, start: np.ndarray, told: int) -> None:
+        """slp's lowest-work stage from ``start`` (normalised genes), with the budget left once
+        CMA-ES had ``told`` genomes."""
+        from search.algorithms.slp import SequentialLP
+        from search.config.schema import AlgorithmConfig, section_class
+        section = section_class(AlgorithmConfig, SequentialLP.name, SequentialLP.Parameters)
+        config = section(name=SequentialLP.name, front_points=0,
+                         evaluations=max(1, self.parameters.evaluations - told))
+        self._polish_start, self._polish_told = np.array(start, dtype=float), told
+        self._polisher = SequentialLP(self.low, self.high, config, 0,
+                                      self.low + self._polish_start * self._span,
+                                      **self._handed)
+        self.needs_nodes = True     # from now on the runner evaluates the node values too
 
     def _tell_strategy(self, fitness: np.ndarray) -> None:
         with warnings.catch_warnings():
@@ -261,6 +338,9 @@ class CMAES(Algorithm):
             "restart_x0": record["x0"], "restart_popsize": record["popsize"],
             "restart_rng": record["rng"],
             "restart_fitness": np.array(record["fitness"]).reshape(-1, record["popsize"]),
+            "polish": None if self._polisher is None else {
+                "start": self._polish_start, "told": self._polish_told,
+                "state": self._polisher.state()},
         })
         return state
 
@@ -296,3 +376,10 @@ class CMAES(Algorithm):
                 self._es.stop()
         if self.rng.bit_generator.state != now:
             raise ValueError("replaying the strategy did not reach the saved generator state")
+        polish = state.get("polish")        # absent from an earlier version's checkpoint
+        if polish is not None:
+            start = np.asarray(polish["start"], dtype=float)
+            if start.shape != (self.n_genes,):
+                raise ValueError("polish start of the wrong length")
+            self._start_polish(start, int(polish["told"]))
+            self._polisher.restore(polish["state"])

@@ -384,9 +384,11 @@ def _check_consistency(config: RunConfig, data: dict,
     entry.validate(algorithm, fail)
     if config.job == "search":
         _check_modelled_limits(config, entry, fail)
-    if entry.objectives is not None and tuple(config.objectives) != tuple(entry.objectives):
-        raise fail("objectives", f"{algorithm.name} searches the objectives "
-                                 f"{list(entry.objectives)} only (it linearises their "
+    searched = entry.searched_objectives(algorithm)
+    if searched is not None and tuple(config.objectives) != tuple(searched):
+        who = algorithm.name + ("" if entry.objectives is not None else " with these settings")
+        raise fail("objectives", f"{who} searches the objectives "
+                                 f"{list(searched)} only (its linear programs linearise their "
                                  f"integrands), not {list(config.objectives)}")
     return config
 

@@ -334,10 +334,13 @@ def run_search(config: RunConfig, resolved: dict, run_dir: RunDirectory, progres
     reference = hypervolume_reference(config)
     low, high = problem.bounds()
     kind = ALGORITHMS[config.algorithm.name]
-    extra = direction_arguments(problem) if kind.uses_directions else {}
-    if kind.geodesic_start:
+    handed = kind.handed(config.algorithm)
+    extra = direction_arguments(problem) if "directions" in handed else {}
+    if "work_start" in handed:
         from search.figures.style import say_stderr
         extra["work_start"] = problem.geodesic_genome(say_stderr if progress else None)
+    if "smooth_start" in handed:
+        extra["smooth_start"] = problem.initial_genome(smooth=True)
     algorithm: Algorithm = kind(low, high, config.algorithm, config.seed,
                                 problem.initial_genome(smooth=kind.smooth_start), **extra)
     archive = Archive(problem.n_genes, reference)
