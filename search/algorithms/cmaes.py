@@ -293,10 +293,10 @@ class CMAES(Algorithm):
         """slp's lowest-work stage from ``start`` (normalised genes), with the budget left once
         CMA-ES had ``told`` genomes."""
         from search.algorithms.slp import SequentialLP
-        from search.config.schema import AlgorithmConfig, section_class
-        section = section_class(AlgorithmConfig, SequentialLP.name, SequentialLP.Parameters)
-        config = section(name=SequentialLP.name, front_points=0,
-                         evaluations=max(1, self.parameters.evaluations - told))
+        # slp's own parameters (what it reads of an ``algorithm`` section): its default
+        # programs a stage, no front
+        config = SequentialLP.Parameters(
+            evaluations=max(1, self.parameters.evaluations - told), front_points=0)
         self._polish_start, self._polish_told = np.array(start, dtype=float), told
         self._polisher = SequentialLP(self.low, self.high, config, 0,
                                       self.low + self._polish_start * self._span,
