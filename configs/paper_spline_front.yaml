@@ -16,8 +16,12 @@ task:
   steps: 2000
 family:
   name: dense
-  knots: 32                 # interior knots per joint (default 24): the front's tight end
-                            # holds torques at their limit for long stretches
+  knots: 32                 # interior knots per joint at least (default 24): the front's
+                            # tight end holds torques at their limit for long stretches
+  knot_budget: 96           # ... and 96 over all joints: 48 a joint on a 2-link arm, whose
+                            # lowest peak switches its torques between 32 knots (the held-out
+                            # 2-link vertical arm: 1.107x the minimum, against 1.199x with 32);
+                            # 32 on 3 links and more
   end_density: 4            # knots 4x denser at the ends than in the middle (default 8): the
                             # tight end switches its torques mid-motion (on the 4-link example
                             # 1.03-1.07x the optima and the lowest peak 1.07x, against up to

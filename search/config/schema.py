@@ -267,8 +267,13 @@ class FamilyConfig:
     shape_bounds: tuple[float, float] | None = _doc(
         "spline: bounds of the ramp-shape genes (1, 1 is a linear ramp), at most 6 apart and "
         "within [-100, 100]; null: [-3, 3]", _interval, default=None)
-    knots: int | None = _doc("dense: interior knots per joint; null: 24", _at_least(1),
-                             default=None)
+    knots: int | None = _doc("dense: interior knots per joint (with knot_budget, at least "
+                             "this many); null: 24", _at_least(1), default=None)
+    knot_budget: int | None = _doc(
+        "dense: interior knots over all joints: each joint gets knot_budget / J knots (J the "
+        "arm's joints, rounded up), at least knots and at most what the task's grid resolves "
+        "(so 96: 48 a joint on a 2-link arm, knots alone on 3 and more); null: knots alone",
+        _at_least(1), default=None)
     end_density: float | None = _doc("dense: how much closer knots lie at the ends of the "
                                      "motion than in the middle, at least 1; null: 8",
                                      _positive, default=None)

@@ -227,6 +227,20 @@ def check_spline(check: FamilyCheck) -> Any:
     return family
 
 
+def _budgeted_knots(budget: int, joints: int, least: int, fits: Callable[[int], bool]) -> int:
+    """The knots a joint gets of a budget over all ``joints``: budget / joints rounded up, at
+    least ``least``, and the most that ``fits`` the grid between the two (fewer knots fit
+    longer intervals; a bisection, so a huge budget costs a few tests, not a loop over it)."""
+    wanted = max(least, -(-budget // joints))
+    if wanted == least or fits(wanted):
+        return wanted
+    low, high = least, wanted         # fits(low) is the unbudgeted case's (checked below)
+    while high - low > 1:
+        middle = (low + high) // 2
+        low, high = (middle, high) if fits(middle) else (low, middle)
+    return low
+
+
 def check_dense(check: FamilyCheck) -> Any:
     """The dense family's swing and knot intervals against the grid."""
     family, task, fail = check.section, check.task, check.fail
@@ -246,7 +260,14 @@ def check_dense(check: FamilyCheck) -> Any:
     def shortest(k: int, r: float) -> float:
         return float(np.diff(dense_knot_times(task.duration, k, r)).min())
 
-    least, need = shortest(knots, density), steps * check.dt * (1 - 1e-9)
+    need = steps * check.dt * (1 - 1e-9)
+    if family.knot_budget is not None:
+        knots = _budgeted_knots(family.knot_budget, len(task.start_deg), knots,
+                                lambda k: not too_many_pieces(dataclasses.replace(
+                                    family, knots=k), task.steps)
+                                and shortest(k, density) >= need)
+        family = dataclasses.replace(family, knots=knots)
+    least = shortest(knots, density)
     if least < need:
         # the written key without which it would fit, else the first written one
         fits = {"family.end_density": shortest(knots, DenseSpline.end_density) >= need,

@@ -257,8 +257,8 @@ for _entry in (
                     memory=_spline_memory, memory_what="the spline's path matrix",
                     seconds=_spline_seconds, gene_key=_spline_gene_key),
         FamilyEntry("dense", _dense_family,
-                    frozenset({"knots", "end_density", "accel_swing", "min_phase_steps",
-                               "jumps"}),
+                    frozenset({"knots", "knot_budget", "end_density", "accel_swing",
+                               "min_phase_steps", "jumps"}),
                     description="cubic splines of the joint accelerations at knots, denser at "
                                 "the ends",
                     validate=check_dense,
