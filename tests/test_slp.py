@@ -715,3 +715,33 @@ def test_an_arm_with_gravity_gets_no_geodesic_start(tmp_path):
                                            "lengths: [0.30, 0.25], gravity: 9.81}")
     assert build_problem(one_link(tmp_path, vertical)).geodesic_genome() is None
     assert build_problem(one_link(tmp_path, TWO_LINK_LARGE_MOVE)).geodesic_genome() is not None
+
+
+def test_a_limit_stage_still_gaining_goes_on_up_to_its_longest(tmp_path):
+    """A peak-limited stage at the end of its programs that still gained more than
+    ``PROGRESS`` over its last window goes on for another ``stage_steps`` (with gravity the
+    front bends, and a limit's motion lies far from its neighbour's), up to
+    ``LIMIT_EXTENDED_STEPS`` times ``stage_steps``; then it ends."""
+    from search.algorithms.slp import LIMIT_EXTENDED_STEPS, PROGRESS
+    config = one_link(tmp_path)
+    problem = build_problem(config)
+    algorithm = ALGORITHMS["slp"](*problem.bounds(), config.algorithm, config.seed,
+                                  problem.initial_genome(smooth=True),
+                                  **direction_arguments(problem))
+    archive = Archive(problem.n_genes, (1e9, 1e9))
+    while algorithm.stage.limit is None or algorithm.model is None:   # a limit stage, begun
+        one_generation(algorithm, problem, archive)
+    assert algorithm.stage.role == "down"
+    steps, finished = algorithm.parameters.stage_steps, len(algorithm.results)
+
+    def at_its_budget_having_gained():
+        algorithm.steps = algorithm._budget()
+        algorithm.window_merit = algorithm.merit_x / (1 - 2 * PROGRESS)
+        algorithm.merits = []                 # (the stall test needs a window of its own)
+        algorithm._propose()
+
+    at_its_budget_having_gained()
+    assert algorithm.extra == steps and len(algorithm.results) == finished     # went on
+    algorithm.extra = (LIMIT_EXTENDED_STEPS - 1) * steps                      # at its longest
+    at_its_budget_having_gained()
+    assert len(algorithm.results) == finished + 1                             # ended

@@ -56,7 +56,9 @@ neighbouring results differ by about ``WORK_STEP`` in work (wherever a user read
 point lies within about that much of it), or by more where the budget left would not pay for
 such steps to the end of the sweep's range, in steps of at most (P_W / P_min)^(1 / front_points)
 in peak. A peak-limited stage ends when it stalls (``STALL``): started from its neighbour's
-motion, it is near its optimum within a few programs.
+motion, it is near its optimum within a few programs; one still gaining more than ``PROGRESS``
+over its last ``stage_steps`` programs goes on, up to ``LIMIT_EXTENDED_STEPS`` x
+``stage_steps``.
 
 The two extreme stages may take ``EXTREME_STEPS`` times ``stage_steps`` programs: each end of
 the front is a target of its own, and every other stage starts from one of them; while one still
@@ -180,6 +182,14 @@ EXTREME_STEPS = 3
 #: programs (its first ``EXTREME_STEPS`` x ``stage_steps``, then ``stage_steps`` at a time) goes
 #: on for another ``stage_steps``, up to ``EXTENDED_STEPS`` x ``stage_steps`` in all.
 PROGRESS, EXTENDED_STEPS = 0.02, 12
+#: ... and a peak-limited stage, up to this many times ``stage_steps``: with gravity the front
+#: bends where the lifting motions of least work give way to swinging ones, and there each
+#: limit's motion lies far from its neighbour's. On a held-out 3-link arm lifting in a vertical
+#: plane in 2 s (``tests/data/optima``' collocation: W at the net work down to 1.21 Nm) the
+#: down sweep's stages ended on their budget, still gaining, and the front was up to 1.74 times
+#: the optimum below 2.3 Nm, its lowest peak 1.55 times the minimum; with 2 times, 1.05 and
+#: 1.36 (with 4, the same there, but the 4-link example's worst point 1.117 against 1.098).
+LIMIT_EXTENDED_STEPS = 2
 #: The tightest limit lies this fraction above the lowest peak: the lowest-peak stage minimises
 #: the peak alone, and many motions share nearly that peak; this stage finds the least work
 #: among them.
@@ -426,12 +436,13 @@ class SequentialLP(Algorithm):
         """Solve the program at x; set the next candidate or end the stage."""
         stage_steps = self.parameters.stage_steps
         budget = self._budget()
-        if self.stage.limit is None and self.steps >= budget \
-                and budget < EXTENDED_STEPS * stage_steps \
+        longest = EXTENDED_STEPS if self.stage.limit is None else LIMIT_EXTENDED_STEPS
+        if self.steps >= budget and budget < longest * stage_steps \
                 and self.merit_x < (1 - PROGRESS) * self.window_merit:
-            # An extreme stage still gaining goes on, ``stage_steps`` programs at a time: the
-            # ends of the front can be far from the start (with gravity the lowest peak is a
-            # motion quite unlike the lowest work's).
+            # A stage still gaining goes on, ``stage_steps`` programs at a time: the ends of
+            # the front can be far from the start (with gravity the lowest peak is a motion
+            # quite unlike the lowest work's), and so can a limit's motion from its
+            # neighbour's where the front bends (see LIMIT_EXTENDED_STEPS).
             self.extra += stage_steps
             budget += stage_steps
             self.window_merit = self.merit_x
