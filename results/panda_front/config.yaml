@@ -53,6 +53,7 @@ family:
   max_phase_fraction: null
   shape_bounds: null
   knots: null
+  knot_budget: null
   end_density: null
   accel_swing: null
   jumps: null
