@@ -88,3 +88,18 @@ def test_a_budget_on_another_family_is_refused_naming_it(tmp_path):
     with pytest.raises(ConfigError) as error:
         load_config(path)
     assert error.value.key == "family.knot_budget"
+
+
+def test_a_budget_too_costly_for_a_generation_is_refused_naming_it(tmp_path, capsys):
+    """On the paper's 2000-step task a budget of 10^30 resolves to the grid's most knots, whose
+    generation would take minutes: refused in one line naming family.knot_budget (the key the
+    user wrote, not the knots it set), exit 2, no folder made."""
+    from search.cli import main
+    out = tmp_path / "run"
+    capsys.readouterr()
+    status = main(["run", str(ROOT / "configs" / "paper_spline_front.yaml"), "--out", str(out),
+                   "--set", "family.knot_budget=1e30", "--quiet", "--no-plots"])
+    error = capsys.readouterr().err.strip()
+    assert status == 2 and len(error.splitlines()) == 1, error
+    assert ": family.knot_budget: " in error and "Traceback" not in error
+    assert not out.exists()

@@ -62,6 +62,16 @@ class _Sizes:
     entry: FamilyEntry   # its registry entry
 
 
+def _pieces_key(config: RunConfig) -> str:
+    """The family key that sets its pieces (``FamilyEntry.pieces_key``), or the dense family's
+    ``knot_budget`` where that decided its knots (budget / J at least the knots it resolved
+    to, see ``checks.check_dense``): the key the user wrote."""
+    budget = getattr(config.family, "knot_budget", None)
+    if budget is not None and -(-budget // config.n_joints) >= config.family.knots:
+        return "family.knot_budget"
+    return FAMILIES[config.family.name].pieces_key
+
+
 def _sizes(config: RunConfig, largest: bool = True) -> _Sizes:
     """The sizes of a search; ``largest``: CMA-ES's generations as large as IPOP's restarts
     make them within the budget (for memory), else its first (for time: what a run shows
@@ -72,7 +82,7 @@ def _sizes(config: RunConfig, largest: bool = True) -> _Sizes:
     size, key = ALGORITHMS[config.algorithm.name].generation_size(config.algorithm, largest,
                                                                   genes)
     entry = FAMILIES[config.family.name]
-    return _Sizes(size, key or entry.pieces_key, genes, n_joints, config.task.steps + 1,
+    return _Sizes(size, key or _pieces_key(config), genes, n_joints, config.task.steps + 1,
                   config.task.steps * config.refine_factor + 1, family,
                   entry)
 
@@ -101,7 +111,7 @@ def estimate_generation_seconds(config: RunConfig) -> dict[str, float]:
     if config.job != "search":
         return {}
     s = _sizes(config, largest=False)
-    family_key = s.entry.pieces_key
+    family_key = _pieces_key(config)
     parts: dict[str, float] = {}
 
     def add(key: str, seconds: float) -> None:
@@ -137,7 +147,7 @@ def check_size(config: RunConfig, available: int | None = None) -> None:
         detail = ""
         if cause in ("family", "algorithm"):
             entry = FAMILIES[config.family.name]
-            key = entry.pieces_key
+            key = _pieces_key(config)
             if cause == "family" and getattr(config.family, key.partition(".")[2], 0) is None:
                 key = "task.steps"       # the default pieces, on a grid of many samples
             what = (ALGORITHMS[config.algorithm.name].memory_what if cause == "algorithm" else
@@ -148,7 +158,7 @@ def check_size(config: RunConfig, available: int | None = None) -> None:
                    > config.task.steps / DEFAULT_STEPS else "task.steps")
         else:   # genomes x genes: blame the larger factor
             sizes = _sizes(config)
-            key = sizes.size_key if sizes.size >= sizes.genes else sizes.entry.pieces_key
+            key = sizes.size_key if sizes.size >= sizes.genes else _pieces_key(config)
         raise ConfigError(None, key, f"the run would need about {sum(need.values()) / 2**30:.3g} "
                           f"GiB{detail}, more than the {available / 2**30:.3g} GiB this "
                           f"machine has free; lower it")
