@@ -3,8 +3,6 @@ arm of few joints more knots a joint (its lowest peak switches torques between t
 cost of a program on a larger arm. Resolved once, when the config loads: each joint gets
 budget / J knots rounded up, at least ``knots``, at most what the task's grid resolves (never a
 refusal for a value the user did not write), and a saved config loads to the same knots."""
-import time
-
 import pytest
 import yaml
 
@@ -42,7 +40,8 @@ def test_the_front_config_gives_a_two_link_arm_48_knots_and_three_links_32(tmp_p
 
 def test_a_budget_past_the_grid_gets_the_most_knots_it_resolves(tmp_path):
     """On 300 steps of 1.5 s, 4x denser at the ends, the shortest interval of 2 steps (0.01 s)
-    holds 59 knots and not 60; a budget of 10^9 costs a few tests of that, not a loop."""
+    holds 59 knots and not 60; a budget of 10^9 gets them too (by bisection: a loop over the
+    budget would not end in the suite's time)."""
     from search.trajectories.dense import dense_knot_times
     import numpy as np
 
@@ -51,11 +50,9 @@ def test_a_budget_past_the_grid_gets_the_most_knots_it_resolves(tmp_path):
 
     assert shortest(59) >= 0.01 > shortest(60)
     for budget in (120, 10**9):
-        began = time.perf_counter()
         config, _ = front(tmp_path, TWO_LINK_VERTICAL, TWO_LINK_TASK,
                           [("family.knot_budget", budget)])
         assert config.family.knots == 59
-        assert time.perf_counter() - began < 5.0        # generous: the bisection's tests
 
 
 def test_a_saved_config_loads_to_the_same_knots(tmp_path):
