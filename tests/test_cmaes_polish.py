@@ -63,7 +63,8 @@ def test_the_polish_starts_from_cmaes_best_and_gets_inside_the_torque_limits(tmp
         one_generation(algorithm, problem, archive)
     cmaes_best = best_feasible_work(archive)
     told = algorithm.told
-    assert told == pytest.approx(1500, abs=16)      # CMA-ES's half, to its last generation
+    # CMA-ES's half, to the end of its last generation (of its last restart's population)
+    assert 1500 <= told < 1500 + algorithm._record["popsize"]
     start = algorithm.low + algorithm.stage_best[0] * algorithm._span
     np.testing.assert_array_equal(algorithm.ask()[0], start)   # (slp's ask does not draw)
     assert algorithm.needs_nodes
