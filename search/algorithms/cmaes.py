@@ -56,6 +56,7 @@ import numpy as np
 from search.problem.problem import Objectives
 from search.algorithms.base import Algorithm, parameter_keys
 from search.algorithms.constraints import deb_tiers, dense_ranks
+from search.algorithms.slp import SequentialLP
 from search.dynamics.keys import key
 
 #: (D x D) double matrices CMA-ES keeps (covariance, eigenvectors, their updates).
@@ -134,7 +135,6 @@ class CMAES(Algorithm):
     Parameters = CMAESParameters
     keys = parameter_keys(CMAESParameters)
     memory_what = "CMA-ES's (genes x genes) covariance"
-    uses_directions = geodesic_start = True     # for the polish (slp's stage; see handed)
 
     @classmethod
     def budget_text(cls, config) -> str:
@@ -149,11 +149,12 @@ class CMAES(Algorithm):
 
     @classmethod
     def handed(cls, config) -> frozenset[str]:
-        return super().handed(config) | {"smooth_start"} if config.polish > 0 else frozenset()
+        # what the polish's slp stage takes, and its second start where the arm has no geodesic
+        return (frozenset({"directions", "work_start", "smooth_start"}) if config.polish > 0
+                else frozenset())
 
     @classmethod
     def searched_objectives(cls, config):
-        from search.algorithms.slp import SequentialLP
         return SequentialLP.objectives if config.polish > 0 else None
 
     @classmethod
@@ -292,7 +293,6 @@ class CMAES(Algorithm):
     def _start_polish(self, start: np.ndarray, told: int) -> None:
         """slp's lowest-work stage from ``start`` (normalised genes), with the budget left once
         CMA-ES had ``told`` genomes."""
-        from search.algorithms.slp import SequentialLP
         # slp's own parameters (what it reads of an ``algorithm`` section): its default
         # programs a stage, no front
         config = SequentialLP.Parameters(

@@ -20,7 +20,7 @@ from search.algorithms import ALGORITHMS
 from search.config.build import build_family
 from search.config import ConfigError, RunConfig, TaskConfig
 from search.trajectories.registry import FAMILIES, FamilyEntry
-from search.trajectories.checks import too_many_pieces
+from search.trajectories.checks import budget_share, too_many_pieces
 
 #: Bytes per gene of a generation: the numpy genome arrays plus DEAP's individuals (a list of
 #: Python floats each) and the clones and offspring a generation makes of them.
@@ -67,7 +67,7 @@ def _pieces_key(config: RunConfig) -> str:
     ``knot_budget`` where that decided its knots (budget / J at least the knots it resolved
     to, see ``checks.check_dense``): the key the user wrote."""
     budget = getattr(config.family, "knot_budget", None)
-    if budget is not None and -(-budget // config.n_joints) >= config.family.knots:
+    if budget is not None and budget_share(budget, config.n_joints) >= config.family.knots:
         return "family.knot_budget"
     return FAMILIES[config.family.name].pieces_key
 

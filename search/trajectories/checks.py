@@ -227,11 +227,16 @@ def check_spline(check: FamilyCheck) -> Any:
     return family
 
 
+def budget_share(budget: int, joints: int) -> int:
+    """A joint's share of a knot budget over all ``joints``: budget / joints, rounded up."""
+    return -(-budget // joints)
+
+
 def _budgeted_knots(budget: int, joints: int, least: int, fits: Callable[[int], bool]) -> int:
-    """The knots a joint gets of a budget over all ``joints``: budget / joints rounded up, at
+    """The knots a joint gets of a budget over all ``joints``: its :func:`budget_share`, at
     least ``least``, and the most that ``fits`` the grid between the two (fewer knots fit
     longer intervals; a bisection, so a huge budget costs a few tests, not a loop over it)."""
-    wanted = max(least, -(-budget // joints))
+    wanted = max(least, budget_share(budget, joints))
     if wanted == least or fits(wanted):
         return wanted
     low, high = least, wanted         # fits(low) is the unbudgeted case's (checked below)
