@@ -193,3 +193,38 @@ def test_with_gravity_the_polish_starts_again_from_the_smooth_straight_line(tmp_
         one_generation(algorithm, problem, archive)
     smooth = (problem.initial_genome(smooth=True) - algorithm.low) / algorithm._span
     np.testing.assert_allclose(algorithm._polisher._work_start, smooth, atol=1e-12)
+
+
+
+def test_a_polished_run_that_ends_early_leaves_its_progress_bar_full(tmp_path, monkeypatch):
+    """The polish ends once converged, before the budget's last generation: the bar (counting
+    generations of the first population) is filled when the search is done; it had stopped
+    where the polish ended (about 91 % on the paper's task)."""
+    import search
+    from search.runs import runner
+    bars = []
+
+    class Bar:
+        def __init__(self, total):
+            self.total, self.n, self.updates, self.closed = total, 0, [], False
+
+        def update(self, count):
+            self.n += count
+            self.updates.append(count)
+
+        def set_postfix(self, **values):
+            pass
+
+        def close(self):
+            self.closed = True
+
+    monkeypatch.setattr(runner, "_progress", lambda total, enabled, label:
+                        bars.append(Bar(total)) or bars[-1])
+    path = tmp_path / "two_link.yaml"
+    path.write_text(TWO_LINK)
+    config = load_config(path)[0]
+    search.run(config, tmp_path / "run", progress=True, plots=False)
+    bar = bars[0]
+    generations = sum(1 for count in bar.updates[1:] if count == 1)   # (the first: resumed rows)
+    assert generations < bar.total            # the polish ended early here ...
+    assert bar.closed and bar.n == bar.total  # ... and the bar says the search is complete

@@ -389,6 +389,10 @@ def run_search(config: RunConfig, resolved: dict, run_dir: RunDirectory, progres
                 if bar is not None:
                     bar.update(1)
                     bar.set_postfix(best_work=f"{archive.best_work:.4g}")
+            if bar is not None and not stop and bar.total and bar.n < bar.total:
+                # done before the budget's last generation (a polish that converged, IPOP's
+                # larger populations): the search is complete, so the bar says so
+                bar.update(bar.total - bar.n)
             save()
             if stop:
                 run_dir.finish(status="interrupted")
