@@ -195,7 +195,6 @@ def test_with_gravity_the_polish_starts_again_from_the_smooth_straight_line(tmp_
     np.testing.assert_allclose(algorithm._polisher._work_start, smooth, atol=1e-12)
 
 
-
 def test_a_polished_run_that_ends_early_leaves_its_progress_bar_full(tmp_path, monkeypatch):
     """The polish ends once converged, before the budget's last generation: the bar (counting
     generations of the first population) is filled when the search is done; it had stopped
@@ -206,11 +205,10 @@ def test_a_polished_run_that_ends_early_leaves_its_progress_bar_full(tmp_path, m
 
     class Bar:
         def __init__(self, total):
-            self.total, self.n, self.updates, self.closed = total, 0, [], False
+            self.total, self.n, self.closed = total, 0, False
 
         def update(self, count):
             self.n += count
-            self.updates.append(count)
 
         def set_postfix(self, **values):
             pass
@@ -225,6 +223,7 @@ def test_a_polished_run_that_ends_early_leaves_its_progress_bar_full(tmp_path, m
     config = load_config(path)[0]
     search.run(config, tmp_path / "run", progress=True, plots=False)
     bar = bars[0]
-    generations = sum(1 for count in bar.updates[1:] if count == 1)   # (the first: resumed rows)
+    log = (tmp_path / "run" / "convergence.csv").read_text().splitlines()
+    generations = len(log) - 1                # a row a generation, under the header
     assert generations < bar.total            # the polish ended early here ...
     assert bar.closed and bar.n == bar.total  # ... and the bar says the search is complete
