@@ -216,8 +216,11 @@ def test_a_polished_run_that_ends_early_leaves_its_progress_bar_full(tmp_path, m
         def close(self):
             self.closed = True
 
-    monkeypatch.setattr(runner, "_progress", lambda total, enabled, label:
-                        bars.append(Bar(total)) or bars[-1])
+    def progress(total, enabled, label):
+        bars.append(Bar(total))
+        return bars[-1]
+
+    monkeypatch.setattr(runner, "_progress", progress)
     path = tmp_path / "two_link.yaml"
     path.write_text(TWO_LINK)
     config = load_config(path)[0]
