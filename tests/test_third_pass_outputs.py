@@ -233,6 +233,28 @@ def test_convergence_csv_has_a_row_limit(tmp_path, tiny_run, capsys):
     assert {name: results.READ_LIMITS[name].rows for name in ROW_LIMITS} == ROW_LIMITS
 
 
+def test_plot_of_a_curated_copy_says_what_it_is_and_how_to_make_the_rest(tmp_path, tiny_run,
+                                                                         capsys):
+    """A folder whose pareto.csv holds the objectives only (as the committed results/ur5_front):
+    one line naming pareto.csv, that it is a curated copy, and the command that re-makes it."""
+    run = _copy(tiny_run, tmp_path / "run")
+    lines = (run / "pareto.csv").read_text().splitlines()
+    (run / "pareto.csv").write_text("".join(",".join(line.split(",")[:2]) + "\n"
+                                            for line in lines))
+    status, _, err = cli_run(capsys, "plot", run, "--no-animation", "--quiet")
+    assert_refusal(status, err, "pareto.csv", "curated copy", f"run {run / 'config.yaml'}")
+
+
+def test_plot_of_a_moved_folder_whose_urdf_is_gone_names_the_config_key(tmp_path, capsys):
+    """A saved config naming its URDF relative to the folder, read after the folder moved:
+    one line naming config.yaml, robot.urdf and the missing file (not "damaged")."""
+    pytest.importorskip("pinocchio")
+    run = _copy(ROOT / "results" / "ur5_front", tmp_path / "deep" / "ur5_front")
+    status, _, err = cli_run(capsys, "plot", run, "--no-animation", "--quiet")
+    line = assert_refusal(status, err, "config.yaml", "robot.urdf", "no such file", "moved")
+    assert "damaged" not in line
+
+
 def _sparse(path: Path, size: int) -> None:
     """``path`` replaced by a file of ``size`` bytes that takes no room on disk."""
     path.unlink(missing_ok=True)

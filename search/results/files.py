@@ -371,6 +371,12 @@ def csv_rows(path: str | Path, limit: ReadLimit | None = None, *,
             raise error(f"{path}: damaged ({type(problem).__name__}: {problem})") from None
 
 
+def csv_header(path: Path) -> list[str]:
+    """The header of a CSV the project wrote ([] for an empty file), within its limits."""
+    with contextlib.closing(csv_rows(path)) as rows:
+        return next(rows, [])
+
+
 def read_csv(path: Path, columns: Sequence[str] | None = None) -> list[dict[str, str]]:
     """The rows of a CSV the project wrote, as dicts, within its :func:`read_limit` and
     :data:`MAX_CSV_CELLS` values.

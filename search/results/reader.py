@@ -33,10 +33,11 @@ import numpy as np
 from search.config import RunConfig
 from search.dynamics.measures import objective_columns
 from search.config.build import build_problem, hypervolume_reference, work_bound
+from search.dynamics.urdf import UrdfError
 from search.problem.archive import LOG_COLUMNS
 from search.problem.problem import Problem
-from search.results.files import (SOLUTIONS, DamagedFileError, read_csv, read_json,
-                                  read_manifest, read_text)
+from search.results.files import (SOLUTIONS, TOOL, DamagedFileError, csv_header, read_csv,
+                                  read_json, read_manifest, read_text)
 from search.results.motions import Motion, genome_motion, technique_motions
 
 __all__ = ["RUN", "TABLE1", "BATCH", "SOLUTION_LABELS", "ResultsDirError", "Run", "Table1Run",
@@ -392,7 +393,12 @@ def load_run(path: str | Path, config: RunConfig | None = None,
         config_text = read_text(path / "config.yaml")     # parsed and shown, read once
     if config is None:
         config = saved_config(path, config_text)
-    problem = problem or build_problem(config)
+    if problem is None:
+        try:
+            problem = build_problem(config)
+        except UrdfError as error:    # the saved path is relative to the folder: moved?
+            raise ResultsDirError(f"{path / 'config.yaml'}: robot.urdf: {error} (a path "
+                                  f"relative to the folder: was the folder moved?)") from None
     gene_names = problem.gene_names
     convergence = {}
     if (path / "convergence.csv").exists():
@@ -403,6 +409,11 @@ def load_run(path: str | Path, config: RunConfig | None = None,
     genes = np.zeros((0, len(gene_names)))
     if (path / "pareto.csv").exists():
         columns = objective_columns(config.objectives)
+        if gene_names and csv_header(path / "pareto.csv") == columns:
+            raise DamagedFileError(
+                f"{path / 'pareto.csv'}: the front's objectives without its genes (a curated "
+                f"copy, as the committed results/ folders): `{TOOL} run "
+                f"{path / 'config.yaml'} --out NEW_FOLDER` makes the whole folder")
         rows = read_csv(path / "pareto.csv", columns + gene_names)
         with _damaged(path / "pareto.csv"):
             if rows:
