@@ -409,12 +409,15 @@ def load_run(path: str | Path, config: RunConfig | None = None,
     genes = np.zeros((0, len(gene_names)))
     if (path / "pareto.csv").exists():
         columns = objective_columns(config.objectives)
-        if gene_names and csv_header(path / "pareto.csv") == columns:
+        try:
+            rows = read_csv(path / "pareto.csv", columns + gene_names)
+        except DamagedFileError:     # (read again only to say why)
+            if not gene_names or csv_header(path / "pareto.csv") != columns:
+                raise
             raise DamagedFileError(
                 f"{path / 'pareto.csv'}: the front's objectives without its genes (a curated "
                 f"copy, as the committed results/ folders): `{TOOL} run "
-                f"{path / 'config.yaml'} --out NEW_FOLDER` makes the whole folder")
-        rows = read_csv(path / "pareto.csv", columns + gene_names)
+                f"{path / 'config.yaml'} --out NEW_FOLDER` makes the whole folder") from None
         with _damaged(path / "pareto.csv"):
             if rows:
                 front, genes = sorted_front(
