@@ -524,11 +524,11 @@ def reevaluate(arm: Arm, task: Task, solution: Solution, gauss_order: int = 12,
       (:func:`search.dynamics.inverse.evaluate`, what the searches' via-point families use).
     """
     from search.dynamics.inverse import evaluate
-    from search.dynamics.quadrature import evaluate_states, gauss_legendre
+    from search.dynamics.quadrature import evaluate_states, gauss_legendre, rule_size
     motion = solution.motion
     times, weights = gauss_legendre(motion.times, gauss_order)
     # each piece's nodes from its own interval (the end nodes sit just inside it)
-    pieces = np.repeat(np.arange(solution.intervals), gauss_order + 2)
+    pieces = np.repeat(np.arange(solution.intervals), rule_size(gauss_order))
     q, qd, qdd = motion.states(times, pieces)
     exact = evaluate_states(q[None], qd[None], qdd[None], weights, arm)
     steps = grid_steps or max(10 * task.steps, 20 * solution.intervals)

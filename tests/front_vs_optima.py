@@ -16,6 +16,11 @@ written with that robot and task into a temporary folder, run with ``search run`
   gravity, by up to 7.5 %), the mesh values are no motion's, and a front is judged against
   both.
 
+A third line, "between nodes", says how far the front's torques pass its peaks between the
+family's nodes: every front point's motion sampled at ``BETWEEN_SAMPLES`` times a knot interval
+(exact states, :func:`search.dynamics.inverse.torques`), the largest of (sampled peak / the
+front's peak) over the points, and the lowest sampled peak over the reference's min peak.
+
 The reference values are the collocation mesh's, best local optima found: upper bounds on the
 true optima, within about 1-4 % of their grid-refined values (see ``tests/collocation.py``). The
 wall time is the whole ``search run`` (search, figures, report), so say the load with it.
@@ -71,6 +76,31 @@ def ratios(front: np.ndarray, reference: dict, exact: bool = False) -> dict:
             "at_peak": at_peak, "points": int(len(front))}
 
 
+#: Samples a knot interval for the "between nodes" check.
+BETWEEN_SAMPLES = 100
+
+
+def between_nodes(run_folder: Path, reference: dict) -> dict:
+    """The front's torques between the family's nodes (see the module): ``overshoot``, the
+    largest sampled peak / front peak - 1 over the front's points, and ``lowest_peak``, the
+    lowest sampled peak over the reference's min peak (mesh)."""
+    from search.dynamics.inverse import torques
+    from search.results.reader import load_run
+    run = load_run(run_folder)
+    problem = run.problem
+    family, task = problem.family, problem.task
+    knots = family.knot_times(task)
+    share = np.arange(BETWEEN_SAMPLES) / BETWEEN_SAMPLES
+    times = np.append((knots[:-1, None] + np.diff(knots)[:, None] * share).ravel(), knots[-1])
+    sampled = []
+    for start in range(0, len(run.front_genes), 64):
+        q, qd, qdd = family.states(run.front_genes[start:start + 64], times, task)
+        sampled.append(np.abs(torques(q, qd, qdd, problem.robot)).max(axis=(1, 2)))
+    sampled = np.concatenate(sampled)
+    return {"overshoot": float(np.max(sampled / run.front[:, 1]) - 1),
+            "lowest_peak": float(sampled.min() / reference["min_peak"]["peak_Nm"])}
+
+
 def reference_path(name: str) -> Path:
     """A case's reference JSON: a path, or a name in ``OPTIMA`` or its ``unconverged``."""
     for path in (OPTIMA / f"{name}.json", OPTIMA / "unconverged" / f"{name}.json", Path(name)):
@@ -100,8 +130,10 @@ def run_case(name: str, front_config: dict, overrides: list[str], keep: str | No
             return {"case": name, "error": done.stderr.strip().splitlines()[-1:]}
         front = np.loadtxt(out / "pareto.csv", delimiter=",", skiprows=1, usecols=(0, 1),
                            ndmin=2)
+        between = between_nodes(out, reference)
     return {"case": name, **ratios(front, reference), "seconds": round(seconds, 1),
-            "load": float(os.getloadavg()[0]), "exact": ratios(front, reference, exact=True)}
+            "load": float(os.getloadavg()[0]), "exact": ratios(front, reference, exact=True),
+            "between_nodes": between}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -128,6 +160,9 @@ def main(argv: list[str] | None = None) -> int:
                   f"{part['lowest_peak']:.3f}  W at peak "
                   + " ".join(f"{x:.3f}" for x in part["at_peak"])
                   + f"  (worst {worst:.3f}){tail}", flush=True)
+        between = row["between_nodes"]
+        print(f"  between nodes      torques up to {100 * between['overshoot']:.1f} % over the "
+              f"front's peaks; lowest peak sampled {between['lowest_peak']:.3f}", flush=True)
     return 0
 
 

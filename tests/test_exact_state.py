@@ -7,7 +7,7 @@ import pytest
 
 from search.dynamics import closed_form_kernels, quadrature, rne_kernels
 from search.dynamics.arm import Arm
-from search.dynamics.quadrature import evaluate_states, evaluate_states_numpy
+from search.dynamics.quadrature import evaluate_states, evaluate_states_numpy, rule_size
 from search.dynamics.task import Task
 from search.trajectories import dense, spline
 from search.trajectories.dense import DenseSpline, dense_plan
@@ -124,7 +124,7 @@ def test_via_spline_kernel_with_other_settings():
     reference = evaluate_states_numpy(*family.states(genomes, times, task), weights, arm)
     assert_same(family.evaluate(genomes, task, arm), reference)
     plan = via_plan(family, task)
-    assert plan.rule_nodes.shape == (6,) and plan.grid.shape == (10,)
+    assert plan.rule_nodes.shape == (rule_size(4),) and plan.grid.shape == (10,)
     assert via_plan(ViaSpline(via_points=3, path_ends="natural", quadrature_pieces=9,
                               ramp_pieces=2, quadrature_order=4), task) is plan
 
@@ -183,7 +183,7 @@ def test_the_plan_is_built_once_per_family_and_task_and_is_read_only():
     np.testing.assert_array_equal(plan.nodes, times)
     np.testing.assert_array_equal(plan.weights, weights)
     np.testing.assert_array_equal(plan.knot_times, family.knot_times(task))
-    assert plan.node_interval.tolist() == np.repeat(np.arange(25), 8).tolist()
+    assert plan.node_interval.tolist() == np.repeat(np.arange(25), rule_size(6)).tolist()
     for array in (plan.knot_times, plan.node_powers, plan.end_inverse, plan.node_interval):
         assert not array.flags.writeable
     decoded = family.decode(random_genomes(family, task, 1), task)
@@ -217,20 +217,22 @@ def test_benchmark_times_the_exact_state_path():
     from search.runs import bench
     result = bench.run_benchmark(sizes=(3,), samples=41, repeats=1, ga=False, rne_joints=(2,))
     (row,) = result["rows"]
-    assert row["dense_samples"] == 3 * 200
+    assert row["dense_samples"] == 3 * 25 * rule_size(6)      # 25 knot intervals
     for name in ("dense_numpy", "dense_1", "dense_all", "dense_rne_1", "dense_rne_all"):
-        assert row[f"{name}_samples_per_s"] == pytest.approx(600 / row[f"{name}_s"])
+        assert row[f"{name}_samples_per_s"] == pytest.approx(
+            row["dense_samples"] / row[f"{name}_s"])
     assert row["dense_1_over_fused_1"] == pytest.approx(
         row["dense_1_samples_per_s"] / row["fused_1_samples_per_s"])
     assert row["dense_max_rel_diff"] < RTOL and row["dense_rne_max_rel_diff"] < RTOL
-    assert row["via_samples"] == 3 * 464 and row["via_max_rel_diff"] < RTOL
-    assert row["via_1_samples_per_s"] == pytest.approx(3 * 464 / row["via_1_s"])
+    assert row["via_samples"] == 3 * 58 * rule_size(6) and row["via_max_rel_diff"] < RTOL
+    assert row["via_1_samples_per_s"] == pytest.approx(row["via_samples"] / row["via_1_s"])
     assert row["via_rne_max_rel_diff"] < RTOL
     assert row["via_rne_1_over_fused_1"] == pytest.approx(
         row["via_rne_1_samples_per_s"] / row["fused_1_samples_per_s"])
     (rne_row, *_) = result["rne"]["rows"]
     assert rne_row["J"] == 2 and rne_row["dense_max_rel_diff"] < RTOL
-    assert rne_row["dense_samples_per_s"] == pytest.approx(600 / rne_row["dense_s"])
+    assert rne_row["dense_samples_per_s"] == pytest.approx(
+        3 * 25 * rule_size(6) / rne_row["dense_s"])
     table = bench.format_table(result)
     assert "Exact states: the dense family" in table and "general arm (RNE" in table
     assert "Exact states on the same arms" in table and "via-spline family" in table

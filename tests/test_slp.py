@@ -505,7 +505,8 @@ def test_programs_aim_inside_by_the_torques_last_overshoot(tmp_path, monkeypatch
     """A stage's steps along its torque limits overshoot them by the torques' curvature; with
     the programs aiming that much inside (``AIM_SAFETY``, ``MAX_AIM``), fewer steps are
     refused and corrected, and the same budget reaches lower work. Measured on the 4-link
-    arm with 12 knots, 3000 evaluations: 22 corrections against 51, 0.5569 against 0.5666 J."""
+    arm with 12 knots, 3000 evaluations: 41 corrections against 71, 0.5570 against 0.5667 J
+    (at the Gauss nodes alone, before the peak's nodes between them: 22 against 51)."""
     from search.algorithms import slp
     outcomes, shipped = {}, slp.MAX_AIM
     for aim in (shipped, 0.0):
@@ -527,8 +528,10 @@ def test_a_lowest_peak_stage_corrects_its_refused_steps(tmp_path, monkeypatch):
     """The lowest-peak stage's objective is the torques' maximum, which their curvature
     spoils: with a second-order correction of each refused step its trust region stays wider
     and it gets lower. Measured on the 4-link arm with 12 knots, from the smooth start, after
-    60 generations: 0.3492 Nm and a mean radius of 0.054 over the last 30, against 0.3572 Nm
-    and 0.014 with corrections only of steps a constraint refused (as the other stages)."""
+    60 generations: 0.3477 Nm and a mean radius of 0.065 over the last 30, against 0.3541 Nm
+    and 0.028 with corrections only of steps a constraint refused (as the other stages; at the
+    Gauss nodes alone, before the peak's nodes between them: 0.3492 and 0.054 against 0.3572
+    and 0.014)."""
     from search.algorithms import slp
     correct = slp.SequentialLP._correct
     outcomes = {}
@@ -549,7 +552,7 @@ def test_a_lowest_peak_stage_corrects_its_refused_steps(tmp_path, monkeypatch):
         outcomes[corrected] = (algorithm.model["peak"], np.mean(radii[30:]))
     (peak, radius), (plain_peak, plain_radius) = outcomes[True], outcomes[False]
     assert peak < 0.985 * plain_peak
-    assert radius > 3 * plain_radius
+    assert radius > 2 * plain_radius
 
 
 def planned_after(algorithm, entries):

@@ -7,7 +7,8 @@ from search.dynamics.inverse import evaluate, finite_differences, mass_matrix
 from search.dynamics.arm import Arm
 from search.trajectories.dense import DenseSpline, acceleration_basis, dense_knot_times
 from search.trajectories.spline import ViaSpline, evaluate_on_grid, spline_eval, time_law
-from search.dynamics.quadrature import evaluate_states, gauss_legendre, trapezoid_weights
+from search.dynamics.quadrature import (PEAK_GAP, evaluate_states, gauss_legendre, rule_size,
+                                       trapezoid_weights)
 from search.dynamics.task import Task
 
 ROBOT = Arm.paper()
@@ -47,11 +48,17 @@ def test_gauss_legendre_integrates_piecewise_polynomials_exactly():
     """Order n is exact for degree 2n - 1 on each piece, whatever the pieces' lengths."""
     breaks = np.array([0.0, 0.01, 0.5, 0.5, 2.0, 3.0])  # a tiny piece and an empty one
     times, weights = gauss_legendre(breaks, 3)
-    assert times.shape == weights.shape == (5 * 5,)
+    size = rule_size(3)                 # 3 Gauss nodes, 2 end nodes and the peak's between
+    assert size == 9
+    assert times.shape == weights.shape == (5 * size,)
     assert np.all(np.diff(times) >= 0)
-    ends = times.reshape(5, 5)[:, [0, -1]]             # each piece's end nodes, just inside
+    ends = times.reshape(5, size)[:, [0, -1]]          # each piece's end nodes, just inside
     np.testing.assert_allclose(ends, np.stack([breaks[:-1], breaks[1:]], axis=1), atol=1e-9)
-    assert np.all(weights.reshape(5, 5)[:, [0, -1]] == 0)
+    assert np.all(weights.reshape(5, size)[:, [0, -1]] == 0)
+    assert np.count_nonzero(weights.reshape(5, size)[2]) == 0          # the empty piece
+    assert np.all(np.count_nonzero(weights.reshape(5, size)[[0, 1, 3, 4]], axis=1) == 3)
+    gaps = np.diff(times.reshape(5, size), axis=1).max(axis=1)     # no gap over PEAK_GAP
+    assert np.all(gaps <= PEAK_GAP * np.diff(breaks) + 1e-12)
     f = np.where(times < 0.5, times**5 - 2 * times, 3 * times**4)  # a jump at 0.5
     exact = (0.5**6 / 6 - 0.5**2) + 3 * (3.0**5 - 0.5**5) / 5
     assert np.sum(weights * f) == pytest.approx(exact, rel=1e-13)

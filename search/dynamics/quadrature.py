@@ -34,6 +34,8 @@ Shapes are batch first: (P, S, J) for P trajectories sampled at S times, J joint
 """
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from search.dynamics import rne_kernels
@@ -65,8 +67,8 @@ def gauss_legendre(breakpoints: np.ndarray, order: int) -> tuple[np.ndarray, np.
         order: Gauss-Legendre nodes per piece, >= 1.
 
     Returns:
-        (times, weights), each of shape (..., (B - 1) (order + 2)), times non-decreasing within
-        [b_first, b_last], weights in s summing to b_last - b_first.
+        (times, weights), each of shape (..., (B - 1) rule_size(order)), times non-decreasing
+        within [b_first, b_last], weights in s summing to b_last - b_first.
     """
     breakpoints = np.asarray(breakpoints, dtype=float)
     x, w = reference_rule(order)
@@ -78,14 +80,41 @@ def gauss_legendre(breakpoints: np.ndarray, order: int) -> tuple[np.ndarray, np.
     return times, weights
 
 
+#: The widest gap between neighbouring nodes of a piece's rule, as a fraction of the piece:
+#: wider gaps get nodes of weight zero, evenly spaced, that only the peak torque reads. At the
+#: Gauss nodes alone (up to 0.24 of the piece apart with 6) a search shapes its motions to touch
+#: a peak limit there and pass it between them: the lowest-peak motions of ``slp`` had torques
+#: 19 % above their peak at the nodes (the paper's arm in a vertical plane), 10 % (a 2-link
+#: one), 1-2 % in the horizontal plane; with gaps of at most 1/7, 0.7 %, 2.2 % and 0.5 %
+#: (three more nodes with 6 Gauss nodes: 11 a piece).
+PEAK_GAP = 1.0 / 7.0
+
+
 def reference_rule(order: int) -> tuple[np.ndarray, np.ndarray]:
-    """The rule :func:`gauss_legendre` puts on each piece, on [-1, 1]: ``order`` Gauss-Legendre
-    nodes and weights between two end nodes of weight zero, each of shape (order + 2,). A piece
-    [b, c] gets nodes b + (c - b) / 2 (x + 1) and weights (c - b) / 2 w."""
+    """The rule :func:`gauss_legendre` puts on each piece, on [-1, 1], each of shape
+    (:func:`rule_size`,): ``order`` Gauss-Legendre nodes and weights between two end nodes of
+    weight zero, and in each gap wider than :data:`PEAK_GAP` of the piece nodes of weight zero
+    evenly spaced, as few as leave none wider. A piece [b, c] gets nodes
+    b + (c - b) / 2 (x + 1) and weights (c - b) / 2 w."""
     x, w = np.polynomial.legendre.leggauss(order)
     x = np.concatenate([[-1 + 2 * END_NODE_INSET], x, [1 - 2 * END_NODE_INSET]])
     w = np.concatenate([[0.0], w, [0.0]])
-    return x, w
+    parts = np.ceil(np.diff(x) / (2 * PEAK_GAP) - 1e-9).astype(int)      # pieces of each gap
+    between = np.concatenate([x[k] + (x[k + 1] - x[k]) * np.arange(1, n) / n
+                              for k, n in enumerate(parts)] + [np.empty(0)])
+    x, w = np.concatenate([x, between]), np.concatenate([w, np.zeros(between.size)])
+    order_of = np.argsort(x, kind="stable")
+    return x[order_of], w[order_of]
+
+
+def rule_size(order: int) -> int:
+    """Nodes of :func:`reference_rule` on each piece."""
+    return _rule_sizes(order)
+
+
+@functools.lru_cache(maxsize=None)
+def _rule_sizes(order: int) -> int:
+    return int(reference_rule(order)[0].size)
 
 
 def trapezoid_weights(n_samples: int, dt: float) -> np.ndarray:

@@ -462,7 +462,7 @@ class DenseSpline:
 class DensePlan:
     """What the evaluation of any genome of a dense family on a task shares: built once.
 
-    M = knots + 2 knots, S = (M - 1) (quadrature_order + 2) nodes. Arrays are read-only.
+    M = knots + 2 knots, S = (M - 1) rule_size(quadrature_order) nodes. Arrays are read-only.
 
     Attributes:
         knot_times: (M,) in s, :meth:`DenseSpline.knot_times`.

@@ -17,7 +17,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Callable
 
-from search.dynamics.quadrature import CHUNK_SAMPLES as STATE_CHUNK_SAMPLES
+from search.dynamics.quadrature import CHUNK_SAMPLES as STATE_CHUNK_SAMPLES, rule_size
 from search.trajectories.checks import FamilyCheck, check_dense, check_spline, check_via_points
 from search.trajectories.dense import DenseSpline
 from search.trajectories.protocol import Family
@@ -114,12 +114,12 @@ def spline_nodes(family: ViaSpline, n_joints: int) -> int:
     """Quadrature nodes of one spline genome (``ViaSpline.quadrature``)."""
     cuts = (family.quadrature_pieces + 1 + 2 * family.ramp_pieces * n_joints
             + family.via_points * n_joints)
-    return (cuts - 1) * (family.quadrature_order + 2)
+    return (cuts - 1) * rule_size(family.quadrature_order)
 
 
 def dense_nodes(family: DenseSpline) -> int:
     """Quadrature nodes of the dense family (shared by every genome)."""
-    return (family.knots + 1) * (family.quadrature_order + 2)
+    return (family.knots + 1) * rule_size(family.quadrature_order)
 
 
 def _via_point_seconds(family: MultiSegment, size: int, joints: int,
@@ -131,7 +131,7 @@ def _via_point_seconds(family: MultiSegment, size: int, joints: int,
 def _spline_seconds(family: ViaSpline, size: int, joints: int, samples: int) -> dict[str, float]:
     nodes = spline_nodes(family, joints)
     n = family.via_points + 2
-    via_nodes = family.via_points * joints * (family.quadrature_order + 2)
+    via_nodes = family.via_points * joints * rule_size(family.quadrature_order)
     return {"pieces": _chunks(size, nodes) * n ** 3 * SOLVE_SECONDS
             + 2 * size * n * n * joints * EINSUM_SECONDS + size * via_nodes * NODE_SECONDS,
             "size": size * (nodes - via_nodes) * NODE_SECONDS}

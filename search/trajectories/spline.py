@@ -519,7 +519,7 @@ class ViaPlan:
         grid: (Q + 1,) in s, the equal pieces of [0, T] the quadrature cuts at.
         fractions: (R,), the cuts inside each ramp as fractions of its length.
         crossing_grid: (8 Q + 1,) in s, the grid :meth:`ViaSpline.knot_crossings` searches.
-        rule_nodes, rule_weights: (order + 2,) each, :func:`search.dynamics.quadrature.
+        rule_nodes, rule_weights: (rule_size(order),) each, :func:`search.dynamics.quadrature.
             reference_rule`.
         pieces: (2, K + 1), each path piece i's 1 / h_i and h_i / 6 (h_i = u_{i+1} - u_i),
             for its cubic in power form (:func:`_path_cubics`).
