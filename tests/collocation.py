@@ -51,6 +51,7 @@ the refinement check.
 Command:
 
     python tests/collocation.py CONFIG [--set key=value ...] [--peaks N] [--intervals N] [--json]
+    python tests/collocation.py CONFIG --refine-min-peak 50,100,200,400 [--gauss-points N]
 
 prints the floor (d^2 / T^2 in the horizontal plane, |V(end) - V(start)| with gravity), min W,
 min peak and the front; ``tests/data/optima/*.json`` hold its results for the shipped examples
@@ -752,6 +753,31 @@ def format_reference(result: dict) -> str:
 
 
 #: What the numbers of the JSON output mean (its "about" entry).
+def refine_min_peak(arm: Arm, task: Task, meshes: list[int], gauss_points: int = GAUSS_POINTS,
+                    say: Callable[[str], None] | None = None) -> list[dict]:
+    """Min peak (b) on each mesh of ``meshes`` in turn, the first from the straight line and the
+    geodesic (the better kept), every other from the last one's motion: how the min peak
+    moves as the mesh is refined. Each entry: ``intervals``, ``peak_Nm`` (the mesh's),
+    ``exact_peak_Nm`` (re-evaluated, :func:`reevaluate`), ``max_speed_rad_s`` (J,) of the
+    motion, ``success`` and ``seconds``."""
+    say = say or (lambda text: None)
+    scale = torque_scale(arm, task)
+    entries, last = [], None
+    for n in meshes:
+        guesses = ([straight_guess(task), geodesic_guess(arm, task)] if last is None
+                   else [motion_guess(last.motion)])
+        last = _best([solve(arm, task, "min_peak", n, g, scale=scale, gauss_points=gauss_points)
+                      for g in guesses])
+        _, qd, _ = last.motion.states(np.linspace(0.0, task.duration, 40 * n + 1))
+        entries.append({"intervals": n, "peak_Nm": last.peak,
+                        "exact_peak_Nm": reevaluate(arm, task, last)["exact"]["peak_Nm"],
+                        "max_speed_rad_s": np.abs(qd).max(axis=0).round(3).tolist(),
+                        "success": last.success, "seconds": round(last.seconds, 1)})
+        say(f"  min_peak N={n:<4} peak={last.peak:.6g} Nm exact "
+            f"{entries[-1]['exact_peak_Nm']:.6g} Nm {last.status} {last.seconds:.1f} s")
+    return entries
+
+
 ABOUT = ("Reference optima by direct collocation (tests/collocation.py). floor: W >= d^2/T^2 "
          "(horizontal) or the net work |dV| (gravity). For min_work, min_peak and every front "
          "point (min W subject to peak <= peak_limit_Nm): work_J and peak_Nm are the collocation's "
@@ -781,6 +807,9 @@ def main(argv: list[str] | None = None) -> int:
                              f"check uses half)")
     parser.add_argument("--gauss-points", type=int, default=GAUSS_POINTS,
                         help=f"Gauss-Legendre nodes per interval (default {GAUSS_POINTS})")
+    parser.add_argument("--refine-min-peak", metavar="N,N,...",
+                        help="only min peak, on these meshes in turn (each from the last's "
+                             "motion): its refinement, as JSON lines")
     parser.add_argument("--json", action="store_true", help="print JSON")
     parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     args = parser.parse_args(argv)
@@ -791,6 +820,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"collocation: error: {error}", file=sys.stderr)
         return 2
     say = None if args.quiet else (lambda text: print(text, file=sys.stderr, flush=True))
+    if args.refine_min_peak:
+        meshes = [int(text) for text in args.refine_min_peak.split(",")]
+        for entry in refine_min_peak(config.robot_model(), config.task_model(), meshes,
+                                     args.gauss_points, say):
+            print(json.dumps(entry), flush=True)
+        return 0
     result = reference(config.robot_model(), config.task_model(), intervals=args.intervals,
                        peaks=args.peaks, gauss_points=args.gauss_points, say=say)
     result = {"about": ABOUT, "config": str(args.config), "overrides": args.set or [], **result}

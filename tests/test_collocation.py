@@ -188,3 +188,17 @@ def test_the_dense_peak_oracle_reaches_the_bang_bang_peak_on_one_link():
     assert stats["success"]
     assert peak[0] == pytest.approx(10 * np.sqrt(3) / 3 / 4 * exact, rel=0.02)
     assert exact * (1 - 1e-6) <= peak[1] <= 1.005 * exact
+
+
+def test_min_peak_refinement_on_tiny_meshes(capsys):
+    """`--refine-min-peak 4,8`: one JSON line a mesh, the finer solve from the coarser motion,
+    the exact re-evaluation at least the mesh's value (it samples the motion between the mesh's
+    points too), and the motion's speeds."""
+    config = ROOT / "configs" / "two_link_front.yaml"
+    assert collocation.main([str(config), "--refine-min-peak", "4,8", "--quiet"]) == 0
+    lines = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    assert [line["intervals"] for line in lines] == [4, 8]
+    for line in lines:
+        assert line["success"] and line["exact_peak_Nm"] >= line["peak_Nm"] * (1 - 1e-6)
+        assert len(line["max_speed_rad_s"]) == 2 and min(line["max_speed_rad_s"]) > 0
+    assert lines[1]["peak_Nm"] <= lines[0]["peak_Nm"] * 1.05
