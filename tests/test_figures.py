@@ -380,6 +380,8 @@ def test_the_run_report_shows_the_angles_the_arm_reaches(batch):
     assert "via 1: the arm is at" in text and "highest reached" in text
     assert "`best_work_peak_torque`" in text and "`lowest_peak_torque`" in text
     assert "W / bound" in text
+    summary = json.loads((run_dir / "manifest.json").read_text())["summary"]
+    assert f"{report._g(summary['lowest_peak_fine_grid'])} Nm (`lowest_peak_fine_grid`)" in text
 
 
 # ------------------------------------------------------------------------------ feedback

@@ -52,3 +52,17 @@ def test_no_gap_of_the_rule_is_wider_than_the_peak_gap():
         np.testing.assert_array_equal(x[w > 0], gauss_x)
         np.testing.assert_array_equal(w[w > 0], gauss_w)
         assert np.all(np.diff(x) > 0) and np.diff(x).max() <= 2 * PEAK_GAP + 1e-12
+
+
+def test_a_front_run_reports_its_lowest_peak_on_the_finer_grid(tmp_path):
+    """manifest.json's ``lowest_peak_fine_grid``: the front's lowest-peak motion on the grid
+    ``refine_factor`` times finer (exact states), close to the peak the search saw (at most the
+    rule's gaps apart) and no other solution's."""
+    import search
+    result = search.run(ROOT / "configs" / "paper_spline_front.yaml", tmp_path / "run",
+                        progress=False, plots=False,
+                        overrides={"algorithm.evaluations": 800, "task.steps": 400})
+    summary = json.loads((tmp_path / "run" / "manifest.json").read_text())["summary"]
+    claimed = summary["lowest_peak_torque"]
+    assert claimed == result.front_objectives[:, 1].min()
+    assert abs(summary["lowest_peak_fine_grid"] / claimed - 1) < 0.02

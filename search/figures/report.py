@@ -283,7 +283,10 @@ def _run_sections(run: Run) -> list[str]:
               + f"; its own peak torque is {_g(own_peak)} Nm "
               f"(`best_work_peak_torque`). The lowest peak torque of any feasible evaluation, "
               f"{_g(lowest_peak)} Nm (`lowest_peak_torque`), belongs to another solution as a "
-              f"rule (see the front below).", "",
+              f"rule (see the front below)"
+              + (f"; on the {config.refine_factor} times finer grid that solution's peak is "
+                 f"{_g(summary['lowest_peak_fine_grid'])} Nm (`lowest_peak_fine_grid`)"
+                 if summary.get("lowest_peak_fine_grid") is not None else "") + ".", "",
               f"Its total work on the {config.refine_factor} times finer grid differs by "
               f"{fine['relative_difference']:+.2%}. The paper's techniques are computed on the same "
               f"task and grid (linear and bilinear blends of {_g(config.table1.blend_duration)} s).",

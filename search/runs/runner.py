@@ -451,13 +451,27 @@ def _write_results(config: RunConfig, problem: Problem, archive: Archive, rows: 
     last = rows[-1]
     summary = {"best_work": best["total_work"], "fine_grid_work": best["fine_grid"]["total_work"],
                "best_work_peak_torque": best["max_peak_torque"],
-               "lowest_peak_torque": last["lowest_peak_torque"], "evaluations": archive.evaluations,
+               "lowest_peak_torque": last["lowest_peak_torque"],
+               **_lowest_peak_fine_grid(config, problem, front, genes),
+               "evaluations": archive.evaluations,
                "front_size": last["front_size"], "hypervolume": last["hypervolume"],
                "work_lower_bound": bound, "best_work_over_bound": best["work_over_bound"],
                "wall_time": elapsed,
                **({"hypervolume_note": hypervolume_note} if hypervolume_note else {})}
     run_dir.finish(summary=summary)
     return model
+
+
+def _lowest_peak_fine_grid(config: RunConfig, problem: Problem, front: np.ndarray,
+                           genes: np.ndarray) -> dict:
+    """``lowest_peak_fine_grid``: the front's lowest-peak motion's peak torque (Nm) on the grid
+    ``refine_factor`` times finer than the task's (exact states for the analytic families), the
+    check of the peak the search saw at its nodes; {} when peak torque is not an objective."""
+    if "peak_torque" not in config.objectives or not len(front):
+        return {}
+    tightest = genes[int(np.argmin(front[:, list(config.objectives).index("peak_torque")]))]
+    fine = problem.evaluate(tightest[None], refine=config.refine_factor).evaluation
+    return {"lowest_peak_fine_grid": float(fine.max_peak_torque[0])}
 
 
 def _write_histories(run: Run, run_dir: RunDirectory) -> None:
