@@ -17,9 +17,10 @@ written with that robot and task into a temporary folder, run with ``search run`
   both.
 
 A third line, "between nodes", says how far the front's torques pass its peaks between the
-family's nodes: every front point's motion sampled at ``BETWEEN_SAMPLES`` times a knot interval
-(exact states, :func:`search.dynamics.inverse.torques`), the largest of (sampled peak / the
-front's peak) over the points, and the lowest sampled peak over the reference's min peak.
+family's nodes: every front point's motion on the run's finer grid (``refine_factor`` times the
+task's, exact states: ``Problem.evaluate(..., refine=...)``, as the run's own
+``lowest_peak_fine_grid``), the largest of (sampled peak / the front's peak) over the points,
+and the lowest sampled peak over the reference's min peak.
 
 The reference values are the collocation mesh's, best local optima found: upper bounds on the
 true optima, within about 1-4 % of their grid-refined values (see ``tests/collocation.py``). The
@@ -76,27 +77,14 @@ def ratios(front: np.ndarray, reference: dict, exact: bool = False) -> dict:
             "at_peak": at_peak, "points": int(len(front))}
 
 
-#: Samples a knot interval for the "between nodes" check.
-BETWEEN_SAMPLES = 100
-
-
 def between_nodes(run_folder: Path, reference: dict) -> dict:
     """The front's torques between the family's nodes (see the module): ``overshoot``, the
     largest sampled peak / front peak - 1 over the front's points, and ``lowest_peak``, the
     lowest sampled peak over the reference's min peak (mesh)."""
-    from search.dynamics.inverse import torques
     from search.results.reader import load_run
     run = load_run(run_folder)
-    problem = run.problem
-    family, task = problem.family, problem.task
-    knots = family.knot_times(task)
-    share = np.arange(BETWEEN_SAMPLES) / BETWEEN_SAMPLES
-    times = np.append((knots[:-1, None] + np.diff(knots)[:, None] * share).ravel(), knots[-1])
-    sampled = []
-    for start in range(0, len(run.front_genes), 64):
-        q, qd, qdd = family.states(run.front_genes[start:start + 64], times, task)
-        sampled.append(np.abs(torques(q, qd, qdd, problem.robot)).max(axis=(1, 2)))
-    sampled = np.concatenate(sampled)
+    sampled = run.problem.evaluate(run.front_genes, refine=run.config.refine_factor)
+    sampled = sampled.evaluation.max_peak_torque
     return {"overshoot": float(np.max(sampled / run.front[:, 1]) - 1),
             "lowest_peak": float(sampled.min() / reference["min_peak"]["peak_Nm"])}
 

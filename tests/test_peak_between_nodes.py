@@ -8,7 +8,6 @@ import json
 import numpy as np
 
 from search.config.build import build_problem
-from search.dynamics.inverse import torques
 from search.dynamics.quadrature import PEAK_GAP, reference_rule
 from search.runs.bench_slp import slp_config
 
@@ -16,15 +15,6 @@ from conftest import ROOT
 
 DATA = ROOT / "tests" / "data" / "peak_between_nodes.json"
 CASE = ROOT / "tests" / "data" / "optima" / "cases" / "two_link_vertical.yaml"
-
-
-def sampled_peak(problem, genome: np.ndarray, per_interval: int = 200) -> float:
-    """max |Gamma_i| of the genome's motion at ``per_interval`` times a knot interval (Nm)."""
-    knots = problem.family.knot_times(problem.task)
-    share = np.arange(per_interval) / per_interval
-    times = np.append((knots[:-1, None] + np.diff(knots)[:, None] * share).ravel(), knots[-1])
-    q, qd, qdd = problem.family.states(genome[None], times, problem.task)
-    return float(np.abs(torques(q, qd, qdd, problem.robot)).max())
 
 
 def test_a_motion_shaped_at_the_gauss_nodes_is_judged_between_them():
@@ -37,7 +27,8 @@ def test_a_motion_shaped_at_the_gauss_nodes_is_judged_between_them():
     genome = np.array(data["genes"])
     assert genome.size == problem.n_genes
     peak = float(problem.evaluate(genome[None]).evaluation.max_peak_torque[0])
-    truth = sampled_peak(problem, genome)
+    # exact states on a grid 20 times finer than the task's: 0.25 ms apart
+    truth = float(problem.evaluate(genome[None], refine=20).evaluation.max_peak_torque[0])
     assert truth > 1.09 * data["peak_at_gauss_nodes_Nm"]           # the case is what it says
     assert peak >= data["peak_at_gauss_nodes_Nm"] * (1 - 1e-9)
     assert truth <= 1.025 * peak

@@ -107,13 +107,9 @@ def reference_rule(order: int) -> tuple[np.ndarray, np.ndarray]:
     return x[order_of], w[order_of]
 
 
+@functools.lru_cache(maxsize=None)
 def rule_size(order: int) -> int:
     """Nodes of :func:`reference_rule` on each piece."""
-    return _rule_sizes(order)
-
-
-@functools.lru_cache(maxsize=None)
-def _rule_sizes(order: int) -> int:
     return int(reference_rule(order)[0].size)
 
 
